@@ -1,0 +1,60 @@
+//! Centroidal momentum: the matrix `A_g`, the momentum `h_g` and `Ȧ_g ν`.
+//!
+//! Momentum is about the centre of mass in world axes, linear part first.
+
+use crate::crba::composite_inertias;
+use crate::data::Data;
+use crate::kinematics::{base_motion_columns, forward_kinematics_velocity};
+use crate::model::Model;
+use crate::spatial::{Force, Vec6};
+
+#[inline]
+fn set_column(m: &mut nalgebra::DMatrix<f64>, col: usize, f: &Force) {
+    for k in 0..3 {
+        m[(k, col)] = f.lin[k];
+        m[(k + 3, col)] = f.ang[k];
+    }
+}
+
+/// Centroidal CRBA: `A_g` into `data.ag`, `h_g = A_g ν` into `data.hg`, the CoM into
+/// `data.com` and its velocity into `data.vcom`. Runs forward kinematics (with
+/// velocities, so `data.ov`, `data.oa_bias` are valid afterwards).
+pub fn ccrba(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) {
+    forward_kinematics_velocity(model, data, q, v);
+    composite_inertias(model, data);
+    let c = data.ycrb[0].h / model.total_mass;
+    data.com = c;
+    let cols = base_motion_columns(&data.omi[0]);
+    for (k, m) in cols.iter().enumerate() {
+        let f = data.ycrb[0].mul_motion(m).about_point(&c);
+        set_column(&mut data.ag, k, &f);
+    }
+    for i in 1..model.nbodies() {
+        let f = data.ycrb[i].mul_motion(&data.s[i]).about_point(&c);
+        set_column(&mut data.ag, 5 + i, &f);
+    }
+    let mut h = Vec6::zeros();
+    for (k, vk) in v.iter().enumerate() {
+        h += data.ag.column(k) * *vk;
+    }
+    data.hg = h;
+    data.vcom = Vec6::from(h).fixed_rows::<3>(0) / model.total_mass;
+}
+
+/// `Ȧ_g ν` into `data.dag_v`: the rate of change of the centroidal momentum when
+/// `ν̇ = 0`. Needs [`ccrba`] (or [`crate::forward_kinematics_velocity`] and the CoM).
+pub fn centroidal_momentum_bias(model: &Model, data: &mut Data) -> Vec6 {
+    let c = data.oinertia.iter().map(|y| y.h).sum::<crate::spatial::Vec3>() / model.total_mass;
+    let mut dh = Force::ZERO;
+    for i in 0..model.nbodies() {
+        let y = &data.oinertia[i];
+        let v = &data.ov[i];
+        dh = dh.add(
+            &y.mul_motion(&data.oa_bias[i])
+                .add(&v.cross_force(&y.mul_motion(v))),
+        );
+    }
+    // d/dt (n_O − c × p) = ṅ_O − c × ṗ, since ċ × p = ċ × m ċ = 0.
+    data.dag_v = dh.about_point(&c).to_vec6();
+    data.dag_v
+}

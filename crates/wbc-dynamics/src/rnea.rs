@@ -1,0 +1,111 @@
+//! Recursive Newton–Euler algorithm: inverse dynamics, bias forces, gravity.
+
+use crate::data::Data;
+use crate::kinematics::{base_motion_columns, base_placement, update_body};
+use crate::model::Model;
+use crate::spatial::{Motion, Vec3};
+
+/// `τ = M(q) a + h(q, v)` into `data.tau` (base rows: the wrench on the base, body frame).
+pub fn rnea<'a>(
+    model: &Model,
+    data: &'a mut Data,
+    q: &[f64],
+    v: &[f64],
+    a: &[f64],
+) -> &'a nalgebra::DVector<f64> {
+    assert_eq!(
+        a.len(),
+        model.nv(),
+        "acceleration needs nv = {} entries",
+        model.nv()
+    );
+    rnea_impl(model, data, q, Some(v), Some(a), true);
+    &data.tau
+}
+
+/// Bias forces `h(q, v) = C(q, v) v + g(q)` into `data.nle`.
+pub fn nonlinear_effects<'a>(
+    model: &Model,
+    data: &'a mut Data,
+    q: &[f64],
+    v: &[f64],
+) -> &'a nalgebra::DVector<f64> {
+    rnea_impl(model, data, q, Some(v), None, true);
+    data.nle.copy_from(&data.tau);
+    &data.nle
+}
+
+/// Generalised gravity `g(q)` into `data.gravity_forces`.
+pub fn generalized_gravity<'a>(model: &Model, data: &'a mut Data, q: &[f64]) -> &'a nalgebra::DVector<f64> {
+    rnea_impl(model, data, q, None, None, true);
+    data.gravity_forces.copy_from(&data.tau);
+    &data.gravity_forces
+}
+
+/// RNEA in world coordinates. `None` velocities or accelerations mean zero. The result is
+/// in `data.tau`; `data.of[0]` is left holding the total wrench about the world origin.
+pub(crate) fn rnea_impl(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    v: Option<&[f64]>,
+    a: Option<&[f64]>,
+    gravity: bool,
+) {
+    assert_eq!(
+        q.len(),
+        model.nq(),
+        "configuration needs nq = {} entries",
+        model.nq()
+    );
+    if let Some(v) = v {
+        assert_eq!(v.len(), model.nv(), "velocity needs nv = {} entries", model.nv());
+    }
+    let x0 = base_placement(q);
+    data.omi[0] = x0;
+    data.oinertia[0] = x0.act_inertia(&model.inertias[0]);
+    let cols = base_motion_columns(&x0);
+    let mut v0 = Motion::ZERO;
+    let mut a0 = Motion::ZERO;
+    for (k, c) in cols.iter().enumerate() {
+        if let Some(v) = v {
+            v0 = v0.add(&c.scale(v[k]));
+        }
+        if let Some(a) = a {
+            a0 = a0.add(&c.scale(a[k]));
+        }
+    }
+    // Gravity enters as an upward acceleration of the base (Featherstone's trick).
+    if gravity {
+        a0.lin -= model.gravity;
+    }
+    data.ov[0] = v0;
+    data.oa[0] = a0;
+    let y0 = data.oinertia[0];
+    data.of[0] = y0.mul_motion(&a0).add(&v0.cross_force(&y0.mul_motion(&v0)));
+    for i in 1..model.nbodies() {
+        update_body(model, data, i, q[6 + i]);
+        let p = model.parents[i];
+        let qd = v.map_or(0.0, |v| v[5 + i]);
+        let qdd = a.map_or(0.0, |a| a[5 + i]);
+        let sv = data.s[i].scale(qd);
+        let vi = data.ov[p].add(&sv);
+        let ai = data.oa[p].add(&data.s[i].scale(qdd)).add(&vi.cross_motion(&sv));
+        let y = data.oinertia[i];
+        data.of[i] = y.mul_motion(&ai).add(&vi.cross_force(&y.mul_motion(&vi)));
+        data.ov[i] = vi;
+        data.oa[i] = ai;
+    }
+    for i in (1..model.nbodies()).rev() {
+        data.tau[5 + i] = data.s[i].dot(&data.of[i]);
+        let f = data.of[i];
+        let p = model.parents[i];
+        data.of[p] = data.of[p].add(&f);
+    }
+    let fb = x0.act_inv_force(&data.of[0]);
+    for k in 0..3 {
+        data.tau[k] = fb.lin[k];
+        data.tau[k + 3] = fb.ang[k];
+    }
+    let _ = Vec3::zeros;
+}

@@ -1,0 +1,560 @@
+//! URDF parsing into a checked kinematic tree.
+//!
+//! `urdf-rs` does the structured parse. Two things it does not do are done here with
+//! `roxmltree` on the same text: locating elements (so that every error names the file
+//! and the line), and reading the top-level `<sensor>` elements (iDynTree style, used by
+//! the iCub models for F/T sensors and IMUs), which `urdf-rs` drops.
+//!
+//! Ignored URDF elements: `<visual>`, `<material>`, `<transmission>`, `<gazebo>`,
+//! `<calibration>`, `<mimic>`, `<safety_controller>`; mesh, cylinder and sphere
+//! collision geometry (boxes are kept, the plant uses them as contact soles).
+//! `package://` URIs are never resolved, so no ROS installation is needed.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use crate::error::{ModelError, SourceLocation};
+use crate::spatial::{Inertia, Mat3, Placement, Vec3};
+
+/// Kind of a URDF joint, as wbc models it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum JointKind {
+    /// Rotation about a unit axis of the joint frame; `continuous` is a revolute joint
+    /// with infinite limits (one coordinate, not Pinocchio's `(cos, sin)` pair).
+    Revolute {
+        axis: Vec3,
+    },
+    /// Translation along a unit axis of the joint frame.
+    Prismatic {
+        axis: Vec3,
+    },
+    Fixed,
+}
+
+impl JointKind {
+    pub fn is_fixed(&self) -> bool {
+        matches!(self, JointKind::Fixed)
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            JointKind::Revolute { .. } => "revolute",
+            JointKind::Prismatic { .. } => "prismatic",
+            JointKind::Fixed => "fixed",
+        }
+    }
+
+    /// Placement of the child frame in the joint's origin frame at coordinate `q`.
+    #[inline]
+    pub fn motion(&self, q: f64) -> Placement {
+        match self {
+            JointKind::Revolute { axis } => {
+                Placement::new(crate::spatial::axis_angle(axis, q), Vec3::zeros())
+            }
+            JointKind::Prismatic { axis } => Placement::new(Mat3::identity(), axis * q),
+            JointKind::Fixed => Placement::IDENTITY,
+        }
+    }
+}
+
+/// Position, velocity and effort limits of a joint (infinite where the URDF sets none).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointLimits {
+    pub lower: f64,
+    pub upper: f64,
+    pub velocity: f64,
+    pub effort: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct LinkDesc {
+    pub name: String,
+    /// Spatial inertia about the link frame's origin, in link axes.
+    pub inertia: Inertia,
+    pub line: Option<u32>,
+    /// Collision boxes: placement in the link frame and full size.
+    pub boxes: Vec<(Placement, [f64; 3])>,
+}
+
+#[derive(Debug, Clone)]
+pub struct JointDesc {
+    pub name: String,
+    pub kind: JointKind,
+    pub parent: usize,
+    pub child: usize,
+    /// Joint origin frame in the parent link frame.
+    pub origin: Placement,
+    pub limits: JointLimits,
+    pub damping: f64,
+    pub friction: f64,
+    pub line: Option<u32>,
+}
+
+/// Kind of a sensor declared by a top-level `<sensor>` element.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SensorKind {
+    ForceTorque,
+    Accelerometer,
+    Gyroscope,
+    Imu,
+    Other(String),
+}
+
+#[derive(Debug, Clone)]
+pub struct SensorDesc {
+    pub name: String,
+    pub kind: SensorKind,
+    /// The link or fixed joint the sensor is attached to.
+    pub parent: String,
+    pub parent_is_joint: bool,
+    /// Placement of the sensor frame in the parent's frame.
+    pub origin: Placement,
+}
+
+/// A parsed and checked URDF: links, joints and sensors, rooted at one link.
+#[derive(Debug, Clone)]
+pub struct UrdfTree {
+    pub source: PathBuf,
+    pub robot_name: String,
+    pub links: Vec<LinkDesc>,
+    pub joints: Vec<JointDesc>,
+    pub sensors: Vec<SensorDesc>,
+    pub root: usize,
+    /// For every link, the joints whose parent it is, in file order.
+    pub children: Vec<Vec<usize>>,
+    /// For every link but the root, the joint whose child it is.
+    pub parent_joint: Vec<Option<usize>>,
+}
+
+struct ElementInfo {
+    line: u32,
+    has_inertial: bool,
+    has_limit: bool,
+    has_mass: bool,
+}
+
+impl UrdfTree {
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ModelError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_str(&text, path)
+    }
+
+    /// Parses URDF text; `source` names it in error messages.
+    pub fn from_str(text: &str, source: impl AsRef<Path>) -> Result<Self, ModelError> {
+        let source = source.as_ref().to_path_buf();
+        let at = |line: Option<u32>| SourceLocation {
+            source: source.clone(),
+            line,
+        };
+        let doc = roxmltree::Document::parse(text).map_err(|e| {
+            let pos = e.pos();
+            ModelError::Xml {
+                at: at(Some(pos.row)),
+                message: e.to_string(),
+            }
+        })?;
+        let robot_el = doc.root_element();
+        if robot_el.tag_name().name() != "robot" {
+            return Err(ModelError::Urdf {
+                at: at(Some(doc.text_pos_at(robot_el.range().start).row)),
+                message: format!(
+                    "the root element is <{}>, not <robot>",
+                    robot_el.tag_name().name()
+                ),
+            });
+        }
+        let mut link_info: HashMap<String, ElementInfo> = HashMap::new();
+        let mut joint_info: HashMap<String, ElementInfo> = HashMap::new();
+        let mut sensors = Vec::new();
+        for el in robot_el.children().filter(|n| n.is_element()) {
+            let line = doc.text_pos_at(el.range().start).row;
+            let name = el.attribute("name").unwrap_or("").to_string();
+            let has = |tag: &str| el.children().any(|c| c.has_tag_name(tag));
+            match el.tag_name().name() {
+                "link" => {
+                    let has_mass = el
+                        .children()
+                        .find(|c| c.has_tag_name("inertial"))
+                        .is_some_and(|i| i.children().any(|c| c.has_tag_name("mass")));
+                    if link_info.contains_key(&name) {
+                        return Err(ModelError::Urdf {
+                            at: at(Some(line)),
+                            message: format!("link `{name}` is defined twice"),
+                        });
+                    }
+                    link_info.insert(
+                        name,
+                        ElementInfo {
+                            line,
+                            has_inertial: has("inertial"),
+                            has_limit: false,
+                            has_mass,
+                        },
+                    );
+                }
+                "joint" => {
+                    if joint_info.contains_key(&name) {
+                        return Err(ModelError::Urdf {
+                            at: at(Some(line)),
+                            message: format!("joint `{name}` is defined twice"),
+                        });
+                    }
+                    joint_info.insert(
+                        name,
+                        ElementInfo {
+                            line,
+                            has_inertial: false,
+                            has_limit: has("limit"),
+                            has_mass: false,
+                        },
+                    );
+                }
+                "sensor" => sensors.push(parse_sensor(&el, line, &at)?),
+                _ => {}
+            }
+        }
+
+        let robot = urdf_rs::read_from_string(text).map_err(|e| ModelError::Urdf {
+            at: at(None),
+            message: e.to_string(),
+        })?;
+
+        let mut links = Vec::with_capacity(robot.links.len());
+        let mut link_index: HashMap<String, usize> = HashMap::new();
+        for l in &robot.links {
+            let info = link_info.get(&l.name);
+            let line = info.map(|i| i.line);
+            let bad = |message: String| ModelError::BadInertia {
+                at: at(line),
+                link: l.name.clone(),
+                message,
+            };
+            let inertia = if info.is_some_and(|i| i.has_inertial) {
+                if !info.is_some_and(|i| i.has_mass) {
+                    return Err(bad("<inertial> without <mass>".into()));
+                }
+                link_inertia(&l.inertial).map_err(bad)?
+            } else {
+                Inertia::ZERO
+            };
+            let boxes = l
+                .collision
+                .iter()
+                .filter_map(|c| match &c.geometry {
+                    urdf_rs::Geometry::Box { size } => Some((pose(&c.origin), size.0)),
+                    _ => None,
+                })
+                .collect();
+            link_index.insert(l.name.clone(), links.len());
+            links.push(LinkDesc {
+                name: l.name.clone(),
+                inertia,
+                line,
+                boxes,
+            });
+        }
+
+        let mut joints = Vec::with_capacity(robot.joints.len());
+        let mut parent_joint: Vec<Option<usize>> = vec![None; links.len()];
+        let mut children: Vec<Vec<usize>> = vec![Vec::new(); links.len()];
+        for j in &robot.joints {
+            let info = joint_info.get(&j.name);
+            let line = info.map(|i| i.line);
+            let find = |role: &'static str, name: &str| {
+                link_index
+                    .get(name)
+                    .copied()
+                    .ok_or_else(|| ModelError::MissingLink {
+                        at: at(line),
+                        joint: j.name.clone(),
+                        role,
+                        link: name.to_string(),
+                    })
+            };
+            let parent = find("parent", &j.parent.link)?;
+            let child = find("child", &j.child.link)?;
+            if parent == child {
+                return Err(ModelError::Cycle {
+                    at: at(line),
+                    link: j.child.link.clone(),
+                });
+            }
+            let axis = || -> Result<Vec3, ModelError> {
+                let a = Vec3::from(j.axis.xyz.0);
+                let n = a.norm();
+                if !n.is_finite() || n < 1e-9 {
+                    return Err(ModelError::BadAxis {
+                        at: at(line),
+                        joint: j.name.clone(),
+                        axis: j.axis.xyz.0,
+                    });
+                }
+                Ok(a / n)
+            };
+            let kind = match j.joint_type {
+                urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
+                    JointKind::Revolute { axis: axis()? }
+                }
+                urdf_rs::JointType::Prismatic => JointKind::Prismatic { axis: axis()? },
+                urdf_rs::JointType::Fixed => JointKind::Fixed,
+                ref other => {
+                    return Err(ModelError::UnsupportedJoint {
+                        at: at(line),
+                        joint: j.name.clone(),
+                        kind: format!("{other:?}").to_lowercase(),
+                    })
+                }
+            };
+            let bounded = matches!(
+                j.joint_type,
+                urdf_rs::JointType::Revolute | urdf_rs::JointType::Prismatic
+            );
+            let has_limit = info.is_some_and(|i| i.has_limit);
+            if bounded && !has_limit {
+                return Err(ModelError::BadJoint {
+                    at: at(line),
+                    joint: j.name.clone(),
+                    message: format!("a {} joint needs a <limit> element", kind.name()),
+                });
+            }
+            let limits = if bounded {
+                let l = &j.limit;
+                if !(l.lower <= l.upper) || l.effort < 0.0 || l.velocity < 0.0 {
+                    return Err(ModelError::BadJoint {
+                        at: at(line),
+                        joint: j.name.clone(),
+                        message: format!(
+                            "bad <limit>: lower {} upper {} effort {} velocity {}",
+                            l.lower, l.upper, l.effort, l.velocity
+                        ),
+                    });
+                }
+                JointLimits {
+                    lower: l.lower,
+                    upper: l.upper,
+                    velocity: if has_limit { l.velocity } else { f64::INFINITY },
+                    effort: if has_limit { l.effort } else { f64::INFINITY },
+                }
+            } else {
+                JointLimits {
+                    lower: f64::NEG_INFINITY,
+                    upper: f64::INFINITY,
+                    velocity: if has_limit {
+                        j.limit.velocity
+                    } else {
+                        f64::INFINITY
+                    },
+                    effort: if has_limit { j.limit.effort } else { f64::INFINITY },
+                }
+            };
+            let idx = joints.len();
+            if let Some(first) = parent_joint[child] {
+                let first: &JointDesc = &joints[first];
+                return Err(ModelError::TwoParents {
+                    at: at(line),
+                    link: j.child.link.clone(),
+                    first: first.name.clone(),
+                    second: j.name.clone(),
+                });
+            }
+            parent_joint[child] = Some(idx);
+            children[parent].push(idx);
+            let (damping, friction) = j
+                .dynamics
+                .as_ref()
+                .map_or((0.0, 0.0), |d| (d.damping, d.friction));
+            joints.push(JointDesc {
+                name: j.name.clone(),
+                kind,
+                parent,
+                child,
+                origin: pose(&j.origin),
+                limits,
+                damping,
+                friction,
+                line,
+            });
+        }
+
+        let roots: Vec<usize> = (0..links.len()).filter(|&l| parent_joint[l].is_none()).collect();
+        let root = match roots.as_slice() {
+            [] => {
+                return Err(ModelError::Cycle {
+                    at: at(links.first().and_then(|l| l.line)),
+                    link: links.first().map_or(String::new(), |l| l.name.clone()),
+                })
+            }
+            [r] => *r,
+            many => {
+                return Err(ModelError::SeveralRoots {
+                    at: at(None),
+                    roots: many
+                        .iter()
+                        .map(|&r| format!("`{}`", links[r].name))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                })
+            }
+        };
+
+        // Every link must be reached from the root; a link that is not sits on a cycle
+        // (each link has at most one parent, so an unreachable one loops back on itself).
+        let mut reached = vec![false; links.len()];
+        let mut stack = vec![root];
+        while let Some(l) = stack.pop() {
+            reached[l] = true;
+            stack.extend(children[l].iter().map(|&j| joints[j].child));
+        }
+        if let Some(l) = (0..links.len()).find(|&l| !reached[l]) {
+            return Err(ModelError::Cycle {
+                at: at(links[l].line),
+                link: links[l].name.clone(),
+            });
+        }
+
+        for s in &sensors {
+            let known = if s.parent_is_joint {
+                joints.iter().any(|j| j.name == s.parent)
+            } else {
+                link_index.contains_key(&s.parent)
+            };
+            if !known {
+                return Err(ModelError::Urdf {
+                    at: at(None),
+                    message: format!(
+                        "sensor `{}` is attached to `{}`, which the model does not have",
+                        s.name, s.parent
+                    ),
+                });
+            }
+        }
+
+        Ok(UrdfTree {
+            source,
+            robot_name: robot.name,
+            links,
+            joints,
+            sensors,
+            root,
+            children,
+            parent_joint,
+        })
+    }
+
+    pub fn link_index(&self, name: &str) -> Option<usize> {
+        self.links.iter().position(|l| l.name == name)
+    }
+
+    pub fn joint_index(&self, name: &str) -> Option<usize> {
+        self.joints.iter().position(|j| j.name == name)
+    }
+
+    pub(crate) fn location(&self, line: Option<u32>) -> SourceLocation {
+        SourceLocation {
+            source: self.source.clone(),
+            line,
+        }
+    }
+}
+
+fn pose(p: &urdf_rs::Pose) -> Placement {
+    Placement::from_xyz_rpy(p.xyz.0, p.rpy.0)
+}
+
+fn link_inertia(i: &urdf_rs::Inertial) -> Result<Inertia, String> {
+    let m = i.mass.value;
+    let t = &i.inertia;
+    let vals = [m, t.ixx, t.ixy, t.ixz, t.iyy, t.iyz, t.izz];
+    if vals.iter().any(|v| !v.is_finite()) {
+        return Err("non-finite mass or inertia".into());
+    }
+    if m < 0.0 {
+        return Err(format!("negative mass {m}"));
+    }
+    let rot = Mat3::new(t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz);
+    if m == 0.0 {
+        if rot.norm() > 0.0 {
+            return Err("zero mass but a non-zero rotational inertia".into());
+        }
+        return Ok(Inertia::ZERO);
+    }
+    // A physical inertia is positive semi-definite and its principal moments satisfy the
+    // triangle inequality; we require strict positive definiteness (a small tolerance
+    // admits CAD exports that round to the last digit).
+    let eig = rot.symmetric_eigen().eigenvalues;
+    let min = eig.min();
+    if min <= 0.0 {
+        return Err(format!(
+            "rotational inertia is not positive definite (principal moments {:.3e}, {:.3e}, {:.3e})",
+            eig[0], eig[1], eig[2]
+        ));
+    }
+    let (a, b, c) = (eig[0], eig[1], eig[2]);
+    let tol = 1e-9 * (a + b + c);
+    if a + b < c - tol || a + c < b - tol || b + c < a - tol {
+        return Err(format!(
+            "principal moments {a:.3e}, {b:.3e}, {c:.3e} violate the triangle inequality"
+        ));
+    }
+    let frame = pose(&i.origin);
+    let com = frame.translation;
+    let at_com = frame.rotation * rot * frame.rotation.transpose();
+    Ok(Inertia::from_com(m, com, at_com))
+}
+
+fn parse_sensor(
+    el: &roxmltree::Node,
+    line: u32,
+    at: &dyn Fn(Option<u32>) -> SourceLocation,
+) -> Result<SensorDesc, ModelError> {
+    let name = el.attribute("name").unwrap_or("").to_string();
+    let kind = match el.attribute("type").unwrap_or("") {
+        "force_torque" => SensorKind::ForceTorque,
+        "accelerometer" => SensorKind::Accelerometer,
+        "gyroscope" => SensorKind::Gyroscope,
+        "imu" => SensorKind::Imu,
+        other => SensorKind::Other(other.to_string()),
+    };
+    let parent_el = el
+        .children()
+        .find(|c| c.has_tag_name("parent"))
+        .ok_or_else(|| ModelError::Urdf {
+            at: at(Some(line)),
+            message: format!("sensor `{name}` has no <parent>"),
+        })?;
+    let (parent, parent_is_joint) = match (parent_el.attribute("joint"), parent_el.attribute("link")) {
+        (Some(j), _) => (j.to_string(), true),
+        (None, Some(l)) => (l.to_string(), false),
+        _ => {
+            return Err(ModelError::Urdf {
+                at: at(Some(line)),
+                message: format!("sensor `{name}`: <parent> names neither a joint nor a link"),
+            })
+        }
+    };
+    let mut origin = Placement::IDENTITY;
+    if let Some(o) = el.children().find(|c| c.has_tag_name("origin")) {
+        let read = |attr: &str| -> Result<[f64; 3], ModelError> {
+            let Some(s) = o.attribute(attr) else {
+                return Ok([0.0; 3]);
+            };
+            let v: Vec<f64> = s.split_whitespace().filter_map(|t| t.parse().ok()).collect();
+            <[f64; 3]>::try_from(v).map_err(|_| ModelError::Urdf {
+                at: at(Some(line)),
+                message: format!("sensor `{name}`: bad <origin {attr}=\"{s}\">"),
+            })
+        };
+        origin = Placement::from_xyz_rpy(read("xyz")?, read("rpy")?);
+    }
+    Ok(SensorDesc {
+        name,
+        kind,
+        parent,
+        parent_is_joint,
+        origin,
+    })
+}
