@@ -35,7 +35,9 @@ pub fn ccrba(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) {
     }
     let mut h = Vec6::zeros();
     for (k, vk) in v.iter().enumerate() {
-        h += data.ag.column(k) * *vk;
+        for r in 0..6 {
+            h[r] += data.ag[(r, k)] * vk;
+        }
     }
     data.hg = h;
     data.vcom = Vec6::from(h).fixed_rows::<3>(0) / model.total_mass;

@@ -124,6 +124,9 @@ pub struct UrdfTree {
     pub children: Vec<Vec<usize>>,
     /// For every link but the root, the joint whose child it is.
     pub parent_joint: Vec<Option<usize>>,
+    /// Problems that do not stop the model from loading (non-physical inertias), with
+    /// their file and line.
+    pub warnings: Vec<String>,
 }
 
 struct ElementInfo {
@@ -218,12 +221,36 @@ impl UrdfTree {
             }
         }
 
-        let robot = urdf_rs::read_from_string(text).map_err(|e| ModelError::Urdf {
+        // urdf-rs sees the text without the elements wbc ignores: some official iCub models
+        // have `<texture/>` without a filename in their visuals, which urdf-rs rejects.
+        let mut cut: Vec<std::ops::Range<usize>> = doc
+            .descendants()
+            .filter(|n| {
+                n.has_tag_name("visual")
+                    || (n.parent() == Some(robot_el)
+                        && (n.has_tag_name("gazebo")
+                            || n.has_tag_name("transmission")
+                            || n.has_tag_name("sensor")))
+            })
+            .map(|n| n.range())
+            .collect();
+        cut.sort_by_key(|r| r.start);
+        let mut stripped = String::with_capacity(text.len());
+        let mut pos = 0;
+        for r in cut {
+            if r.start >= pos {
+                stripped.push_str(&text[pos..r.start]);
+                pos = r.end;
+            }
+        }
+        stripped.push_str(&text[pos..]);
+        let robot = urdf_rs::read_from_string(&stripped).map_err(|e| ModelError::Urdf {
             at: at(None),
             message: e.to_string(),
         })?;
 
         let mut links = Vec::with_capacity(robot.links.len());
+        let mut warnings = Vec::new();
         let mut link_index: HashMap<String, usize> = HashMap::new();
         for l in &robot.links {
             let info = link_info.get(&l.name);
@@ -237,7 +264,11 @@ impl UrdfTree {
                 if !info.is_some_and(|i| i.has_mass) {
                     return Err(bad("<inertial> without <mass>".into()));
                 }
-                link_inertia(&l.inertial).map_err(bad)?
+                let (inertia, warning) = link_inertia(&l.inertial).map_err(bad)?;
+                if let Some(w) = warning {
+                    warnings.push(format!("{}: link `{}`: {w}", at(line), l.name));
+                }
+                inertia
             } else {
                 Inertia::ZERO
             };
@@ -323,7 +354,12 @@ impl UrdfTree {
             }
             let limits = if bounded {
                 let l = &j.limit;
-                if !(l.lower <= l.upper) || l.effort < 0.0 || l.velocity < 0.0 {
+                if l.lower.is_nan()
+                    || l.upper.is_nan()
+                    || l.lower > l.upper
+                    || l.effort < 0.0
+                    || l.velocity < 0.0
+                {
                     return Err(ModelError::BadJoint {
                         at: at(line),
                         joint: j.name.clone(),
@@ -442,6 +478,7 @@ impl UrdfTree {
             root,
             children,
             parent_joint,
+            warnings,
         })
     }
 
@@ -465,7 +502,7 @@ fn pose(p: &urdf_rs::Pose) -> Placement {
     Placement::from_xyz_rpy(p.xyz.0, p.rpy.0)
 }
 
-fn link_inertia(i: &urdf_rs::Inertial) -> Result<Inertia, String> {
+fn link_inertia(i: &urdf_rs::Inertial) -> Result<(Inertia, Option<String>), String> {
     let m = i.mass.value;
     let t = &i.inertia;
     let vals = [m, t.ixx, t.ixy, t.ixz, t.iyy, t.iyz, t.izz];
@@ -476,34 +513,28 @@ fn link_inertia(i: &urdf_rs::Inertial) -> Result<Inertia, String> {
         return Err(format!("negative mass {m}"));
     }
     let rot = Mat3::new(t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz);
-    if m == 0.0 {
-        if rot.norm() > 0.0 {
-            return Err("zero mass but a non-zero rotational inertia".into());
-        }
-        return Ok(Inertia::ZERO);
-    }
+    // Zero mass with a rotational inertia is kept as it is (the limit of a dumbbell):
+    // official iCub models have such links (iCubGenova03's torso_1) and Pinocchio keeps them.
     // A physical inertia is positive semi-definite and its principal moments satisfy the
-    // triangle inequality; we require strict positive definiteness (a small tolerance
-    // admits CAD exports that round to the last digit).
+    // triangle inequality. A point mass (all moments zero) is accepted: official iCub
+    // models have one (iCubGenova03's head). Negative moments, beyond rounding, are not.
     let eig = rot.symmetric_eigen().eigenvalues;
-    let min = eig.min();
-    if min <= 0.0 {
-        return Err(format!(
-            "rotational inertia is not positive definite (principal moments {:.3e}, {:.3e}, {:.3e})",
-            eig[0], eig[1], eig[2]
-        ));
-    }
     let (a, b, c) = (eig[0], eig[1], eig[2]);
-    let tol = 1e-9 * (a + b + c);
-    if a + b < c - tol || a + c < b - tol || b + c < a - tol {
+    let tol = 1e-12 + 1e-9 * (a.abs() + b.abs() + c.abs());
+    if eig.min() < -tol {
         return Err(format!(
-            "principal moments {a:.3e}, {b:.3e}, {c:.3e} violate the triangle inequality"
+            "rotational inertia is not positive semi-definite (principal moments {a:.3e}, {b:.3e}, {c:.3e})"
         ));
     }
+    // Official models violate the triangle inequality (iCubNancy01's ankles) and Pinocchio
+    // loads them: report it as a warning, not an error.
+    let warning = (a + b < c - tol || a + c < b - tol || b + c < a - tol).then(|| {
+        format!("principal moments {a:.3e}, {b:.3e}, {c:.3e} violate the triangle inequality (not a physical body)")
+    });
     let frame = pose(&i.origin);
     let com = frame.translation;
     let at_com = frame.rotation * rot * frame.rotation.transpose();
-    Ok(Inertia::from_com(m, com, at_com))
+    Ok((Inertia::from_com(m, com, at_com), warning))
 }
 
 fn parse_sensor(

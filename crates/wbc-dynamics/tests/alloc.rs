@@ -1,0 +1,138 @@
+//! Nothing allocates after `Data::new`: every algorithm runs under a counting allocator.
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use nalgebra::DMatrix;
+use wbc_dynamics::*;
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn count<F: FnMut()>(mut f: F) -> usize {
+    let before = ALLOCS.load(Ordering::SeqCst);
+    f();
+    ALLOCS.load(Ordering::SeqCst) - before
+}
+
+// One test function only: the counter is global and test threads would disturb it.
+#[test]
+fn no_algorithm_allocates_after_data_new() {
+    for model in [common::icub(), common::icub_reduced()] {
+        let mut data = Data::new(&model);
+        let (q, v, a) = common::random_state(&model, &mut common::rng(11));
+        let tau = vec![0.1; model.njoints()];
+        let ext = vec![0.0; model.nv()];
+        let mut jac = DMatrix::zeros(6, model.nv());
+        let sole = model.frame_id("l_sole").unwrap();
+        let mut q_out = vec![0.0; model.nq()];
+        let mut checks: Vec<(&str, usize)> = Vec::new();
+        checks.push((
+            "forward_kinematics",
+            count(|| forward_kinematics(&model, &mut data, &q)),
+        ));
+        checks.push((
+            "forward_kinematics_velocity",
+            count(|| forward_kinematics_velocity(&model, &mut data, &q, &v)),
+        ));
+        checks.push((
+            "update_frame_placement",
+            count(|| {
+                std::hint::black_box(update_frame_placement(&model, &mut data, sole));
+            }),
+        ));
+        checks.push((
+            "frame_jacobian",
+            count(|| frame_jacobian(&model, &data, sole, &mut jac)),
+        ));
+        checks.push((
+            "frame_velocity",
+            count(|| {
+                std::hint::black_box(frame_velocity(&model, &data, sole));
+            }),
+        ));
+        checks.push((
+            "frame_classical_acceleration_bias",
+            count(|| {
+                std::hint::black_box(frame_classical_acceleration_bias(&model, &data, sole));
+            }),
+        ));
+        checks.push((
+            "center_of_mass",
+            count(|| {
+                std::hint::black_box(center_of_mass(&model, &mut data));
+            }),
+        ));
+        checks.push((
+            "com_velocity",
+            count(|| {
+                std::hint::black_box(com_velocity(&model, &mut data));
+            }),
+        ));
+        checks.push(("com_jacobian", count(|| com_jacobian(&model, &mut data))));
+        checks.push(("crba", count(|| crba(&model, &mut data, &q))));
+        checks.push((
+            "rnea",
+            count(|| {
+                std::hint::black_box(rnea(&model, &mut data, &q, &v, &a));
+            }),
+        ));
+        checks.push((
+            "nonlinear_effects",
+            count(|| {
+                std::hint::black_box(nonlinear_effects(&model, &mut data, &q, &v));
+            }),
+        ));
+        checks.push((
+            "generalized_gravity",
+            count(|| {
+                std::hint::black_box(generalized_gravity(&model, &mut data, &q));
+            }),
+        ));
+        checks.push(("ccrba", count(|| ccrba(&model, &mut data, &q, &v))));
+        checks.push((
+            "centroidal_momentum_bias",
+            count(|| {
+                std::hint::black_box(centroidal_momentum_bias(&model, &mut data));
+            }),
+        ));
+        checks.push((
+            "forward_dynamics",
+            count(|| {
+                std::hint::black_box(forward_dynamics(&model, &mut data, &q, &v, &tau, Some(&ext)).unwrap());
+            }),
+        ));
+        checks.push((
+            "integrate",
+            count(|| configuration::integrate(&model, &q, &v, 1e-3, &mut q_out)),
+        ));
+        let offenders: Vec<_> = checks.iter().filter(|(_, n)| *n > 0).collect();
+        assert!(offenders.is_empty(), "allocating algorithms: {offenders:?}");
+        // The counter does count: a deliberate allocation is seen.
+        assert_eq!(
+            count(|| {
+                std::hint::black_box(vec![1u8; 16]);
+            }),
+            1
+        );
+    }
+}

@@ -1,0 +1,270 @@
+//! Properties of the algorithms that hold whatever the reference: symmetry and positive
+//! definiteness, consistency between algorithms, and derivatives against finite differences.
+
+mod common;
+
+use nalgebra::{DMatrix, DVector};
+use wbc_dynamics::cholesky::{cholesky_in_place, cholesky_solve_in_place};
+use wbc_dynamics::configuration::*;
+use wbc_dynamics::spatial::{Force, Vec3};
+use wbc_dynamics::*;
+
+fn models() -> Vec<Model> {
+    vec![common::icub(), common::icub_reduced()]
+}
+
+#[test]
+fn mass_matrix_is_symmetric_positive_definite() {
+    for model in models() {
+        let mut data = Data::new(&model);
+        let mut rng = common::rng(1);
+        for _ in 0..20 {
+            let (q, _, _) = common::random_state(&model, &mut rng);
+            crba(&model, &mut data, &q);
+            let m = data.mass_matrix.clone();
+            assert!((&m - m.transpose()).norm() <= 1e-14 * m.norm());
+            let eig = m.clone().symmetric_eigen().eigenvalues;
+            assert!(eig.min() > 0.0, "smallest eigenvalue {}", eig.min());
+            let mut l = m.clone();
+            cholesky_in_place(&mut l).expect("positive definite");
+            let lower = l.lower_triangle();
+            assert!((&lower * lower.transpose() - &m).norm() <= 1e-12 * m.norm());
+        }
+    }
+}
+
+#[test]
+fn rnea_is_mass_matrix_times_acceleration_plus_bias() {
+    for model in models() {
+        let mut data = Data::new(&model);
+        let mut rng = common::rng(2);
+        for _ in 0..20 {
+            let (q, v, a) = common::random_state(&model, &mut rng);
+            crba(&model, &mut data, &q);
+            nonlinear_effects(&model, &mut data, &q, &v);
+            let expect = &data.mass_matrix * DVector::from_column_slice(&a) + &data.nle;
+            let tau = rnea(&model, &mut data, &q, &v, &a).clone();
+            assert!((&tau - &expect).norm() <= 1e-11 * expect.norm());
+            // h(q, 0) is gravity alone.
+            let zero = vec![0.0; model.nv()];
+            let h0 = nonlinear_effects(&model, &mut data, &q, &zero).clone();
+            let g = generalized_gravity(&model, &mut data, &q).clone();
+            assert!((&h0 - &g).norm() <= 1e-12 * g.norm());
+        }
+    }
+}
+
+#[test]
+fn forward_dynamics_inverts_inverse_dynamics() {
+    for model in models() {
+        let mut data = Data::new(&model);
+        let mut rng = common::rng(3);
+        for _ in 0..20 {
+            let (q, v, a) = common::random_state(&model, &mut rng);
+            let tau = rnea(&model, &mut data, &q, &v, &a).clone();
+            // The base is unactuated: its generalised force enters as an external force.
+            let mut ext = vec![0.0; model.nv()];
+            ext[..6].copy_from_slice(&tau.as_slice()[..6]);
+            let ddq = forward_dynamics(&model, &mut data, &q, &v, &tau.as_slice()[6..], Some(&ext)).unwrap();
+            let a = DVector::from_column_slice(&a);
+            assert!(
+                (ddq - &a).norm() <= 1e-9 * a.norm(),
+                "error {}",
+                (ddq - &a).norm()
+            );
+        }
+    }
+}
+
+fn frame_position(model: &Model, data: &mut Data, q: &[f64], f: FrameId) -> Vec3 {
+    forward_kinematics(model, data, q);
+    frame_placement(model, data, f).translation
+}
+
+fn displaced(model: &Model, q: &[f64], v: &[f64], eps: f64) -> Vec<f64> {
+    let mut out = vec![0.0; model.nq()];
+    integrate(model, q, v, eps, &mut out);
+    out
+}
+
+#[test]
+fn jacobians_match_finite_differences() {
+    let model = common::icub();
+    let mut data = Data::new(&model);
+    let mut rng = common::rng(4);
+    let eps = 1e-6;
+    let mut jac = DMatrix::zeros(6, model.nv());
+    for frame in ["l_sole", "r_sole", "l_foot_ft_sensor", "l_elbow", "head_imu_0"] {
+        let f = model.frame_id(frame).unwrap();
+        for _ in 0..5 {
+            let (q, v, _) = common::random_state(&model, &mut rng);
+            let qp = displaced(&model, &q, &v, eps);
+            let qm = displaced(&model, &q, &v, -eps);
+            let dp = (frame_position(&model, &mut data, &qp, f) - frame_position(&model, &mut data, &qm, f))
+                / (2.0 * eps);
+            forward_kinematics(&model, &mut data, &q);
+            frame_jacobian(&model, &data, f, &mut jac);
+            let jv = &jac * DVector::from_column_slice(&v);
+            let lin = Vec3::new(jv[0], jv[1], jv[2]);
+            assert!(
+                (lin - dp).norm() <= 1e-7 * dp.norm().max(1.0),
+                "{frame}: {} vs {}",
+                lin,
+                dp
+            );
+            // Angular part: R(q + εv) ≈ (I + ε[ω]) R(q).
+            let r = |q: &[f64], d: &mut Data| {
+                forward_kinematics(&model, d, q);
+                frame_placement(&model, d, f).rotation
+            };
+            let dr = (r(&qp, &mut data) - r(&qm, &mut data)) / (2.0 * eps) * r(&q, &mut data).transpose();
+            let w = Vec3::new(dr[(2, 1)], dr[(0, 2)], dr[(1, 0)]);
+            let ang = Vec3::new(jv[3], jv[4], jv[5]);
+            assert!(
+                (ang - w).norm() <= 1e-7 * w.norm().max(1.0),
+                "{frame}: {} vs {}",
+                ang,
+                w
+            );
+        }
+    }
+}
+
+#[test]
+fn classical_acceleration_bias_is_derivative_of_jacobian_times_velocity() {
+    let model = common::icub();
+    let mut data = Data::new(&model);
+    let mut rng = common::rng(5);
+    let eps = 1e-6;
+    let mut jac = DMatrix::zeros(6, model.nv());
+    let f = model.frame_id("r_sole").unwrap();
+    for _ in 0..5 {
+        let (q, v, _) = common::random_state(&model, &mut rng);
+        let vv = DVector::from_column_slice(&v);
+        let mut jv_at = |q: &[f64]| {
+            forward_kinematics(&model, &mut data, q);
+            frame_jacobian(&model, &data, f, &mut jac);
+            &jac * &vv
+        };
+        let fd =
+            (jv_at(&displaced(&model, &q, &v, eps)) - jv_at(&displaced(&model, &q, &v, -eps))) / (2.0 * eps);
+        forward_kinematics_velocity(&model, &mut data, &q, &v);
+        let jdv = frame_classical_acceleration_bias(&model, &data, f).to_vec6();
+        let fd6 = fd.fixed_rows::<6>(0).into_owned();
+        assert!((jdv - fd6).norm() <= 1e-6 * fd6.norm().max(1.0), "{jdv} vs {fd6}");
+    }
+}
+
+#[test]
+fn centroidal_momentum_is_the_sum_of_body_momenta_and_its_rate_matches_finite_differences() {
+    for model in models() {
+        let mut data = Data::new(&model);
+        let mut rng = common::rng(6);
+        let eps = 1e-6;
+        for _ in 0..5 {
+            let (q, v, _) = common::random_state(&model, &mut rng);
+            ccrba(&model, &mut data, &q, &v);
+            let hg = data.hg;
+            // Body by body: Σ I_i v_i about the world origin, then moved to the CoM.
+            let mut h = Force::ZERO;
+            for b in 0..model.nbodies() {
+                h = h.add(&data.oinertia[b].mul_motion(&data.ov[b]));
+            }
+            let h = h.about_point(&data.com).to_vec6();
+            assert!((h - hg).norm() <= 1e-12 * hg.norm().max(1.0));
+            // Linear momentum is m ċ, and ċ is J_com ν.
+            com_jacobian(&model, &mut data);
+            let vcom = &data.jcom * DVector::from_column_slice(&v);
+            for k in 0..3 {
+                assert!((hg[k] - model.total_mass() * vcom[k]).abs() <= 1e-12 * hg.norm().max(1.0));
+            }
+            let dh = centroidal_momentum_bias(&model, &mut data);
+            ccrba(&model, &mut data, &displaced(&model, &q, &v, eps), &v);
+            let hp = data.hg;
+            ccrba(&model, &mut data, &displaced(&model, &q, &v, -eps), &v);
+            let hm = data.hg;
+            let fd = (hp - hm) / (2.0 * eps);
+            assert!((dh - fd).norm() <= 1e-6 * fd.norm().max(1.0), "{dh} vs {fd}");
+        }
+    }
+}
+
+#[test]
+fn velocity_conventions_round_trip_and_preserve_kinetic_energy() {
+    let model = common::icub();
+    let mut data = Data::new(&model);
+    let mut rng = common::rng(7);
+    let mut jac = DMatrix::zeros(6, model.nv());
+    let f = model.frame_id("l_sole").unwrap();
+    for _ in 0..10 {
+        let (q, v, _) = common::random_state(&model, &mut rng);
+        let mut vm = v.clone();
+        base_velocity_body_to_mixed(&q, &mut vm);
+        // The mixed linear velocity is the world velocity of the base origin: ṗ.
+        let p = |q: &[f64]| Vec3::new(q[0], q[1], q[2]);
+        let eps = 1e-6;
+        let dp = (p(&displaced(&model, &q, &v, eps)) - p(&displaced(&model, &q, &v, -eps))) / (2.0 * eps);
+        assert!((Vec3::new(vm[0], vm[1], vm[2]) - dp).norm() < 1e-8);
+        let mut back = vm.clone();
+        base_velocity_mixed_to_body(&q, &mut back);
+        assert!(back.iter().zip(&v).all(|(a, b)| (a - b).abs() < 1e-14));
+        crba(&model, &mut data, &q);
+        let mb = data.mass_matrix.clone();
+        let mut mm = mb.clone();
+        mass_matrix_body_to_mixed(&q, &mut mm);
+        let (vb, vmix) = (DVector::from_column_slice(&v), DVector::from_column_slice(&vm));
+        let eb = vb.dot(&(&mb * &vb));
+        let em = vmix.dot(&(&mm * &vmix));
+        assert!((eb - em).abs() <= 1e-12 * eb);
+        // A frame velocity does not depend on the convention.
+        frame_jacobian(&model, &data, f, &mut jac);
+        let tb = &jac * &vb;
+        jacobian_body_to_mixed(&q, &mut jac);
+        let tm = &jac * &vmix;
+        assert!((tb - tm).norm() <= 1e-12 * jac.norm());
+    }
+}
+
+#[test]
+fn cholesky_solves() {
+    let mut rng = common::rng(8);
+    use rand::Rng;
+    let n = 12;
+    let a = DMatrix::from_fn(n, n, |_, _| rng.random_range(-1.0..1.0));
+    let spd = &a * a.transpose() + DMatrix::identity(n, n);
+    let b = DVector::from_fn(n, |_, _| rng.random_range(-1.0..1.0));
+    let mut l = spd.clone();
+    cholesky_in_place(&mut l).unwrap();
+    let mut x = b.clone();
+    cholesky_solve_in_place(&l, &mut x);
+    assert!((&spd * &x - &b).norm() < 1e-12);
+    let mut neg = -spd;
+    assert!(cholesky_in_place(&mut neg).is_err());
+}
+
+#[test]
+fn reduced_model_keeps_mass_and_locks_joints() {
+    let full = common::icub();
+    let red = common::icub_reduced();
+    assert_eq!(red.njoints(), 23);
+    assert_eq!(red.locked_joints().len(), 9);
+    assert!((full.total_mass() - red.total_mass()).abs() < 1e-12);
+    // Same CoM when the full model's locked joints sit where the reduced model locked them.
+    let mut rng = common::rng(9);
+    let (qr, _, _) = common::random_state(&red, &mut rng);
+    let mut qf = full.neutral();
+    qf[..7].copy_from_slice(&qr[..7]);
+    for (i, n) in red.joint_names().iter().enumerate() {
+        qf[7 + full.joint_index(n).unwrap()] = qr[7 + i];
+    }
+    let (mut df, mut dr) = (Data::new(&full), Data::new(&red));
+    forward_kinematics(&full, &mut df, &qf);
+    forward_kinematics(&red, &mut dr, &qr);
+    let (cf, cr) = (center_of_mass(&full, &mut df), center_of_mass(&red, &mut dr));
+    assert!((cf - cr).norm() < 1e-12);
+    for frame in ["l_sole", "r_sole", "head_imu_0", "l_hand"] {
+        let (a, b) = (full.frame_id(frame).unwrap(), red.frame_id(frame).unwrap());
+        let (xa, xb) = (frame_placement(&full, &df, a), frame_placement(&red, &dr, b));
+        assert!((xa.translation - xb.translation).norm() < 1e-12, "{frame}");
+    }
+}
