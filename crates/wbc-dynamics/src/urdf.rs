@@ -490,6 +490,33 @@ impl UrdfTree {
         self.joints.iter().position(|j| j.name == name)
     }
 
+    /// Inertia of everything on the child side of the fixed joint `joint`, in that joint's
+    /// child-link frame: what a force/torque sensor mounted on the joint carries. Errors if
+    /// `joint` is not a fixed joint or a moving joint lies below it (the carried inertia
+    /// would then depend on the configuration).
+    pub fn rigid_inertia_below(&self, joint: &str) -> Result<Inertia, ModelError> {
+        let j = self.joint_index(joint).ok_or_else(|| ModelError::UnknownJoint(joint.to_string()))?;
+        if !self.joints[j].kind.is_fixed() {
+            return Err(ModelError::Invalid(format!("`{joint}` is not a fixed joint")));
+        }
+        let mut total = Inertia::ZERO;
+        let mut stack = vec![(self.joints[j].child, Placement::IDENTITY)];
+        while let Some((link, x)) = stack.pop() {
+            total.add_assign(&x.act_inertia(&self.links[link].inertia));
+            for &k in &self.children[link] {
+                let jd = &self.joints[k];
+                if !jd.kind.is_fixed() {
+                    return Err(ModelError::Invalid(format!(
+                        "joint `{}` moves below `{joint}`: the inertia it carries is not rigid",
+                        jd.name
+                    )));
+                }
+                stack.push((jd.child, x.compose(&jd.origin)));
+            }
+        }
+        Ok(total)
+    }
+
     pub(crate) fn location(&self, line: Option<u32>) -> SourceLocation {
         SourceLocation {
             source: self.source.clone(),
