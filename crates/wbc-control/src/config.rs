@@ -1,0 +1,173 @@
+//! Parameters of the control law, with their units. Deserialised from the `[control]`
+//! part of `config/controller.toml`; every field has the default of the design page.
+
+use serde::Deserialize;
+
+/// Gains of the momentum, CoM and posture tasks.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Gains {
+    /// CoM stiffness `K_p^com`, N/m, per world axis (the stiffness per unit mass is this / m).
+    pub com_stiffness: [f64; 3],
+    /// Linear momentum damping `K_d^h` (linear rows), s⁻¹.
+    pub linear_momentum_damping: [f64; 3],
+    /// Angular momentum damping `K_d^h` (angular rows), s⁻¹.
+    pub angular_momentum_damping: [f64; 3],
+    /// Integral gain on the angular momentum `K_i^ang`, s⁻²: restores the orientation the
+    /// angular momentum integrates to (without it three closed-loop poles sit at zero).
+    pub angular_momentum_integral: [f64; 3],
+    /// Posture stiffness `K_p^q`, s⁻² (acceleration level: the same for every joint).
+    pub posture_stiffness: f64,
+    /// Posture damping `K_d^q`, s⁻¹.
+    pub posture_damping: f64,
+}
+
+impl Default for Gains {
+    fn default() -> Self {
+        Self {
+            com_stiffness: [400.0; 3],
+            linear_momentum_damping: [6.0; 3],
+            angular_momentum_damping: [4.0; 3],
+            angular_momentum_integral: [4.0; 3],
+            posture_stiffness: 50.0,
+            posture_damping: 14.0,
+        }
+    }
+}
+
+/// How the desired wrenches are shared between the feet.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Distribution {
+    /// Weight `w` of the sole moments relative to the forces in the weighted minimum norm
+    /// (m²·… per N·m: moments cost `w` times more than forces). Large values keep each
+    /// centre of pressure near the middle of its sole and shift weight instead.
+    pub moment_weight: f64,
+    /// A foot whose desired normal force falls below this (N) is a fault.
+    pub min_normal_force: f64,
+    /// Support rectangle around each sole frame origin, m: x forward, y left.
+    pub sole_x: [f64; 2],
+    pub sole_y: [f64; 2],
+}
+
+impl Default for Distribution {
+    fn default() -> Self {
+        Self {
+            moment_weight: 2500.0,
+            min_normal_force: 5.0,
+            sole_x: [-0.07, 0.12],
+            sole_y: [-0.045, 0.045],
+        }
+    }
+}
+
+/// Regularisation of the pseudoinverses.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Regularisation {
+    /// Damping of `Λ† = Λᵀ(ΛΛᵀ + ε tr(ΛΛᵀ)/c · I)⁻¹`, relative to the mean eigenvalue.
+    /// 0 (the default) is the exact pseudoinverse: `Λ` has full row rank whenever both feet
+    /// are down and no leg is stretched to a singularity, and the force task must be met
+    /// exactly (on the iCub standing, cond(Λ) ≈ 700, so even 1e-12 shifts `f` by 1e-7).
+    pub force_task: f64,
+    /// Rank tolerance of `ΛΛᵀ`: its Cholesky pivots `dᵢ` must satisfy
+    /// `min dᵢ ≥ tol · max dᵢ`, otherwise the tick is a fault (a leg is singular).
+    pub force_task_rank_tolerance: f64,
+    /// Damping of the posture pseudoinverse `B†`, relative likewise; `B` is rank deficient
+    /// by construction (its rank is n − c), so this one does real work.
+    pub posture_task: f64,
+}
+
+impl Default for Regularisation {
+    fn default() -> Self {
+        Self {
+            force_task: 0.0,
+            force_task_rank_tolerance: 1e-12,
+            posture_task: 1e-10,
+        }
+    }
+}
+
+/// The CoM reference.
+#[derive(Debug, Clone, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields, tag = "kind", rename_all = "snake_case")]
+pub enum ComReference {
+    /// Hold the CoM where it was at start.
+    #[default]
+    Hold,
+    /// `x_d(t) = x₀ + A r(t) sin(2π f t) e`, with the amplitude ramped in by a quintic
+    /// `r(t)` over `ramp_s` so that the reference starts with zero velocity and acceleration.
+    Sinusoid {
+        /// Amplitude, m.
+        amplitude: f64,
+        /// Frequency, Hz.
+        frequency: f64,
+        /// World axis, unit vector (the seed's experiment: `[0, 1, 0]`, left–right).
+        axis: [f64; 3],
+        /// Ramp-in duration, s.
+        #[serde(default = "default_ramp")]
+        ramp_s: f64,
+        /// Delay before the motion starts, s.
+        #[serde(default)]
+        start_s: f64,
+    },
+}
+
+fn default_ramp() -> f64 {
+    1.5
+}
+
+
+/// Which sole the world frame is attached to by leg odometry.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Support {
+    #[default]
+    Left,
+    Right,
+}
+
+/// Everything the law needs besides the model.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControlConfig {
+    pub left_sole: String,
+    pub right_sole: String,
+    /// Fixed joints carrying the foot F/T sensors (their frames are the sensor frames).
+    pub left_foot_ft: String,
+    pub right_foot_ft: String,
+    pub support: Support,
+    pub gains: Gains,
+    pub distribution: Distribution,
+    pub regularisation: Regularisation,
+    pub com_reference: ComReference,
+    /// Torque limits, N·m, by joint name; joints not named use the model's effort limit.
+    pub torque_limits: std::collections::BTreeMap<String, f64>,
+    /// Limit applied to every joint whose model effort limit is a placeholder (≥ 1000 N·m,
+    /// as the iCub URDFs have for the torso and arms) and that `torque_limits` does not name.
+    pub default_torque_limit: f64,
+    /// Torque rate limit, N·m/s.
+    pub torque_rate_limit: f64,
+    /// Time to blend from the robot's own torques into the controller's, s.
+    pub blend_s: f64,
+}
+
+impl Default for ControlConfig {
+    fn default() -> Self {
+        Self {
+            left_sole: "l_sole".into(),
+            right_sole: "r_sole".into(),
+            left_foot_ft: "l_foot_ft_sensor".into(),
+            right_foot_ft: "r_foot_ft_sensor".into(),
+            support: Support::Left,
+            gains: Gains::default(),
+            distribution: Distribution::default(),
+            regularisation: Regularisation::default(),
+            com_reference: ComReference::Hold,
+            torque_limits: Default::default(),
+            default_torque_limit: 60.0,
+            torque_rate_limit: 300.0,
+            blend_s: 1.0,
+        }
+    }
+}

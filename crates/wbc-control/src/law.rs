@@ -1,0 +1,218 @@
+//! The steps of the balancing law, each a free function named after the paper's equation.
+//!
+//! Six-vectors are linear first: momentum `H = (m ẋ_com, L_com)`, wrenches `(force, moment)`.
+//! Contact wrenches are at the sole origin with world axes.
+
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+use wbc_dynamics::spatial::{skew, Placement};
+
+use crate::config::{ComReference, Distribution, Gains};
+
+/// CoM reference at time `t` (s since the controller started): position, velocity,
+/// acceleration.
+pub fn com_reference(reference: &ComReference, x0: &Vector3<f64>, t: f64) -> [Vector3<f64>; 3] {
+    match reference {
+        ComReference::Hold => [*x0, Vector3::zeros(), Vector3::zeros()],
+        ComReference::Sinusoid {
+            amplitude,
+            frequency,
+            axis,
+            ramp_s,
+            start_s,
+        } => {
+            let t = t - start_s;
+            if t <= 0.0 {
+                return [*x0, Vector3::zeros(), Vector3::zeros()];
+            }
+            let e = Vector3::from(*axis);
+            let w = 2.0 * std::f64::consts::PI * frequency;
+            let (s, c) = (w * t).sin_cos();
+            let (sig, dsig, ddsig) = (s, w * c, -w * w * s);
+            // Quintic ramp 10τ³ − 15τ⁴ + 6τ⁵: zero slope and curvature at both ends.
+            let (r, dr, ddr) = if *ramp_s > 0.0 && t < *ramp_s {
+                let tau = t / ramp_s;
+                (
+                    tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau),
+                    30.0 * tau * tau * (1.0 - tau) * (1.0 - tau) / ramp_s,
+                    60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (ramp_s * ramp_s),
+                )
+            } else {
+                (1.0, 0.0, 0.0)
+            };
+            let x = amplitude * r * sig;
+            let dx = amplitude * (dr * sig + r * dsig);
+            let ddx = amplitude * (ddr * sig + 2.0 * dr * dsig + r * ddsig);
+            [x0 + e * x, e * dx, e * ddx]
+        }
+    }
+}
+
+/// Equation (3): the desired rate of change of the centroidal momentum,
+/// `Ḣ* = [m ẍ_d; 0] − K_d (H − H_d) − [K_p (x − x_d); K_i ∫L dt]`.
+pub fn momentum_rate_reference(
+    gains: &Gains,
+    mass: f64,
+    com: &Vector3<f64>,
+    momentum: &Vector6<f64>,
+    angular_momentum_integral: &Vector3<f64>,
+    com_ref: &[Vector3<f64>; 3],
+) -> Vector6<f64> {
+    let [xd, dxd, ddxd] = com_ref;
+    let mut out = Vector6::zeros();
+    for k in 0..3 {
+        let lin_err = momentum[k] - mass * dxd[k];
+        out[k] = mass * ddxd[k]
+            - gains.linear_momentum_damping[k] * lin_err
+            - gains.com_stiffness[k] * (com[k] - xd[k]);
+        out[3 + k] = -gains.angular_momentum_damping[k] * momentum[3 + k]
+            - gains.angular_momentum_integral[k] * angular_momentum_integral[k];
+    }
+    out
+}
+
+/// Equation (4): `Ḣ = A f + f_g` with `A = [X_l X_r]`, `X_i = [I 0; S(p_i − x_com) I]`.
+/// Returns the two 6×6 blocks.
+pub fn wrench_map(p_left: &Vector3<f64>, p_right: &Vector3<f64>, com: &Vector3<f64>) -> [Matrix6<f64>; 2] {
+    let block = |p: &Vector3<f64>| {
+        let mut x = Matrix6::identity();
+        x.fixed_view_mut::<3, 3>(3, 0).copy_from(&skew(&(p - com)));
+        x
+    };
+    [block(p_left), block(p_right)]
+}
+
+/// Equation (6) with the weighted minimum norm: `f* = W⁻¹Aᵀ(AW⁻¹Aᵀ)⁻¹(Ḣ* − f_g)`,
+/// `W = diag(1, 1, 1, w, w, w)` per foot. `None` if `AW⁻¹Aᵀ` is singular (feet at the same
+/// place).
+pub fn distribute_wrenches(
+    a: &[Matrix6<f64>; 2],
+    moment_weight: f64,
+    momentum_rate: &Vector6<f64>,
+    gravity_wrench: &Vector6<f64>,
+) -> Option<[Vector6<f64>; 2]> {
+    let winv = Matrix6::from_diagonal(&Vector6::new(
+        1.0,
+        1.0,
+        1.0,
+        1.0 / moment_weight,
+        1.0 / moment_weight,
+        1.0 / moment_weight,
+    ));
+    let awa = a[0] * winv * a[0].transpose() + a[1] * winv * a[1].transpose();
+    let chol = awa.cholesky()?;
+    let y = chol.solve(&(momentum_rate - gravity_wrench));
+    Some([winv * a[0].transpose() * y, winv * a[1].transpose() * y])
+}
+
+/// Centre of pressure of a wrench at the sole origin in world axes, in sole coordinates,
+/// and the normal force. The CoP is meaningless (NaN-free but large) when the normal
+/// force is near zero; callers check the force first.
+pub fn center_of_pressure(wrench: &Vector6<f64>, sole: &Placement) -> (f64, [f64; 2]) {
+    let rt = sole.rotation.transpose();
+    let f = rt * wrench.fixed_rows::<3>(0);
+    let n = rt * wrench.fixed_rows::<3>(3);
+    let fz = f.z;
+    let d = if fz.abs() > 1e-9 { fz } else { 1e-9 };
+    (fz, [-n.y / d, n.x / d])
+}
+
+/// Which contact constraint a wrench breaks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ContactViolation {
+    /// The foot would have to pull, or push less than the configured floor (N).
+    NormalForce { foot: usize, force: f64 },
+    /// The centre of pressure leaves the support rectangle (m, sole frame).
+    CenterOfPressure { foot: usize, cop: [f64; 2] },
+}
+
+/// The check every tick: each foot pushes at least the floor and keeps its CoP inside the
+/// support rectangle.
+pub fn check_contact_wrenches(
+    wrenches: &[Vector6<f64>; 2],
+    soles: &[Placement; 2],
+    limits: &Distribution,
+) -> (Result<(), ContactViolation>, [f64; 4]) {
+    let mut cops = [0.0; 4];
+    let mut verdict = Ok(());
+    for foot in 0..2 {
+        let (fz, cop) = center_of_pressure(&wrenches[foot], &soles[foot]);
+        cops[2 * foot] = cop[0];
+        cops[2 * foot + 1] = cop[1];
+        if verdict.is_err() {
+            continue;
+        }
+        if fz.is_nan() || fz < limits.min_normal_force {
+            verdict = Err(ContactViolation::NormalForce { foot, force: fz });
+        } else if !(limits.sole_x[0]..=limits.sole_x[1]).contains(&cop[0])
+            || !(limits.sole_y[0]..=limits.sole_y[1]).contains(&cop[1])
+        {
+            verdict = Err(ContactViolation::CenterOfPressure { foot, cop });
+        }
+    }
+    (verdict, cops)
+}
+
+/// The contact wrench a foot receives from the ground, at the sole origin in world axes,
+/// from its F/T sensor's reading.
+///
+/// The sensor measures the wrench the foot (child side) exerts on the leg, in the sensor
+/// frame. The foot below the sensor is taken as static: ground wrench + its weight − the
+/// measured wrench = 0, so the ground wrench is the measurement minus the foot's weight.
+pub fn contact_wrench_from_ft(
+    measured: &[f64; 6],
+    sensor: &Placement,
+    sole: &Placement,
+    foot_mass: f64,
+    foot_com_world: &Vector3<f64>,
+    gravity: &Vector3<f64>,
+) -> Vector6<f64> {
+    let r = &sensor.rotation;
+    let f = r * Vector3::new(measured[0], measured[1], measured[2]);
+    let n_sensor = r * Vector3::new(measured[3], measured[4], measured[5]);
+    // Moment about the sole origin.
+    let n = n_sensor + (sensor.translation - sole.translation).cross(&f);
+    let w = gravity * foot_mass;
+    let nw = (foot_com_world - sole.translation).cross(&w);
+    let fc = f - w;
+    let nc = n - nw;
+    Vector6::new(fc.x, fc.y, fc.z, nc.x, nc.y, nc.z)
+}
+
+/// Equation (7): posture reference accelerations `s̈* = −K_d ṡ − K_p (s − s_d)` (the seed's
+/// posture reference is constant).
+pub fn posture_reference(gains: &Gains, s: &[f64], ds: &[f64], s_d: &[f64], out: &mut [f64]) {
+    for i in 0..s.len() {
+        out[i] = -gains.posture_damping * ds[i] - gains.posture_stiffness * (s[i] - s_d[i]);
+    }
+}
+
+/// Saturation to `±limit` and to a rate `±rate·dt` around the previous output.
+pub fn saturate(tau: &mut [f64], previous: &[f64], limits: &[f64], rate: f64, dt: f64) -> bool {
+    let mut clipped = false;
+    for i in 0..tau.len() {
+        let step = rate * dt;
+        let lo = (previous[i] - step).max(-limits[i]);
+        let hi = (previous[i] + step).min(limits[i]);
+        let t = tau[i].clamp(lo.min(hi), hi.max(lo));
+        clipped |= t != tau[i];
+        tau[i] = t;
+    }
+    clipped
+}
+
+/// Gravity wrench on the whole robot, `f_g = [m g; 0]`.
+pub fn gravity_wrench(mass: f64, gravity: &Vector3<f64>) -> Vector6<f64> {
+    Vector6::new(
+        mass * gravity.x,
+        mass * gravity.y,
+        mass * gravity.z,
+        0.0,
+        0.0,
+        0.0,
+    )
+}
+
+/// Identity-rotation helper for callers that build placements from world positions.
+pub fn translation(p: Vector3<f64>) -> Placement {
+    Placement::new(Matrix3::identity(), p)
+}

@@ -1,0 +1,178 @@
+//! The law's equations on random states of the controlled (reduced) iCub.
+
+mod common;
+
+use nalgebra::{DMatrix, DVector, Vector6};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use wbc_control::config::*;
+use wbc_control::{law, Controller, Inputs};
+use wbc_dynamics::Data;
+
+/// A config whose contact checks accept anything, so that random (not physically standing)
+/// states exercise the algebra.
+fn permissive() -> ControlConfig {
+    let mut cfg = ControlConfig::default();
+    cfg.distribution.min_normal_force = f64::NEG_INFINITY;
+    cfg.distribution.sole_x = [-1e9, 1e9];
+    cfg.distribution.sole_y = [-1e9, 1e9];
+    cfg
+}
+
+fn random_joints(ctrl: &Controller, rng: &mut ChaCha8Rng, spread: f64) -> (Vec<f64>, Vec<f64>) {
+    let model = ctrl.model();
+    let base = common::standing_posture(model);
+    let s = (0..model.njoints())
+        .map(|i| {
+            let l = model.joint_limits(i);
+            (base[i] + rng.random_range(-spread..spread)).clamp(l.lower, l.upper)
+        })
+        .collect();
+    let ds = (0..model.njoints())
+        .map(|_| rng.random_range(-0.5..0.5))
+        .collect();
+    (s, ds)
+}
+
+fn run_tick(ctrl: &mut Controller, s: &[f64], ds: &[f64]) -> wbc_control::Outputs {
+    let n = s.len();
+    let zeros = vec![0.0; n];
+    let mk = |time| Inputs {
+        time,
+        joint_positions: s,
+        joint_velocities: ds,
+        joint_torques: &zeros,
+        ft_left: [0.0; 6],
+        ft_right: [0.0; 6],
+    };
+    ctrl.start(&mk(0.0)).unwrap();
+    ctrl.update(&mk(0.001)).unwrap().clone()
+}
+
+#[test]
+fn torques_realise_the_desired_wrenches_in_the_constrained_dynamics() {
+    let mut ctrl = Controller::new(common::reduced_icub(), permissive()).unwrap();
+    let mut data = Data::new(ctrl.model());
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    for _ in 0..20 {
+        let (s, ds) = random_joints(&ctrl, &mut rng, 0.3);
+        let out = run_tick(&mut ctrl, &s, &ds);
+        let (_, f) = common::constrained_dynamics(&ctrl, &mut data, &out.tau_law);
+        let f_star = DVector::from_iterator(12, out.wrench_ref.iter().flat_map(|w| w.iter().copied()));
+        let err = (&f - &f_star).norm() / f_star.norm();
+        assert!(err <= 1e-8, "f differs from f* by {err:e} (relative)");
+    }
+}
+
+#[test]
+fn null_space_projector_is_a_projector_orthogonal_to_the_force_task() {
+    let mut ctrl = Controller::new(common::reduced_icub(), permissive()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    for _ in 0..10 {
+        let (s, ds) = random_joints(&ctrl, &mut rng, 0.3);
+        run_tick(&mut ctrl, &s, &ds);
+        let n = ctrl.model().njoints();
+        let np = DMatrix::from_fn(n, n, |r, c| ctrl.null_space_projector()[(r, c)]);
+        let lam = DMatrix::from_fn(12, n, |r, c| ctrl.force_task_matrix()[(r, c)]);
+        assert!((&np * &np - &np).norm() <= 1e-9 * np.norm());
+        assert!((&np - np.transpose()).norm() <= 1e-12 * np.norm());
+        assert!((&lam * &np).norm() <= 1e-9 * lam.norm());
+        // Rank n − 12: the trace of a projector is its rank.
+        assert!(
+            (np.trace() - (n as f64 - 12.0)).abs() < 1e-6,
+            "trace {}",
+            np.trace()
+        );
+    }
+}
+
+#[test]
+fn desired_wrenches_produce_the_desired_momentum_rate() {
+    let mut ctrl = Controller::new(common::reduced_icub(), permissive()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mass = ctrl.model().total_mass();
+    let g = ctrl.model().gravity();
+    for _ in 0..10 {
+        let (s, ds) = random_joints(&ctrl, &mut rng, 0.3);
+        let out = run_tick(&mut ctrl, &s, &ds);
+        // A f* + f_g from an independent assembly of (4).
+        let mut hdot = law::gravity_wrench(mass, &g);
+        let (q, _) = ctrl.state();
+        let mut d = Data::new(ctrl.model());
+        wbc_dynamics::forward_kinematics(ctrl.model(), &mut d, q);
+        for (foot, name) in ["l_sole", "r_sole"].iter().enumerate() {
+            let id = ctrl.model().frame_id(name).unwrap();
+            let p = wbc_dynamics::frame_placement(ctrl.model(), &d, id).translation;
+            let f = out.wrench_ref[foot];
+            let force = f.fixed_rows::<3>(0).into_owned();
+            let moment = f.fixed_rows::<3>(3) + (p - out.com).cross(&force);
+            hdot += Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z);
+        }
+        assert!((hdot - out.momentum_rate_ref).norm() <= 1e-9 * out.momentum_rate_ref.norm().max(1.0));
+    }
+}
+
+#[test]
+fn at_rest_on_its_reference_the_robot_is_held_statically() {
+    let mut ctrl = Controller::new(common::reduced_icub(), ControlConfig::default()).unwrap();
+    let mut data = Data::new(ctrl.model());
+    let s = common::standing_posture(ctrl.model());
+    let ds = vec![0.0; s.len()];
+    let out = run_tick(&mut ctrl, &s, &ds);
+    let weight = ctrl.model().total_mass() * 9.81;
+    let fz = out.wrench_ref[0][2] + out.wrench_ref[1][2];
+    assert!((fz - weight).abs() <= 1e-9 * weight, "{fz} vs {weight}");
+    // The symmetric posture shares the weight about equally.
+    assert!((out.wrench_ref[0][2] - out.wrench_ref[1][2]).abs() < 0.05 * weight);
+    let (acc, f) = common::constrained_dynamics(&ctrl, &mut data, &out.tau_law);
+    assert!((f[2] + f[8] - weight).abs() <= 1e-6 * weight);
+    assert!(acc.norm() < 1e-6, "the robot accelerates: ‖ν̇‖ = {}", acc.norm());
+}
+
+#[test]
+fn a_foot_that_would_have_to_pull_is_a_fault() {
+    // Ask for a huge downward CoM acceleration: the feet would have to pull the robot down.
+    let mut cfg = ControlConfig::default();
+    cfg.gains.com_stiffness = [400.0, 400.0, 1e6];
+    let mut ctrl = Controller::new(common::reduced_icub(), cfg).unwrap();
+    let mut s = common::standing_posture(ctrl.model());
+    let n = s.len();
+    let zeros = vec![0.0; n];
+    fn inputs<'a>(s: &'a [f64], zeros: &'a [f64], time: f64) -> Inputs<'a> {
+        Inputs {
+            time,
+            joint_positions: s,
+            joint_velocities: zeros,
+            joint_torques: zeros,
+            ft_left: [0.0; 6],
+            ft_right: [0.0; 6],
+        }
+    }
+    ctrl.start(&inputs(&s, &zeros, 0.0)).unwrap();
+    // Stretching the knees raises the CoM; with the huge stiffness pulling it back down
+    // asks for f_z < 0.
+    for name in ["l_knee", "r_knee"] {
+        s[ctrl.model().joint_index(name).unwrap()] += 0.1;
+    }
+    let err = ctrl.update(&inputs(&s, &zeros, 0.001)).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            wbc_control::ControlFault::Infeasible(ContactViolation::NormalForce { .. })
+        ),
+        "{err}"
+    );
+    // NaN input is rejected before any computation.
+    let mut bad = s.clone();
+    bad[3] = f64::NAN;
+    let err = ctrl.update(&inputs(&bad, &zeros, 0.002)).unwrap_err();
+    assert_eq!(
+        err,
+        wbc_control::ControlFault::NonFiniteInput {
+            field: "joint_positions",
+            index: 3
+        }
+    );
+}
+
+use wbc_control::ContactViolation;

@@ -1,0 +1,365 @@
+//! The crate's error type.
+//!
+//! Set-up errors (node, service, port creation) carry the full service name as a
+//! `String`: they happen once at start-up. Hot-path errors (loan, send, receive, notify,
+//! wait) carry only the `Copy` [`Channel`] so that producing them does not allocate.
+
+use core::time::Duration;
+
+use iceoryx2::node::NodeCreationFailure;
+use iceoryx2::port::client::RequestSendError;
+use iceoryx2::port::listener::ListenerCreateError;
+use iceoryx2::port::notifier::{NotifierCreateError, NotifierNotifyError};
+use iceoryx2::port::publisher::PublisherCreateError;
+use iceoryx2::port::subscriber::SubscriberCreateError;
+use iceoryx2::port::update_connections::ConnectionFailure;
+use iceoryx2::port::{LoanError, ReceiveError, SendError};
+use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError};
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
+use iceoryx2::service::builder::request_response::{
+    RequestResponseOpenError, RequestResponseOpenOrCreateError,
+};
+use iceoryx2::service::port_factory::client::ClientCreateError;
+use iceoryx2::service::port_factory::server::ServerCreateError;
+use iceoryx2::service::service_name::ServiceNameError;
+
+use crate::names::Channel;
+
+/// Listener wait failure as re-exported by iceoryx2.
+pub use iceoryx2::port::listener::ListenerWaitError;
+
+/// Everything that can go wrong in wbc-ipc.
+#[derive(Debug, thiserror::Error)]
+pub enum IpcError {
+    /// A robot or controller prefix is malformed.
+    #[error("invalid channel prefix {prefix:?}: {reason}")]
+    InvalidPrefix {
+        /// The prefix given.
+        prefix: String,
+        /// What is wrong with it.
+        reason: &'static str,
+    },
+    /// The node name is not accepted by iceoryx2.
+    #[error("invalid iceoryx2 node name {name:?}")]
+    InvalidNodeName {
+        /// The name given.
+        name: String,
+    },
+    /// iceoryx2 could not create the node.
+    #[error("cannot create iceoryx2 node {name:?}: {source}")]
+    Node {
+        /// Node name.
+        name: String,
+        /// iceoryx2's reason.
+        source: NodeCreationFailure,
+    },
+    /// A service name was refused by iceoryx2 (too long after prefixing).
+    #[error("invalid service name {service:?}: {source}")]
+    InvalidServiceName {
+        /// The full name.
+        service: String,
+        /// iceoryx2's reason.
+        source: ServiceNameError,
+    },
+    /// The service exists with another payload type name, size or alignment: another
+    /// build of wbc (or a tool) uses another version of the message.
+    #[error(
+        "channel {service} has another message version: this build expects {expected} \
+         ({size} bytes); rebuild every wbc process from the same sources"
+    )]
+    IncompatibleVersion {
+        /// The full service name.
+        service: String,
+        /// The versioned type name this build uses.
+        expected: &'static str,
+        /// Size of this build's payload, bytes.
+        size: usize,
+    },
+    /// The service exists with settings that do not satisfy ours (limits, history,
+    /// overflow behaviour): some process built it without wbc-ipc's function.
+    #[error(
+        "channel {service} exists with incompatible settings ({detail}); every process \
+         must create it through wbc-ipc"
+    )]
+    IncompatibleSettings {
+        /// The full service name.
+        service: String,
+        /// Which setting differs.
+        detail: &'static str,
+    },
+    /// Any other failure to open or create a publish–subscribe service.
+    #[error("cannot open or create publish-subscribe channel {service}: {source}")]
+    PubSubService {
+        /// The full service name.
+        service: String,
+        /// iceoryx2's reason.
+        source: PublishSubscribeOpenOrCreateError,
+    },
+    /// Any other failure to open or create an event service.
+    #[error("cannot open or create event channel {service}: {source}")]
+    EventService {
+        /// The full service name.
+        service: String,
+        /// iceoryx2's reason.
+        source: EventOpenOrCreateError,
+    },
+    /// Any other failure to open or create a request–response service.
+    #[error("cannot open or create request-response channel {service}: {source}")]
+    RpcService {
+        /// The full service name.
+        service: String,
+        /// iceoryx2's reason.
+        source: RequestResponseOpenOrCreateError,
+    },
+    /// The channel already has as many ports of this kind as it allows, e.g. a second
+    /// torque publisher while a controller is running.
+    #[error(
+        "channel {service} allows at most {max} {role}(s) and already has them: \
+         another instance is probably running"
+    )]
+    TooManyPorts {
+        /// The full service name.
+        service: String,
+        /// "publisher", "subscriber", "notifier", "listener", "client" or "server".
+        role: &'static str,
+        /// The limit.
+        max: usize,
+    },
+    /// Publisher creation failed for another reason.
+    #[error("cannot create publisher on {service}: {source}")]
+    PublisherCreate {
+        /// The full service name.
+        service: String,
+        /// iceoryx2's reason.
+        source: PublisherCreateError,
+    },
+    /// Subscriber creation failed for another reason.
+    #[error("cannot create subscriber on {service}: {source}")]
+    SubscriberCreate {
+        /// The full service name.
+        service: String,
+        /// iceoryx2's reason.
+        source: SubscriberCreateError,
+    },
+    /// Notifier creation failed for another reason.
+    #[error("cannot create notifier on {service}: {source}")]
+    NotifierCreate {
+        /// The full service name.
+        service: String,
+        /// iceoryx2's reason.
+        source: NotifierCreateError,
+    },
+    /// Listener creation failed for another reason.
+    #[error("cannot create listener on {service}: {source}")]
+    ListenerCreate {
+        /// The full service name.
+        service: String,
+        /// iceoryx2's reason.
+        source: ListenerCreateError,
+    },
+    /// Client creation failed for another reason.
+    #[error("cannot create client on {service}: {source}")]
+    ClientCreate {
+        /// The full service name.
+        service: String,
+        /// iceoryx2's reason.
+        source: ClientCreateError,
+    },
+    /// Server creation failed for another reason.
+    #[error("cannot create server on {service}: {source}")]
+    ServerCreate {
+        /// The full service name.
+        service: String,
+        /// iceoryx2's reason.
+        source: ServerCreateError,
+    },
+    /// No shared-memory sample could be loaned (all in flight, or out of memory).
+    #[error("cannot loan a sample on {channel}: {source}")]
+    Loan {
+        /// The channel.
+        channel: Channel,
+        /// iceoryx2's reason.
+        source: LoanError,
+    },
+    /// Connecting to new subscribers failed.
+    #[error("cannot update connections on {channel}: {source}")]
+    Connect {
+        /// The channel.
+        channel: Channel,
+        /// iceoryx2's reason.
+        source: ConnectionFailure,
+    },
+    /// A sample could not be delivered.
+    #[error("cannot send on {channel}: {source}")]
+    Send {
+        /// The channel.
+        channel: Channel,
+        /// iceoryx2's reason.
+        source: SendError,
+    },
+    /// Receiving failed (not "no data": that is `Ok(None)`/`Ok(0)`).
+    #[error("cannot receive on {channel}: {source}")]
+    Receive {
+        /// The channel.
+        channel: Channel,
+        /// iceoryx2's reason.
+        source: ReceiveError,
+    },
+    /// A notification could not be sent.
+    #[error("cannot notify on {channel}: {source}")]
+    Notify {
+        /// The channel.
+        channel: Channel,
+        /// iceoryx2's reason.
+        source: NotifierNotifyError,
+    },
+    /// Waiting on a listener failed.
+    #[error("cannot wait on {channel}: {source}")]
+    Wait {
+        /// The channel.
+        channel: Channel,
+        /// iceoryx2's reason.
+        source: ListenerWaitError,
+    },
+    /// A wait was interrupted by a signal; check the shutdown flag and wait again.
+    #[error("waiting on {channel} was interrupted by a signal")]
+    Interrupted {
+        /// The channel.
+        channel: Channel,
+    },
+    /// A request could not be sent.
+    #[error("cannot send request on {channel}: {source}")]
+    RequestSend {
+        /// The channel.
+        channel: Channel,
+        /// iceoryx2's reason.
+        source: RequestSendError,
+    },
+    /// A request reached no server.
+    #[error("no server on {channel}: is the plant running with the same prefixes?")]
+    NoServer {
+        /// The channel.
+        channel: Channel,
+    },
+    /// The server went away before answering.
+    #[error("the server on {channel} disconnected before answering")]
+    ServerGone {
+        /// The channel.
+        channel: Channel,
+    },
+    /// No answer arrived in time.
+    #[error("no answer on {channel} within {timeout:?}")]
+    Timeout {
+        /// The channel.
+        channel: Channel,
+        /// How long we waited.
+        timeout: Duration,
+    },
+}
+
+/// Maps a publish–subscribe open/create failure to the precise error.
+pub(crate) fn pubsub_error(
+    service: &str,
+    expected: &'static str,
+    size: usize,
+    e: PublishSubscribeOpenOrCreateError,
+) -> IpcError {
+    use PublishSubscribeOpenError as O;
+    let service = service.to_owned();
+    let detail = match e {
+        PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(o) => match o {
+            O::IncompatibleTypes => {
+                return IpcError::IncompatibleVersion {
+                    service,
+                    expected,
+                    size,
+                }
+            }
+            O::IncompatibleMessagingPattern => {
+                "the name is used by another messaging pattern with the same name"
+            }
+            O::IncompatibleOverflowBehavior => "enable_safe_overflow differs",
+            O::DoesNotSupportRequestedMinBufferSize => "subscriber buffer size too small",
+            O::DoesNotSupportRequestedMinHistorySize => "history size too small",
+            O::DoesNotSupportRequestedMinSubscriberBorrowedSamples => "subscriber borrowed samples too few",
+            O::DoesNotSupportRequestedAmountOfPublishers => "max publishers too small",
+            O::DoesNotSupportRequestedAmountOfSubscribers => "max subscribers too small",
+            O::DoesNotSupportRequestedAmountOfNodes => "max nodes too small",
+            O::IncompatibleAttributes => "attributes differ",
+            _ => return IpcError::PubSubService { service, source: e },
+        },
+        _ => return IpcError::PubSubService { service, source: e },
+    };
+    IpcError::IncompatibleSettings { service, detail }
+}
+
+/// Maps an event open/create failure to the precise error.
+pub(crate) fn event_error(service: &str, e: EventOpenOrCreateError) -> IpcError {
+    use EventOpenError as O;
+    let service = service.to_owned();
+    let detail = match e {
+        EventOpenOrCreateError::EventOpenError(o) => match o {
+            O::IncompatibleMessagingPattern => "the name is used by another messaging pattern",
+            O::IncompatibleAttributes => "attributes differ",
+            O::IncompatibleDeadline => "deadline differs",
+            O::IncompatibleNotifierCreatedEvent => "notifier-created event differs",
+            O::IncompatibleNotifierDroppedEvent => "notifier-dropped event differs",
+            O::IncompatibleNotifierDeadEvent => "notifier-dead event differs",
+            O::DoesNotSupportRequestedAmountOfNotifiers => "max notifiers too small",
+            O::DoesNotSupportRequestedAmountOfListeners => "max listeners too small",
+            O::DoesNotSupportRequestedMaxEventId => "max event id too small",
+            O::DoesNotSupportRequestedAmountOfNodes => "max nodes too small",
+            _ => return IpcError::EventService { service, source: e },
+        },
+        _ => return IpcError::EventService { service, source: e },
+    };
+    IpcError::IncompatibleSettings { service, detail }
+}
+
+/// Maps a request–response open/create failure to the precise error.
+pub(crate) fn rpc_error(
+    service: &str,
+    expected: &'static str,
+    size: usize,
+    e: RequestResponseOpenOrCreateError,
+) -> IpcError {
+    use RequestResponseOpenError as O;
+    let service = service.to_owned();
+    let detail = match e {
+        RequestResponseOpenOrCreateError::RequestResponseOpenError(o) => match o {
+            O::IncompatibleRequestOrResponseType => {
+                return IpcError::IncompatibleVersion {
+                    service,
+                    expected,
+                    size,
+                }
+            }
+            O::IncompatibleMessagingPattern => "the name is used by another messaging pattern",
+            O::IncompatibleAttributes => "attributes differ",
+            O::IncompatibleOverflowBehaviorForRequests => "request overflow behaviour differs",
+            O::IncompatibleOverflowBehaviorForResponses => "response overflow behaviour differs",
+            O::IncompatibleBehaviorForFireAndForgetRequests => "fire-and-forget setting differs",
+            O::DoesNotSupportRequestedAmountOfClientRequestLoans => "request loans too few",
+            O::DoesNotSupportRequestedAmountOfActiveRequestsPerClient => "active requests per client too few",
+            O::DoesNotSupportRequestedResponseBufferSize => "response buffer too small",
+            O::DoesNotSupportRequestedAmountOfServers => "max servers too small",
+            O::DoesNotSupportRequestedAmountOfClients => "max clients too small",
+            O::DoesNotSupportRequestedAmountOfNodes => "max nodes too small",
+            O::DoesNotSupportRequestedAmountOfBorrowedResponsesPerPendingResponse => {
+                "borrowed responses per request too few"
+            }
+            _ => return IpcError::RpcService { service, source: e },
+        },
+        _ => return IpcError::RpcService { service, source: e },
+    };
+    IpcError::IncompatibleSettings { service, detail }
+}
+
+impl IpcError {
+    /// True for [`IpcError::IncompatibleVersion`].
+    pub fn is_version_mismatch(&self) -> bool {
+        matches!(self, IpcError::IncompatibleVersion { .. })
+    }
+}

@@ -1,0 +1,129 @@
+//! # wbc-ipc — the channel contract of wbc
+//!
+//! The three wbc processes (`wbc-plant`, `wbc-controller`, `wbc-probe`) talk only through
+//! iceoryx2 0.10 zero-copy shared memory. This crate is the single definition of that
+//! contract, used by all of them:
+//!
+//! * [`msg`]: the `#[repr(C)]` payloads with versioned type names ([`JointState`],
+//!   [`JointInfo`], [`FtMeasure`], [`TorqueCommand`], [`Telemetry`], [`GroundTruth`],
+//!   [`PushRequest`], [`ModeRequest`]/[`ModeResponse`]).
+//! * [`names`]: [`ChannelNames`] builds every service name from a robot prefix
+//!   (default `/icub`) and a controller prefix (default `/wbc`).
+//! * [`service`]: exactly one builder function per service ([`joint_state`],
+//!   [`torque_command`], [`state_event`], …) because iceoryx2 takes the settings of
+//!   `open_or_create` as minimum requirements and whoever comes first creates the
+//!   service; plus thin allocation-aware port wrappers ([`Tx`], [`Rx`], [`Notify`],
+//!   [`Wait`], [`FtInputs`]).
+//! * [`mode`]: control-mode changes as request–response ([`ModeClient`], [`ModeServer`]).
+//! * [`validate`]: checks on receipt ([`validate_joint_state`], [`validate_ft`],
+//!   [`validate_torque_command`]) with a precise, allocation-free [`Reject`] and
+//!   [`RejectCounters`].
+//!
+//! `docs/channels.md` at the workspace root holds the service table, the lock-step
+//! protocol and the measured allocation behaviour.
+//!
+//! ## Example
+//!
+//! ```no_run
+//! use std::time::Duration;
+//! use wbc_ipc::*;
+//!
+//! # fn main() -> Result<(), IpcError> {
+//! let names = ChannelNames::default(); // /icub, /wbc
+//! let node = create_node("wbc-controller")?;
+//! // Subscriber side: wait for a state, take the newest, validate it.
+//! let state_rx = joint_state(&node, &names)?.subscriber()?;
+//! let state_wait = state_event(&node, &names)?.listener()?;
+//! let mut state = JointState::zeroed();
+//! let mut rejects = RejectCounters::default();
+//! if state_wait.wait_timeout(Duration::from_millis(5))? && state_rx.latest_into(&mut state)? > 0 {
+//!     let ok = rejects.check(validate_joint_state(&state, 32, state.names_checksum, None));
+//!     // Publisher side: answer with a torque command echoing the state.
+//!     let torque_tx = torque_command(&node, &names)?.publisher()?;
+//!     let torque_notify = torque_event(&node, &names)?.notifier()?;
+//!     if ok.is_ok() {
+//!         let cmd = TorqueCommand { header: Header::now(1, state.header.sim_time_ns),
+//!             state_seq: state.header.seq, state_stamp_ns: state.header.stamp_ns,
+//!             n: state.n, names_checksum: state.names_checksum, ..TorqueCommand::zeroed() };
+//!         torque_tx.publish(&cmd)?;
+//!         torque_notify.notify()?;
+//!     }
+//! }
+//! // Mode change, with an answer from the plant.
+//! let reply = ModeClient::new(&node, &names)?.request(ControlMode::Torque, Duration::from_secs(1))?;
+//! assert!(reply.is_accepted() || reply.reject_reason().is_ok());
+//! # Ok(())
+//! # }
+//! ```
+//!
+//! ## Real-time notes
+//!
+//! Receiving, waiting on an event, notifying, validating and [`monotonic_ns`] do not
+//! allocate. Publishing makes one small heap allocation inside iceoryx2 0.10 per sample
+//! (an `Rc` per loaned sample, no publisher setting avoids it); [`Tx::publish`] is the
+//! least-allocating path. Ports are `!Send`: create them on the thread that uses them.
+//! History (only `joint_info` has one) reaches a late subscriber when the *publisher*
+//! publishes or calls [`Tx::update_connections`].
+
+#![warn(missing_docs)]
+
+pub mod error;
+pub mod mode;
+pub mod msg;
+pub mod names;
+pub mod service;
+pub mod validate;
+
+pub use error::IpcError;
+pub use mode::{control_mode, ModeClient, ModeFactory, ModeServer, RpcSettings, MODE_RPC_SETTINGS};
+pub use msg::{
+    check_joint_names, names_checksum, type_names, ControlMode, ControllerState, FtMeasure, GroundTruth,
+    Header, InvalidEnumValue, JointInfo, JointInfoError, JointNamesMismatch, JointState, Message, Misplaced,
+    ModeRejectReason, ModeRequest, ModeResponse, PushRequest, Telemetry, TorqueCommand, FAULT_BAD_COMMAND,
+    FAULT_FELL, FAULT_POSITION_LIMIT, FAULT_SENSOR, FAULT_TORQUE_SATURATED, FAULT_WATCHDOG, JOINT_NAME_LEN,
+    LINK_NAME_LEN, TORQUE_VALID,
+};
+pub use names::{Channel, ChannelNames, FtSensor, DEFAULT_CONTROLLER_PREFIX, DEFAULT_ROBOT_PREFIX};
+pub use service::{
+    create_node, create_node_with_config, event_settings, ft_measure, ground_truth, joint_info, joint_state,
+    pubsub_settings, push_request, state_event, telemetry, torque_command, torque_event, EventSettings,
+    EventTopic, FtInputs, IpcNode, IpcService, Notify, PubSubSettings, Rx, Topic, Tx, Wait, FT_CACHE_DEPTH,
+};
+pub use validate::{validate_ft, validate_joint_state, validate_torque_command, Reject, RejectCounters};
+
+/// The iceoryx2 crate this contract is built on, for code that needs its types.
+pub use iceoryx2;
+
+/// Capacity of the per-joint arrays. The full iCub has 32 joints; the margin allows
+/// variants with hands or a moving head without a new message version.
+pub const MAX_JOINTS: usize = 40;
+
+/// `CLOCK_MONOTONIC` in nanoseconds, the time base of every `stamp_ns`. A plain system
+/// call through the vDSO: no allocation, no lock. Returns 0 in the (impossible on Linux)
+/// case that the clock cannot be read, rather than panicking in a control loop.
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC is always supported.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    if rc != 0 {
+        return 0;
+    }
+    // Monotonic time is never negative, so the casts cannot wrap.
+    (ts.tv_sec as u64)
+        .saturating_mul(1_000_000_000)
+        .saturating_add(ts.tv_nsec as u64)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn monotonic_clock_advances() {
+        let a = super::monotonic_ns();
+        std::thread::sleep(std::time::Duration::from_millis(2));
+        let b = super::monotonic_ns();
+        assert!(a > 0 && b >= a + 1_000_000, "{a} {b}");
+    }
+}

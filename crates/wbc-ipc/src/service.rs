@@ -1,0 +1,675 @@
+//! Node creation, one builder function per service, and thin port wrappers.
+//!
+//! iceoryx2 treats the settings given to `open_or_create` as *minimum requirements* when
+//! the service already exists, and a service is created by whichever process comes first.
+//! If each binary configured its own services, the outcome would depend on start order.
+//! Therefore every service is built here, once, from the tables [`pubsub_settings`] and
+//! [`event_settings`], and every process calls the same function.
+
+use core::mem::size_of;
+use core::time::Duration;
+
+use iceoryx2::config::Config;
+use iceoryx2::port::listener::{Listener, ListenerCreateError, ListenerWaitError};
+use iceoryx2::port::notifier::{Notifier, NotifierCreateError};
+use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
+use iceoryx2::port::subscriber::{Subscriber, SubscriberCreateError};
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe};
+
+use crate::error::{event_error, pubsub_error};
+use crate::msg::{
+    FtMeasure, GroundTruth, JointInfo, JointState, Message, PushRequest, Telemetry, TorqueCommand,
+};
+use crate::names::{Channel, ChannelNames, FtSensor};
+use crate::IpcError;
+
+/// The iceoryx2 service flavour used by wbc: inter-process, single-threaded ports
+/// (ports are `!Send`: create them on the thread that uses them).
+pub type IpcService = ipc::Service;
+/// An iceoryx2 node of [`IpcService`].
+pub type IpcNode = Node<IpcService>;
+/// The iceoryx2 publish–subscribe port factory of payload `T`.
+pub type PubSubFactory<T> = publish_subscribe::PortFactory<IpcService, T, ()>;
+/// The iceoryx2 event port factory.
+pub type EventFactory = event_factory::PortFactory<IpcService>;
+
+/// Creates the process's iceoryx2 node with signal handling disabled (the binaries own
+/// SIGINT/SIGTERM) and iceoryx2's built-in default configuration.
+///
+/// The built-in configuration is used on purpose instead of the global one: iceoryx2
+/// otherwise looks for `./config/iceoryx2.toml` relative to the *current directory*
+/// (then `~/.config/iceoryx2/`, `/etc/iceoryx2/`), so two processes started from different
+/// directories could end up with different root paths and never see each other. Use
+/// [`create_node_with_config`] to deploy a tuned configuration explicitly.
+///
+/// Creating a node also removes the resources of dead nodes (processes killed without
+/// cleanup), because `cleanup_dead_nodes_on_creation` is on in the default configuration:
+/// a plant restarted after a SIGKILL can re-create its single publisher.
+pub fn create_node(name: &str) -> Result<IpcNode, IpcError> {
+    create_node_with_config(name, &Config::default())
+}
+
+/// Like [`create_node`] with an explicit iceoryx2 configuration. Every process of one
+/// system must use the same configuration.
+pub fn create_node_with_config(name: &str, config: &Config) -> Result<IpcNode, IpcError> {
+    let node_name = NodeName::new(name).map_err(|_| IpcError::InvalidNodeName {
+        name: name.to_owned(),
+    })?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .config(config)
+        .create::<IpcService>()
+        .map_err(|source| IpcError::Node {
+            name: name.to_owned(),
+            source,
+        })
+}
+
+/// Settings of a publish–subscribe channel (see [`pubsub_settings`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PubSubSettings {
+    /// Maximum simultaneous publishers; a further one is refused.
+    pub max_publishers: usize,
+    /// Maximum simultaneous subscribers.
+    pub max_subscribers: usize,
+    /// Maximum nodes that may open the service.
+    pub max_nodes: usize,
+    /// Samples kept for late subscribers.
+    pub history_size: usize,
+    /// Samples queued per subscriber.
+    pub subscriber_buffer: usize,
+    /// Samples a subscriber may hold at once (wbc copies out at once: 2 suffices).
+    pub subscriber_max_borrowed: usize,
+    /// When the queue is full the oldest sample is overwritten (readers see the newest)
+    /// instead of blocking the publisher.
+    pub safe_overflow: bool,
+}
+
+/// The settings table of every publish–subscribe channel. Single publishers everywhere
+/// except the push channel, so that a second plant or controller on the same prefixes
+/// fails loudly. Every channel overwrites the oldest sample when full: a real-time
+/// publisher must never wait for a slow reader.
+pub const fn pubsub_settings(channel: Channel) -> PubSubSettings {
+    const BASE: PubSubSettings = PubSubSettings {
+        max_publishers: 1,
+        max_subscribers: 8,
+        max_nodes: 16,
+        history_size: 0,
+        subscriber_buffer: 4,
+        subscriber_max_borrowed: 2,
+        safe_overflow: true,
+    };
+    match channel {
+        // Late subscribers must get the joint description without waiting for the next
+        // periodic republication.
+        Channel::JointInfo => PubSubSettings {
+            history_size: 1,
+            subscriber_buffer: 2,
+            ..BASE
+        },
+        // The probe and loggers read telemetry in batches; 256 samples = 256 ms at 1 kHz.
+        Channel::Telemetry => PubSubSettings {
+            subscriber_buffer: 256,
+            ..BASE
+        },
+        // Anyone may push (tests, GUI, scripts); pushes are rare, keep a few queued.
+        Channel::Push => PubSubSettings {
+            max_publishers: 4,
+            subscriber_buffer: 16,
+            ..BASE
+        },
+        Channel::JointState
+        | Channel::Ft(_)
+        | Channel::Torques
+        | Channel::GroundTruth
+        | Channel::ControlMode => BASE,
+    }
+}
+
+/// Settings of an event channel (see [`event_settings`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EventSettings {
+    /// Maximum simultaneous notifiers.
+    pub max_notifiers: usize,
+    /// Maximum simultaneous listeners.
+    pub max_listeners: usize,
+    /// Maximum nodes that may open the service.
+    pub max_nodes: usize,
+    /// Largest event id.
+    pub event_id_max_value: usize,
+}
+
+/// Settings of the two event channels (state and torque): one notifier (the channel's
+/// publisher), up to 8 listeners.
+pub const fn event_settings(_channel: Channel) -> EventSettings {
+    EventSettings {
+        max_notifiers: 1,
+        max_listeners: 8,
+        max_nodes: 16,
+        event_id_max_value: 15,
+    }
+}
+
+/// A publish–subscribe channel opened (or created) with its contract settings.
+/// Create ports from it; the ports stay valid if it is dropped.
+#[derive(Debug)]
+pub struct Topic<T: Message> {
+    factory: PubSubFactory<T>,
+    channel: Channel,
+    service: String,
+}
+
+impl<T: Message> Topic<T> {
+    /// The channel.
+    pub fn channel(&self) -> Channel {
+        self.channel
+    }
+
+    /// The full service name.
+    pub fn service_name(&self) -> &str {
+        &self.service
+    }
+
+    /// The contract settings.
+    pub fn settings(&self) -> PubSubSettings {
+        pubsub_settings(self.channel)
+    }
+
+    /// The underlying iceoryx2 factory, for what the wrappers do not cover.
+    pub fn port_factory(&self) -> &PubSubFactory<T> {
+        &self.factory
+    }
+
+    /// Creates a publisher. Fails with [`IpcError::TooManyPorts`] when the channel
+    /// already has its maximum number of publishers (e.g. a second torque publisher).
+    pub fn publisher(&self) -> Result<Tx<T>, IpcError> {
+        let port = self
+            .factory
+            .publisher_builder()
+            // One sample in flight per publish plus one spare, so a publish never fails
+            // with ExceedsMaxLoans.
+            .max_loaned_samples(2)
+            .create()
+            .map_err(|e| match e {
+                PublisherCreateError::ExceedsMaxSupportedPublishers => IpcError::TooManyPorts {
+                    service: self.service.clone(),
+                    role: "publisher",
+                    max: self.settings().max_publishers,
+                },
+                source => IpcError::PublisherCreate {
+                    service: self.service.clone(),
+                    source,
+                },
+            })?;
+        Ok(Tx {
+            port,
+            channel: self.channel,
+        })
+    }
+
+    /// Creates a subscriber with the contract's buffer size, requesting the full history
+    /// (only `joint_info` has one).
+    pub fn subscriber(&self) -> Result<Rx<T>, IpcError> {
+        let s = self.settings();
+        let port = self
+            .factory
+            .subscriber_builder()
+            .buffer_size(s.subscriber_buffer)
+            .history_request(s.history_size)
+            .create()
+            .map_err(|e| match e {
+                SubscriberCreateError::ExceedsMaxSupportedSubscribers => IpcError::TooManyPorts {
+                    service: self.service.clone(),
+                    role: "subscriber",
+                    max: s.max_subscribers,
+                },
+                source => IpcError::SubscriberCreate {
+                    service: self.service.clone(),
+                    source,
+                },
+            })?;
+        Ok(Rx {
+            port,
+            channel: self.channel,
+        })
+    }
+}
+
+fn service_name(service: &str) -> Result<ServiceName, IpcError> {
+    ServiceName::new(service).map_err(|source| IpcError::InvalidServiceName {
+        service: service.to_owned(),
+        source,
+    })
+}
+
+fn open_pubsub<T: Message>(
+    node: &IpcNode,
+    names: &ChannelNames,
+    channel: Channel,
+) -> Result<Topic<T>, IpcError> {
+    let service = names.service_name(channel);
+    let s = pubsub_settings(channel);
+    let factory = node
+        .service_builder(&service_name(&service)?)
+        .publish_subscribe::<T>()
+        .max_publishers(s.max_publishers)
+        .max_subscribers(s.max_subscribers)
+        .max_nodes(s.max_nodes)
+        .history_size(s.history_size)
+        .subscriber_max_buffer_size(s.subscriber_buffer)
+        .subscriber_max_borrowed_samples(s.subscriber_max_borrowed)
+        .enable_safe_overflow(s.safe_overflow)
+        .open_or_create()
+        .map_err(|e| pubsub_error(&service, T::TYPE_NAME, size_of::<T>(), e))?;
+    Ok(Topic {
+        factory,
+        channel,
+        service,
+    })
+}
+
+/// `{robot}/joints/state:o`: [`JointState`], plant → controller, probe; 1 kHz.
+pub fn joint_state(node: &IpcNode, names: &ChannelNames) -> Result<Topic<JointState>, IpcError> {
+    open_pubsub(node, names, Channel::JointState)
+}
+
+/// `{robot}/joints/info:o`: [`JointInfo`], plant → all; history 1.
+pub fn joint_info(node: &IpcNode, names: &ChannelNames) -> Result<Topic<JointInfo>, IpcError> {
+    open_pubsub(node, names, Channel::JointInfo)
+}
+
+/// `{robot}/{sensor}/measures:o`: [`FtMeasure`], plant → controller; 1 kHz, before the state.
+pub fn ft_measure(
+    node: &IpcNode,
+    names: &ChannelNames,
+    sensor: FtSensor,
+) -> Result<Topic<FtMeasure>, IpcError> {
+    open_pubsub(node, names, Channel::Ft(sensor))
+}
+
+/// `{controller}/torques:o`: [`TorqueCommand`], controller → plant; one publisher at most.
+pub fn torque_command(node: &IpcNode, names: &ChannelNames) -> Result<Topic<TorqueCommand>, IpcError> {
+    open_pubsub(node, names, Channel::Torques)
+}
+
+/// `{controller}/telemetry:o`: [`Telemetry`], controller → probe, tests; every tick.
+pub fn telemetry(node: &IpcNode, names: &ChannelNames) -> Result<Topic<Telemetry>, IpcError> {
+    open_pubsub(node, names, Channel::Telemetry)
+}
+
+/// `{robot}/ground_truth:o`: [`GroundTruth`], simulator → probe, tests.
+pub fn ground_truth(node: &IpcNode, names: &ChannelNames) -> Result<Topic<GroundTruth>, IpcError> {
+    open_pubsub(node, names, Channel::GroundTruth)
+}
+
+/// `{robot}/push:i`: [`PushRequest`], anyone → plant.
+pub fn push_request(node: &IpcNode, names: &ChannelNames) -> Result<Topic<PushRequest>, IpcError> {
+    open_pubsub(node, names, Channel::Push)
+}
+
+/// Publishing end of a channel.
+#[derive(Debug)]
+pub struct Tx<T: Message> {
+    port: Publisher<IpcService, T, ()>,
+    channel: Channel,
+}
+
+impl<T: Message> Tx<T> {
+    /// Copies `msg` into a shared-memory sample and delivers it; returns the number of
+    /// subscribers reached. This is the least-allocating path iceoryx2 0.10 offers: it
+    /// makes exactly one small heap allocation (and one free) per call inside iceoryx2
+    /// (see `docs/channels.md`).
+    pub fn publish(&self, msg: &T) -> Result<usize, IpcError> {
+        let channel = self.channel;
+        let mut sample = self
+            .port
+            .loan_uninit()
+            .map_err(|source| IpcError::Loan { channel, source })?;
+        sample.payload_mut().write(*msg);
+        // SAFETY: the payload was fully written on the line above.
+        let sample = unsafe { sample.assume_init() };
+        sample.send().map_err(|source| IpcError::Send { channel, source })
+    }
+
+    /// Connects subscribers that appeared since the last publish and hands them the
+    /// history (only `joint_info` keeps one). iceoryx2 delivers history from the
+    /// *publisher's* side, during a publish or this call: a late subscriber of
+    /// `joint_info` gets the last sample only when the plant calls this (every tick is
+    /// fine: it does not allocate when nothing changed) or republishes.
+    pub fn update_connections(&self) -> Result<(), IpcError> {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        self.port
+            .update_connections()
+            .map_err(|source| IpcError::Connect {
+                channel: self.channel,
+                source,
+            })
+    }
+
+    /// The channel.
+    pub fn channel(&self) -> Channel {
+        self.channel
+    }
+
+    /// The underlying iceoryx2 publisher.
+    pub fn port(&self) -> &Publisher<IpcService, T, ()> {
+        &self.port
+    }
+}
+
+/// Receiving end of a channel. Samples are copied out at once, so the caller never holds
+/// shared memory across ticks.
+#[derive(Debug)]
+pub struct Rx<T: Message> {
+    port: Subscriber<IpcService, T, ()>,
+    channel: Channel,
+}
+
+impl<T: Message> Rx<T> {
+    /// The oldest pending sample, copied out, or `None`.
+    pub fn receive(&self) -> Result<Option<T>, IpcError> {
+        match self.port.receive() {
+            Ok(Some(sample)) => Ok(Some(*sample.payload())),
+            Ok(None) => Ok(None),
+            Err(source) => Err(IpcError::Receive {
+                channel: self.channel,
+                source,
+            }),
+        }
+    }
+
+    /// Drains every pending sample and copies the newest into `out`; returns how many were
+    /// drained (0: nothing new, `out` untouched). Does not allocate.
+    pub fn latest_into(&self, out: &mut T) -> Result<usize, IpcError> {
+        let mut count = 0;
+        let mut newest = None;
+        loop {
+            match self.port.receive() {
+                // Assigning drops the previous sample only after the next was received,
+                // hence subscriber_max_borrowed = 2.
+                Ok(Some(sample)) => {
+                    newest = Some(sample);
+                    count += 1;
+                }
+                Ok(None) => break,
+                Err(source) => {
+                    return Err(IpcError::Receive {
+                        channel: self.channel,
+                        source,
+                    })
+                }
+            }
+        }
+        if let Some(sample) = newest {
+            *out = *sample.payload();
+        }
+        Ok(count)
+    }
+
+    /// Calls `f` on every pending sample, oldest first; returns how many.
+    pub fn for_each<F: FnMut(&T)>(&self, mut f: F) -> Result<usize, IpcError> {
+        let mut count = 0;
+        loop {
+            match self.port.receive() {
+                Ok(Some(sample)) => {
+                    f(sample.payload());
+                    count += 1;
+                }
+                Ok(None) => return Ok(count),
+                Err(source) => {
+                    return Err(IpcError::Receive {
+                        channel: self.channel,
+                        source,
+                    })
+                }
+            }
+        }
+    }
+
+    /// The channel.
+    pub fn channel(&self) -> Channel {
+        self.channel
+    }
+
+    /// The underlying iceoryx2 subscriber.
+    pub fn port(&self) -> &Subscriber<IpcService, T, ()> {
+        &self.port
+    }
+}
+
+/// An event channel: wakes a blocked reader when new data was published.
+#[derive(Debug)]
+pub struct EventTopic {
+    factory: EventFactory,
+    channel: Channel,
+    service: String,
+}
+
+fn open_event(node: &IpcNode, names: &ChannelNames, channel: Channel) -> Result<EventTopic, IpcError> {
+    let service = names.service_name(channel);
+    let s = event_settings(channel);
+    let factory = node
+        .service_builder(&service_name(&service)?)
+        .event()
+        .max_notifiers(s.max_notifiers)
+        .max_listeners(s.max_listeners)
+        .max_nodes(s.max_nodes)
+        .event_id_max_value(s.event_id_max_value)
+        .disable_deadline()
+        .disable_notifier_created_event()
+        .disable_notifier_dropped_event()
+        .disable_notifier_dead_event()
+        .open_or_create()
+        .map_err(|e| event_error(&service, e))?;
+    Ok(EventTopic {
+        factory,
+        channel,
+        service,
+    })
+}
+
+/// Event `{robot}/joints/state:o` (same name as the data, event pattern): the plant
+/// notifies after publishing the F/T samples and the state of a tick.
+pub fn state_event(node: &IpcNode, names: &ChannelNames) -> Result<EventTopic, IpcError> {
+    open_event(node, names, Channel::JointState)
+}
+
+/// Event `{controller}/torques:o`: the controller notifies after publishing a torque
+/// command, so a lock-stepped plant can block until it arrives.
+pub fn torque_event(node: &IpcNode, names: &ChannelNames) -> Result<EventTopic, IpcError> {
+    open_event(node, names, Channel::Torques)
+}
+
+impl EventTopic {
+    /// The full service name.
+    pub fn service_name(&self) -> &str {
+        &self.service
+    }
+
+    /// The underlying iceoryx2 factory.
+    pub fn port_factory(&self) -> &EventFactory {
+        &self.factory
+    }
+
+    /// Creates the notifier (one per channel).
+    pub fn notifier(&self) -> Result<Notify, IpcError> {
+        let port = self.factory.notifier_builder().create().map_err(|e| match e {
+            NotifierCreateError::ExceedsMaxSupportedNotifiers => IpcError::TooManyPorts {
+                service: self.service.clone(),
+                role: "notifier",
+                max: event_settings(self.channel).max_notifiers,
+            },
+            source => IpcError::NotifierCreate {
+                service: self.service.clone(),
+                source,
+            },
+        })?;
+        Ok(Notify {
+            port,
+            channel: self.channel,
+        })
+    }
+
+    /// Creates a listener.
+    pub fn listener(&self) -> Result<Wait, IpcError> {
+        let port = self.factory.listener_builder().create().map_err(|e| match e {
+            ListenerCreateError::ExceedsMaxSupportedListeners => IpcError::TooManyPorts {
+                service: self.service.clone(),
+                role: "listener",
+                max: event_settings(self.channel).max_listeners,
+            },
+            source => IpcError::ListenerCreate {
+                service: self.service.clone(),
+                source,
+            },
+        })?;
+        Ok(Wait {
+            port,
+            channel: self.channel,
+        })
+    }
+}
+
+/// Notifying end of an event channel.
+#[derive(Debug)]
+pub struct Notify {
+    port: Notifier<IpcService>,
+    channel: Channel,
+}
+
+impl Notify {
+    /// Wakes every listener; returns how many were notified. Allocation-free in steady
+    /// state (iceoryx2 allocates only when the set of listeners changed).
+    pub fn notify(&self) -> Result<usize, IpcError> {
+        self.port.notify().map_err(|source| IpcError::Notify {
+            channel: self.channel,
+            source,
+        })
+    }
+
+    /// The underlying iceoryx2 notifier.
+    pub fn port(&self) -> &Notifier<IpcService> {
+        &self.port
+    }
+}
+
+/// Waiting end of an event channel. Notifications coalesce: one wake-up may stand for
+/// several publications, so always drain the data channel with [`Rx::latest_into`].
+#[derive(Debug)]
+pub struct Wait {
+    port: Listener<IpcService>,
+    channel: Channel,
+}
+
+impl Wait {
+    fn map(&self, e: ListenerWaitError) -> IpcError {
+        match e {
+            ListenerWaitError::InterruptSignal => IpcError::Interrupted {
+                channel: self.channel,
+            },
+            source => IpcError::Wait {
+                channel: self.channel,
+                source,
+            },
+        }
+    }
+
+    /// Blocks until notified or `timeout` elapsed; `Ok(true)` when notified. Consumes all
+    /// pending notifications. Does not allocate.
+    pub fn wait_timeout(&self, timeout: Duration) -> Result<bool, IpcError> {
+        let mut woke = false;
+        self.port
+            .timed_wait(|_| woke = true, timeout)
+            .map_err(|e| self.map(e))?;
+        Ok(woke)
+    }
+
+    /// Blocks until notified. Does not allocate.
+    pub fn wait(&self) -> Result<(), IpcError> {
+        self.port.blocking_wait(|_| ()).map_err(|e| self.map(e))?;
+        Ok(())
+    }
+
+    /// Consumes pending notifications without blocking; returns how many were pending.
+    pub fn drain(&self) -> Result<u64, IpcError> {
+        let mut n = 0;
+        self.port.try_wait(|a| n += a.count).map_err(|e| self.map(e))?;
+        Ok(n)
+    }
+
+    /// The underlying iceoryx2 listener (e.g. to attach to a `WaitSet`).
+    pub fn port(&self) -> &Listener<IpcService> {
+        &self.port
+    }
+}
+
+/// Depth of the per-sensor cache of [`FtInputs`], in ticks.
+pub const FT_CACHE_DEPTH: usize = 8;
+
+/// The four F/T subscribers plus a small per-sensor cache, so a reader that got state
+/// `seq = k` can fetch the F/T samples with `seq = k` even if the plant already
+/// published those of tick `k + 1`. Allocation-free after construction.
+#[derive(Debug)]
+pub struct FtInputs {
+    rx: [Rx<FtMeasure>; 4],
+    cache: [[Option<FtMeasure>; FT_CACHE_DEPTH]; 4],
+    next: [usize; 4],
+}
+
+impl FtInputs {
+    /// Opens the four F/T channels and subscribes to them.
+    pub fn new(node: &IpcNode, names: &ChannelNames) -> Result<Self, IpcError> {
+        let sub = |s: FtSensor| ft_measure(node, names, s)?.subscriber();
+        Ok(Self {
+            rx: [
+                sub(FtSensor::LeftFoot)?,
+                sub(FtSensor::RightFoot)?,
+                sub(FtSensor::LeftLeg)?,
+                sub(FtSensor::RightLeg)?,
+            ],
+            cache: [[None; FT_CACHE_DEPTH]; 4],
+            next: [0; 4],
+        })
+    }
+
+    /// Moves every pending sample into the cache; returns how many arrived.
+    pub fn poll(&mut self) -> Result<usize, IpcError> {
+        let mut total = 0;
+        for (k, rx) in self.rx.iter().enumerate() {
+            let (cache, next) = (&mut self.cache[k], &mut self.next[k]);
+            total += rx.for_each(|m| {
+                cache[*next] = Some(*m);
+                *next = (*next + 1) % FT_CACHE_DEPTH;
+            })?;
+        }
+        Ok(total)
+    }
+
+    /// The cached sample of `sensor` with `header.seq == seq`.
+    pub fn get(&self, sensor: FtSensor, seq: u64) -> Option<&FtMeasure> {
+        self.cache[sensor.index()]
+            .iter()
+            .flatten()
+            .find(|m| m.header.seq == seq)
+    }
+
+    /// The four samples with `header.seq == seq`, in [`FtSensor::ALL`] order, if all
+    /// are cached.
+    pub fn get_all(&self, seq: u64) -> Option<[FtMeasure; 4]> {
+        Some([
+            *self.get(FtSensor::LeftFoot, seq)?,
+            *self.get(FtSensor::RightFoot, seq)?,
+            *self.get(FtSensor::LeftLeg, seq)?,
+            *self.get(FtSensor::RightLeg, seq)?,
+        ])
+    }
+
+    /// The most recently received sample of `sensor`.
+    pub fn latest(&self, sensor: FtSensor) -> Option<&FtMeasure> {
+        let k = sensor.index();
+        let last = (self.next[k] + FT_CACHE_DEPTH - 1) % FT_CACHE_DEPTH;
+        self.cache[k][last].as_ref()
+    }
+}

@@ -1,0 +1,326 @@
+//! Validation of received messages. Another process can send anything (a bug, an old
+//! build that slipped past the type check, a half-initialised struct from a tool), so a
+//! reader checks each sample before use. Nothing here allocates: [`Reject`] holds only
+//! `Copy` data and `&'static str` field names.
+
+use core::fmt;
+
+use crate::msg::{ControlMode, FtMeasure, JointState, TorqueCommand};
+use crate::MAX_JOINTS;
+
+/// Why a received message was rejected.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum Reject {
+    /// A value is NaN or ±infinity.
+    #[error("{field}[{index}] is not finite")]
+    NonFinite {
+        /// Field name, e.g. `"velocity"`.
+        field: &'static str,
+        /// Array index.
+        index: usize,
+    },
+    /// `n` differs from the expected joint count (or exceeds [`MAX_JOINTS`]).
+    #[error("joint count {got}, expected {expected}")]
+    WrongJointCount {
+        /// Expected count.
+        expected: usize,
+        /// Count in the message.
+        got: u32,
+    },
+    /// `names_checksum` differs: the sender uses another joint order or set.
+    #[error("names checksum {got:#018x}, expected {expected:#018x}")]
+    WrongNamesChecksum {
+        /// Expected checksum.
+        expected: u64,
+        /// Checksum in the message.
+        got: u64,
+    },
+    /// `header.seq` is not newer than the last accepted one (duplicate, reordering or a
+    /// restarted sender).
+    #[error("sequence {got} not newer than last accepted {last}")]
+    StaleSeq {
+        /// Last accepted sequence.
+        last: u64,
+        /// Sequence in the message.
+        got: u64,
+    },
+    /// `mode` is not a [`ControlMode`].
+    #[error("mode {got} is not a ControlMode")]
+    InvalidMode {
+        /// Value in the message.
+        got: u32,
+    },
+}
+
+fn check_count(n: u32, expected: usize) -> Result<(), Reject> {
+    if n as usize != expected || n as usize > MAX_JOINTS {
+        return Err(Reject::WrongJointCount { expected, got: n });
+    }
+    Ok(())
+}
+
+fn check_checksum(got: u64, expected: u64) -> Result<(), Reject> {
+    if got != expected {
+        return Err(Reject::WrongNamesChecksum { expected, got });
+    }
+    Ok(())
+}
+
+fn check_seq(got: u64, last: Option<u64>) -> Result<(), Reject> {
+    match last {
+        Some(last) if got <= last => Err(Reject::StaleSeq { last, got }),
+        _ => Ok(()),
+    }
+}
+
+fn check_finite(field: &'static str, values: &[f64]) -> Result<(), Reject> {
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(Reject::NonFinite { field, index }),
+        None => Ok(()),
+    }
+}
+
+/// Checks a received [`JointState`]: joint count, names checksum, mode, sequence (must be
+/// newer than `last_seq`, `None` before the first accepted one) and finiteness of
+/// `position`, `velocity`, `torque` over the first `n` entries. Checks run in that order
+/// and the first failure is returned.
+pub fn validate_joint_state(
+    msg: &JointState,
+    expected_n: usize,
+    expected_checksum: u64,
+    last_seq: Option<u64>,
+) -> Result<(), Reject> {
+    check_count(msg.n, expected_n)?;
+    check_checksum(msg.names_checksum, expected_checksum)?;
+    if ControlMode::try_from(msg.mode).is_err() {
+        return Err(Reject::InvalidMode { got: msg.mode });
+    }
+    check_seq(msg.header.seq, last_seq)?;
+    let n = expected_n;
+    check_finite("position", &msg.position[..n])?;
+    check_finite("velocity", &msg.velocity[..n])?;
+    check_finite("torque", &msg.torque[..n])
+}
+
+/// Checks a received [`FtMeasure`]: sequence newer than `last_seq`, finite wrench.
+pub fn validate_ft(msg: &FtMeasure, last_seq: Option<u64>) -> Result<(), Reject> {
+    check_seq(msg.header.seq, last_seq)?;
+    check_finite("wrench", &msg.wrench)
+}
+
+/// Checks a received [`TorqueCommand`]: joint count, names checksum, sequence (the
+/// controller's own `header.seq`) newer than `last_seq`, finite `tau[..n]`. Whether
+/// `state_seq` matches the state the plant expects is lock-step policy, left to the plant.
+pub fn validate_torque_command(
+    msg: &TorqueCommand,
+    expected_n: usize,
+    expected_checksum: u64,
+    last_seq: Option<u64>,
+) -> Result<(), Reject> {
+    check_count(msg.n, expected_n)?;
+    check_checksum(msg.names_checksum, expected_checksum)?;
+    check_seq(msg.header.seq, last_seq)?;
+    check_finite("tau", &msg.tau[..expected_n])
+}
+
+/// Counts rejections per reason, for telemetry and logs.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RejectCounters {
+    /// [`Reject::NonFinite`].
+    pub non_finite: u64,
+    /// [`Reject::WrongJointCount`].
+    pub wrong_joint_count: u64,
+    /// [`Reject::WrongNamesChecksum`].
+    pub wrong_names_checksum: u64,
+    /// [`Reject::StaleSeq`].
+    pub stale_seq: u64,
+    /// [`Reject::InvalidMode`].
+    pub invalid_mode: u64,
+    /// The most recent rejection, for the log line.
+    pub last: Option<Reject>,
+}
+
+impl RejectCounters {
+    /// Counts one rejection.
+    pub fn record(&mut self, r: Reject) {
+        let c = match r {
+            Reject::NonFinite { .. } => &mut self.non_finite,
+            Reject::WrongJointCount { .. } => &mut self.wrong_joint_count,
+            Reject::WrongNamesChecksum { .. } => &mut self.wrong_names_checksum,
+            Reject::StaleSeq { .. } => &mut self.stale_seq,
+            Reject::InvalidMode { .. } => &mut self.invalid_mode,
+        };
+        *c = c.saturating_add(1);
+        self.last = Some(r);
+    }
+
+    /// Passes `result` through, counting it if it is a rejection. Lets a reader write
+    /// `if counters.check(validate_ft(&m, last)).is_ok() { … }`.
+    pub fn check(&mut self, result: Result<(), Reject>) -> Result<(), Reject> {
+        if let Err(r) = result {
+            self.record(r);
+        }
+        result
+    }
+
+    /// All rejections.
+    pub fn total(&self) -> u64 {
+        self.non_finite
+            .saturating_add(self.wrong_joint_count)
+            .saturating_add(self.wrong_names_checksum)
+            .saturating_add(self.stale_seq)
+            .saturating_add(self.invalid_mode)
+    }
+}
+
+impl fmt::Display for RejectCounters {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "rejected {} (non_finite {}, wrong_joint_count {}, wrong_names_checksum {}, \
+             stale_seq {}, invalid_mode {})",
+            self.total(),
+            self.non_finite,
+            self.wrong_joint_count,
+            self.wrong_names_checksum,
+            self.stale_seq,
+            self.invalid_mode
+        )?;
+        if let Some(last) = &self.last {
+            write!(f, "; last: {last}")?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::msg::Header;
+
+    fn state(n: u32, seq: u64) -> JointState {
+        JointState {
+            header: Header::new(seq, 1, 0),
+            n,
+            names_checksum: 42,
+            ..JointState::zeroed()
+        }
+    }
+
+    #[test]
+    fn accepts_good_state() {
+        assert_eq!(validate_joint_state(&state(32, 5), 32, 42, Some(4)), Ok(()));
+        assert_eq!(validate_joint_state(&state(32, 0), 32, 42, None), Ok(()));
+    }
+
+    #[test]
+    fn rejects_each_reason_precisely() {
+        let mut c = RejectCounters::default();
+        let mut s = state(32, 5);
+        s.velocity[7] = f64::NAN;
+        assert_eq!(
+            c.check(validate_joint_state(&s, 32, 42, Some(4))),
+            Err(Reject::NonFinite {
+                field: "velocity",
+                index: 7
+            })
+        );
+        // Entries beyond n are not looked at.
+        let mut s = state(32, 5);
+        s.torque[33] = f64::INFINITY;
+        assert_eq!(validate_joint_state(&s, 32, 42, Some(4)), Ok(()));
+        s.position[31] = f64::NEG_INFINITY;
+        assert_eq!(
+            c.check(validate_joint_state(&s, 32, 42, Some(4))),
+            Err(Reject::NonFinite {
+                field: "position",
+                index: 31
+            })
+        );
+        assert_eq!(
+            c.check(validate_joint_state(&state(31, 5), 32, 42, Some(4))),
+            Err(Reject::WrongJointCount {
+                expected: 32,
+                got: 31
+            })
+        );
+        // A huge n must not index out of bounds even if the reader expects it.
+        assert_eq!(
+            c.check(validate_joint_state(&state(1000, 5), 1000, 42, None)),
+            Err(Reject::WrongJointCount {
+                expected: 1000,
+                got: 1000
+            })
+        );
+        assert_eq!(
+            c.check(validate_joint_state(&state(32, 5), 32, 43, Some(4))),
+            Err(Reject::WrongNamesChecksum {
+                expected: 43,
+                got: 42
+            })
+        );
+        assert_eq!(
+            c.check(validate_joint_state(&state(32, 4), 32, 42, Some(4))),
+            Err(Reject::StaleSeq { last: 4, got: 4 })
+        );
+        let mut s = state(32, 5);
+        s.mode = 7;
+        assert_eq!(
+            c.check(validate_joint_state(&s, 32, 42, Some(4))),
+            Err(Reject::InvalidMode { got: 7 })
+        );
+        assert_eq!(c.non_finite, 2);
+        assert_eq!(c.wrong_joint_count, 2);
+        assert_eq!(c.wrong_names_checksum, 1);
+        assert_eq!(c.stale_seq, 1);
+        assert_eq!(c.invalid_mode, 1);
+        assert_eq!(c.total(), 7);
+        assert_eq!(c.last, Some(Reject::InvalidMode { got: 7 }));
+        let text = c.to_string();
+        assert!(text.starts_with("rejected 7"), "{text}");
+        assert!(text.contains("last: mode 7"), "{text}");
+    }
+
+    #[test]
+    fn validates_ft_and_torque() {
+        let mut ft = FtMeasure::zeroed();
+        ft.header.seq = 3;
+        assert_eq!(validate_ft(&ft, Some(2)), Ok(()));
+        assert_eq!(
+            validate_ft(&ft, Some(3)),
+            Err(Reject::StaleSeq { last: 3, got: 3 })
+        );
+        ft.wrench[5] = f64::NAN;
+        assert_eq!(
+            validate_ft(&ft, None),
+            Err(Reject::NonFinite {
+                field: "wrench",
+                index: 5
+            })
+        );
+
+        let mut t = TorqueCommand {
+            header: Header::new(10, 1, 0),
+            n: 2,
+            names_checksum: 9,
+            ..TorqueCommand::zeroed()
+        };
+        assert_eq!(validate_torque_command(&t, 2, 9, Some(9)), Ok(()));
+        t.tau[1] = f64::INFINITY;
+        assert_eq!(
+            validate_torque_command(&t, 2, 9, Some(9)),
+            Err(Reject::NonFinite {
+                field: "tau",
+                index: 1
+            })
+        );
+        assert_eq!(
+            validate_torque_command(&t, 3, 9, None),
+            Err(Reject::WrongJointCount { expected: 3, got: 2 })
+        );
+        assert_eq!(
+            validate_torque_command(&t, 2, 9, Some(10)),
+            Err(Reject::StaleSeq { last: 10, got: 10 })
+        );
+    }
+}
