@@ -117,7 +117,6 @@ fn default_ramp() -> f64 {
     1.5
 }
 
-
 /// Which sole the world frame is attached to by leg odometry.
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "snake_case")]
