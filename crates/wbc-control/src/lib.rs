@@ -209,7 +209,7 @@ impl Controller {
         let ws = Workspace {
             l: Mat::zeros(nv, nv),
             y: Mat::zeros(nv, C),
-            z: Mat::zeros(nv, n),
+            z: Mat::zeros(n, n),
             lam: Mat::zeros(C, n),
             kk: Mat::zeros(C, C),
             p: Mat::zeros(C, n),
@@ -540,7 +540,8 @@ fn hierarchy(
             ws.l[(r, c)] = 0.0;
         }
     }
-    // Y = L⁻¹ J_cᵀ, Z = L⁻¹ S.
+    // Y = L⁻¹ J_cᵀ. With S = [0; I], L⁻¹S = [0; L₂₂⁻¹] (L₂₂ the joint block of L), so
+    // only Z = L₂₂⁻¹ is formed: Λ = YᵀL⁻¹S = Y₂ᵀZ and SᵀM⁻¹S = ZᵀZ, Y₂ the joint rows of Y.
     for foot in 0..2 {
         for r in 0..6 {
             for c in 0..nv {
@@ -551,14 +552,14 @@ fn hierarchy(
     solve_lower_triangular_in_place(ws.l.as_ref(), ws.y.as_mut(), par);
     ws.z.fill(0.0);
     for i in 0..n {
-        ws.z[(6 + i, i)] = 1.0;
+        ws.z[(i, i)] = 1.0;
     }
-    solve_lower_triangular_in_place(ws.l.as_ref(), ws.z.as_mut(), par);
-    // Λ = YᵀZ, SᵀM⁻¹S = ZᵀZ.
+    let l22 = ws.l.as_ref().submatrix(6, 6, n, n);
+    solve_lower_triangular_in_place(l22, ws.z.as_mut(), par);
     matmul(
         ws.lam.as_mut(),
         Accum::Replace,
-        ws.y.transpose(),
+        ws.y.as_ref().subrows(6, n).transpose(),
         ws.z.as_ref(),
         1.0,
         par,
@@ -638,7 +639,7 @@ fn hierarchy(
         par,
     );
 
-    // Posture: free joint accelerations SᵀM⁻¹(Sτ_f + J_cᵀf* − h) = Zᵀ L⁻¹(…).
+    // Posture: free joint accelerations SᵀM⁻¹(Sτ_f + J_cᵀf* − h) = Zᵀ (L⁻¹(…))₂, the joint rows.
     contact_generalised_force(&mut ws.vnv, jac, f_star, 1.0);
     for i in 0..nv {
         ws.vnv[(i, 0)] -= h[i];
@@ -651,7 +652,7 @@ fn hierarchy(
         ws.vn2.as_mut(),
         Accum::Replace,
         ws.z.transpose(),
-        ws.vnv.as_ref(),
+        ws.vnv.as_ref().subrows(6, n),
         1.0,
         par,
     );
