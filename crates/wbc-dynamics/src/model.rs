@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use crate::error::ModelError;
 use crate::spatial::{Inertia, Placement, Vec3};
-use crate::urdf::{JointKind, JointLimits, SensorKind, UrdfTree};
+use crate::urdf::{JointKind, JointLimits, MeasurementFrame, SensorKind, UrdfTree};
 
 /// Index of a frame in [`Model::frames`].
 pub type FrameId = usize;
@@ -261,12 +261,26 @@ impl Model {
                 })
                 .ok_or_else(|| ModelError::UnknownFrame(s.parent.clone()))?;
             let pf = m.frames[parent_frame].clone();
+            // iDynTree's <frame>child</frame> / <frame>parent</frame>: the measurement is
+            // expressed in that link's frame and <origin> does not apply.
+            let placement = match (s.measurement_frame, s.parent_is_joint) {
+                (MeasurementFrame::Child, true) => pf.placement,
+                (MeasurementFrame::Parent, true) => {
+                    let j = &tree.joints[tree.joint_index(&s.parent).expect("sensor joint in tree")];
+                    let parent_link = &tree.links[j.parent].name;
+                    m.frames
+                        .iter()
+                        .find(|f| f.kind == FrameKind::Link && &f.name == parent_link)
+                        .map_or(pf.placement, |f| f.placement)
+                }
+                _ => pf.placement.compose(&s.origin),
+            };
             let id = m.frames.len();
             m.frames.push(Frame {
                 name: s.name.clone(),
                 kind: FrameKind::Sensor,
                 body: pf.body,
-                placement: pf.placement.compose(&s.origin),
+                placement,
             });
             m.sensors.push(Sensor {
                 name: s.name.clone(),

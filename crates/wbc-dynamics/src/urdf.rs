@@ -109,6 +109,18 @@ pub struct SensorDesc {
     pub parent_is_joint: bool,
     /// Placement of the sensor frame in the parent's frame.
     pub origin: Placement,
+    /// For F/T sensors, iDynTree's `<force_torque><frame>`: `sensor` (the default: the
+    /// joint frame moved by `<origin>`), `child` or `parent` (the measurement is expressed
+    /// in that link's frame and `<origin>` is ignored).
+    pub measurement_frame: MeasurementFrame,
+}
+
+/// Frame in which an F/T sensor expresses its measurement.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MeasurementFrame {
+    Sensor,
+    Child,
+    Parent,
 }
 
 /// A parsed and checked URDF: links, joints and sensors, rooted at one link.
@@ -306,6 +318,13 @@ impl UrdfTree {
                         link: name.to_string(),
                     })
             };
+            if !finite_pose(&j.origin) {
+                return Err(ModelError::BadJoint {
+                    at: at(line),
+                    joint: j.name.clone(),
+                    message: "non-finite <origin>".into(),
+                });
+            }
             let parent = find("parent", &j.parent.link)?;
             let child = find("child", &j.child.link)?;
             if parent == child {
@@ -416,6 +435,12 @@ impl UrdfTree {
             });
         }
 
+        if links.is_empty() {
+            return Err(ModelError::Urdf {
+                at: at(None),
+                message: "the model has no <link>".into(),
+            });
+        }
         let roots: Vec<usize> = (0..links.len()).filter(|&l| parent_joint[l].is_none()).collect();
         let root = match roots.as_slice() {
             [] => {
@@ -495,7 +520,9 @@ impl UrdfTree {
     /// `joint` is not a fixed joint or a moving joint lies below it (the carried inertia
     /// would then depend on the configuration).
     pub fn rigid_inertia_below(&self, joint: &str) -> Result<Inertia, ModelError> {
-        let j = self.joint_index(joint).ok_or_else(|| ModelError::UnknownJoint(joint.to_string()))?;
+        let j = self
+            .joint_index(joint)
+            .ok_or_else(|| ModelError::UnknownJoint(joint.to_string()))?;
         if !self.joints[j].kind.is_fixed() {
             return Err(ModelError::Invalid(format!("`{joint}` is not a fixed joint")));
         }
@@ -529,12 +556,16 @@ fn pose(p: &urdf_rs::Pose) -> Placement {
     Placement::from_xyz_rpy(p.xyz.0, p.rpy.0)
 }
 
+fn finite_pose(p: &urdf_rs::Pose) -> bool {
+    p.xyz.0.iter().chain(p.rpy.0.iter()).all(|x| x.is_finite())
+}
+
 fn link_inertia(i: &urdf_rs::Inertial) -> Result<(Inertia, Option<String>), String> {
     let m = i.mass.value;
     let t = &i.inertia;
     let vals = [m, t.ixx, t.ixy, t.ixz, t.iyy, t.iyz, t.izz];
-    if vals.iter().any(|v| !v.is_finite()) {
-        return Err("non-finite mass or inertia".into());
+    if vals.iter().any(|v| !v.is_finite()) || !finite_pose(&i.origin) {
+        return Err("non-finite mass, inertia or <origin>".into());
     }
     if m < 0.0 {
         return Err(format!("negative mass {m}"));
@@ -594,13 +625,34 @@ fn parse_sensor(
             })
         }
     };
+    let frame_text = el
+        .children()
+        .find(|c| c.has_tag_name("force_torque"))
+        .and_then(|ft| ft.children().find(|c| c.has_tag_name("frame")))
+        .and_then(|f| f.text())
+        .map(str::trim);
+    let measurement_frame = match frame_text {
+        None | Some("sensor") => MeasurementFrame::Sensor,
+        Some("child") => MeasurementFrame::Child,
+        Some("parent") => MeasurementFrame::Parent,
+        Some(other) => {
+            return Err(ModelError::Urdf {
+                at: at(Some(line)),
+                message: format!("sensor `{name}`: <frame>{other}</frame> is not sensor, child or parent"),
+            })
+        }
+    };
     let mut origin = Placement::IDENTITY;
     if let Some(o) = el.children().find(|c| c.has_tag_name("origin")) {
         let read = |attr: &str| -> Result<[f64; 3], ModelError> {
             let Some(s) = o.attribute(attr) else {
                 return Ok([0.0; 3]);
             };
-            let v: Vec<f64> = s.split_whitespace().filter_map(|t| t.parse().ok()).collect();
+            let v: Vec<f64> = s
+                .split_whitespace()
+                .filter_map(|t| t.parse::<f64>().ok())
+                .filter(|x| x.is_finite())
+                .collect();
             <[f64; 3]>::try_from(v).map_err(|_| ModelError::Urdf {
                 at: at(Some(line)),
                 message: format!("sensor `{name}`: bad <origin {attr}=\"{s}\">"),
@@ -614,5 +666,6 @@ fn parse_sensor(
         parent,
         parent_is_joint,
         origin,
+        measurement_frame,
     })
 }

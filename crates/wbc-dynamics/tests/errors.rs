@@ -191,3 +191,32 @@ fn shipped_model_sensor_tags_are_read_despite_urdf_rs_dropping_them() {
     assert_eq!(a.body, b.body);
     assert!((a.placement.translation - b.placement.translation).norm() < 1e-12);
 }
+
+#[test]
+fn ft_sensors_with_child_measurement_frame_sit_on_the_child_link() {
+    // iCub's arm F/T sensors say <frame>child</frame>: their <origin> must not move them.
+    let m = common::icub();
+    for side in ["l", "r"] {
+        let s = m.frame(m.frame_id(&format!("{side}_arm_ft")).unwrap()).clone();
+        let j = m
+            .frame(m.frame_id(&format!("{side}_arm_ft_sensor")).unwrap())
+            .clone();
+        assert_eq!(s.body, j.body);
+        assert!(
+            (s.placement.translation - j.placement.translation).norm() < 1e-12,
+            "{side}"
+        );
+    }
+}
+
+#[test]
+fn non_finite_origins_and_empty_models_are_rejected() {
+    let text = arm("0 0 1", "1", DIAG).replace(
+        "<parent link=\"base\"/>",
+        "<origin xyz=\"nan 0 0\"/><parent link=\"base\"/>",
+    );
+    let e = err(&text);
+    assert!(e.contains("`shoulder`") && e.contains("non-finite"), "{e}");
+    let e = err("<robot name=\"t\"/>");
+    assert!(e.contains("no <link>"), "{e}");
+}
