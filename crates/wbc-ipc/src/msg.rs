@@ -46,7 +46,7 @@ pub mod type_names {
     /// [`super::FtMeasure`]
     pub const FT_MEASURE: &str = "wbc.FtMeasure.v1";
     /// [`super::TorqueCommand`]
-    pub const TORQUE_COMMAND: &str = "wbc.TorqueCommand.v1";
+    pub const TORQUE_COMMAND: &str = "wbc.TorqueCommand.v2";
     /// [`super::Telemetry`]
     pub const TELEMETRY: &str = "wbc.Telemetry.v1";
     /// [`super::GroundTruth`]
@@ -655,7 +655,7 @@ impl_message!(FtMeasure, type_names::FT_MEASURE);
 /// Joint torques computed by the controller, on `{controller}/torques:o` (single publisher).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("wbc.TorqueCommand.v1")]
+#[type_name("wbc.TorqueCommand.v2")]
 pub struct TorqueCommand {
     /// Controller's own sequence number and publish stamp.
     pub header: Header,

@@ -122,6 +122,7 @@ fn run(args: &Args, out: &mut impl Write) -> Result<Summary, IpcError> {
             state_stamp_ns: state.header.stamp_ns,
             n: state.n,
             names_checksum: state.names_checksum,
+            flags: wbc_ipc::TORQUE_VALID,
             ..TorqueCommand::zeroed()
         };
         for i in 0..n.min(MAX_JOINTS) {

@@ -1,0 +1,607 @@
+//! The plant process: the simulation core behind the iceoryx2 channels.
+//!
+//! Each tick `k` (sequence number `k + 1` on the wire, so that 0 never appears):
+//!
+//! 1. pace: sleep until the tick's absolute wall time (`realtime`), nothing (`fast`), or
+//!    wait for the command that answers the last state (`lockstep`, see below);
+//! 2. read inputs: mode requests (answered at once), pushes, torque commands (each
+//!    validated; rejects are counted, malformed commands trigger the plant's bad-command
+//!    hold);
+//! 3. step the simulation by one publish period;
+//! 4. publish the four F/T samples, then the joint state, then the ground truth, all with
+//!    the same `seq`, and notify the state event.
+//!
+//! Lock-step: after publishing state `s` the plant waits for a `TorqueCommand` with
+//! `state_seq == s`. A controller that is not commanding torques answers without the
+//! `TORQUE_VALID` flag (no torques: the plant steps, the watchdog is not fed). The first
+//! answer is awaited without limit (or `lockstep_start_timeout`); later, after
+//! `lockstep_timeout` of wall time without an answer the plant paces itself in real time
+//! (so the watchdog can fire when a controller died) until answers resume.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+use tracing::{info, warn};
+use wbc_ipc::{
+    create_node, ft_measure, ground_truth, joint_info, joint_state, monotonic_ns, names_checksum,
+    push_request, state_event, torque_command, torque_event, validate_torque_command, ChannelNames,
+    ControlMode, FtMeasure, FtSensor, GroundTruth, Header, IpcError, JointInfo, JointState, ModeRejectReason,
+    ModeResponse, ModeServer, Notify, PushRequest, Reject, RejectCounters, Rx, TorqueCommand, Tx, Wait,
+    MAX_JOINTS, TORQUE_VALID,
+};
+
+use crate::config::TimeMode;
+use crate::plant::{ModeRefusal, Plant, StepError};
+
+/// How to run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    pub mode: TimeMode,
+    /// Simulated seconds to run; `None`: until stopped.
+    pub duration: Option<f64>,
+    pub names: ChannelNames,
+    pub lockstep_timeout: Duration,
+    /// `None`: wait for the first lock-step answer forever.
+    pub lockstep_start_timeout: Option<Duration>,
+    /// Simulated seconds between republications of the joint description.
+    pub joint_info_period: f64,
+    /// Set by the signal handlers; the loop ends at the next tick.
+    pub stop: Arc<AtomicBool>,
+    pub node_name: String,
+}
+
+/// Why the run ended early.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    #[error(transparent)]
+    Step(#[from] StepError),
+    #[error("the plant advertises a joint set the channels cannot carry: {0}")]
+    JointInfo(String),
+    #[error("no controller answered the first state within {0:?} (lock-step start timeout)")]
+    NoController(Duration),
+}
+
+/// Per-foot pair, left then right, for the JSON summary.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct Feet {
+    pub left: f64,
+    pub right: f64,
+}
+
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct Range {
+    pub min: f64,
+    pub max: f64,
+}
+
+/// Rejected inputs, by channel and reason.
+#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
+pub struct Rejected {
+    pub total: u64,
+    pub torque_non_finite: u64,
+    pub torque_wrong_joint_count: u64,
+    pub torque_wrong_names_checksum: u64,
+    pub torque_stale_seq: u64,
+    pub push_requests: u64,
+    pub mode_requests: u64,
+}
+
+/// The state at the end of the run.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct FinalState {
+    pub mode: &'static str,
+    pub fault: u32,
+    pub fell: bool,
+    pub base_position: [f64; 3],
+}
+
+/// What `--summary FILE.json` contains.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct RunSummary {
+    pub time_mode: &'static str,
+    pub ticks: u64,
+    pub sim_time_s: f64,
+    pub wall_time_s: f64,
+    /// Simulated seconds per wall-clock second.
+    pub real_time_factor: f64,
+    pub mean_normal_force_n: Feet,
+    /// Largest horizontal displacement of each sole since it last touched down.
+    pub max_foot_slip_m: Feet,
+    pub base_height_m: Range,
+    pub max_penetration_m: f64,
+    pub watchdog_events: u64,
+    pub bad_commands: u64,
+    pub saturated_commands: u64,
+    pub commands_applied: u64,
+    pub no_torque_answers: u64,
+    pub rejected_messages: Rejected,
+    pub lockstep_fallbacks: u64,
+    /// Real-time ticks that started more than one period late (caught up; after a stall
+    /// of 50 periods the schedule restarts instead).
+    pub realtime_overruns: u64,
+    /// Largest delay of a real-time tick behind its schedule, s.
+    pub realtime_max_lateness_s: f64,
+    #[serde(rename = "final")]
+    pub final_state: FinalState,
+}
+
+fn mode_name(m: ControlMode) -> &'static str {
+    match m {
+        ControlMode::Idle => "idle",
+        ControlMode::Position => "position",
+        ControlMode::Torque => "torque",
+    }
+}
+
+struct Ports {
+    info_tx: Tx<JointInfo>,
+    state_tx: Tx<JointState>,
+    ft_tx: [Tx<FtMeasure>; 4],
+    truth_tx: Tx<GroundTruth>,
+    state_notify: Notify,
+    torque_rx: Rx<TorqueCommand>,
+    torque_wait: Wait,
+    push_rx: Rx<PushRequest>,
+    mode_server: ModeServer,
+}
+
+impl Ports {
+    fn open(node: &wbc_ipc::IpcNode, names: &ChannelNames) -> Result<Self, IpcError> {
+        let ft = |s: FtSensor| ft_measure(node, names, s)?.publisher();
+        Ok(Self {
+            info_tx: joint_info(node, names)?.publisher()?,
+            state_tx: joint_state(node, names)?.publisher()?,
+            ft_tx: [
+                ft(FtSensor::LeftFoot)?,
+                ft(FtSensor::RightFoot)?,
+                ft(FtSensor::LeftLeg)?,
+                ft(FtSensor::RightLeg)?,
+            ],
+            truth_tx: ground_truth(node, names)?.publisher()?,
+            state_notify: state_event(node, names)?.notifier()?,
+            torque_rx: torque_command(node, names)?.subscriber()?,
+            torque_wait: torque_event(node, names)?.listener()?,
+            push_rx: push_request(node, names)?.subscriber()?,
+            mode_server: ModeServer::new(node, names)?,
+        })
+    }
+}
+
+/// Input bookkeeping between ticks.
+struct Inputs {
+    nadv: usize,
+    checksum: u64,
+    last_command_seq: Option<u64>,
+    /// Highest `state_seq` answered so far (valid, malformed or "no torque").
+    answered: Option<u64>,
+    rejects: RejectCounters,
+    rejected_pushes: u64,
+    refused_modes: u64,
+    commands_applied: u64,
+    no_torque_answers: u64,
+}
+
+impl Inputs {
+    /// Reads every pending torque command.
+    fn drain_commands(&mut self, plant: &mut Plant, rx: &Rx<TorqueCommand>) -> Result<(), IpcError> {
+        rx.for_each(|cmd| {
+            // Without TORQUE_VALID the message only answers a state (lock-step "no
+            // torque"): it lets the plant step but is not a command.
+            if cmd.flags & TORQUE_VALID == 0 {
+                if self.last_command_seq.is_none_or(|last| cmd.header.seq > last) {
+                    self.last_command_seq = Some(cmd.header.seq);
+                    self.answered = self.answered.max(Some(cmd.state_seq));
+                    self.no_torque_answers += 1;
+                } else {
+                    self.rejects.record(Reject::StaleSeq {
+                        last: self.last_command_seq.unwrap_or(0),
+                        got: cmd.header.seq,
+                    });
+                }
+                return;
+            }
+            match validate_torque_command(cmd, self.nadv, self.checksum, self.last_command_seq) {
+                Ok(()) => {
+                    self.last_command_seq = Some(cmd.header.seq);
+                    self.answered = self.answered.max(Some(cmd.state_seq));
+                    // Validated above: the plant accepts it.
+                    let _ = plant.command_torques(&cmd.tau[..self.nadv]);
+                    self.commands_applied += 1;
+                }
+                Err(r @ Reject::StaleSeq { .. }) => self.rejects.record(r),
+                Err(r) => {
+                    // Malformed, or meant for another joint set: never applied, and in
+                    // torque mode the joints go to position hold.
+                    self.rejects.record(r);
+                    self.last_command_seq = self.last_command_seq.max(Some(cmd.header.seq));
+                    self.answered = self.answered.max(Some(cmd.state_seq));
+                    plant.bad_command();
+                }
+            }
+        })?;
+        Ok(())
+    }
+
+    fn serve_modes(&mut self, plant: &mut Plant, server: &ModeServer) -> Result<(), IpcError> {
+        server.poll(|req| match ControlMode::try_from(req.mode) {
+            Err(_) => {
+                self.refused_modes += 1;
+                warn!("refused mode request {}: not a control mode", req.mode);
+                ModeResponse::reject(plant.mode(), ModeRejectReason::UnknownMode, plant.fault())
+            }
+            Ok(mode) => {
+                let answer = plant.request_mode(mode);
+                if answer.accepted {
+                    info!("mode {} at t = {:.3} s", mode_name(answer.mode), plant.sim_time());
+                    ModeResponse::accept(answer.mode, answer.fault)
+                } else {
+                    self.refused_modes += 1;
+                    let reason = match answer.refusal {
+                        Some(ModeRefusal::Fallen) | None => ModeRejectReason::FaultActive,
+                    };
+                    warn!("refused mode {}: the robot has fallen", mode_name(mode));
+                    ModeResponse::reject(answer.mode, reason, answer.fault)
+                }
+            }
+        })?;
+        Ok(())
+    }
+
+    fn drain_pushes(&mut self, plant: &mut Plant, rx: &Rx<PushRequest>) -> Result<(), IpcError> {
+        rx.for_each(|p| {
+            let Some(link) = p.link_name() else {
+                self.rejected_pushes += 1;
+                warn!("push request with a link name that is not UTF-8");
+                return;
+            };
+            match plant.push(link, p.force, p.torque, p.start_delay_ns, p.duration_ns) {
+                Ok(()) => info!(
+                    "push on `{link}`: force {:?} N, torque {:?} N·m, in {} ms for {} ms",
+                    p.force,
+                    p.torque,
+                    p.start_delay_ns / 1_000_000,
+                    p.duration_ns / 1_000_000
+                ),
+                Err(e) => {
+                    self.rejected_pushes += 1;
+                    warn!("push request refused: {e}");
+                }
+            }
+        })?;
+        Ok(())
+    }
+}
+
+/// The joint description the plant advertises.
+pub fn joint_info_message(plant: &Plant) -> Result<JointInfo, RunError> {
+    let t = plant.joints();
+    let names = plant.advertised_joints();
+    let pick = |f: fn(&crate::joints::JointParams) -> f64| -> Vec<f64> {
+        t.advertised.iter().map(|&j| f(&t.joints[j])).collect()
+    };
+    JointInfo::new(
+        &names,
+        &pick(|j| j.lower),
+        &pick(|j| j.upper),
+        &pick(|j| j.effort),
+    )
+    .map_err(|e| RunError::JointInfo(e.to_string()))
+}
+
+/// The messages of one tick.
+struct Messages {
+    ft: [FtMeasure; 4],
+    state: JointState,
+    truth: GroundTruth,
+}
+
+impl Messages {
+    fn fill(&mut self, plant: &Plant, checksum: u64) {
+        let header = Header::now(plant.tick() + 1, plant.sim_time_ns());
+        for (k, m) in self.ft.iter_mut().enumerate() {
+            m.header = header;
+            m.wrench = plant.ft_readings()[k];
+        }
+        fill_state(plant, header, checksum, &mut self.state);
+        fill_truth(plant, header, &mut self.truth);
+    }
+
+    /// F/T samples first, then the state, then the ground truth, then the event: a reader
+    /// woken by the event finds everything of the tick.
+    fn publish(&self, ports: &Ports) -> Result<(), IpcError> {
+        for (tx, m) in ports.ft_tx.iter().zip(&self.ft) {
+            tx.publish(m)?;
+        }
+        ports.state_tx.publish(&self.state)?;
+        ports.truth_tx.publish(&self.truth)?;
+        ports.state_notify.notify()?;
+        Ok(())
+    }
+}
+
+fn fill_state(plant: &Plant, header: Header, checksum: u64, out: &mut JointState) {
+    let n = plant.joint_positions().len();
+    out.header = header;
+    out.n = n as u32;
+    out.mode = plant.mode() as u32;
+    out.fault = plant.fault();
+    out.names_checksum = checksum;
+    out.position[..n].copy_from_slice(plant.joint_positions());
+    out.velocity[..n].copy_from_slice(plant.joint_velocities());
+    out.torque[..n].copy_from_slice(plant.joint_torques());
+}
+
+fn fill_truth(plant: &Plant, header: Header, out: &mut GroundTruth) {
+    let t = plant.truth();
+    out.header = header;
+    out.base_position = t.base_position;
+    out.base_orientation_xyzw = t.base_orientation_xyzw;
+    out.base_velocity = t.base_velocity;
+    out.com = t.com;
+    out.com_velocity = t.com_velocity;
+    for i in 0..2 {
+        out.contact_wrench[6 * i..6 * i + 6].copy_from_slice(&t.contact_wrench[i]);
+        out.sole_position[3 * i..3 * i + 3].copy_from_slice(&t.sole_position[i]);
+    }
+    out.contact_points_active = t.contact_points_active;
+    out.external_wrench = t.external_wrench;
+    out.fell = u32::from(t.fell);
+}
+
+/// Absolute-time sleep on `CLOCK_MONOTONIC` (no drift from wake-up latencies). Returns
+/// early when a signal interrupts it.
+fn sleep_until(deadline_ns: u64) {
+    let ts = libc::timespec {
+        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
+    };
+    // SAFETY: `ts` is a valid timespec; the remaining-time pointer may be null with
+    // TIMER_ABSTIME.
+    unsafe {
+        libc::clock_nanosleep(
+            libc::CLOCK_MONOTONIC,
+            libc::TIMER_ABSTIME,
+            &ts,
+            std::ptr::null_mut(),
+        );
+    }
+}
+
+enum Answer {
+    Got,
+    TimedOut,
+    Stopped,
+}
+
+/// A real-time tick this many periods late restarts the schedule instead of catching up.
+const RESYNC_PERIODS: u64 = 50;
+
+/// Runs the plant behind the channels until `duration` or a stop signal.
+pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<RunSummary, RunError> {
+    let node = create_node(&opts.node_name)?;
+    let ports = Ports::open(&node, &opts.names)?;
+    let mut info = joint_info_message(plant)?;
+    let checksum = info.names_checksum;
+    let nadv = info.len();
+    debug_assert!(nadv <= MAX_JOINTS);
+    info.header = Header::now(1, plant.sim_time_ns());
+    ports.info_tx.publish(&info)?;
+    info!(
+        "publishing {} joints under {} (torques from {}), {} pacing",
+        nadv,
+        opts.names.robot(),
+        opts.names.controller(),
+        opts.mode.name()
+    );
+    debug_assert_eq!(names_checksum(&plant.advertised_joints()), checksum);
+
+    let period_ns = plant.publish_period_ns();
+    let info_every = ((opts.joint_info_period * 1e9) as u64 / period_ns).max(1);
+    let end_tick = opts
+        .duration
+        .map(|d| (d * 1e9 / period_ns as f64).round() as u64 + plant.tick());
+    let mut inputs = Inputs {
+        nadv,
+        checksum,
+        last_command_seq: None,
+        answered: None,
+        rejects: RejectCounters::default(),
+        rejected_pushes: 0,
+        refused_modes: 0,
+        commands_applied: 0,
+        no_torque_answers: 0,
+    };
+    let mut lockstep = opts.mode == TimeMode::Lockstep;
+    let mut fallbacks = 0u64;
+    let mut overruns = 0u64;
+    let mut max_lateness_ns = 0u64;
+    let wall_start = Instant::now();
+    let mut rt_origin_ns = monotonic_ns();
+    let mut rt_ticks = 0u64;
+
+    let mut msgs = Messages {
+        ft: [FtMeasure::zeroed(); 4],
+        state: JointState::zeroed(),
+        truth: GroundTruth::zeroed(),
+    };
+    msgs.fill(plant, checksum);
+    msgs.publish(&ports)?;
+
+    let mut first_answer = true;
+    loop {
+        if opts.stop.load(Ordering::SeqCst) || end_tick.is_some_and(|e| plant.tick() >= e) {
+            break;
+        }
+        let awaited = plant.tick() + 1;
+        if lockstep {
+            let timeout = if first_answer {
+                opts.lockstep_start_timeout
+            } else {
+                Some(opts.lockstep_timeout)
+            };
+            let republish = if first_answer { Some(&msgs) } else { None };
+            match wait_answer(
+                plant,
+                &ports,
+                &mut inputs,
+                awaited,
+                timeout,
+                republish,
+                &opts.stop,
+            )? {
+                Answer::Got => first_answer = false,
+                Answer::Stopped => break,
+                Answer::TimedOut if first_answer => {
+                    return Err(RunError::NoController(timeout.unwrap_or_default()));
+                }
+                Answer::TimedOut => {
+                    warn!(
+                        "no answer to state {awaited} within {:?}: pacing in real time until answers resume",
+                        opts.lockstep_timeout
+                    );
+                    lockstep = false;
+                    fallbacks += 1;
+                    rt_origin_ns = monotonic_ns();
+                    rt_ticks = 0;
+                }
+            }
+        } else if opts.mode != TimeMode::Fast {
+            rt_ticks += 1;
+            let deadline = rt_origin_ns + rt_ticks * period_ns;
+            let now = monotonic_ns();
+            max_lateness_ns = max_lateness_ns.max(now.saturating_sub(deadline));
+            if now > deadline + RESYNC_PERIODS * period_ns {
+                // A stall (a debugger, a suspended VM): restart the schedule from now
+                // rather than running a burst of catch-up ticks.
+                overruns += 1;
+                rt_origin_ns = now;
+                rt_ticks = 0;
+            } else if now > deadline + period_ns {
+                // Late by more than a period: run at once and catch up over the next
+                // ticks, so that the average rate stays exact.
+                overruns += 1;
+            } else {
+                sleep_until(deadline);
+            }
+        }
+
+        inputs.serve_modes(plant, &ports.mode_server)?;
+        inputs.drain_pushes(plant, &ports.push_rx)?;
+        inputs.drain_commands(plant, &ports.torque_rx)?;
+        if opts.mode == TimeMode::Lockstep && !lockstep && inputs.answered.is_some_and(|a| a >= awaited) {
+            info!("answers resumed at state {awaited}: back to lock-step");
+            lockstep = true;
+        }
+        plant.step()?;
+        if plant.tick().is_multiple_of(info_every) {
+            info.header = Header::now(info.header.seq + 1, plant.sim_time_ns());
+            ports.info_tx.publish(&info)?;
+        } else {
+            // Hands the joint description to subscribers that arrived since the last
+            // publication (iceoryx2 delivers history on the publisher's side).
+            ports.info_tx.update_connections()?;
+        }
+        msgs.fill(plant, checksum);
+        msgs.publish(&ports)?;
+    }
+
+    let wall = wall_start.elapsed().as_secs_f64();
+    let stats = plant.stats();
+    let r = &inputs.rejects;
+    let rejected = Rejected {
+        total: r.total() + inputs.rejected_pushes + inputs.refused_modes,
+        torque_non_finite: r.non_finite,
+        torque_wrong_joint_count: r.wrong_joint_count,
+        torque_wrong_names_checksum: r.wrong_names_checksum,
+        torque_stale_seq: r.stale_seq,
+        push_requests: inputs.rejected_pushes,
+        mode_requests: inputs.refused_modes,
+    };
+    let mean = stats.mean_normal_force();
+    let truth = plant.truth();
+    Ok(RunSummary {
+        time_mode: opts.mode.name(),
+        ticks: stats.ticks,
+        sim_time_s: plant.sim_time(),
+        wall_time_s: wall,
+        real_time_factor: if wall > 0.0 { plant.sim_time() / wall } else { 0.0 },
+        mean_normal_force_n: Feet {
+            left: mean[0],
+            right: mean[1],
+        },
+        max_foot_slip_m: Feet {
+            left: stats.max_slip[0],
+            right: stats.max_slip[1],
+        },
+        base_height_m: Range {
+            min: stats.base_height_min,
+            max: stats.base_height_max,
+        },
+        max_penetration_m: stats.max_penetration,
+        watchdog_events: stats.watchdog_events,
+        bad_commands: stats.bad_commands,
+        saturated_commands: stats.saturated_commands,
+        commands_applied: inputs.commands_applied,
+        no_torque_answers: inputs.no_torque_answers,
+        rejected_messages: rejected,
+        lockstep_fallbacks: fallbacks,
+        realtime_overruns: overruns,
+        realtime_max_lateness_s: max_lateness_ns as f64 * 1e-9,
+        final_state: FinalState {
+            mode: mode_name(plant.mode()),
+            fault: plant.fault(),
+            fell: truth.fell,
+            base_position: truth.base_position,
+        },
+    })
+}
+
+/// Lock-step wait for the answer to state `awaited`, serving mode requests meanwhile (a
+/// controller may switch modes before it answers). With `republish`, the last tick's
+/// messages are sent again every 100 ms: the state channel keeps no history, so a
+/// controller that subscribes after the first state would otherwise never see a state to
+/// answer.
+#[allow(clippy::too_many_arguments)]
+fn wait_answer(
+    plant: &mut Plant,
+    ports: &Ports,
+    inputs: &mut Inputs,
+    awaited: u64,
+    timeout: Option<Duration>,
+    republish: Option<&Messages>,
+    stop: &AtomicBool,
+) -> Result<Answer, IpcError> {
+    // Short waits so that mode requests (which raise no event) and signals are noticed.
+    const SLICE: Duration = Duration::from_micros(500);
+    const REPUBLISH: Duration = Duration::from_millis(100);
+    let start = Instant::now();
+    let mut last_publish = Instant::now();
+    loop {
+        if let Some(msgs) = republish {
+            if last_publish.elapsed() >= REPUBLISH {
+                ports.info_tx.update_connections()?;
+                msgs.publish(ports)?;
+                last_publish = Instant::now();
+            }
+        }
+        inputs.drain_commands(plant, &ports.torque_rx)?;
+        if inputs.answered.is_some_and(|a| a >= awaited) {
+            return Ok(Answer::Got);
+        }
+        inputs.serve_modes(plant, &ports.mode_server)?;
+        if stop.load(Ordering::SeqCst) {
+            return Ok(Answer::Stopped);
+        }
+        if timeout.is_some_and(|t| start.elapsed() >= t) {
+            return Ok(Answer::TimedOut);
+        }
+        match ports.torque_wait.wait_timeout(SLICE) {
+            Ok(_) | Err(IpcError::Interrupted { .. }) => {}
+            Err(e) => return Err(e),
+        }
+    }
+}

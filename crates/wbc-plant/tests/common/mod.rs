@@ -1,0 +1,25 @@
+//! Helpers shared by the plant's tests.
+
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+
+use wbc_dynamics::Model;
+use wbc_plant::{Plant, PlantConfig};
+
+pub fn model_path() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/iCubGenova04/model.urdf")
+}
+
+pub fn model() -> Model {
+    Model::from_urdf_file(model_path()).expect("the shipped model loads")
+}
+
+/// A plant of the shipped model with the default configuration changed by `edit`.
+pub fn plant_with(edit: impl FnOnce(&mut PlantConfig)) -> Plant {
+    let mut config = PlantConfig::default();
+    edit(&mut config);
+    Plant::new(model(), &config).expect("the plant builds")
+}
+
+pub mod client;

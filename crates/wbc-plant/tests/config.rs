@@ -1,0 +1,96 @@
+//! The shipped configuration, and errors that name the file, the line and the key.
+
+mod common;
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use wbc_plant::{LoadedConfig, Plant, PlantConfig, PlantError};
+
+fn shipped() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../config/plant.toml")
+}
+
+#[test]
+fn the_shipped_configuration_is_the_default() {
+    let loaded = LoadedConfig::from_file(shipped()).unwrap();
+    let expected = PlantConfig {
+        model: Some("../models/iCubGenova04/model.urdf".into()),
+        ..PlantConfig::default()
+    };
+    assert_eq!(loaded.config, expected);
+    assert_eq!(
+        loaded.model_path().canonicalize().unwrap(),
+        common::model_path().canonicalize().unwrap()
+    );
+}
+
+/// The error `Plant::new` gives for configuration `text`, located in it.
+fn model_error(text: &str) -> String {
+    let loaded = LoadedConfig::from_str(text, "test/plant.toml").expect("parses");
+    match Plant::new(common::model(), &loaded.config) {
+        Err(PlantError::Config(k)) => loaded.error(&k).to_string(),
+        Err(other) => panic!("expected a configuration error, got {other}"),
+        Ok(_) => panic!("the configuration was accepted"),
+    }
+}
+
+#[test]
+fn model_checks_name_line_and_key() {
+    let e = model_error("[initial_posture]\nsettle_time = 0.0\n\n[initial_posture.joints]\nl_kne = 0.3\n");
+    assert!(
+        e.starts_with("test/plant.toml:5:1: initial_posture.joints.l_kne: the model has no joint `l_kne`"),
+        "{e}"
+    );
+    let e = model_error("[initial_posture.joints]\nl_knee = 1.5\n");
+    assert!(
+        e.starts_with("test/plant.toml:2:1: initial_posture.joints.l_knee: 1.5 rad is outside"),
+        "{e}"
+    );
+    let e = model_error("[joints]\nheld = [\"neck_*\", \"tail_*\"]\n");
+    assert!(e.starts_with("test/plant.toml:2:"), "{e}");
+    assert!(e.contains("joints.held[1]: `tail_*` matches no joint"), "{e}");
+    let e = model_error("[joints.effort_limits]\n\"*_knee\" = 30.0\n\"l_*\" = 20.0\n");
+    assert!(e.contains("joint `l_knee` is matched by both"), "{e}");
+    let e = model_error("[[push]]\nlink = \"chest\"\nstart = 1.0\nduration = 0.1\n[[push]]\nlink = \"chset\"\nstart = 1.0\nduration = 0.1\n");
+    assert!(
+        e.starts_with("test/plant.toml:6:1: push[1].link: the model has no link `chset`"),
+        "{e}"
+    );
+    let e = model_error("[contact]\nleft_sole = \"l_foot\"\n");
+    assert!(e.starts_with("test/plant.toml:2:1: contact.left_sole:"), "{e}");
+    let e = model_error("[sensors.ft_offset]\nl_hand_ft = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\n");
+    assert!(
+        e.contains("sensors.ft_offset.l_hand_ft: no such F/T sensor"),
+        "{e}"
+    );
+}
+
+#[test]
+fn the_binary_reports_a_bad_file_and_exits_with_status_2() {
+    let dir = std::env::temp_dir().join(format!("wbc-plant-config-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("bad.toml");
+    std::fs::write(&file, "[contact]\nfriction = 0.5\nnormal_stifness = 1e6\n").unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_wbc-plant"))
+        .arg("--config")
+        .arg(&file)
+        .output()
+        .unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains(&format!(
+            "{}:3:1: contact.normal_stifness: unknown field",
+            file.display()
+        )),
+        "{err}"
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_wbc-plant"))
+        .args(["--mode", "slow"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("`slow` is not one of realtime, lockstep, fast"));
+}
