@@ -175,6 +175,7 @@ impl Ports {
 struct Inputs {
     nadv: usize,
     checksum: u64,
+    /// `state_seq` of the last command taken (see `drain_commands`).
     last_command_seq: Option<u64>,
     /// Highest `state_seq` answered so far (valid, malformed or "no torque").
     answered: Option<u64>,
@@ -189,35 +190,37 @@ impl Inputs {
     /// Reads every pending torque command.
     fn drain_commands(&mut self, plant: &mut Plant, rx: &Rx<TorqueCommand>) -> Result<(), IpcError> {
         rx.for_each(|cmd| {
+            // Freshness is judged on `state_seq`, the echo of the plant's own counter, not
+            // on the controller's `seq`: a controller restarted after a crash starts its own
+            // numbering again, and its commands must not all be taken for stale ones.
+            if self.last_command_seq.is_some_and(|last| cmd.state_seq <= last) {
+                self.rejects.record(Reject::StaleSeq {
+                    last: self.last_command_seq.unwrap_or(0),
+                    got: cmd.state_seq,
+                });
+                return;
+            }
             // Without TORQUE_VALID the message only answers a state (lock-step "no
             // torque"): it lets the plant step but is not a command.
             if cmd.flags & TORQUE_VALID == 0 {
-                if self.last_command_seq.is_none_or(|last| cmd.header.seq > last) {
-                    self.last_command_seq = Some(cmd.header.seq);
-                    self.answered = self.answered.max(Some(cmd.state_seq));
-                    self.no_torque_answers += 1;
-                } else {
-                    self.rejects.record(Reject::StaleSeq {
-                        last: self.last_command_seq.unwrap_or(0),
-                        got: cmd.header.seq,
-                    });
-                }
+                self.last_command_seq = Some(cmd.state_seq);
+                self.answered = self.answered.max(Some(cmd.state_seq));
+                self.no_torque_answers += 1;
                 return;
             }
-            match validate_torque_command(cmd, self.nadv, self.checksum, self.last_command_seq) {
+            match validate_torque_command(cmd, self.nadv, self.checksum, None) {
                 Ok(()) => {
-                    self.last_command_seq = Some(cmd.header.seq);
+                    self.last_command_seq = Some(cmd.state_seq);
                     self.answered = self.answered.max(Some(cmd.state_seq));
                     // Validated above: the plant accepts it.
                     let _ = plant.command_torques(&cmd.tau[..self.nadv]);
                     self.commands_applied += 1;
                 }
-                Err(r @ Reject::StaleSeq { .. }) => self.rejects.record(r),
                 Err(r) => {
                     // Malformed, or meant for another joint set: never applied, and in
                     // torque mode the joints go to position hold.
                     self.rejects.record(r);
-                    self.last_command_seq = self.last_command_seq.max(Some(cmd.header.seq));
+                    self.last_command_seq = Some(cmd.state_seq);
                     self.answered = self.answered.max(Some(cmd.state_seq));
                     plant.bad_command();
                 }

@@ -167,10 +167,12 @@ impl Client {
         let deadline = Instant::now() + Duration::from_secs(60);
         let mut s = JointState::zeroed();
         loop {
-            self.ft.poll().unwrap();
             self.truth_rx.latest_into(&mut self.truth).unwrap();
             if self.state_rx.latest_into(&mut s).unwrap() > 0 && s.header.seq > self.last_state {
                 self.last_state = s.header.seq;
+                // The F/T samples of a state are published before it: polling them after
+                // the state is read is what guarantees they are there.
+                self.ft.poll().unwrap();
                 return Some(s);
             }
             if plant.child.try_wait().unwrap().is_some() {

@@ -1,0 +1,143 @@
+//! Configuration errors name the file, the line:column and the key.
+
+mod common;
+
+use wbc_controller::config::{ConfigError, LoadedConfig, LoopMode, DEFAULT_CONTROLLED_JOINTS};
+use wbc_controller::ControllerConfig;
+
+fn invalid(text: &str) -> (usize, usize, String, String, String) {
+    match LoadedConfig::from_str(text, "/etc/wbc/ctrl.toml") {
+        Err(e @ ConfigError::Invalid { .. }) => {
+            let shown = e.to_string();
+            let ConfigError::Invalid {
+                line,
+                column,
+                key,
+                message,
+                ..
+            } = e
+            else {
+                unreachable!()
+            };
+            (line, column, key, message, shown)
+        }
+        Err(e) => panic!("expected a located error, got {e}"),
+        Ok(_) => panic!("accepted:\n{text}"),
+    }
+}
+
+#[test]
+fn the_shipped_configuration_loads_and_its_model_resolves() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/controller.toml");
+    let loaded = LoadedConfig::from_file(path).unwrap();
+    let c = &loaded.config;
+    assert_eq!(c.model.controlled_joints, DEFAULT_CONTROLLED_JOINTS);
+    assert_eq!(c.loop_.rate_hz, 1000.0);
+    assert_eq!(c.loop_.mode, LoopMode::Periodic);
+    assert!(matches!(
+        c.control.com_reference,
+        wbc_control::config::ComReference::Sinusoid { amplitude, frequency, axis, ramp_s, .. }
+            if amplitude == 0.02 && frequency == 0.15 && axis == [0.0, 1.0, 0.0] && ramp_s == 1.5
+    ));
+    let model = loaded.load_model().unwrap();
+    assert_eq!(model.njoints(), 32);
+    wbc_controller::check_controller(c, &model).unwrap();
+}
+
+#[test]
+fn an_empty_file_gives_the_documented_defaults() {
+    let loaded = LoadedConfig::from_str("", "/x/c.toml").unwrap();
+    assert_eq!(loaded.config, ControllerConfig::default());
+    assert_eq!(loaded.config.model.controlled_joints.len(), 23);
+    assert_eq!(loaded.config.loop_.stale_periods, 20);
+}
+
+#[test]
+fn an_unknown_key_is_named_with_its_line() {
+    let (line, col, key, message, shown) = invalid("[loop]\nrate_hz = 500.0\nrate = 3\n");
+    assert_eq!((line, col), (3, 1));
+    assert_eq!(key, "loop.rate");
+    assert!(message.contains("unknown field `rate`"), "{message}");
+    assert!(
+        shown.starts_with("/etc/wbc/ctrl.toml:3:1: key `loop.rate`: "),
+        "{shown}"
+    );
+}
+
+#[test]
+fn an_unknown_key_in_a_nested_table_is_named() {
+    let (line, _, key, _, _) =
+        invalid("[control]\nblend_s = 1.0\n\n[control.gains]\ncom_stifness = [1.0, 1.0, 1.0]\n");
+    assert_eq!(line, 5);
+    assert_eq!(key, "control.gains.com_stifness");
+}
+
+#[test]
+fn a_value_of_the_wrong_type_is_named() {
+    let (line, col, key, message, _) = invalid("[realtime]\nmlockall = \"yes\"\n");
+    assert_eq!((line, col), (2, 12));
+    assert_eq!(key, "realtime.mlockall");
+    assert!(message.contains("bool"), "{message}");
+}
+
+#[test]
+fn a_negative_gain_is_named_down_to_the_array_element() {
+    let (line, col, key, message, _) =
+        invalid("[control.gains]\nposture_damping = 14.0\ncom_stiffness = [400.0, -400.0, 400.0]\n");
+    assert_eq!(key, "control.gains.com_stiffness[1]");
+    assert_eq!((line, col), (3, 25));
+    assert!(message.contains("-400"), "{message}");
+}
+
+#[test]
+fn bad_loop_and_safety_values_are_named() {
+    assert_eq!(invalid("[loop]\nmode = \"fast\"\n").2, "loop.mode");
+    assert_eq!(invalid("[loop]\nrate_hz = 0.0\n").2, "loop.rate_hz");
+    assert_eq!(invalid("[loop]\nstale_periods = 0\n").2, "loop.stale_periods");
+    assert_eq!(invalid("[realtime]\npriority = 120\n").2, "realtime.priority");
+    assert_eq!(
+        invalid("[safety]\nweight_tolerance = 1.5\n").2,
+        "safety.weight_tolerance"
+    );
+    assert_eq!(
+        invalid("[channels]\nrobot_prefix = \"icub\"\n").2,
+        "channels.robot_prefix"
+    );
+    assert_eq!(
+        invalid("[control]\ncom_reference = { kind = \"sinusoid\", amplitude = 0.02, frequency = 0.15, axis = [0, 2, 0] }\n").2,
+        "control.com_reference.axis"
+    );
+    assert_eq!(
+        invalid("[model]\ncontrolled_joints = [\"l_knee\", \"r_knee\", \"l_knee\"]\n").2,
+        "model.controlled_joints[2]"
+    );
+}
+
+#[test]
+fn a_joint_the_model_lacks_is_located_in_the_list() {
+    let text = format!(
+        "[model]\npath = \"{}\"\ncontrolled_joints = [\n  \"torso_pitch\",\n  \"l_kneee\",\n]\n",
+        common::model_path().display()
+    );
+    let loaded = LoadedConfig::from_str(&text, "/x/c.toml").unwrap();
+    let err = loaded.load_model().unwrap_err().to_string();
+    assert!(
+        err.starts_with("/x/c.toml:5:3: key `model.controlled_joints[1]`"),
+        "{err}"
+    );
+    assert!(err.contains("l_kneee"), "{err}");
+}
+
+#[test]
+fn a_relative_model_path_that_does_not_exist_is_an_error() {
+    let loaded = LoadedConfig::from_str("[model]\npath = \"no/such/model.urdf\"\n", "/tmp/c.toml").unwrap();
+    let err = loaded.model_path().unwrap_err().to_string();
+    assert!(err.starts_with("/tmp/c.toml:2:1: key `model.path`"), "{err}");
+}
+
+#[test]
+fn a_syntax_error_is_located() {
+    let (line, _, _, _, shown) = invalid("[loop]\nrate_hz = = 3\n");
+    assert_eq!(line, 2);
+    assert!(shown.starts_with("/etc/wbc/ctrl.toml:2:"), "{shown}");
+}

@@ -1,0 +1,311 @@
+//! Closed-loop tests of the whole system: `wbc-plant` and `wbc-controller` as separate
+//! processes over real iceoryx2 channels, in lockstep (the plant steps only when the torque
+//! for its last state has arrived), so the results do not depend on machine load.
+//!
+//! Run with the workspace (`scripts/test`), which builds both binaries first.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use wbc_e2e::*;
+use wbc_ipc::{ChannelNames, ControllerState, FAULT_WATCHDOG};
+
+struct Run {
+    names: ChannelNames,
+    dir: PathBuf,
+}
+
+impl Run {
+    fn new(tag: &str) -> Run {
+        let names = ChannelNames::unique_for_test(tag);
+        let dir = repo().join("target/e2e").join(tag);
+        std::fs::create_dir_all(&dir).unwrap();
+        Run { names, dir }
+    }
+
+    /// The shipped plant configuration with an absolute model path and `extra` appended.
+    fn plant_config(&self, extra: &str) -> PathBuf {
+        let text = std::fs::read_to_string(repo().join("config/plant.toml")).unwrap();
+        let model = repo().join("models/iCubGenova04/model.urdf");
+        let text: String = text
+            .lines()
+            .map(|l| {
+                if l.trim_start().starts_with("model =") {
+                    format!("model = {:?}", model.display().to_string())
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        let path = self.dir.join("plant.toml");
+        std::fs::write(&path, format!("{text}\n{extra}\n")).unwrap();
+        path
+    }
+
+    fn plant(&self, config: &Path, duration: f64) -> Proc {
+        let d = duration.to_string();
+        let summary = self.dir.join("plant-summary.json");
+        Proc::spawn(
+            "wbc-plant",
+            &[
+                "--config",
+                config.to_str().unwrap(),
+                "--mode",
+                "lockstep",
+                "--duration",
+                &d,
+                "--summary",
+                summary.to_str().unwrap(),
+                "--prefix",
+                self.names.robot(),
+                "--controller-prefix",
+                self.names.controller(),
+            ],
+            &self.dir.join("plant.log"),
+        )
+    }
+
+    fn controller(&self, log: &str) -> Proc {
+        Proc::spawn(
+            "wbc-controller",
+            &[
+                "--config",
+                repo().join("config/controller.toml").to_str().unwrap(),
+                "--mode",
+                "lockstep",
+                "--prefix",
+                self.names.robot(),
+                "--controller-prefix",
+                self.names.controller(),
+            ],
+            &self.dir.join(log),
+        )
+    }
+
+    fn log(&self, name: &str) -> String {
+        std::fs::read_to_string(self.dir.join(name)).unwrap_or_default()
+    }
+}
+
+/// Polls the channels until `done` says so, the plant exits, or `limit` of wall time.
+fn watch(w: &mut Watcher, plant: &mut Proc, limit: Duration, mut done: impl FnMut(&Watcher) -> bool) {
+    let end = Instant::now() + limit;
+    while Instant::now() < end && plant.running() && !done(w) {
+        w.poll();
+        std::thread::sleep(Duration::from_micros(500));
+    }
+    w.poll();
+}
+
+fn balancing_start(seen: &Observed) -> f64 {
+    seen.telemetry
+        .iter()
+        .find(|t| t.state == ControllerState::Balancing as u32 || t.state == ControllerState::Blending as u32)
+        .map(|t| t.t)
+        .expect("the controller never took over")
+}
+
+/// Largest horizontal displacement of either sole from where it was at `from`.
+fn max_slip(seen: &Observed, from: f64) -> f64 {
+    let start = seen
+        .truth
+        .iter()
+        .find(|t| t.t >= from)
+        .expect("ground truth")
+        .soles;
+    seen.truth
+        .iter()
+        .filter(|t| t.t >= from)
+        .map(|t| {
+            let s = t.soles;
+            let l = ((s[0] - start[0]).powi(2) + (s[1] - start[1]).powi(2)).sqrt();
+            let r = ((s[2] - start[2]).powi(2) + (s[3] - start[3]).powi(2)).sqrt();
+            l.max(r)
+        })
+        .fold(0.0, f64::max)
+}
+
+fn check_stays_up(seen: &Observed, from: f64) {
+    let h0 = seen
+        .truth
+        .iter()
+        .find(|t| t.t >= from)
+        .expect("ground truth")
+        .base_height;
+    for t in seen.truth.iter().filter(|t| t.t >= from) {
+        assert_eq!(t.fell, 0, "the robot fell at t = {:.3} s", t.t);
+        let dh = t.base_height - h0;
+        assert!(
+            dh.abs() < 0.02,
+            "base height moved {:.1} mm at t = {:.3} s",
+            dh * 1e3,
+            t.t
+        );
+        let f = t.min_normal_force;
+        assert!(
+            f > 0.0,
+            "a foot lost contact at t = {:.3} s (f_z = {f:.1} N)",
+            t.t
+        );
+    }
+}
+
+#[test]
+fn seed_experiment_sway_is_tracked() {
+    let run = Run::new("seed");
+    let cfg = run.plant_config("");
+    let mut w = Watcher::new(&run.names);
+    let mut plant = run.plant(&cfg, 25.0);
+    let mut ctrl = run.controller("controller.log");
+    watch(&mut w, &mut plant, Duration::from_secs(600), |_| false);
+    let status = plant.wait(Duration::from_secs(30));
+    ctrl.signal(SIGTERM);
+    let ctrl_status = ctrl.wait(Duration::from_secs(10));
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "plant: {status:?}\n{}",
+        run.log("plant.log")
+    );
+    assert!(
+        ctrl_status.is_some_and(|s| s.success()),
+        "controller: {ctrl_status:?}\n{}",
+        run.log("controller.log")
+    );
+
+    let t0 = balancing_start(&w.seen);
+    assert!(
+        w.last_sim_time() >= t0 + 20.0,
+        "run ended at {:.2} s, takeover at {t0:.2} s",
+        w.last_sim_time()
+    );
+    check_stays_up(&w.seen, t0);
+    let (rms, max, n) = tracking(&w.seen, t0 + 1.0, t0 + 20.0);
+    let slip = max_slip(&w.seen, t0);
+    eprintln!(
+        "seed experiment: {n} samples, CoM lateral error rms {:.3} mm, max {:.3} mm, slip {:.4} mm",
+        rms * 1e3,
+        max * 1e3,
+        slip * 1e3
+    );
+    assert!(n > 10_000, "only {n} telemetry samples while balancing");
+    assert!(rms < 0.5e-3, "CoM lateral RMS error {:.3} mm", rms * 1e3);
+    assert!(max < 1.5e-3, "CoM lateral max error {:.3} mm", max * 1e3);
+    assert!(slip < 1e-3, "a foot slid {:.3} mm", slip * 1e3);
+}
+
+#[test]
+fn a_lateral_push_at_the_chest_is_survived() {
+    let run = Run::new("push");
+    // Pushed 30 N to the left at the chest for 0.1 s, mid-run (the takeover is at about 2 s).
+    let cfg = run
+        .plant_config("[[push]]\nlink = \"chest\"\nforce = [0.0, 30.0, 0.0]\nstart = 12.0\nduration = 0.1\n");
+    let mut w = Watcher::new(&run.names);
+    let mut plant = run.plant(&cfg, 18.0);
+    let mut ctrl = run.controller("controller.log");
+    watch(&mut w, &mut plant, Duration::from_secs(600), |_| false);
+    let status = plant.wait(Duration::from_secs(30));
+    ctrl.signal(SIGTERM);
+    ctrl.wait(Duration::from_secs(10));
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "plant: {status:?}\n{}",
+        run.log("plant.log")
+    );
+    let t0 = balancing_start(&w.seen);
+    assert!(t0 < 12.0, "the controller took over only at {t0:.2} s");
+    check_stays_up(&w.seen, t0);
+    // Still balancing after the push, and back under 2 mm of CoM error within 2 s.
+    let after: Vec<_> = w.seen.telemetry.iter().filter(|t| t.t >= 14.1).collect();
+    assert!(!after.is_empty(), "no telemetry after the push");
+    for t in &after {
+        assert_eq!(
+            t.state,
+            ControllerState::Balancing as u32,
+            "controller left balancing at {:.3} s",
+            t.t
+        );
+        assert!(
+            t.error < 2e-3,
+            "CoM error {:.2} mm at {:.3} s, 2 s after the push",
+            t.error * 1e3,
+            t.t
+        );
+    }
+    let peak = w
+        .seen
+        .telemetry
+        .iter()
+        .filter(|t| t.t >= 12.0 && t.t < 14.1)
+        .map(|t| t.error)
+        .fold(0.0, f64::max);
+    eprintln!("push: peak CoM error {:.2} mm, then under 2 mm", peak * 1e3);
+}
+
+#[test]
+fn the_watchdog_holds_the_robot_when_the_controller_dies_and_a_new_one_takes_over() {
+    let run = Run::new("kill");
+    let cfg = run.plant_config("");
+    let mut w = Watcher::new(&run.names);
+    let mut plant = run.plant(&cfg, 20.0);
+    let mut ctrl = run.controller("controller-1.log");
+    // Balance for 3 s, then kill the controller without warning.
+    let mut t_bal = None;
+    watch(&mut w, &mut plant, Duration::from_secs(300), |w| {
+        let b = w
+            .seen
+            .telemetry
+            .iter()
+            .find(|t| t.state == ControllerState::Balancing as u32)
+            .map(|t| t.t);
+        t_bal = b;
+        b.is_some_and(|b| w.last_sim_time() > b + 3.0)
+    });
+    let t_bal = t_bal.unwrap_or_else(|| panic!("never balanced\n{}", run.log("controller-1.log")));
+    ctrl.signal(SIGKILL);
+    ctrl.wait(Duration::from_secs(5));
+    let t_kill = w.last_sim_time();
+    // The plant falls back to real-time pacing after its lock-step timeout and its
+    // watchdog puts the joints in position hold.
+    watch(&mut w, &mut plant, Duration::from_secs(60), |w| {
+        w.last_sim_time() > t_kill + 2.0
+    });
+    let fault = w
+        .seen
+        .state
+        .iter()
+        .find(|s| s.t > t_kill && s.fault & FAULT_WATCHDOG != 0)
+        .map(|s| s.t);
+    let t_fault =
+        fault.unwrap_or_else(|| panic!("no watchdog fault after the kill\n{}", run.log("plant.log")));
+    assert!(
+        t_fault - t_kill < 0.2,
+        "watchdog fired {:.3} s after the last state",
+        t_fault - t_kill
+    );
+    check_stays_up(&w.seen, t_bal);
+    // A new controller takes over again.
+    let mut ctrl2 = run.controller("controller-2.log");
+    watch(&mut w, &mut plant, Duration::from_secs(300), |w| {
+        w.seen
+            .telemetry
+            .iter()
+            .any(|t| t.t > t_fault && t.state == ControllerState::Balancing as u32)
+            && w.last_sim_time() > t_fault + 4.0
+    });
+    let again = w
+        .seen
+        .telemetry
+        .iter()
+        .any(|t| t.t > t_fault && t.state == ControllerState::Balancing as u32);
+    assert!(
+        again,
+        "the second controller did not take over\n{}",
+        run.log("controller-2.log")
+    );
+    check_stays_up(&w.seen, t_bal);
+    ctrl2.signal(SIGTERM);
+    assert!(ctrl2.wait(Duration::from_secs(10)).is_some_and(|s| s.success()));
+    plant.signal(SIGTERM);
+    plant.wait(Duration::from_secs(10));
+}
