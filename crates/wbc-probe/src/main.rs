@@ -1,0 +1,443 @@
+//! `wbc-probe`: latency and timing inspector for the wbc channels. See docs/probe.md.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use wbc_ipc::ChannelNames;
+use wbc_probe::latency::{LatencyOptions, Live};
+use wbc_probe::ping::{Payload, Peer, PingOptions, Wake};
+use wbc_probe::push::{PushOptions, Start};
+use wbc_probe::record::RecordOptions;
+use wbc_probe::summarize::{AxisChoice, SummarizeOptions};
+use wbc_probe::{ProbeError, Stop};
+
+/// Latency and timing inspector for the wbc channels.
+///
+/// Attaches to the running plant and controller as one more iceoryx2 subscriber. Every
+/// wbc channel drops its oldest sample when a reader falls behind, so the probe never
+/// slows the control loop down; it counts what it missed instead.
+#[derive(Debug, Parser)]
+#[command(name = "wbc-probe", version)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Sensor-to-torque latency, compute time, loop period and jitter, deadline misses,
+    /// rejected and stale inputs, message rates: p50/p99/p99.9/max, refreshed once a
+    /// second on a terminal.
+    ///
+    /// "sensor -> torque published" is torque_publish_ns − state_stamp_ns from the
+    /// controller's telemetry. "sensor -> probe receipt" is the probe's clock when it took
+    /// the torque command − the state's stamp: a proxy of the moment the plant received it
+    /// (the probe is woken by the same event as the plant). Only ticks in which the
+    /// controller drives the joints (blending, balancing) count unless --all-states.
+    Latency(LatencyArgs),
+    /// The wbc services on this machine with their publishers and subscribers, and every
+    /// iceoryx2 node, dead ones (left by a crash) marked.
+    List(ListArgs),
+    /// Telemetry (joined with the simulator's ground truth of the same tick) to CSV, with
+    /// a fixed header and a NAME.meta.json sidecar (column units, joint names).
+    Record(RecordArgs),
+    /// PNG figures from a recording: CoM and its reference, foot normal forces, joint
+    /// torques, latency histogram.
+    Plot(PlotArgs),
+    /// The figures of a run (the demo's summary.json) from a recording.
+    Summarize(SummarizeArgs),
+    /// Raw round trip of the iceoryx2 transport on this machine (busy polling and event
+    /// wake-up), to tell transport cost from controller cost.
+    Ping(PingArgs),
+    /// Push the emulated robot: a wrench on a link, from a given simulated time.
+    Push(PushArgs),
+    /// The far end of `ping --process` (internal).
+    #[command(hide = true)]
+    PingPeer(PingPeerArgs),
+}
+
+#[derive(Debug, Args)]
+struct Prefixes {
+    /// Robot prefix of the channel names (`{prefix}/joints/state:o`, …).
+    #[arg(long, value_name = "ROBOT", default_value = wbc_ipc::DEFAULT_ROBOT_PREFIX)]
+    prefix: String,
+    /// Controller prefix (`{controller-prefix}/torques:o`, `…/telemetry:o`).
+    #[arg(long, value_name = "CTRL", default_value = wbc_ipc::DEFAULT_CONTROLLER_PREFIX)]
+    controller_prefix: String,
+}
+
+impl Prefixes {
+    fn names(&self) -> Result<ChannelNames, ProbeError> {
+        ChannelNames::new(&self.prefix, &self.controller_prefix).map_err(|e| ProbeError::Usage(e.to_string()))
+    }
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum Display {
+    /// `live` on a terminal, `final` otherwise.
+    Auto,
+    /// Redraw the table in place once a second.
+    Live,
+    /// Print the table once, at the end.
+    Final,
+    /// Print nothing (use --json).
+    None,
+}
+
+#[derive(Debug, Args)]
+struct LatencyArgs {
+    /// Stop after S seconds (wall clock); without it, run until Ctrl-C / SIGTERM.
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// Write the summary as JSON to FILE at the end.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    #[command(flatten)]
+    prefixes: Prefixes,
+    /// The controller's nominal loop period, the reference of the jitter, µs.
+    #[arg(long, value_name = "US", default_value_t = 1000.0)]
+    nominal_period_us: f64,
+    /// Count ticks in every controller state, not only blending and balancing.
+    #[arg(long)]
+    all_states: bool,
+    /// How to show the table.
+    #[arg(long, value_enum, default_value_t = Display::Auto)]
+    display: Display,
+}
+
+#[derive(Debug, Args)]
+struct ListArgs {
+    /// Show every iceoryx2 service, not only the wbc ones.
+    #[arg(long)]
+    all: bool,
+    /// First remove the stale resources of dead nodes.
+    #[arg(long)]
+    cleanup: bool,
+    /// Also write the listing as JSON to FILE.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+struct RecordArgs {
+    /// The CSV file to write (its sidecar is FILE with extension .meta.json).
+    #[arg(long, value_name = "FILE.csv", required_unless_present = "columns")]
+    out: Option<PathBuf>,
+    /// Print the fixed columns (name, unit, meaning) as a Markdown table and exit.
+    #[arg(long)]
+    columns: bool,
+    /// Stop after S seconds (wall clock); without it, run until Ctrl-C / SIGTERM.
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    #[command(flatten)]
+    prefixes: Prefixes,
+}
+
+#[derive(Debug, Args)]
+struct PlotArgs {
+    /// The recording (CSV from `record`).
+    #[arg(long, value_name = "FILE.csv")]
+    input: PathBuf,
+    /// Directory for the PNG files (created if needed).
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+struct SummarizeArgs {
+    /// The recording (CSV from `record`).
+    #[arg(long, value_name = "FILE.csv")]
+    recording: PathBuf,
+    /// The JSON of `latency --json`, adds the probe-side figures.
+    #[arg(long, value_name = "FILE.json")]
+    latency: Option<PathBuf>,
+    /// The plant's `--summary` JSON, for its fall flag.
+    #[arg(long, value_name = "FILE.json")]
+    plant_summary: Option<PathBuf>,
+    /// Write summary.json here.
+    #[arg(long, value_name = "FILE.json")]
+    out: Option<PathBuf>,
+    /// CoM axis of the tracking figures: auto (the one the reference moves along most), x, y or z.
+    #[arg(long, default_value = "auto")]
+    axis: String,
+    /// Seconds of control left out of the tracking figures (the take-over transient).
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    skip: f64,
+    /// Time mode of the run, copied into the summary.
+    #[arg(long, default_value = "unknown")]
+    mode: String,
+    /// Do not print the table.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum WakeArg {
+    Busy,
+    Event,
+    Both,
+}
+
+#[derive(Debug, Args)]
+struct PingArgs {
+    /// Measured round trips per wake mode.
+    #[arg(long, value_name = "N", default_value_t = 10_000)]
+    count: u64,
+    /// Unmeasured round trips before.
+    #[arg(long, value_name = "N", default_value_t = 1_000)]
+    warmup: u64,
+    /// Message: ft (the 72-byte F/T sample) or state (the 1008-byte joint state).
+    #[arg(long, default_value = "state")]
+    payload: String,
+    /// How the sides wait: busy polling, event wake-up, or both one after the other.
+    #[arg(long, value_enum, default_value_t = WakeArg::Both)]
+    wake: WakeArg,
+    /// Run the peer in a second process instead of a second thread.
+    #[arg(long)]
+    process: bool,
+    /// Also write the result as JSON to FILE.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+struct PingPeerArgs {
+    #[arg(long)]
+    root: String,
+    #[arg(long)]
+    payload: String,
+    #[arg(long)]
+    wake: String,
+}
+
+#[derive(Debug, Args)]
+struct PushArgs {
+    /// Link to push, as named in the URDF (e.g. chest, root_link, l_upper_arm).
+    #[arg(long)]
+    link: String,
+    /// Force FX,FY,FZ, N, world axes, applied at the link origin.
+    #[arg(long, value_name = "FX,FY,FZ", value_parser = parse_vec3, allow_hyphen_values = true)]
+    force: [f64; 3],
+    /// Torque TX,TY,TZ, N·m, world axes.
+    #[arg(long, value_name = "TX,TY,TZ", value_parser = parse_vec3, allow_hyphen_values = true, default_value = "0,0,0")]
+    torque: [f64; 3],
+    /// Start at this simulated time, s.
+    #[arg(
+        long,
+        value_name = "SIM_S",
+        conflicts_with = "r#in",
+        required_unless_present = "r#in"
+    )]
+    at: Option<f64>,
+    /// Start this many simulated seconds from now.
+    #[arg(long = "in", value_name = "S")]
+    r#in: Option<f64>,
+    /// How long the push lasts, s.
+    #[arg(long, value_name = "S")]
+    duration: f64,
+    /// Give up when no plant state or push subscriber appears within S seconds.
+    #[arg(long, value_name = "S", default_value_t = 10.0)]
+    wait: f64,
+    #[command(flatten)]
+    prefixes: Prefixes,
+}
+
+fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != 3 {
+        return Err(format!("`{s}` is not three comma-separated numbers"));
+    }
+    let mut v = [0.0f64; 3];
+    for (k, p) in parts.iter().enumerate() {
+        v[k] = p.parse().map_err(|_| format!("`{p}` in `{s}` is not a number"))?;
+        if !v[k].is_finite() {
+            return Err(format!("`{p}` in `{s}` is not finite"));
+        }
+    }
+    Ok(v)
+}
+
+fn seconds(flag: &str, s: f64) -> Result<Duration, ProbeError> {
+    Duration::try_from_secs_f64(s).map_err(|_| {
+        ProbeError::Usage(format!(
+            "{flag} must be a non-negative number of seconds, got {s}"
+        ))
+    })
+}
+
+fn opt_seconds(flag: &str, s: Option<f64>) -> Result<Option<Duration>, ProbeError> {
+    s.map(|s| seconds(flag, s)).transpose()
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("wbc-probe: {e}");
+            if e.is_usage() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<ExitCode, ProbeError> {
+    match cli.command {
+        Cmd::Latency(a) => {
+            let mut opts = LatencyOptions::new(a.prefixes.names()?);
+            opts.duration = opt_seconds("--duration", a.duration)?;
+            opts.json = a.json;
+            opts.all_states = a.all_states;
+            if !(a.nominal_period_us.is_finite() && a.nominal_period_us > 0.0) {
+                return Err(ProbeError::Usage(format!(
+                    "--nominal-period-us must be positive, got {}",
+                    a.nominal_period_us
+                )));
+            }
+            opts.nominal_period = Duration::from_secs_f64(a.nominal_period_us * 1e-6);
+            let tty = std::io::stdout().is_terminal();
+            opts.live = match a.display {
+                Display::Auto if tty => Live::Redraw,
+                Display::Auto | Display::Final => Live::Final,
+                Display::Live => Live::Redraw,
+                Display::None => Live::Quiet,
+            };
+            let stop = Stop::on_signals()?;
+            wbc_probe::latency::run(&opts, &stop, &mut std::io::stdout())?;
+        }
+        Cmd::List(a) => {
+            let report = wbc_probe::list::run(a.all, a.cleanup)?;
+            print!("{}", wbc_probe::list::table(&report));
+            if let Some(p) = &a.json {
+                wbc_probe::latency::write_json(p, &report)?;
+            }
+        }
+        Cmd::Record(a) => {
+            if a.columns {
+                print!("{}", wbc_probe::record::columns_markdown());
+                return Ok(ExitCode::SUCCESS);
+            }
+            let Some(out) = a.out else {
+                return Err(ProbeError::Usage("record needs --out FILE.csv".into()));
+            };
+            let opts = RecordOptions {
+                names: a.prefixes.names()?,
+                out,
+                duration: opt_seconds("--duration", a.duration)?,
+            };
+            let stop = Stop::on_signals()?;
+            let r = wbc_probe::record::run(&opts, &stop)?;
+            println!(
+                "recorded {} rows ({} with ground truth, {} telemetry samples missed) to {}",
+                r.rows,
+                r.rows_with_ground_truth,
+                r.telemetry_lost,
+                opts.out.display()
+            );
+        }
+        Cmd::Plot(a) => {
+            for p in wbc_probe::plot::run(&a.input, &a.out)? {
+                println!("wrote {}", p.display());
+            }
+        }
+        Cmd::Summarize(a) => {
+            let axis = match a.axis.as_str() {
+                "auto" => AxisChoice::Auto,
+                "x" => AxisChoice::Fixed(0),
+                "y" => AxisChoice::Fixed(1),
+                "z" => AxisChoice::Fixed(2),
+                other => {
+                    return Err(ProbeError::Usage(format!(
+                        "--axis `{other}`: expected auto, x, y or z"
+                    )))
+                }
+            };
+            if !(a.skip.is_finite() && a.skip >= 0.0) {
+                return Err(ProbeError::Usage(format!(
+                    "--skip must be ≥ 0 seconds, got {}",
+                    a.skip
+                )));
+            }
+            let opts = SummarizeOptions {
+                recording: a.recording,
+                latency: a.latency,
+                plant_summary: a.plant_summary,
+                out: a.out,
+                axis,
+                skip_s: a.skip,
+                mode: a.mode,
+            };
+            let s = wbc_probe::summarize::run(&opts)?;
+            if !a.quiet {
+                print!("{}", wbc_probe::summarize::table(&s));
+            }
+        }
+        Cmd::Ping(a) => {
+            let wakes = match a.wake {
+                WakeArg::Busy => vec![Wake::Busy],
+                WakeArg::Event => vec![Wake::Event],
+                WakeArg::Both => vec![Wake::Busy, Wake::Event],
+            };
+            if a.count == 0 {
+                return Err(ProbeError::Usage("--count must be at least 1".into()));
+            }
+            let peer = if a.process {
+                Peer::Process(
+                    std::env::current_exe()
+                        .map_err(|e| ProbeError::Other(format!("cannot find my own executable: {e}")))?,
+                )
+            } else {
+                Peer::Thread
+            };
+            let opts = PingOptions {
+                count: a.count,
+                warmup: a.warmup,
+                payload: Payload::parse(&a.payload)?,
+                wakes,
+                peer,
+            };
+            let report = wbc_probe::ping::run(&opts)?;
+            print!("{}", wbc_probe::ping::table(&report));
+            if let Some(p) = &a.json {
+                wbc_probe::latency::write_json(p, &report)?;
+            }
+        }
+        Cmd::PingPeer(a) => {
+            let payload = Payload::parse(&a.payload)?;
+            let wake = Wake::parse(&a.wake)?;
+            wbc_probe::ping::run_peer(&a.root, payload, wake, || {
+                use std::io::Write;
+                println!("ready");
+                let _ = std::io::stdout().flush();
+            })?;
+        }
+        Cmd::Push(a) => {
+            let start = match (a.at, a.r#in) {
+                (Some(at), _) => Start::At(at),
+                (None, Some(d)) => Start::In(d),
+                (None, None) => return Err(ProbeError::Usage("give --at SIM_S or --in S".into())),
+            };
+            let opts = PushOptions {
+                names: a.prefixes.names()?,
+                link: a.link,
+                force: a.force,
+                torque: a.torque,
+                start,
+                duration_s: a.duration,
+                wait: seconds("--wait", a.wait)?,
+            };
+            let sent = wbc_probe::push::run(&opts)?;
+            println!(
+                "push on {}: force {:?} N, torque {:?} N·m, from simulated t = {:.3} s for {} s (plant at t = {:.3} s)",
+                opts.link, opts.force, opts.torque, sent.start_s, opts.duration_s, sent.sim_now_s
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,513 @@
+//! `wbc-probe summarize`: the figures of a run (the demo's `summary.json`) from a
+//! recording, optionally completed by the live probe's JSON and the plant's summary.
+//!
+//! Definitions (also in docs/probe.md):
+//!
+//! * *controlled rows*: ticks in which the controller drives the joints (blending or
+//!   balancing). Latency, compute time and foot forces are taken over them.
+//! * *CoM tracking*: `com − com_ref` on one axis (the one along which the reference moves
+//!   most, unless given), over the controlled rows from `skip` seconds after the first one
+//!   (the take-over transient is not tracking); RMS and largest magnitude.
+//! * *slip*: horizontal distance of each true sole position from where it was in the first
+//!   ground-truth row; the largest over the run and both feet.
+//! * *min normal force*: the smallest vertical contact force of either foot over the
+//!   controlled rows, true (ground truth) when available, else measured.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::latency::{ChannelReport, LatencyReport};
+use crate::recording::Recording;
+use crate::stats::Percentiles;
+use crate::{controller_state_name, is_controlling, ProbeError};
+
+/// Which CoM axis the tracking figures use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AxisChoice {
+    /// The axis along which the reference moves most (y when it does not move).
+    Auto,
+    /// A given axis, 0 = x, 1 = y, 2 = z.
+    Fixed(usize),
+}
+
+/// What `summarize` reads and writes.
+#[derive(Debug, Clone)]
+pub struct SummarizeOptions {
+    /// The CSV written by `record`.
+    pub recording: PathBuf,
+    /// The JSON of `latency --json`, for the probe-side figures.
+    pub latency: Option<PathBuf>,
+    /// The plant's `--summary` JSON, for its fall flag.
+    pub plant_summary: Option<PathBuf>,
+    /// Where to write `summary.json`.
+    pub out: Option<PathBuf>,
+    /// CoM axis.
+    pub axis: AxisChoice,
+    /// Seconds of control excluded from the tracking figures.
+    pub skip_s: f64,
+    /// Time mode of the run, copied into the summary (`realtime`, `lockstep`, …).
+    pub mode: String,
+}
+
+impl SummarizeOptions {
+    /// Defaults: automatic axis, first second skipped, mode `unknown`.
+    pub fn new(recording: PathBuf) -> Self {
+        Self {
+            recording,
+            latency: None,
+            plant_summary: None,
+            out: None,
+            axis: AxisChoice::Auto,
+            skip_s: 1.0,
+            mode: "unknown".into(),
+        }
+    }
+}
+
+/// CoM tracking error.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ComTracking {
+    /// `x`, `y` or `z`.
+    pub axis: String,
+    /// RMS of `com − com_ref`, m (null without samples).
+    pub rms_m: Option<f64>,
+    /// Largest |`com − com_ref`|, m.
+    pub max_m: Option<f64>,
+    /// Samples used.
+    pub samples: u64,
+    /// Time from which samples are used, s (recording time).
+    pub from_s: Option<f64>,
+}
+
+/// Per-foot contact figures.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct FootFigures {
+    /// Largest horizontal sole displacement, m.
+    pub max_slip_m: Option<f64>,
+    /// Smallest normal force over the controlled rows, N.
+    pub min_normal_force_n: Option<f64>,
+    /// Mean normal force over the controlled rows, N.
+    pub mean_normal_force_n: Option<f64>,
+}
+
+/// Contact figures of both feet.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Feet {
+    /// Largest slip of either sole, m (null without ground truth).
+    pub max_slip_m: Option<f64>,
+    /// Smallest normal force of either foot, N.
+    pub min_normal_force_n: Option<f64>,
+    /// `ground_truth` or `measured` (the controller's F/T-based estimate).
+    pub force_source: String,
+    /// `plant_summary` (every simulation step, when `--plant-summary` is given) or
+    /// `ground_truth` (the recorded rows).
+    pub slip_source: String,
+    /// Left foot.
+    pub left: FootFigures,
+    /// Right foot.
+    pub right: FootFigures,
+}
+
+/// Figures only the live probe sees.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProbeFigures {
+    /// Sensor → torque command taken by the probe, µs.
+    pub sensor_to_probe_us: Percentiles,
+    /// Loop period jitter, µs.
+    pub jitter_us: Percentiles,
+    /// Message rates and losses per channel.
+    pub channels: std::collections::BTreeMap<String, ChannelReport>,
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Span of the recording's time column, s.
+    pub duration_s: f64,
+    /// Time mode of the run.
+    pub mode: String,
+    /// True when the robot fell (ground truth, plant summary, or probe).
+    pub fell: bool,
+    /// CoM tracking after the first `skip` seconds of control.
+    pub com_tracking: ComTracking,
+    /// Slip and normal forces.
+    pub feet: Feet,
+    /// Sensor → torque published, µs, controlled rows.
+    pub latency_us: Percentiles,
+    /// Compute time per tick, µs, controlled rows.
+    pub compute_us: Percentiles,
+    /// Controller's deadline-miss counter at the end.
+    pub deadline_misses: u64,
+    /// Controller's tick counter at the end.
+    pub ticks: u64,
+    /// Controller's rejected-input counter at the end.
+    pub rejected_inputs: u64,
+    /// Controller's stale-tick counter at the end.
+    pub stale_ticks: u64,
+    /// Controller states in the order visited.
+    pub controller_states: Vec<String>,
+    /// Time spent under control (blending or balancing), s.
+    pub controlled_s: f64,
+    /// Rows of the run: up to the last tick that got a new state from the robot.
+    pub rows: u64,
+    /// Rows after that (the controller ticking on stale inputs once the robot stopped),
+    /// left out of every figure.
+    pub rows_after_last_state: u64,
+    /// Rows with ground truth.
+    pub rows_with_ground_truth: u64,
+    /// From `latency --json`, when given.
+    pub probe: Option<ProbeFigures>,
+}
+
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+fn max_of(v: &[f64]) -> Option<f64> {
+    v.iter().copied().filter(|x| x.is_finite()).reduce(f64::max)
+}
+
+/// What the plant's own summary (`wbc-plant --summary`) adds: it sees every simulation
+/// step, the recording only the ticks the probe caught.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PlantFacts {
+    /// `final.fell`.
+    pub fell: bool,
+    /// `max_foot_slip_m`, the largest slip of either sole over the run.
+    pub max_foot_slip_m: Option<f64>,
+}
+
+/// Computes the summary from `rec` (and the optional side inputs).
+pub fn summarize(
+    rec: &Recording,
+    axis: AxisChoice,
+    skip_s: f64,
+    mode: &str,
+    latency: Option<&LatencyReport>,
+    plant: &PlantFacts,
+) -> Result<Summary, ProbeError> {
+    // After the robot's last state the controller keeps ticking on stale inputs until it
+    // is stopped (and goes safe for that reason): those rows describe the shutdown, not
+    // the run.
+    let end = match rec.get("state_seq") {
+        Some(seq) => (1..seq.len())
+            .rev()
+            .find(|&i| seq[i] > seq[i - 1])
+            .map_or(seq.len(), |i| i + 1),
+        None => rec.len(),
+    };
+    let rows_after_last_state = (rec.len() - end) as u64;
+    let rec = &rec.truncated(end);
+    let t = rec.column("t_s")?;
+    let state = rec.column("controller_state")?;
+    let n = rec.len();
+    let controlled: Vec<bool> = state
+        .iter()
+        .map(|&s| s.is_finite() && is_controlling(s as u32))
+        .collect();
+
+    let times: Vec<f64> = t.iter().copied().filter(|x| x.is_finite()).collect();
+    let duration_s = match (times.first(), times.last()) {
+        (Some(a), Some(b)) => b - a,
+        _ => 0.0,
+    };
+
+    let mut visited: Vec<String> = Vec::new();
+    let mut last_state: Option<u32> = None;
+    for &s in state {
+        if s.is_finite() && last_state != Some(s as u32) {
+            last_state = Some(s as u32);
+            visited.push(controller_state_name(s as u32));
+        }
+    }
+
+    // Time under control: sum of the time steps between consecutive controlled rows.
+    let mut controlled_s = 0.0;
+    let mut prev: Option<f64> = None;
+    for i in 0..n {
+        if controlled[i] && t[i].is_finite() {
+            if let Some(p) = prev {
+                controlled_s += (t[i] - p).max(0.0);
+            }
+            prev = Some(t[i]);
+        } else {
+            prev = None;
+        }
+    }
+
+    let com_tracking = com_tracking(rec, t, &controlled, axis, skip_s)?;
+    let mut feet = feet(rec, &controlled)?;
+    if let Some(slip) = plant.max_foot_slip_m.filter(|v| v.is_finite()) {
+        feet.max_slip_m = Some(slip);
+        feet.slip_source = "plant_summary".into();
+    }
+
+    let pick = |name: &str| -> Result<Vec<f64>, ProbeError> {
+        let c = rec.column(name)?;
+        Ok((0..n).filter(|&i| controlled[i]).map(|i| c[i]).collect())
+    };
+    let latency_us = Percentiles::of_values(&pick("latency_us")?);
+    let compute_us = Percentiles::of_values(&pick("compute_us")?);
+    let counter =
+        |name: &str| -> Result<u64, ProbeError> { Ok(max_of(rec.column(name)?).unwrap_or(0.0) as u64) };
+
+    let truth_fell = rec.get("gt_fell").is_some_and(|c| c.iter().any(|&v| v >= 1.0));
+    let rows_with_ground_truth = rec
+        .get("gt")
+        .map_or(0, |c| c.iter().filter(|&&v| v >= 1.0).count()) as u64;
+    Ok(Summary {
+        duration_s,
+        mode: mode.to_string(),
+        fell: truth_fell || plant.fell || latency.is_some_and(|l| l.fell),
+        com_tracking,
+        feet,
+        latency_us,
+        compute_us,
+        deadline_misses: counter("deadline_misses")?,
+        ticks: counter("ticks")?,
+        rejected_inputs: counter("rejected_inputs")?,
+        stale_ticks: counter("stale_ticks")?,
+        controller_states: visited,
+        controlled_s,
+        rows: n as u64,
+        rows_after_last_state,
+        rows_with_ground_truth,
+        probe: latency.map(|l| ProbeFigures {
+            sensor_to_probe_us: l.sensor_to_probe_us,
+            jitter_us: l.jitter_us,
+            channels: l.channels.clone(),
+        }),
+    })
+}
+
+/// Names of the CoM axes, by index.
+pub const AXIS_NAMES: [&str; 3] = ["x", "y", "z"];
+
+/// The axis (0 x, 1 y, 2 z) along which `com_ref` spans the largest range over `rows`;
+/// y, the seed's lateral sway, when the reference does not move.
+pub fn moving_axis(rec: &Recording, rows: &[usize]) -> Result<usize, ProbeError> {
+    let mut best = (1usize, 1e-9);
+    for (k, a) in AXIS_NAMES.iter().enumerate() {
+        let c = rec.column(&format!("com_ref_{a}"))?;
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for v in rows.iter().map(|&i| c[i]).filter(|v| v.is_finite()) {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+        if hi - lo > best.1 {
+            best = (k, hi - lo);
+        }
+    }
+    Ok(best.0)
+}
+
+fn com_tracking(
+    rec: &Recording,
+    t: &[f64],
+    controlled: &[bool],
+    axis: AxisChoice,
+    skip_s: f64,
+) -> Result<ComTracking, ProbeError> {
+    let first = (0..t.len())
+        .find(|&i| controlled[i] && t[i].is_finite())
+        .map(|i| t[i]);
+    let from = first.map(|t0| t0 + skip_s);
+    let rows: Vec<usize> = match from {
+        Some(from) => (0..t.len()).filter(|&i| controlled[i] && t[i] >= from).collect(),
+        None => Vec::new(),
+    };
+    let axis = match axis {
+        AxisChoice::Fixed(k) => k.min(2),
+        AxisChoice::Auto => moving_axis(rec, &rows)?,
+    };
+    let a = AXIS_NAMES[axis];
+    let com = rec.column(&format!("com_{a}"))?;
+    let com_ref = rec.column(&format!("com_ref_{a}"))?;
+    let errors: Vec<f64> = rows
+        .iter()
+        .map(|&i| com[i] - com_ref[i])
+        .filter(|e| e.is_finite())
+        .collect();
+    let (rms, max) = if errors.is_empty() {
+        (None, None)
+    } else {
+        let ms = errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64;
+        (Some(ms.sqrt()), errors.iter().map(|e| e.abs()).reduce(f64::max))
+    };
+    Ok(ComTracking {
+        axis: a.to_string(),
+        rms_m: rms,
+        max_m: max,
+        samples: errors.len() as u64,
+        from_s: from,
+    })
+}
+
+fn feet(rec: &Recording, controlled: &[bool]) -> Result<Feet, ProbeError> {
+    let n = rec.len();
+    let truth_rows: Vec<usize> = match rec.get("gt") {
+        Some(g) => (0..n).filter(|&i| g[i] >= 1.0).collect(),
+        None => Vec::new(),
+    };
+    let use_truth = truth_rows.iter().any(|&i| controlled[i]);
+    let mut out = Feet {
+        force_source: if use_truth { "ground_truth" } else { "measured" }.to_string(),
+        slip_source: "ground_truth".into(),
+        ..Feet::default()
+    };
+    for (f, foot) in ["l", "r"].iter().enumerate() {
+        let mut fig = FootFigures::default();
+        if let (Some(x), Some(y), Some(&i0)) = (
+            rec.get(&format!("gt_sole_{foot}_x")),
+            rec.get(&format!("gt_sole_{foot}_y")),
+            truth_rows.iter().find(|&&i| {
+                rec.get(&format!("gt_sole_{foot}_x"))
+                    .is_some_and(|c| c[i].is_finite())
+            }),
+        ) {
+            let slip: Vec<f64> = truth_rows
+                .iter()
+                .map(|&i| (x[i] - x[i0]).hypot(y[i] - y[i0]))
+                .collect();
+            fig.max_slip_m = max_of(&slip);
+        }
+        let fz = if use_truth {
+            rec.column(&format!("gt_wrench_{foot}_fz"))?
+        } else {
+            rec.column(&format!("wrench_meas_{foot}_fz"))?
+        };
+        let forces: Vec<f64> = (0..n)
+            .filter(|&i| controlled[i] && (!use_truth || truth_rows.binary_search(&i).is_ok()))
+            .map(|i| fz[i])
+            .filter(|v| v.is_finite())
+            .collect();
+        fig.min_normal_force_n = forces.iter().copied().reduce(f64::min);
+        if !forces.is_empty() {
+            fig.mean_normal_force_n = finite(forces.iter().sum::<f64>() / forces.len() as f64);
+        }
+        if f == 0 {
+            out.left = fig;
+        } else {
+            out.right = fig;
+        }
+    }
+    let both = |a: Option<f64>, b: Option<f64>, pick: fn(f64, f64) -> f64| match (a, b) {
+        (Some(a), Some(b)) => Some(pick(a, b)),
+        (a, b) => a.or(b),
+    };
+    out.max_slip_m = both(out.left.max_slip_m, out.right.max_slip_m, f64::max);
+    out.min_normal_force_n = both(
+        out.left.min_normal_force_n,
+        out.right.min_normal_force_n,
+        f64::min,
+    );
+    Ok(out)
+}
+
+/// Reads the inputs, computes the summary and writes it to `opts.out`.
+pub fn run(opts: &SummarizeOptions) -> Result<Summary, ProbeError> {
+    let rec = Recording::load(&opts.recording)?;
+    let latency = match &opts.latency {
+        Some(p) => Some(read_json::<LatencyReport>(p)?),
+        None => None,
+    };
+    let plant = match &opts.plant_summary {
+        Some(p) => {
+            let v: serde_json::Value = read_json(p)?;
+            PlantFacts {
+                fell: v
+                    .pointer("/final/fell")
+                    .and_then(serde_json::Value::as_bool)
+                    .unwrap_or(false),
+                max_foot_slip_m: v.get("max_foot_slip_m").and_then(serde_json::Value::as_f64),
+            }
+        }
+        None => PlantFacts::default(),
+    };
+    let summary = summarize(&rec, opts.axis, opts.skip_s, &opts.mode, latency.as_ref(), &plant)?;
+    if let Some(out) = &opts.out {
+        crate::latency::write_json(out, &summary)?;
+    }
+    Ok(summary)
+}
+
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ProbeError> {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| ProbeError::file(path, format!("cannot read: {e}")))?;
+    serde_json::from_str(&text).map_err(|e| ProbeError::Parse {
+        path: path.to_path_buf(),
+        line: e.line(),
+        message: e.to_string(),
+    })
+}
+
+/// The short human-readable table of a summary.
+pub fn table(s: &Summary) -> String {
+    use std::fmt::Write as _;
+    let mm = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{:.3} mm", v * 1e3));
+    let newton = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{v:.1} N"));
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "run: {} mode, {:.1} s recorded, {:.1} s under control",
+        s.mode, s.duration_s, s.controlled_s
+    );
+    let _ = writeln!(o, "  {:<26}{}", "robot fell", if s.fell { "YES" } else { "no" });
+    let _ = writeln!(
+        o,
+        "  {:<26}rms {}   max {}   ({} samples from t = {})",
+        format!("CoM tracking ({})", s.com_tracking.axis),
+        mm(s.com_tracking.rms_m),
+        mm(s.com_tracking.max_m),
+        s.com_tracking.samples,
+        s.com_tracking
+            .from_s
+            .map_or("n/a".into(), |t| format!("{t:.2} s"))
+    );
+    let _ = writeln!(
+        o,
+        "  {:<26}max slip {}   min normal force {} ({})",
+        "feet",
+        mm(s.feet.max_slip_m),
+        newton(s.feet.min_normal_force_n),
+        s.feet.force_source
+    );
+    let _ = writeln!(
+        o,
+        "  {:<26}p50 {:.1}   p99 {:.1}   p99.9 {:.1}   max {:.1} µs  ({} ticks)",
+        "sensor -> torque latency",
+        s.latency_us.p50,
+        s.latency_us.p99,
+        s.latency_us.p999,
+        s.latency_us.max,
+        s.latency_us.count
+    );
+    let _ = writeln!(
+        o,
+        "  {:<26}p50 {:.1}   p99 {:.1}   max {:.1} µs",
+        "compute", s.compute_us.p50, s.compute_us.p99, s.compute_us.max
+    );
+    if let Some(p) = &s.probe {
+        let _ = writeln!(
+            o,
+            "  {:<26}p50 {:.1}   p99 {:.1}   max {:.1} µs",
+            "sensor -> probe receipt",
+            p.sensor_to_probe_us.p50,
+            p.sensor_to_probe_us.p99,
+            p.sensor_to_probe_us.max
+        );
+    }
+    let _ = writeln!(
+        o,
+        "  {:<26}{} in {} ticks (rejected inputs {}, stale ticks {})",
+        "deadline misses", s.deadline_misses, s.ticks, s.rejected_inputs, s.stale_ticks
+    );
+    let _ = writeln!(
+        o,
+        "  {:<26}{}",
+        "controller states",
+        s.controller_states.join(" -> ")
+    );
+    o
+}

@@ -1,0 +1,138 @@
+//! The binary's command line: help, usage errors, and `latency --duration --json` end to
+//! end against a fake controller.
+
+use std::process::{Command, Stdio};
+use std::thread;
+use std::time::{Duration, Instant};
+
+use wbc_ipc::iceoryx2::prelude::PortFactory;
+use wbc_ipc::*;
+
+fn probe() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_wbc-probe"))
+}
+
+#[test]
+fn every_subcommand_has_help() {
+    for (sub, flags) in [
+        (
+            "latency",
+            &["--duration", "--json", "--prefix", "--controller-prefix"][..],
+        ),
+        ("list", &["--cleanup"]),
+        ("record", &["--out", "--duration"]),
+        ("plot", &["--input", "--out"]),
+        ("summarize", &["--recording", "--latency", "--out"]),
+        ("ping", &["--count", "--wake", "--process"]),
+        ("push", &["--link", "--force", "--at", "--duration"]),
+    ] {
+        let out = probe().args([sub, "--help"]).output().unwrap();
+        assert!(out.status.success(), "{sub} --help failed");
+        let text = String::from_utf8_lossy(&out.stdout);
+        for f in flags {
+            assert!(text.contains(f), "`{sub} --help` does not mention {f}:\n{text}");
+        }
+    }
+}
+
+#[test]
+fn bad_arguments_exit_with_status_2_and_say_why() {
+    let out = probe()
+        .args([
+            "push",
+            "--link",
+            "chest",
+            "--force",
+            "1,2",
+            "--at",
+            "1",
+            "--duration",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("three comma-separated numbers"));
+    let out = probe()
+        .args(["latency", "--prefix", "no-slash"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("must start with '/'"));
+    let out = probe()
+        .args(["summarize", "--recording", "/nonexistent/rec.csv"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/rec.csv"));
+}
+
+#[test]
+fn latency_binary_writes_its_json_after_the_duration() {
+    let names = ChannelNames::unique_for_test("cli-latency");
+    let json = std::env::temp_dir().join(format!("wbc-probe-cli-{}.json", std::process::id()));
+    let _ = std::fs::remove_file(&json);
+    let mut child = probe()
+        .args(["latency", "--duration", "2", "--display", "final", "--json"])
+        .arg(&json)
+        .args([
+            "--prefix",
+            names.robot(),
+            "--controller-prefix",
+            names.controller(),
+        ])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let node = create_node("fake-controller-cli").unwrap();
+    let topic = telemetry(&node, &names).unwrap();
+    let tx = topic.publisher().unwrap();
+    let start = Instant::now();
+    while topic.port_factory().dynamic_config().number_of_subscribers() == 0 {
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "the probe never subscribed"
+        );
+        thread::sleep(Duration::from_millis(5));
+    }
+    let mut k = 0u64;
+    while child.try_wait().unwrap().is_none() && k < 10_000 {
+        k += 1;
+        let stamp = monotonic_ns();
+        let t = Telemetry {
+            header: Header::new(k, stamp, 0),
+            state_seq: k,
+            state_stamp_ns: stamp,
+            compute_start_ns: stamp + 1_000,
+            compute_end_ns: stamp + 16_000,
+            torque_publish_ns: stamp + 70_000,
+            period_ns: 1_000_000,
+            ticks: k,
+            controller_state: ControllerState::Balancing as u32,
+            ..Telemetry::zeroed()
+        };
+        tx.publish(&t).unwrap();
+        thread::sleep(Duration::from_millis(1));
+    }
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success());
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(table.contains("sensor -> torque published"), "{table}");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let count = v
+        .pointer("/sensor_to_torque_us/count")
+        .and_then(|c| c.as_u64())
+        .unwrap();
+    let received = v
+        .pointer("/channels/telemetry/received")
+        .and_then(|c| c.as_u64())
+        .unwrap();
+    assert!(count > 0 && count == received, "{v}");
+    let p50 = v
+        .pointer("/sensor_to_torque_us/p50")
+        .and_then(|c| c.as_f64())
+        .unwrap();
+    assert!((p50 - 70.0).abs() < 0.1, "{v}");
+    assert!((v["duration_s"].as_f64().unwrap() - 2.0).abs() < 0.5, "{v}");
+    let _ = std::fs::remove_file(&json);
+}

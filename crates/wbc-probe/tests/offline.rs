@@ -1,0 +1,342 @@
+//! `summarize` and `plot` on synthetic recordings whose figures are known from the
+//! formulas that generated them.
+
+use std::f64::consts::PI;
+use std::path::{Path, PathBuf};
+
+use wbc_probe::recording::Recording;
+use wbc_probe::summarize::{self, AxisChoice, PlantFacts, SummarizeOptions};
+
+const RATE_HZ: f64 = 1000.0;
+const DURATION_S: f64 = 10.0;
+/// The controller takes over (state 1 → 3) here.
+const TAKEOVER_S: f64 = 2.0;
+/// Tracking error after the first second of control: A sin(2π f t) + C.
+const ERR_A: f64 = 1.0e-3;
+const ERR_F: f64 = 1.0;
+const ERR_C: f64 = 5.0e-4;
+const REF_AMPLITUDE: f64 = 0.02;
+const REF_FREQ: f64 = 0.15;
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("wbc-probe-test-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+struct Synthetic {
+    fell_at: Option<usize>,
+    slip_spike_at: usize,
+    /// Rows appended after the last state: the controller gone safe on stale inputs.
+    trailing_stale: usize,
+}
+
+/// Row i is at t = i / RATE_HZ. Columns: the ones `summarize` and `plot` read, named as in
+/// docs/probe.md, in an order of our own (readers go by name).
+fn write_csv(path: &Path, s: &Synthetic) {
+    let joints = 3;
+    let mut header = vec![
+        "t_s",
+        "controller_state",
+        "com_x",
+        "com_y",
+        "com_z",
+        "com_ref_x",
+        "com_ref_y",
+        "com_ref_z",
+        "latency_us",
+        "compute_us",
+        "deadline_misses",
+        "ticks",
+        "rejected_inputs",
+        "stale_ticks",
+        "wrench_meas_l_fz",
+        "wrench_meas_r_fz",
+        "gt",
+        "gt_sole_l_x",
+        "gt_sole_l_y",
+        "gt_sole_r_x",
+        "gt_sole_r_y",
+        "gt_wrench_l_fz",
+        "gt_wrench_r_fz",
+        "gt_fell",
+        "n",
+        "state_seq",
+    ]
+    .into_iter()
+    .map(String::from)
+    .collect::<Vec<_>>();
+    for j in 0..4 {
+        header.push(format!("tau_{j}"));
+    }
+    let mut text = header.join(",") + "\n";
+    let rows = (DURATION_S * RATE_HZ) as usize;
+    for r in 0..rows + s.trailing_stale {
+        let i = r.min(rows - 1);
+        let t = i as f64 / RATE_HZ;
+        let controlled = t >= TAKEOVER_S;
+        let state = if r >= rows {
+            4
+        } else if controlled {
+            3
+        } else {
+            1
+        };
+        let reference = REF_AMPLITUDE * (2.0 * PI * REF_FREQ * t).sin();
+        let error = if !controlled {
+            0.3 // must not count: before the take-over
+        } else if t < TAKEOVER_S + 1.0 {
+            0.01 // must not count: the first second of control
+        } else {
+            ERR_A * (2.0 * PI * ERR_F * t).sin() + ERR_C
+        };
+        let latency = 40.0 + (i % 100) as f64;
+        let (slip_rx, slip_ry) = if i == s.slip_spike_at {
+            (2.0e-4, 1.0e-4)
+        } else {
+            (0.0, 0.0)
+        };
+        let fell = u8::from(s.fell_at.is_some_and(|k| i >= k));
+        let cells: Vec<String> = vec![
+            format!("{t}"),
+            format!("{state}"),
+            "0.01".into(),
+            format!("{}", reference + error),
+            "0.5".into(),
+            "0.01".into(),
+            format!("{reference}"),
+            "0.5".into(),
+            if controlled {
+                format!("{latency}")
+            } else {
+                "999".into()
+            },
+            "25".into(),
+            format!("{}", i / 1000),
+            format!("{}", i + 1),
+            "0".into(),
+            "0".into(),
+            format!("{}", 150.0 + 10.0 * (2.0 * PI * REF_FREQ * t).sin()),
+            format!("{}", 150.0 - 10.0 * (2.0 * PI * REF_FREQ * t).sin()),
+            "1".into(),
+            format!("{}", 0.1 + 1.0e-4 * t / DURATION_S),
+            "0.07".into(),
+            format!("{}", 0.1 + slip_rx),
+            format!("{}", -0.07 + slip_ry),
+            format!("{}", 160.0 + 20.0 * (2.0 * PI * REF_FREQ * t).sin()),
+            format!("{}", 164.0 - 20.0 * (2.0 * PI * REF_FREQ * t).sin()),
+            format!("{fell}"),
+            format!("{joints}"),
+            format!("{}", i + 1),
+            format!("{}", 10.0 * (t).sin()),
+            format!("{}", -5.0 + t),
+            "0".into(),
+            String::new(),
+        ];
+        text += &cells.join(",");
+        text.push('\n');
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+#[test]
+fn summarize_gives_the_tracking_slip_and_force_figures_of_the_formula() {
+    let dir = temp_dir("summarize");
+    let csv = dir.join("rec.csv");
+    write_csv(
+        &csv,
+        &Synthetic {
+            fell_at: None,
+            slip_spike_at: 4321,
+            trailing_stale: 25,
+        },
+    );
+    let mut opts = SummarizeOptions::new(csv.clone());
+    opts.out = Some(dir.join("summary.json"));
+    opts.mode = "lockstep".into();
+    let s = summarize::run(&opts).unwrap();
+
+    // From t = 3 s to 9.999 s: 7000 samples, exactly 7 periods of the 1 Hz error, so the
+    // mean of sin² is 1/2 and of sin is 0: rms = sqrt(A²/2 + C²); the sine peaks at
+    // t = 3.25 s, a sample, so max = A + C.
+    assert_eq!(s.com_tracking.axis, "y");
+    assert_eq!(s.com_tracking.samples, 7000);
+    let rms = (ERR_A * ERR_A / 2.0 + ERR_C * ERR_C).sqrt();
+    assert!(
+        (s.com_tracking.rms_m.unwrap() - rms).abs() < 1e-12,
+        "{:?} vs {rms}",
+        s.com_tracking.rms_m
+    );
+    assert!((s.com_tracking.max_m.unwrap() - (ERR_A + ERR_C)).abs() < 1e-12);
+    assert!((s.com_tracking.from_s.unwrap() - 3.0).abs() < 1e-12);
+
+    // Left sole drifts 1e-4 m over 10 s (largest at the last sample), the right one jumps
+    // once by (2e-4, 1e-4).
+    let left_slip = 1.0e-4 * 9.999 / DURATION_S;
+    let right_slip = (2.0e-4f64).hypot(1.0e-4);
+    assert!((s.feet.left.max_slip_m.unwrap() - left_slip).abs() < 1e-15);
+    assert!((s.feet.right.max_slip_m.unwrap() - right_slip).abs() < 1e-15);
+    assert!((s.feet.max_slip_m.unwrap() - right_slip).abs() < 1e-15);
+
+    // The smallest true normal force under control, evaluated directly from the formula.
+    let mut min_l = f64::INFINITY;
+    let mut min_r = f64::INFINITY;
+    for i in (TAKEOVER_S * RATE_HZ) as usize..(DURATION_S * RATE_HZ) as usize {
+        let t = i as f64 / RATE_HZ;
+        min_l = min_l.min(160.0 + 20.0 * (2.0 * PI * REF_FREQ * t).sin());
+        min_r = min_r.min(164.0 - 20.0 * (2.0 * PI * REF_FREQ * t).sin());
+    }
+    assert_eq!(s.feet.force_source, "ground_truth");
+    assert_eq!(s.feet.left.min_normal_force_n, Some(min_l));
+    assert_eq!(s.feet.right.min_normal_force_n, Some(min_r));
+    assert_eq!(s.feet.min_normal_force_n, Some(min_l.min(min_r)));
+
+    // 8000 controlled rows of 40 + (i mod 100) µs: 80 of each value 40..=139.
+    assert_eq!(s.latency_us.count, 8000);
+    assert_eq!((s.latency_us.min, s.latency_us.max), (40.0, 139.0));
+    assert_eq!(s.latency_us.p50, 89.0);
+    assert_eq!(s.latency_us.p99, 138.0);
+    assert_eq!(s.compute_us.p99, 25.0);
+    assert_eq!(s.deadline_misses, 9);
+    assert_eq!(s.ticks, 10_000);
+    assert!(!s.fell);
+    assert_eq!(s.mode, "lockstep");
+    assert!((s.duration_s - 9.999).abs() < 1e-12);
+    assert!((s.controlled_s - 7.999).abs() < 1e-9);
+    // The 25 stale rows after the last state (safe) are not part of the run.
+    assert_eq!(s.controller_states, vec!["checking", "balancing"]);
+    assert_eq!((s.rows, s.rows_after_last_state), (10_000, 25));
+
+    // The file has the fields the issue asks for, under these names.
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "/duration_s",
+        "/mode",
+        "/fell",
+        "/com_tracking/axis",
+        "/com_tracking/rms_m",
+        "/com_tracking/max_m",
+        "/feet/max_slip_m",
+        "/feet/min_normal_force_n",
+        "/latency_us/p50",
+        "/latency_us/p99",
+        "/latency_us/p999",
+        "/latency_us/max",
+        "/compute_us/p50",
+        "/compute_us/p99",
+        "/compute_us/max",
+        "/deadline_misses",
+        "/ticks",
+    ] {
+        assert!(v.pointer(key).is_some(), "summary.json has no {key}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn summarize_reports_a_fall_and_honours_a_fixed_axis() {
+    let dir = temp_dir("fell");
+    let csv = dir.join("rec.csv");
+    write_csv(
+        &csv,
+        &Synthetic {
+            fell_at: Some(9000),
+            slip_spike_at: 10,
+            trailing_stale: 0,
+        },
+    );
+    let rec = Recording::load(&csv).unwrap();
+    let s = summarize::summarize(
+        &rec,
+        AxisChoice::Fixed(0),
+        1.0,
+        "realtime",
+        None,
+        &PlantFacts::default(),
+    )
+    .unwrap();
+    assert!(s.fell);
+    // The plant's summary sees every step: its slip wins, its fall counts.
+    let plant = PlantFacts {
+        fell: true,
+        max_foot_slip_m: Some(0.004),
+    };
+    let s2 = summarize::summarize(&rec, AxisChoice::Auto, 1.0, "realtime", None, &plant).unwrap();
+    assert_eq!(
+        (s2.feet.max_slip_m, s2.feet.slip_source.as_str()),
+        (Some(0.004), "plant_summary")
+    );
+    // com_x − com_ref_x is 0 in every row.
+    assert_eq!(s.com_tracking.axis, "x");
+    assert_eq!(s.com_tracking.max_m, Some(0.0));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn summarize_names_the_file_and_line_of_bad_input() {
+    let dir = temp_dir("bad");
+    let csv = dir.join("rec.csv");
+    std::fs::write(&csv, "t_s,controller_state\n0.0,3\n0.001,three\n").unwrap();
+    let e = summarize::run(&SummarizeOptions::new(csv.clone()))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("rec.csv:3") && e.contains("controller_state"), "{e}");
+    std::fs::write(&csv, "t_s,controller_state\n0.0,3\n").unwrap();
+    let e = summarize::run(&SummarizeOptions::new(csv))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("no column `com_y`") || e.contains("no column `com_ref_x`"),
+        "{e}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn png_size(path: &Path) -> (u32, u32) {
+    let b = std::fs::read(path).unwrap();
+    assert_eq!(&b[..8], b"\x89PNG\r\n\x1a\n", "{} is not a PNG", path.display());
+    let be = |k: usize| u32::from_be_bytes([b[k], b[k + 1], b[k + 2], b[k + 3]]);
+    (be(16), be(20))
+}
+
+#[test]
+fn plot_writes_the_four_figures() {
+    let dir = temp_dir("plot");
+    let csv = dir.join("rec.csv");
+    write_csv(
+        &csv,
+        &Synthetic {
+            fell_at: None,
+            slip_spike_at: 10,
+            trailing_stale: 0,
+        },
+    );
+    let out = dir.join("plots");
+    let paths = wbc_probe::plot::run(&csv, &out).unwrap();
+    assert_eq!(paths.len(), 4);
+    for p in &paths {
+        let (w, h) = png_size(p);
+        assert!(w >= 1000 && h >= 600, "{}: {w}×{h}", p.display());
+        // A blank figure of this size compresses to a few kB; curves, text and bars make
+        // it much larger.
+        let len = std::fs::metadata(p).unwrap().len();
+        assert!(len > 20_000, "{} is only {len} bytes", p.display());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn docs_list_every_recording_column() {
+    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/probe.md")).unwrap();
+    let begin = "<!-- columns:begin (wbc-probe record --columns) -->\n";
+    let end = "<!-- columns:end -->";
+    let a = doc.find(begin).expect("docs/probe.md has the columns appendix") + begin.len();
+    let b = doc[a..].find(end).expect("the appendix is closed") + a;
+    assert_eq!(
+        &doc[a..b],
+        wbc_probe::record::columns_markdown(),
+        "docs/probe.md's column table is stale: replace it with `wbc-probe record --columns`"
+    );
+}
