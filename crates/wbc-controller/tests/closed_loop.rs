@@ -34,6 +34,10 @@ struct Run {
 /// Plant and daemon in lock-step for `duration` s of robot time, the shipped configuration.
 fn closed_loop(tag: &str, duration: f64) -> Run {
     let names = ChannelNames::unique_for_test(tag);
+    // Subscribe before anything publishes, so that no run misses its first samples.
+    let node = wbc_ipc::create_node("test-probe").unwrap();
+    let tele_rx = telemetry(&node, &names).unwrap().subscriber().unwrap();
+    let truth_rx = ground_truth(&node, &names).unwrap().subscriber().unwrap();
     let plant_stop = Arc::new(AtomicBool::new(false));
     let opts = RunOptions {
         mode: TimeMode::Lockstep,
@@ -69,9 +73,6 @@ fn closed_loop(tag: &str, duration: f64) -> Run {
         (end, d.deadline_misses(), d.rejects().total())
     });
 
-    let node = wbc_ipc::create_node("test-probe").unwrap();
-    let tele_rx = telemetry(&node, &names).unwrap().subscriber().unwrap();
-    let truth_rx = ground_truth(&node, &names).unwrap().subscriber().unwrap();
     let mut samples: Vec<Telemetry> = Vec::new();
     let mut fell = false;
     let mut truth = GroundTruth::zeroed();
@@ -218,7 +219,21 @@ fn lockstep_runs_are_bit_for_bit_repeatable() {
         .samples
         .iter()
         .any(|t| t.controller_state == ControllerState::Balancing as u32));
-    let (ka, kb) = (key(&a), key(&b));
+    // Up to the end of the run, that is. The stop hands the robot back to position hold,
+    // and how many ticks pass before the plant's answer arrives depends on the scheduler,
+    // so the comparison ends where the controller leaves balancing.
+    let until_stop = |k: Vec<(u64, u32, Vec<u64>)>| -> Vec<(u64, u32, Vec<u64>)> {
+        let balancing = ControllerState::Balancing as u32;
+        let first = k.iter().position(|x| x.1 == balancing).expect("balanced");
+        let end = k[first..]
+            .iter()
+            .position(|x| x.1 != balancing)
+            .map_or(k.len(), |i| first + i);
+        k[..end].to_vec()
+    };
+    let (ka, kb) = (until_stop(key(&a)), until_stop(key(&b)));
+    // The runs last 2 s of robot time at 1 kHz; the last sample is just before the stop.
+    assert!(ka.len() > 1900, "only {} samples", ka.len());
     assert_eq!(ka.len(), kb.len());
     for (x, y) in ka.iter().zip(&kb) {
         assert_eq!(x, y, "runs differ at state {}", x.0);

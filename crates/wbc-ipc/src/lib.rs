@@ -86,8 +86,9 @@ pub use msg::{
 pub use names::{Channel, ChannelNames, FtSensor, DEFAULT_CONTROLLER_PREFIX, DEFAULT_ROBOT_PREFIX};
 pub use service::{
     create_node, create_node_with_config, event_settings, ft_measure, ground_truth, joint_info, joint_state,
-    pubsub_settings, push_request, state_event, telemetry, torque_command, torque_event, EventSettings,
-    EventTopic, FtInputs, IpcNode, IpcService, Notify, PubSubSettings, Rx, Topic, Tx, Wait, FT_CACHE_DEPTH,
+    pubsub_settings, push_request, remove_unfinished_shared_memory, state_event, telemetry, torque_command,
+    torque_event, EventSettings, EventTopic, FtInputs, IpcNode, IpcService, Notify, PubSubSettings, Rx,
+    Topic, Tx, Wait, FT_CACHE_DEPTH,
 };
 pub use validate::{validate_ft, validate_joint_state, validate_torque_command, Reject, RejectCounters};
 

@@ -56,6 +56,9 @@ pub fn create_node_with_config(name: &str, config: &Config) -> Result<IpcNode, I
     let node_name = NodeName::new(name).map_err(|_| IpcError::InvalidNodeName {
         name: name.to_owned(),
     })?;
+    if config.global.node.cleanup_dead_nodes_on_creation {
+        remove_unfinished_shared_memory(&config.global.prefix.to_string(), UNFINISHED_AGE);
+    }
     NodeBuilder::new()
         .name(&node_name)
         .signal_handling_mode(SignalHandlingMode::Disabled)
@@ -65,6 +68,54 @@ pub fn create_node_with_config(name: &str, config: &Config) -> Result<IpcNode, I
             name: name.to_owned(),
             source,
         })
+}
+
+/// A zero-sized iceoryx2 shared-memory file older than this is a creation that never
+/// finished (creating one takes microseconds).
+const UNFINISHED_AGE: Duration = Duration::from_secs(10);
+
+/// Where `shm_open` puts its objects on Linux.
+const SHM_DIR: &str = "/dev/shm";
+
+/// Removes the shared-memory objects whose creator died between `shm_open` and
+/// `ftruncate` (a process SIGKILLed while it created a service or a port), and returns
+/// how many it removed.
+///
+/// Why: iceoryx2 0.10 creates a dynamic storage write-only with size 0, sizes it, then
+/// makes it readable. A reader that finds size 0 waits for it to grow *without the
+/// timeout it applies to the other unfinished states*
+/// (`posix_shared_memory::Builder::open_impl`, `MappingSizeIsZero`), and node creation
+/// opens the dynamic configuration of every service a dead node used while it cleans up
+/// after that node. One such leftover therefore makes every later `create_node` on the
+/// machine hang forever. A zero-sized object that is older than `min_age` cannot be a
+/// creation in progress, and it holds no data, so removing it is safe; iceoryx2's own
+/// cleanup then sees the service's dynamic storage missing and removes the rest.
+pub fn remove_unfinished_shared_memory(prefix: &str, min_age: Duration) -> usize {
+    remove_unfinished_in(std::path::Path::new(SHM_DIR), prefix, min_age)
+}
+
+fn remove_unfinished_in(dir: &std::path::Path, prefix: &str, min_age: Duration) -> usize {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return 0;
+    };
+    let now = std::time::SystemTime::now();
+    let mut removed = 0;
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        if !name.to_string_lossy().starts_with(prefix) {
+            continue;
+        }
+        let Ok(meta) = entry.metadata() else { continue };
+        let old_enough = meta
+            .modified()
+            .ok()
+            .and_then(|m| now.duration_since(m).ok())
+            .is_some_and(|age| age >= min_age);
+        if meta.is_file() && meta.len() == 0 && old_enough && std::fs::remove_file(entry.path()).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
 }
 
 /// Settings of a publish–subscribe channel (see [`pubsub_settings`]).

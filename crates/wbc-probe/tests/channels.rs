@@ -61,7 +61,6 @@ fn telemetry_tick(k: u64, stamp: u64) -> Telemetry {
 }
 
 #[test]
-#[ignore = "hangs on the shared development machine (probe under investigation); run with --ignored"]
 fn latency_counts_every_tick_of_a_fake_controller() {
     const TICKS: u64 = 300;
     let names = ChannelNames::unique_for_test("latency");
@@ -158,7 +157,6 @@ fn latency_counts_every_tick_of_a_fake_controller() {
 }
 
 #[test]
-#[ignore = "hangs on the shared development machine (probe under investigation); run with --ignored"]
 fn record_joins_telemetry_with_the_ground_truth_of_its_state() {
     const TICKS: u64 = 400;
     let names = ChannelNames::unique_for_test("record");
@@ -258,7 +256,6 @@ fn record_joins_telemetry_with_the_ground_truth_of_its_state() {
 }
 
 #[test]
-#[ignore = "hangs on the shared development machine (probe under investigation); run with --ignored"]
 fn ping_reports_round_trips_for_both_wake_modes() {
     let opts = PingOptions {
         count: 300,
@@ -281,7 +278,6 @@ fn ping_reports_round_trips_for_both_wake_modes() {
 }
 
 #[test]
-#[ignore = "hangs on the shared development machine (probe under investigation); run with --ignored"]
 fn ping_works_with_a_peer_process() {
     let opts = PingOptions {
         count: 100,
@@ -296,7 +292,6 @@ fn ping_works_with_a_peer_process() {
 }
 
 #[test]
-#[ignore = "hangs on the shared development machine (probe under investigation); run with --ignored"]
 fn push_schedules_at_the_requested_simulated_time() {
     let names = ChannelNames::unique_for_test("push");
     let sim_now_ns = 2_500_000_000;
@@ -354,7 +349,6 @@ fn push_schedules_at_the_requested_simulated_time() {
 }
 
 #[test]
-#[ignore = "hangs on the shared development machine (probe under investigation); run with --ignored"]
 fn push_without_a_plant_says_so() {
     let names = ChannelNames::unique_for_test("push-none");
     let opts = PushOptions {
@@ -371,7 +365,6 @@ fn push_without_a_plant_says_so() {
 }
 
 #[test]
-#[ignore = "hangs on the shared development machine (probe under investigation); run with --ignored"]
 fn list_shows_the_services_and_who_owns_their_ports() {
     let names = ChannelNames::unique_for_test("list");
     let node = create_node("fake-plant-for-list").unwrap();

@@ -13,7 +13,6 @@ fn probe() -> Command {
 }
 
 #[test]
-#[ignore = "hangs on the shared development machine (probe under investigation); run with --ignored"]
 fn every_subcommand_has_help() {
     for (sub, flags) in [
         (
@@ -37,7 +36,6 @@ fn every_subcommand_has_help() {
 }
 
 #[test]
-#[ignore = "hangs on the shared development machine (probe under investigation); run with --ignored"]
 fn bad_arguments_exit_with_status_2_and_say_why() {
     let out = probe()
         .args([
@@ -70,7 +68,6 @@ fn bad_arguments_exit_with_status_2_and_say_why() {
 }
 
 #[test]
-#[ignore = "hangs on the shared development machine (probe under investigation); run with --ignored"]
 fn latency_binary_writes_its_json_after_the_duration() {
     let names = ChannelNames::unique_for_test("cli-latency");
     let json = std::env::temp_dir().join(format!("wbc-probe-cli-{}.json", std::process::id()));

@@ -8,7 +8,6 @@ use std::time::{Duration, Instant};
 use wbc_ipc::ChannelNames;
 
 #[test]
-#[ignore = "hangs on the shared development machine (probe under investigation); run with --ignored"]
 fn a_killed_recorder_leaves_a_dead_node_that_cleanup_removes() {
     let names = ChannelNames::unique_for_test("dead");
     let csv = std::env::temp_dir().join(format!("wbc-probe-dead-{}.csv", std::process::id()));
