@@ -16,10 +16,13 @@
 //! * [`summarize`]: the demo's `summary.json` from a recording.
 //! * [`ping`]: the raw round trip of the iceoryx2 transport.
 //! * [`push`]: an external push on the emulated robot at a given simulated time.
+//! * [`jitter`]: can this machine hold a periodic loop? Wake-up lateness of absolute-time
+//!   sleeps and a verdict (no channels involved).
 //!
 //! `docs/probe.md` documents the command line, the JSON schemas and every CSV column.
 
 pub mod error;
+pub mod jitter;
 pub mod latency;
 pub mod list;
 pub mod ping;

@@ -7,6 +7,7 @@ use std::time::Duration;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use wbc_ipc::ChannelNames;
+use wbc_probe::jitter::JitterOptions;
 use wbc_probe::latency::{LatencyOptions, Live};
 use wbc_probe::ping::{Payload, Peer, PingOptions, Wake};
 use wbc_probe::push::{PushOptions, Start};
@@ -54,6 +55,16 @@ enum Cmd {
     Ping(PingArgs),
     /// Push the emulated robot: a wrench on a link, from a given simulated time.
     Push(PushArgs),
+    /// Can this machine hold a periodic loop? A cyclictest-like check of its scheduling:
+    /// wake-up lateness of absolute-time sleeps at --rate, p50/p99/p99.9/max, and a verdict.
+    ///
+    /// A thread of its own sleeps to absolute CLOCK_MONOTONIC deadlines (as the controller's
+    /// periodic loop does) and records how late each wake-up was; deadlines already passed
+    /// by a late wake-up are skipped. The machine can hold the rate when the p99.9 lateness
+    /// is below --max-late-us and no wake-up is one period late or more. Needs no running
+    /// plant or controller. Exit status 0 whatever the verdict (it is a measurement), 5
+    /// with --require-ok when the machine cannot hold the rate, 2 on bad arguments.
+    Jitter(JitterArgs),
     /// The far end of `ping --process` (internal).
     #[command(hide = true)]
     PingPeer(PingPeerArgs),
@@ -166,9 +177,19 @@ struct SummarizeArgs {
     /// Seconds of control left out of the tracking figures (the take-over transient).
     #[arg(long, value_name = "S", default_value_t = 1.0)]
     skip: f64,
-    /// Time mode of the run, copied into the summary.
+    /// Time mode of the run (what actually ran), copied into the summary.
     #[arg(long, default_value = "unknown")]
     mode: String,
+    /// The mode that was asked for, when the run used another one [default: --mode].
+    #[arg(long, value_name = "MODE")]
+    requested_mode: Option<String>,
+    /// Why the run used --mode, copied into the summary.
+    #[arg(long, value_name = "TEXT", allow_hyphen_values = true)]
+    mode_reason: Option<String>,
+    /// The JSON of `jitter --json` (the machine check before the run), copied into the
+    /// summary.
+    #[arg(long, value_name = "FILE.json")]
+    jitter: Option<PathBuf>,
     /// Do not print the table.
     #[arg(long)]
     quiet: bool,
@@ -198,6 +219,38 @@ struct PingArgs {
     /// Run the peer in a second process instead of a second thread.
     #[arg(long)]
     process: bool,
+    /// Also write the result as JSON to FILE.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+struct JitterArgs {
+    /// Wake-ups per second to check, Hz (the controller's `loop.rate_hz`).
+    #[arg(
+        long,
+        value_name = "HZ",
+        default_value_t = 1000.0,
+        allow_negative_numbers = true
+    )]
+    rate: f64,
+    /// How long to measure, s (wall clock).
+    #[arg(long, value_name = "S", default_value_t = 2.0, allow_negative_numbers = true)]
+    duration: f64,
+    /// Measure on SCHED_FIFO at priority N (1–99); when that is not permitted, warn and
+    /// measure at normal priority.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=99))]
+    priority: Option<u32>,
+    /// Pin the measuring thread to CPU N (when that fails: warn, measure unpinned).
+    #[arg(long, value_name = "N")]
+    cpu: Option<usize>,
+    /// Verdict threshold: the p99.9 lateness must be below US µs [default: 20 % of the
+    /// period].
+    #[arg(long, value_name = "US", allow_negative_numbers = true)]
+    max_late_us: Option<f64>,
+    /// Exit with status 5 when the machine cannot hold the rate.
+    #[arg(long)]
+    require_ok: bool,
     /// Also write the result as JSON to FILE.
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
@@ -372,6 +425,9 @@ fn run(cli: Cli) -> Result<ExitCode, ProbeError> {
                 axis,
                 skip_s: a.skip,
                 mode: a.mode,
+                requested_mode: a.requested_mode,
+                mode_reason: a.mode_reason,
+                jitter: a.jitter,
             };
             let s = wbc_probe::summarize::run(&opts)?;
             if !a.quiet {
@@ -406,6 +462,28 @@ fn run(cli: Cli) -> Result<ExitCode, ProbeError> {
             print!("{}", wbc_probe::ping::table(&report));
             if let Some(p) = &a.json {
                 wbc_probe::latency::write_json(p, &report)?;
+            }
+        }
+        Cmd::Jitter(a) => {
+            if !(a.duration.is_finite() && a.duration > 0.0) {
+                return Err(ProbeError::Usage(format!(
+                    "--duration must be a positive number of seconds, got {}",
+                    a.duration
+                )));
+            }
+            let opts = JitterOptions {
+                priority: a.priority,
+                cpu: a.cpu,
+                max_late_us: a.max_late_us,
+                ..JitterOptions::new(a.rate, seconds("--duration", a.duration)?)
+            };
+            let report = wbc_probe::jitter::run(&opts, &mut |w| eprintln!("wbc-probe: warning: {w}"))?;
+            print!("{}", wbc_probe::jitter::table(&report));
+            if let Some(p) = &a.json {
+                wbc_probe::latency::write_json(p, &report)?;
+            }
+            if a.require_ok && !report.verdict_ok {
+                return Ok(ExitCode::from(5));
             }
         }
         Cmd::PingPeer(a) => {

@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::jitter::JitterReport;
 use crate::latency::{ChannelReport, LatencyReport};
 use crate::recording::Recording;
 use crate::stats::Percentiles;
@@ -48,6 +49,13 @@ pub struct SummarizeOptions {
     pub skip_s: f64,
     /// Time mode of the run, copied into the summary (`realtime`, `lockstep`, …).
     pub mode: String,
+    /// The mode that was asked for, when it differs from `mode` (the demo falls back to
+    /// lockstep on a machine that cannot hold real time); `None`: the same as `mode`.
+    pub requested_mode: Option<String>,
+    /// Why the run used `mode`, copied into the summary.
+    pub mode_reason: Option<String>,
+    /// The JSON of `jitter --json` (the demo's machine check), copied into the summary.
+    pub jitter: Option<PathBuf>,
 }
 
 impl SummarizeOptions {
@@ -61,6 +69,9 @@ impl SummarizeOptions {
             axis: AxisChoice::Auto,
             skip_s: 1.0,
             mode: "unknown".into(),
+            requested_mode: None,
+            mode_reason: None,
+            jitter: None,
         }
     }
 }
@@ -125,8 +136,17 @@ pub struct ProbeFigures {
 pub struct Summary {
     /// Span of the recording's time column, s.
     pub duration_s: f64,
-    /// Time mode of the run.
+    /// Time mode of the run: what actually ran.
     pub mode: String,
+    /// The mode asked for (the same as `mode` unless the run fell back to another one).
+    #[serde(default)]
+    pub requested_mode: String,
+    /// Why the run used `mode` (null when not given).
+    #[serde(default)]
+    pub mode_reason: Option<String>,
+    /// The machine check of the run (`jitter --json`), when given; else null.
+    #[serde(default)]
+    pub jitter: Option<JitterReport>,
     /// True when the robot fell (ground truth, plant summary, or probe).
     pub fell: bool,
     /// CoM tracking after the first `skip` seconds of control.
@@ -259,6 +279,9 @@ pub fn summarize(
     Ok(Summary {
         duration_s,
         mode: mode.to_string(),
+        requested_mode: mode.to_string(),
+        mode_reason: None,
+        jitter: None,
         fell: truth_fell || plant.fell || latency.is_some_and(|l| l.fell),
         com_tracking,
         feet,
@@ -425,7 +448,14 @@ pub fn run(opts: &SummarizeOptions) -> Result<Summary, ProbeError> {
         }
         None => PlantFacts::default(),
     };
-    let summary = summarize(&rec, opts.axis, opts.skip_s, &opts.mode, latency.as_ref(), &plant)?;
+    let mut summary = summarize(&rec, opts.axis, opts.skip_s, &opts.mode, latency.as_ref(), &plant)?;
+    if let Some(m) = &opts.requested_mode {
+        summary.requested_mode = m.clone();
+    }
+    summary.mode_reason = opts.mode_reason.clone();
+    if let Some(p) = &opts.jitter {
+        summary.jitter = Some(read_json::<JitterReport>(p)?);
+    }
     if let Some(out) = &opts.out {
         crate::latency::write_json(out, &summary)?;
     }
@@ -453,6 +483,31 @@ pub fn table(s: &Summary) -> String {
         "run: {} mode, {:.1} s recorded, {:.1} s under control",
         s.mode, s.duration_s, s.controlled_s
     );
+    if s.requested_mode != s.mode || s.mode_reason.is_some() {
+        let _ = writeln!(
+            o,
+            "  {:<26}{}{}",
+            "mode",
+            if s.requested_mode != s.mode {
+                format!("{} requested, {} ran", s.requested_mode, s.mode)
+            } else {
+                s.mode.clone()
+            },
+            s.mode_reason.as_ref().map_or(String::new(), |r| format!(": {r}"))
+        );
+    }
+    if let Some(j) = &s.jitter {
+        let _ = writeln!(
+            o,
+            "  {:<26}{} Hz: wake-ups late p99.9 {:.1}   max {:.1} µs, {} a period late or more ({})",
+            "machine check",
+            j.rate_hz,
+            j.late_us.p999,
+            j.late_us.max,
+            j.late_over_period,
+            if j.verdict_ok { "ok" } else { "cannot hold" }
+        );
+    }
     let _ = writeln!(o, "  {:<26}{}", "robot fell", if s.fell { "YES" } else { "no" });
     let _ = writeln!(
         o,

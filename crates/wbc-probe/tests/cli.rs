@@ -25,6 +25,7 @@ fn every_subcommand_has_help() {
         ("summarize", &["--recording", "--latency", "--out"]),
         ("ping", &["--count", "--wake", "--process"]),
         ("push", &["--link", "--force", "--at", "--duration"]),
+        ("jitter", &["--rate", "--duration", "--json", "--require-ok"]),
     ] {
         let out = probe().args([sub, "--help"]).output().unwrap();
         assert!(out.status.success(), "{sub} --help failed");

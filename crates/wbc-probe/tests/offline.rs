@@ -275,6 +275,90 @@ fn summarize_reports_a_fall_and_honours_a_fixed_axis() {
 }
 
 #[test]
+fn summarize_records_the_requested_mode_why_and_the_machine_check() {
+    let dir = temp_dir("mode");
+    let csv = dir.join("rec.csv");
+    write_csv(
+        &csv,
+        &Synthetic {
+            fell_at: None,
+            slip_spike_at: 10,
+            trailing_stale: 0,
+        },
+    );
+    // Without the new options: requested = what ran, no reason, no check.
+    let out = dir.join("plain.json");
+    let st = std::process::Command::new(env!("CARGO_BIN_EXE_wbc-probe"))
+        .args(["summarize", "--quiet", "--mode", "realtime", "--recording"])
+        .arg(&csv)
+        .arg("--out")
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(
+        (&v["mode"], &v["requested_mode"], &v["mode_reason"], &v["jitter"]),
+        (
+            &"realtime".into(),
+            &"realtime".into(),
+            &serde_json::Value::Null,
+            &serde_json::Value::Null
+        ),
+        "{v}"
+    );
+
+    // The demo's fallback: a failed machine check, lockstep ran.
+    let jitter = dir.join("jitter.json");
+    let st = std::process::Command::new(env!("CARGO_BIN_EXE_wbc-probe"))
+        .args(["jitter", "--duration", "0.05", "--max-late-us", "0.001", "--json"])
+        .arg(&jitter)
+        .stdout(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let out = dir.join("fallback.json");
+    let res = std::process::Command::new(env!("CARGO_BIN_EXE_wbc-probe"))
+        .args([
+            "summarize",
+            "--mode",
+            "lockstep",
+            "--requested-mode",
+            "realtime",
+            "--mode-reason",
+            "--realtime not given, machine check failed",
+            "--recording",
+        ])
+        .arg(&csv)
+        .arg("--jitter")
+        .arg(&jitter)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(res.status.success(), "{}", String::from_utf8_lossy(&res.stderr));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(v["mode"], "lockstep", "{v}");
+    assert_eq!(v["requested_mode"], "realtime", "{v}");
+    assert_eq!(
+        v["mode_reason"], "--realtime not given, machine check failed",
+        "{v}"
+    );
+    assert_eq!(v.pointer("/jitter/verdict_ok"), Some(&false.into()), "{v}");
+    assert_eq!(v.pointer("/jitter/max_late_us"), Some(&0.001.into()), "{v}");
+    let table = String::from_utf8_lossy(&res.stdout);
+    assert!(
+        table.contains("realtime requested, lockstep ran: --realtime not given, machine check failed"),
+        "{table}"
+    );
+    assert!(
+        table.contains("machine check") && table.contains("cannot hold"),
+        "{table}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn summarize_names_the_file_and_line_of_bad_input() {
     let dir = temp_dir("bad");
     let csv = dir.join("rec.csv");
