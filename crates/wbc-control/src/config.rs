@@ -73,8 +73,10 @@ pub struct Regularisation {
     /// Rank tolerance of `ΛΛᵀ`: its Cholesky pivots `dᵢ` must satisfy
     /// `min dᵢ ≥ tol · max dᵢ`, otherwise the tick is a fault (a leg is singular).
     pub force_task_rank_tolerance: f64,
-    /// Damping of the posture pseudoinverse `B†`, relative likewise; `B` is rank deficient
-    /// by construction (its rank is n − c), so this one does real work.
+    /// Damping of the posture task's constraint Gram matrix `CCᵀ` (`C = Λ(SᵀM⁻¹S)⁻¹`, see
+    /// the crate documentation), relative likewise. `CCᵀ` is well conditioned (cond(C) ≈ 40
+    /// on the standing iCub), so 0 is the default: the posture torques then leave the
+    /// contact wrenches exactly alone; a positive value trades that for robustness.
     pub posture_task: f64,
 }
 
@@ -83,7 +85,7 @@ impl Default for Regularisation {
         Self {
             force_task: 0.0,
             force_task_rank_tolerance: 1e-12,
-            posture_task: 1e-10,
+            posture_task: 0.0,
         }
     }
 }

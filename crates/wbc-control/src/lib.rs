@@ -6,10 +6,23 @@
 //! acts in the null space of the force task. [`Controller::new`] allocates everything;
 //! [`Controller::update`] does one tick and allocates nothing (see `tests/alloc.rs`).
 //!
-//! Linear algebra of the hierarchy is in faer. With `L Lᵀ = M`, `Y = L⁻¹J_cᵀ` and
-//! `Z = L⁻¹S`: `Λ = J_c M⁻¹ S = YᵀZ` and `SᵀM⁻¹S = ZᵀZ`, so the mass matrix is factored once
-//! and never inverted. Pseudoinverses are damped least squares, `X† = Xᵀ(XXᵀ + δI)⁻¹`,
-//! with `δ` relative to the mean eigenvalue of `XXᵀ` ([`config::Regularisation`]).
+//! Linear algebra of the hierarchy is in faer, through one Cholesky factor of the mass
+//! matrix and two 12 × 12 ones; nothing is inverted and no n × n product is formed. With
+//! `L Lᵀ = M`, `L₂₂` its joint block, `Y = L⁻¹J_cᵀ` and `Y₂` its joint rows (`L⁻¹` is lower
+//! triangular, hence `(L⁻¹S)` is `[0; L₂₂⁻¹]`):
+//!
+//! * `G = SᵀM⁻¹S = L₂₂⁻ᵀL₂₂⁻¹` and `Λᵀ = (J_c M⁻¹ S)ᵀ = L₂₂⁻ᵀ Y₂`;
+//! * force task: `Λ† = Λᵀ(ΛΛᵀ)⁻¹`;
+//! * posture task: `N_Λ B†r` with `B = G N_Λ` is the `τ'` that minimises `‖Gτ' − r‖` over
+//!   the null space `Λτ' = 0` (G is positive definite, so the minimiser is unique). With
+//!   `u = Gτ'` the constraint reads `C u = 0`, `C = ΛG⁻¹`, whose transpose is simply
+//!   `Cᵀ = L₂₂Y₂`; so `u = r − Cᵀ(CCᵀ)⁻¹C r` and `τ' = G⁻¹u = L₂₂L₂₂ᵀu`. On the standing
+//!   iCub cond(C) ≈ 40 (cond(Λ) ≈ 670), so this is as accurate as it is cheap: it needs no
+//!   null-space basis (a QR of Λᵀ costs more than the rest of the hierarchy in faer at this
+//!   size).
+//!
+//! Damping, where configured, is Tikhonov's, relative to the mean eigenvalue of the Gram
+//! matrix it is added to ([`config::Regularisation`]).
 
 pub mod config;
 pub mod law;
@@ -17,13 +30,14 @@ pub mod law;
 use dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt;
 use faer::linalg::matmul::matmul;
-use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
+use faer::linalg::matmul::triangular::{self, BlockStructure};
+use faer::linalg::triangular_solve::{solve_lower_triangular_in_place, solve_upper_triangular_in_place};
 use faer::{Accum, Mat, Par};
 use nalgebra::{DMatrix, Matrix6, Vector3, Vector6};
 use wbc_dynamics::spatial::{rotation_to_quaternion_xyzw, Inertia, Placement};
 use wbc_dynamics::{
-    ccrba, crba, frame_classical_acceleration_bias, frame_jacobian, frame_placement, nonlinear_effects, Data,
-    FrameId, Model,
+    ccrba, crba_from_kinematics, frame_classical_acceleration_bias, frame_jacobian, frame_placement,
+    nonlinear_effects, Data, FrameId, Model,
 };
 
 pub use config::ControlConfig;
@@ -106,18 +120,20 @@ pub struct Outputs {
     pub time: f64,
 }
 
-/// Preallocated faer matrices of the hierarchy.
+/// Preallocated faer matrices of the hierarchy (n joints, c = 12 contact rows).
 struct Workspace {
+    /// Cholesky factor of `M` (nv × nv, lower).
     l: Mat<f64>,
+    /// `Y = L⁻¹J_cᵀ` (nv × c).
     y: Mat<f64>,
-    z: Mat<f64>,
-    lam: Mat<f64>,
+    /// `Λᵀ` (n × c).
+    lamt: Mat<f64>,
+    /// `ΛΛᵀ (+ δI)` and its Cholesky factor (c × c, lower).
     kk: Mat<f64>,
-    p: Mat<f64>,
-    nproj: Mat<f64>,
-    g: Mat<f64>,
-    b: Mat<f64>,
-    bbt: Mat<f64>,
+    /// `Cᵀ = L₂₂Y₂ = G⁻¹Λᵀ` (n × c).
+    ct: Mat<f64>,
+    /// `CCᵀ (+ δI)` and its Cholesky factor (c × c, lower).
+    kc: Mat<f64>,
     vnv: Mat<f64>,
     vc: Mat<f64>,
     vn: Mat<f64>,
@@ -203,20 +219,16 @@ impl Controller {
         let par = Par::Seq;
         let req = StackReq::any_of(&[
             llt::factor::cholesky_in_place_scratch::<f64>(nv, par, Default::default()),
-            llt::factor::cholesky_in_place_scratch::<f64>(n, par, Default::default()),
-            llt::solve::solve_in_place_scratch::<f64>(n, n, par),
+            llt::factor::cholesky_in_place_scratch::<f64>(C, par, Default::default()),
+            llt::solve::solve_in_place_scratch::<f64>(C, 1, par),
         ]);
         let ws = Workspace {
             l: Mat::zeros(nv, nv),
             y: Mat::zeros(nv, C),
-            z: Mat::zeros(n, n),
-            lam: Mat::zeros(C, n),
+            lamt: Mat::zeros(n, C),
             kk: Mat::zeros(C, C),
-            p: Mat::zeros(C, n),
-            nproj: Mat::zeros(n, n),
-            g: Mat::zeros(n, n),
-            b: Mat::zeros(n, n),
-            bbt: Mat::zeros(n, n),
+            ct: Mat::zeros(n, C),
+            kc: Mat::zeros(C, C),
             vnv: Mat::zeros(nv, 1),
             vc: Mat::zeros(C, 1),
             vn: Mat::zeros(n, 1),
@@ -318,8 +330,9 @@ impl Controller {
         let q = &mut self.q;
         q[..7].copy_from_slice(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
         q[7..].copy_from_slice(s);
-        wbc_dynamics::forward_kinematics(model, &mut self.data, q);
         let sole = self.soles[self.support];
+        // Only the support leg's chain: ccrba recomputes the whole tree at the world base.
+        wbc_dynamics::forward_kinematics_chain(model, &mut self.data, q, sole);
         let x_base_sole = frame_placement(model, &self.data, sole);
         // The sole twist is a physical quantity: the constraint J ν = 0 holds whatever
         // world placement the Jacobian was computed at, so the base-at-identity one serves.
@@ -412,7 +425,8 @@ impl Controller {
         verdict.map_err(ControlFault::Infeasible)?;
 
         // Tasks 2 and 3: torques realising f* (2), posture in the null space (7).
-        crba(model, &mut self.data, q);
+        // ccrba above left the kinematics of q in data.
+        crba_from_kinematics(model, &mut self.data);
         nonlinear_effects(model, &mut self.data, q, v);
         law::posture_reference(
             &self.cfg.gains,
@@ -470,14 +484,21 @@ impl Controller {
         (&self.jac, &self.jdv)
     }
 
-    /// The null-space projector `N_Λ` of the last tick (n × n).
-    pub fn null_space_projector(&self) -> faer::MatRef<'_, f64> {
-        self.ws.nproj.as_ref()
+    /// The null-space projector `N_Λ = I − Λᵀ(ΛΛᵀ)⁻¹Λ` of the last tick (n × n). A
+    /// diagnostic: it allocates, and the tick itself never forms it.
+    pub fn null_space_projector(&self) -> Mat<f64> {
+        use faer::linalg::solvers::Solve;
+        let lamt = self.ws.lamt.as_ref();
+        let k = lamt.transpose() * lamt;
+        let p = k
+            .llt(faer::Side::Lower)
+            .map_or_else(|_| Mat::zeros(C, self.n), |f| f.solve(lamt.transpose()));
+        Mat::<f64>::identity(self.n, self.n) - lamt * p
     }
 
     /// `Λ = J_c M⁻¹ S` of the last tick (12 × n).
     pub fn force_task_matrix(&self) -> faer::MatRef<'_, f64> {
-        self.ws.lam.as_ref()
+        self.ws.lamt.as_ref().transpose()
     }
 }
 
@@ -510,7 +531,8 @@ fn check_inputs(inputs: &Inputs, n: usize) -> Result<(), ControlFault> {
 }
 
 /// Equations (2) and (7): `τ = Λ†(J_c M⁻¹(h − J_cᵀf*) − J̇_cν) + N_Λ τ₀` with
-/// `τ₀ = B†(s̈* − SᵀM⁻¹(Sτ_f + J_cᵀf* − h))`, `B = SᵀM⁻¹S N_Λ`.
+/// `τ₀ = B†(s̈* − SᵀM⁻¹(Sτ_f + J_cᵀf* − h))`, `B = SᵀM⁻¹S N_Λ`, computed through the
+/// factorisations of the module documentation.
 fn hierarchy(
     ws: &mut Workspace,
     mass_matrix: &DMatrix<f64>,
@@ -522,12 +544,13 @@ fn hierarchy(
     reg: &config::Regularisation,
     tau: &mut [f64],
 ) -> Result<(), ControlFault> {
+    use BlockStructure::{Rectangular, TriangularLower, TriangularUpper};
     let nv = mass_matrix.nrows();
     let n = nv - 6;
     let par = Par::Seq;
     let stack = MemStack::new(&mut ws.mem);
 
-    // L Lᵀ = M.
+    // L Lᵀ = M (lower triangles only: nothing below reads the upper one).
     for c in 0..nv {
         for r in c..nv {
             ws.l[(r, c)] = mass_matrix[(r, c)];
@@ -535,13 +558,10 @@ fn hierarchy(
     }
     llt::factor::cholesky_in_place(ws.l.as_mut(), Default::default(), par, stack, Default::default())
         .map_err(|_| ControlFault::NotPositiveDefinite("mass matrix"))?;
-    for c in 0..nv {
-        for r in 0..c {
-            ws.l[(r, c)] = 0.0;
-        }
-    }
-    // Y = L⁻¹ J_cᵀ. With S = [0; I], L⁻¹S = [0; L₂₂⁻¹] (L₂₂ the joint block of L), so
-    // only Z = L₂₂⁻¹ is formed: Λ = YᵀL⁻¹S = Y₂ᵀZ and SᵀM⁻¹S = ZᵀZ, Y₂ the joint rows of Y.
+    let l = ws.l.as_ref();
+    let l22 = l.submatrix(6, 6, n, n);
+
+    // Y = L⁻¹ J_cᵀ, Λᵀ = L₂₂⁻ᵀ Y₂, Cᵀ = L₂₂ Y₂.
     for foot in 0..2 {
         for r in 0..6 {
             for c in 0..nv {
@@ -549,39 +569,25 @@ fn hierarchy(
             }
         }
     }
-    solve_lower_triangular_in_place(ws.l.as_ref(), ws.y.as_mut(), par);
-    ws.z.fill(0.0);
-    for i in 0..n {
-        ws.z[(i, i)] = 1.0;
-    }
-    let l22 = ws.l.as_ref().submatrix(6, 6, n, n);
-    solve_lower_triangular_in_place(l22, ws.z.as_mut(), par);
-    matmul(
-        ws.lam.as_mut(),
+    solve_lower_triangular_in_place(l, ws.y.as_mut(), par);
+    let y2 = ws.y.as_ref().subrows(6, n);
+    ws.lamt.copy_from(y2);
+    solve_upper_triangular_in_place(l22.transpose(), ws.lamt.as_mut(), par);
+    triangular::matmul(
+        ws.ct.as_mut(),
+        Rectangular,
         Accum::Replace,
-        ws.y.as_ref().subrows(6, n).transpose(),
-        ws.z.as_ref(),
-        1.0,
-        par,
-    );
-    matmul(
-        ws.g.as_mut(),
-        Accum::Replace,
-        ws.z.transpose(),
-        ws.z.as_ref(),
+        l22,
+        TriangularLower,
+        y2,
+        Rectangular,
         1.0,
         par,
     );
 
-    // Λ† through K = ΛΛᵀ + δI.
-    matmul(
-        ws.kk.as_mut(),
-        Accum::Replace,
-        ws.lam.as_ref(),
-        ws.lam.transpose(),
-        1.0,
-        par,
-    );
+    // K = ΛΛᵀ. Its Cholesky pivots are Λ's singular-value spread: a small one means a
+    // leg at a singularity.
+    gram_lower(&mut ws.kk, ws.lamt.as_ref(), par);
     damp(&mut ws.kk, reg.force_task);
     llt::factor::cholesky_in_place(ws.kk.as_mut(), Default::default(), par, stack, Default::default())
         .map_err(|_| ControlFault::NotPositiveDefinite("force task matrix ΛΛᵀ"))?;
@@ -591,30 +597,17 @@ fn hierarchy(
         dmin = dmin.min(d);
         dmax = dmax.max(d);
     }
-    if dmin < reg.force_task_rank_tolerance * dmax {
+    if dmin.is_nan() || dmin < reg.force_task_rank_tolerance * dmax {
         return Err(ControlFault::RankDeficient { ratio: dmin / dmax });
     }
-    ws.p.copy_from(&ws.lam);
-    llt::solve::solve_in_place(ws.kk.as_ref(), ws.p.as_mut(), par, stack);
-    // N_Λ = I − Λᵀ K⁻¹ Λ.
-    matmul(
-        ws.nproj.as_mut(),
-        Accum::Replace,
-        ws.lam.transpose(),
-        ws.p.as_ref(),
-        -1.0,
-        par,
-    );
-    for i in 0..n {
-        ws.nproj[(i, i)] += 1.0;
-    }
 
-    // Force task: rhs = J_c M⁻¹(h − J_cᵀ f*) − J̇ν = Yᵀ L⁻¹(h − J_cᵀ f*) − J̇ν.
+    // Force task: rhs = J_c M⁻¹(h − J_cᵀ f*) − J̇ν = Yᵀ L⁻¹(h − J_cᵀ f*) − J̇ν, and
+    // τ_f = Λᵀ K⁻¹ rhs.
     contact_generalised_force(&mut ws.vnv, jac, f_star, -1.0);
     for i in 0..nv {
         ws.vnv[(i, 0)] += h[i];
     }
-    solve_lower_triangular_in_place(ws.l.as_ref(), ws.vnv.as_mut(), par);
+    solve_lower_triangular_in_place(l, ws.vnv.as_mut(), par);
     matmul(
         ws.vc.as_mut(),
         Accum::Replace,
@@ -629,86 +622,97 @@ fn hierarchy(
         }
     }
     llt::solve::solve_in_place(ws.kk.as_ref(), ws.vc.as_mut(), par, stack);
-    // τ_f = Λᵀ K⁻¹ rhs.
     matmul(
         ws.vn.as_mut(),
         Accum::Replace,
-        ws.lam.transpose(),
+        ws.lamt.as_ref(),
         ws.vc.as_ref(),
-        1.0,
-        par,
-    );
-
-    // Posture: free joint accelerations SᵀM⁻¹(Sτ_f + J_cᵀf* − h) = Zᵀ (L⁻¹(…))₂, the joint rows.
-    contact_generalised_force(&mut ws.vnv, jac, f_star, 1.0);
-    for i in 0..nv {
-        ws.vnv[(i, 0)] -= h[i];
-    }
-    for i in 0..n {
-        ws.vnv[(6 + i, 0)] += ws.vn[(i, 0)];
-    }
-    solve_lower_triangular_in_place(ws.l.as_ref(), ws.vnv.as_mut(), par);
-    matmul(
-        ws.vn2.as_mut(),
-        Accum::Replace,
-        ws.z.transpose(),
-        ws.vnv.as_ref().subrows(6, n),
-        1.0,
-        par,
-    );
-    for i in 0..n {
-        ws.vn2[(i, 0)] = posture_acc[i] - ws.vn2[(i, 0)];
-    }
-    // τ₀ = Bᵀ(BBᵀ + δI)⁻¹ r with B = SᵀM⁻¹S N_Λ.
-    matmul(
-        ws.b.as_mut(),
-        Accum::Replace,
-        ws.g.as_ref(),
-        ws.nproj.as_ref(),
-        1.0,
-        par,
-    );
-    matmul(
-        ws.bbt.as_mut(),
-        Accum::Replace,
-        ws.b.as_ref(),
-        ws.b.transpose(),
-        1.0,
-        par,
-    );
-    damp(&mut ws.bbt, reg.posture_task);
-    llt::factor::cholesky_in_place(
-        ws.bbt.as_mut(),
-        Default::default(),
-        par,
-        stack,
-        Default::default(),
-    )
-    .map_err(|_| ControlFault::NotPositiveDefinite("posture task matrix BBᵀ"))?;
-    llt::solve::solve_in_place(ws.bbt.as_ref(), ws.vn2.as_mut(), par, stack);
-    // Reuse vnv's top n rows as τ₀.
-    let mut tau0 = ws.vnv.as_mut().subrows_mut(0, n);
-    matmul(
-        tau0.as_mut(),
-        Accum::Replace,
-        ws.b.transpose(),
-        ws.vn2.as_ref(),
-        1.0,
-        par,
-    );
-    // τ = τ_f + N_Λ τ₀.
-    matmul(
-        ws.vn.as_mut(),
-        Accum::Add,
-        ws.nproj.as_ref(),
-        ws.vnv.as_ref().subrows(0, n),
         1.0,
         par,
     );
     for i in 0..n {
         tau[i] = ws.vn[(i, 0)];
     }
+
+    // Posture: r = s̈* − SᵀM⁻¹(Sτ_f + J_cᵀf* − h), the free joint accelerations being
+    // L₂₂⁻ᵀ (L⁻¹(…))₂.
+    contact_generalised_force(&mut ws.vnv, jac, f_star, 1.0);
+    for i in 0..nv {
+        ws.vnv[(i, 0)] -= h[i];
+    }
+    for i in 0..n {
+        ws.vnv[(6 + i, 0)] += tau[i];
+    }
+    solve_lower_triangular_in_place(l, ws.vnv.as_mut(), par);
+    ws.vn.copy_from(ws.vnv.as_ref().subrows(6, n));
+    solve_upper_triangular_in_place(l22.transpose(), ws.vn.as_mut(), par);
+    for i in 0..n {
+        ws.vn[(i, 0)] = posture_acc[i] - ws.vn[(i, 0)];
+    }
+    // u = r − Cᵀ(CCᵀ)⁻¹C r, then τ' = L₂₂ L₂₂ᵀ u.
+    gram_lower(&mut ws.kc, ws.ct.as_ref(), par);
+    damp(&mut ws.kc, reg.posture_task);
+    llt::factor::cholesky_in_place(ws.kc.as_mut(), Default::default(), par, stack, Default::default())
+        .map_err(|_| ControlFault::NotPositiveDefinite("posture constraint matrix CCᵀ"))?;
+    matmul(
+        ws.vc.as_mut(),
+        Accum::Replace,
+        ws.ct.transpose(),
+        ws.vn.as_ref(),
+        1.0,
+        par,
+    );
+    llt::solve::solve_in_place(ws.kc.as_ref(), ws.vc.as_mut(), par, stack);
+    matmul(
+        ws.vn.as_mut(),
+        Accum::Add,
+        ws.ct.as_ref(),
+        ws.vc.as_ref(),
+        -1.0,
+        par,
+    );
+    triangular::matmul(
+        ws.vn2.as_mut(),
+        Rectangular,
+        Accum::Replace,
+        l22.transpose(),
+        TriangularUpper,
+        ws.vn.as_ref(),
+        Rectangular,
+        1.0,
+        par,
+    );
+    triangular::matmul(
+        ws.vn.as_mut(),
+        Rectangular,
+        Accum::Replace,
+        l22,
+        TriangularLower,
+        ws.vn2.as_ref(),
+        Rectangular,
+        1.0,
+        par,
+    );
+    for i in 0..n {
+        tau[i] += ws.vn[(i, 0)];
+    }
     Ok(())
+}
+
+/// The lower triangle of `out = aᵀa` (what the Cholesky factorisation reads).
+fn gram_lower(out: &mut Mat<f64>, a: faer::MatRef<'_, f64>, par: Par) {
+    use BlockStructure::{Rectangular, TriangularLower};
+    triangular::matmul(
+        out.as_mut(),
+        TriangularLower,
+        Accum::Replace,
+        a.transpose(),
+        Rectangular,
+        a,
+        Rectangular,
+        1.0,
+        par,
+    );
 }
 
 /// `out = sign · J_cᵀ f*` (nv × 1).

@@ -72,8 +72,9 @@ fn null_space_projector_is_a_projector_orthogonal_to_the_force_task() {
         let (s, ds) = random_joints(&ctrl, &mut rng, 0.3);
         run_tick(&mut ctrl, &s, &ds);
         let n = ctrl.model().njoints();
-        let np = DMatrix::from_fn(n, n, |r, c| ctrl.null_space_projector()[(r, c)]);
-        let lam = DMatrix::from_fn(12, n, |r, c| ctrl.force_task_matrix()[(r, c)]);
+        let (np, lam) = (ctrl.null_space_projector(), ctrl.force_task_matrix());
+        let np = DMatrix::from_fn(n, n, |r, c| np[(r, c)]);
+        let lam = DMatrix::from_fn(12, n, |r, c| lam[(r, c)]);
         assert!((&np * &np - &np).norm() <= 1e-9 * np.norm());
         assert!((&np - np.transpose()).norm() <= 1e-12 * np.norm());
         assert!((&lam * &np).norm() <= 1e-9 * lam.norm());
@@ -83,6 +84,46 @@ fn null_space_projector_is_a_projector_orthogonal_to_the_force_task() {
             "trace {}",
             np.trace()
         );
+    }
+}
+
+/// The posture task (7) is the best the null space allows: a torque change `N_Λ δ` leaves
+/// the contact wrenches alone and changes the joint accelerations by `SᵀM⁻¹S N_Λ δ`, so at
+/// the optimum the posture error `s̈ − s̈*` has no component the null space can reach:
+/// `N_Λ SᵀM⁻¹S (s̈ − s̈*) = 0`. Undamped here, so that the optimum is exact (with the
+/// default 1e-10 damping the gradient is that damping times `τ₀`).
+#[test]
+fn the_posture_task_is_optimal_in_the_null_space() {
+    let mut cfg = permissive();
+    cfg.regularisation.posture_task = 0.0;
+    let mut ctrl = Controller::new(common::reduced_icub(), cfg).unwrap();
+    let mut data = Data::new(ctrl.model());
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let gains = ctrl.config().gains.clone();
+    for _ in 0..10 {
+        let (s, ds) = random_joints(&ctrl, &mut rng, 0.3);
+        let out = run_tick(&mut ctrl, &s, &ds);
+        let n = s.len();
+        // run_tick starts at s, so the posture reference is s itself.
+        let mut acc_ref = vec![0.0; n];
+        law::posture_reference(&gains, &s, &ds, &s, &mut acc_ref);
+        let (nu_dot, _) = common::constrained_dynamics(&ctrl, &mut data, &out.tau_law);
+        let e = DVector::from_fn(n, |i, _| nu_dot[6 + i] - acc_ref[i]);
+        let (q, _) = ctrl.state();
+        wbc_dynamics::crba(ctrl.model(), &mut data, q);
+        let m_inv = data.mass_matrix.clone().try_inverse().unwrap();
+        let g = m_inv.view((6, 6), (n, n)).into_owned();
+        let np = ctrl.null_space_projector();
+        let np = DMatrix::from_fn(n, n, |r, c| np[(r, c)]);
+        let gradient = &np * &g * &e;
+        let scale = (&np * &g).norm() * e.norm();
+        assert!(
+            gradient.norm() <= 1e-9 * scale,
+            "posture gradient {:e} (scale {scale:e})",
+            gradient.norm()
+        );
+        // And the task is not trivially met: the null space cannot cancel the error.
+        assert!(e.norm() > 1e-6, "posture error {:e}", e.norm());
     }
 }
 

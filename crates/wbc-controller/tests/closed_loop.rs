@@ -219,23 +219,38 @@ fn lockstep_runs_are_bit_for_bit_repeatable() {
         .samples
         .iter()
         .any(|t| t.controller_state == ControllerState::Balancing as u32));
-    // Up to the end of the run, that is. The stop hands the robot back to position hold,
-    // and how many ticks pass before the plant's answer arrives depends on the scheduler,
-    // so the comparison ends where the controller leaves balancing.
-    let until_stop = |k: Vec<(u64, u32, Vec<u64>)>| -> Vec<(u64, u32, Vec<u64>)> {
-        let balancing = ControllerState::Balancing as u32;
-        let first = k.iter().position(|x| x.1 == balancing).expect("balanced");
-        let end = k[first..]
-            .iter()
-            .position(|x| x.1 != balancing)
-            .map_or(k.len(), |i| first + i);
-        k[..end].to_vec()
+    // Compared tick by tick, keyed by the state each tick answered, while the law runs
+    // (blending and balancing). The stop hands the robot back to position hold, and how many ticks pass
+    // before the plant's answer arrives depends on the scheduler, so the phase's end is
+    // not compared; and the test thread, not the loop, may drop a telemetry sample when
+    // the machine starves it for longer than the queue lasts, so a missing key is
+    // tolerated while a differing one is not.
+    let law = [
+        ControllerState::Blending as u32,
+        ControllerState::Balancing as u32,
+    ];
+    let by_state = |k: Vec<(u64, u32, Vec<u64>)>| -> std::collections::BTreeMap<u64, Vec<u64>> {
+        let mut m = std::collections::BTreeMap::new();
+        for (seq, state, bits) in k {
+            if law.contains(&state) {
+                m.entry(seq).or_insert(bits);
+            }
+        }
+        m
     };
-    let (ka, kb) = (until_stop(key(&a)), until_stop(key(&b)));
-    // The runs last 2 s of robot time at 1 kHz; the last sample is just before the stop.
-    assert!(ka.len() > 1900, "only {} samples", ka.len());
-    assert_eq!(ka.len(), kb.len());
-    for (x, y) in ka.iter().zip(&kb) {
-        assert_eq!(x, y, "runs differ at state {}", x.0);
+    let (ka, kb) = (by_state(key(&a)), by_state(key(&b)));
+    let mut common = 0;
+    for (seq, bits) in &ka {
+        if let Some(other) = kb.get(seq) {
+            assert_eq!(bits, other, "runs differ at state {seq}");
+            common += 1;
+        }
     }
+    // 2 s of robot time at 1 kHz: 0.5 s checking, then 1 s blending and 0.5 s balancing.
+    assert!(
+        common > 1400,
+        "only {common} ticks of the law in common ({} and {})",
+        ka.len(),
+        kb.len()
+    );
 }

@@ -26,6 +26,13 @@ fn set_base_rows(m: &mut nalgebra::DMatrix<f64>, col: usize, f: &Force) {
 /// convention. Runs forward kinematics itself.
 pub fn crba(model: &Model, data: &mut Data, q: &[f64]) {
     forward_kinematics(model, data, q);
+    crba_from_kinematics(model, data);
+}
+
+/// [`crba`] on the forward kinematics already in `data` (from [`forward_kinematics`],
+/// [`crate::forward_kinematics_velocity`] or [`crate::ccrba`] at the same `q`): a control
+/// tick that has run the centroidal CRBA saves a second kinematics pass.
+pub fn crba_from_kinematics(model: &Model, data: &mut Data) {
     composite_inertias(model, data);
     let x0 = data.omi[0];
     let m = &mut data.mass_matrix;

@@ -2,8 +2,8 @@
 //! velocity-product accelerations.
 
 use crate::data::Data;
-use crate::model::Model;
-use crate::spatial::{quaternion_xyzw_to_rotation, Motion, Placement, Vec3};
+use crate::model::{FrameId, Model};
+use crate::spatial::{mat3_mul, quaternion_xyzw_to_rotation, Motion, Placement, Vec3};
 use crate::urdf::JointKind;
 
 /// World placement of the floating base from `q = (p, quat xyzw, s)`.
@@ -33,17 +33,27 @@ pub fn base_motion_columns(omi0: &Placement) -> [Motion; 6] {
 
 #[inline]
 pub(crate) fn update_body(model: &Model, data: &mut Data, i: usize, qi: f64) {
+    update_body_motion(model, data, i, qi);
+    data.oinertia[i] = data.omi[i].act_inertia(&model.inertias[i]);
+}
+
+/// Placement and motion subspace of body `i`, not its world inertia.
+#[inline]
+fn update_body_motion(model: &Model, data: &mut Data, i: usize, qi: f64) {
     let xj = &model.joint_placements[i];
     let parent = data.omi[model.parents[i]];
     let (x, s) = match model.joint_kinds[i] {
         JointKind::Revolute { axis } => {
-            let r = parent.rotation * (xj.rotation * crate::spatial::axis_angle(&axis, qi));
+            let r = mat3_mul(
+                &parent.rotation,
+                &mat3_mul(&xj.rotation, &crate::spatial::axis_angle(&axis, qi)),
+            );
             let p = parent.transform_point(&xj.translation);
             let w = r * axis;
             (Placement::new(r, p), Motion::new(p.cross(&w), w))
         }
         JointKind::Prismatic { axis } => {
-            let r = parent.rotation * xj.rotation;
+            let r = mat3_mul(&parent.rotation, &xj.rotation);
             let p = parent.transform_point(&(xj.translation + xj.rotation * axis * qi));
             (Placement::new(r, p), Motion::new(r * axis, Vec3::zeros()))
         }
@@ -51,7 +61,6 @@ pub(crate) fn update_body(model: &Model, data: &mut Data, i: usize, qi: f64) {
     };
     data.omi[i] = x;
     data.s[i] = s;
-    data.oinertia[i] = x.act_inertia(&model.inertias[i]);
 }
 
 fn check_q(model: &Model, q: &[f64]) {
@@ -83,6 +92,25 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
     for i in 1..model.nbodies() {
         update_body(model, data, i, q[6 + i]);
     }
+}
+
+/// Placements and joint motion subspaces of `frame`'s body and its ancestors only: what
+/// [`crate::frame_placement`] and [`crate::frame_jacobian`] of that frame (or of any frame
+/// on the same chain) read. Leg odometry needs one sole of a 30-body robot, 7 bodies.
+/// Every other body's entries in `data`, and every world inertia, are left as they were.
+pub fn forward_kinematics_chain(model: &Model, data: &mut Data, q: &[f64], frame: FrameId) {
+    check_q(model, q);
+    update_chain(model, data, q, model.frames[frame].body);
+}
+
+/// Root first; recursion instead of a list keeps it allocation-free (depth = chain length).
+fn update_chain(model: &Model, data: &mut Data, q: &[f64], body: usize) {
+    if body == 0 {
+        data.omi[0] = base_placement(q);
+        return;
+    }
+    update_chain(model, data, q, model.parents[body]);
+    update_body_motion(model, data, body, q[6 + body]);
 }
 
 /// [`forward_kinematics`] plus body velocities `data.ov` and the accelerations for

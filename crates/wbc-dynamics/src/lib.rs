@@ -43,7 +43,7 @@ pub mod urdf;
 pub use centroidal::{ccrba, centroidal_momentum_bias};
 pub use com::{center_of_mass, com_jacobian, com_velocity};
 pub use configuration::{integrate, VelocityConvention};
-pub use crba::crba;
+pub use crba::{crba, crba_from_kinematics};
 pub use data::Data;
 pub use error::ModelError;
 pub use forward_dynamics::forward_dynamics;
@@ -51,7 +51,7 @@ pub use frames::{
     frame_classical_acceleration_bias, frame_placement, frame_velocity, update_frame_placement,
 };
 pub use jacobian::frame_jacobian;
-pub use kinematics::{forward_kinematics, forward_kinematics_velocity};
+pub use kinematics::{forward_kinematics, forward_kinematics_chain, forward_kinematics_velocity};
 pub use model::{Frame, FrameId, FrameKind, Model};
 pub use rnea::{generalized_gravity, nonlinear_effects, rnea};
 pub use urdf::{JointKind, JointLimits, SensorKind};

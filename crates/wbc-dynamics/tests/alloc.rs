@@ -91,6 +91,15 @@ fn no_algorithm_allocates_after_data_new() {
         checks.push(("com_jacobian", count(|| com_jacobian(&model, &mut data))));
         checks.push(("crba", count(|| crba(&model, &mut data, &q))));
         checks.push((
+            "crba_from_kinematics",
+            count(|| crba_from_kinematics(&model, &mut data)),
+        ));
+        let sole = model.frame_id("l_sole").unwrap();
+        checks.push((
+            "forward_kinematics_chain",
+            count(|| forward_kinematics_chain(&model, &mut data, &q, sole)),
+        ));
+        checks.push((
             "rnea",
             count(|| {
                 std::hint::black_box(rnea(&model, &mut data, &q, &v, &a));

@@ -33,6 +33,59 @@ fn mass_matrix_is_symmetric_positive_definite() {
     }
 }
 
+/// The kinematics `ccrba` leaves behind are the ones `crba` computes itself, so the mass
+/// matrix from them is the same, bit for bit.
+#[test]
+fn crba_from_the_kinematics_of_ccrba_is_crba() {
+    for model in models() {
+        let mut data = Data::new(&model);
+        let mut rng = common::rng(7);
+        for _ in 0..10 {
+            let (q, v, _) = common::random_state(&model, &mut rng);
+            crba(&model, &mut data, &q);
+            let reference = data.mass_matrix.clone();
+            // Another state's matrix and kinematics in data first, so stale values show.
+            let (q2, _, _) = common::random_state(&model, &mut rng);
+            crba(&model, &mut data, &q2);
+            ccrba(&model, &mut data, &q, &v);
+            crba_from_kinematics(&model, &mut data);
+            assert_eq!(data.mass_matrix, reference);
+        }
+    }
+}
+
+/// The chain-only kinematics give the same placement and Jacobian, bit for bit, for every
+/// frame of the chain, even when `data` holds another state's kinematics.
+#[test]
+fn chain_kinematics_give_the_frames_of_full_kinematics() {
+    for model in models() {
+        let mut full = Data::new(&model);
+        let mut chain = Data::new(&model);
+        let mut rng = common::rng(8);
+        let (mut jf, mut jc) = (DMatrix::zeros(6, model.nv()), DMatrix::zeros(6, model.nv()));
+        for name in ["l_sole", "r_sole", "l_foot_ft_sensor", "r_hand"] {
+            let Some(frame) = model.frame_id(name).ok() else {
+                continue;
+            };
+            for _ in 0..5 {
+                let (q, _, _) = common::random_state(&model, &mut rng);
+                let (other, _, _) = common::random_state(&model, &mut rng);
+                forward_kinematics(&model, &mut chain, &other);
+                forward_kinematics(&model, &mut full, &q);
+                forward_kinematics_chain(&model, &mut chain, &q, frame);
+                assert_eq!(
+                    frame_placement(&model, &full, frame),
+                    frame_placement(&model, &chain, frame),
+                    "{name}"
+                );
+                frame_jacobian(&model, &full, frame, &mut jf);
+                frame_jacobian(&model, &chain, frame, &mut jc);
+                assert_eq!(jf, jc, "{name}");
+            }
+        }
+    }
+}
+
 #[test]
 fn rnea_is_mass_matrix_times_acceleration_plus_bias() {
     for model in models() {
