@@ -150,7 +150,9 @@ fn latency_counts_every_tick_of_a_fake_controller() {
     let torques = report.channels["torques"].received;
     assert!(report.sensor_to_probe_us.count + 1 >= torques && report.sensor_to_probe_us.count <= torques);
     assert!(report.channels["ground_truth"].received == 0);
-    if report.channels["joint_state"].lost == 0 {
+    // The faulted state (k = 7) was seen if the probe got every state; a probe starved at
+    // the start may have found its queue already overwritten past it.
+    if report.channels["joint_state"].received == TICKS {
         assert_eq!(report.plant_fault_bits_seen, FAULT_WATCHDOG);
     }
     let _ = std::fs::remove_dir_all(&dir);
