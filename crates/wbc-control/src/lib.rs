@@ -37,7 +37,7 @@ use nalgebra::{DMatrix, Matrix6, Vector3, Vector6};
 use wbc_dynamics::spatial::{rotation_to_quaternion_xyzw, Inertia, Placement};
 use wbc_dynamics::{
     ccrba, crba_from_kinematics, frame_classical_acceleration_bias, frame_jacobian, frame_placement,
-    nonlinear_effects, Data, FrameId, Model,
+    nonlinear_effects_from_kinematics, Data, FrameId, Model,
 };
 
 pub use config::ControlConfig;
@@ -425,9 +425,9 @@ impl Controller {
         verdict.map_err(ControlFault::Infeasible)?;
 
         // Tasks 2 and 3: torques realising f* (2), posture in the null space (7).
-        // ccrba above left the kinematics of q in data.
+        // ccrba above left the kinematics of q in data, for both.
         crba_from_kinematics(model, &mut self.data);
-        nonlinear_effects(model, &mut self.data, q, v);
+        nonlinear_effects_from_kinematics(model, &mut self.data, v);
         law::posture_reference(
             &self.cfg.gains,
             inputs.joint_positions,

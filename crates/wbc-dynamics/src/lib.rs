@@ -53,5 +53,5 @@ pub use frames::{
 pub use jacobian::frame_jacobian;
 pub use kinematics::{forward_kinematics, forward_kinematics_chain, forward_kinematics_velocity};
 pub use model::{Frame, FrameId, FrameKind, Model};
-pub use rnea::{generalized_gravity, nonlinear_effects, rnea};
+pub use rnea::{generalized_gravity, nonlinear_effects, nonlinear_effects_from_kinematics, rnea};
 pub use urdf::{JointKind, JointLimits, SensorKind};

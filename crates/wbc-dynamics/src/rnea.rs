@@ -1,7 +1,7 @@
 //! Recursive Newton–Euler algorithm: inverse dynamics, bias forces, gravity.
 
 use crate::data::Data;
-use crate::kinematics::{base_motion_columns, base_placement, update_body};
+use crate::kinematics::{base_motion_columns, forward_kinematics};
 use crate::model::Model;
 use crate::spatial::{Motion, Vec3};
 
@@ -58,12 +58,30 @@ pub(crate) fn rnea_impl(
         "configuration needs nq = {} entries",
         model.nq()
     );
+    forward_kinematics(model, data, q);
+    rnea_from_kinematics(model, data, v, a, gravity);
+}
+
+/// [`nonlinear_effects`] on the forward kinematics already in `data` (from
+/// [`forward_kinematics`], [`crate::forward_kinematics_velocity`] or [`crate::ccrba`] at
+/// the same `q`): a control tick that has run the centroidal CRBA saves a kinematics pass.
+pub fn nonlinear_effects_from_kinematics<'a>(
+    model: &Model,
+    data: &'a mut Data,
+    v: &[f64],
+) -> &'a nalgebra::DVector<f64> {
+    rnea_from_kinematics(model, data, Some(v), None, true);
+    data.nle.copy_from(&data.tau);
+    &data.nle
+}
+
+/// The velocity, acceleration and force passes of RNEA over the placements, motion
+/// subspaces and world inertias in `data`.
+fn rnea_from_kinematics(model: &Model, data: &mut Data, v: Option<&[f64]>, a: Option<&[f64]>, gravity: bool) {
     if let Some(v) = v {
         assert_eq!(v.len(), model.nv(), "velocity needs nv = {} entries", model.nv());
     }
-    let x0 = base_placement(q);
-    data.omi[0] = x0;
-    data.oinertia[0] = x0.act_inertia(&model.inertias[0]);
+    let x0 = data.omi[0];
     let cols = base_motion_columns(&x0);
     let mut v0 = Motion::ZERO;
     let mut a0 = Motion::ZERO;
@@ -84,7 +102,6 @@ pub(crate) fn rnea_impl(
     let y0 = data.oinertia[0];
     data.of[0] = y0.mul_motion(&a0).add(&v0.cross_force(&y0.mul_motion(&v0)));
     for i in 1..model.nbodies() {
-        update_body(model, data, i, q[6 + i]);
         let p = model.parents[i];
         let qd = v.map_or(0.0, |v| v[5 + i]);
         let qdd = a.map_or(0.0, |a| a[5 + i]);

@@ -94,7 +94,19 @@ fn no_algorithm_allocates_after_data_new() {
             "crba_from_kinematics",
             count(|| crba_from_kinematics(&model, &mut data)),
         ));
+        checks.push((
+            "nonlinear_effects_from_kinematics",
+            count(|| {
+                std::hint::black_box(nonlinear_effects_from_kinematics(&model, &mut data, &v));
+            }),
+        ));
         let sole = model.frame_id("l_sole").unwrap();
+        checks.push((
+            "nonlinear_effects_from_kinematics",
+            count(|| {
+                std::hint::black_box(nonlinear_effects_from_kinematics(&model, &mut data, &v));
+            }),
+        ));
         checks.push((
             "forward_kinematics_chain",
             count(|| forward_kinematics_chain(&model, &mut data, &q, sole)),

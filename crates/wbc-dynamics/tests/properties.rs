@@ -33,10 +33,10 @@ fn mass_matrix_is_symmetric_positive_definite() {
     }
 }
 
-/// The kinematics `ccrba` leaves behind are the ones `crba` computes itself, so the mass
-/// matrix from them is the same, bit for bit.
+/// The kinematics `ccrba` leaves behind are the ones `crba` and RNEA compute themselves, so
+/// the mass matrix and the bias forces from them are the same, bit for bit.
 #[test]
-fn crba_from_the_kinematics_of_ccrba_is_crba() {
+fn crba_and_rnea_from_the_kinematics_of_ccrba_are_crba_and_rnea() {
     for model in models() {
         let mut data = Data::new(&model);
         let mut rng = common::rng(7);
@@ -50,6 +50,12 @@ fn crba_from_the_kinematics_of_ccrba_is_crba() {
             ccrba(&model, &mut data, &q, &v);
             crba_from_kinematics(&model, &mut data);
             assert_eq!(data.mass_matrix, reference);
+            nonlinear_effects(&model, &mut data, &q, &v);
+            let h = data.nle.clone();
+            crba(&model, &mut data, &q2);
+            ccrba(&model, &mut data, &q, &v);
+            nonlinear_effects_from_kinematics(&model, &mut data, &v);
+            assert_eq!(data.nle, h);
         }
     }
 }
