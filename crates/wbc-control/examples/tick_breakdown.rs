@@ -1,6 +1,7 @@
-//! Where a control tick's time goes: the dynamics the law needs (forward kinematics for
-//! the odometry, centroidal CRBA, frames, CRBA, nonlinear effects) timed alone, and the
-//! whole `update()`; the difference is the law and the hierarchy.
+//! Where a control tick's time goes: the dynamics the law needs, as the tick calls them
+//! (support-leg kinematics for the odometry, centroidal CRBA, frames, CRBA and nonlinear
+//! effects on the centroidal CRBA's kinematics) timed alone, and the whole `update()`; the
+//! difference is the law and the hierarchy.
 //! `cargo run --release -p wbc-control --example tick_breakdown`.
 
 use std::time::Instant;
@@ -8,8 +9,8 @@ use std::time::Instant;
 use wbc_control::config::{ComReference, ControlConfig};
 use wbc_control::{Controller, Inputs};
 use wbc_dynamics::{
-    ccrba, crba, forward_kinematics, frame_classical_acceleration_bias, frame_jacobian, frame_placement,
-    nonlinear_effects, Data, Model,
+    ccrba, crba_from_kinematics, forward_kinematics_chain, frame_classical_acceleration_bias, frame_jacobian,
+    frame_placement, nonlinear_effects_from_kinematics, Data, Model,
 };
 
 fn reduced_icub() -> Model {
@@ -27,9 +28,9 @@ fn reduced_icub() -> Model {
     full.reduced(&keep, &vec![0.0; full.njoints()]).unwrap()
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+fn percentile(v: &mut [f64], p: f64) -> f64 {
     v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+    v[((v.len() - 1) as f64 * p).round() as usize]
 }
 
 fn main() {
@@ -89,20 +90,22 @@ fn main() {
     let mut dyn_t = Vec::with_capacity(N);
     for _ in 0..N {
         let a = Instant::now();
-        forward_kinematics(&model, &mut data, &q);
+        forward_kinematics_chain(&model, &mut data, &q, soles[0]);
+        frame_jacobian(&model, &data, soles[0], &mut jac);
         ccrba(&model, &mut data, &q, &v);
         for &f in &soles {
             std::hint::black_box(frame_placement(&model, &data, f));
             frame_jacobian(&model, &data, f, &mut jac);
             std::hint::black_box(frame_classical_acceleration_bias(&model, &data, f));
         }
-        crba(&model, &mut data, &q);
-        nonlinear_effects(&model, &mut data, &q, &v);
+        crba_from_kinematics(&model, &mut data);
+        nonlinear_effects_from_kinematics(&model, &mut data, &v);
         dyn_t.push(a.elapsed().as_secs_f64() * 1e6);
     }
-    let (w, d) = (median(whole), median(dyn_t));
+    let (w, d) = (percentile(&mut whole, 0.5), percentile(&mut dyn_t, 0.5));
+    let w99 = percentile(&mut whole, 0.99);
     println!(
-        "update() median {w:.2} µs; dynamics alone {d:.2} µs; law + hierarchy ≈ {:.2} µs",
+        "update() median {w:.2} µs, p99 {w99:.2} µs; dynamics alone {d:.2} µs; law + hierarchy ≈ {:.2} µs",
         w - d
     );
 }
