@@ -43,11 +43,18 @@ pub struct Distribution {
     /// (m²·… per N·m: moments cost `w` times more than forces). Large values keep each
     /// centre of pressure near the middle of its sole and shift weight instead.
     pub moment_weight: f64,
-    /// A foot whose desired normal force falls below this (N) is a fault.
+    /// Floor of each foot's desired normal force, N. When the distribution asks a foot
+    /// for less, that foot keeps the floor and the other carries the rest; when even that
+    /// is impossible (the robot would have to be pulled down), the tick is a fault.
     pub min_normal_force: f64,
-    /// Support rectangle around each sole frame origin, m: x forward, y left.
+    /// Support rectangle around each sole frame origin, m: x forward, y left. A desired
+    /// CoP outside it is saturated onto its edge.
     pub sole_x: [f64; 2],
     pub sole_y: [f64; 2],
+    /// Longest run of saturated ticks (load on one foot or a CoP on an edge), s: a push is
+    /// over within a few tenths of a second, a reference the feet cannot realise is not,
+    /// and the tick then is a fault.
+    pub max_saturation_s: f64,
 }
 
 impl Default for Distribution {
@@ -57,6 +64,7 @@ impl Default for Distribution {
             min_normal_force: 5.0,
             sole_x: [-0.07, 0.12],
             sole_y: [-0.045, 0.045],
+            max_saturation_s: 0.5,
         }
     }
 }

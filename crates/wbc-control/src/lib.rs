@@ -116,6 +116,13 @@ pub struct Outputs {
     pub blend: f64,
     /// Whether saturation changed any torque this tick.
     pub saturated: bool,
+    /// `Some(foot)` when the distribution asked the other foot to pull and that foot
+    /// carries the whole load instead (0 left, 1 right); see
+    /// [`law::shift_load_to_one_foot`].
+    pub load_shifted_to: Option<usize>,
+    /// Whether a centre of pressure of `f*` was saturated onto its sole this tick (the
+    /// momentum rate is then met only approximately).
+    pub cop_saturated: bool,
     /// Seconds since start.
     pub time: f64,
 }
@@ -164,6 +171,8 @@ pub struct Controller {
     ang_integral: Vector3<f64>,
     t0: f64,
     last_time: f64,
+    /// How long `f*` has been saturated without a break, s.
+    saturated_s: f64,
     tau_start: Vec<f64>,
     tau_prev: Vec<f64>,
     started: bool,
@@ -251,6 +260,8 @@ impl Controller {
             base_orientation_xyzw: [0.0, 0.0, 0.0, 1.0],
             blend: 0.0,
             saturated: false,
+            load_shifted_to: None,
+            cop_saturated: false,
             time: 0.0,
         };
         let support = match cfg.support {
@@ -270,6 +281,7 @@ impl Controller {
             ang_integral: Vector3::zeros(),
             t0: 0.0,
             last_time: 0.0,
+            saturated_s: 0.0,
             tau_start: vec![0.0; n],
             tau_prev: vec![0.0; n],
             started: false,
@@ -317,6 +329,7 @@ impl Controller {
         self.ang_integral = Vector3::zeros();
         self.t0 = inputs.time;
         self.last_time = inputs.time;
+        self.saturated_s = 0.0;
         self.tau_start.copy_from_slice(inputs.joint_torques);
         self.tau_prev.copy_from_slice(inputs.joint_torques);
         self.started = true;
@@ -405,11 +418,52 @@ impl Controller {
         );
         let a = law::wrench_map(&soles[0].translation, &soles[1].translation, &com);
         let fg = law::gravity_wrench(mass, &g);
-        let f_star = law::distribute_wrenches(&a, self.cfg.distribution.moment_weight, &hdot, &fg)
+        let mut f_star = law::distribute_wrenches(&a, self.cfg.distribution.moment_weight, &hdot, &fg)
             .ok_or(ControlFault::SingularDistribution)?;
-        let (verdict, cop_ref) = law::check_contact_wrenches(&f_star, &soles, &self.cfg.distribution);
+        let (mut verdict, mut cop_ref) = law::check_contact_wrenches(&f_star, &soles, &self.cfg.distribution);
+        let first_violation = verdict.err();
+        self.out.load_shifted_to = None;
+        self.out.cop_saturated = false;
+        if let Err(ContactViolation::CenterOfPressure { .. }) = verdict {
+            // Saturate the CoPs onto the soles, as torques are saturated at their limits.
+            let mut saturated = f_star;
+            for foot in 0..2 {
+                self.out.cop_saturated |= law::saturate_center_of_pressure(
+                    &mut saturated[foot],
+                    &soles[foot],
+                    &self.cfg.distribution,
+                );
+            }
+            f_star = saturated;
+            (verdict, cop_ref) = law::check_contact_wrenches(&f_star, &soles, &self.cfg.distribution);
+        }
+        if let Err(ContactViolation::NormalForce { foot, .. }) = verdict {
+            // A micronewton above the floor, so that rounding cannot fail the check.
+            let floor = self.cfg.distribution.min_normal_force.max(0.0) + 1e-6;
+            let shifted =
+                law::shift_load_to_one_foot(&a, &soles, foot, floor, &self.cfg.distribution, &hdot, &fg);
+            let (shifted_verdict, shifted_cop) =
+                law::check_contact_wrenches(&shifted, &soles, &self.cfg.distribution);
+            if shifted_verdict.is_ok() {
+                f_star = shifted;
+                verdict = shifted_verdict;
+                cop_ref = shifted_cop;
+                self.out.load_shifted_to = Some(1 - foot);
+                self.out.cop_saturated = true;
+            }
+        }
         let (_, cop_meas) = law::check_contact_wrenches(&wrench_meas, &soles, &self.cfg.distribution);
 
+        if self.out.cop_saturated || self.out.load_shifted_to.is_some() {
+            self.saturated_s += dt;
+            if self.saturated_s > self.cfg.distribution.max_saturation_s {
+                if let Some(violation) = first_violation {
+                    verdict = Err(violation);
+                }
+            }
+        } else {
+            self.saturated_s = 0.0;
+        }
         self.out.com = com;
         self.out.com_velocity = self.data.vcom;
         self.out.com_ref = com_ref[0];

@@ -217,3 +217,73 @@ fn a_foot_that_would_have_to_pull_is_a_fault() {
 }
 
 use wbc_control::ContactViolation;
+
+/// Feet 14 cm apart, flat, the CoM between them; `Ḣ*` leaning hard to the right.
+fn two_feet() -> (
+    [nalgebra::Matrix6<f64>; 2],
+    [wbc_dynamics::spatial::Placement; 2],
+    Vector6<f64>,
+) {
+    use wbc_dynamics::spatial::Placement;
+    let left = Placement::new(
+        nalgebra::Matrix3::identity(),
+        nalgebra::Vector3::new(0.0, 0.07, 0.0),
+    );
+    let right = Placement::new(
+        nalgebra::Matrix3::identity(),
+        nalgebra::Vector3::new(0.0, -0.07, 0.0),
+    );
+    let com = nalgebra::Vector3::new(0.01, -0.02, 0.5);
+    let a = law::wrench_map(&left.translation, &right.translation, &com);
+    let fg = law::gravity_wrench(33.0, &nalgebra::Vector3::new(0.0, 0.0, -9.81));
+    ([a[0], a[1]], [left, right], fg)
+}
+
+#[test]
+fn a_foot_asked_to_pull_hands_its_load_to_the_other_foot() {
+    let (a, soles, fg) = two_feet();
+    let limits = ControlConfig::default().distribution;
+    // A rate of angular momentum that the weighted distribution can only meet by pulling
+    // on the left foot, but that the right foot alone can realise inside its sole.
+    let hdot = Vector6::new(0.0, 0.0, 0.0, -25.0, 0.0, 0.0);
+    let f = law::distribute_wrenches(&a, limits.moment_weight, &hdot, &fg).unwrap();
+    let (verdict, _) = law::check_contact_wrenches(&f, &soles, &limits);
+    assert!(
+        matches!(verdict, Err(ContactViolation::NormalForce { foot: 0, .. })),
+        "{verdict:?}"
+    );
+    let floor = 5.0 + 1e-6;
+    let g = law::shift_load_to_one_foot(&a, &soles, 0, floor, &limits, &hdot, &fg);
+    assert_eq!(
+        law::check_contact_wrenches(&g, &soles, &limits).0,
+        Ok(()),
+        "{g:?}"
+    );
+    assert!((g[0] - Vector6::new(0.0, 0.0, floor, 0.0, 0.0, 0.0)).norm() < 1e-12);
+    // The momentum rate is met exactly: A f + f_g = Ḣ*.
+    let achieved = a[0] * g[0] + a[1] * g[1] + fg;
+    assert!((achieved - hdot).norm() < 1e-9, "{achieved:?}");
+}
+
+#[test]
+fn a_center_of_pressure_beyond_the_sole_is_saturated_onto_its_edge() {
+    let (_, soles, _) = two_feet();
+    let limits = ControlConfig::default().distribution;
+    // 300 N with the CoP 8 cm to the left of the right sole's origin (its edge is 4.5 cm)
+    // and 2 cm forward, plus a yaw moment.
+    let (fz, x, y) = (300.0, 0.02, 0.08);
+    let mut w = Vector6::new(3.0, -2.0, fz, y * fz, -x * fz, 0.7);
+    let before = w;
+    assert!(law::saturate_center_of_pressure(&mut w, &soles[1], &limits));
+    let (force, cop) = law::center_of_pressure(&w, &soles[1]);
+    assert!((force - fz).abs() < 1e-12);
+    assert!((cop[0] - x).abs() < 1e-9, "x {}", cop[0]);
+    assert!((cop[1] - limits.sole_y[1]).abs() < 1e-8, "y {}", cop[1]);
+    // Force and yaw moment untouched.
+    assert_eq!(w.fixed_rows::<3>(0), before.fixed_rows::<3>(0));
+    assert_eq!(w[5], before[5]);
+    // Inside already: nothing moves.
+    let inside = w;
+    assert!(!law::saturate_center_of_pressure(&mut w, &soles[1], &limits));
+    assert_eq!(w, inside);
+}

@@ -479,6 +479,7 @@ impl ControllerConfig {
         finite_non_negative("control.distribution.min_normal_force", d.min_normal_force)?;
         interval("control.distribution.sole_x", d.sole_x)?;
         interval("control.distribution.sole_y", d.sole_y)?;
+        finite_non_negative("control.distribution.max_saturation_s", d.max_saturation_s)?;
         let r = &c.regularisation;
         finite_non_negative("control.regularisation.force_task", r.force_task)?;
         finite_non_negative(
