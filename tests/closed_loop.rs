@@ -127,6 +127,12 @@ fn max_slip(seen: &Observed, from: f64) -> f64 {
 }
 
 fn check_stays_up(seen: &Observed, from: f64) {
+    check_upright(seen, from, true);
+}
+
+/// The robot did not fall and its base stayed within 2 cm of its height at `from`; with
+/// `both_feet`, neither foot ever lost contact.
+fn check_upright(seen: &Observed, from: f64, both_feet: bool) {
     let h0 = seen
         .truth
         .iter()
@@ -144,7 +150,7 @@ fn check_stays_up(seen: &Observed, from: f64) {
         );
         let f = t.min_normal_force;
         assert!(
-            f > 0.0,
+            !both_feet || f > 0.0,
             "a foot lost contact at t = {:.3} s (f_z = {f:.1} N)",
             t.t
         );
@@ -308,4 +314,85 @@ fn the_watchdog_holds_the_robot_when_the_controller_dies_and_a_new_one_takes_ove
     assert!(ctrl2.wait(Duration::from_secs(10)).is_some_and(|s| s.success()));
     plant.signal(SIGTERM);
     plant.wait(Duration::from_secs(10));
+}
+
+/// 60 N outwards at the chest for 0.1 s, just before the sway's right-hand extreme: the
+/// worst direction. The pseudoinverse distribution asks the left foot to pull; the law
+/// hands the load to the right foot and saturates its CoP on the sole's edge, and the robot
+/// recovers under control, the left foot lifting for an instant at most (before
+/// saturation the controller went safe here and the plant held position).
+#[test]
+fn a_60_newton_outward_push_at_the_sway_extreme_is_survived() {
+    // The law starts (blending) at LAW_START s of robot time in these runs; the
+    // reference reaches its right-hand extreme 5 s later (0.15 Hz, sin = −1).
+    const LAW_START: f64 = 0.501;
+    let push_at = LAW_START + 4.5;
+    let run = Run::new("push60");
+    let cfg = run.plant_config(&format!(
+        "[[push]]\nlink = \"chest\"\nforce = [0.0, -60.0, 0.0]\nstart = {push_at}\nduration = 0.1\n"
+    ));
+    let mut w = Watcher::new(&run.names);
+    let mut plant = run.plant(&cfg, push_at + 3.0);
+    let mut ctrl = run.controller("controller.log");
+    watch(&mut w, &mut plant, Duration::from_secs(600), |_| false);
+    let status = plant.wait(Duration::from_secs(30));
+    ctrl.signal(SIGTERM);
+    ctrl.wait(Duration::from_secs(10));
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "plant: {status:?}\n{}",
+        run.log("plant.log")
+    );
+    let t0 = balancing_start(&w.seen);
+    eprintln!("law start {t0:.3} s");
+    assert!(
+        (t0 - LAW_START).abs() < 0.05,
+        "the law started at {t0:.3} s, the push timing assumes {LAW_START}"
+    );
+    // The left foot may leave the ground for an instant while the right carries the push;
+    // it must be back down, and the robot upright, throughout the rest.
+    check_upright(&w.seen, t0, false);
+    let lifted: Vec<f64> = w
+        .seen
+        .truth
+        .iter()
+        .filter(|t| t.t >= t0 && t.min_normal_force <= 0.0)
+        .map(|t| t.t)
+        .collect();
+    if let (Some(first), Some(last)) = (lifted.first(), lifted.last()) {
+        assert!(
+            *first >= push_at && *last < push_at + 0.5,
+            "a foot was off the ground from {first:.3} s to {last:.3} s (push at {push_at:.3} s)"
+        );
+        eprintln!("a foot was off the ground from {first:.3} s to {last:.3} s");
+    }
+    let pushed: Vec<_> = w.seen.telemetry.iter().filter(|t| t.t >= push_at).collect();
+    assert!(!pushed.is_empty(), "no telemetry after the push");
+    for t in &pushed {
+        assert_eq!(
+            t.state,
+            ControllerState::Balancing as u32,
+            "controller left balancing at {:.3} s\n{}",
+            t.t,
+            run.log("controller.log")
+        );
+    }
+    let peak = pushed.iter().map(|t| t.error).fold(0.0, f64::max);
+    let last = pushed.last().unwrap();
+    assert!(
+        peak > 5e-3,
+        "the push did not move the CoM (peak error {:.2} mm)",
+        peak * 1e3
+    );
+    assert!(
+        last.error < 2e-3,
+        "CoM error {:.2} mm at {:.3} s, 3 s after the push",
+        last.error * 1e3,
+        last.t
+    );
+    eprintln!(
+        "60 N outward push: peak CoM error {:.2} mm, {:.2} mm 3 s later",
+        peak * 1e3,
+        last.error * 1e3
+    );
 }
