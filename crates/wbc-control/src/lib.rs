@@ -120,8 +120,9 @@ pub struct Outputs {
     /// carries the whole load instead (0 left, 1 right); see
     /// [`law::shift_load_to_one_foot`].
     pub load_shifted_to: Option<usize>,
-    /// Whether a centre of pressure of `f*` was saturated onto its sole this tick (the
-    /// momentum rate is then met only approximately).
+    /// Whether a centre of pressure of the two-foot `f*` was saturated onto its sole this
+    /// tick (the momentum rate is then met only approximately). A load shifted to one foot
+    /// is reported by `load_shifted_to`, whose CoP may be saturated too.
     pub cop_saturated: bool,
     /// Seconds since start.
     pub time: f64,
@@ -426,15 +427,10 @@ impl Controller {
         self.out.cop_saturated = false;
         if let Err(ContactViolation::CenterOfPressure { .. }) = verdict {
             // Saturate the CoPs onto the soles, as torques are saturated at their limits.
-            let mut saturated = f_star;
             for foot in 0..2 {
-                self.out.cop_saturated |= law::saturate_center_of_pressure(
-                    &mut saturated[foot],
-                    &soles[foot],
-                    &self.cfg.distribution,
-                );
+                self.out.cop_saturated |=
+                    law::saturate_center_of_pressure(&mut f_star[foot], &soles[foot], &self.cfg.distribution);
             }
-            f_star = saturated;
             (verdict, cop_ref) = law::check_contact_wrenches(&f_star, &soles, &self.cfg.distribution);
         }
         if let Err(ContactViolation::NormalForce { foot, .. }) = verdict {
@@ -449,7 +445,6 @@ impl Controller {
                 verdict = shifted_verdict;
                 cop_ref = shifted_cop;
                 self.out.load_shifted_to = Some(1 - foot);
-                self.out.cop_saturated = true;
             }
         }
         let (_, cop_meas) = law::check_contact_wrenches(&wrench_meas, &soles, &self.cfg.distribution);
