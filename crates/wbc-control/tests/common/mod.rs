@@ -1,9 +1,11 @@
 #![allow(dead_code)]
-//! Shared helpers of the wbc-control tests: the reduced iCub, a standing posture and the
-//! rigid-contact dynamics the law is derived from.
+//! Shared helpers of the wbc-control tests (and, through `#[path]`, of the tick benchmark
+//! and `examples/tick_breakdown.rs`): the reduced iCub, a standing posture, the timed
+//! tick's inputs and the rigid-contact dynamics the law is derived from.
 
 use nalgebra::{DMatrix, DVector};
-use wbc_control::Controller;
+use wbc_control::config::{ComReference, ControlConfig};
+use wbc_control::{Controller, Inputs};
 use wbc_dynamics::{crba, nonlinear_effects, Data, Model};
 
 pub fn reduced_icub() -> Model {
@@ -36,6 +38,51 @@ pub fn standing_posture(model: &Model) -> Vec<f64> {
             _ => 0.0,
         })
         .collect()
+}
+
+/// The shipped law with the seed's sway (2 cm at 0.15 Hz), as the timed ticks run it.
+pub fn seed_sway() -> ControlConfig {
+    ControlConfig {
+        com_reference: ComReference::Sinusoid {
+            amplitude: 0.02,
+            frequency: 0.15,
+            axis: [0.0, 1.0, 0.0],
+            ramp_s: 1.5,
+            start_s: 0.0,
+        },
+        ..ControlConfig::default()
+    }
+}
+
+/// The timed tick's inputs: standing, small joint velocities, 150 N on each foot.
+pub struct TimedInputs {
+    pub positions: Vec<f64>,
+    pub velocities: Vec<f64>,
+    pub torques: Vec<f64>,
+}
+
+impl TimedInputs {
+    pub fn new(model: &Model) -> Self {
+        let positions = standing_posture(model);
+        let velocities = (0..positions.len()).map(|i| 0.01 * (i as f64).sin()).collect();
+        let torques = vec![0.0; positions.len()];
+        Self {
+            positions,
+            velocities,
+            torques,
+        }
+    }
+
+    pub fn at(&self, time: f64) -> Inputs<'_> {
+        Inputs {
+            time,
+            joint_positions: &self.positions,
+            joint_velocities: &self.velocities,
+            joint_torques: &self.torques,
+            ft_left: [0.0, 0.0, 150.0, 0.0, 0.0, 0.0],
+            ft_right: [0.0, 0.0, 150.0, 0.0, 0.0, 0.0],
+        }
+    }
 }
 
 /// The constrained dynamics (1a)–(1b) for torques `tau` at the controller's last state:
