@@ -66,6 +66,25 @@ impl Run {
         )
     }
 
+    /// Plant and controller in lockstep for `duration` s of robot time, watched to the
+    /// plant's end, then the controller stopped with SIGTERM. Asserts that the plant ran
+    /// to its end; returns what was seen and how the controller exited.
+    fn to_the_end(&self, config: &Path, duration: f64) -> (Watcher, Option<std::process::ExitStatus>) {
+        let mut w = Watcher::new(&self.names);
+        let mut plant = self.plant(config, duration);
+        let mut ctrl = self.controller("controller.log");
+        watch(&mut w, &mut plant, Duration::from_secs(600), |_| false);
+        let status = plant.wait(Duration::from_secs(30));
+        ctrl.signal(SIGTERM);
+        let ctrl_status = ctrl.wait(Duration::from_secs(10));
+        assert!(
+            status.is_some_and(|s| s.success()),
+            "plant: {status:?}\n{}",
+            self.log("plant.log")
+        );
+        (w, ctrl_status)
+    }
+
     fn controller(&self, log: &str) -> Proc {
         Proc::spawn(
             "wbc-controller",
@@ -161,18 +180,7 @@ fn check_upright(seen: &Observed, from: f64, both_feet: bool) {
 fn seed_experiment_sway_is_tracked() {
     let run = Run::new("seed");
     let cfg = run.plant_config("");
-    let mut w = Watcher::new(&run.names);
-    let mut plant = run.plant(&cfg, 25.0);
-    let mut ctrl = run.controller("controller.log");
-    watch(&mut w, &mut plant, Duration::from_secs(600), |_| false);
-    let status = plant.wait(Duration::from_secs(30));
-    ctrl.signal(SIGTERM);
-    let ctrl_status = ctrl.wait(Duration::from_secs(10));
-    assert!(
-        status.is_some_and(|s| s.success()),
-        "plant: {status:?}\n{}",
-        run.log("plant.log")
-    );
+    let (w, ctrl_status) = run.to_the_end(&cfg, 25.0);
     assert!(
         ctrl_status.is_some_and(|s| s.success()),
         "controller: {ctrl_status:?}\n{}",
@@ -206,18 +214,7 @@ fn a_lateral_push_at_the_chest_is_survived() {
     // Pushed 30 N to the left at the chest for 0.1 s, mid-run (the takeover is at about 2 s).
     let cfg = run
         .plant_config("[[push]]\nlink = \"chest\"\nforce = [0.0, 30.0, 0.0]\nstart = 12.0\nduration = 0.1\n");
-    let mut w = Watcher::new(&run.names);
-    let mut plant = run.plant(&cfg, 18.0);
-    let mut ctrl = run.controller("controller.log");
-    watch(&mut w, &mut plant, Duration::from_secs(600), |_| false);
-    let status = plant.wait(Duration::from_secs(30));
-    ctrl.signal(SIGTERM);
-    ctrl.wait(Duration::from_secs(10));
-    assert!(
-        status.is_some_and(|s| s.success()),
-        "plant: {status:?}\n{}",
-        run.log("plant.log")
-    );
+    let (w, _) = run.to_the_end(&cfg, 18.0);
     let t0 = balancing_start(&w.seen);
     assert!(t0 < 12.0, "the controller took over only at {t0:.2} s");
     check_stays_up(&w.seen, t0);
@@ -331,18 +328,7 @@ fn a_60_newton_outward_push_at_the_sway_extreme_is_survived() {
     let cfg = run.plant_config(&format!(
         "[[push]]\nlink = \"chest\"\nforce = [0.0, -60.0, 0.0]\nstart = {push_at}\nduration = 0.1\n"
     ));
-    let mut w = Watcher::new(&run.names);
-    let mut plant = run.plant(&cfg, push_at + 3.0);
-    let mut ctrl = run.controller("controller.log");
-    watch(&mut w, &mut plant, Duration::from_secs(600), |_| false);
-    let status = plant.wait(Duration::from_secs(30));
-    ctrl.signal(SIGTERM);
-    ctrl.wait(Duration::from_secs(10));
-    assert!(
-        status.is_some_and(|s| s.success()),
-        "plant: {status:?}\n{}",
-        run.log("plant.log")
-    );
+    let (w, _) = run.to_the_end(&cfg, push_at + 3.0);
     let t0 = balancing_start(&w.seen);
     eprintln!("law start {t0:.3} s");
     assert!(
