@@ -17,15 +17,20 @@ fn temp_json(tag: &str) -> PathBuf {
     p
 }
 
-fn run_json(tag: &str, args: &[&str]) -> (Output, Value) {
-    let json = temp_json(tag);
-    let out = probe()
+/// `wbc-probe jitter ARGS --json JSON`.
+fn jitter(args: &[&str], json: &std::path::Path) -> Output {
+    probe()
         .arg("jitter")
         .args(args)
         .arg("--json")
-        .arg(&json)
+        .arg(json)
         .output()
-        .unwrap();
+        .unwrap()
+}
+
+fn run_json(tag: &str, args: &[&str]) -> (Output, Value) {
+    let json = temp_json(tag);
+    let out = jitter(args, &json);
     let text = std::fs::read_to_string(&json).unwrap_or_else(|e| {
         panic!(
             "no JSON written ({e}); status {:?}, stderr:\n{}",
@@ -184,13 +189,7 @@ fn bad_arguments_exit_2_naming_the_option() {
         (&["--max-late-us", "0"], "--max-late-us"),
     ] {
         let json = temp_json("bad");
-        let out = probe()
-            .arg("jitter")
-            .args(args)
-            .arg("--json")
-            .arg(&json)
-            .output()
-            .unwrap();
+        let out = jitter(args, &json);
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
         assert!(
