@@ -3,24 +3,37 @@
 mod common;
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use wbc_control::config::{ComReference, ControlConfig};
 use wbc_control::{Controller, Inputs};
 
 struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+// Per thread, so that tests running beside each other do not count each other's set-up.
+thread_local! {
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count() {
+    ALLOCS.with(|c| c.set(c.get() + 1));
+}
+
+/// Allocations made by this thread so far.
+fn allocations() -> usize {
+    ALLOCS.with(|c| c.get())
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.realloc(p, l, n) }
     }
 }
@@ -54,14 +67,52 @@ fn update_does_not_allocate() {
     };
     ctrl.start(&mk(0.0)).unwrap();
     ctrl.update(&mk(0.001)).unwrap();
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = allocations();
     for k in 2..200 {
         ctrl.update(&mk(k as f64 * 1e-3)).unwrap();
     }
-    let n = ALLOCS.load(Ordering::SeqCst) - before;
+    let n = allocations() - before;
     assert_eq!(n, 0, "update() allocated {n} times in 198 ticks");
     // The counter counts.
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = allocations();
     std::hint::black_box(vec![0u8; 8]);
-    assert_eq!(ALLOCS.load(Ordering::SeqCst) - before, 1);
+    assert_eq!(allocations() - before, 1);
+}
+
+/// The saturated distribution (load on one foot, CoPs on the sole edges) is a branch of
+/// the tick of its own: it must not allocate either.
+#[test]
+fn a_saturated_update_does_not_allocate() {
+    // A reference running 30 cm to the side of a robot whose inputs do not move.
+    let cfg = ControlConfig {
+        com_reference: ComReference::Sinusoid {
+            amplitude: 0.3,
+            frequency: 0.25,
+            axis: [0.0, 1.0, 0.0],
+            ramp_s: 0.001,
+            start_s: 0.0,
+        },
+        ..ControlConfig::default()
+    };
+    let mut ctrl = Controller::new(common::reduced_icub(), cfg).unwrap();
+    let inputs = common::TimedInputs::new(ctrl.model());
+    ctrl.start(&inputs.at(0.0)).unwrap();
+    let mut k = 1;
+    while !saturated(ctrl.update(&inputs.at(k as f64 * 1e-3)).unwrap()) {
+        k += 1;
+        assert!(k < 300, "the distribution never saturated");
+    }
+    let before = allocations();
+    let mut saturated_ticks = 0;
+    for _ in 0..100 {
+        k += 1;
+        saturated_ticks += usize::from(saturated(ctrl.update(&inputs.at(k as f64 * 1e-3)).unwrap()));
+    }
+    let n = allocations() - before;
+    assert_eq!(saturated_ticks, 100, "not every measured tick was saturated");
+    assert_eq!(n, 0, "a saturated update() allocated {n} times in 100 ticks");
+}
+
+fn saturated(out: &wbc_control::Outputs) -> bool {
+    out.cop_saturated || out.load_shifted_to.is_some()
 }
