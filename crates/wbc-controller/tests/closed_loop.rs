@@ -118,10 +118,20 @@ fn balances_the_emulated_icub_through_the_seeds_sway() {
         summary,
     } = closed_loop("closedloop", DURATION_S);
 
-    // The telemetry stream is complete (the test reads faster than the loop runs).
+    // The telemetry stream is in order, and the test thread saw nearly all of it. Not
+    // all: in lock step the loop runs several times faster than real time, and on a
+    // shared VM the reader's vCPU can be descheduled for longer than the 256-sample queue
+    // lasts (a loss the loop does not cause and cannot see; seen once in CI: 56 of 3277).
+    let mut lost = 0;
     for w in samples.windows(2) {
-        assert_eq!(w[1].header.seq, w[0].header.seq + 1, "telemetry sample lost");
+        assert!(w[1].header.seq > w[0].header.seq, "telemetry out of order");
+        lost += w[1].header.seq - w[0].header.seq - 1;
     }
+    let span = samples.last().unwrap().header.seq - samples[0].header.seq + 1;
+    assert!(
+        lost * 20 <= span,
+        "the test thread lost {lost} of {span} telemetry samples"
+    );
     assert_eq!(end.stopped_by, SafeReason::DurationElapsed);
     assert_eq!(end.fault, None, "the controller went safe for a fault");
     assert!(!fell, "the robot fell");
