@@ -160,27 +160,37 @@ impl Client {
         self.info
     }
 
-    /// The next state newer than the last one returned, or `None` once the plant has
-    /// exited and every state it published was read.
+    /// The next state newer than the last one returned, together with its four F/T
+    /// samples in `self.ft`, or `None` once the plant has exited and every state it
+    /// published was read.
+    ///
+    /// The F/T samples of a state are published before it, but our F/T subscribers may
+    /// have connected between the two publications of the very first state: then that
+    /// state has no samples here. The plant republishes its first state (samples
+    /// included) until it is answered, so waiting for the samples is enough.
     pub fn next_state(&mut self, plant: &mut PlantProcess) -> Option<JointState> {
         // A hang guard, not a timing check.
         let deadline = Instant::now() + Duration::from_secs(60);
         let mut s = JointState::zeroed();
+        let mut pending: Option<JointState> = None;
         loop {
             self.truth_rx.latest_into(&mut self.truth).unwrap();
             if self.state_rx.latest_into(&mut s).unwrap() > 0 && s.header.seq > self.last_state {
-                self.last_state = s.header.seq;
-                // The F/T samples of a state are published before it: polling them after
-                // the state is read is what guarantees they are there.
+                pending = Some(s);
+            }
+            if let Some(p) = pending {
                 self.ft.poll().unwrap();
-                return Some(s);
+                if self.ft.get_all(p.header.seq).is_some() {
+                    self.last_state = p.header.seq;
+                    return Some(p);
+                }
             }
             if plant.child.try_wait().unwrap().is_some() {
                 return None;
             }
             assert!(
                 Instant::now() < deadline,
-                "no state for 60 s; plant log:\n{}",
+                "no state with its F/T samples for 60 s; plant log:\n{}",
                 plant.log()
             );
             self.state_wait.wait_timeout(Duration::from_millis(20)).unwrap();
