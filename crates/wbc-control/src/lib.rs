@@ -6,20 +6,24 @@
 //! acts in the null space of the force task. [`Controller::new`] allocates everything;
 //! [`Controller::update`] does one tick and allocates nothing (see `tests/alloc.rs`).
 //!
-//! Linear algebra of the hierarchy is in faer, through one Cholesky factor of the mass
-//! matrix and two 12 × 12 ones; nothing is inverted and no n × n product is formed. With
-//! `L Lᵀ = M`, `L₂₂` its joint block, `Y = L⁻¹J_cᵀ` and `Y₂` its joint rows (`L⁻¹` is lower
-//! triangular, hence `(L⁻¹S)` is `[0; L₂₂⁻¹]`):
+//! The hierarchy never inverts or densely factors the mass matrix. With `M = LᵀL`
+//! Featherstone's tree-sparse factor (`wbc_dynamics::cholesky`: no fill-in, a quarter of a
+//! dense factor's work on the iCub), `M⁻¹ = L⁻¹L⁻ᵀ`, and with `A = M_bb` (the base
+//! block), `B = M_bj`, `G = SᵀM⁻¹S` and `G⁻¹ = M_jj − BᵀA⁻¹B` (the Schur complement):
 //!
-//! * `G = SᵀM⁻¹S = L₂₂⁻ᵀL₂₂⁻¹` and `Λᵀ = (J_c M⁻¹ S)ᵀ = L₂₂⁻ᵀ Y₂`;
+//! * `Λᵀ = SᵀM⁻¹J_cᵀ = Sᵀ L⁻¹P` with `P = L⁻ᵀJ_cᵀ`: two tree-sparse solves with 12
+//!   right-hand sides; and `J_c M⁻¹ y = Pᵀ L⁻ᵀy` for any `y`;
 //! * force task: `Λ† = Λᵀ(ΛΛᵀ)⁻¹`;
 //! * posture task: `N_Λ B†r` with `B = G N_Λ` is the `τ'` that minimises `‖Gτ' − r‖` over
 //!   the null space `Λτ' = 0` (G is positive definite, so the minimiser is unique). With
-//!   `u = Gτ'` the constraint reads `C u = 0`, `C = ΛG⁻¹`, whose transpose is simply
-//!   `Cᵀ = L₂₂Y₂`; so `u = r − Cᵀ(CCᵀ)⁻¹C r` and `τ' = G⁻¹u = L₂₂L₂₂ᵀu`. On the standing
-//!   iCub cond(C) ≈ 40 (cond(Λ) ≈ 670), so this is as accurate as it is cheap: it needs no
-//!   null-space basis (a QR of Λᵀ costs more than the rest of the hierarchy in faer at this
-//!   size).
+//!   `u = Gτ'` the constraint reads `C u = 0`, `C = ΛG⁻¹`. As `SᵀM⁻¹ = G [−BᵀA⁻¹, I]`,
+//!   `Cᵀ = J_jᵀ − BᵀA⁻¹J_bᵀ`: the contact Jacobian's joint part with the base's reaction
+//!   eliminated, a 6 × 6 solve away. So `u = r − Cᵀ(CCᵀ)⁻¹C r` and `τ' = G⁻¹u =
+//!   M_jj u − BᵀA⁻¹B u`. On the standing iCub cond(C) ≈ 40 (cond(Λ) ≈ 670), so this is as
+//!   accurate as it is cheap: it needs no null-space basis (a QR of Λᵀ costs more than the
+//!   rest of the hierarchy in faer at this size).
+//!
+//! The 12 × 12 Gram matrices `ΛΛᵀ` and `CCᵀ`, their Cholesky factors and solves are faer's.
 //!
 //! Damping, where configured, is Tikhonov's, relative to the mean eigenvalue of the Gram
 //! matrix it is added to ([`config::Regularisation`]).
@@ -29,11 +33,10 @@ pub mod law;
 
 use dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt;
-use faer::linalg::matmul::matmul;
 use faer::linalg::matmul::triangular::{self, BlockStructure};
-use faer::linalg::triangular_solve::{solve_lower_triangular_in_place, solve_upper_triangular_in_place};
 use faer::{Accum, Mat, Par};
-use nalgebra::{DMatrix, Matrix6, Vector3, Vector6};
+use nalgebra::{DMatrix, Matrix6, SMatrix, Vector3, Vector6};
+use wbc_dynamics::cholesky::{ltl_solve, ltl_solve_transposed, mass_matrix_ltl};
 use wbc_dynamics::spatial::{rotation_to_quaternion_xyzw, Inertia, Placement};
 use wbc_dynamics::{
     ccrba, crba_from_kinematics, frame_classical_acceleration_bias, frame_jacobian, frame_placement,
@@ -128,24 +131,26 @@ pub struct Outputs {
     pub time: f64,
 }
 
-/// Preallocated faer matrices of the hierarchy (n joints, c = 12 contact rows).
+/// Preallocated buffers of the hierarchy (nv = n + 6 DOF, c = 12 contact rows).
 struct Workspace {
-    /// Cholesky factor of `M` (nv × nv, lower).
-    l: Mat<f64>,
-    /// `Y = L⁻¹J_cᵀ` (nv × c).
-    y: Mat<f64>,
-    /// `Λᵀ` (n × c).
-    lamt: Mat<f64>,
+    /// Rows of `P = L⁻ᵀJ_cᵀ`, then of `Q = L⁻¹P`, one block of c per DOF; Q's blocks
+    /// 6.. are the columns of `Λ` (so `Λ` is a c × n column-major matrix from block 6).
+    pq: Vec<[f64; C]>,
+    /// Rows of `Cᵀ`, one block of c per joint: the columns of `C` (c × n).
+    ct: Vec<[f64; C]>,
     /// `ΛΛᵀ (+ δI)` and its Cholesky factor (c × c, lower).
     kk: Mat<f64>,
-    /// `Cᵀ = L₂₂Y₂ = G⁻¹Λᵀ` (n × c).
-    ct: Mat<f64>,
     /// `CCᵀ (+ δI)` and its Cholesky factor (c × c, lower).
     kc: Mat<f64>,
-    vnv: Mat<f64>,
-    vc: Mat<f64>,
-    vn: Mat<f64>,
-    vn2: Mat<f64>,
+    /// `w = L⁻ᵀ(h − J_cᵀf*)` (nv).
+    w: Vec<[f64; 1]>,
+    /// nv scratch.
+    x: Vec<[f64; 1]>,
+    /// c scratch.
+    vc: Vec<f64>,
+    /// `r`, then `u` (n).
+    r: Vec<f64>,
+    /// faer's scratch for the 12 × 12 factors and solves.
     mem: MemBuffer,
 }
 
@@ -228,21 +233,18 @@ impl Controller {
             .collect();
         let par = Par::Seq;
         let req = StackReq::any_of(&[
-            llt::factor::cholesky_in_place_scratch::<f64>(nv, par, Default::default()),
             llt::factor::cholesky_in_place_scratch::<f64>(C, par, Default::default()),
             llt::solve::solve_in_place_scratch::<f64>(C, 1, par),
         ]);
         let ws = Workspace {
-            l: Mat::zeros(nv, nv),
-            y: Mat::zeros(nv, C),
-            lamt: Mat::zeros(n, C),
+            pq: vec![[0.0; C]; nv],
+            ct: vec![[0.0; C]; n],
             kk: Mat::zeros(C, C),
-            ct: Mat::zeros(n, C),
             kc: Mat::zeros(C, C),
-            vnv: Mat::zeros(nv, 1),
-            vc: Mat::zeros(C, 1),
-            vn: Mat::zeros(n, 1),
-            vn2: Mat::zeros(n, 1),
+            w: vec![[0.0]; nv],
+            x: vec![[0.0]; nv],
+            vc: vec![0.0; C],
+            r: vec![0.0; n],
             mem: MemBuffer::new(req),
         };
         let out = Outputs {
@@ -486,8 +488,8 @@ impl Controller {
         );
         hierarchy(
             &mut self.ws,
-            &self.data.mass_matrix,
-            &self.data.nle,
+            model,
+            &mut self.data,
             &self.jac,
             &self.jdv,
             &f_star,
@@ -537,17 +539,17 @@ impl Controller {
     /// diagnostic: it allocates, and the tick itself never forms it.
     pub fn null_space_projector(&self) -> Mat<f64> {
         use faer::linalg::solvers::Solve;
-        let lamt = self.ws.lamt.as_ref();
-        let k = lamt.transpose() * lamt;
+        let lam = self.force_task_matrix();
+        let k = lam * lam.transpose();
         let p = k
             .llt(faer::Side::Lower)
-            .map_or_else(|_| Mat::zeros(C, self.n), |f| f.solve(lamt.transpose()));
-        Mat::<f64>::identity(self.n, self.n) - lamt * p
+            .map_or_else(|_| Mat::zeros(C, self.n), |f| f.solve(lam));
+        Mat::<f64>::identity(self.n, self.n) - lam.transpose() * p
     }
 
     /// `Λ = J_c M⁻¹ S` of the last tick (12 × n).
     pub fn force_task_matrix(&self) -> faer::MatRef<'_, f64> {
-        self.ws.lamt.as_ref().transpose()
+        faer::MatRef::from_column_major_slice(self.ws.pq[6..].as_flattened(), C, self.n)
     }
 }
 
@@ -581,11 +583,13 @@ fn check_inputs(inputs: &Inputs, n: usize) -> Result<(), ControlFault> {
 
 /// Equations (2) and (7): `τ = Λ†(J_c M⁻¹(h − J_cᵀf*) − J̇_cν) + N_Λ τ₀` with
 /// `τ₀ = B†(s̈* − SᵀM⁻¹(Sτ_f + J_cᵀf* − h))`, `B = SᵀM⁻¹S N_Λ`, computed through the
-/// factorisations of the module documentation.
+/// factorisations of the module documentation. `data` holds the mass matrix and `h` of
+/// this tick.
+#[allow(clippy::too_many_arguments)]
 fn hierarchy(
     ws: &mut Workspace,
-    mass_matrix: &DMatrix<f64>,
-    h: &nalgebra::DVector<f64>,
+    model: &Model,
+    data: &mut Data,
     jac: &[DMatrix<f64>; 2],
     jdv: &[Vector6<f64>; 2],
     f_star: &[Vector6<f64>; 2],
@@ -593,50 +597,44 @@ fn hierarchy(
     reg: &config::Regularisation,
     tau: &mut [f64],
 ) -> Result<(), ControlFault> {
-    use BlockStructure::{Rectangular, TriangularLower, TriangularUpper};
-    let nv = mass_matrix.nrows();
+    let nv = model.nv();
     let n = nv - 6;
     let par = Par::Seq;
     let stack = MemStack::new(&mut ws.mem);
 
-    // L Lᵀ = M (lower triangles only: nothing below reads the upper one).
-    for c in 0..nv {
-        for r in c..nv {
-            ws.l[(r, c)] = mass_matrix[(r, c)];
+    mass_matrix_ltl(model, data).map_err(|_| ControlFault::NotPositiveDefinite("mass matrix"))?;
+    let (m, l, h) = (&data.mass_matrix, &data.mass_ltl, &data.nle);
+
+    // P = L⁻ᵀ J_cᵀ (row k of J_cᵀ is column k of the two sole Jacobians).
+    for (k, row) in ws.pq.iter_mut().enumerate() {
+        for foot in 0..2 {
+            row[6 * foot..6 * foot + 6].copy_from_slice(jac[foot].fixed_view::<6, 1>(0, k).as_slice());
         }
     }
-    llt::factor::cholesky_in_place(ws.l.as_mut(), Default::default(), par, stack, Default::default())
-        .map_err(|_| ControlFault::NotPositiveDefinite("mass matrix"))?;
-    let l = ws.l.as_ref();
-    let l22 = l.submatrix(6, 6, n, n);
-
-    // Y = L⁻¹ J_cᵀ, Λᵀ = L₂₂⁻ᵀ Y₂, Cᵀ = L₂₂ Y₂.
+    ltl_solve_transposed(l, &mut ws.pq);
+    // Force task right-hand side: J_c M⁻¹(h − J_cᵀ f*) − J̇ν = Pᵀw − J̇ν.
+    let w = ws.w.as_flattened_mut();
+    contact_generalised_force(w, jac, f_star, -1.0);
+    for (wi, hi) in w.iter_mut().zip(h.iter()) {
+        *wi += hi;
+    }
+    ltl_solve_transposed(l, &mut ws.w);
+    ws.vc.fill(0.0);
+    for (row, wk) in ws.pq.iter().zip(&ws.w) {
+        axpy(wk[0], row, &mut ws.vc);
+    }
     for foot in 0..2 {
         for r in 0..6 {
-            for c in 0..nv {
-                ws.y[(c, 6 * foot + r)] = jac[foot][(r, c)];
-            }
+            ws.vc[6 * foot + r] -= jdv[foot][r];
         }
     }
-    solve_lower_triangular_in_place(l, ws.y.as_mut(), par);
-    let y2 = ws.y.as_ref().subrows(6, n);
-    ws.lamt.copy_from(y2);
-    solve_upper_triangular_in_place(l22.transpose(), ws.lamt.as_mut(), par);
-    triangular::matmul(
-        ws.ct.as_mut(),
-        Rectangular,
-        Accum::Replace,
-        l22,
-        TriangularLower,
-        y2,
-        Rectangular,
-        1.0,
-        par,
-    );
+    // Q = L⁻¹P, whose joint rows are Λᵀ.
+    ltl_solve(l, &mut ws.pq);
+    let lam = faer::MatRef::from_column_major_slice(ws.pq[6..].as_flattened(), C, n);
 
     // K = ΛΛᵀ. Its Cholesky pivots are Λ's singular-value spread: a small one means a
     // leg at a singularity.
-    gram_lower(&mut ws.kk, ws.lamt.as_ref(), par);
+    gram_lower(&mut ws.kk, lam, par);
     damp(&mut ws.kk, reg.force_task);
     llt::factor::cholesky_in_place(ws.kk.as_mut(), Default::default(), par, stack, Default::default())
         .map_err(|_| ControlFault::NotPositiveDefinite("force task matrix ΛΛᵀ"))?;
@@ -649,132 +647,138 @@ fn hierarchy(
     if dmin.is_nan() || dmin < reg.force_task_rank_tolerance * dmax {
         return Err(ControlFault::RankDeficient { ratio: dmin / dmax });
     }
-
-    // Force task: rhs = J_c M⁻¹(h − J_cᵀ f*) − J̇ν = Yᵀ L⁻¹(h − J_cᵀ f*) − J̇ν, and
     // τ_f = Λᵀ K⁻¹ rhs.
-    contact_generalised_force(&mut ws.vnv, jac, f_star, -1.0);
-    for i in 0..nv {
-        ws.vnv[(i, 0)] += h[i];
-    }
-    solve_lower_triangular_in_place(l, ws.vnv.as_mut(), par);
-    matmul(
-        ws.vc.as_mut(),
-        Accum::Replace,
-        ws.y.transpose(),
-        ws.vnv.as_ref(),
-        1.0,
+    llt::solve::solve_in_place(
+        ws.kk.as_ref(),
+        faer::MatMut::from_column_major_slice_mut(&mut ws.vc, C, 1),
         par,
+        stack,
     );
+    for (t, row) in tau.iter_mut().zip(&ws.pq[6..]) {
+        *t = dot(row, &ws.vc);
+    }
+
+    // Posture: r = s̈* − SᵀM⁻¹(Sτ_f + J_cᵀf* − h) = s̈* − SᵀL⁻¹(L⁻ᵀSτ_f − w).
+    let x = ws.x.as_flattened_mut();
+    x[..6].fill(0.0);
+    x[6..].copy_from_slice(tau);
+    ltl_solve_transposed(l, &mut ws.x);
+    for (xi, wi) in ws.x.iter_mut().zip(&ws.w) {
+        xi[0] -= wi[0];
+    }
+    ltl_solve(l, &mut ws.x);
+    for ((ri, a), xi) in ws.r.iter_mut().zip(posture_acc).zip(&ws.x[6..]) {
+        *ri = a - xi[0];
+    }
+
+    // Cᵀ = J_jᵀ − BᵀA⁻¹J_bᵀ, through the base block's own 6 × 6 factor.
+    let base = m
+        .fixed_view::<6, 6>(0, 0)
+        .into_owned()
+        .cholesky()
+        .ok_or(ControlFault::NotPositiveDefinite("base block of the mass matrix"))?;
+    let mut jbt = SMatrix::<f64, 6, C>::zeros();
     for foot in 0..2 {
         for r in 0..6 {
-            ws.vc[(6 * foot + r, 0)] -= jdv[foot][r];
+            for b in 0..6 {
+                jbt[(b, 6 * foot + r)] = jac[foot][(r, b)];
+            }
         }
     }
-    llt::solve::solve_in_place(ws.kk.as_ref(), ws.vc.as_mut(), par, stack);
-    matmul(
-        ws.vn.as_mut(),
-        Accum::Replace,
-        ws.lamt.as_ref(),
-        ws.vc.as_ref(),
-        1.0,
-        par,
-    );
-    for i in 0..n {
-        tau[i] = ws.vn[(i, 0)];
+    let xt = base.solve(&jbt).transpose();
+    for (j, row) in ws.ct.iter_mut().enumerate() {
+        // M is symmetric: row 6 + j of Bᵀ is the base part of column 6 + j.
+        let b_j: Vector6<f64> = m.fixed_view::<6, 1>(0, 6 + j).into_owned();
+        let v = xt * b_j;
+        for foot in 0..2 {
+            let jcol = jac[foot].fixed_view::<6, 1>(0, 6 + j);
+            for r in 0..6 {
+                row[6 * foot + r] = jcol[r] - v[6 * foot + r];
+            }
+        }
     }
-
-    // Posture: r = s̈* − SᵀM⁻¹(Sτ_f + J_cᵀf* − h), the free joint accelerations being
-    // L₂₂⁻ᵀ (L⁻¹(…))₂.
-    contact_generalised_force(&mut ws.vnv, jac, f_star, 1.0);
-    for i in 0..nv {
-        ws.vnv[(i, 0)] -= h[i];
-    }
-    for i in 0..n {
-        ws.vnv[(6 + i, 0)] += tau[i];
-    }
-    solve_lower_triangular_in_place(l, ws.vnv.as_mut(), par);
-    ws.vn.copy_from(ws.vnv.as_ref().subrows(6, n));
-    solve_upper_triangular_in_place(l22.transpose(), ws.vn.as_mut(), par);
-    for i in 0..n {
-        ws.vn[(i, 0)] = posture_acc[i] - ws.vn[(i, 0)];
-    }
-    // u = r − Cᵀ(CCᵀ)⁻¹C r, then τ' = L₂₂ L₂₂ᵀ u.
-    gram_lower(&mut ws.kc, ws.ct.as_ref(), par);
+    let cmat = faer::MatRef::from_column_major_slice(ws.ct.as_flattened(), C, n);
+    gram_lower(&mut ws.kc, cmat, par);
     damp(&mut ws.kc, reg.posture_task);
     llt::factor::cholesky_in_place(ws.kc.as_mut(), Default::default(), par, stack, Default::default())
         .map_err(|_| ControlFault::NotPositiveDefinite("posture constraint matrix CCᵀ"))?;
-    matmul(
-        ws.vc.as_mut(),
-        Accum::Replace,
-        ws.ct.transpose(),
-        ws.vn.as_ref(),
-        1.0,
+    // u = r − Cᵀ(CCᵀ)⁻¹C r.
+    ws.vc.fill(0.0);
+    for (row, &rj) in ws.ct.iter().zip(&ws.r) {
+        axpy(rj, row, &mut ws.vc);
+    }
+    llt::solve::solve_in_place(
+        ws.kc.as_ref(),
+        faer::MatMut::from_column_major_slice_mut(&mut ws.vc, C, 1),
         par,
+        stack,
     );
-    llt::solve::solve_in_place(ws.kc.as_ref(), ws.vc.as_mut(), par, stack);
-    matmul(
-        ws.vn.as_mut(),
-        Accum::Add,
-        ws.ct.as_ref(),
-        ws.vc.as_ref(),
-        -1.0,
-        par,
-    );
-    triangular::matmul(
-        ws.vn2.as_mut(),
-        Rectangular,
-        Accum::Replace,
-        l22.transpose(),
-        TriangularUpper,
-        ws.vn.as_ref(),
-        Rectangular,
-        1.0,
-        par,
-    );
-    triangular::matmul(
-        ws.vn.as_mut(),
-        Rectangular,
-        Accum::Replace,
-        l22,
-        TriangularLower,
-        ws.vn2.as_ref(),
-        Rectangular,
-        1.0,
-        par,
-    );
-    for i in 0..n {
-        tau[i] += ws.vn[(i, 0)];
+    for (uj, row) in ws.r.iter_mut().zip(&ws.ct) {
+        *uj -= dot(row, &ws.vc);
+    }
+    // τ' = G⁻¹u = M_jj u − BᵀA⁻¹(B u).
+    let u = &ws.r;
+    let mut bu = Vector6::zeros();
+    for (i, ui) in u.iter().enumerate() {
+        let col = m.column(6 + i);
+        for b in 0..6 {
+            bu[b] += col[b] * ui;
+        }
+        axpy(*ui, &col.as_slice()[6..], tau);
+    }
+    let a_inv_bu = base.solve(&bu);
+    for (j, t) in tau.iter_mut().enumerate() {
+        let col_j = m.column(6 + j);
+        // M is symmetric: row 6 + j of B ᵀ is column 6 + j's base part.
+        let mut s = 0.0;
+        for b in 0..6 {
+            s += col_j[b] * a_inv_bu[b];
+        }
+        *t -= s;
     }
     Ok(())
 }
 
-/// The lower triangle of `out = aᵀa` (what the Cholesky factorisation reads).
+/// The lower triangle of `out = A Aᵀ` (what the Cholesky factorisation reads).
 fn gram_lower(out: &mut Mat<f64>, a: faer::MatRef<'_, f64>, par: Par) {
     use BlockStructure::{Rectangular, TriangularLower};
     triangular::matmul(
         out.as_mut(),
         TriangularLower,
         Accum::Replace,
-        a.transpose(),
-        Rectangular,
         a,
+        Rectangular,
+        a.transpose(),
         Rectangular,
         1.0,
         par,
     );
 }
 
-/// `out = sign · J_cᵀ f*` (nv × 1).
-fn contact_generalised_force(out: &mut Mat<f64>, jac: &[DMatrix<f64>; 2], f: &[Vector6<f64>; 2], sign: f64) {
-    let nv = out.nrows();
-    for c in 0..nv {
+/// `y += α x`.
+#[inline]
+fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += alpha * xi;
+    }
+}
+
+/// `Σ a_i b_i`.
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// `out = sign · J_cᵀ f*` (nv).
+fn contact_generalised_force(out: &mut [f64], jac: &[DMatrix<f64>; 2], f: &[Vector6<f64>; 2], sign: f64) {
+    for (c, o) in out.iter_mut().enumerate() {
         let mut s = 0.0;
         for foot in 0..2 {
             for r in 0..6 {
                 s += jac[foot][(r, c)] * f[foot][r];
             }
         }
-        out[(c, 0)] = sign * s;
+        *o = sign * s;
     }
 }
 

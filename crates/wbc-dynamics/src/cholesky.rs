@@ -1,6 +1,17 @@
-//! Dense Cholesky factorisation in place, for the mass matrix (allocation-free).
+//! Cholesky factorisations of the mass matrix, allocation-free: dense (`M = LLᵀ`, for
+//! forward dynamics) and Featherstone's tree-sparse `M = LᵀL` (for the controller).
+//!
+//! The tree-sparse factor ([`mass_matrix_ltl`], RBDA §6.5) runs from the leaves to the
+//! root. With degrees of freedom numbered parents first, `M[i][j]` is zero unless one of
+//! `i`, `j` is an ancestor of the other, and eliminating from the leaves creates no
+//! fill-in: `L[i][j]` is non-zero only for `j` an ancestor of `i` (or `i` itself). On the
+//! reduced iCub (29 DOF, depth ≤ 13) that is a quarter of the dense factor's work, and a
+//! solve with `L` or `Lᵀ` costs one multiply-add per (DOF, ancestor) pair.
 
 use nalgebra::{DMatrix, DVector};
+
+use crate::data::Data;
+use crate::model::Model;
 
 /// The matrix was not numerically positive definite at this pivot.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
@@ -59,5 +70,159 @@ pub fn cholesky_solve_in_place(l: &DMatrix<f64>, b: &mut DVector<f64>) {
             x -= l[(i, j)] * b[i];
         }
         b[j] = x / l[(j, j)];
+    }
+}
+
+/// The DOF preceding `k` on its path to the root: the previous coordinate of the floating
+/// base for `k < 6` (its six coordinates form a chain), else the DOF of the parent body.
+pub fn dof_parent(model: &Model, k: usize) -> Option<usize> {
+    match k {
+        0 => None,
+        1..6 => Some(k - 1),
+        // Body i ≥ 1 moves DOF 5 + i; the base's last DOF is 5.
+        _ => match model.parents[k - 5] {
+            0 => Some(5),
+            p => Some(5 + p),
+        },
+    }
+}
+
+/// The tree-sparse factor `L` of `M = LᵀL`, stored by rows: row `k` holds `L[k][k]` and
+/// `L[k][a]` for the ancestors `a` of DOF `k`, nearest first. The pattern is the model's
+/// and is computed once, in [`Data::new`].
+#[derive(Debug, Clone)]
+pub struct TreeCholesky {
+    diag: Vec<f64>,
+    /// Off-diagonal values of every row, row after row.
+    values: Vec<f64>,
+    /// Column (ancestor DOF) of every value.
+    cols: Vec<usize>,
+    /// Row `k`'s values are `values[start[k]..start[k + 1]]`.
+    start: Vec<usize>,
+}
+
+impl TreeCholesky {
+    pub fn new(model: &Model) -> Self {
+        let nv = model.nv();
+        let mut cols = Vec::new();
+        let mut start = Vec::with_capacity(nv + 1);
+        for k in 0..nv {
+            start.push(cols.len());
+            let mut a = dof_parent(model, k);
+            while let Some(j) = a {
+                cols.push(j);
+                a = dof_parent(model, j);
+            }
+        }
+        start.push(cols.len());
+        Self {
+            diag: vec![0.0; nv],
+            values: vec![0.0; cols.len()],
+            cols,
+            start,
+        }
+    }
+
+    pub fn nv(&self) -> usize {
+        self.diag.len()
+    }
+
+    /// Number of stored off-diagonal entries (Σ depth): the multiply-adds of one solve.
+    pub fn nnz_off_diagonal(&self) -> usize {
+        self.values.len()
+    }
+
+    /// `L` as a dense lower-triangular matrix (allocates: for tests and diagnostics).
+    pub fn to_dense(&self) -> DMatrix<f64> {
+        let nv = self.nv();
+        let mut l = DMatrix::zeros(nv, nv);
+        for k in 0..nv {
+            l[(k, k)] = self.diag[k];
+            for p in self.start[k]..self.start[k + 1] {
+                l[(k, self.cols[p])] = self.values[p];
+            }
+        }
+        l
+    }
+}
+
+/// Featherstone's `M = LᵀL` of `data.mass_matrix` (from [`crate::crba`]) into
+/// `data.mass_ltl`.
+pub fn mass_matrix_ltl(model: &Model, data: &mut Data) -> Result<(), NotPositiveDefinite> {
+    let (m, f) = (&data.mass_matrix, &mut data.mass_ltl);
+    let nv = f.nv();
+    debug_assert_eq!(nv, model.nv());
+    for k in 0..nv {
+        f.diag[k] = m[(k, k)];
+        for p in f.start[k]..f.start[k + 1] {
+            f.values[p] = m[(k, f.cols[p])];
+        }
+    }
+    for k in (0..nv).rev() {
+        let d = f.diag[k];
+        if d.is_nan() || d <= 0.0 {
+            return Err(NotPositiveDefinite { pivot: k, value: d });
+        }
+        let d = d.sqrt();
+        f.diag[k] = d;
+        let (s, e) = (f.start[k], f.start[k + 1]);
+        let (before, row_k) = f.values.split_at_mut(s);
+        let row_k = &mut row_k[..e - s];
+        let inv = 1.0 / d;
+        for v in row_k.iter_mut() {
+            *v *= inv;
+        }
+        // The Schur complement of k on its ancestors: M[i][j] −= L[k][i] L[k][j]. The
+        // ancestors of i = anc_k[m] are anc_k[m + 1..], so row i lines up with that tail.
+        for m in 0..row_k.len() {
+            let i = f.cols[s + m];
+            let lki = row_k[m];
+            f.diag[i] -= lki * lki;
+            let si = f.start[i];
+            let row_i = &mut before[si..si + row_k.len() - m - 1];
+            for (t, lkj) in row_i.iter_mut().zip(&row_k[m + 1..]) {
+                *t -= lki * lkj;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Solves `Lᵀ Y = X` in place for the factor of [`mass_matrix_ltl`]; `x[k]` is row `k` of
+/// `X` (`W = 1` for a vector).
+pub fn ltl_solve_transposed<const W: usize>(l: &TreeCholesky, x: &mut [[f64; W]]) {
+    debug_assert_eq!(x.len(), l.nv());
+    for i in (0..l.nv()).rev() {
+        let inv = 1.0 / l.diag[i];
+        let mut xi = x[i];
+        for v in xi.iter_mut() {
+            *v *= inv;
+        }
+        x[i] = xi;
+        for p in l.start[i]..l.start[i + 1] {
+            let (lij, xj) = (l.values[p], &mut x[l.cols[p]]);
+            for w in 0..W {
+                xj[w] -= lij * xi[w];
+            }
+        }
+    }
+}
+
+/// Solves `L Y = X` in place, rows as in [`ltl_solve_transposed`].
+pub fn ltl_solve<const W: usize>(l: &TreeCholesky, x: &mut [[f64; W]]) {
+    debug_assert_eq!(x.len(), l.nv());
+    for i in 0..l.nv() {
+        let mut xi = x[i];
+        for p in l.start[i]..l.start[i + 1] {
+            let (lij, xj) = (l.values[p], &x[l.cols[p]]);
+            for w in 0..W {
+                xi[w] -= lij * xj[w];
+            }
+        }
+        let inv = 1.0 / l.diag[i];
+        for v in xi.iter_mut() {
+            *v *= inv;
+        }
+        x[i] = xi;
     }
 }

@@ -50,6 +50,9 @@ pub struct Data {
     pub ddq: DVector<f64>,
     /// Cholesky factor of `M` (lower triangle) left by `forward_dynamics`.
     pub mass_chol: DMatrix<f64>,
+    /// Tree-sparse factor `L` of `M = LᵀL` from
+    /// [`crate::cholesky::mass_matrix_ltl`].
+    pub mass_ltl: crate::cholesky::TreeCholesky,
     pub(crate) of: Vec<Force>,
     pub(crate) oa: Vec<Motion>,
 }
@@ -78,6 +81,7 @@ impl Data {
             jcom: DMatrix::zeros(3, nv),
             ddq: DVector::zeros(nv),
             mass_chol: DMatrix::zeros(nv, nv),
+            mass_ltl: crate::cholesky::TreeCholesky::new(model),
             of: vec![Force::ZERO; nb],
             oa: vec![Motion::ZERO; nb],
         }

@@ -6,6 +6,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use nalgebra::DMatrix;
+use wbc_dynamics::cholesky::{ltl_solve, ltl_solve_transposed, mass_matrix_ltl};
 use wbc_dynamics::*;
 
 struct Counting;
@@ -100,11 +101,16 @@ fn no_algorithm_allocates_after_data_new() {
                 std::hint::black_box(nonlinear_effects_from_kinematics(&model, &mut data, &v));
             }),
         ));
-        let sole = model.frame_id("l_sole").unwrap();
         checks.push((
-            "nonlinear_effects_from_kinematics",
+            "cholesky::mass_matrix_ltl",
+            count(|| mass_matrix_ltl(&model, &mut data).unwrap()),
+        ));
+        let mut blocks = vec![[1.0; 12]; model.nv()];
+        checks.push((
+            "cholesky::ltl_solve_transposed + ltl_solve (12 wide)",
             count(|| {
-                std::hint::black_box(nonlinear_effects_from_kinematics(&model, &mut data, &v));
+                ltl_solve_transposed(&data.mass_ltl, &mut blocks);
+                ltl_solve(&data.mass_ltl, &mut blocks);
             }),
         ));
         checks.push((

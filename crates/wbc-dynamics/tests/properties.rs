@@ -4,7 +4,9 @@
 mod common;
 
 use nalgebra::{DMatrix, DVector};
-use wbc_dynamics::cholesky::{cholesky_in_place, cholesky_solve_in_place};
+use wbc_dynamics::cholesky::{
+    cholesky_in_place, cholesky_solve_in_place, dof_parent, ltl_solve, ltl_solve_transposed, mass_matrix_ltl,
+};
 use wbc_dynamics::configuration::*;
 use wbc_dynamics::spatial::{Force, Vec3};
 use wbc_dynamics::*;
@@ -31,6 +33,100 @@ fn mass_matrix_is_symmetric_positive_definite() {
             assert!((&lower * lower.transpose() - &m).norm() <= 1e-12 * m.norm());
         }
     }
+}
+
+/// Whether DOF `j` is `i` or one of its ancestors.
+fn on_path_to_root(model: &Model, i: usize, j: usize) -> bool {
+    let mut k = Some(i);
+    while let Some(d) = k {
+        if d == j {
+            return true;
+        }
+        k = dof_parent(model, d);
+    }
+    false
+}
+
+/// Featherstone's factor reproduces M, has the tree's sparsity (no fill-in), and its two
+/// solves give M⁻¹ for vectors and for blocks of right-hand sides alike.
+#[test]
+fn tree_sparse_factor_reproduces_the_mass_matrix_and_solves_with_it() {
+    for model in models() {
+        let nv = model.nv();
+        let mut data = Data::new(&model);
+        let mut rng = common::rng(11);
+        for _ in 0..10 {
+            let (q, v, _) = common::random_state(&model, &mut rng);
+            crba(&model, &mut data, &q);
+            mass_matrix_ltl(&model, &mut data).expect("positive definite");
+            let m = &data.mass_matrix;
+            let l = data.mass_ltl.to_dense();
+            for i in 0..nv {
+                for j in 0..=i {
+                    if !on_path_to_root(&model, i, j) {
+                        assert_eq!(l[(i, j)], 0.0, "fill-in at ({i}, {j})");
+                    }
+                }
+            }
+            let err = (l.transpose() * &l - m).norm() / m.norm();
+            assert!(err < 1e-14, "‖LᵀL − M‖/‖M‖ = {err:e}");
+
+            // M⁻¹ b = L⁻¹ L⁻ᵀ b, against the dense factor.
+            let b = DVector::from_column_slice(&v);
+            let mut dense = m.clone();
+            cholesky_in_place(&mut dense).unwrap();
+            let mut reference = b.clone();
+            cholesky_solve_in_place(&dense, &mut reference);
+            let mut x: Vec<[f64; 1]> = v.iter().map(|&e| [e]).collect();
+            ltl_solve_transposed(&data.mass_ltl, &mut x);
+            let after_transposed = DVector::from_iterator(nv, x.iter().map(|e| e[0]));
+            assert!((l.transpose() * &after_transposed - &b).norm() < 1e-12 * b.norm());
+            ltl_solve(&data.mass_ltl, &mut x);
+            let x = DVector::from_iterator(nv, x.iter().map(|e| e[0]));
+            assert!(
+                (&x - &reference).norm() < 1e-10 * reference.norm(),
+                "M⁻¹b differs"
+            );
+
+            // Blocks: three right-hand sides at once, row k of X in block k.
+            const WIDTH: usize = 3;
+            let width = WIDTH;
+            let rhs = DMatrix::from_fn(nv, width, |r, c| ((r * 7 + c * 3) % 11) as f64 - 5.0);
+            let mut blocks: Vec<[f64; WIDTH]> =
+                (0..nv).map(|r| std::array::from_fn(|c| rhs[(r, c)])).collect();
+            ltl_solve_transposed(&data.mass_ltl, &mut blocks);
+            ltl_solve(&data.mass_ltl, &mut blocks);
+            let mut expected = rhs.clone();
+            for c in 0..width {
+                let mut col = expected.column(c).into_owned();
+                cholesky_solve_in_place(&dense, &mut col);
+                expected.set_column(c, &col);
+            }
+            for r in 0..nv {
+                for c in 0..width {
+                    let (got, want) = (blocks[r][c], expected[(r, c)]);
+                    assert!(
+                        (got - want).abs() < 1e-10 * expected.norm(),
+                        "({r}, {c}): {got} vs {want}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn the_tree_sparse_factor_refuses_a_matrix_that_is_not_positive_definite() {
+    let model = common::icub_reduced();
+    let mut data = Data::new(&model);
+    let (q, _, _) = common::random_state(&model, &mut common::rng(3));
+    crba(&model, &mut data, &q);
+    let last = model.nv() - 1;
+    data.mass_matrix[(last, last)] = -1.0;
+    let err = mass_matrix_ltl(&model, &mut data).unwrap_err();
+    assert_eq!(err.pivot, last);
+    data.mass_matrix[(last, last)] = f64::NAN;
+    assert!(mass_matrix_ltl(&model, &mut data).is_err());
 }
 
 /// The kinematics `ccrba` leaves behind are the ones `crba` and RNEA compute themselves, so
