@@ -16,6 +16,13 @@ fn bench(c: &mut Criterion) {
     c.bench_function("controller_tick_23_joints", |b| {
         b.iter(|| {
             t += 1e-3;
+            // The inputs are a frozen robot while the reference sways: after long enough
+            // the law (rightly) finds the distribution infeasible. Restart every 10 s of
+            // law time (one tick in 10 000 also pays for `start`).
+            if t > 10.0 {
+                t = 0.0;
+                ctrl.start(&mk(t)).unwrap();
+            }
             ctrl.update(&mk(t)).unwrap().tau[0]
         })
     });
