@@ -8,7 +8,9 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use wbc_e2e::*;
-use wbc_ipc::{ChannelNames, ControllerState, FAULT_WATCHDOG};
+use wbc_ipc::{
+    ChannelNames, ControllerState, FAULT_WATCHDOG, LAW_COP_SATURATED, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT,
+};
 
 struct Run {
     names: ChannelNames,
@@ -73,7 +75,14 @@ impl Run {
         let mut w = Watcher::new(&self.names);
         let mut plant = self.plant(config, duration);
         let mut ctrl = self.controller("controller.log");
-        watch(&mut w, &mut plant, Duration::from_secs(600), |_| false);
+        // A controller that dies (a stale binary with other message versions, say) must
+        // fail the test at once: the lock-step plant would wait for it forever.
+        watch(&mut w, &mut plant, Duration::from_secs(600), |_| !ctrl.running());
+        assert!(
+            !plant.running() || ctrl.running(),
+            "the controller exited before the run's end:\n{}",
+            self.log("controller.log")
+        );
         let status = plant.wait(Duration::from_secs(30));
         ctrl.signal(SIGTERM);
         let ctrl_status = ctrl.wait(Duration::from_secs(10));
@@ -206,6 +215,14 @@ fn seed_experiment_sway_is_tracked() {
     assert!(rms < 0.5e-3, "CoM lateral RMS error {:.3} mm", rms * 1e3);
     assert!(max < 1.5e-3, "CoM lateral max error {:.3} mm", max * 1e3);
     assert!(slip < 1e-3, "a foot slid {:.3} mm", slip * 1e3);
+    // Unpushed, the wrench distribution is comfortably feasible: never saturated.
+    let distribution = LAW_COP_SATURATED | LAW_LOAD_ON_LEFT | LAW_LOAD_ON_RIGHT;
+    let saturated = w
+        .seen
+        .telemetry
+        .iter()
+        .find(|t| t.t >= t0 && t.law_flags & distribution != 0);
+    assert!(saturated.is_none(), "the distribution saturated: {saturated:?}");
 }
 
 #[test]
@@ -354,6 +371,28 @@ fn a_60_newton_outward_push_at_the_sway_extreme_is_survived() {
     }
     let pushed: Vec<_> = w.seen.telemetry.iter().filter(|t| t.t >= push_at).collect();
     assert!(!pushed.is_empty(), "no telemetry after the push");
+    // The telemetry says what the law did: the right foot carried the load alone for a
+    // while after the push, and at no other time.
+    let shifted: Vec<f64> = w
+        .seen
+        .telemetry
+        .iter()
+        .filter(|t| t.t >= t0 && t.law_flags & LAW_LOAD_ON_RIGHT != 0)
+        .map(|t| t.t)
+        .collect();
+    assert!(
+        !shifted.is_empty(),
+        "no tick reported the load shifted onto the right foot"
+    );
+    let (first, last) = (shifted[0], shifted[shifted.len() - 1]);
+    assert!(
+        first >= push_at && last < push_at + 0.6,
+        "load on the right foot alone from {first:.3} s to {last:.3} s (push at {push_at:.3} s)"
+    );
+    eprintln!(
+        "load on the right foot alone in {} ticks between {first:.3} s and {last:.3} s",
+        shifted.len()
+    );
     for t in &pushed {
         assert_eq!(
             t.state,

@@ -31,7 +31,7 @@ use wbc_ipc::{
     validate_ft, validate_joint_state, ChannelNames, ControlMode, ControllerState, FtInputs, FtSensor,
     Header, IpcError, IpcNode, JointInfo, JointState, ModeRejectReason, Notify, Reject, RejectCounters, Rx,
     Telemetry, TorqueCommand, Tx, Wait, FAULT_BAD_COMMAND, FAULT_FELL, FAULT_SENSOR, FAULT_WATCHDOG,
-    MAX_JOINTS, TORQUE_VALID,
+    LAW_COP_SATURATED, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT, LAW_TORQUE_SATURATED, MAX_JOINTS, TORQUE_VALID,
 };
 
 use crate::config::{ControllerConfig, LoopMode};
@@ -1307,6 +1307,7 @@ impl Daemon {
                 t.wrench_meas[6 * foot..6 * foot + 6].copy_from_slice(o.wrench_meas[foot].as_slice());
             }
             t.cop = o.cop_meas;
+            t.law_flags = law_flags(o);
         }
         let n = self.info.len();
         t.n = n as u32;
@@ -1318,4 +1319,21 @@ impl Daemon {
         self.ports.tele_tx.publish(t)?;
         Ok(())
     }
+}
+
+/// The `LAW_*` bits of [`Telemetry::law_flags`] for the law's outputs.
+fn law_flags(o: &wbc_control::Outputs) -> u32 {
+    let mut f = 0;
+    if o.saturated {
+        f |= LAW_TORQUE_SATURATED;
+    }
+    if o.cop_saturated {
+        f |= LAW_COP_SATURATED;
+    }
+    match o.load_shifted_to {
+        Some(0) => f |= LAW_LOAD_ON_LEFT,
+        Some(_) => f |= LAW_LOAD_ON_RIGHT,
+        None => {}
+    }
+    f
 }

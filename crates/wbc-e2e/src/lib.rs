@@ -102,6 +102,8 @@ pub struct TeleSample {
     pub lateral_error: f64,
     /// `‖com − com_ref‖`, m.
     pub error: f64,
+    /// `Telemetry::law_flags`: where the law saturated.
+    pub law_flags: u32,
 }
 
 /// One ground-truth sample.
@@ -165,6 +167,7 @@ impl Watcher {
                 state: t.controller_state,
                 lateral_error: dy,
                 error: d,
+                law_flags: t.law_flags,
             });
         }
         while let Ok(Some(g)) = self.truth.receive() {

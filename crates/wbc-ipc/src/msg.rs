@@ -48,7 +48,7 @@ pub mod type_names {
     /// [`super::TorqueCommand`]
     pub const TORQUE_COMMAND: &str = "wbc.TorqueCommand.v2";
     /// [`super::Telemetry`]
-    pub const TELEMETRY: &str = "wbc.Telemetry.v1";
+    pub const TELEMETRY: &str = "wbc.Telemetry.v2";
     /// [`super::GroundTruth`]
     pub const GROUND_TRUTH: &str = "wbc.GroundTruth.v1";
     /// [`super::PushRequest`]
@@ -697,7 +697,7 @@ impl_message!(TorqueCommand, type_names::TORQUE_COMMAND);
 /// One controller tick's timing and internals, on `{controller}/telemetry:o`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("wbc.Telemetry.v1")]
+#[type_name("wbc.Telemetry.v2")]
 pub struct Telemetry {
     /// Controller tick sequence and publish stamp.
     pub header: Header,
@@ -750,11 +750,21 @@ pub struct Telemetry {
     pub cop: [f64; 4],
     /// Number of valid entries in `tau`.
     pub n: u32,
-    /// Explicit padding, always 0.
-    pub _pad: u32,
+    /// Where the law saturated this tick: `LAW_*` bits.
+    pub law_flags: u32,
     /// Torques sent this tick, N·m.
     pub tau: [f64; MAX_JOINTS],
 }
+
+/// `Telemetry::law_flags`: a torque was clipped to its limit or rate limit.
+pub const LAW_TORQUE_SATURATED: u32 = 1;
+/// `Telemetry::law_flags`: a centre of pressure of `f*` was saturated onto its sole.
+pub const LAW_COP_SATURATED: u32 = 2;
+/// `Telemetry::law_flags`: the left foot carries the whole load (the right one was asked
+/// to pull and keeps the minimum normal force).
+pub const LAW_LOAD_ON_LEFT: u32 = 4;
+/// `Telemetry::law_flags`: the right foot carries the whole load.
+pub const LAW_LOAD_ON_RIGHT: u32 = 8;
 
 impl Telemetry {
     /// All fields zero.
@@ -785,7 +795,7 @@ impl Telemetry {
             wrench_meas: [0.0; 12],
             cop: [0.0; 4],
             n: 0,
-            _pad: 0,
+            law_flags: 0,
             tau: [0.0; MAX_JOINTS],
         }
     }

@@ -201,6 +201,12 @@ fn emit_row(sink: &mut dyn Sink, t: &Telemetry, gt: Option<&GroundTruth>, base: 
         Value::U(u64::from(t.fault)),
     );
     sink.field(
+        "law_flags",
+        "1",
+        "where the law saturated: 1 a torque, 2 a CoP of f*, 4 load all on the left foot, 8 on the right",
+        Value::U(u64::from(t.law_flags)),
+    );
+    sink.field(
         "blend",
         "1",
         "blend factor from the plant's position control (0) to the law's torques (1)",
