@@ -21,6 +21,8 @@ use crate::jitter::JitterReport;
 use crate::latency::{ChannelReport, LatencyReport};
 use crate::recording::Recording;
 use crate::stats::Percentiles;
+use wbc_ipc::{LAW_COP_SATURATED, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT, LAW_TORQUE_SATURATED};
+
 use crate::{controller_state_name, is_controlling, ProbeError};
 
 /// Which CoM axis the tracking figures use.
@@ -102,6 +104,17 @@ pub struct FootFigures {
     pub mean_normal_force_n: Option<f64>,
 }
 
+/// How often the law saturated, in controlled ticks (`law_flags` of the telemetry).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Saturation {
+    /// Ticks in which a torque was clipped to its limit or rate limit.
+    pub torque_ticks: u64,
+    /// Ticks in which a centre of pressure of `f*` was saturated onto its sole.
+    pub cop_ticks: u64,
+    /// Ticks in which one foot carried the whole load (the other was asked to pull).
+    pub one_foot_ticks: u64,
+}
+
 /// Contact figures of both feet.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Feet {
@@ -157,6 +170,10 @@ pub struct Summary {
     pub latency_us: Percentiles,
     /// Compute time per tick, µs, controlled rows.
     pub compute_us: Percentiles,
+    /// Saturation of the law in controlled ticks; null for a recording without the
+    /// `law_flags` column.
+    #[serde(default)]
+    pub saturation: Option<Saturation>,
     /// Controller's deadline-miss counter at the end.
     pub deadline_misses: u64,
     /// Controller's tick counter at the end.
@@ -272,6 +289,16 @@ pub fn summarize(
     let counter =
         |name: &str| -> Result<u64, ProbeError> { Ok(max_of(rec.column(name)?).unwrap_or(0.0) as u64) };
 
+    let saturation = rec.get("law_flags").map(|flags| {
+        let mut out = Saturation::default();
+        for i in (0..n).filter(|&i| controlled[i] && flags[i].is_finite()) {
+            let f = flags[i] as u32;
+            out.torque_ticks += u64::from(f & LAW_TORQUE_SATURATED != 0);
+            out.cop_ticks += u64::from(f & LAW_COP_SATURATED != 0);
+            out.one_foot_ticks += u64::from(f & (LAW_LOAD_ON_LEFT | LAW_LOAD_ON_RIGHT) != 0);
+        }
+        out
+    });
     let truth_fell = rec.get("gt_fell").is_some_and(|c| c.iter().any(|&v| v >= 1.0));
     let rows_with_ground_truth = rec
         .get("gt")
@@ -287,6 +314,7 @@ pub fn summarize(
         feet,
         latency_us,
         compute_us,
+        saturation,
         deadline_misses: counter("deadline_misses")?,
         ticks: counter("ticks")?,
         rejected_inputs: counter("rejected_inputs")?,
@@ -551,6 +579,13 @@ pub fn table(s: &Summary) -> String {
             p.sensor_to_probe_us.p50,
             p.sensor_to_probe_us.p99,
             p.sensor_to_probe_us.max
+        );
+    }
+    if let Some(sat) = &s.saturation {
+        let _ = writeln!(
+            o,
+            "  {:<26}torque {} ticks, CoP {} ticks, one foot carrying all {} ticks",
+            "law saturated", sat.torque_ticks, sat.cop_ticks, sat.one_foot_ticks
         );
     }
     let _ = writeln!(

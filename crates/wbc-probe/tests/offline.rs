@@ -63,6 +63,7 @@ fn write_csv(path: &Path, s: &Synthetic) {
         "gt_fell",
         "n",
         "state_seq",
+        "law_flags",
     ]
     .into_iter()
     .map(String::from)
@@ -129,6 +130,7 @@ fn write_csv(path: &Path, s: &Synthetic) {
             format!("{fell}"),
             format!("{joints}"),
             format!("{}", i + 1),
+            format!("{}", law_flags(i)),
             format!("{}", 10.0 * (t).sin()),
             format!("{}", -5.0 + t),
             "0".into(),
@@ -138,6 +140,18 @@ fn write_csv(path: &Path, s: &Synthetic) {
         text.push('\n');
     }
     std::fs::write(path, text).unwrap();
+}
+
+/// The synthetic run's `law_flags`: torque saturation before the take-over (must not
+/// count) and in 10 controlled ticks, CoP saturation with the load on the right foot in
+/// 200 more.
+fn law_flags(i: usize) -> u32 {
+    match i {
+        100..150 => 1,
+        5000..5200 => 2 | 8,
+        6000..6010 => 1,
+        _ => 0,
+    }
 }
 
 #[test]
@@ -170,6 +184,18 @@ fn summarize_gives_the_tracking_slip_and_force_figures_of_the_formula() {
     );
     assert!((s.com_tracking.max_m.unwrap() - (ERR_A + ERR_C)).abs() < 1e-12);
     assert!((s.com_tracking.from_s.unwrap() - 3.0).abs() < 1e-12);
+    assert!(
+        (TAKEOVER_S * RATE_HZ) as usize > 150,
+        "the first flags must fall before the take-over"
+    );
+    assert_eq!(
+        s.saturation,
+        Some(summarize::Saturation {
+            torque_ticks: 10,
+            cop_ticks: 200,
+            one_foot_ticks: 200
+        })
+    );
 
     // Left sole drifts 1e-4 m over 10 s (largest at the last sample), the right one jumps
     // once by (2e-4, 1e-4).
