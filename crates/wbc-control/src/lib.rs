@@ -8,18 +8,19 @@
 //!
 //! The hierarchy never inverts or densely factors the mass matrix. With `M = LᵀL`
 //! Featherstone's tree-sparse factor (`wbc_dynamics::cholesky`: no fill-in, a quarter of a
-//! dense factor's work on the iCub), `M⁻¹ = L⁻¹L⁻ᵀ`, and with `A = M_bb` (the base
-//! block), `B = M_bj`, `G = SᵀM⁻¹S` and `G⁻¹ = M_jj − BᵀA⁻¹B` (the Schur complement):
+//! dense factor's work on the iCub), `M⁻¹ = L⁻¹L⁻ᵀ`; with `M_bb`, `M_bj`, `M_jj` the base,
+//! coupling and joint blocks of `M` and `G = SᵀM⁻¹S`, `G⁻¹ = M_jj − M_jb M_bb⁻¹ M_bj` (the
+//! Schur complement of the base block):
 //!
 //! * `Λᵀ = SᵀM⁻¹J_cᵀ = Sᵀ L⁻¹P` with `P = L⁻ᵀJ_cᵀ`: two tree-sparse solves with 12
 //!   right-hand sides; and `J_c M⁻¹ y = Pᵀ L⁻ᵀy` for any `y`;
 //! * force task: `Λ† = Λᵀ(ΛΛᵀ)⁻¹`;
 //! * posture task: `N_Λ B†r` with `B = G N_Λ` is the `τ'` that minimises `‖Gτ' − r‖` over
 //!   the null space `Λτ' = 0` (G is positive definite, so the minimiser is unique). With
-//!   `u = Gτ'` the constraint reads `C u = 0`, `C = ΛG⁻¹`. As `SᵀM⁻¹ = G [−BᵀA⁻¹, I]`,
-//!   `Cᵀ = J_jᵀ − BᵀA⁻¹J_bᵀ`: the contact Jacobian's joint part with the base's reaction
-//!   eliminated, a 6 × 6 solve away. So `u = r − Cᵀ(CCᵀ)⁻¹C r` and `τ' = G⁻¹u =
-//!   M_jj u − BᵀA⁻¹B u`. On the standing iCub cond(C) ≈ 40 (cond(Λ) ≈ 670), so this is as
+//!   `u = Gτ'` the constraint reads `C u = 0`, `C = ΛG⁻¹`. As `SᵀM⁻¹ = G [−M_jb M_bb⁻¹, I]`,
+//!   `Cᵀ = J_jᵀ − M_jb M_bb⁻¹ J_bᵀ`: the contact Jacobian's joint part with the base's
+//!   reaction eliminated, a 6 × 6 solve away. So `u = r − Cᵀ(CCᵀ)⁻¹C r` and
+//!   `τ' = G⁻¹u = M_jj u − M_jb M_bb⁻¹ M_bj u`. On the standing iCub cond(C) ≈ 40 (cond(Λ) ≈ 670), so this is as
 //!   accurate as it is cheap: it needs no null-space basis (a QR of Λᵀ costs more than the
 //!   rest of the hierarchy in faer at this size).
 //!
@@ -671,7 +672,7 @@ fn hierarchy(
         *ri = a - xi[0];
     }
 
-    // Cᵀ = J_jᵀ − BᵀA⁻¹J_bᵀ, through the base block's own 6 × 6 factor.
+    // Cᵀ = J_jᵀ − M_jb M_bb⁻¹ J_bᵀ, through the base block's own 6 × 6 factor.
     let base = m
         .fixed_view::<6, 6>(0, 0)
         .into_owned()
@@ -687,7 +688,7 @@ fn hierarchy(
     }
     let xt = base.solve(&jbt).transpose();
     for (j, row) in ws.ct.iter_mut().enumerate() {
-        // M is symmetric: row 6 + j of Bᵀ is the base part of column 6 + j.
+        // M is symmetric: row j of M_jb is the base part of column 6 + j.
         let b_j: Vector6<f64> = m.fixed_view::<6, 1>(0, 6 + j).into_owned();
         let v = xt * b_j;
         for foot in 0..2 {
@@ -716,7 +717,7 @@ fn hierarchy(
     for (uj, row) in ws.r.iter_mut().zip(&ws.ct) {
         *uj -= dot(row, &ws.vc);
     }
-    // τ' = G⁻¹u = M_jj u − BᵀA⁻¹(B u).
+    // τ' = G⁻¹u = M_jj u − M_jb M_bb⁻¹(M_bj u).
     let u = &ws.r;
     let mut bu = Vector6::zeros();
     for (i, ui) in u.iter().enumerate() {
@@ -729,7 +730,7 @@ fn hierarchy(
     let a_inv_bu = base.solve(&bu);
     for (j, t) in tau.iter_mut().enumerate() {
         let col_j = m.column(6 + j);
-        // M is symmetric: row 6 + j of B ᵀ is column 6 + j's base part.
+        // Row j of M_jb, by symmetry the base part of column 6 + j.
         let mut s = 0.0;
         for b in 0..6 {
             s += col_j[b] * a_inv_bu[b];
