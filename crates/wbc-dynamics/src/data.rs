@@ -48,10 +48,8 @@ pub struct Data {
     pub jcom: DMatrix<f64>,
     /// Output of `forward_dynamics`.
     pub ddq: DVector<f64>,
-    /// Cholesky factor of `M` (lower triangle) left by `forward_dynamics`.
-    pub mass_chol: DMatrix<f64>,
-    /// Tree-sparse factor `L` of `M = LᵀL` from
-    /// [`crate::cholesky::mass_matrix_ltl`].
+    /// Tree-sparse factor `L` of `M = LᵀL` from [`crate::cholesky::mass_matrix_ltl`]
+    /// (also left by `forward_dynamics`).
     pub mass_ltl: crate::cholesky::TreeCholesky,
     pub(crate) of: Vec<Force>,
     pub(crate) oa: Vec<Motion>,
@@ -80,7 +78,6 @@ impl Data {
             vcom: Vec3::zeros(),
             jcom: DMatrix::zeros(3, nv),
             ddq: DVector::zeros(nv),
-            mass_chol: DMatrix::zeros(nv, nv),
             mass_ltl: crate::cholesky::TreeCholesky::new(model),
             of: vec![Force::ZERO; nb],
             oa: vec![Motion::ZERO; nb],
