@@ -4,6 +4,10 @@
 //! every buffer, sized once; each algorithm is a free function over `(&Model, &mut Data,
 //! inputs)` in a file of its own. Nothing allocates after [`Data::new`].
 //!
+//! The mass matrix is factored along the kinematic tree ([`cholesky::mass_matrix_ltl`],
+//! Featherstone's `M = LᵀL`, no fill-in): forward dynamics and the controller's hierarchy
+//! solve with it instead of a dense factor.
+//!
 //! # Conventions
 //!
 //! * **Configuration** `q` (length `7 + n`): base position in world `(x, y, z)`, base
