@@ -146,7 +146,7 @@ impl TreeCholesky {
     }
 }
 
-/// Featherstone's `M = LᵀL` of `data.mass_matrix` (from [`crate::crba`]) into
+/// Featherstone's `M = LᵀL` of `data.mass_matrix` (from [`crate::crba()`]) into
 /// `data.mass_ltl`.
 pub fn mass_matrix_ltl(model: &Model, data: &mut Data) -> Result<(), NotPositiveDefinite> {
     let (m, f) = (&data.mass_matrix, &mut data.mass_ltl);
