@@ -16,7 +16,7 @@ pub fn repo() -> PathBuf {
         .expect("repo root")
 }
 
-/// A binary of the workspace, built next to the running test (target/<profile>/).
+/// A binary of the workspace, built next to the running test (`target/<profile>/`).
 pub fn bin(name: &str) -> PathBuf {
     let exe = std::env::current_exe().expect("test executable");
     let dir = exe.parent().and_then(Path::parent).expect("target/<profile>");
