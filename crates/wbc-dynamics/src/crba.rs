@@ -55,10 +55,5 @@ pub fn crba_from_kinematics(model: &Model, data: &mut Data) {
     }
     // Entries of joints on different branches are never written and stay zero from
     // `Data::new`; mirror the upper triangle.
-    let nv = model.nv();
-    for c in 0..nv {
-        for r in (c + 1)..nv {
-            m[(r, c)] = m[(c, r)];
-        }
-    }
+    m.fill_lower_triangle_with_upper_triangle();
 }

@@ -17,7 +17,9 @@ pub fn frame_jacobian(model: &Model, data: &Data, frame: FrameId, out: &mut DMat
     );
     let f = &model.frames[frame];
     let p = data.omi[f.body].transform_point(&f.placement.translation);
-    out.fill(0.0);
+    // A memset: nalgebra's `fill` walks an element iterator, two thirds of this
+    // function's time on the iCub.
+    out.as_mut_slice().fill(0.0);
     let base = base_motion_columns(&data.omi[0]);
     for (k, c) in base.iter().enumerate() {
         write_column(out, k, &c.at_point(&p));
