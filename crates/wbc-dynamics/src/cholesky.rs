@@ -158,7 +158,19 @@ pub fn mass_matrix_ltl(model: &Model, data: &mut Data) -> Result<(), NotPositive
             f.values[p] = m[(k, f.cols[p])];
         }
     }
+    // Every joint row ends with the six base DOFs (5, 4, …, 0): their Schur updates of the
+    // base block are rank-one 6 × 6 updates, summed here and applied once before the base
+    // rows are factored, instead of as 6 short row updates per joint.
+    let mut base = [[0.0f64; 6]; 6];
     for k in (0..nv).rev() {
+        if k == 5 {
+            for a in 0..6 {
+                f.diag[a] -= base[a][a];
+                for b in 0..a {
+                    f.values[f.start[a] + (a - 1 - b)] -= base[a][b];
+                }
+            }
+        }
         let d = f.diag[k];
         if d.is_nan() || d <= 0.0 {
             return Err(NotPositiveDefinite { pivot: k, value: d });
@@ -174,7 +186,8 @@ pub fn mass_matrix_ltl(model: &Model, data: &mut Data) -> Result<(), NotPositive
         }
         // The Schur complement of k on its ancestors: M[i][j] −= L[k][i] L[k][j]. The
         // ancestors of i = anc_k[m] are anc_k[m + 1..], so row i lines up with that tail.
-        for m in 0..row_k.len() {
+        let joint_ancestors = if k >= 6 { row_k.len() - 6 } else { row_k.len() };
+        for m in 0..joint_ancestors {
             let i = f.cols[s + m];
             let lki = row_k[m];
             f.diag[i] -= lki * lki;
@@ -182,6 +195,15 @@ pub fn mass_matrix_ltl(model: &Model, data: &mut Data) -> Result<(), NotPositive
             let row_i = &mut before[si..si + row_k.len() - m - 1];
             for (t, lkj) in row_i.iter_mut().zip(&row_k[m + 1..]) {
                 *t -= lki * lkj;
+            }
+        }
+        if k >= 6 {
+            // row_k's last six values are L[k][5], …, L[k][0].
+            let b: &[f64; 6] = row_k[joint_ancestors..].try_into().expect("six base DOFs");
+            for x in 0..6 {
+                for y in x..6 {
+                    base[5 - x][5 - y] += b[x] * b[y];
+                }
             }
         }
     }
@@ -195,6 +217,11 @@ pub fn ltl_solve_transposed<const W: usize>(l: &TreeCholesky, x: &mut [[f64; W]]
     for i in (0..l.nv()).rev() {
         let inv = 1.0 / l.diag[i];
         let mut xi = x[i];
+        // A row of zeros changes nothing above it: the contact Jacobians' transposes are
+        // zero on every DOF that no foot depends on (arms, torso), a third of the iCub's.
+        if xi.iter().all(|&v| v == 0.0) {
+            continue;
+        }
         for v in xi.iter_mut() {
             *v *= inv;
         }
