@@ -31,8 +31,8 @@ ROWS = [
      "computeCentroidalMomentumTimeVariation(q, v, 0)"),
     ("com_jacobian", "forward_kinematics + com_jacobian", "jacobianCenterOfMass(q, false)"),
     ("frame_jacobian", "frame_jacobian(l_sole), kinematics given", "getFrameJacobian(l_sole, LWA), kinematics given"),
-    ("aba", "forward_dynamics (CRBA + NLE + dense Cholesky)", "aba(q, v, tau)"),
-    ("fd_cholesky", "forward_dynamics (CRBA + NLE + dense Cholesky)", "crba + nonLinearEffects + tree-sparse Cholesky"),
+    ("aba", "forward_dynamics (one kinematics pass + CRBA + NLE + tree-sparse LᵀL)", "aba(q, v, tau)"),
+    ("fd_cholesky", "forward_dynamics (one kinematics pass + CRBA + NLE + tree-sparse LᵀL)", "crba + nonLinearEffects + tree-sparse Cholesky"),
 ]
 
 

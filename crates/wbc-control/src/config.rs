@@ -76,7 +76,7 @@ pub struct Regularisation {
     /// Damping of `Λ† = Λᵀ(ΛΛᵀ + ε tr(ΛΛᵀ)/c · I)⁻¹`, relative to the mean eigenvalue.
     /// 0 (the default) is the exact pseudoinverse: `Λ` has full row rank whenever both feet
     /// are down and no leg is stretched to a singularity, and the force task must be met
-    /// exactly (on the iCub standing, cond(Λ) ≈ 700, so even 1e-12 shifts `f` by 1e-7).
+    /// exactly (on the iCub standing, cond(Λ) ≈ 670, so even 1e-12 shifts `f` by 1e-7).
     pub force_task: f64,
     /// Rank tolerance of `ΛΛᵀ`: its Cholesky pivots `dᵢ` must satisfy
     /// `min dᵢ ≥ tol · max dᵢ`, otherwise the tick is a fault (a leg is singular).

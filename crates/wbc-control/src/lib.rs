@@ -6,7 +6,8 @@
 //! acts in the null space of the force task. [`Controller::new`] allocates everything;
 //! [`Controller::update`] does one tick and allocates nothing (see `tests/alloc.rs`).
 //!
-//! The hierarchy never inverts or densely factors the mass matrix. With `M = LᵀL`
+//! The hierarchy never inverts the mass matrix, and densely factors only its 6 × 6 base
+//! block. With `M = LᵀL`
 //! Featherstone's tree-sparse factor (`wbc_dynamics::cholesky`: no fill-in, a quarter of a
 //! dense factor's work on the iCub), `M⁻¹ = L⁻¹L⁻ᵀ`; with `M_bb`, `M_bj`, `M_jj` the base,
 //! coupling and joint blocks of `M` and `G = SᵀM⁻¹S`, `G⁻¹ = M_jj − M_jb M_bb⁻¹ M_bj` (the
@@ -20,9 +21,9 @@
 //!   `u = Gτ'` the constraint reads `C u = 0`, `C = ΛG⁻¹`. As `SᵀM⁻¹ = G [−M_jb M_bb⁻¹, I]`,
 //!   `Cᵀ = J_jᵀ − M_jb M_bb⁻¹ J_bᵀ`: the contact Jacobian's joint part with the base's
 //!   reaction eliminated, a 6 × 6 solve away. So `u = r − Cᵀ(CCᵀ)⁻¹C r` and
-//!   `τ' = G⁻¹u = M_jj u − M_jb M_bb⁻¹ M_bj u`. On the standing iCub cond(C) ≈ 40 (cond(Λ) ≈ 670), so this is as
-//!   accurate as it is cheap: it needs no null-space basis (a QR of Λᵀ costs more than the
-//!   rest of the hierarchy in faer at this size).
+//!   `τ' = G⁻¹u = M_jj u − M_jb M_bb⁻¹ M_bj u`. On the standing iCub cond(C) ≈ 40
+//!   (cond(Λ) ≈ 670), so this is as accurate as it is cheap: it needs no null-space basis
+//!   (a QR of Λᵀ costs more than the rest of the hierarchy in faer at this size).
 //!
 //! The 12 × 12 Gram matrices `ΛΛᵀ` and `CCᵀ`, their Cholesky factors and solves are faer's.
 //!

@@ -1293,6 +1293,7 @@ impl Daemon {
         t.ticks = self.ticks;
         t.controller_state = self.phase as u32;
         t.fault = self.safe_reason.map_or(0, |r| r as u32);
+        t.law_flags = 0;
         if let Some(ctrl) = &self.ctrl {
             let o = ctrl.outputs();
             t.blend = o.blend;

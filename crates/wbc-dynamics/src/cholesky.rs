@@ -1,5 +1,6 @@
-//! Cholesky factorisations of the mass matrix, allocation-free: dense (`M = LLᵀ`, for
-//! forward dynamics) and Featherstone's tree-sparse `M = LᵀL` (for the controller).
+//! Cholesky factorisations, allocation-free: Featherstone's tree-sparse `M = LᵀL` of the
+//! mass matrix (forward dynamics, the controller's hierarchy) and a dense `A = LLᵀ` for
+//! symmetric matrices without that structure (the tests' reference, the plant's step).
 //!
 //! The tree-sparse factor ([`mass_matrix_ltl`], RBDA §6.5) runs from the leaves to the
 //! root. With degrees of freedom numbered parents first, `M[i][j]` is zero unless one of
@@ -147,11 +148,12 @@ impl TreeCholesky {
 }
 
 /// Featherstone's `M = LᵀL` of `data.mass_matrix` (from [`crate::crba()`]) into
-/// `data.mass_ltl`.
+/// `data.mass_ltl`. Reads only the lower triangle's entries on the tree's pattern. After an
+/// error `data.mass_ltl` holds a partial factor and must not be used.
 pub fn mass_matrix_ltl(model: &Model, data: &mut Data) -> Result<(), NotPositiveDefinite> {
     let (m, f) = (&data.mass_matrix, &mut data.mass_ltl);
     let nv = f.nv();
-    debug_assert_eq!(nv, model.nv());
+    assert_eq!(nv, model.nv(), "mass_ltl was made for another model");
     for k in 0..nv {
         f.diag[k] = m[(k, k)];
         for p in f.start[k]..f.start[k + 1] {
@@ -213,12 +215,12 @@ pub fn mass_matrix_ltl(model: &Model, data: &mut Data) -> Result<(), NotPositive
 /// Solves `Lᵀ Y = X` in place for the factor of [`mass_matrix_ltl`]; `x[k]` is row `k` of
 /// `X` (`W = 1` for a vector).
 pub fn ltl_solve_transposed<const W: usize>(l: &TreeCholesky, x: &mut [[f64; W]]) {
-    debug_assert_eq!(x.len(), l.nv());
+    assert_eq!(x.len(), l.nv(), "one row of X per DOF");
     for i in (0..l.nv()).rev() {
         let inv = 1.0 / l.diag[i];
         let mut xi = x[i];
-        // A row of zeros changes nothing above it: the contact Jacobians' transposes are
-        // zero on every DOF that no foot depends on (arms, torso), a third of the iCub's.
+        // A row of zeros stays zero and changes nothing above it: a Jacobian's transpose
+        // is zero on every DOF its frame does not depend on (for the soles: arms, torso).
         if xi.iter().all(|&v| v == 0.0) {
             continue;
         }
@@ -237,7 +239,7 @@ pub fn ltl_solve_transposed<const W: usize>(l: &TreeCholesky, x: &mut [[f64; W]]
 
 /// Solves `L Y = X` in place, rows as in [`ltl_solve_transposed`].
 pub fn ltl_solve<const W: usize>(l: &TreeCholesky, x: &mut [[f64; W]]) {
-    debug_assert_eq!(x.len(), l.nv());
+    assert_eq!(x.len(), l.nv(), "one row of X per DOF");
     for i in 0..l.nv() {
         let mut xi = x[i];
         for p in l.start[i]..l.start[i + 1] {

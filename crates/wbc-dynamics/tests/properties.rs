@@ -60,14 +60,16 @@ fn tree_sparse_factor_reproduces_the_mass_matrix_and_solves_with_it() {
             crba(&model, &mut data, &q);
             mass_matrix_ltl(&model, &mut data).expect("positive definite");
             let m = &data.mass_matrix;
-            let l = data.mass_ltl.to_dense();
+            // The factor stores only (DOF, ancestor) entries: that is exact only if M is
+            // zero between DOFs of which neither is an ancestor of the other.
             for i in 0..nv {
-                for j in 0..=i {
-                    if !on_path_to_root(&model, i, j) {
-                        assert_eq!(l[(i, j)], 0.0, "fill-in at ({i}, {j})");
+                for j in 0..nv {
+                    if !on_path_to_root(&model, i, j) && !on_path_to_root(&model, j, i) {
+                        assert_eq!(m[(i, j)], 0.0, "M({i}, {j}) links two branches");
                     }
                 }
             }
+            let l = data.mass_ltl.to_dense();
             let err = (l.transpose() * &l - m).norm() / m.norm();
             assert!(err < 1e-14, "‖LᵀL − M‖/‖M‖ = {err:e}");
 
@@ -108,6 +110,46 @@ fn tree_sparse_factor_reproduces_the_mass_matrix_and_solves_with_it() {
                     assert!(
                         (got - want).abs() < 1e-10 * expected.norm(),
                         "({r}, {c}): {got} vs {want}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// A right-hand side that is zero on whole branches (a sole Jacobian's transpose: zero on
+/// the arms, the torso and the other leg) is solved as the dense factor solves it; the
+/// transposed solve skips such rows.
+#[test]
+fn tree_sparse_solves_of_a_jacobian_transpose_match_the_dense_factor() {
+    for model in models() {
+        let nv = model.nv();
+        let mut data = Data::new(&model);
+        let sole = model.frame_id("l_sole").unwrap();
+        let mut jac = DMatrix::zeros(6, nv);
+        let mut rng = common::rng(5);
+        for _ in 0..5 {
+            let (q, _, _) = common::random_state(&model, &mut rng);
+            crba(&model, &mut data, &q);
+            frame_jacobian(&model, &data, sole, &mut jac);
+            mass_matrix_ltl(&model, &mut data).unwrap();
+            let zero_rows = (0..nv)
+                .filter(|&k| jac.column(k).iter().all(|&v| v == 0.0))
+                .count();
+            assert!(zero_rows >= nv / 3, "only {zero_rows} zero rows in l_sole's Jᵀ");
+            let mut blocks: Vec<[f64; 6]> = (0..nv).map(|k| std::array::from_fn(|r| jac[(r, k)])).collect();
+            ltl_solve_transposed(&data.mass_ltl, &mut blocks);
+            ltl_solve(&data.mass_ltl, &mut blocks);
+            let mut dense = data.mass_matrix.clone();
+            cholesky_in_place(&mut dense).unwrap();
+            for r in 0..6 {
+                let mut col = DVector::from_iterator(nv, jac.row(r).iter().copied());
+                cholesky_solve_in_place(&dense, &mut col);
+                for k in 0..nv {
+                    let (got, want) = (blocks[k][r], col[k]);
+                    assert!(
+                        (got - want).abs() <= 1e-10 * col.norm(),
+                        "({k}, {r}): {got} vs {want}"
                     );
                 }
             }

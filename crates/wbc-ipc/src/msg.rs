@@ -758,7 +758,8 @@ pub struct Telemetry {
 
 /// `Telemetry::law_flags`: a torque was clipped to its limit or rate limit.
 pub const LAW_TORQUE_SATURATED: u32 = 1;
-/// `Telemetry::law_flags`: a centre of pressure of `f*` was saturated onto its sole.
+/// `Telemetry::law_flags`: a centre of pressure of the two-foot `f*` was saturated onto its
+/// sole (a CoP saturated after the load was shifted to one foot shows as `LAW_LOAD_ON_*`).
 pub const LAW_COP_SATURATED: u32 = 2;
 /// `Telemetry::law_flags`: the left foot carries the whole load (the right one was asked
 /// to pull and keeps the minimum normal force).
