@@ -802,10 +802,17 @@ impl Daemon {
     /// Validates the state just read and fetches its F/T samples. `Err(answerable)`: a
     /// rejection; `answerable` tells whether lock-step should still answer it (it is not
     /// an old state).
+    ///
+    /// A state that is incomplete here (joint description or F/T samples not arrived yet)
+    /// is left unanswered while nothing has been answered: a lock-step robot republishes
+    /// its first state until it is answered, so the controller starts from that state, F/T
+    /// included, whatever the order in which its subscribers connected. Answering it
+    /// instead would let the robot step and start the law one tick later in some runs.
     fn accept_state(&mut self) -> Result<(), bool> {
+        let started = self.last_answered_seq.is_some();
         if !self.info_known {
             // Cannot be checked yet; not counted, the robot just came up.
-            return Err(true);
+            return Err(started);
         }
         let n = self.info.len();
         if let Err(r) = self.rejects.check(validate_joint_state(
@@ -820,7 +827,7 @@ impl Daemon {
         for (k, sensor) in [FtSensor::LeftFoot, FtSensor::RightFoot].into_iter().enumerate() {
             let Some(m) = self.ports.ft.get(sensor, seq) else {
                 self.ft_missing += 1;
-                return Err(true);
+                return Err(started);
             };
             if self.rejects.check(validate_ft(m, self.last_ft_seq[k])).is_err() {
                 return Err(true);
