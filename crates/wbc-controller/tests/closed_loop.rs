@@ -256,9 +256,13 @@ fn lockstep_runs_are_bit_for_bit_repeatable() {
             common += 1;
         }
     }
-    // 2 s of robot time at 1 kHz: 0.5 s checking, then 1 s blending and 0.5 s balancing.
+    // 2 s of robot time at 1 kHz: 0.5 s checking, then 1 s blending and 0.5 s balancing,
+    // about 1500 ticks of the law. A CI run's starved test thread lost 104 of one run's
+    // samples (the 256-sample queue overflowed): require two thirds in common, every one
+    // of them equal bit for bit.
+    eprintln!("{common} ticks of the law compared ({} and {} received)", ka.len(), kb.len());
     assert!(
-        common > 1400,
+        common > 1000,
         "only {common} ticks of the law in common ({} and {})",
         ka.len(),
         kb.len()
