@@ -260,7 +260,11 @@ fn lockstep_runs_are_bit_for_bit_repeatable() {
     // about 1500 ticks of the law. A CI run's starved test thread lost 104 of one run's
     // samples (the 256-sample queue overflowed): require two thirds in common, every one
     // of them equal bit for bit.
-    eprintln!("{common} ticks of the law compared ({} and {} received)", ka.len(), kb.len());
+    eprintln!(
+        "{common} ticks of the law compared ({} and {} received)",
+        ka.len(),
+        kb.len()
+    );
     assert!(
         common > 1000,
         "only {common} ticks of the law in common ({} and {})",
