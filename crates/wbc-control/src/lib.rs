@@ -601,7 +601,6 @@ fn hierarchy(
 ) -> Result<(), ControlFault> {
     let nv = model.nv();
     let n = nv - 6;
-    let par = Par::Seq;
     let stack = MemStack::new(&mut ws.mem);
 
     mass_matrix_ltl(model, data).map_err(|_| ControlFault::NotPositiveDefinite("mass matrix"))?;
@@ -616,15 +615,9 @@ fn hierarchy(
     ltl_solve_transposed(l, &mut ws.pq);
     // Force task right-hand side: J_c M⁻¹(h − J_cᵀ f*) − J̇ν = Pᵀw − J̇ν.
     let w = ws.w.as_flattened_mut();
-    contact_generalised_force(w, jac, f_star, -1.0);
-    for (wi, hi) in w.iter_mut().zip(h.iter()) {
-        *wi += hi;
-    }
+    bias_minus_contact_forces(w, h, jac, f_star);
     ltl_solve_transposed(l, &mut ws.w);
-    ws.vc.fill(0.0);
-    for (row, wk) in ws.pq.iter().zip(&ws.w) {
-        axpy(wk[0], row, &mut ws.vc);
-    }
+    combine_rows(&ws.pq, ws.w.iter().map(|wk| wk[0]), &mut ws.vc);
     for foot in 0..2 {
         for r in 0..6 {
             ws.vc[6 * foot + r] -= jdv[foot][r];
@@ -636,10 +629,7 @@ fn hierarchy(
 
     // K = ΛΛᵀ. Its Cholesky pivots are Λ's singular-value spread: a small one means a
     // leg at a singularity.
-    gram_lower(&mut ws.kk, lam, par);
-    damp(&mut ws.kk, reg.force_task);
-    llt::factor::cholesky_in_place(ws.kk.as_mut(), Default::default(), par, stack, Default::default())
-        .map_err(|_| ControlFault::NotPositiveDefinite("force task matrix ΛΛᵀ"))?;
+    factor_gram(&mut ws.kk, lam, reg.force_task, "force task matrix ΛΛᵀ", stack)?;
     let (mut dmin, mut dmax) = (f64::INFINITY, 0.0f64);
     for i in 0..C {
         let d = ws.kk[(i, i)] * ws.kk[(i, i)];
@@ -650,12 +640,7 @@ fn hierarchy(
         return Err(ControlFault::RankDeficient { ratio: dmin / dmax });
     }
     // τ_f = Λᵀ K⁻¹ rhs.
-    llt::solve::solve_in_place(
-        ws.kk.as_ref(),
-        faer::MatMut::from_column_major_slice_mut(&mut ws.vc, C, 1),
-        par,
-        stack,
-    );
+    gram_solve(&ws.kk, &mut ws.vc, stack);
     for (t, row) in tau.iter_mut().zip(&ws.pq[6..]) {
         *t = dot(row, &ws.vc);
     }
@@ -700,21 +685,16 @@ fn hierarchy(
         }
     }
     let cmat = faer::MatRef::from_column_major_slice(ws.ct.as_flattened(), C, n);
-    gram_lower(&mut ws.kc, cmat, par);
-    damp(&mut ws.kc, reg.posture_task);
-    llt::factor::cholesky_in_place(ws.kc.as_mut(), Default::default(), par, stack, Default::default())
-        .map_err(|_| ControlFault::NotPositiveDefinite("posture constraint matrix CCᵀ"))?;
-    // u = r − Cᵀ(CCᵀ)⁻¹C r.
-    ws.vc.fill(0.0);
-    for (row, &rj) in ws.ct.iter().zip(&ws.r) {
-        axpy(rj, row, &mut ws.vc);
-    }
-    llt::solve::solve_in_place(
-        ws.kc.as_ref(),
-        faer::MatMut::from_column_major_slice_mut(&mut ws.vc, C, 1),
-        par,
+    factor_gram(
+        &mut ws.kc,
+        cmat,
+        reg.posture_task,
+        "posture constraint matrix CCᵀ",
         stack,
-    );
+    )?;
+    // u = r − Cᵀ(CCᵀ)⁻¹C r.
+    combine_rows(&ws.ct, ws.r.iter().copied(), &mut ws.vc);
+    gram_solve(&ws.kc, &mut ws.vc, stack);
     for (uj, row) in ws.r.iter_mut().zip(&ws.ct) {
         *uj -= dot(row, &ws.vc);
     }
@@ -741,9 +721,17 @@ fn hierarchy(
     Ok(())
 }
 
-/// The lower triangle of `out = A Aᵀ` (what the Cholesky factorisation reads).
-fn gram_lower(out: &mut Mat<f64>, a: faer::MatRef<'_, f64>, par: Par) {
+/// `out = A Aᵀ (+ δI)` factored in place into its Cholesky factor (lower triangle), `δ`
+/// Tikhonov damping relative to the mean eigenvalue (`eps`, see [`damp`]).
+fn factor_gram(
+    out: &mut Mat<f64>,
+    a: faer::MatRef<'_, f64>,
+    eps: f64,
+    what: &'static str,
+    stack: &mut MemStack,
+) -> Result<(), ControlFault> {
     use BlockStructure::{Rectangular, TriangularLower};
+    // Only the lower triangle: the factorisation reads nothing else.
     triangular::matmul(
         out.as_mut(),
         TriangularLower,
@@ -753,8 +741,36 @@ fn gram_lower(out: &mut Mat<f64>, a: faer::MatRef<'_, f64>, par: Par) {
         a.transpose(),
         Rectangular,
         1.0,
-        par,
+        Par::Seq,
     );
+    damp(out, eps);
+    llt::factor::cholesky_in_place(
+        out.as_mut(),
+        Default::default(),
+        Par::Seq,
+        stack,
+        Default::default(),
+    )
+    .map(|_| ())
+    .map_err(|_| ControlFault::NotPositiveDefinite(what))
+}
+
+/// Solves `L Lᵀ x = b` in place with a factor of [`factor_gram`].
+fn gram_solve(factor: &Mat<f64>, x: &mut [f64], stack: &mut MemStack) {
+    llt::solve::solve_in_place(
+        factor.as_ref(),
+        faer::MatMut::from_column_major_slice_mut(x, C, 1),
+        Par::Seq,
+        stack,
+    );
+}
+
+/// `out = Σ_k c_k row_k`.
+fn combine_rows(rows: &[[f64; C]], coeffs: impl Iterator<Item = f64>, out: &mut [f64]) {
+    out.fill(0.0);
+    for (row, c) in rows.iter().zip(coeffs) {
+        axpy(c, row, out);
+    }
 }
 
 /// `y += α x`.
@@ -771,16 +787,21 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
-/// `out = sign · J_cᵀ f*` (nv).
-fn contact_generalised_force(out: &mut [f64], jac: &[DMatrix<f64>; 2], f: &[Vector6<f64>; 2], sign: f64) {
-    for (c, o) in out.iter_mut().enumerate() {
+/// `out = h − J_cᵀ f*` (nv).
+fn bias_minus_contact_forces(
+    out: &mut [f64],
+    h: &nalgebra::DVector<f64>,
+    jac: &[DMatrix<f64>; 2],
+    f: &[Vector6<f64>; 2],
+) {
+    for (c, (o, hc)) in out.iter_mut().zip(h.iter()).enumerate() {
         let mut s = 0.0;
         for foot in 0..2 {
             for r in 0..6 {
                 s += jac[foot][(r, c)] * f[foot][r];
             }
         }
-        *o = sign * s;
+        *o = hc - s;
     }
 }
 
