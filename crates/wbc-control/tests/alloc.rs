@@ -6,7 +6,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use wbc_control::config::{ComReference, ControlConfig};
-use wbc_control::{Controller, Inputs};
+use wbc_control::Controller;
 
 struct Counting;
 
@@ -43,28 +43,11 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn update_does_not_allocate() {
-    let cfg = ControlConfig {
-        com_reference: ComReference::Sinusoid {
-            amplitude: 0.02,
-            frequency: 0.15,
-            axis: [0.0, 1.0, 0.0],
-            ramp_s: 1.5,
-            start_s: 0.0,
-        },
-        ..ControlConfig::default()
-    };
-    let mut ctrl = Controller::new(common::reduced_icub(), cfg).unwrap();
-    let s = common::standing_posture(ctrl.model());
-    let ds: Vec<f64> = (0..s.len()).map(|i| 0.01 * (i as f64).sin()).collect();
-    let tau = vec![0.5; s.len()];
-    let mk = |time| Inputs {
-        time,
-        joint_positions: &s,
-        joint_velocities: &ds,
-        joint_torques: &tau,
-        ft_left: [0.0, 0.0, 150.0, 0.0, 0.0, 0.0],
-        ft_right: [0.0, 0.0, 150.0, 0.0, 0.0, 0.0],
-    };
+    let mut ctrl = Controller::new(common::reduced_icub(), common::seed_sway()).unwrap();
+    let mut inputs = common::TimedInputs::new(ctrl.model());
+    // Non-zero measured torques, so that the blend-in has something to blend from.
+    inputs.torques.fill(0.5);
+    let mk = |time| inputs.at(time);
     ctrl.start(&mk(0.0)).unwrap();
     ctrl.update(&mk(0.001)).unwrap();
     let before = allocations();

@@ -122,15 +122,8 @@ struct Run {
 fn seed_experiment(seconds: f64, push: Option<(f64, f64, Vector3<f64>)>) -> Run {
     let model = common::reduced_icub();
     let cfg = ControlConfig {
-        com_reference: ComReference::Sinusoid {
-            amplitude: 0.02,
-            frequency: 0.15,
-            axis: [0.0, 1.0, 0.0],
-            ramp_s: 1.5,
-            start_s: 0.0,
-        },
         blend_s: 0.0,
-        ..ControlConfig::default()
+        ..common::seed_sway()
     };
     let mut sim = Sim::standing(model.clone());
     let chest = model.frame_id("chest").unwrap();
