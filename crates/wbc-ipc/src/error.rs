@@ -63,6 +63,17 @@ pub enum IpcError {
         /// iceoryx2's reason.
         source: ServiceNameError,
     },
+    /// A service attribute of `crate::attributes` does not fit iceoryx2's limits (a
+    /// programming error, caught by the crate's tests).
+    #[error("service {service:?}: attribute {key:?} has an invalid {what}")]
+    InvalidAttribute {
+        /// The full service name.
+        service: String,
+        /// The attribute key.
+        key: &'static str,
+        /// What iceoryx2 refused.
+        what: &'static str,
+    },
     /// The service exists with another payload type name, size or alignment: another
     /// build of wbc (or a tool) uses another version of the message.
     #[error(

@@ -67,7 +67,9 @@
 
 #![warn(missing_docs)]
 
+pub mod attributes;
 pub mod error;
+pub mod layout;
 pub mod mode;
 pub mod msg;
 pub mod names;
@@ -99,6 +101,11 @@ pub use iceoryx2;
 /// Capacity of the per-joint arrays. The full iCub has 32 joints; the margin allows
 /// variants with hands or a moving head without a new message version.
 pub const MAX_JOINTS: usize = 40;
+
+/// Version of the channel contract as a whole (names, settings, protocol), published as
+/// the `wbc.contract` attribute of every service and in the layout description. Message
+/// layouts carry their own `.vN`.
+pub const CONTRACT_VERSION: u32 = 1;
 
 /// `CLOCK_MONOTONIC` in nanoseconds, the time base of every `stamp_ns`. A plain system
 /// call through the vDSO: no allocation, no lock. Returns 0 in the (impossible on Linux)

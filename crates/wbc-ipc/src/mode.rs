@@ -13,6 +13,9 @@ use iceoryx2::service::port_factory::client::ClientCreateError;
 use iceoryx2::service::port_factory::request_response;
 use iceoryx2::service::port_factory::server::ServerCreateError;
 
+use iceoryx2::service::builder::request_response::RequestResponseOpenError;
+
+use crate::attributes::{self, Pattern};
 use crate::error::rpc_error;
 use crate::msg::{ControlMode, Header, ModeRequest, ModeResponse};
 use crate::names::{Channel, ChannelNames};
@@ -60,20 +63,28 @@ pub fn control_mode(node: &IpcNode, names: &ChannelNames) -> Result<ModeFactory,
         source,
     })?;
     let s = MODE_RPC_SETTINGS;
-    node.service_builder(&name)
-        .request_response::<ModeRequest, ModeResponse>()
-        .max_servers(s.max_servers)
-        .max_clients(s.max_clients)
-        .max_nodes(s.max_nodes)
-        .max_active_requests_per_client(s.max_active_requests_per_client)
-        .max_response_buffer_size(s.max_response_buffer_size)
-        .max_loaned_requests(2)
-        .max_borrowed_responses_per_pending_response(2)
-        .enable_safe_overflow_for_requests(true)
-        .enable_safe_overflow_for_responses(true)
-        .enable_fire_and_forget_requests(true)
-        .open_or_create()
-        .map_err(|e| rpc_error(&service, MODE_TYPE_NAMES, size_of::<ModeRequest>(), e))
+    let attributes = attributes::specifier(&service, Channel::ControlMode, Pattern::Data)?;
+    let builder = || {
+        node.service_builder(&name)
+            .request_response::<ModeRequest, ModeResponse>()
+            .max_servers(s.max_servers)
+            .max_clients(s.max_clients)
+            .max_nodes(s.max_nodes)
+            .max_active_requests_per_client(s.max_active_requests_per_client)
+            .max_response_buffer_size(s.max_response_buffer_size)
+            .max_loaned_requests(2)
+            .max_borrowed_responses_per_pending_response(2)
+            .enable_safe_overflow_for_requests(true)
+            .enable_safe_overflow_for_responses(true)
+            .enable_fire_and_forget_requests(true)
+    };
+    attributes::open_or_create_described(
+        || builder().open(),
+        |e| matches!(e, RequestResponseOpenError::DoesNotExist),
+        || builder().create_with_attributes(&attributes),
+        || builder().open_or_create(),
+    )
+    .map_err(|e| rpc_error(&service, MODE_TYPE_NAMES, size_of::<ModeRequest>(), e))
 }
 
 /// Requests mode changes and waits for the plant's answer.

@@ -17,6 +17,10 @@ use iceoryx2::port::subscriber::{Subscriber, SubscriberCreateError};
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe};
 
+use iceoryx2::service::builder::event::EventOpenError;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
+
+use crate::attributes::{self, Pattern};
 use crate::error::{event_error, pubsub_error};
 use crate::msg::{
     FtMeasure, GroundTruth, JointInfo, JointState, Message, PushRequest, Telemetry, TorqueCommand,
@@ -302,18 +306,26 @@ fn open_pubsub<T: Message>(
 ) -> Result<Topic<T>, IpcError> {
     let service = names.service_name(channel);
     let s = pubsub_settings(channel);
-    let factory = node
-        .service_builder(&service_name(&service)?)
-        .publish_subscribe::<T>()
-        .max_publishers(s.max_publishers)
-        .max_subscribers(s.max_subscribers)
-        .max_nodes(s.max_nodes)
-        .history_size(s.history_size)
-        .subscriber_max_buffer_size(s.subscriber_buffer)
-        .subscriber_max_borrowed_samples(s.subscriber_max_borrowed)
-        .enable_safe_overflow(s.safe_overflow)
-        .open_or_create()
-        .map_err(|e| pubsub_error(&service, T::TYPE_NAME, size_of::<T>(), e))?;
+    let name = service_name(&service)?;
+    let attributes = attributes::specifier(&service, channel, Pattern::Data)?;
+    let builder = || {
+        node.service_builder(&name)
+            .publish_subscribe::<T>()
+            .max_publishers(s.max_publishers)
+            .max_subscribers(s.max_subscribers)
+            .max_nodes(s.max_nodes)
+            .history_size(s.history_size)
+            .subscriber_max_buffer_size(s.subscriber_buffer)
+            .subscriber_max_borrowed_samples(s.subscriber_max_borrowed)
+            .enable_safe_overflow(s.safe_overflow)
+    };
+    let factory = attributes::open_or_create_described(
+        || builder().open(),
+        |e| matches!(e, PublishSubscribeOpenError::DoesNotExist),
+        || builder().create_with_attributes(&attributes),
+        || builder().open_or_create(),
+    )
+    .map_err(|e| pubsub_error(&service, T::TYPE_NAME, size_of::<T>(), e))?;
     Ok(Topic {
         factory,
         channel,
@@ -501,19 +513,27 @@ pub struct EventTopic {
 fn open_event(node: &IpcNode, names: &ChannelNames, channel: Channel) -> Result<EventTopic, IpcError> {
     let service = names.service_name(channel);
     let s = event_settings(channel);
-    let factory = node
-        .service_builder(&service_name(&service)?)
-        .event()
-        .max_notifiers(s.max_notifiers)
-        .max_listeners(s.max_listeners)
-        .max_nodes(s.max_nodes)
-        .event_id_max_value(s.event_id_max_value)
-        .disable_deadline()
-        .disable_notifier_created_event()
-        .disable_notifier_dropped_event()
-        .disable_notifier_dead_event()
-        .open_or_create()
-        .map_err(|e| event_error(&service, e))?;
+    let name = service_name(&service)?;
+    let attributes = attributes::specifier(&service, channel, Pattern::Event)?;
+    let builder = || {
+        node.service_builder(&name)
+            .event()
+            .max_notifiers(s.max_notifiers)
+            .max_listeners(s.max_listeners)
+            .max_nodes(s.max_nodes)
+            .event_id_max_value(s.event_id_max_value)
+            .disable_deadline()
+            .disable_notifier_created_event()
+            .disable_notifier_dropped_event()
+            .disable_notifier_dead_event()
+    };
+    let factory = attributes::open_or_create_described(
+        || builder().open(),
+        |e| matches!(e, EventOpenError::DoesNotExist),
+        || builder().create_with_attributes(&attributes),
+        || builder().open_or_create(),
+    )
+    .map_err(|e| event_error(&service, e))?;
     Ok(EventTopic {
         factory,
         channel,

@@ -1,0 +1,304 @@
+"""Opening the wbc services with exactly the contract's settings (docs/channels.md,
+"Service settings") through the PyPI ``iceoryx2`` 0.10 bindings.
+
+iceoryx2 lets the first process create a service with *its* settings; a later one opens it
+only if its own requirements do not exceed them. The settings here are those of
+``crates/wbc-ipc/src/service.rs`` and ``mode.rs``, so a Python tool may start before or
+after the wbc processes.
+"""
+
+import ctypes
+import time
+from dataclasses import dataclass
+from typing import Optional
+
+import iceoryx2 as iox2
+
+from .messages import (
+    ControlMode,
+    FtMeasure,
+    GroundTruth,
+    Header,
+    JointInfo,
+    JointState,
+    ModeRequest,
+    ModeResponse,
+    PushRequest,
+    Telemetry,
+    TorqueCommand,
+)
+
+FT_SENSORS = ("l_foot_ft", "r_foot_ft", "l_leg_ft", "r_leg_ft")
+
+
+@dataclass(frozen=True)
+class PubSubSettings:
+    max_publishers: int = 1
+    max_subscribers: int = 8
+    max_nodes: int = 16
+    history_size: int = 0
+    subscriber_buffer: int = 4
+    subscriber_max_borrowed: int = 2
+    safe_overflow: bool = True
+
+
+@dataclass(frozen=True)
+class EventSettings:
+    max_notifiers: int = 1
+    max_listeners: int = 8
+    max_nodes: int = 16
+    event_id_max_value: int = 15
+
+
+@dataclass(frozen=True)
+class RpcSettings:
+    max_servers: int = 1
+    max_clients: int = 8
+    max_nodes: int = 16
+    max_active_requests_per_client: int = 2
+    max_response_buffer_size: int = 2
+    max_loaned_requests: int = 2
+    max_borrowed_responses_per_pending_response: int = 2
+    safe_overflow_for_requests: bool = True
+    safe_overflow_for_responses: bool = True
+    fire_and_forget_requests: bool = True
+
+
+BASE = PubSubSettings()
+#: Per channel (the suffix after the prefix): payload type and settings.
+PUBSUB = {
+    "/joints/state:o": (JointState, BASE),
+    "/joints/info:o": (JointInfo, PubSubSettings(history_size=1, subscriber_buffer=2)),
+    **{f"/{s}/measures:o": (FtMeasure, BASE) for s in FT_SENSORS},
+    "/torques:o": (TorqueCommand, BASE),
+    "/telemetry:o": (Telemetry, PubSubSettings(subscriber_buffer=256)),
+    "/ground_truth:o": (GroundTruth, BASE),
+    "/push:i": (PushRequest, PubSubSettings(max_publishers=4, subscriber_buffer=16)),
+}
+EVENT = EventSettings()
+MODE_RPC = RpcSettings()
+CONTROLLER_CHANNELS = ("/torques:o", "/telemetry:o")
+
+
+@dataclass(frozen=True)
+class ChannelNames:
+    """The two prefixes every service name is built from (defaults ``/icub`` and ``/wbc``)."""
+
+    robot: str = "/icub"
+    controller: str = "/wbc"
+
+    def service(self, suffix: str) -> str:
+        prefix = self.controller if suffix in CONTROLLER_CHANNELS else self.robot
+        return prefix + suffix
+
+
+def create_node(name: str) -> "iox2.Node":
+    """A node with iceoryx2's built-in default configuration, as every wbc process uses
+    (the global one is looked up relative to the current directory)."""
+    return (
+        iox2.NodeBuilder.new()
+        .name(iox2.NodeName.new(name))
+        .signal_handling_mode(iox2.SignalHandlingMode.Disabled)
+        .config(iox2.config.default())
+        .create(iox2.ServiceType.Ipc)
+    )
+
+
+def open_pubsub(node, names: ChannelNames, suffix: str):
+    """Opens (or creates) the publish-subscribe service ``suffix`` with the contract settings."""
+    payload, s = PUBSUB[suffix]
+    return (
+        node.service_builder(iox2.ServiceName.new(names.service(suffix)))
+        .publish_subscribe(payload)
+        .max_publishers(s.max_publishers)
+        .max_subscribers(s.max_subscribers)
+        .max_nodes(s.max_nodes)
+        .history_size(s.history_size)
+        .subscriber_max_buffer_size(s.subscriber_buffer)
+        .subscriber_max_borrowed_samples(s.subscriber_max_borrowed)
+        .enable_safe_overflow(s.safe_overflow)
+        .open_or_create()
+    )
+
+
+def joint_state(node, names=ChannelNames()):
+    return open_pubsub(node, names, "/joints/state:o")
+
+
+def joint_info(node, names=ChannelNames()):
+    return open_pubsub(node, names, "/joints/info:o")
+
+
+def ft_measure(node, sensor: str, names=ChannelNames()):
+    """``sensor``: one of ``FT_SENSORS``."""
+    return open_pubsub(node, names, f"/{sensor}/measures:o")
+
+
+def torque_command(node, names=ChannelNames()):
+    return open_pubsub(node, names, "/torques:o")
+
+
+def telemetry(node, names=ChannelNames()):
+    return open_pubsub(node, names, "/telemetry:o")
+
+
+def ground_truth(node, names=ChannelNames()):
+    return open_pubsub(node, names, "/ground_truth:o")
+
+
+def push_request(node, names=ChannelNames()):
+    return open_pubsub(node, names, "/push:i")
+
+
+def subscriber(factory, suffix: str):
+    """A subscriber with the contract's buffer size and the full history (joint info: 1)."""
+    _, s = PUBSUB[suffix]
+    return factory.subscriber_builder().buffer_size(s.subscriber_buffer).history_request(s.history_size).create()
+
+
+def open_event(node, names: ChannelNames, suffix: str):
+    """The event service of the same name as the state (``/joints/state:o``) or torque
+    (``/torques:o``) channel."""
+    s = EVENT
+    return (
+        node.service_builder(iox2.ServiceName.new(names.service(suffix)))
+        .event()
+        .max_notifiers(s.max_notifiers)
+        .max_listeners(s.max_listeners)
+        .max_nodes(s.max_nodes)
+        .event_id_max_value(s.event_id_max_value)
+        .disable_deadline()
+        .disable_notifier_created_event()
+        .disable_notifier_dropped_event()
+        .disable_notifier_dead_event()
+        .open_or_create()
+    )
+
+
+def state_event(node, names=ChannelNames()):
+    return open_event(node, names, "/joints/state:o")
+
+
+def torque_event(node, names=ChannelNames()):
+    return open_event(node, names, "/torques:o")
+
+
+def control_mode(node, names=ChannelNames()):
+    """The request-response service ``{robot}/joints/control_mode:rpc``."""
+    s = MODE_RPC
+    return (
+        node.service_builder(iox2.ServiceName.new(names.robot + "/joints/control_mode:rpc"))
+        .request_response(ModeRequest, ModeResponse)
+        .max_servers(s.max_servers)
+        .max_clients(s.max_clients)
+        .max_nodes(s.max_nodes)
+        .max_active_requests_per_client(s.max_active_requests_per_client)
+        .max_response_buffer_size(s.max_response_buffer_size)
+        .max_loaned_requests(s.max_loaned_requests)
+        .max_borrowed_responses_per_pending_response(s.max_borrowed_responses_per_pending_response)
+        .enable_safe_overflow_for_requests(s.safe_overflow_for_requests)
+        .enable_safe_overflow_for_responses(s.safe_overflow_for_responses)
+        .enable_fire_and_forget_requests(s.fire_and_forget_requests)
+        .open_or_create()
+    )
+
+
+def _copy_out(sample, cls):
+    out = cls()
+    ctypes.memmove(ctypes.byref(out), sample.payload_ptr, ctypes.sizeof(cls))
+    sample.delete()
+    return out
+
+
+def receive(sub, cls):
+    """The oldest pending sample copied out (the shared memory is released at once), or None."""
+    sample = sub.receive()
+    return None if sample is None else _copy_out(sample, cls)
+
+
+def latest(sub, cls):
+    """Drains the queue and returns a copy of the newest sample, or None when nothing is new."""
+    newest = None
+    while True:
+        sample = sub.receive()
+        if sample is None:
+            return newest
+        newest = _copy_out(sample, cls)
+
+
+def attributes(factory) -> dict:
+    """The service's iceoryx2 attributes as ``{key: value}`` (wbc defines ``wbc.contract``,
+    ``wbc.summary``, ``wbc.sender``, ``wbc.rate``, ``wbc.units``, ``wbc.frames``,
+    ``wbc.doc`` when it creates a service; a service created here has none)."""
+    return {a.key.to_string(): a.value.to_string() for a in factory.attributes.values}
+
+
+def monotonic_ns() -> int:
+    """``CLOCK_MONOTONIC`` in ns, the time base of every ``stamp_ns``."""
+    return time.clock_gettime_ns(time.CLOCK_MONOTONIC)
+
+
+class NoServer(RuntimeError):
+    """No plant serves the mode service of this prefix."""
+
+
+class ModeClient:
+    """Requests control modes from the plant (``ModeClient::request`` of wbc-ipc)."""
+
+    def __init__(self, node, names=ChannelNames()):
+        self._factory = control_mode(node, names)
+        self._client = self._factory.client_builder().create()
+        self._seq = 0
+
+    def request(self, mode: int, timeout: float = 1.0) -> ModeResponse:
+        """Sends the request and waits up to ``timeout`` s for the answer. Raises
+        ``NoServer`` when no plant listens, ``TimeoutError`` when none answers."""
+        self._seq += 1
+        req = ModeRequest(header=Header(seq=self._seq, stamp_ns=monotonic_ns()), mode=int(mode))
+        pending = self._client.send_copy(req)
+        if pending.number_of_server_connections == 0:
+            raise NoServer("no server on the control-mode service (is the plant running on this prefix?)")
+        deadline = time.monotonic() + timeout
+        while True:
+            response = pending.receive()
+            if response is not None:
+                r = _copy_out(response, ModeResponse)
+                if r.header.seq == self._seq:
+                    return r
+            if time.monotonic() >= deadline:
+                raise TimeoutError(f"no answer to the mode request {ControlMode(mode).name} within {timeout} s")
+            time.sleep(0.0002)
+
+
+__all__ = [
+    "BASE",
+    "CONTROLLER_CHANNELS",
+    "EVENT",
+    "FT_SENSORS",
+    "MODE_RPC",
+    "PUBSUB",
+    "ChannelNames",
+    "EventSettings",
+    "ModeClient",
+    "NoServer",
+    "PubSubSettings",
+    "RpcSettings",
+    "attributes",
+    "control_mode",
+    "create_node",
+    "ft_measure",
+    "ground_truth",
+    "joint_info",
+    "joint_state",
+    "latest",
+    "monotonic_ns",
+    "open_event",
+    "open_pubsub",
+    "push_request",
+    "receive",
+    "state_event",
+    "subscriber",
+    "telemetry",
+    "torque_command",
+    "torque_event",
+]
