@@ -209,7 +209,8 @@ fn json_str(out: &mut String, s: &str) {
 }
 
 /// The description as JSON: `{"contract", "max_joints", "messages": [{"name", "type_name",
-/// "size", "align", "fields": [{"name", "offset", "size", "elem", "shape", "type"}]}]}`.
+/// "size", "align", "fields": [{"name", "offset", "size", "elem", "shape", "type"}]}],
+/// "settings": {"pubsub": {suffix: {…}}, "event": {…}, "rpc": {…}}}`.
 pub fn to_json(messages: &[MessageLayout]) -> String {
     let mut o = String::new();
     let _ = write!(
@@ -236,8 +237,63 @@ pub fn to_json(messages: &[MessageLayout]) -> String {
         }
         o.push_str("\n    ]}");
     }
-    o.push_str("\n  ]\n}\n");
+    o.push_str("\n  ],\n");
+    settings_json(&mut o);
+    o.push_str("}\n");
     o
+}
+
+/// `"settings"`: every service's settings as `wbc_ipc` gives them (the Python package's
+/// tests compare its own with these).
+fn settings_json(o: &mut String) {
+    use crate::names::{Channel, FtSensor};
+    let channels = [
+        Channel::JointState,
+        Channel::JointInfo,
+        Channel::Ft(FtSensor::LeftFoot),
+        Channel::Ft(FtSensor::RightFoot),
+        Channel::Ft(FtSensor::LeftLeg),
+        Channel::Ft(FtSensor::RightLeg),
+        Channel::Torques,
+        Channel::Telemetry,
+        Channel::GroundTruth,
+        Channel::Push,
+    ];
+    o.push_str("  \"settings\": {\n    \"pubsub\": {");
+    for (i, c) in channels.iter().enumerate() {
+        let s = crate::pubsub_settings(*c);
+        let _ = write!(
+            o,
+            "{}\n      \"{}\": {{\"max_publishers\": {}, \"max_subscribers\": {}, \"max_nodes\": {}, \
+             \"history_size\": {}, \"subscriber_buffer\": {}, \"subscriber_max_borrowed\": {}, \"safe_overflow\": {}}}",
+            if i == 0 { "" } else { "," },
+            c.suffix(),
+            s.max_publishers,
+            s.max_subscribers,
+            s.max_nodes,
+            s.history_size,
+            s.subscriber_buffer,
+            s.subscriber_max_borrowed,
+            s.safe_overflow
+        );
+    }
+    let e = crate::event_settings(Channel::JointState);
+    let r = crate::MODE_RPC_SETTINGS;
+    let _ = write!(
+        o,
+        "\n    }},\n    \"event\": {{\"max_notifiers\": {}, \"max_listeners\": {}, \"max_nodes\": {}, \
+         \"event_id_max_value\": {}}},\n    \"rpc\": {{\"max_servers\": {}, \"max_clients\": {}, \"max_nodes\": {}, \
+         \"max_active_requests_per_client\": {}, \"max_response_buffer_size\": {}}}\n  }}\n",
+        e.max_notifiers,
+        e.max_listeners,
+        e.max_nodes,
+        e.event_id_max_value,
+        r.max_servers,
+        r.max_clients,
+        r.max_nodes,
+        r.max_active_requests_per_client,
+        r.max_response_buffer_size
+    );
 }
 
 /// The placeholder a new field's last column gets until someone writes its unit and frame.

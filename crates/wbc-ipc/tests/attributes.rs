@@ -16,9 +16,7 @@ impl Drop for Peer {
 }
 
 fn attribute(set: &AttributeSet, key: &str) -> Option<String> {
-    set.iter()
-        .find(|a| a.key() == key)
-        .map(|a| a.value().to_string())
+    set.iter().find(|a| a.key() == key).map(|a| a.value().to_string())
 }
 
 #[test]
