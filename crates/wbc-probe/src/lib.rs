@@ -16,11 +16,13 @@
 //! * [`summarize`]: the demo's `summary.json` from a recording.
 //! * [`ping`]: the raw round trip of the iceoryx2 transport.
 //! * [`push`]: an external push on the emulated robot at a given simulated time.
+//! * [`envelope`]: the table and plot of a grid of pushed runs (`scripts/envelope`).
 //! * [`jitter`]: can this machine hold a periodic loop? Wake-up lateness of absolute-time
 //!   sleeps and a verdict (no channels involved).
 //!
 //! `docs/probe.md` documents the command line, the JSON schemas and every CSV column.
 
+pub mod envelope;
 pub mod error;
 pub mod jitter;
 pub mod latency;

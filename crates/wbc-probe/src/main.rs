@@ -50,6 +50,10 @@ enum Cmd {
     Plot(PlotArgs),
     /// The figures of a run (the demo's summary.json) from a recording.
     Summarize(SummarizeArgs),
+    /// The table and plot of a grid of pushed runs: reads RUNS/*/case.json and
+    /// RUNS/*/summary.json (as `scripts/envelope` leaves them) and writes envelope.json,
+    /// envelope.md and envelope.png into --out.
+    Envelope(EnvelopeArgs),
     /// Raw round trip of the iceoryx2 transport on this machine (busy polling and event
     /// wake-up), to tell transport cost from controller cost.
     Ping(PingArgs),
@@ -153,6 +157,16 @@ struct PlotArgs {
     #[arg(long, value_name = "FILE.csv")]
     input: PathBuf,
     /// Directory for the PNG files (created if needed).
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+struct EnvelopeArgs {
+    /// The folder holding one sub-folder per run.
+    #[arg(long, value_name = "DIR")]
+    runs: PathBuf,
+    /// Where to write envelope.json, envelope.md and envelope.png (created if needed).
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
 }
@@ -398,6 +412,10 @@ fn run(cli: Cli) -> Result<ExitCode, ProbeError> {
             for p in wbc_probe::plot::run(&a.input, &a.out)? {
                 println!("wrote {}", p.display());
             }
+        }
+        Cmd::Envelope(a) => {
+            let env = wbc_probe::envelope::run(&a.runs, &a.out)?;
+            print!("{}", wbc_probe::envelope::markdown(&env));
         }
         Cmd::Summarize(a) => {
             let axis = match a.axis.as_str() {

@@ -24,11 +24,11 @@ use crate::{is_controlling, ProbeError};
 
 /// Figure size in pixels.
 const SIZE: (u32, u32) = (1400, 800);
-const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 
 static FONT_ONCE: Once = Once::new();
 
-fn register_font() {
+pub(crate) fn register_font() {
     FONT_ONCE.call_once(|| {
         // DejaVu Sans is a valid TrueType font; should registration ever fail, plotters
         // reports the missing font when drawing the first text, with the figure's name.

@@ -81,6 +81,10 @@ impl SummarizeOptions {
 /// CoM tracking error.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ComTracking {
+    /// Whose CoM: `ground_truth` (the simulator's, the reference carried into its world,
+    /// see [`summarize`]) or `estimate` (the controller's own, from its base estimate).
+    #[serde(default = "estimate_source")]
+    pub source: String,
     /// `x`, `y` or `z`.
     pub axis: String,
     /// RMS of `com − com_ref`, m (null without samples).
@@ -162,8 +166,16 @@ pub struct Summary {
     pub jitter: Option<JitterReport>,
     /// True when the robot fell (ground truth, plant summary, or probe).
     pub fell: bool,
-    /// CoM tracking after the first `skip` seconds of control.
+    /// CoM tracking after the first `skip` seconds of control, from the simulator's
+    /// ground truth when the recording has it (`source` says which).
     pub com_tracking: ComTracking,
+    /// The same from the controller's own CoM estimate (telemetry `com`), to set beside
+    /// the truth: the estimate can hide an error the truth shows.
+    #[serde(default)]
+    pub com_tracking_estimate: Option<ComTracking>,
+    /// Each push the ground truth saw, in time order, with the robot's answer.
+    #[serde(default)]
+    pub pushes: Vec<PushResponse>,
     /// Slip and normal forces.
     pub feet: Feet,
     /// Sensor → torque published, µs, controlled rows.
@@ -196,6 +208,29 @@ pub struct Summary {
     /// From `latency --json`, when given.
     pub probe: Option<ProbeFigures>,
 }
+
+fn estimate_source() -> String {
+    "estimate".into()
+}
+
+/// How the robot answered one push (rows where the ground truth's external wrench is
+/// not zero), from the CoM error of `com_tracking`'s source on the horizontal plane.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PushResponse {
+    /// First and last recorded time the push was applied, s (recording time).
+    pub start_s: f64,
+    pub end_s: f64,
+    /// Largest force applied, N (norm).
+    pub force_n: f64,
+    /// Largest horizontal CoM error from the push's start to the next push or the end, m.
+    pub peak_error_m: Option<f64>,
+    /// Seconds after the push's end until the horizontal CoM error stays below
+    /// [`RECOVERED_BELOW_M`] for the rest of that interval; null when it never does.
+    pub recovered_after_s: Option<f64>,
+}
+
+/// The error a push must be back under to count as recovered, m.
+pub const RECOVERED_BELOW_M: f64 = 2.0e-3;
 
 fn finite(v: f64) -> Option<f64> {
     v.is_finite().then_some(v)
@@ -273,7 +308,16 @@ pub fn summarize(
         }
     }
 
-    let com_tracking = com_tracking(rec, t, &controlled, axis, skip_s)?;
+    let estimate = com_tracking(rec, t, &controlled, axis, skip_s, None)?;
+    let truth = match truth_offset(rec, &controlled)? {
+        Some(offset) => Some(com_tracking(rec, t, &controlled, axis, skip_s, Some(offset))?),
+        None => None,
+    };
+    let pushes = push_responses(rec, t, &controlled, truth_offset(rec, &controlled)?)?;
+    let (com_tracking, com_tracking_estimate) = match truth {
+        Some(truth) => (truth, Some(estimate)),
+        None => (estimate, None),
+    };
     let mut feet = feet(rec, &controlled)?;
     if let Some(slip) = plant.max_foot_slip_m.filter(|v| v.is_finite()) {
         feet.max_slip_m = Some(slip);
@@ -311,6 +355,8 @@ pub fn summarize(
         jitter: None,
         fell: truth_fell || plant.fell || latency.is_some_and(|l| l.fell),
         com_tracking,
+        com_tracking_estimate,
+        pushes,
         feet,
         latency_us,
         compute_us,
@@ -353,12 +399,50 @@ pub fn moving_axis(rec: &Recording, rows: &[usize]) -> Result<usize, ProbeError>
     Ok(best.0)
 }
 
+/// The controller's world in the simulator's: the controller puts its world at the
+/// support sole at take-over (z up, axes those of the sole, which the plant starts flat and
+/// facing +x), so its frame and the simulator's differ by a translation, fixed from then
+/// on. It is taken at the first controlled row with ground truth as `gt_com − com`, where
+/// the controller's estimate is exact up to its model (a few µm on a robot standing
+/// still). `None` without ground-truth CoM columns.
+pub fn truth_offset(rec: &Recording, controlled: &[bool]) -> Result<Option<[f64; 3]>, ProbeError> {
+    let (Some(gt), Some(_)) = (rec.get("gt"), rec.get("gt_com_x")) else {
+        return Ok(None);
+    };
+    let Some(i) = (0..rec.len()).find(|&i| controlled[i] && gt[i] >= 1.0) else {
+        return Ok(None);
+    };
+    let mut offset = [0.0; 3];
+    for (k, a) in AXIS_NAMES.iter().enumerate() {
+        offset[k] = rec.column(&format!("gt_com_{a}"))?[i] - rec.column(&format!("com_{a}"))?[i];
+    }
+    Ok(offset.iter().all(|v| v.is_finite()).then_some(offset))
+}
+
+/// The CoM of row `i` on axis `k`: the controller's estimate (`offset` None) or the
+/// ground truth carried into the controller's world (NaN on rows without ground truth).
+fn com_at(rec: &Recording, offset: Option<[f64; 3]>, k: usize) -> Result<Vec<f64>, ProbeError> {
+    let a = AXIS_NAMES[k];
+    Ok(match offset {
+        None => rec.column(&format!("com_{a}"))?.to_vec(),
+        Some(o) => {
+            let gt = rec.column("gt")?;
+            rec.column(&format!("gt_com_{a}"))?
+                .iter()
+                .zip(gt)
+                .map(|(&c, &g)| if g >= 1.0 { c - o[k] } else { f64::NAN })
+                .collect()
+        }
+    })
+}
+
 fn com_tracking(
     rec: &Recording,
     t: &[f64],
     controlled: &[bool],
     axis: AxisChoice,
     skip_s: f64,
+    truth_offset: Option<[f64; 3]>,
 ) -> Result<ComTracking, ProbeError> {
     let first = (0..t.len())
         .find(|&i| controlled[i] && t[i].is_finite())
@@ -373,7 +457,7 @@ fn com_tracking(
         AxisChoice::Auto => moving_axis(rec, &rows)?,
     };
     let a = AXIS_NAMES[axis];
-    let com = rec.column(&format!("com_{a}"))?;
+    let com = com_at(rec, truth_offset, axis)?;
     let com_ref = rec.column(&format!("com_ref_{a}"))?;
     let errors: Vec<f64> = rows
         .iter()
@@ -387,12 +471,76 @@ fn com_tracking(
         (Some(ms.sqrt()), errors.iter().map(|e| e.abs()).reduce(f64::max))
     };
     Ok(ComTracking {
+        source: if truth_offset.is_some() {
+            "ground_truth"
+        } else {
+            "estimate"
+        }
+        .into(),
         axis: a.to_string(),
         rms_m: rms,
         max_m: max,
         samples: errors.len() as u64,
         from_s: from,
     })
+}
+
+/// The pushes of the ground truth's `gt_ext_*` columns and the CoM error around each,
+/// horizontal (x, y) norm of `com − com_ref`, from the truth when `truth_offset` is given.
+fn push_responses(
+    rec: &Recording,
+    t: &[f64],
+    controlled: &[bool],
+    truth_offset: Option<[f64; 3]>,
+) -> Result<Vec<PushResponse>, ProbeError> {
+    let (Some(fx), Some(fy), Some(fz)) = (rec.get("gt_ext_fx"), rec.get("gt_ext_fy"), rec.get("gt_ext_fz"))
+    else {
+        return Ok(Vec::new());
+    };
+    let force: Vec<f64> = (0..rec.len())
+        .map(|i| (fx[i] * fx[i] + fy[i] * fy[i] + fz[i] * fz[i]).sqrt())
+        .collect();
+    // Windows of rows with a force on the robot, consecutive among the rows with ground
+    // truth: a recorder that lost a few rows to a busy machine does not split a push.
+    let mut windows: Vec<(usize, usize)> = Vec::new();
+    let mut pushing = false;
+    for i in (0..rec.len()).filter(|&i| force[i].is_finite()) {
+        if force[i] > 0.0 {
+            match windows.last_mut() {
+                Some((_, end)) if pushing => *end = i,
+                _ => windows.push((i, i)),
+            }
+        }
+        pushing = force[i] > 0.0;
+    }
+    let ex = com_at(rec, truth_offset, 0)?;
+    let ey = com_at(rec, truth_offset, 1)?;
+    let (rx, ry) = (rec.column("com_ref_x")?, rec.column("com_ref_y")?);
+    let error: Vec<f64> = (0..rec.len())
+        .map(|i| (ex[i] - rx[i]).hypot(ey[i] - ry[i]))
+        .collect();
+    let mut out = Vec::new();
+    for (w, &(start, end)) in windows.iter().enumerate() {
+        let until = windows.get(w + 1).map_or(rec.len(), |next| next.0);
+        let rows: Vec<usize> = (start..until)
+            .filter(|&i| controlled[i] && error[i].is_finite())
+            .collect();
+        let peak = max_of(&rows.iter().map(|&i| error[i]).collect::<Vec<_>>());
+        // The last row at or above the bound; recovered just after it.
+        let recovered = match rows.iter().rev().find(|&&i| error[i] >= RECOVERED_BELOW_M) {
+            None => Some(0.0),
+            Some(&i) if rows.last() != Some(&i) => Some((t[i] - t[end]).max(0.0)),
+            Some(_) => None,
+        };
+        out.push(PushResponse {
+            start_s: t[start],
+            end_s: t[end],
+            force_n: force[start..=end].iter().copied().fold(0.0, f64::max),
+            peak_error_m: peak,
+            recovered_after_s: recovered,
+        });
+    }
+    Ok(out)
 }
 
 fn feet(rec: &Recording, controlled: &[bool]) -> Result<Feet, ProbeError> {
@@ -537,17 +685,36 @@ pub fn table(s: &Summary) -> String {
         );
     }
     let _ = writeln!(o, "  {:<26}{}", "robot fell", if s.fell { "YES" } else { "no" });
-    let _ = writeln!(
-        o,
-        "  {:<26}rms {}   max {}   ({} samples from t = {})",
-        format!("CoM tracking ({})", s.com_tracking.axis),
-        mm(s.com_tracking.rms_m),
-        mm(s.com_tracking.max_m),
-        s.com_tracking.samples,
-        s.com_tracking
-            .from_s
-            .map_or("n/a".into(), |t| format!("{t:.2} s"))
-    );
+    for c in std::iter::once(&s.com_tracking).chain(&s.com_tracking_estimate) {
+        let who = if c.source == "ground_truth" {
+            "true"
+        } else {
+            "estimated"
+        };
+        let _ = writeln!(
+            o,
+            "  {:<26}rms {}   max {}   ({} samples from t = {})",
+            format!("CoM tracking ({}, {who})", c.axis),
+            mm(c.rms_m),
+            mm(c.max_m),
+            c.samples,
+            c.from_s.map_or("n/a".into(), |t| format!("{t:.2} s"))
+        );
+    }
+    for p in &s.pushes {
+        let _ = writeln!(
+            o,
+            "  {:<26}{:.0} N at {:.2}–{:.2} s: peak CoM error {}, back under {:.0} mm {}",
+            "push",
+            p.force_n,
+            p.start_s,
+            p.end_s,
+            mm(p.peak_error_m),
+            RECOVERED_BELOW_M * 1e3,
+            p.recovered_after_s
+                .map_or("never".to_string(), |r| format!("{r:.2} s after it"))
+        );
+    }
     let _ = writeln!(
         o,
         "  {:<26}max slip {}   min normal force {} ({})",

@@ -30,6 +30,35 @@ struct Synthetic {
     slip_spike_at: usize,
     /// Rows appended after the last state: the controller gone safe on stale inputs.
     trailing_stale: usize,
+    /// Adds the true CoM (`gt_com_*`, in a world shifted by [`TRUTH_OFFSET`]) and a
+    /// push (`gt_ext_*`): see [`truth_error`].
+    truth: bool,
+}
+
+/// The simulator's world origin in the controller's: any constant will do.
+const TRUTH_OFFSET: [f64; 3] = [0.31, -0.12, 0.02];
+/// A 60 N lateral push from row 5000 to row 5099 (t = 5.0–5.099 s).
+const PUSH_ROWS: std::ops::Range<usize> = 5000..5100;
+/// Rows whose ground truth the recorder lost (inside the push and after it).
+const LOST_TRUTH_ROWS: std::ops::Range<usize> = 5040..5300;
+
+/// The true CoM error at row `i` (along y, the reference's axis; `estimate` the
+/// controller's error there): the estimate's in the take-over's first second (so the
+/// frames' offset is found at the first controlled row), then half the estimate's plus
+/// a bump the push causes, 10 mm at its start decaying linearly to 0 over 1 s — an error
+/// the estimate does not see.
+fn truth_error(i: usize, estimate: f64) -> f64 {
+    let t = i as f64 / RATE_HZ;
+    if t < TAKEOVER_S + 1.0 {
+        return estimate;
+    }
+    let t0 = PUSH_ROWS.start as f64 / RATE_HZ;
+    let bump = if t >= t0 {
+        0.01 * (1.0 - (t - t0)).max(0.0)
+    } else {
+        0.0
+    };
+    0.5 * estimate + bump
 }
 
 /// Row i is at t = i / RATE_HZ. Columns: the ones `summarize` and `plot` read, named as in
@@ -71,6 +100,18 @@ fn write_csv(path: &Path, s: &Synthetic) {
     for j in 0..4 {
         header.push(format!("tau_{j}"));
     }
+    if s.truth {
+        for c in [
+            "gt_com_x",
+            "gt_com_y",
+            "gt_com_z",
+            "gt_ext_fx",
+            "gt_ext_fy",
+            "gt_ext_fz",
+        ] {
+            header.push(c.into());
+        }
+    }
     let mut text = header.join(",") + "\n";
     let rows = (DURATION_S * RATE_HZ) as usize;
     for r in 0..rows + s.trailing_stale {
@@ -99,7 +140,7 @@ fn write_csv(path: &Path, s: &Synthetic) {
             (0.0, 0.0)
         };
         let fell = u8::from(s.fell_at.is_some_and(|k| i >= k));
-        let cells: Vec<String> = vec![
+        let mut cells: Vec<String> = vec![
             format!("{t}"),
             format!("{state}"),
             "0.01".into(),
@@ -136,6 +177,21 @@ fn write_csv(path: &Path, s: &Synthetic) {
             "0".into(),
             String::new(),
         ];
+        if s.truth && LOST_TRUTH_ROWS.contains(&i) {
+            // A recorder that lost the ground truth of these rows, in the middle of the push.
+            cells[16] = "0".into();
+            cells.extend(std::iter::repeat_n(String::new(), 6));
+        } else if s.truth {
+            let push = if PUSH_ROWS.contains(&i) { 60.0 } else { 0.0 };
+            cells.extend([
+                format!("{}", 0.01 + TRUTH_OFFSET[0]),
+                format!("{}", reference + truth_error(i, error) + TRUTH_OFFSET[1]),
+                format!("{}", 0.5 + TRUTH_OFFSET[2]),
+                "0".into(),
+                format!("{push}"),
+                "0".into(),
+            ]);
+        }
         text += &cells.join(",");
         text.push('\n');
     }
@@ -164,6 +220,7 @@ fn summarize_gives_the_tracking_slip_and_force_figures_of_the_formula() {
             fell_at: None,
             slip_spike_at: 4321,
             trailing_stale: 25,
+            truth: false,
         },
     );
     let mut opts = SummarizeOptions::new(csv.clone());
@@ -271,6 +328,7 @@ fn summarize_reports_a_fall_and_honours_a_fixed_axis() {
             fell_at: Some(9000),
             slip_spike_at: 10,
             trailing_stale: 0,
+            truth: false,
         },
     );
     let rec = Recording::load(&csv).unwrap();
@@ -310,6 +368,7 @@ fn summarize_records_the_requested_mode_why_and_the_machine_check() {
             fell_at: None,
             slip_spike_at: 10,
             trailing_stale: 0,
+            truth: false,
         },
     );
     // Without the new options: requested = what ran, no reason, no check.
@@ -421,6 +480,7 @@ fn plot_writes_the_four_figures() {
             fell_at: None,
             slip_spike_at: 10,
             trailing_stale: 0,
+            truth: false,
         },
     );
     let out = dir.join("plots");
@@ -449,4 +509,86 @@ fn docs_list_every_recording_column() {
         wbc_probe::record::columns_markdown(),
         "docs/probe.md's column table is stale: replace it with `wbc-probe record --columns`"
     );
+}
+
+#[test]
+fn summarize_tracks_the_true_com_and_the_push_the_estimate_does_not_see() {
+    let dir = temp_dir("truth");
+    let csv = dir.join("rec.csv");
+    write_csv(
+        &csv,
+        &Synthetic {
+            fell_at: None,
+            slip_spike_at: 10,
+            trailing_stale: 0,
+            truth: true,
+        },
+    );
+    let rec = Recording::load(&csv).unwrap();
+    let s = summarize::summarize(
+        &rec,
+        AxisChoice::Auto,
+        1.0,
+        "lockstep",
+        None,
+        &PlantFacts::default(),
+    )
+    .unwrap();
+
+    // The generating formulas evaluated directly, row by row, over the tracking rows
+    // (t ≥ 3 s) and from the push's start.
+    let estimate_error = |i: usize| {
+        let t = i as f64 / RATE_HZ;
+        ERR_A * (2.0 * PI * ERR_F * t).sin() + ERR_C
+    };
+    let rows = 3000..10_000;
+    let kept = |i: &usize| !LOST_TRUTH_ROWS.contains(i);
+    let rms = |f: &dyn Fn(usize) -> f64, all: bool| {
+        let v: Vec<f64> = rows.clone().filter(|i| all || kept(i)).map(f).collect();
+        (v.iter().map(|e| e * e).sum::<f64>() / v.len() as f64).sqrt()
+    };
+    let truth = |i: usize| truth_error(i, estimate_error(i));
+    assert_eq!(s.com_tracking.source, "ground_truth");
+    assert_eq!(s.com_tracking.samples, 7000 - LOST_TRUTH_ROWS.len() as u64);
+    let (rt, rtrue) = (s.com_tracking.rms_m.unwrap(), rms(&truth, false));
+    assert!((rt - rtrue).abs() < 1e-9, "true rms {rt} vs {rtrue}");
+    let est = s
+        .com_tracking_estimate
+        .as_ref()
+        .expect("the estimate beside the truth");
+    assert_eq!(est.source, "estimate");
+    let (re, rest) = (est.rms_m.unwrap(), rms(&estimate_error, true));
+    assert!((re - rest).abs() < 1e-9, "estimated rms {re} vs {rest}");
+
+    assert_eq!(s.pushes.len(), 1);
+    let p = &s.pushes[0];
+    // The last row the recorder saw the push in: the rest of it was lost.
+    let seen_end = (LOST_TRUTH_ROWS.start - 1) as f64 / RATE_HZ;
+    assert!(
+        (p.start_s - 5.0).abs() < 1e-12 && (p.end_s - seen_end).abs() < 1e-12,
+        "{p:?}"
+    );
+    assert_eq!(p.force_n, 60.0);
+    let after = PUSH_ROWS.start..10_000;
+    let peak = after
+        .clone()
+        .filter(kept)
+        .map(|i| truth(i).abs())
+        .fold(0.0, f64::max);
+    assert!((p.peak_error_m.unwrap() - peak).abs() < 1e-9, "{p:?} vs {peak}");
+    // Back under 2 mm for good after the last row at or above it.
+    let last = after
+        .clone()
+        .filter(kept)
+        .filter(|&i| truth(i).abs() >= 2e-3)
+        .max()
+        .unwrap();
+    let recovered = last as f64 / RATE_HZ - seen_end;
+    assert!(
+        (p.recovered_after_s.unwrap() - recovered).abs() < 1e-9,
+        "{p:?} vs {recovered}"
+    );
+    // The bump is 10 mm at the push: the estimate, blind to it, stays under 1.5 mm.
+    assert!(p.peak_error_m.unwrap() > 9e-3 && est.max_m.unwrap() < 1.6e-3);
+    let _ = std::fs::remove_dir_all(&dir);
 }
