@@ -173,6 +173,11 @@ pub struct Summary {
     /// the truth: the estimate can hide an error the truth shows.
     #[serde(default)]
     pub com_tracking_estimate: Option<ComTracking>,
+    /// How far the controller's CoM estimate is from the true CoM (3-D distance, the
+    /// truth carried into the controller's world), over the controlled rows; null
+    /// without ground truth.
+    #[serde(default)]
+    pub com_estimate_error: Option<EstimateError>,
     /// Each push the ground truth saw, in time order, with the robot's answer.
     #[serde(default)]
     pub pushes: Vec<PushResponse>,
@@ -227,6 +232,16 @@ pub struct PushResponse {
     /// Seconds after the push's end until the horizontal CoM error stays below
     /// [`RECOVERED_BELOW_M`] for the rest of that interval; null when it never does.
     pub recovered_after_s: Option<f64>,
+}
+
+/// Distance between the controller's CoM estimate and the true CoM.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EstimateError {
+    pub rms_m: Option<f64>,
+    pub max_m: Option<f64>,
+    /// Time of the largest distance, s (recording time).
+    pub max_at_s: Option<f64>,
+    pub samples: u64,
 }
 
 /// The error a push must be back under to count as recovered, m.
@@ -313,7 +328,12 @@ pub fn summarize(
         Some(offset) => Some(com_tracking(rec, t, &controlled, axis, skip_s, Some(offset))?),
         None => None,
     };
-    let pushes = push_responses(rec, t, &controlled, truth_offset(rec, &controlled)?)?;
+    let offset = truth_offset(rec, &controlled)?;
+    let pushes = push_responses(rec, t, &controlled, offset)?;
+    let com_estimate_error = match offset {
+        Some(o) => Some(estimate_error(rec, t, &controlled, o)?),
+        None => None,
+    };
     let (com_tracking, com_tracking_estimate) = match truth {
         Some(truth) => (truth, Some(estimate)),
         None => (estimate, None),
@@ -356,6 +376,7 @@ pub fn summarize(
         fell: truth_fell || plant.fell || latency.is_some_and(|l| l.fell),
         com_tracking,
         com_tracking_estimate,
+        com_estimate_error,
         pushes,
         feet,
         latency_us,
@@ -482,6 +503,37 @@ fn com_tracking(
         max_m: max,
         samples: errors.len() as u64,
         from_s: from,
+    })
+}
+
+fn estimate_error(
+    rec: &Recording,
+    t: &[f64],
+    controlled: &[bool],
+    offset: [f64; 3],
+) -> Result<EstimateError, ProbeError> {
+    let mut truth = Vec::with_capacity(3);
+    let mut estimate = Vec::with_capacity(3);
+    for k in 0..3 {
+        truth.push(com_at(rec, Some(offset), k)?);
+        estimate.push(com_at(rec, None, k)?);
+    }
+    let d: Vec<(f64, f64)> = (0..rec.len())
+        .filter(|&i| controlled[i])
+        .map(|i| {
+            let e = (0..3)
+                .map(|k| (estimate[k][i] - truth[k][i]).powi(2))
+                .sum::<f64>();
+            (t[i], e.sqrt())
+        })
+        .filter(|(_, e)| e.is_finite())
+        .collect();
+    let worst = d.iter().copied().reduce(|a, b| if b.1 > a.1 { b } else { a });
+    Ok(EstimateError {
+        rms_m: (!d.is_empty()).then(|| (d.iter().map(|(_, e)| e * e).sum::<f64>() / d.len() as f64).sqrt()),
+        max_m: worst.map(|w| w.1),
+        max_at_s: worst.map(|w| w.0),
+        samples: d.len() as u64,
     })
 }
 
@@ -699,6 +751,16 @@ pub fn table(s: &Summary) -> String {
             mm(c.max_m),
             c.samples,
             c.from_s.map_or("n/a".into(), |t| format!("{t:.2} s"))
+        );
+    }
+    if let Some(e) = &s.com_estimate_error {
+        let _ = writeln!(
+            o,
+            "  {:<26}rms {}   max {}{}",
+            "CoM estimate vs truth",
+            mm(e.rms_m),
+            mm(e.max_m),
+            e.max_at_s.map_or(String::new(), |t| format!(" at {t:.2} s"))
         );
     }
     for p in &s.pushes {

@@ -560,6 +560,23 @@ fn summarize_tracks_the_true_com_and_the_push_the_estimate_does_not_see() {
     let (re, rest) = (est.rms_m.unwrap(), rms(&estimate_error, true));
     assert!((re - rest).abs() < 1e-9, "estimated rms {re} vs {rest}");
 
+    // The estimate is off by the difference of the two errors, on y only.
+    let e = s.com_estimate_error.as_ref().expect("estimate vs truth");
+    let worst = (2000..10_000)
+        .filter(kept)
+        .map(|i| {
+            let t = i as f64 / RATE_HZ;
+            let est = if t < TAKEOVER_S + 1.0 {
+                0.01
+            } else {
+                estimate_error(i)
+            };
+            (truth_error(i, est) - est).abs()
+        })
+        .fold(0.0, f64::max);
+    assert!((e.max_m.unwrap() - worst).abs() < 1e-9, "{e:?} vs {worst}");
+    assert_eq!(e.samples, 8000 - LOST_TRUTH_ROWS.len() as u64);
+
     assert_eq!(s.pushes.len(), 1);
     let p = &s.pushes[0];
     // The last row the recorder saw the push in: the rest of it was lost.
