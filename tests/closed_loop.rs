@@ -4,186 +4,10 @@
 //!
 //! Run with the workspace (`scripts/test`), which builds both binaries first.
 
-use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use wbc_e2e::*;
-use wbc_ipc::{
-    ChannelNames, ControllerState, FAULT_WATCHDOG, LAW_COP_SATURATED, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT,
-};
-
-struct Run {
-    names: ChannelNames,
-    dir: PathBuf,
-}
-
-impl Run {
-    fn new(tag: &str) -> Run {
-        let names = ChannelNames::unique_for_test(tag);
-        let dir = repo().join("target/e2e").join(tag);
-        std::fs::create_dir_all(&dir).unwrap();
-        Run { names, dir }
-    }
-
-    /// The shipped plant configuration with an absolute model path and `extra` appended.
-    fn plant_config(&self, extra: &str) -> PathBuf {
-        let text = std::fs::read_to_string(repo().join("config/plant.toml")).unwrap();
-        let model = repo().join("models/iCubGenova04/model.urdf");
-        let text: String = text
-            .lines()
-            .map(|l| {
-                if l.trim_start().starts_with("model =") {
-                    format!("model = {:?}", model.display().to_string())
-                } else {
-                    l.to_string()
-                }
-            })
-            .collect::<Vec<_>>()
-            .join("\n");
-        let path = self.dir.join("plant.toml");
-        std::fs::write(&path, format!("{text}\n{extra}\n")).unwrap();
-        path
-    }
-
-    fn plant(&self, config: &Path, duration: f64) -> Proc {
-        let d = duration.to_string();
-        let summary = self.dir.join("plant-summary.json");
-        Proc::spawn(
-            "wbc-plant",
-            &[
-                "--config",
-                config.to_str().unwrap(),
-                "--mode",
-                "lockstep",
-                "--duration",
-                &d,
-                "--summary",
-                summary.to_str().unwrap(),
-                "--prefix",
-                self.names.robot(),
-                "--controller-prefix",
-                self.names.controller(),
-            ],
-            &self.dir.join("plant.log"),
-        )
-    }
-
-    /// Plant and controller in lockstep for `duration` s of robot time, watched to the
-    /// plant's end, then the controller stopped with SIGTERM. Asserts that the plant ran
-    /// to its end; returns what was seen and how the controller exited.
-    fn to_the_end(&self, config: &Path, duration: f64) -> (Watcher, Option<std::process::ExitStatus>) {
-        let mut w = Watcher::new(&self.names);
-        let mut plant = self.plant(config, duration);
-        let mut ctrl = self.controller("controller.log");
-        // A controller that dies (a stale binary with other message versions, say) must
-        // fail the test at once: the lock-step plant would wait for it forever.
-        watch(&mut w, &mut plant, Duration::from_secs(600), |_| !ctrl.running());
-        assert!(
-            !plant.running() || ctrl.running(),
-            "the controller exited before the run's end:\n{}",
-            self.log("controller.log")
-        );
-        let status = plant.wait(Duration::from_secs(30));
-        ctrl.signal(SIGTERM);
-        let ctrl_status = ctrl.wait(Duration::from_secs(10));
-        assert!(
-            status.is_some_and(|s| s.success()),
-            "plant: {status:?}\n{}",
-            self.log("plant.log")
-        );
-        (w, ctrl_status)
-    }
-
-    fn controller(&self, log: &str) -> Proc {
-        Proc::spawn(
-            "wbc-controller",
-            &[
-                "--config",
-                repo().join("config/controller.toml").to_str().unwrap(),
-                "--mode",
-                "lockstep",
-                "--prefix",
-                self.names.robot(),
-                "--controller-prefix",
-                self.names.controller(),
-            ],
-            &self.dir.join(log),
-        )
-    }
-
-    fn log(&self, name: &str) -> String {
-        std::fs::read_to_string(self.dir.join(name)).unwrap_or_default()
-    }
-}
-
-/// Polls the channels until `done` says so, the plant exits, or `limit` of wall time.
-fn watch(w: &mut Watcher, plant: &mut Proc, limit: Duration, mut done: impl FnMut(&Watcher) -> bool) {
-    let end = Instant::now() + limit;
-    while Instant::now() < end && plant.running() && !done(w) {
-        w.poll();
-        std::thread::sleep(Duration::from_micros(500));
-    }
-    w.poll();
-}
-
-fn balancing_start(seen: &Observed) -> f64 {
-    seen.telemetry
-        .iter()
-        .find(|t| t.state == ControllerState::Balancing as u32 || t.state == ControllerState::Blending as u32)
-        .map(|t| t.t)
-        .expect("the controller never took over")
-}
-
-/// Largest horizontal displacement of either sole from where it was at `from`.
-fn max_slip(seen: &Observed, from: f64) -> f64 {
-    let start = seen
-        .truth
-        .iter()
-        .find(|t| t.t >= from)
-        .expect("ground truth")
-        .soles;
-    seen.truth
-        .iter()
-        .filter(|t| t.t >= from)
-        .map(|t| {
-            let s = t.soles;
-            let l = ((s[0] - start[0]).powi(2) + (s[1] - start[1]).powi(2)).sqrt();
-            let r = ((s[2] - start[2]).powi(2) + (s[3] - start[3]).powi(2)).sqrt();
-            l.max(r)
-        })
-        .fold(0.0, f64::max)
-}
-
-fn check_stays_up(seen: &Observed, from: f64) {
-    check_upright(seen, from, true);
-}
-
-/// The robot did not fall and its base stayed within 2 cm of its height at `from`; with
-/// `both_feet`, neither foot ever lost contact.
-fn check_upright(seen: &Observed, from: f64, both_feet: bool) {
-    let h0 = seen
-        .truth
-        .iter()
-        .find(|t| t.t >= from)
-        .expect("ground truth")
-        .base_height;
-    for t in seen.truth.iter().filter(|t| t.t >= from) {
-        assert_eq!(t.fell, 0, "the robot fell at t = {:.3} s", t.t);
-        let dh = t.base_height - h0;
-        assert!(
-            dh.abs() < 0.02,
-            "base height moved {:.1} mm at t = {:.3} s",
-            dh * 1e3,
-            t.t
-        );
-        let f = t.min_normal_force;
-        assert!(
-            !both_feet || f > 0.0,
-            "a foot lost contact at t = {:.3} s (f_z = {f:.1} N)",
-            t.t
-        );
-    }
-}
+use wbc_ipc::{ControllerState, FAULT_WATCHDOG, LAW_COP_SATURATED, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT};
 
 #[test]
 fn seed_experiment_sway_is_tracked() {
@@ -214,6 +38,24 @@ fn seed_experiment_sway_is_tracked() {
     assert!(n > 10_000, "only {n} telemetry samples while balancing");
     assert!(rms < 0.5e-3, "CoM lateral RMS error {:.3} mm", rms * 1e3);
     assert!(max < 1.5e-3, "CoM lateral max error {:.3} mm", max * 1e3);
+    // The floor, from the simulator's ground truth.
+    let (true_rms, true_max, true_n) = true_tracking(&w.seen, t0 + 1.0, t0 + 20.0);
+    eprintln!(
+        "seed experiment, ground truth: {true_n} samples, CoM lateral error rms {:.3} mm, max {:.3} mm",
+        true_rms * 1e3,
+        true_max * 1e3
+    );
+    assert!(true_n > 10_000, "only {true_n} samples with ground truth");
+    assert!(
+        true_rms <= 0.3e-3,
+        "true CoM lateral RMS error {:.3} mm",
+        true_rms * 1e3
+    );
+    assert!(
+        true_max <= 1.0e-3,
+        "true CoM lateral max error {:.3} mm",
+        true_max * 1e3
+    );
     assert!(slip < 1e-3, "a foot slid {:.3} mm", slip * 1e3);
     // Unpushed, the wrench distribution is comfortably feasible: never saturated.
     let distribution = LAW_COP_SATURATED | LAW_LOAD_ON_LEFT | LAW_LOAD_ON_RIGHT;

@@ -104,6 +104,9 @@ pub struct TeleSample {
     pub error: f64,
     /// `Telemetry::law_flags`: where the law saturated.
     pub law_flags: u32,
+    /// The controller's CoM estimate and its reference, controller's world, m.
+    pub com: [f64; 3],
+    pub com_ref: [f64; 3],
 }
 
 /// One ground-truth sample.
@@ -116,6 +119,10 @@ pub struct TruthSample {
     pub fell: u32,
     /// Left sole x, y, right sole x, y, m.
     pub soles: [f64; 4],
+    /// True normal force of the left and the right foot, N.
+    pub normal_force: [f64; 2],
+    /// True CoM, simulator's world, m.
+    pub com: [f64; 3],
 }
 
 /// One joint-state sample.
@@ -168,6 +175,8 @@ impl Watcher {
                 lateral_error: dy,
                 error: d,
                 law_flags: t.law_flags,
+                com: t.com,
+                com_ref: t.com_ref,
             });
         }
         while let Ok(Some(g)) = self.truth.receive() {
@@ -183,6 +192,8 @@ impl Watcher {
                     g.sole_position[3],
                     g.sole_position[4],
                 ],
+                normal_force: [g.contact_wrench[2], g.contact_wrench[8]],
+                com: g.com,
             });
         }
         while let Ok(Some(s)) = self.state.receive() {
@@ -212,4 +223,271 @@ pub fn tracking(seen: &Observed, from: f64, to: f64) -> (f64, f64, usize) {
     let rms = (errs.iter().map(|e| e * e).sum::<f64>() / n.max(1) as f64).sqrt();
     let max = errs.iter().fold(0.0f64, |m, e| m.max(e.abs()));
     (rms, max, n)
+}
+
+/// The true CoM error of a tick: the simulator's CoM against the controller's reference.
+#[derive(Debug, Clone, Copy)]
+pub struct TrueError {
+    pub t: f64,
+    pub state: u32,
+    /// `com_true − com_ref`, controller's world axes, m.
+    pub error: [f64; 3],
+    /// `com_estimate − com_true`, m.
+    pub estimate_error: [f64; 3],
+}
+
+impl TrueError {
+    /// Horizontal norm of `error`, m.
+    pub fn horizontal(&self) -> f64 {
+        self.error[0].hypot(self.error[1])
+    }
+}
+
+/// Every telemetry sample that has the ground truth of its state, with the true CoM
+/// carried into the controller's world. That world is the support sole at take-over, its
+/// axes parallel to the simulator's (the plant starts the robot flat, facing +x), so the
+/// two differ by a translation, taken at the first controlled sample as `gt_com − com`:
+/// the estimate of a robot standing still is exact to a few µm.
+pub fn true_errors(seen: &Observed) -> Vec<TrueError> {
+    let truth: std::collections::HashMap<u64, &TruthSample> = seen
+        .truth
+        .iter()
+        .map(|g| ((g.t * 1e9).round() as u64, g))
+        .collect();
+    let controlled = |s: u32| s == ControllerState::Balancing as u32 || s == ControllerState::Blending as u32;
+    let joined: Vec<(&TeleSample, &TruthSample)> = seen
+        .telemetry
+        .iter()
+        .filter_map(|t| truth.get(&((t.t * 1e9).round() as u64)).map(|g| (t, *g)))
+        .collect();
+    let Some((t0, g0)) = joined.iter().find(|(t, _)| controlled(t.state)) else {
+        return Vec::new();
+    };
+    let offset: [f64; 3] = std::array::from_fn(|k| g0.com[k] - t0.com[k]);
+    joined
+        .iter()
+        .map(|(t, g)| TrueError {
+            t: t.t,
+            state: t.state,
+            error: std::array::from_fn(|k| g.com[k] - offset[k] - t.com_ref[k]),
+            estimate_error: std::array::from_fn(|k| t.com[k] - (g.com[k] - offset[k])),
+        })
+        .collect()
+}
+
+/// RMS and max of the true lateral (y) CoM error over samples in `[from, to)` of
+/// simulated time while balancing, and the number of samples.
+pub fn true_tracking(seen: &Observed, from: f64, to: f64) -> (f64, f64, usize) {
+    let errs: Vec<f64> = true_errors(seen)
+        .iter()
+        .filter(|s| s.t >= from && s.t < to && s.state == ControllerState::Balancing as u32)
+        .map(|s| s.error[1])
+        .collect();
+    let n = errs.len();
+    let rms = (errs.iter().map(|e| e * e).sum::<f64>() / n.max(1) as f64).sqrt();
+    let max = errs.iter().fold(0.0f64, |m, e| m.max(e.abs()));
+    (rms, max, n)
+}
+
+/// One closed-loop run: channel names of its own and a folder under `target/e2e/` for
+/// its configurations and logs.
+pub struct Run {
+    pub names: ChannelNames,
+    pub dir: PathBuf,
+    /// The controller's configuration (the shipped one unless replaced).
+    pub controller_config: PathBuf,
+}
+
+impl Run {
+    pub fn new(tag: &str) -> Run {
+        let names = ChannelNames::unique_for_test(tag);
+        let dir = repo().join("target/e2e").join(tag);
+        std::fs::create_dir_all(&dir).unwrap();
+        Run {
+            names,
+            dir,
+            controller_config: repo().join("config/controller.toml"),
+        }
+    }
+
+    /// Runs the controller with the shipped configuration with `replace` applied: each
+    /// `(key, line)` replaces the first line that starts with `key =` by `line`, and a key
+    /// that is not found fails the test. The model path is made absolute.
+    pub fn with_controller_config(mut self, replace: &[(&str, &str)]) -> Run {
+        let text = std::fs::read_to_string(repo().join("config/controller.toml")).unwrap();
+        let mut lines: Vec<String> = text.lines().map(String::from).collect();
+        let model = repo().join("models/iCubGenova04/model.urdf");
+        let mut all = vec![("path", format!("path = {:?}", model.display().to_string()))];
+        all.extend(replace.iter().map(|(k, l)| (*k, l.to_string())));
+        for (key, line) in all {
+            let i = lines
+                .iter()
+                .position(|l| l.trim_start().starts_with(&format!("{key} =")))
+                .unwrap_or_else(|| panic!("config/controller.toml has no line `{key} = …`"));
+            lines[i] = line;
+        }
+        let path = self.dir.join("controller.toml");
+        std::fs::write(&path, lines.join("\n") + "\n").unwrap();
+        self.controller_config = path;
+        self
+    }
+
+    /// The shipped plant configuration with an absolute model path and `extra` appended.
+    pub fn plant_config(&self, extra: &str) -> PathBuf {
+        let text = std::fs::read_to_string(repo().join("config/plant.toml")).unwrap();
+        let model = repo().join("models/iCubGenova04/model.urdf");
+        let text: String = text
+            .lines()
+            .map(|l| {
+                if l.trim_start().starts_with("model =") {
+                    format!("model = {:?}", model.display().to_string())
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        let path = self.dir.join("plant.toml");
+        std::fs::write(&path, format!("{text}\n{extra}\n")).unwrap();
+        path
+    }
+
+    pub fn plant(&self, config: &Path, duration: f64) -> Proc {
+        let d = duration.to_string();
+        let summary = self.dir.join("plant-summary.json");
+        Proc::spawn(
+            "wbc-plant",
+            &[
+                "--config",
+                config.to_str().unwrap(),
+                "--mode",
+                "lockstep",
+                "--duration",
+                &d,
+                "--summary",
+                summary.to_str().unwrap(),
+                "--prefix",
+                self.names.robot(),
+                "--controller-prefix",
+                self.names.controller(),
+            ],
+            &self.dir.join("plant.log"),
+        )
+    }
+
+    /// Plant and controller in lockstep for `duration` s of robot time, watched to the
+    /// plant's end, then the controller stopped with SIGTERM. Asserts that the plant ran
+    /// to its end; returns what was seen and how the controller exited.
+    pub fn to_the_end(&self, config: &Path, duration: f64) -> (Watcher, Option<std::process::ExitStatus>) {
+        let mut w = Watcher::new(&self.names);
+        let mut plant = self.plant(config, duration);
+        let mut ctrl = self.controller("controller.log");
+        // A controller that dies (a stale binary with other message versions, say) must
+        // fail the test at once: the lock-step plant would wait for it forever.
+        watch(&mut w, &mut plant, Duration::from_secs(600), |_| !ctrl.running());
+        assert!(
+            !plant.running() || ctrl.running(),
+            "the controller exited before the run's end:\n{}",
+            self.log("controller.log")
+        );
+        let status = plant.wait(Duration::from_secs(30));
+        ctrl.signal(SIGTERM);
+        let ctrl_status = ctrl.wait(Duration::from_secs(10));
+        assert!(
+            status.is_some_and(|s| s.success()),
+            "plant: {status:?}\n{}",
+            self.log("plant.log")
+        );
+        (w, ctrl_status)
+    }
+
+    pub fn controller(&self, log: &str) -> Proc {
+        Proc::spawn(
+            "wbc-controller",
+            &[
+                "--config",
+                self.controller_config.to_str().unwrap(),
+                "--mode",
+                "lockstep",
+                "--prefix",
+                self.names.robot(),
+                "--controller-prefix",
+                self.names.controller(),
+            ],
+            &self.dir.join(log),
+        )
+    }
+
+    pub fn log(&self, name: &str) -> String {
+        std::fs::read_to_string(self.dir.join(name)).unwrap_or_default()
+    }
+}
+
+/// Polls the channels until `done` says so, the plant exits, or `limit` of wall time.
+pub fn watch(w: &mut Watcher, plant: &mut Proc, limit: Duration, mut done: impl FnMut(&Watcher) -> bool) {
+    let end = Instant::now() + limit;
+    while Instant::now() < end && plant.running() && !done(w) {
+        w.poll();
+        std::thread::sleep(Duration::from_micros(500));
+    }
+    w.poll();
+}
+
+pub fn balancing_start(seen: &Observed) -> f64 {
+    seen.telemetry
+        .iter()
+        .find(|t| t.state == ControllerState::Balancing as u32 || t.state == ControllerState::Blending as u32)
+        .map(|t| t.t)
+        .expect("the controller never took over")
+}
+
+/// Largest horizontal displacement of either sole from where it was at `from`.
+pub fn max_slip(seen: &Observed, from: f64) -> f64 {
+    let start = seen
+        .truth
+        .iter()
+        .find(|t| t.t >= from)
+        .expect("ground truth")
+        .soles;
+    seen.truth
+        .iter()
+        .filter(|t| t.t >= from)
+        .map(|t| {
+            let s = t.soles;
+            let l = ((s[0] - start[0]).powi(2) + (s[1] - start[1]).powi(2)).sqrt();
+            let r = ((s[2] - start[2]).powi(2) + (s[3] - start[3]).powi(2)).sqrt();
+            l.max(r)
+        })
+        .fold(0.0, f64::max)
+}
+
+pub fn check_stays_up(seen: &Observed, from: f64) {
+    check_upright(seen, from, true);
+}
+
+/// The robot did not fall and its base stayed within 2 cm of its height at `from`; with
+/// `both_feet`, neither foot ever lost contact.
+pub fn check_upright(seen: &Observed, from: f64, both_feet: bool) {
+    let h0 = seen
+        .truth
+        .iter()
+        .find(|t| t.t >= from)
+        .expect("ground truth")
+        .base_height;
+    for t in seen.truth.iter().filter(|t| t.t >= from) {
+        assert_eq!(t.fell, 0, "the robot fell at t = {:.3} s", t.t);
+        let dh = t.base_height - h0;
+        assert!(
+            dh.abs() < 0.02,
+            "base height moved {:.1} mm at t = {:.3} s",
+            dh * 1e3,
+            t.t
+        );
+        let f = t.min_normal_force;
+        assert!(
+            !both_feet || f > 0.0,
+            "a foot lost contact at t = {:.3} s (f_z = {f:.1} N)",
+            t.t
+        );
+    }
 }

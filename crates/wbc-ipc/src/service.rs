@@ -161,7 +161,10 @@ pub const fn pubsub_settings(channel: Channel) -> PubSubSettings {
             ..BASE
         },
         // The probe and loggers read telemetry in batches; 256 samples = 256 ms at 1 kHz.
-        Channel::Telemetry => PubSubSettings {
+        // The ground truth is joined with the telemetry row by row by the same readers (in
+        // lockstep the plant runs several times faster than real time): the same depth, or
+        // a reader that wakes once per millisecond loses most of it.
+        Channel::Telemetry | Channel::GroundTruth => PubSubSettings {
             subscriber_buffer: 256,
             ..BASE
         },
@@ -174,7 +177,6 @@ pub const fn pubsub_settings(channel: Channel) -> PubSubSettings {
         Channel::JointState
         | Channel::Ft(_)
         | Channel::Torques
-        | Channel::GroundTruth
         | Channel::ControlMode => BASE,
     }
 }
