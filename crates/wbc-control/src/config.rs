@@ -159,6 +159,14 @@ pub struct ControlConfig {
     pub torque_rate_limit: f64,
     /// Time to blend from the robot's own torques into the controller's, s.
     pub blend_s: f64,
+    /// Feed-forward compensation of the joints' viscous friction, as a fraction of the
+    /// model's `<dynamics damping>` (N·m·s/rad): `τ += scale · b_i ṡ_i`. The law computes
+    /// the torque the joint must transmit; a joint that loses `b ṡ` of it to friction
+    /// realises the force task late, a lag that was most of the tracking error on the
+    /// emulated iCub (0.32 mm of 0.33 mm RMS). 0 turns it off (a robot whose torque loop
+    /// already compensates friction); above 1 it overcompensates, which is negative
+    /// damping.
+    pub friction_compensation: f64,
 }
 
 impl Default for ControlConfig {
@@ -177,6 +185,7 @@ impl Default for ControlConfig {
             default_torque_limit: 60.0,
             torque_rate_limit: 300.0,
             blend_s: 1.0,
+            friction_compensation: 1.0,
         }
     }
 }

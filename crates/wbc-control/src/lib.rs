@@ -96,7 +96,8 @@ pub struct Inputs<'a> {
 /// What one tick computed; also the telemetry.
 #[derive(Debug, Clone)]
 pub struct Outputs {
-    /// Joint torques to apply, N·m (blended, saturated).
+    /// Joint torques to apply, N·m: the law's plus the joints' friction fed forward
+    /// ([`ControlConfig::friction_compensation`]), blended in, saturated.
     pub tau: Vec<f64>,
     /// Torques of the law before blending and saturation.
     pub tau_law: Vec<f64>,
@@ -167,6 +168,8 @@ pub struct Controller {
     /// Mass and CoM of what each foot F/T sensor carries, in the sensor frame.
     foot_below_ft: [Inertia; 2],
     limits: Vec<f64>,
+    /// `friction_compensation · b_i`, N·m·s/rad, in model joint order.
+    friction: Vec<f64>,
     n: usize,
     q: Vec<f64>,
     v: Vec<f64>,
@@ -233,6 +236,13 @@ impl Controller {
                 })
             })
             .collect();
+        let friction_scale = cfg.friction_compensation;
+        if !(friction_scale.is_finite() && (0.0..=2.0).contains(&friction_scale)) {
+            return Err(SetupError::Invalid(format!(
+                "friction_compensation must be within [0, 2], got {friction_scale:e}"
+            )));
+        }
+        let friction = (0..n).map(|i| friction_scale * model.joint_damping(i)).collect();
         let par = Par::Seq;
         let req = StackReq::any_of(&[
             llt::factor::cholesky_in_place_scratch::<f64>(C, par, Default::default()),
@@ -297,6 +307,7 @@ impl Controller {
             support,
             foot_below_ft,
             limits,
+            friction,
             n,
             ws,
             out,
@@ -509,7 +520,10 @@ impl Controller {
         // Smoothstep: the blend's rate is zero at both ends, so the switch does not jolt.
         let beta = blend * blend * (3.0 - 2.0 * blend);
         for i in 0..self.n {
-            self.out.tau[i] = (1.0 - beta) * self.tau_start[i] + beta * self.out.tau_law[i];
+            // The joint's viscous friction, fed forward: what the joint must produce for the
+            // law's torque to reach the links.
+            let target = self.out.tau_law[i] + self.friction[i] * inputs.joint_velocities[i];
+            self.out.tau[i] = (1.0 - beta) * self.tau_start[i] + beta * target;
         }
         self.out.saturated = law::saturate(
             &mut self.out.tau,

@@ -123,6 +123,8 @@ fn seed_experiment(seconds: f64, push: Option<(f64, f64, Vector3<f64>)>) -> Run 
     let model = common::reduced_icub();
     let cfg = ControlConfig {
         blend_s: 0.0,
+        // This simulation's joints have no friction: nothing to compensate.
+        friction_compensation: 0.0,
         ..common::seed_sway()
     };
     let mut sim = Sim::standing(model.clone());

@@ -174,10 +174,7 @@ pub const fn pubsub_settings(channel: Channel) -> PubSubSettings {
             subscriber_buffer: 16,
             ..BASE
         },
-        Channel::JointState
-        | Channel::Ft(_)
-        | Channel::Torques
-        | Channel::ControlMode => BASE,
+        Channel::JointState | Channel::Ft(_) | Channel::Torques | Channel::ControlMode => BASE,
     }
 }
 
