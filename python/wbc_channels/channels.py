@@ -72,7 +72,7 @@ PUBSUB = {
     **{f"/{s}/measures:o": (FtMeasure, BASE) for s in FT_SENSORS},
     "/torques:o": (TorqueCommand, BASE),
     "/telemetry:o": (Telemetry, PubSubSettings(subscriber_buffer=256)),
-    "/ground_truth:o": (GroundTruth, BASE),
+    "/ground_truth:o": (GroundTruth, PubSubSettings(subscriber_buffer=256)),
     "/push:i": (PushRequest, PubSubSettings(max_publishers=4, subscriber_buffer=16)),
 }
 EVENT = EventSettings()
