@@ -5,7 +5,7 @@
 //! contract, used by all of them:
 //!
 //! * [`msg`]: the `#[repr(C)]` payloads with versioned type names ([`JointState`],
-//!   [`JointInfo`], [`FtMeasure`], [`TorqueCommand`], [`Telemetry`], [`GroundTruth`],
+//!   [`JointInfo`], [`FtMeasure`], [`ImuMeasure`], [`TorqueCommand`], [`Telemetry`], [`GroundTruth`],
 //!   [`PushRequest`], [`ModeRequest`]/[`ModeResponse`]).
 //! * [`names`]: [`ChannelNames`] builds every service name from a robot prefix
 //!   (default `/icub`) and a controller prefix (default `/wbc`).
@@ -16,7 +16,7 @@
 //!   [`Wait`], [`FtInputs`]).
 //! * [`mode`]: control-mode changes as request–response ([`ModeClient`], [`ModeServer`]).
 //! * [`validate`]: checks on receipt ([`validate_joint_state`], [`validate_ft`],
-//!   [`validate_torque_command`]) with a precise, allocation-free [`Reject`] and
+//!   [`validate_imu`], [`validate_torque_command`]) with a precise, allocation-free [`Reject`] and
 //!   [`RejectCounters`].
 //!
 //! `docs/channels.md` at the workspace root holds the service table, the lock-step
@@ -78,20 +78,23 @@ pub use error::IpcError;
 pub use mode::{control_mode, ModeClient, ModeFactory, ModeServer, RpcSettings, MODE_RPC_SETTINGS};
 pub use msg::{
     check_joint_names, names_checksum, type_names, ControlMode, ControllerState, FtMeasure, GroundTruth,
-    Header, InvalidEnumValue, JointInfo, JointInfoError, JointNamesMismatch, JointState, Message, Misplaced,
-    ModeRejectReason, ModeRequest, ModeResponse, PushRequest, Telemetry, TorqueCommand, FAULT_BAD_COMMAND,
-    FAULT_FELL, FAULT_POSITION_LIMIT, FAULT_SENSOR, FAULT_TORQUE_SATURATED, FAULT_WATCHDOG, JOINT_NAME_LEN,
-    LAW_COP_SATURATED, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT, LAW_TORQUE_SATURATED, LINK_NAME_LEN,
-    TORQUE_VALID,
+    Header, ImuMeasure, InvalidEnumValue, JointInfo, JointInfoError, JointNamesMismatch, JointState, Message,
+    Misplaced, ModeRejectReason, ModeRequest, ModeResponse, PushRequest, Telemetry, TorqueCommand,
+    FAULT_BAD_COMMAND, FAULT_FELL, FAULT_POSITION_LIMIT, FAULT_SENSOR, FAULT_TORQUE_SATURATED,
+    FAULT_WATCHDOG, JOINT_NAME_LEN, LAW_COP_SATURATED, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT,
+    LAW_TORQUE_SATURATED, LINK_NAME_LEN, TORQUE_VALID,
 };
 pub use names::{Channel, ChannelNames, FtSensor, DEFAULT_CONTROLLER_PREFIX, DEFAULT_ROBOT_PREFIX};
 pub use service::{
-    create_node, create_node_with_config, event_settings, ft_measure, ground_truth, joint_info, joint_state,
-    pubsub_settings, push_request, remove_unfinished_shared_memory, state_event, telemetry, torque_command,
-    torque_event, EventSettings, EventTopic, FtInputs, IpcNode, IpcService, Notify, PubSubSettings, Rx,
-    Topic, Tx, Wait, FT_CACHE_DEPTH,
+    create_node, create_node_with_config, event_settings, ft_measure, ground_truth, imu_measure, joint_info,
+    joint_state, pubsub_settings, push_request, remove_unfinished_shared_memory, state_event, telemetry,
+    torque_command, torque_event, EventSettings, EventTopic, FtInputs, ImuInputs, IpcNode, IpcService,
+    Notify, PubSubSettings, Rx, Topic, Tx, Wait, FT_CACHE_DEPTH,
 };
-pub use validate::{validate_ft, validate_joint_state, validate_torque_command, Reject, RejectCounters};
+pub use validate::{
+    validate_ft, validate_imu, validate_joint_state, validate_torque_command, Reject, RejectCounters,
+    UNIT_QUATERNION_TOLERANCE,
+};
 
 /// The iceoryx2 crate this contract is built on, for code that needs its types.
 pub use iceoryx2;

@@ -45,6 +45,8 @@ pub mod type_names {
     pub const JOINT_INFO: &str = "wbc.JointInfo.v1";
     /// [`super::FtMeasure`]
     pub const FT_MEASURE: &str = "wbc.FtMeasure.v1";
+    /// [`super::ImuMeasure`]
+    pub const IMU_MEASURE: &str = "wbc.ImuMeasure.v1";
     /// [`super::TorqueCommand`]
     pub const TORQUE_COMMAND: &str = "wbc.TorqueCommand.v2";
     /// [`super::Telemetry`]
@@ -652,6 +654,40 @@ impl FtMeasure {
 }
 impl_message!(FtMeasure, type_names::FT_MEASURE);
 
+/// One sample of the head IMU (the iCub's `head_imu_0`), on
+/// `{robot}/head/inertials/measures:o`; published before the [`JointState`] of the same
+/// tick, with the same `header.seq`. Like the iCub's IMU (an orientation filter without a
+/// magnetometer), its roll and pitch are referenced to gravity but its yaw is not: the
+/// yaw of `orientation_xyzw` may start anywhere and drift.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("wbc.ImuMeasure.v1")]
+pub struct ImuMeasure {
+    /// `seq` equals the plant tick (the `JointState::header.seq` of the same tick).
+    pub header: Header,
+    /// Unit quaternion x, y, z, w of the sensor frame in the IMU's world frame (z up
+    /// against gravity, yaw arbitrary and drifting).
+    pub orientation_xyzw: [f64; 4],
+    /// Angular velocity of the sensor frame, sensor axes, rad/s (the gyroscope).
+    pub angular_velocity: [f64; 3],
+    /// Proper acceleration (specific force: acceleration minus gravity), sensor axes,
+    /// m/s²; reads 9.81 upwards at rest (the accelerometer).
+    pub linear_acceleration: [f64; 3],
+}
+
+impl ImuMeasure {
+    /// All fields zero (the quaternion too: set it before publishing).
+    pub const fn zeroed() -> Self {
+        Self {
+            header: Header::new(0, 0, 0),
+            orientation_xyzw: [0.0; 4],
+            angular_velocity: [0.0; 3],
+            linear_acceleration: [0.0; 3],
+        }
+    }
+}
+impl_message!(ImuMeasure, type_names::IMU_MEASURE);
+
 /// Joint torques computed by the controller, on `{controller}/torques:o` (single publisher).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
@@ -1057,6 +1093,7 @@ mod tests {
         assert_eq!(tn::<JointState>(), JointState::TYPE_NAME);
         assert_eq!(tn::<JointInfo>(), JointInfo::TYPE_NAME);
         assert_eq!(tn::<FtMeasure>(), FtMeasure::TYPE_NAME);
+        assert_eq!(tn::<ImuMeasure>(), ImuMeasure::TYPE_NAME);
         assert_eq!(tn::<TorqueCommand>(), TorqueCommand::TYPE_NAME);
         assert_eq!(tn::<Telemetry>(), Telemetry::TYPE_NAME);
         assert_eq!(tn::<GroundTruth>(), GroundTruth::TYPE_NAME);
@@ -1075,6 +1112,8 @@ mod tests {
             24 + 16 + JOINT_NAME_LEN * MAX_JOINTS + 3 * 8 * MAX_JOINTS
         );
         assert_eq!(size_of::<FtMeasure>(), 24 + 48);
+        // Ten f64 after the header: nothing to pad.
+        assert_eq!(size_of::<ImuMeasure>(), 24 + 10 * 8);
         assert_eq!(size_of::<TorqueCommand>(), 24 + 16 + 16 + 8 * MAX_JOINTS);
         assert_eq!(
             size_of::<Telemetry>(),

@@ -80,6 +80,8 @@ pub enum Channel {
     JointInfo,
     /// `{robot}/{sensor}/measures:o`.
     Ft(FtSensor),
+    /// `{robot}/head/inertials/measures:o`: the head IMU (the iCub's YARP port name).
+    Imu,
     /// `{controller}/torques:o` (publish–subscribe, and an event service of the same name).
     Torques,
     /// `{controller}/telemetry:o`.
@@ -104,6 +106,7 @@ impl Channel {
             Channel::JointState => "/joints/state:o",
             Channel::JointInfo => "/joints/info:o",
             Channel::Ft(s) => s.suffix(),
+            Channel::Imu => "/head/inertials/measures:o",
             Channel::Torques => "/torques:o",
             Channel::Telemetry => "/telemetry:o",
             Channel::GroundTruth => "/ground_truth:o",
@@ -236,6 +239,7 @@ mod tests {
             n.service_name(Channel::Ft(FtSensor::RightLeg)),
             "/icub/r_leg_ft/measures:o"
         );
+        assert_eq!(n.service_name(Channel::Imu), "/icub/head/inertials/measures:o");
         assert_eq!(n.service_name(Channel::Torques), "/wbc/torques:o");
         assert_eq!(n.service_name(Channel::Telemetry), "/wbc/telemetry:o");
         assert_eq!(n.service_name(Channel::GroundTruth), "/icub/ground_truth:o");

@@ -19,7 +19,7 @@ use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe}
 
 use crate::error::{event_error, pubsub_error};
 use crate::msg::{
-    FtMeasure, GroundTruth, JointInfo, JointState, Message, PushRequest, Telemetry, TorqueCommand,
+    FtMeasure, GroundTruth, ImuMeasure, JointInfo, JointState, Message, PushRequest, Telemetry, TorqueCommand,
 };
 use crate::names::{Channel, ChannelNames, FtSensor};
 use crate::IpcError;
@@ -173,6 +173,7 @@ pub const fn pubsub_settings(channel: Channel) -> PubSubSettings {
         },
         Channel::JointState
         | Channel::Ft(_)
+        | Channel::Imu
         | Channel::Torques
         | Channel::GroundTruth
         | Channel::ControlMode => BASE,
@@ -338,6 +339,12 @@ pub fn ft_measure(
     sensor: FtSensor,
 ) -> Result<Topic<FtMeasure>, IpcError> {
     open_pubsub(node, names, Channel::Ft(sensor))
+}
+
+/// `{robot}/head/inertials/measures:o`: [`ImuMeasure`], plant → controller; 1 kHz, before
+/// the state. Optional: a robot without an IMU does not create it.
+pub fn imu_measure(node: &IpcNode, names: &ChannelNames) -> Result<Topic<ImuMeasure>, IpcError> {
+    open_pubsub(node, names, Channel::Imu)
 }
 
 /// `{controller}/torques:o`: [`TorqueCommand`], controller → plant; one publisher at most.
@@ -722,5 +729,49 @@ impl FtInputs {
         let k = sensor.index();
         let last = (self.next[k] + FT_CACHE_DEPTH - 1) % FT_CACHE_DEPTH;
         self.cache[k][last].as_ref()
+    }
+}
+
+/// The head-IMU subscriber plus a cache like [`FtInputs`]'s, so a reader that got state
+/// `seq = k` finds the IMU sample of tick `k`. Allocation-free after construction.
+#[derive(Debug)]
+pub struct ImuInputs {
+    rx: Rx<ImuMeasure>,
+    cache: [Option<ImuMeasure>; FT_CACHE_DEPTH],
+    next: usize,
+    received: u64,
+}
+
+impl ImuInputs {
+    /// Opens (or creates) the IMU channel and subscribes to it. A robot without an IMU
+    /// simply never publishes on it.
+    pub fn new(node: &IpcNode, names: &ChannelNames) -> Result<Self, IpcError> {
+        Ok(Self {
+            rx: imu_measure(node, names)?.subscriber()?,
+            cache: [None; FT_CACHE_DEPTH],
+            next: 0,
+            received: 0,
+        })
+    }
+
+    /// Moves every pending sample into the cache; returns how many arrived.
+    pub fn poll(&mut self) -> Result<usize, IpcError> {
+        let (cache, next) = (&mut self.cache, &mut self.next);
+        let n = self.rx.for_each(|m| {
+            cache[*next] = Some(*m);
+            *next = (*next + 1) % FT_CACHE_DEPTH;
+        })?;
+        self.received += n as u64;
+        Ok(n)
+    }
+
+    /// The cached sample with `header.seq == seq`.
+    pub fn get(&self, seq: u64) -> Option<&ImuMeasure> {
+        self.cache.iter().flatten().find(|m| m.header.seq == seq)
+    }
+
+    /// Samples received since construction.
+    pub fn received(&self) -> u64 {
+        self.received
     }
 }

@@ -5,7 +5,7 @@
 
 use core::fmt;
 
-use crate::msg::{ControlMode, FtMeasure, JointState, TorqueCommand};
+use crate::msg::{ControlMode, FtMeasure, ImuMeasure, JointState, TorqueCommand};
 use crate::MAX_JOINTS;
 
 /// Why a received message was rejected.
@@ -50,7 +50,20 @@ pub enum Reject {
         /// Value in the message.
         got: u32,
     },
+    /// An orientation quaternion is not of unit length (beyond [`UNIT_QUATERNION_TOLERANCE`]).
+    #[error("{field} has norm {norm}, not 1")]
+    NotUnitQuaternion {
+        /// Field name, e.g. `"orientation_xyzw"`.
+        field: &'static str,
+        /// Its Euclidean norm.
+        norm: f64,
+    },
 }
+
+/// How far from 1 the norm of a received quaternion may be. A sender normalises in
+/// `f64` (error ~1e-16) or, from an `f32` filter, to ~1e-7; 1e-3 catches a quaternion
+/// that is not one (zeroed, unnormalised, a vector) without rejecting rounding.
+pub const UNIT_QUATERNION_TOLERANCE: f64 = 1e-3;
 
 fn check_count(n: u32, expected: usize) -> Result<(), Reject> {
     if n as usize != expected || n as usize > MAX_JOINTS {
@@ -108,6 +121,24 @@ pub fn validate_ft(msg: &FtMeasure, last_seq: Option<u64>) -> Result<(), Reject>
     check_finite("wrench", &msg.wrench)
 }
 
+/// Checks a received [`ImuMeasure`]: sequence newer than `last_seq`, every value finite
+/// (`orientation_xyzw`, `angular_velocity`, `linear_acceleration`, in that order), and a
+/// unit quaternion.
+pub fn validate_imu(msg: &ImuMeasure, last_seq: Option<u64>) -> Result<(), Reject> {
+    check_seq(msg.header.seq, last_seq)?;
+    check_finite("orientation_xyzw", &msg.orientation_xyzw)?;
+    check_finite("angular_velocity", &msg.angular_velocity)?;
+    check_finite("linear_acceleration", &msg.linear_acceleration)?;
+    let norm = msg.orientation_xyzw.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if (norm - 1.0).abs() > UNIT_QUATERNION_TOLERANCE {
+        return Err(Reject::NotUnitQuaternion {
+            field: "orientation_xyzw",
+            norm,
+        });
+    }
+    Ok(())
+}
+
 /// Checks a received [`TorqueCommand`]: joint count, names checksum, sequence (the
 /// controller's own `header.seq`) newer than `last_seq`, finite `tau[..n]`. Whether
 /// `state_seq` matches the state the plant expects is lock-step policy, left to the plant.
@@ -136,6 +167,8 @@ pub struct RejectCounters {
     pub stale_seq: u64,
     /// [`Reject::InvalidMode`].
     pub invalid_mode: u64,
+    /// [`Reject::NotUnitQuaternion`].
+    pub not_unit_quaternion: u64,
     /// The most recent rejection, for the log line.
     pub last: Option<Reject>,
 }
@@ -149,6 +182,7 @@ impl RejectCounters {
             Reject::WrongNamesChecksum { .. } => &mut self.wrong_names_checksum,
             Reject::StaleSeq { .. } => &mut self.stale_seq,
             Reject::InvalidMode { .. } => &mut self.invalid_mode,
+            Reject::NotUnitQuaternion { .. } => &mut self.not_unit_quaternion,
         };
         *c = c.saturating_add(1);
         self.last = Some(r);
@@ -170,6 +204,7 @@ impl RejectCounters {
             .saturating_add(self.wrong_names_checksum)
             .saturating_add(self.stale_seq)
             .saturating_add(self.invalid_mode)
+            .saturating_add(self.not_unit_quaternion)
     }
 }
 
@@ -178,13 +213,14 @@ impl fmt::Display for RejectCounters {
         write!(
             f,
             "rejected {} (non_finite {}, wrong_joint_count {}, wrong_names_checksum {}, \
-             stale_seq {}, invalid_mode {})",
+             stale_seq {}, invalid_mode {}, not_unit_quaternion {})",
             self.total(),
             self.non_finite,
             self.wrong_joint_count,
             self.wrong_names_checksum,
             self.stale_seq,
-            self.invalid_mode
+            self.invalid_mode,
+            self.not_unit_quaternion
         )?;
         if let Some(last) = &self.last {
             write!(f, "; last: {last}")?;
@@ -322,5 +358,56 @@ mod tests {
             validate_torque_command(&t, 2, 9, Some(10)),
             Err(Reject::StaleSeq { last: 10, got: 10 })
         );
+    }
+
+    #[test]
+    fn validates_imu() {
+        let mut m = ImuMeasure::zeroed();
+        m.header.seq = 8;
+        m.orientation_xyzw = [0.0, 0.0, 0.6, 0.8];
+        assert_eq!(validate_imu(&m, Some(7)), Ok(()));
+        assert_eq!(
+            validate_imu(&m, Some(8)),
+            Err(Reject::StaleSeq { last: 8, got: 8 })
+        );
+        let mut bad = m;
+        bad.angular_velocity[2] = f64::NAN;
+        assert_eq!(
+            validate_imu(&bad, None),
+            Err(Reject::NonFinite {
+                field: "angular_velocity",
+                index: 2
+            })
+        );
+        let mut bad = m;
+        bad.linear_acceleration[0] = f64::INFINITY;
+        assert_eq!(
+            validate_imu(&bad, None),
+            Err(Reject::NonFinite {
+                field: "linear_acceleration",
+                index: 0
+            })
+        );
+        // A zeroed quaternion (a sender that never set it) and an unnormalised one.
+        let mut c = RejectCounters::default();
+        let zero = ImuMeasure::zeroed();
+        assert_eq!(
+            c.check(validate_imu(&zero, None)),
+            Err(Reject::NotUnitQuaternion {
+                field: "orientation_xyzw",
+                norm: 0.0
+            })
+        );
+        let mut bad = m;
+        bad.orientation_xyzw = [0.0, 0.0, 0.6, 0.81];
+        assert!(matches!(
+            c.check(validate_imu(&bad, None)),
+            Err(Reject::NotUnitQuaternion { norm, .. }) if (norm - 1.0161f64.sqrt()).abs() < 1e-12
+        ));
+        assert_eq!(c.not_unit_quaternion, 2);
+        assert_eq!(c.total(), 2);
+        // Rounding of an f32 filter's output passes.
+        bad.orientation_xyzw = [0.0, 0.0, 0.6, 0.8 + 1e-6];
+        assert_eq!(validate_imu(&bad, None), Ok(()));
     }
 }

@@ -241,6 +241,25 @@ fn allocations_per_operation_in_steady_state() {
     });
     rows.push(("4 × Tx::publish FtMeasure + FtInputs::poll + get_all", ft_tick));
 
+    // IMU input, with its validation.
+    let mut imu = ImuInputs::new(&node, &names).unwrap();
+    let imu_tx = imu_measure(&node, &names).unwrap().publisher().unwrap();
+    let mut imu_seq = 0;
+    let imu_tick = measure(|| {
+        imu_seq += 1;
+        let mut m = ImuMeasure::zeroed();
+        m.header.seq = imu_seq;
+        m.orientation_xyzw[3] = 1.0;
+        imu_tx.publish(&m).unwrap();
+        imu.poll().unwrap();
+        let got = imu.get(imu_seq).expect("the sample just published");
+        assert!(validate_imu(got, Some(imu_seq - 1)).is_ok());
+    });
+    rows.push((
+        "Tx::publish ImuMeasure + ImuInputs::poll + get + validate_imu",
+        imu_tick,
+    ));
+
     // Validation and clock.
     let names32: Vec<String> = (0..32).map(|i| format!("j{i}")).collect();
     let checksum = names_checksum(&names32);
@@ -377,6 +396,8 @@ fn allocations_per_operation_in_steady_state() {
     // Answering a request, once the client is connected: iceoryx2's `Server::receive`
     // allocates an `Arc<AtomicUsize>` loan counter per request, the response loan its `Rc`.
     assert!(answer.allocs_per_op <= 2.0, "{answer:?}");
+    // One IMU publish, nothing more.
+    assert!(imu_tick.allocs_per_op <= publish.allocs_per_op, "{imu_tick:?}");
     // Four F/T publishes, nothing more.
     assert!(
         ft_tick.allocs_per_op <= 4.0 * publish.allocs_per_op,
