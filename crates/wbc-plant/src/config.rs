@@ -54,6 +54,7 @@ pub struct PlantConfig {
     pub initial_posture: PostureConfig,
     pub contact: ContactConfig,
     pub sensors: SensorsConfig,
+    pub imu: ImuConfig,
     pub fall: FallConfig,
     /// Scripted pushes, `[[push]]` tables.
     #[serde(rename = "push")]
@@ -175,6 +176,34 @@ pub struct SensorsConfig {
     /// Constant offsets (force then torque, sensor frame) by sensor name
     /// (`l_foot_ft`, `r_foot_ft`, `l_leg_ft`, `r_leg_ft`).
     pub ft_offset: BTreeMap<String, [f64; 6]>,
+}
+
+/// `[imu]`: the head IMU (the iCub's `head_imu_0`), see [`crate::imu`].
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImuConfig {
+    /// Publish `{robot}/head/inertials/measures:o`; `false` emulates a robot (or a
+    /// bridge) without an IMU.
+    pub enabled: bool,
+    /// The sensor frame in the model.
+    pub frame: String,
+    /// Seed of the IMU's own noise generator.
+    pub seed: u64,
+    /// Standard deviation of a random rotation of each orientation sample, rad.
+    pub orientation_noise: f64,
+    /// Yaw of the IMU's world frame about gravity at time 0, rad (an IMU without a
+    /// magnetometer starts with an arbitrary heading).
+    pub yaw_offset: f64,
+    /// Rate at which that yaw drifts, rad/s.
+    pub yaw_drift: f64,
+    /// Standard deviation of the gyroscope's white noise, rad/s.
+    pub gyro_noise: f64,
+    /// Constant gyroscope bias, sensor axes, rad/s.
+    pub gyro_bias: [f64; 3],
+    /// Standard deviation of the accelerometer's white noise, m/s².
+    pub accel_noise: f64,
+    /// Constant accelerometer bias, sensor axes, m/s².
+    pub accel_bias: [f64; 3],
 }
 
 /// `[fall]`
@@ -306,6 +335,23 @@ impl Default for SensorsConfig {
             ft_force_noise: 0.0,
             ft_torque_noise: 0.0,
             ft_offset: BTreeMap::new(),
+        }
+    }
+}
+
+impl Default for ImuConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            frame: "head_imu_0".into(),
+            seed: 2,
+            orientation_noise: 0.0,
+            yaw_offset: 0.0,
+            yaw_drift: 0.0,
+            gyro_noise: 0.0,
+            gyro_bias: [0.0; 3],
+            accel_noise: 0.0,
+            accel_bias: [0.0; 3],
         }
     }
 }
@@ -763,6 +809,30 @@ impl PlantConfig {
                     &format!("sensors.ft_offset.{name}"),
                     "every component must be finite",
                 ));
+            }
+        }
+
+        let imu = &self.imu;
+        if imu.frame.is_empty() {
+            return Err(KeyError::new("imu.frame", "empty frame name"));
+        }
+        non_negative("imu.orientation_noise", imu.orientation_noise)?;
+        non_negative("imu.gyro_noise", imu.gyro_noise)?;
+        non_negative("imu.accel_noise", imu.accel_noise)?;
+        for (key, v) in [
+            ("imu.yaw_offset", imu.yaw_offset),
+            ("imu.yaw_drift", imu.yaw_drift),
+        ] {
+            if !v.is_finite() {
+                return Err(KeyError::new(key, format!("must be finite, got {v}")));
+            }
+        }
+        for (key, b) in [
+            ("imu.gyro_bias", imu.gyro_bias),
+            ("imu.accel_bias", imu.accel_bias),
+        ] {
+            if b.iter().any(|x| !x.is_finite()) {
+                return Err(KeyError::new(key, "every component must be finite"));
             }
         }
 

@@ -1,13 +1,14 @@
 //! # wbc-plant — the emulated iCub
 //!
 //! A floating-base simulation of the whole iCub standing on a flat floor, behind the same
-//! channels as the real robot (`wbc-ipc`): encoders, joint torques and four six-axis F/T
-//! sensors out; torque commands, control-mode requests and pushes in.
+//! channels as the real robot (`wbc-ipc`): encoders, joint torques, four six-axis F/T
+//! sensors and the head IMU out; torque commands, control-mode requests and pushes in.
 //!
 //! * [`Plant`]: the deterministic simulation core (no I/O): dynamics from
 //!   `wbc-dynamics`, soft stick–slip contacts at the sole corners integrated implicitly,
 //!   the control boards' `idle`/`position`/`torque` modes with a watchdog, F/T sensors
-//!   from the Newton–Euler equations of the links below each sensor.
+//!   from the Newton–Euler equations of the links below each sensor, the head IMU
+//!   ([`imu`]).
 //! * [`config`]: `config/plant.toml`, with errors located by file, line and key.
 //! * [`run`]: the process around the core: iceoryx2 channels, real-time, lock-step and
 //!   fast pacing, signals, the run summary.
@@ -17,12 +18,13 @@
 pub mod config;
 pub mod contact;
 pub mod ft;
+pub mod imu;
 pub mod joints;
 pub mod noise;
 pub mod plant;
 pub mod posture;
 pub mod run;
 
-pub use config::{LoadedConfig, PlantConfig, TimeMode};
+pub use config::{ImuConfig, LoadedConfig, PlantConfig, TimeMode};
 pub use ft::FT_SENSOR_NAMES;
 pub use plant::{CommandError, ModeAnswer, ModeRefusal, Plant, PlantError, PushError, StepError, Truth};

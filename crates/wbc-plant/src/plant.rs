@@ -35,6 +35,7 @@ use wbc_ipc::{
 use crate::config::{ContactConfig, FallConfig, KeyError, PlantConfig};
 use crate::contact::{Foot, PointStatus};
 use crate::ft::{FtSensorModel, FtSetupError, FT_SENSOR_NAMES};
+use crate::imu::{ImuReading, ImuSensor};
 use crate::joints::JointTable;
 use crate::noise::Gaussian;
 use crate::posture::{initial_configuration, InitialPosture};
@@ -183,6 +184,8 @@ pub struct Plant {
     joints: JointTable,
     feet: [Foot; 2],
     ft: [FtSensorModel; 4],
+    /// The head IMU; `None` when `imu.enabled` is false.
+    imu: Option<ImuSensor>,
     initial: InitialPosture,
 
     dt: f64,
@@ -259,6 +262,11 @@ impl Plant {
             FtSensorModel::new(&model, FT_SENSOR_NAMES[2])?,
             FtSensorModel::new(&model, FT_SENSOR_NAMES[3])?,
         ];
+        let imu = if config.imu.enabled {
+            Some(ImuSensor::new(&model, &config.imu)?)
+        } else {
+            None
+        };
         let mut ft_offset = [[0.0; 6]; 4];
         for (name, off) in &config.sensors.ft_offset {
             let i = FT_SENSOR_NAMES.iter().position(|n| n == name).ok_or_else(|| {
@@ -309,6 +317,7 @@ impl Plant {
             joints,
             feet,
             ft,
+            imu,
             dt: dt_ns as f64 * 1e-9,
             dt_ns,
             substeps,
@@ -470,6 +479,16 @@ impl Plant {
     /// F/T readings in [`FT_SENSOR_NAMES`] order (noise and offset included).
     pub fn ft_readings(&self) -> &[[f64; 6]; 4] {
         &self.ft_meas
+    }
+
+    /// The head IMU (its last reading and the noise-free truth); `None` when disabled.
+    pub fn imu(&self) -> Option<&ImuSensor> {
+        self.imu.as_ref()
+    }
+
+    /// The last IMU sample as published; `None` when the IMU is disabled.
+    pub fn imu_reading(&self) -> Option<&ImuReading> {
+        self.imu.as_ref().map(ImuSensor::reading)
     }
 
     /// F/T wrenches without noise and offset.
@@ -1019,6 +1038,9 @@ impl Plant {
             }
             self.ft_true[k] = w;
         }
+        if let Some(imu) = &mut self.imu {
+            imu.sample_acceleration(m, &self.data, &self.body_acc);
+        }
         Ok(())
     }
 
@@ -1050,6 +1072,15 @@ impl Plant {
                 };
                 self.ft_meas[k][c] = self.ft_true[k][c] + self.ft_offset[k][c] + noise;
             }
+        }
+        // Placements and motion subspaces in `data` are those of the current q (see below).
+        if let Some(imu) = &mut self.imu {
+            imu.sample_motion(
+                &self.model,
+                &self.data,
+                self.v.as_slice(),
+                self.sim_ns as f64 * 1e-9,
+            );
         }
         let q = &self.q;
         let r = quaternion_xyzw_to_rotation([q[3], q[4], q[5], q[6]]);

@@ -8,8 +8,8 @@
 //!    validated; rejects are counted, malformed commands trigger the plant's bad-command
 //!    hold);
 //! 3. step the simulation by one publish period;
-//! 4. publish the four F/T samples, then the joint state, then the ground truth, all with
-//!    the same `seq`, and notify the state event.
+//! 4. publish the four F/T samples and the IMU sample, then the joint state, then the
+//!    ground truth, all with the same `seq`, and notify the state event.
 //!
 //! Lock-step: after publishing state `s` the plant waits for a `TorqueCommand` with
 //! `state_seq == s`. A controller that is not commanding torques answers without the
@@ -25,11 +25,11 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 use tracing::{info, warn};
 use wbc_ipc::{
-    create_node, ft_measure, ground_truth, joint_info, joint_state, monotonic_ns, names_checksum,
-    push_request, state_event, torque_command, torque_event, validate_torque_command, ChannelNames,
-    ControlMode, FtMeasure, FtSensor, GroundTruth, Header, IpcError, JointInfo, JointState, ModeRejectReason,
-    ModeResponse, ModeServer, Notify, PushRequest, Reject, RejectCounters, Rx, TorqueCommand, Tx, Wait,
-    MAX_JOINTS, TORQUE_VALID,
+    create_node, ft_measure, ground_truth, imu_measure, joint_info, joint_state, monotonic_ns,
+    names_checksum, push_request, state_event, torque_command, torque_event, validate_torque_command,
+    ChannelNames, ControlMode, FtMeasure, FtSensor, GroundTruth, Header, ImuMeasure, IpcError, JointInfo,
+    JointState, ModeRejectReason, ModeResponse, ModeServer, Notify, PushRequest, Reject, RejectCounters, Rx,
+    TorqueCommand, Tx, Wait, MAX_JOINTS, TORQUE_VALID,
 };
 
 use crate::config::TimeMode;
@@ -141,6 +141,8 @@ struct Ports {
     info_tx: Tx<JointInfo>,
     state_tx: Tx<JointState>,
     ft_tx: [Tx<FtMeasure>; 4],
+    /// `None` when the plant has no IMU (`imu.enabled = false`): the channel is not made.
+    imu_tx: Option<Tx<ImuMeasure>>,
     truth_tx: Tx<GroundTruth>,
     state_notify: Notify,
     torque_rx: Rx<TorqueCommand>,
@@ -150,8 +152,13 @@ struct Ports {
 }
 
 impl Ports {
-    fn open(node: &wbc_ipc::IpcNode, names: &ChannelNames) -> Result<Self, IpcError> {
+    fn open(node: &wbc_ipc::IpcNode, names: &ChannelNames, with_imu: bool) -> Result<Self, IpcError> {
         let ft = |s: FtSensor| ft_measure(node, names, s)?.publisher();
+        let imu_tx = if with_imu {
+            Some(imu_measure(node, names)?.publisher()?)
+        } else {
+            None
+        };
         Ok(Self {
             info_tx: joint_info(node, names)?.publisher()?,
             state_tx: joint_state(node, names)?.publisher()?,
@@ -161,6 +168,7 @@ impl Ports {
                 ft(FtSensor::LeftLeg)?,
                 ft(FtSensor::RightLeg)?,
             ],
+            imu_tx,
             truth_tx: ground_truth(node, names)?.publisher()?,
             state_notify: state_event(node, names)?.notifier()?,
             torque_rx: torque_command(node, names)?.subscriber()?,
@@ -298,6 +306,7 @@ pub fn joint_info_message(plant: &Plant) -> Result<JointInfo, RunError> {
 /// The messages of one tick.
 struct Messages {
     ft: [FtMeasure; 4],
+    imu: ImuMeasure,
     state: JointState,
     truth: GroundTruth,
 }
@@ -309,15 +318,24 @@ impl Messages {
             m.header = header;
             m.wrench = plant.ft_readings()[k];
         }
+        if let Some(r) = plant.imu_reading() {
+            self.imu.header = header;
+            self.imu.orientation_xyzw = r.orientation_xyzw;
+            self.imu.angular_velocity = r.angular_velocity;
+            self.imu.linear_acceleration = r.linear_acceleration;
+        }
         fill_state(plant, header, checksum, &mut self.state);
         fill_truth(plant, header, &mut self.truth);
     }
 
-    /// F/T samples first, then the state, then the ground truth, then the event: a reader
-    /// woken by the event finds everything of the tick.
+    /// F/T and IMU samples first, then the state, then the ground truth, then the event:
+    /// a reader woken by the event finds everything of the tick.
     fn publish(&self, ports: &Ports) -> Result<(), IpcError> {
         for (tx, m) in ports.ft_tx.iter().zip(&self.ft) {
             tx.publish(m)?;
+        }
+        if let Some(tx) = &ports.imu_tx {
+            tx.publish(&self.imu)?;
         }
         ports.state_tx.publish(&self.state)?;
         ports.truth_tx.publish(&self.truth)?;
@@ -386,7 +404,7 @@ const RESYNC_PERIODS: u64 = 50;
 /// Runs the plant behind the channels until `duration` or a stop signal.
 pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<RunSummary, RunError> {
     let node = create_node(&opts.node_name)?;
-    let ports = Ports::open(&node, &opts.names)?;
+    let ports = Ports::open(&node, &opts.names, plant.imu().is_some())?;
     let mut info = joint_info_message(plant)?;
     let checksum = info.names_checksum;
     let nadv = info.len();
@@ -400,6 +418,14 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<RunSummary, RunError>
         opts.names.controller(),
         opts.mode.name()
     );
+    match plant.imu() {
+        Some(imu) => info!(
+            "head IMU `{}` on {}",
+            imu.frame_name,
+            opts.names.service_name(wbc_ipc::Channel::Imu)
+        ),
+        None => info!("no IMU (imu.enabled = false)"),
+    }
     debug_assert_eq!(names_checksum(&plant.advertised_joints()), checksum);
 
     let period_ns = plant.publish_period_ns();
@@ -428,6 +454,7 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<RunSummary, RunError>
 
     let mut msgs = Messages {
         ft: [FtMeasure::zeroed(); 4],
+        imu: ImuMeasure::zeroed(),
         state: JointState::zeroed(),
         truth: GroundTruth::zeroed(),
     };

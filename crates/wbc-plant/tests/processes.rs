@@ -17,7 +17,7 @@ struct Trace {
     no_torque: u64,
 }
 
-fn bits(s: &JointState, ft: &[wbc_ipc::FtMeasure; 4]) -> Vec<u64> {
+fn bits(s: &JointState, ft: &[wbc_ipc::FtMeasure; 4], imu: &wbc_ipc::ImuMeasure) -> Vec<u64> {
     let n = s.n as usize;
     let mut v = vec![
         s.header.seq,
@@ -30,6 +30,13 @@ fn bits(s: &JointState, ft: &[wbc_ipc::FtMeasure; 4]) -> Vec<u64> {
     }
     for m in ft {
         v.extend(m.wrench.iter().map(|x| x.to_bits()));
+    }
+    for a in [
+        &imu.orientation_xyzw[..],
+        &imu.angular_velocity[..],
+        &imu.linear_acceleration[..],
+    ] {
+        v.extend(a.iter().map(|x| x.to_bits()));
     }
     v
 }
@@ -64,7 +71,14 @@ fn lockstep_scenario(tag: &str, duration: &str, switch: u64, push: u64) -> (Trac
             .ft
             .get_all(seq)
             .unwrap_or_else(|| panic!("no F/T samples with the seq {seq} of the state"));
-        trace.states.push(bits(&state, &ft));
+        // The IMU sample of the same tick, published before the state like the F/T.
+        let imu = *client
+            .imu
+            .get(seq)
+            .unwrap_or_else(|| panic!("no IMU sample with the seq {seq} of the state"));
+        assert_eq!(wbc_ipc::validate_imu(&imu, Some(seq - 1)), Ok(()));
+        assert_eq!(imu.header.sim_time_ns, state.header.sim_time_ns);
+        trace.states.push(bits(&state, &ft, &imu));
         if seq == switch {
             let r = client.request(ControlMode::Torque);
             assert!(r.is_accepted(), "{r:?}");

@@ -8,8 +8,8 @@ use std::time::{Duration, Instant};
 
 use wbc_ipc::{
     create_node, ground_truth, joint_info, joint_state, push_request, state_event, torque_command,
-    torque_event, ChannelNames, ControlMode, FtInputs, GroundTruth, Header, IpcNode, JointInfo, JointState,
-    ModeClient, Notify, PushRequest, Rx, TorqueCommand, Tx, Wait, TORQUE_VALID,
+    torque_event, ChannelNames, ControlMode, FtInputs, GroundTruth, Header, ImuInputs, IpcNode, JointInfo,
+    JointState, ModeClient, Notify, PushRequest, Rx, TorqueCommand, Tx, Wait, TORQUE_VALID,
 };
 
 /// A `wbc-plant` child process with its own configuration, prefixes and summary file.
@@ -111,6 +111,7 @@ pub struct Client {
     state_wait: Wait,
     truth_rx: Rx<GroundTruth>,
     pub ft: FtInputs,
+    pub imu: ImuInputs,
     torque_tx: Tx<TorqueCommand>,
     torque_notify: Notify,
     push_tx: Tx<PushRequest>,
@@ -130,6 +131,7 @@ impl Client {
             state_wait: state_event(&node, names).unwrap().listener().unwrap(),
             truth_rx: ground_truth(&node, names).unwrap().subscriber().unwrap(),
             ft: FtInputs::new(&node, names).unwrap(),
+            imu: ImuInputs::new(&node, names).unwrap(),
             torque_tx: torque_command(&node, names).unwrap().publisher().unwrap(),
             torque_notify: torque_event(&node, names).unwrap().notifier().unwrap(),
             push_tx: push_request(&node, names).unwrap().publisher().unwrap(),
@@ -161,7 +163,7 @@ impl Client {
     }
 
     /// The next state newer than the last one returned, together with its four F/T
-    /// samples in `self.ft`, or `None` once the plant has exited and every state it
+    /// samples in `self.ft` and its IMU sample in `self.imu`, or `None` once the plant has exited and every state it
     /// published was read.
     ///
     /// The F/T samples of a state are published before it, but our F/T subscribers may
@@ -180,7 +182,8 @@ impl Client {
             }
             if let Some(p) = pending {
                 self.ft.poll().unwrap();
-                if self.ft.get_all(p.header.seq).is_some() {
+                self.imu.poll().unwrap();
+                if self.ft.get_all(p.header.seq).is_some() && self.imu.get(p.header.seq).is_some() {
                     self.last_state = p.header.seq;
                     return Some(p);
                 }
@@ -190,7 +193,7 @@ impl Client {
             }
             assert!(
                 Instant::now() < deadline,
-                "no state with its F/T samples for 60 s; plant log:\n{}",
+                "no state with its F/T and IMU samples for 60 s; plant log:\n{}",
                 plant.log()
             );
             self.state_wait.wait_timeout(Duration::from_millis(20)).unwrap();
