@@ -127,7 +127,8 @@ fn default_ramp() -> f64 {
     1.5
 }
 
-/// Which sole the world frame is attached to by leg odometry.
+/// Which sole the world frame is put at when the law starts (and the odometry's first
+/// anchor).
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Support {
@@ -159,6 +160,8 @@ pub struct ControlConfig {
     pub torque_rate_limit: f64,
     /// Time to blend from the robot's own torques into the controller's, s.
     pub blend_s: f64,
+    /// The floating-base estimator (IMU, anchor switching, foot flags).
+    pub estimator: crate::estimator::EstimatorConfig,
 }
 
 impl Default for ControlConfig {
@@ -177,6 +180,7 @@ impl Default for ControlConfig {
             default_torque_limit: 60.0,
             torque_rate_limit: 300.0,
             blend_s: 1.0,
+            estimator: Default::default(),
         }
     }
 }

@@ -31,21 +31,23 @@
 //! matrix it is added to ([`config::Regularisation`]).
 
 pub mod config;
+pub mod estimator;
 pub mod law;
 
 use dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt;
 use faer::linalg::matmul::triangular::{self, BlockStructure};
 use faer::{Accum, Mat, Par};
-use nalgebra::{DMatrix, Matrix6, SMatrix, Vector3, Vector6};
+use nalgebra::{DMatrix, SMatrix, Vector3, Vector6};
 use wbc_dynamics::cholesky::{ltl_solve, ltl_solve_transposed, mass_matrix_ltl};
-use wbc_dynamics::spatial::{rotation_to_quaternion_xyzw, Inertia, Placement};
+use wbc_dynamics::spatial::{Inertia, Placement};
 use wbc_dynamics::{
     ccrba, crba_from_kinematics, frame_classical_acceleration_bias, frame_jacobian, frame_placement,
     nonlinear_effects_from_kinematics, Data, FrameId, Model,
 };
 
 pub use config::ControlConfig;
+pub use estimator::{Estimator, EstimatorConfig, EstimatorFlags, ImuSample};
 pub use law::ContactViolation;
 
 /// Why a tick produced no torques. The daemon goes safe on any of these.
@@ -91,6 +93,8 @@ pub struct Inputs<'a> {
     /// Foot F/T readings, force then moment, sensor frame, child-to-parent.
     pub ft_left: [f64; 6],
     pub ft_right: [f64; 6],
+    /// The head IMU's sample of the same tick, if the robot has one (see [`estimator`]).
+    pub imu: Option<ImuSample>,
 }
 
 /// What one tick computed; also the telemetry.
@@ -114,9 +118,12 @@ pub struct Outputs {
     /// CoP of `f*` and of the measured wrenches, (x, y) per foot in the sole frames.
     pub cop_ref: [f64; 4],
     pub cop_meas: [f64; 4],
-    /// Base pose from leg odometry: position, quaternion (x, y, z, w).
+    /// Base pose from the estimator: position, quaternion (x, y, z, w).
     pub base_position: Vector3<f64>,
     pub base_orientation_xyzw: [f64; 4],
+    /// What the base estimator used and saw: IMU or legs only, anchor foot, feet in
+    /// contact and not flat.
+    pub estimator: EstimatorFlags,
     /// 0 at start, 1 when the controller's torques are fully applied.
     pub blend: f64,
     /// Whether saturation changed any torque this tick.
@@ -172,7 +179,7 @@ pub struct Controller {
     v: Vec<f64>,
     jac: [DMatrix<f64>; 2],
     jdv: [Vector6<f64>; 2],
-    world_support: Placement,
+    estimator: Estimator,
     posture_ref: Vec<f64>,
     posture_acc: Vec<f64>,
     com0: Vector3<f64>,
@@ -263,6 +270,7 @@ impl Controller {
             cop_meas: [0.0; 4],
             base_position: Vector3::zeros(),
             base_orientation_xyzw: [0.0, 0.0, 0.0, 1.0],
+            estimator: EstimatorFlags::default(),
             blend: 0.0,
             saturated: false,
             load_shifted_to: None,
@@ -273,13 +281,14 @@ impl Controller {
             config::Support::Left => 0,
             config::Support::Right => 1,
         };
+        let estimator = Estimator::new(&model, &cfg.estimator, soles, support)?;
         Ok(Self {
             data: Data::new(&model),
             q: model.neutral(),
             v: vec![0.0; nv],
             jac: [DMatrix::zeros(6, nv), DMatrix::zeros(6, nv)],
             jdv: [Vector6::zeros(); 2],
-            world_support: Placement::IDENTITY,
+            estimator,
             posture_ref: vec![0.0; n],
             posture_acc: vec![0.0; n],
             com0: Vector3::zeros(),
@@ -320,14 +329,19 @@ impl Controller {
         &self.out
     }
 
-    /// (Re)starts the law at this sample: the world frame is put at the support sole, the
-    /// posture reference at the current posture, the CoM reference at the current CoM,
+    /// (Re)starts the law at this sample: the world frame is put at the support sole (z
+    /// up, see [`Estimator::start`]), the posture reference at the current posture, the CoM reference at the current CoM,
     /// the angular-momentum integral at zero, and the blend-in starts from the measured
     /// torques.
     pub fn start(&mut self, inputs: &Inputs) -> Result<(), ControlFault> {
         check_inputs(inputs, self.n)?;
-        self.world_support = Placement::IDENTITY;
-        self.leg_odometry(inputs.joint_positions, inputs.joint_velocities);
+        let imu = inputs.imu.as_ref();
+        let (s, ds) = (inputs.joint_positions, inputs.joint_velocities);
+        let (model, data) = (&self.model, &mut self.data);
+        self.estimator
+            .start(model, data, self.support, s, imu, &mut self.q);
+        self.estimator
+            .estimate(model, data, s, ds, imu, &mut self.q, &mut self.v);
         ccrba(&self.model, &mut self.data, &self.q, &self.v);
         self.com0 = self.data.com;
         self.posture_ref.copy_from_slice(inputs.joint_positions);
@@ -341,37 +355,6 @@ impl Controller {
         Ok(())
     }
 
-    /// Base pose and twist from the support sole, assumed fixed in the world:
-    /// `H_world_base = H_world_sole H_sole_base(s)` and `v_b = −J_b⁻¹ J_s ṡ`.
-    fn leg_odometry(&mut self, s: &[f64], ds: &[f64]) {
-        let model = &self.model;
-        let q = &mut self.q;
-        q[..7].copy_from_slice(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
-        q[7..].copy_from_slice(s);
-        let sole = self.soles[self.support];
-        // Only the support leg's chain: ccrba recomputes the whole tree at the world base.
-        wbc_dynamics::forward_kinematics_chain(model, &mut self.data, q, sole);
-        let x_base_sole = frame_placement(model, &self.data, sole);
-        // The sole twist is a physical quantity: the constraint J ν = 0 holds whatever
-        // world placement the Jacobian was computed at, so the base-at-identity one serves.
-        frame_jacobian(model, &self.data, sole, &mut self.jac[0]);
-        let x_world_base = self.world_support.compose(&x_base_sole.inverse());
-        q[..3].copy_from_slice(x_world_base.translation.as_slice());
-        q[3..7].copy_from_slice(&rotation_to_quaternion_xyzw(&x_world_base.rotation));
-        let j = &self.jac[0];
-        let jb = Matrix6::from_fn(|r, c| j[(r, c)]);
-        let mut rhs = Vector6::zeros();
-        for (k, dsk) in ds.iter().enumerate() {
-            for r in 0..6 {
-                rhs[r] -= j[(r, 6 + k)] * dsk;
-            }
-        }
-        // J_b is always invertible: [R, −[p]×R; 0, R] in the body base convention.
-        let vb = jb.lu().solve(&rhs).unwrap_or_else(Vector6::zeros);
-        self.v[..6].copy_from_slice(vb.as_slice());
-        self.v[6..].copy_from_slice(ds);
-    }
-
     /// One tick of the law. Allocation-free.
     pub fn update(&mut self, inputs: &Inputs) -> Result<&Outputs, ControlFault> {
         if !self.started {
@@ -381,7 +364,15 @@ impl Controller {
         let dt = (inputs.time - self.last_time).max(0.0);
         self.last_time = inputs.time;
         let t = inputs.time - self.t0;
-        self.leg_odometry(inputs.joint_positions, inputs.joint_velocities);
+        self.estimator.estimate(
+            &self.model,
+            &mut self.data,
+            inputs.joint_positions,
+            inputs.joint_velocities,
+            inputs.imu.as_ref(),
+            &mut self.q,
+            &mut self.v,
+        );
 
         let model = &self.model;
         let (q, v) = (&self.q, &self.v);
@@ -408,6 +399,8 @@ impl Controller {
             };
             wrench_meas[foot] = law::contact_wrench_from_ft(ft, &x_ft, &soles[foot], below.mass, &com_w, &g);
         }
+        self.estimator.observe_contacts(&wrench_meas, &soles);
+        self.out.estimator = self.estimator.flags();
 
         // Task 1: momentum rate (3) through the contact wrenches (4), (6).
         self.ang_integral += momentum.fixed_rows::<3>(3) * dt;
@@ -526,7 +519,7 @@ impl Controller {
         Ok(&self.out)
     }
 
-    /// The model state of the last tick: `q` (base from odometry) and `ν` (body base
+    /// The model state of the last tick: `q` (base from the estimator) and `ν` (body base
     /// convention), for tests and diagnostics.
     pub fn state(&self) -> (&[f64], &[f64]) {
         (&self.q, &self.v)

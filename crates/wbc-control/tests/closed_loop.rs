@@ -144,6 +144,7 @@ fn seed_experiment(seconds: f64, push: Option<(f64, f64, Vector3<f64>)>) -> Run 
             joint_torques: &zeros,
             ft_left: [0.0; 6],
             ft_right: [0.0; 6],
+            imu: None,
         };
         if k == 0 {
             ctrl.start(&inputs).unwrap();

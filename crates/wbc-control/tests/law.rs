@@ -44,6 +44,7 @@ fn run_tick(ctrl: &mut Controller, s: &[f64], ds: &[f64]) -> wbc_control::Output
         joint_torques: &zeros,
         ft_left: [0.0; 6],
         ft_right: [0.0; 6],
+        imu: None,
     };
     ctrl.start(&mk(0.0)).unwrap();
     ctrl.update(&mk(0.001)).unwrap().clone()
@@ -187,6 +188,7 @@ fn a_foot_that_would_have_to_pull_is_a_fault() {
             joint_torques: zeros,
             ft_left: [0.0; 6],
             ft_right: [0.0; 6],
+            imu: None,
         }
     }
     ctrl.start(&inputs(&s, &zeros, 0.0)).unwrap();

@@ -81,6 +81,7 @@ impl TimedInputs {
             joint_torques: &self.torques,
             ft_left: [0.0, 0.0, 150.0, 0.0, 0.0, 0.0],
             ft_right: [0.0, 0.0, 150.0, 0.0, 0.0, 0.0],
+            imu: None,
         }
     }
 }

@@ -1,0 +1,398 @@
+//! Floating-base state estimation from leg kinematics, the foot loads and the head IMU.
+//!
+//! Pure (no I/O), allocation-free per tick: [`Estimator::new`] resolves the frames, the
+//! ticks only do fixed-size arithmetic on the caller's `Data`.
+//!
+//! * **Orientation.** With the IMU: the base orientation is the IMU's through the
+//!   kinematic chain head ← neck ← torso ← base, `R_b = R_imu X_bh.Rᵀ`, with the neck where
+//!   the reduced model locks it (the controller does not see the neck, like its model).
+//!   The IMU has no magnetometer: its yaw is arbitrary and drifts, so only its tilt (roll
+//!   and pitch, referenced to gravity) is kept and the heading is the legs': the yaw about
+//!   world z that brings `R_b` closest to the anchored foot's kinematic orientation
+//!   `R_leg = R_foot X_bfᵀ` is applied (`argmax_ψ tr(Rz(ψ) R_b R_legᵀ)`, closed form). A
+//!   pure tilt difference between the two (the foot rolling) leaves that yaw unchanged.
+//!   Without the IMU: `R_b = R_leg`, the anchored foot assumed flat and still.
+//! * **Position.** Leg odometry from the anchored foot: a point of its sole (the pivot,
+//!   its measured centre of pressure clamped onto the sole) is fixed in the world, so
+//!   `p_b = P − R_b (X_bf.p + X_bf.R c)` with `c` the pivot in sole coordinates and `P`
+//!   its world position. A foot that rolls onto an edge turns about that edge, where its
+//!   CoP then is; when the pivot moves along the sole, `P` moves with it through the
+//!   foot's current orientation, which leaves the estimate exactly continuous.
+//! * **Anchor.** The foot that carries more load (normal force of the F/T-derived contact
+//!   wrench), with a hysteresis of `anchor_hysteresis` newtons. On a switch, the new anchor
+//!   keeps the world placement the estimate gives it at that tick, so the estimate does
+//!   not jump; the other foot's placement is re-estimated every tick.
+//! * **Twist.** `ω_b` from the gyroscope (`X_bh.R ω_imu` minus the joints' share on the
+//!   way to the head) when the IMU is used, else from the anchored foot (no rotation).
+//!   Then `v_b` from the pivot's zero velocity: `v_b + ω_b × r + J_r ṡ = 0`. The gyroscope
+//!   sees a foot that rolls; the legs alone cannot.
+//! * **Flags.** A loaded foot is *not flat* when its orientation from the estimate tilts
+//!   beyond `max_foot_tilt` from the vertical (the floor is taken level; without the IMU
+//!   the anchored foot is flat by assumption, so only the CoP test applies to it) or its
+//!   CoP is within `cop_edge_margin` of an edge of the sole.
+
+use nalgebra::{Matrix3, Vector3, Vector6};
+use serde::Deserialize;
+use wbc_dynamics::spatial::{
+    axis_angle, quaternion_xyzw_to_rotation, rotation_to_quaternion_xyzw, Placement,
+};
+use wbc_dynamics::{forward_kinematics_chain, frame_placement, Data, FrameId, Model};
+
+use crate::law::center_of_pressure;
+use crate::SetupError;
+
+/// What the head IMU gives, as the robot publishes it (`wbc_ipc::ImuMeasure`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImuSample {
+    /// Unit quaternion x, y, z, w of the sensor frame in the IMU's world frame (yaw
+    /// arbitrary).
+    pub orientation_xyzw: [f64; 4],
+    /// Angular velocity of the sensor frame, sensor axes, rad/s.
+    pub angular_velocity: [f64; 3],
+    /// Specific force, sensor axes, m/s² (not used by the estimator: the IMU's
+    /// orientation already fuses it).
+    pub linear_acceleration: [f64; 3],
+}
+
+/// `[control.estimator]`.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimatorConfig {
+    /// Use the IMU when the robot gives one; `false`: leg odometry only.
+    pub use_imu: bool,
+    /// The IMU's sensor frame in the model (the iCub's head IMU).
+    pub imu_frame: String,
+    /// The anchor moves to the other foot when it carries this many newtons more.
+    pub anchor_hysteresis: f64,
+    /// Below this normal force a foot is not in contact (no CoP, no flag), N.
+    pub contact_force: f64,
+    /// A loaded foot tilted more than this from the vertical is not flat, rad.
+    pub max_foot_tilt: f64,
+    /// A loaded foot whose CoP is this close to an edge of its sole is not flat, m.
+    pub cop_edge_margin: f64,
+    /// The sole, m: x from heel to toe, y of the **left** sole from its inner to its outer
+    /// edge (the right sole mirrored), around the sole frame's origin.
+    pub sole_x: [f64; 2],
+    pub sole_y: [f64; 2],
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        Self {
+            use_imu: true,
+            imu_frame: "head_imu_0".into(),
+            anchor_hysteresis: 20.0,
+            contact_force: 20.0,
+            max_foot_tilt: 0.05,
+            cop_edge_margin: 0.005,
+            // The collision boxes of the shipped iCub model's feet.
+            sole_x: [-0.0535, 0.1065],
+            sole_y: [-0.031, 0.041],
+        }
+    }
+}
+
+/// What the estimator did this tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct EstimatorFlags {
+    /// The IMU set the tilt and the angular velocity (else leg odometry alone).
+    pub imu_used: bool,
+    /// Foot the odometry is anchored to (0 left, 1 right), for this tick's estimate.
+    pub anchor: usize,
+    /// Each foot's normal force is above `contact_force` (left, right).
+    pub in_contact: [bool; 2],
+    /// A foot in contact that is not flat on the ground: tilted, or its CoP on an edge.
+    pub foot_not_flat: [bool; 2],
+}
+
+/// The estimator's state between ticks.
+#[derive(Debug, Clone)]
+pub struct Estimator {
+    cfg: EstimatorConfig,
+    soles: [FrameId; 2],
+    imu: Option<FrameId>,
+    anchor: usize,
+    /// World placement of each sole: the anchor's as it was when anchored (its heading is
+    /// the yaw reference), the other's as last estimated.
+    feet: [Placement; 2],
+    /// The anchor's pivot, in its sole frame and in the world.
+    pivot: Vector3<f64>,
+    pivot_world: Vector3<f64>,
+    /// The pivot for the next tick (the clamped CoP of the last contact wrenches).
+    next_pivot: Vector3<f64>,
+    /// Each sole's tilt from the vertical in this tick's estimate, rad.
+    tilt: [f64; 2],
+    flags: EstimatorFlags,
+}
+
+impl Estimator {
+    /// The estimator on `model` with the given sole frames; `support` is the first anchor.
+    pub fn new(
+        model: &Model,
+        cfg: &EstimatorConfig,
+        soles: [FrameId; 2],
+        support: usize,
+    ) -> Result<Self, SetupError> {
+        let imu = if cfg.use_imu {
+            Some(model.frame_id(&cfg.imu_frame).map_err(|_| {
+                SetupError::Invalid(format!(
+                    "estimator.imu_frame: the controlled model has no frame `{}`",
+                    cfg.imu_frame
+                ))
+            })?)
+        } else {
+            None
+        };
+        let ordered = |r: [f64; 2]| r[0].is_finite() && r[1].is_finite() && r[0] < 0.0 && 0.0 < r[1];
+        if !ordered(cfg.sole_x) || !ordered(cfg.sole_y) {
+            return Err(SetupError::Invalid(format!(
+                "estimator.sole_x {:?}, sole_y {:?}: each must be [lower, upper] around the sole origin",
+                cfg.sole_x, cfg.sole_y
+            )));
+        }
+        Ok(Self {
+            cfg: cfg.clone(),
+            soles,
+            imu,
+            anchor: support,
+            feet: [Placement::IDENTITY; 2],
+            pivot: Vector3::zeros(),
+            pivot_world: Vector3::zeros(),
+            next_pivot: Vector3::zeros(),
+            tilt: [0.0; 2],
+            flags: EstimatorFlags {
+                anchor: support,
+                ..Default::default()
+            },
+        })
+    }
+
+    pub fn config(&self) -> &EstimatorConfig {
+        &self.cfg
+    }
+
+    /// The flags of the last tick.
+    pub fn flags(&self) -> EstimatorFlags {
+        self.flags
+    }
+
+    /// World placements of the soles: the anchor's as when anchored, the other as last
+    /// estimated.
+    pub fn feet(&self) -> &[Placement; 2] {
+        &self.feet
+    }
+
+    /// Puts the world frame at sole `support`: its origin at the sole origin, z up (from
+    /// the IMU's gravity when there is one, else along the sole's normal), x along the
+    /// sole's heading. `q` receives the joints; call [`Estimator::estimate`] next.
+    pub fn start(
+        &mut self,
+        model: &Model,
+        data: &mut Data,
+        support: usize,
+        s: &[f64],
+        imu: Option<&ImuSample>,
+        q: &mut [f64],
+    ) {
+        self.anchor = support;
+        let x = self.base_frame_kinematics(model, data, s, q);
+        let mut r = nalgebra::Matrix3::identity();
+        if let (Some(h), Some(sample)) = (x.imu, imu.and_then(imu_rotation)) {
+            let sole = sample * h.rotation.transpose() * x.soles[support].rotation;
+            r = yaw_about_z(yaw_alignment(&sole, &Matrix3::identity())) * sole;
+        }
+        self.feet[support] = Placement::new(r, Vector3::zeros());
+        self.pivot = Vector3::zeros();
+        self.pivot_world = Vector3::zeros();
+        self.next_pivot = Vector3::zeros();
+        self.flags = EstimatorFlags {
+            anchor: support,
+            ..Default::default()
+        };
+    }
+
+    /// The base pose into `q[..7]` and the base twist (body convention) into `v[..6]`;
+    /// the joints are copied from `s`, `ds`. `data` is scratch (base-frame kinematics).
+    pub fn estimate(
+        &mut self,
+        model: &Model,
+        data: &mut Data,
+        s: &[f64],
+        ds: &[f64],
+        imu: Option<&ImuSample>,
+        q: &mut [f64],
+        v: &mut [f64],
+    ) {
+        let a = self.anchor;
+        let x = self.base_frame_kinematics(model, data, s, q);
+        let foot = x.soles[a];
+        let r_leg = self.feet[a].rotation * foot.rotation.transpose();
+        let sample = match (x.imu, imu) {
+            (Some(h), Some(m)) => imu_rotation(m).map(|r| (h, r, m)),
+            _ => None,
+        };
+        let r_base = match &sample {
+            Some((h, r_imu, _)) => {
+                let tilted = r_imu * h.rotation.transpose();
+                yaw_about_z(yaw_alignment(&tilted, &r_leg)) * tilted
+            }
+            None => r_leg,
+        };
+        // The pivot follows the CoP along the sole through the foot's present orientation.
+        let r_foot = r_base * foot.rotation;
+        self.pivot_world += r_foot * (self.next_pivot - self.pivot);
+        self.pivot = self.next_pivot;
+        let r_pivot = foot.translation + foot.rotation * self.pivot;
+        let p_base = self.pivot_world - r_base * r_pivot;
+        let x_world_base = Placement::new(r_base, p_base);
+        let other = 1 - a;
+        self.feet[other] = x_world_base.compose(&x.soles[other]);
+        for (i, sole) in x.soles.iter().enumerate() {
+            let z = (r_base * sole.rotation).column(2).into_owned();
+            self.tilt[i] = z.z.clamp(-1.0, 1.0).acos();
+        }
+
+        // ω_b: the gyroscope less what the joints add on the way to the head, or the
+        // anchored foot's (none) less the joints on the way to it.
+        let w_base = match &sample {
+            Some((h, _, m)) => {
+                let w = h.rotation * Vector3::from(m.angular_velocity);
+                w - chain_angular_velocity(model, data, self.imu.expect("IMU frame"), ds)
+            }
+            None => -chain_angular_velocity(model, data, self.soles[a], ds),
+        };
+        let v_joints = chain_point_velocity(model, data, self.soles[a], &r_pivot, ds);
+        let v_base = -(w_base.cross(&r_pivot) + v_joints);
+
+        q[..3].copy_from_slice(p_base.as_slice());
+        q[3..7].copy_from_slice(&rotation_to_quaternion_xyzw(&r_base));
+        v[..3].copy_from_slice(v_base.as_slice());
+        v[3..6].copy_from_slice(w_base.as_slice());
+        v[6..].copy_from_slice(ds);
+        self.flags.imu_used = sample.is_some();
+        self.flags.anchor = a;
+    }
+
+    /// Reads this tick's contact wrenches (at the sole origins, world axes, computed with
+    /// this tick's estimate; `soles` their world placements): contact and flatness flags,
+    /// the pivot and the anchor of the next tick.
+    pub fn observe_contacts(&mut self, wrenches: &[Vector6<f64>; 2], soles: &[Placement; 2]) {
+        let c = &self.cfg;
+        let mut load = [0.0; 2];
+        let mut cop = [[0.0; 2]; 2];
+        for foot in 0..2 {
+            let (fz, p) = center_of_pressure(&wrenches[foot], &soles[foot]);
+            load[foot] = if fz.is_finite() { fz } else { 0.0 };
+            cop[foot] = p;
+            let contact = load[foot] > c.contact_force;
+            let (x, y) = self.sole_rectangle(foot);
+            let m = c.cop_edge_margin;
+            let at_edge = p[0] < x[0] + m || p[0] > x[1] - m || p[1] < y[0] + m || p[1] > y[1] - m;
+            // Without the IMU the anchor's tilt is its stored one, flat by assumption.
+            let tilted = self.tilt[foot] > c.max_foot_tilt;
+            self.flags.in_contact[foot] = contact;
+            self.flags.foot_not_flat[foot] = contact && (at_edge || tilted);
+        }
+        let a = self.anchor;
+        let other = 1 - a;
+        let next = if load[other] > load[a] + c.anchor_hysteresis {
+            other
+        } else {
+            a
+        };
+        let pivot = if load[next] > c.contact_force {
+            let (x, y) = self.sole_rectangle(next);
+            Vector3::new(
+                cop[next][0].clamp(x[0], x[1]),
+                cop[next][1].clamp(y[0], y[1]),
+                0.0,
+            )
+        } else {
+            Vector3::zeros()
+        };
+        if next != a {
+            // Re-anchor where the estimate puts the new foot now: no jump.
+            self.anchor = next;
+            self.pivot = pivot;
+            self.pivot_world = self.feet[next].transform_point(&pivot);
+        }
+        self.next_pivot = pivot;
+    }
+
+    fn sole_rectangle(&self, foot: usize) -> ([f64; 2], [f64; 2]) {
+        let y = self.cfg.sole_y;
+        (self.cfg.sole_x, if foot == 0 { y } else { [-y[1], -y[0]] })
+    }
+
+    /// Base at the origin, joints `s`: the soles' and the IMU's placements in the base
+    /// frame, and the motion subspaces of their chains in `data`.
+    fn base_frame_kinematics(&self, model: &Model, data: &mut Data, s: &[f64], q: &mut [f64]) -> BaseFrame {
+        q[..7].copy_from_slice(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
+        q[7..].copy_from_slice(s);
+        // Only the three chains: the base to each sole and to the head.
+        let mut soles = [Placement::IDENTITY; 2];
+        for (x, &frame) in soles.iter_mut().zip(&self.soles) {
+            forward_kinematics_chain(model, data, q, frame);
+            *x = frame_placement(model, data, frame);
+        }
+        let imu = self.imu.map(|frame| {
+            forward_kinematics_chain(model, data, q, frame);
+            frame_placement(model, data, frame)
+        });
+        BaseFrame { soles, imu }
+    }
+}
+
+struct BaseFrame {
+    soles: [Placement; 2],
+    imu: Option<Placement>,
+}
+
+/// The IMU's rotation, normalised; `None` for a quaternion that is not one.
+fn imu_rotation(m: &ImuSample) -> Option<Matrix3<f64>> {
+    let q = m.orientation_xyzw;
+    let norm = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let ok = q.iter().chain(&m.angular_velocity).all(|x| x.is_finite()) && (norm - 1.0).abs() < 0.1;
+    ok.then(|| quaternion_xyzw_to_rotation([q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm]))
+}
+
+/// The yaw `ψ` about world z maximising `tr(Rz(ψ) R Refᵀ)`: `Rz(ψ) R` is then as close to
+/// `reference` as a turn about gravity can make it, whatever their tilts.
+pub fn yaw_alignment(r: &Matrix3<f64>, reference: &Matrix3<f64>) -> f64 {
+    let m = r * reference.transpose();
+    (m[(0, 1)] - m[(1, 0)]).atan2(m[(0, 0)] + m[(1, 1)])
+}
+
+fn yaw_about_z(psi: f64) -> Matrix3<f64> {
+    axis_angle(&Vector3::z(), psi)
+}
+
+/// Angular velocity that the joints between the base and `frame` give it (base frame;
+/// needs the chain's kinematics in `data`).
+fn chain_angular_velocity(model: &Model, data: &Data, frame: FrameId, ds: &[f64]) -> Vector3<f64> {
+    let mut w = Vector3::zeros();
+    let mut b = model.frame(frame).body;
+    while b != 0 {
+        w += data.s[b].ang * ds[b - 1];
+        b = model.parent(b);
+    }
+    w
+}
+
+/// Velocity that the joints between the base and `frame`'s body give the point `p` of
+/// that body (base frame).
+fn chain_point_velocity(
+    model: &Model,
+    data: &Data,
+    frame: FrameId,
+    p: &Vector3<f64>,
+    ds: &[f64],
+) -> Vector3<f64> {
+    let mut v = Vector3::zeros();
+    let mut b = model.frame(frame).body;
+    while b != 0 {
+        v += data.s[b].at_point(p).lin * ds[b - 1];
+        b = model.parent(b);
+    }
+    v
+}
