@@ -4,8 +4,12 @@
 //! ticks only do fixed-size arithmetic on the caller's `Data`.
 //!
 //! * **Orientation.** With the IMU: the base orientation is the IMU's through the
-//!   kinematic chain head ← neck ← torso ← base, `R_b = R_imu X_bh.Rᵀ`, with the neck where
-//!   the reduced model locks it (the controller does not see the neck, like its model).
+//!   kinematic chain head ← neck ← torso ← base, `R_b = R_imu R_cᵀ X_bh.Rᵀ`, with the neck
+//!   where the reduced model locks it (the controller does not see the neck, like its
+//!   model). `R_c` is calibrated at start, when the support sole is taken flat: it absorbs
+//!   the sensor's mounting and the neck's sag under the head's weight (a few mrad on the
+//!   emulated iCub, whose neck is held by a stiff PD), so the IMU contributes the changes
+//!   of tilt since the start.
 //!   The IMU has no magnetometer: its yaw is arbitrary and drifts, so only its tilt (roll
 //!   and pitch, referenced to gravity) is kept and the heading is the legs': the yaw about
 //!   world z that brings `R_b` closest to the anchored foot's kinematic orientation
@@ -115,6 +119,10 @@ pub struct Estimator {
     /// World placement of each sole: the anchor's as it was when anchored (its heading is
     /// the yaw reference), the other's as last estimated.
     feet: [Placement; 2],
+    /// The IMU's frame in the kinematic sensor frame, `R_c`, calibrated at start: the
+    /// sensor's mounting and the neck's static deflection under the head's weight (the
+    /// controller assumes the neck locked where its model locks it).
+    imu_offset: Matrix3<f64>,
     /// The anchor's pivot, in its sole frame and in the world.
     pivot: Vector3<f64>,
     pivot_world: Vector3<f64>,
@@ -156,6 +164,7 @@ impl Estimator {
             imu,
             anchor: support,
             feet: [Placement::IDENTITY; 2],
+            imu_offset: Matrix3::identity(),
             pivot: Vector3::zeros(),
             pivot_world: Vector3::zeros(),
             next_pivot: Vector3::zeros(),
@@ -182,9 +191,12 @@ impl Estimator {
         &self.feet
     }
 
-    /// Puts the world frame at sole `support`: its origin at the sole origin, z up (from
-    /// the IMU's gravity when there is one, else along the sole's normal), x along the
-    /// sole's heading. `q` receives the joints; call [`Estimator::estimate`] next.
+    /// Puts the world frame at sole `support` (origin and axes; the sole is taken flat on
+    /// a level floor, as leg odometry always did) and calibrates the IMU against it: the
+    /// rotation `R_c` between the kinematic sensor frame and the IMU's is what the IMU's
+    /// tilt then is corrected by, so that only changes of tilt since the start come from
+    /// it (a neck that sags under the head's weight would otherwise tilt the whole
+    /// estimate). `q` receives the joints; call [`Estimator::estimate`] next.
     pub fn start(
         &mut self,
         model: &Model,
@@ -196,12 +208,13 @@ impl Estimator {
     ) {
         self.anchor = support;
         let x = self.base_frame_kinematics(model, data, s, q);
-        let mut r = nalgebra::Matrix3::identity();
-        if let (Some(h), Some(sample)) = (x.imu, imu.and_then(imu_rotation)) {
-            let sole = sample * h.rotation.transpose() * x.soles[support].rotation;
-            r = yaw_about_z(yaw_alignment(&sole, &Matrix3::identity())) * sole;
+        self.feet[support] = Placement::IDENTITY;
+        self.imu_offset = Matrix3::identity();
+        if let (Some(h), Some(measured)) = (x.imu, imu.and_then(imu_rotation)) {
+            let kinematic = x.soles[support].rotation.transpose() * h.rotation;
+            let psi = yaw_alignment(&measured, &kinematic);
+            self.imu_offset = kinematic.transpose() * yaw_about_z(psi) * measured;
         }
-        self.feet[support] = Placement::new(r, Vector3::zeros());
         self.pivot = Vector3::zeros();
         self.pivot_world = Vector3::zeros();
         self.next_pivot = Vector3::zeros();
@@ -209,6 +222,12 @@ impl Estimator {
             anchor: support,
             ..Default::default()
         };
+    }
+
+    /// The IMU calibration of the last start: the IMU's frame in the kinematic sensor
+    /// frame.
+    pub fn imu_offset(&self) -> &Matrix3<f64> {
+        &self.imu_offset
     }
 
     /// The base pose into `q[..7]` and the base twist (body convention) into `v[..6]`;
@@ -233,7 +252,7 @@ impl Estimator {
         };
         let r_base = match &sample {
             Some((h, r_imu, _)) => {
-                let tilted = r_imu * h.rotation.transpose();
+                let tilted = r_imu * self.imu_offset.transpose() * h.rotation.transpose();
                 yaw_about_z(yaw_alignment(&tilted, &r_leg)) * tilted
             }
             None => r_leg,
@@ -256,7 +275,7 @@ impl Estimator {
         // anchored foot's (none) less the joints on the way to it.
         let w_base = match &sample {
             Some((h, _, m)) => {
-                let w = h.rotation * Vector3::from(m.angular_velocity);
+                let w = h.rotation * (self.imu_offset * Vector3::from(m.angular_velocity));
                 w - chain_angular_velocity(model, data, self.imu.expect("IMU frame"), ds)
             }
             None => -chain_angular_velocity(model, data, self.soles[a], ds),

@@ -24,14 +24,15 @@ use std::sync::atomic::Ordering;
 use std::sync::Arc;
 
 use tracing::{error, info, warn};
-use wbc_control::{ControlFault, Controller, Inputs};
+use wbc_control::{ControlFault, Controller, ImuSample, Inputs};
 use wbc_dynamics::Model;
 use wbc_ipc::{
     create_node, joint_info, joint_state, monotonic_ns, state_event, telemetry, torque_command, torque_event,
-    validate_ft, validate_joint_state, ChannelNames, ControlMode, ControllerState, FtInputs, FtSensor,
-    Header, IpcError, IpcNode, JointInfo, JointState, ModeRejectReason, Notify, Reject, RejectCounters, Rx,
-    Telemetry, TorqueCommand, Tx, Wait, FAULT_BAD_COMMAND, FAULT_FELL, FAULT_SENSOR, FAULT_WATCHDOG,
-    LAW_COP_SATURATED, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT, LAW_TORQUE_SATURATED, MAX_JOINTS, TORQUE_VALID,
+    validate_ft, validate_imu, validate_joint_state, ChannelNames, ControlMode, ControllerState, FtInputs,
+    FtSensor, Header, ImuInputs, IpcError, IpcNode, JointInfo, JointState, ModeRejectReason, Notify, Reject,
+    RejectCounters, Rx, Telemetry, TorqueCommand, Tx, Wait, FAULT_BAD_COMMAND, FAULT_FELL, FAULT_SENSOR,
+    FAULT_WATCHDOG, LAW_COP_SATURATED, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT, LAW_TORQUE_SATURATED, MAX_JOINTS,
+    TORQUE_VALID,
 };
 
 use crate::config::{ControllerConfig, LoopMode};
@@ -219,6 +220,8 @@ struct Ports {
     state_rx: Rx<JointState>,
     state_wait: Wait,
     ft: FtInputs,
+    /// The head IMU, optional: a robot without one never publishes on it.
+    imu: ImuInputs,
     torque_tx: Tx<TorqueCommand>,
     torque_notify: Notify,
     tele_tx: Tx<Telemetry>,
@@ -257,6 +260,9 @@ pub struct Daemon {
     ds: Vec<f64>,
     tau_meas: Vec<f64>,
     ft_feet: [[f64; 6]; 2],
+    /// The IMU sample of the state being served, if the robot sent a valid one.
+    imu_sample: Option<ImuSample>,
+    last_imu_seq: Option<u64>,
     cmd: TorqueCommand,
     tele: Telemetry,
 
@@ -369,6 +375,7 @@ impl Daemon {
             state_rx: joint_state(&node, &names)?.subscriber()?,
             state_wait: state_event(&node, &names)?.listener()?,
             ft: FtInputs::new(&node, &names)?,
+            imu: ImuInputs::new(&node, &names)?,
             modes: ModeRequester::new(&node, &names)?,
             _node: node,
         };
@@ -392,6 +399,8 @@ impl Daemon {
             ds: vec![0.0; n],
             tau_meas: vec![0.0; n],
             ft_feet: [[0.0; 6]; 2],
+            imu_sample: None,
+            last_imu_seq: None,
             cmd: TorqueCommand::zeroed(),
             tele: Telemetry::zeroed(),
             phase: ControllerState::Waiting,
@@ -604,6 +613,7 @@ impl Daemon {
         // After the state: the robot publishes a tick's F/T samples before its state, so
         // every sample of the state just read is in the queue by now.
         self.ports.ft.poll()?;
+        self.ports.imu.poll()?;
         let compute_start = monotonic_ns();
         self.poll_mode(compute_start)?;
 
@@ -718,6 +728,7 @@ impl Daemon {
         self.last_state_seq = None;
         self.last_answered_seq = None;
         self.last_ft_seq = [None; 2];
+        self.last_imu_seq = None;
         self.set_phase(ControllerState::Waiting, reason);
     }
 
@@ -835,9 +846,27 @@ impl Daemon {
             self.ft_feet[k] = m.wrench;
         }
         self.last_ft_seq = [Some(seq); 2];
+        self.accept_imu(seq);
         self.last_state_seq = Some(seq);
         self.consecutive_rejects = 0;
         Ok(())
+    }
+
+    /// The IMU sample of state `seq`, if there is a valid one: the law runs on leg
+    /// odometry alone without it (a robot without an IMU, a sample lost or rejected).
+    fn accept_imu(&mut self, seq: u64) {
+        self.imu_sample = None;
+        let Some(m) = self.ports.imu.get(seq) else {
+            return;
+        };
+        if self.rejects.check(validate_imu(m, self.last_imu_seq)).is_ok() {
+            self.last_imu_seq = Some(seq);
+            self.imu_sample = Some(ImuSample {
+                orientation_xyzw: m.orientation_xyzw,
+                angular_velocity: m.angular_velocity,
+                linear_acceleration: m.linear_acceleration,
+            });
+        }
     }
 
     fn on_reject(&mut self) {
@@ -1144,6 +1173,7 @@ impl Daemon {
             joint_torques: &self.tau_meas,
             ft_left: self.ft_feet[0],
             ft_right: self.ft_feet[1],
+            imu: self.imu_sample,
         };
         ctrl.start(&inputs).map_err(CheckFailure::Law)?;
         let out = ctrl.update(&inputs).map_err(CheckFailure::Law)?;
@@ -1175,12 +1205,23 @@ impl Daemon {
             joint_torques: &self.tau_meas,
             ft_left: self.ft_feet[0],
             ft_right: self.ft_feet[1],
+            imu: self.imu_sample,
         };
         if let Err(f) = ctrl.start(&inputs) {
             self.go_safe(SafeReason::ControlFault, format!("the law cannot start: {f}"));
             return false;
         }
         self.torque_since_stamp = granted_stamp;
+        if self.imu_sample.is_some() {
+            info!(
+                "base estimate: tilt and angular velocity from the head IMU, yaw and position from the legs"
+            );
+        } else {
+            info!(
+                "no IMU samples on {}: base estimate from leg odometry alone",
+                self.names.service_name(wbc_ipc::Channel::Imu)
+            );
+        }
         let blend = self.cfg.control.blend_s;
         self.set_phase(
             ControllerState::Blending,
@@ -1227,6 +1268,7 @@ impl Daemon {
             joint_torques: &self.tau_meas,
             ft_left: self.ft_feet[0],
             ft_right: self.ft_feet[1],
+            imu: self.imu_sample,
         };
         let out = match ctrl.update(&inputs) {
             Ok(out) => out,

@@ -104,6 +104,8 @@ pub struct TeleSample {
     pub error: f64,
     /// `Telemetry::law_flags`: where the law saturated.
     pub law_flags: u32,
+    /// The controller's CoM estimate, its world frame, m.
+    pub com: [f64; 3],
 }
 
 /// One ground-truth sample.
@@ -116,6 +118,10 @@ pub struct TruthSample {
     pub fell: u32,
     /// Left sole x, y, right sole x, y, m.
     pub soles: [f64; 4],
+    /// The true CoM, the plant's world frame, m.
+    pub com: [f64; 3],
+    /// Left sole origin, world, m.
+    pub left_sole: [f64; 3],
 }
 
 /// One joint-state sample.
@@ -168,6 +174,7 @@ impl Watcher {
                 lateral_error: dy,
                 error: d,
                 law_flags: t.law_flags,
+                com: t.com,
             });
         }
         while let Ok(Some(g)) = self.truth.receive() {
@@ -183,6 +190,8 @@ impl Watcher {
                     g.sole_position[3],
                     g.sole_position[4],
                 ],
+                com: g.com,
+                left_sole: [g.sole_position[0], g.sole_position[1], g.sole_position[2]],
             });
         }
         while let Ok(Some(s)) = self.state.receive() {
