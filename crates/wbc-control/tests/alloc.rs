@@ -6,7 +6,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use wbc_control::config::{ComReference, ControlConfig};
-use wbc_control::Controller;
+use wbc_control::{Controller, Inputs};
 
 struct Counting;
 
@@ -98,4 +98,46 @@ fn a_saturated_update_does_not_allocate() {
 
 fn saturated(out: &wbc_control::Outputs) -> bool {
     out.cop_saturated || out.load_shifted_to.is_some()
+}
+
+#[test]
+fn an_update_with_the_imu_and_anchor_switches_does_not_allocate() {
+    let mut ctrl = Controller::new(common::reduced_icub(), common::seed_sway()).unwrap();
+    let timed = common::TimedInputs::new(ctrl.model());
+    // The head upright, turned 90° about gravity in the IMU's own world; a slow turn.
+    let h = std::f64::consts::FRAC_1_SQRT_2;
+    let imu = wbc_control::ImuSample {
+        orientation_xyzw: [0.0, 0.0, h, h],
+        angular_velocity: [0.01, -0.02, 0.005],
+        linear_acceleration: [0.0, 0.0, 9.81],
+    };
+    // The load moves from foot to foot every 20 ticks: the odometry re-anchors.
+    let mk = |k: usize| {
+        let (l, r) = if (k / 20) % 2 == 0 {
+            (100.0, 300.0)
+        } else {
+            (300.0, 100.0)
+        };
+        Inputs {
+            ft_left: [0.0, 0.0, l, 0.0, 0.0, 0.0],
+            ft_right: [0.0, 0.0, r, 0.0, 0.0, 0.0],
+            imu: Some(imu),
+            ..timed.at(k as f64 * 1e-3)
+        }
+    };
+    ctrl.start(&mk(0)).unwrap();
+    ctrl.update(&mk(1)).unwrap();
+    let before = allocations();
+    let mut anchors = [0usize; 2];
+    for k in 2..200 {
+        let out = ctrl.update(&mk(k)).unwrap();
+        assert!(out.estimator.imu_used);
+        anchors[out.estimator.anchor] += 1;
+    }
+    let n = allocations() - before;
+    assert_eq!(n, 0, "update() with the IMU allocated {n} times in 198 ticks");
+    assert!(
+        anchors[0] > 0 && anchors[1] > 0,
+        "the anchor never switched: {anchors:?}"
+    );
 }
