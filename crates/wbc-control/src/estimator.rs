@@ -99,8 +99,12 @@ impl Default for EstimatorConfig {
 /// What the estimator did this tick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct EstimatorFlags {
-    /// The IMU set the tilt and the angular velocity (else leg odometry alone).
+    /// An IMU sample was used this tick (to calibrate it against the legs, or for the
+    /// tilt); false: no IMU, or its sample was unusable.
     pub imu_used: bool,
+    /// The tilt and the angular velocity came from the IMU (the anchored foot's CoP was on
+    /// an edge of its sole); else from the anchored foot's kinematics.
+    pub tilt_from_imu: bool,
     /// Foot the odometry is anchored to (0 left, 1 right), for this tick's estimate.
     pub anchor: usize,
     /// Each foot's normal force is above `contact_force` (left, right).
@@ -128,6 +132,8 @@ pub struct Estimator {
     pivot_world: Vector3<f64>,
     /// The pivot for the next tick (the clamped CoP of the last contact wrenches).
     next_pivot: Vector3<f64>,
+    /// The anchored foot's CoP is inside its sole (or nothing was observed yet).
+    anchor_flat: bool,
     /// Each sole's tilt from the vertical in this tick's estimate, rad.
     tilt: [f64; 2],
     flags: EstimatorFlags,
@@ -169,6 +175,7 @@ impl Estimator {
             pivot_world: Vector3::zeros(),
             next_pivot: Vector3::zeros(),
             tilt: [0.0; 2],
+            anchor_flat: true,
             flags: EstimatorFlags {
                 anchor: support,
                 ..Default::default()
@@ -211,10 +218,10 @@ impl Estimator {
         self.feet[support] = Placement::IDENTITY;
         self.imu_offset = Matrix3::identity();
         if let (Some(h), Some(measured)) = (x.imu, imu.and_then(imu_rotation)) {
-            let kinematic = x.soles[support].rotation.transpose() * h.rotation;
-            let psi = yaw_alignment(&measured, &kinematic);
-            self.imu_offset = kinematic.transpose() * yaw_about_z(psi) * measured;
+            self.imu_offset =
+                imu_calibration(&measured, &(x.soles[support].rotation.transpose() * h.rotation));
         }
+        self.anchor_flat = true;
         self.pivot = Vector3::zeros();
         self.pivot_world = Vector3::zeros();
         self.next_pivot = Vector3::zeros();
@@ -250,13 +257,21 @@ impl Estimator {
             (Some(h), Some(m)) => imu_rotation(m).map(|r| (h, r, m)),
             _ => None,
         };
-        let r_base = match &sample {
+        // While the anchored foot's CoP is inside its sole the foot cannot turn: the legs
+        // give its orientation exactly and the IMU is calibrated against them. When the CoP
+        // is on an edge the foot may roll about it: the IMU's tilt (calibrated up to the
+        // tick before) takes over, continuous at the hand-over.
+        let imu_tilt = sample.as_ref().filter(|_| !self.anchor_flat);
+        let r_base = match imu_tilt {
             Some((h, r_imu, _)) => {
                 let tilted = r_imu * self.imu_offset.transpose() * h.rotation.transpose();
                 yaw_about_z(yaw_alignment(&tilted, &r_leg)) * tilted
             }
             None => r_leg,
         };
+        if let (Some((h, r_imu, _)), None) = (&sample, imu_tilt) {
+            self.imu_offset = imu_calibration(r_imu, &(r_leg * h.rotation));
+        }
         // The pivot follows the CoP along the sole through the foot's present orientation.
         let r_foot = r_base * foot.rotation;
         self.pivot_world += r_foot * (self.next_pivot - self.pivot);
@@ -273,7 +288,7 @@ impl Estimator {
 
         // ω_b: the gyroscope less what the joints add on the way to the head, or the
         // anchored foot's (none) less the joints on the way to it.
-        let w_base = match &sample {
+        let w_base = match imu_tilt {
             Some((h, _, m)) => {
                 let w = h.rotation * (self.imu_offset * Vector3::from(m.angular_velocity));
                 w - chain_angular_velocity(model, data, self.imu.expect("IMU frame"), ds)
@@ -289,6 +304,7 @@ impl Estimator {
         v[3..6].copy_from_slice(w_base.as_slice());
         v[6..].copy_from_slice(ds);
         self.flags.imu_used = sample.is_some();
+        self.flags.tilt_from_imu = imu_tilt.is_some();
         self.flags.anchor = a;
     }
 
@@ -299,6 +315,7 @@ impl Estimator {
         let c = &self.cfg;
         let mut load = [0.0; 2];
         let mut cop = [[0.0; 2]; 2];
+        let mut edge = [false; 2];
         for foot in 0..2 {
             let (fz, p) = center_of_pressure(&wrenches[foot], &soles[foot]);
             load[foot] = if fz.is_finite() { fz } else { 0.0 };
@@ -309,6 +326,7 @@ impl Estimator {
             let at_edge = p[0] < x[0] + m || p[0] > x[1] - m || p[1] < y[0] + m || p[1] > y[1] - m;
             // Without the IMU the anchor's tilt is its stored one, flat by assumption.
             let tilted = self.tilt[foot] > c.max_foot_tilt;
+            edge[foot] = at_edge;
             self.flags.in_contact[foot] = contact;
             self.flags.foot_not_flat[foot] = contact && (at_edge || tilted);
         }
@@ -336,6 +354,7 @@ impl Estimator {
             self.pivot_world = self.feet[next].transform_point(&pivot);
         }
         self.next_pivot = pivot;
+        self.anchor_flat = load[next] > c.contact_force && !edge[next];
     }
 
     fn sole_rectangle(&self, foot: usize) -> ([f64; 2], [f64; 2]) {
@@ -373,6 +392,13 @@ fn imu_rotation(m: &ImuSample) -> Option<Matrix3<f64>> {
     let norm = q.iter().map(|x| x * x).sum::<f64>().sqrt();
     let ok = q.iter().chain(&m.angular_velocity).all(|x| x.is_finite()) && (norm - 1.0).abs() < 0.1;
     ok.then(|| quaternion_xyzw_to_rotation([q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm]))
+}
+
+/// `R_c` with `Rz(ψ) R_measured = R_kinematic R_c` for the yaw `ψ` that best aligns the
+/// two: the IMU's frame in its kinematic frame, up to the IMU's unreferenced yaw.
+fn imu_calibration(measured: &Matrix3<f64>, kinematic: &Matrix3<f64>) -> Matrix3<f64> {
+    let psi = yaw_alignment(measured, kinematic);
+    kinematic.transpose() * yaw_about_z(psi) * measured
 }
 
 /// The yaw `ψ` about world z maximising `tr(Rz(ψ) R Refᵀ)`: `Rz(ψ) R` is then as close to

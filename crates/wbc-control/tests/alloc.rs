@@ -113,7 +113,7 @@ fn an_update_with_the_imu_and_anchor_switches_does_not_allocate() {
     };
     // The load moves from foot to foot every 20 ticks: the odometry re-anchors.
     let mk = |k: usize| {
-        let (l, r) = if (k / 20) % 2 == 0 {
+        let (l, r) = if (k / 20).is_multiple_of(2) {
             (100.0, 300.0)
         } else {
             (300.0, 100.0)

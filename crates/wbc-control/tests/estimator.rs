@@ -130,6 +130,7 @@ fn a_foot_rolled_onto_its_edge_is_seen_by_the_imu_and_flagged() {
         let e = run(est, &mut robot, &zero, imu);
         let (dp, dr) = pose_error(&e.q, &flat);
         assert!(dp < 1e-12 && dr < 1e-9, "flat: {dp} m, {dr} rad");
+        assert!(!est.flags().tilt_from_imu, "a flat foot gives the tilt");
     }
     assert!((with_imu.imu_offset() - Matrix3::identity()).norm() < 1e-9);
 
@@ -160,7 +161,7 @@ fn a_foot_rolled_onto_its_edge_is_seen_by_the_imu_and_flagged() {
     let com_err = (robot.com(&e.q) - robot.com(&rolled)).norm();
     assert!(dp < 1e-9 && dr < 1e-9, "rolled, with the IMU: {dp} m, {dr} rad");
     assert!(com_err < 1e-9, "CoM off by {com_err} m");
-    assert!(with_imu.flags().imu_used);
+    assert!(with_imu.flags().imu_used && with_imu.flags().tilt_from_imu);
     let rolled_sole_est = with_imu.feet()[0];
     assert!(rolled_sole_est.transform_point(&Vector3::zeros()).norm() < 1e-12);
     // Tilted by 10°: flagged by its orientation too, with its CoP away from the edges.
@@ -264,11 +265,19 @@ fn yaw_comes_from_the_legs_and_the_twist_from_the_gyroscope() {
     let imu0 = robot.imu_sample(&q_true, &v_true, 2.0);
     est.start(&robot.model, &mut robot.data, 0, &robot.s, Some(&imu0), &mut q);
     legs.start(&robot.model, &mut robot.data, 0, &robot.s, None, &mut q);
+    // The left foot's CoP on its toe edge: the IMU gives tilt and angular velocity.
+    let right = robot.sole(&q_true, 1);
+    let toe = [
+        wrench(&Placement::IDENTITY, 300.0, [0.105, 0.0]),
+        wrench(&right, 0.0, [0.0, 0.0]),
+    ];
+    est.observe_contacts(&toe, &[Placement::IDENTITY, right]);
     for tick in 0..5 {
         // The IMU's yaw drifts by 0.1 rad a tick: the estimate's yaw must not.
         let imu = robot.imu_sample(&q_true, &v_true, 2.0 + 0.1 * tick as f64);
         let e = run(&mut est, &mut robot, &ds, Some(&imu));
         let l = run(&mut legs, &mut robot, &ds, None);
+        assert!(est.flags().tilt_from_imu && !legs.flags().tilt_from_imu);
         let (dp, dr) = pose_error(&e.q, &q_true);
         assert!(dp < 1e-12 && dr < 1e-12, "tick {tick}: {dp} m, {dr} rad");
         for k in 0..6 {

@@ -513,6 +513,13 @@ impl ControllerConfig {
         finite_positive("control.default_torque_limit", c.default_torque_limit)?;
         finite_positive("control.torque_rate_limit", c.torque_rate_limit)?;
         finite_non_negative("control.blend_s", c.blend_s)?;
+        let e = &c.estimator;
+        finite_non_negative("control.estimator.anchor_hysteresis", e.anchor_hysteresis)?;
+        finite_non_negative("control.estimator.contact_force", e.contact_force)?;
+        finite_positive("control.estimator.max_foot_tilt", e.max_foot_tilt)?;
+        finite_non_negative("control.estimator.cop_edge_margin", e.cop_edge_margin)?;
+        interval("control.estimator.sole_x", e.sole_x)?;
+        interval("control.estimator.sole_y", e.sole_y)?;
 
         let l = &self.loop_;
         if !(l.rate_hz.is_finite() && l.rate_hz >= 1.0 && l.rate_hz <= 10_000.0) {
@@ -623,6 +630,12 @@ impl ControllerConfig {
             if model.frame_id(frame).is_err() {
                 return Err(KeyError::new(key, format!("the model has no frame `{frame}`")));
             }
+        }
+        if c.estimator.use_imu && model.frame_id(&c.estimator.imu_frame).is_err() {
+            return Err(KeyError::new(
+                "control.estimator.imu_frame",
+                format!("the model has no frame `{}`", c.estimator.imu_frame),
+            ));
         }
         for (key, joint) in [
             ("control.left_foot_ft", &c.left_foot_ft),
