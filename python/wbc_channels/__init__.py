@@ -19,6 +19,7 @@ __all__ = list(_channels_all) + [
     "JointState",
     "JointInfo",
     "FtMeasure",
+    "ImuMeasure",
     "TorqueCommand",
     "Telemetry",
     "GroundTruth",

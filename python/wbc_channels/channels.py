@@ -18,6 +18,7 @@ from .messages import (
     ControlMode,
     FtMeasure,
     GroundTruth,
+    ImuMeasure,
     Header,
     JointInfo,
     JointState,
@@ -70,6 +71,7 @@ PUBSUB = {
     "/joints/state:o": (JointState, BASE),
     "/joints/info:o": (JointInfo, PubSubSettings(history_size=1, subscriber_buffer=2)),
     **{f"/{s}/measures:o": (FtMeasure, BASE) for s in FT_SENSORS},
+    "/head/inertials/measures:o": (ImuMeasure, BASE),
     "/torques:o": (TorqueCommand, BASE),
     "/telemetry:o": (Telemetry, PubSubSettings(subscriber_buffer=256)),
     "/ground_truth:o": (GroundTruth, PubSubSettings(subscriber_buffer=256)),
@@ -127,6 +129,11 @@ def joint_state(node, names=ChannelNames()):
 
 def joint_info(node, names=ChannelNames()):
     return open_pubsub(node, names, "/joints/info:o")
+
+
+def imu_measure(node, names=ChannelNames()):
+    """The head IMU; absent on a robot without one."""
+    return open_pubsub(node, names, "/head/inertials/measures:o")
 
 
 def ft_measure(node, sensor: str, names=ChannelNames()):
@@ -288,6 +295,7 @@ __all__ = [
     "create_node",
     "ft_measure",
     "ground_truth",
+    "imu_measure",
     "joint_info",
     "joint_state",
     "latest",

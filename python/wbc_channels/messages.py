@@ -112,6 +112,16 @@ class FtMeasure(_Message):
     _fields_ = [("header", Header), ("wrench", _f64 * 6)]
 
 
+class ImuMeasure(_Message):
+    TYPE_NAME = "wbc.ImuMeasure.v1"
+    _fields_ = [
+        ("header", Header),
+        ("orientation_xyzw", _f64 * 4),
+        ("angular_velocity", _f64 * 3),
+        ("linear_acceleration", _f64 * 3),
+    ]
+
+
 class TorqueCommand(_Message):
     TYPE_NAME = "wbc.TorqueCommand.v2"
     _fields_ = [
@@ -209,6 +219,7 @@ MESSAGES = (
     JointState,
     JointInfo,
     FtMeasure,
+    ImuMeasure,
     TorqueCommand,
     Telemetry,
     GroundTruth,

@@ -127,7 +127,8 @@ fn default_ramp() -> f64 {
     1.5
 }
 
-/// Which sole the world frame is attached to by leg odometry.
+/// Which sole the world frame is put at when the law starts (and the odometry's first
+/// anchor).
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Support {
@@ -167,6 +168,8 @@ pub struct ControlConfig {
     /// already compensates friction); above 1 it overcompensates, which is negative
     /// damping.
     pub friction_compensation: f64,
+    /// The floating-base estimator (IMU, anchor switching, foot flags).
+    pub estimator: crate::estimator::EstimatorConfig,
 }
 
 impl Default for ControlConfig {
@@ -186,6 +189,7 @@ impl Default for ControlConfig {
             torque_rate_limit: 300.0,
             blend_s: 1.0,
             friction_compensation: 1.0,
+            estimator: Default::default(),
         }
     }
 }

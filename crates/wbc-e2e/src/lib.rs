@@ -123,6 +123,8 @@ pub struct TruthSample {
     pub normal_force: [f64; 2],
     /// True CoM, simulator's world, m.
     pub com: [f64; 3],
+    /// Left sole origin, world, m.
+    pub left_sole: [f64; 3],
 }
 
 /// One joint-state sample.
@@ -194,6 +196,7 @@ impl Watcher {
                 ],
                 normal_force: [g.contact_wrench[2], g.contact_wrench[8]],
                 com: g.com,
+                left_sole: [g.sole_position[0], g.sole_position[1], g.sole_position[2]],
             });
         }
         while let Ok(Some(s)) = self.state.receive() {

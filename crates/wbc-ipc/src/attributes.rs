@@ -83,6 +83,14 @@ pub const fn describe(channel: Channel, pattern: Pattern) -> ServiceDescription 
             frames: "sensor frame (URDF fixed joint *_ft_sensor), torque about the sensor origin",
             doc: "docs/channels.md#ftmeasure",
         },
+        (Channel::Imu, _) => ServiceDescription {
+            summary: "head IMU head_imu_0: orientation, angular velocity, specific force",
+            sender: "wbc-plant or the robot bridge (1 publisher); absent on a robot without one",
+            rate: "1 kHz, after the F/T samples and before the joint state (same header.seq)",
+            units: "quaternion x y z w, rad/s, m/s2 (+9.81 up at rest)",
+            frames: "sensor frame; orientation in a gravity-aligned world with arbitrary, drifting yaw",
+            doc: "docs/channels.md#imumeasure",
+        },
         (Channel::Torques, _) => ServiceDescription {
             summary: "joint torque command answering one joint state (flags & 1: apply tau; flags 0, n 0: no torque)",
             sender: "wbc-controller (1 publisher)",

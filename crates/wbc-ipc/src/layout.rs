@@ -16,7 +16,7 @@ use core::mem::{align_of, offset_of, size_of};
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::msg::{
-    FtMeasure, GroundTruth, Header, JointInfo, JointState, ModeRequest, ModeResponse, PushRequest, Telemetry,
+    FtMeasure, ImuMeasure, GroundTruth, Header, JointInfo, JointState, ModeRequest, ModeResponse, PushRequest, Telemetry,
     TorqueCommand,
 };
 use crate::{CONTRACT_VERSION, MAX_JOINTS};
@@ -132,6 +132,7 @@ pub fn messages() -> Vec<MessageLayout> {
         message!(JointState: header, n, mode, fault, _pad, names_checksum, position, velocity, torque),
         message!(JointInfo: header, n, _pad, names_checksum, names, position_lower, position_upper, effort_limit),
         message!(FtMeasure: header, wrench),
+        message!(ImuMeasure: header, orientation_xyzw, angular_velocity, linear_acceleration),
         message!(TorqueCommand: header, state_seq, state_stamp_ns, n, flags, names_checksum, tau),
         message!(Telemetry: header, state_seq, state_stamp_ns, state_sim_time_ns, wake_ns, compute_start_ns,
             compute_end_ns, torque_publish_ns, period_ns, deadline_misses, rejected_inputs, stale_ticks, ticks,
