@@ -127,6 +127,24 @@ pub enum IpcError {
         /// The limit.
         max: usize,
     },
+    /// The service exists, but whoever created it chose other settings than the
+    /// contract's (iceoryx2 only checks that they are at least as large): e.g. a torque
+    /// channel with 4 publishers would let a second controller drive the robot.
+    #[error(
+        "channel {service} was created with {setting} = {found}, the wbc contract says \
+         {contract}: some process other than wbc created it; stop that process, and start \
+         the wbc processes again once the channel is gone (`wbc-probe list` shows it)"
+    )]
+    ContractViolated {
+        /// The full service name.
+        service: String,
+        /// The iceoryx2 setting that differs.
+        setting: &'static str,
+        /// The contract's value.
+        contract: String,
+        /// The value the service was created with.
+        found: String,
+    },
     /// Publisher creation failed for another reason.
     #[error("cannot create publisher on {service}: {source}")]
     PublisherCreate {

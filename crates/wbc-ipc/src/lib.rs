@@ -67,6 +67,7 @@
 
 #![warn(missing_docs)]
 
+pub mod contract;
 pub mod error;
 pub mod mode;
 pub mod msg;

@@ -60,7 +60,8 @@ pub fn control_mode(node: &IpcNode, names: &ChannelNames) -> Result<ModeFactory,
         source,
     })?;
     let s = MODE_RPC_SETTINGS;
-    node.service_builder(&name)
+    let factory = node
+        .service_builder(&name)
         .request_response::<ModeRequest, ModeResponse>()
         .max_servers(s.max_servers)
         .max_clients(s.max_clients)
@@ -73,7 +74,9 @@ pub fn control_mode(node: &IpcNode, names: &ChannelNames) -> Result<ModeFactory,
         .enable_safe_overflow_for_responses(true)
         .enable_fire_and_forget_requests(true)
         .open_or_create()
-        .map_err(|e| rpc_error(&service, MODE_TYPE_NAMES, size_of::<ModeRequest>(), e))
+        .map_err(|e| rpc_error(&service, MODE_TYPE_NAMES, size_of::<ModeRequest>(), e))?;
+    crate::contract::check_rpc(&service, &s, factory.static_config())?;
+    Ok(factory)
 }
 
 /// Requests mode changes and waits for the plant's answer.

@@ -314,6 +314,7 @@ fn open_pubsub<T: Message>(
         .enable_safe_overflow(s.safe_overflow)
         .open_or_create()
         .map_err(|e| pubsub_error(&service, T::TYPE_NAME, size_of::<T>(), e))?;
+    crate::contract::check_pubsub(&service, &s, factory.static_config())?;
     Ok(Topic {
         factory,
         channel,
@@ -514,6 +515,7 @@ fn open_event(node: &IpcNode, names: &ChannelNames, channel: Channel) -> Result<
         .disable_notifier_dead_event()
         .open_or_create()
         .map_err(|e| event_error(&service, e))?;
+    crate::contract::check_event(&service, &s, factory.static_config())?;
     Ok(EventTopic {
         factory,
         channel,

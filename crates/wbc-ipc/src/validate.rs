@@ -44,6 +44,16 @@ pub enum Reject {
         /// Sequence in the message.
         got: u64,
     },
+    /// A torque command answers a state that was not published yet (`state_seq` beyond
+    /// the newest state): a forged or corrupted echo, which must not count as the answer
+    /// to the states in between.
+    #[error("answers state {got}, but the newest state published is {newest}")]
+    FutureSeq {
+        /// The newest state published.
+        newest: u64,
+        /// `state_seq` in the message.
+        got: u64,
+    },
     /// `mode` is not a [`ControlMode`].
     #[error("mode {got} is not a ControlMode")]
     InvalidMode {
@@ -136,6 +146,8 @@ pub struct RejectCounters {
     pub stale_seq: u64,
     /// [`Reject::InvalidMode`].
     pub invalid_mode: u64,
+    /// [`Reject::FutureSeq`].
+    pub future_seq: u64,
     /// The most recent rejection, for the log line.
     pub last: Option<Reject>,
 }
@@ -149,6 +161,7 @@ impl RejectCounters {
             Reject::WrongNamesChecksum { .. } => &mut self.wrong_names_checksum,
             Reject::StaleSeq { .. } => &mut self.stale_seq,
             Reject::InvalidMode { .. } => &mut self.invalid_mode,
+            Reject::FutureSeq { .. } => &mut self.future_seq,
         };
         *c = c.saturating_add(1);
         self.last = Some(r);
@@ -170,6 +183,7 @@ impl RejectCounters {
             .saturating_add(self.wrong_names_checksum)
             .saturating_add(self.stale_seq)
             .saturating_add(self.invalid_mode)
+            .saturating_add(self.future_seq)
     }
 }
 
@@ -178,13 +192,14 @@ impl fmt::Display for RejectCounters {
         write!(
             f,
             "rejected {} (non_finite {}, wrong_joint_count {}, wrong_names_checksum {}, \
-             stale_seq {}, invalid_mode {})",
+             stale_seq {}, invalid_mode {}, future_seq {})",
             self.total(),
             self.non_finite,
             self.wrong_joint_count,
             self.wrong_names_checksum,
             self.stale_seq,
-            self.invalid_mode
+            self.invalid_mode,
+            self.future_seq
         )?;
         if let Some(last) = &self.last {
             write!(f, "; last: {last}")?;

@@ -86,6 +86,8 @@ pub struct Rejected {
     pub torque_wrong_joint_count: u64,
     pub torque_wrong_names_checksum: u64,
     pub torque_stale_seq: u64,
+    /// Commands answering a state not published yet.
+    pub torque_future_seq: u64,
     pub push_requests: u64,
     pub mode_requests: u64,
 }
@@ -189,7 +191,17 @@ struct Inputs {
 impl Inputs {
     /// Reads every pending torque command.
     fn drain_commands(&mut self, plant: &mut Plant, rx: &Rx<TorqueCommand>) -> Result<(), IpcError> {
+        // The state published last (see `Messages::fill`): no honest command answers a
+        // later one, and taking one would count it as the answer to every state up to it.
+        let newest = plant.tick() + 1;
         rx.for_each(|cmd| {
+            if cmd.state_seq > newest {
+                self.rejects.record(Reject::FutureSeq {
+                    newest,
+                    got: cmd.state_seq,
+                });
+                return;
+            }
             // Freshness is judged on `state_seq`, the echo of the plant's own counter, not
             // on the controller's `seq`: a controller restarted after a crash starts its own
             // numbering again, and its commands must not all be taken for stale ones.
@@ -521,6 +533,7 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<RunSummary, RunError>
         torque_wrong_joint_count: r.wrong_joint_count,
         torque_wrong_names_checksum: r.wrong_names_checksum,
         torque_stale_seq: r.stale_seq,
+        torque_future_seq: r.future_seq,
         push_requests: inputs.rejected_pushes,
         mode_requests: inputs.refused_modes,
     };
