@@ -58,6 +58,27 @@ pub struct PlantConfig {
     /// Scripted pushes, `[[push]]` tables.
     #[serde(rename = "push")]
     pub pushes: Vec<PushConfig>,
+    pub push_limits: PushLimitsConfig,
+}
+
+/// `[push_limits]`: the largest push the plant takes (scripted or requested). A push far
+/// beyond what a person or an obstacle exerts only makes the simulation diverge.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PushLimitsConfig {
+    /// Largest force magnitude, N (default 1000 N, three times the iCub's weight).
+    pub max_force: f64,
+    /// Largest torque magnitude, N·m (default 100 N·m, the weight on a 0.3 m lever).
+    pub max_torque: f64,
+}
+
+impl Default for PushLimitsConfig {
+    fn default() -> Self {
+        Self {
+            max_force: 1000.0,
+            max_torque: 100.0,
+        }
+    }
 }
 
 /// `[time]`
@@ -771,16 +792,55 @@ impl PlantConfig {
         }
         positive("fall.max_tilt", self.fall.max_tilt)?;
 
+        let l = &self.push_limits;
+        positive("push_limits.max_force", l.max_force)?;
+        positive("push_limits.max_torque", l.max_torque)?;
         for (i, p) in self.pushes.iter().enumerate() {
             let key = |k: &str| format!("push[{i}].{k}");
             if p.force.iter().chain(&p.torque).any(|x| !x.is_finite()) {
                 return Err(KeyError::new(&key("force"), "force and torque must be finite"));
+            }
+            if let Err(e) = check_push_size(p.force, p.torque, l) {
+                let k = if matches!(e, PushTooLarge::Force { .. }) {
+                    "force"
+                } else {
+                    "torque"
+                };
+                return Err(KeyError::new(&key(k), e.to_string()));
             }
             non_negative(&key("start"), p.start)?;
             positive(&key("duration"), p.duration)?;
         }
         Ok(())
     }
+}
+
+/// A push beyond [`PushLimitsConfig`].
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum PushTooLarge {
+    #[error("force of {norm:.4e} N exceeds push_limits.max_force = {max:.4e} N")]
+    Force { norm: f64, max: f64 },
+    #[error("torque of {norm:.4e} N·m exceeds push_limits.max_torque = {max:.4e} N·m")]
+    Torque { norm: f64, max: f64 },
+}
+
+/// Checks a push's force and torque magnitudes against the limits.
+pub fn check_push_size(force: [f64; 3], torque: [f64; 3], l: &PushLimitsConfig) -> Result<(), PushTooLarge> {
+    let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let (f, t) = (norm(force), norm(torque));
+    if !(f <= l.max_force) {
+        return Err(PushTooLarge::Force {
+            norm: f,
+            max: l.max_force,
+        });
+    }
+    if !(t <= l.max_torque) {
+        return Err(PushTooLarge::Torque {
+            norm: t,
+            max: l.max_torque,
+        });
+    }
+    Ok(())
 }
 
 /// Whether `name` matches `pattern`, where `*` stands for any run of characters.

@@ -82,6 +82,8 @@ pub enum PushError {
     NonFinite,
     #[error("{0} pushes are already scheduled, the plant holds at most that many")]
     TooMany(usize),
+    #[error(transparent)]
+    TooLarge(#[from] crate::config::PushTooLarge),
 }
 
 /// Why a mode request was refused.
@@ -218,6 +220,7 @@ pub struct Plant {
     last_command_ns: Option<u64>,
     watchdog_from_ns: u64,
     pushes: Vec<ScheduledPush>,
+    push_limits: crate::config::PushLimitsConfig,
 
     // Scratch, sized once.
     a: DMatrix<f64>,
@@ -337,6 +340,7 @@ impl Plant {
             last_command_ns: None,
             watchdog_from_ns: 0,
             pushes,
+            push_limits: config.push_limits.clone(),
             a: DMatrix::zeros(nv, nv),
             chol: DMatrix::zeros(nv, nv),
             rhs: DVector::zeros(nv),
@@ -616,6 +620,7 @@ impl Plant {
         if force.iter().chain(&torque).any(|x| !x.is_finite()) {
             return Err(PushError::NonFinite);
         }
+        crate::config::check_push_size(force, torque, &self.push_limits)?;
         let (frame, link_index) =
             find_link(&self.model, link).ok_or_else(|| PushError::UnknownLink(link.to_string()))?;
         if self.pushes.len() >= MAX_PUSHES {

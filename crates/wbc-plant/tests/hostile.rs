@@ -3,6 +3,8 @@
 mod common;
 
 use common::client::{Client, PlantProcess};
+use wbc_plant::config::PushTooLarge;
+use wbc_plant::{LoadedConfig, PushError};
 
 /// One command echoing a state 1000 ahead must not count as the answer to the 1000 states
 /// in between: it is refused and counted, the plant keeps waiting for the answer to the
@@ -34,4 +36,68 @@ fn a_command_answering_a_future_state_is_refused() {
     assert_eq!(r["total"], 1, "{s}");
     assert_eq!(s["ticks"], 100, "{s}");
     assert_eq!(s["no_torque_answers"], 100, "{s}");
+}
+
+/// A finite but absurd push (1e9 N made the step matrix lose positive definiteness) is
+/// refused with the limit named, leaves the robot standing, and a scripted one is refused
+/// at load time with its line and key.
+#[test]
+fn pushes_beyond_the_limits_are_refused() {
+    let mut plant = common::plant_with(|c| c.initial_posture.settle_time = 0.2);
+    let e = plant
+        .push("chest", [1e9, 0.0, 0.0], [0.0; 3], 0, 100_000_000)
+        .unwrap_err();
+    assert!(
+        matches!(e, PushError::TooLarge(PushTooLarge::Force { .. })),
+        "{e:?}"
+    );
+    assert_eq!(
+        e.to_string(),
+        "force of 1.0000e9 N exceeds push_limits.max_force = 1.0000e3 N"
+    );
+    let e = plant
+        .push("chest", [0.0; 3], [0.0, 0.0, 101.0], 0, 100_000_000)
+        .unwrap_err();
+    assert!(
+        matches!(e, PushError::TooLarge(PushTooLarge::Torque { .. })),
+        "{e:?}"
+    );
+
+    // The refused pushes left the robot as it was: standing, the integration going on.
+    for _ in 0..1000 {
+        plant.step().expect("nothing was applied");
+    }
+    assert!(!plant.truth().fell);
+    assert_eq!(plant.truth().external_wrench, [0.0; 6]);
+
+    let text = "[push_limits]\nmax_force = 50.0\n\n[[push]]\nlink = \"chest\"\nforce = [0.0, 60.0, 0.0]\nstart = 1.0\nduration = 0.1\n";
+    let e = LoadedConfig::from_str(text, "p.toml").unwrap_err().to_string();
+    assert!(
+        e.starts_with("p.toml:6:1: push[0].force: force of 6.0000e1 N exceeds push_limits.max_force"),
+        "{e}"
+    );
+}
+
+/// Over the channels: the refused push is counted in the summary like other refusals.
+#[test]
+fn a_too_large_push_request_is_counted() {
+    let mut plant = PlantProcess::spawn("bigpush", "", &["--mode", "lockstep", "--duration", "0.05"]);
+    let mut client = Client::connect(&plant.names);
+    client.wait_info(&mut plant);
+    let mut pushed = false;
+    while let Some(state) = client.next_state(&mut plant) {
+        if !pushed {
+            client.push("chest", [1e9, 0.0, 0.0], 10_000_000);
+            pushed = true;
+        }
+        client.answer(&state, None);
+    }
+    assert!(plant.wait().success(), "{}", plant.log());
+    let s = plant.summary();
+    assert_eq!(s["rejected_messages"]["push_requests"], 1, "{s}");
+    assert!(
+        plant.log().contains("exceeds push_limits.max_force"),
+        "{}",
+        plant.log()
+    );
 }
