@@ -85,6 +85,10 @@ pub use msg::{
     LAW_COP_SATURATED, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT, LAW_TORQUE_SATURATED, LINK_NAME_LEN,
     TORQUE_VALID,
 };
+pub use msg::{
+    push_status_text, PUSH_ACCEPTED, PUSH_REFUSED_BAD_NAME, PUSH_REFUSED_NON_FINITE, PUSH_REFUSED_TOO_LARGE,
+    PUSH_REFUSED_TOO_MANY, PUSH_REFUSED_UNKNOWN_LINK,
+};
 pub use names::{Channel, ChannelNames, FtSensor, DEFAULT_CONTROLLER_PREFIX, DEFAULT_ROBOT_PREFIX};
 pub use service::{
     create_node, create_node_with_config, event_settings, ft_measure, ground_truth, joint_info, joint_state,

@@ -50,7 +50,7 @@ pub mod type_names {
     /// [`super::Telemetry`]
     pub const TELEMETRY: &str = "wbc.Telemetry.v2";
     /// [`super::GroundTruth`]
-    pub const GROUND_TRUTH: &str = "wbc.GroundTruth.v1";
+    pub const GROUND_TRUTH: &str = "wbc.GroundTruth.v2";
     /// [`super::PushRequest`]
     pub const PUSH_REQUEST: &str = "wbc.PushRequest.v1";
     /// [`super::ModeRequest`]
@@ -806,7 +806,7 @@ impl_message!(Telemetry, type_names::TELEMETRY);
 /// Simulator ground truth, on `{robot}/ground_truth:o` (only a simulator publishes it).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("wbc.GroundTruth.v1")]
+#[type_name("wbc.GroundTruth.v2")]
 pub struct GroundTruth {
     /// `seq` equals the plant tick of the same step.
     pub header: Header,
@@ -832,8 +832,38 @@ pub struct GroundTruth {
     pub external_wrench: [f64; 6],
     /// 1 when the simulator judged the robot fallen, else 0.
     pub fell: u32,
-    /// Explicit padding, always 0.
-    pub _pad: u32,
+    /// What became of the push request `push_ack_seq`: [`PUSH_ACCEPTED`] or one of the
+    /// `PUSH_REFUSED_*` codes (see [`push_status_text`]).
+    pub push_status: u32,
+    /// `header.seq` of the last push request the simulator took (accepted or refused),
+    /// 0 before the first: how a sender learns whether its push was refused.
+    pub push_ack_seq: u64,
+}
+
+/// [`GroundTruth::push_status`]: the push was scheduled.
+pub const PUSH_ACCEPTED: u32 = 0;
+/// The model has no link of that name.
+pub const PUSH_REFUSED_UNKNOWN_LINK: u32 = 1;
+/// A force or torque component is not finite.
+pub const PUSH_REFUSED_NON_FINITE: u32 = 2;
+/// Too many pushes are already scheduled.
+pub const PUSH_REFUSED_TOO_MANY: u32 = 3;
+/// The force or torque exceeds the simulator's push limits.
+pub const PUSH_REFUSED_TOO_LARGE: u32 = 4;
+/// The link name is not UTF-8.
+pub const PUSH_REFUSED_BAD_NAME: u32 = 5;
+
+/// A sentence for a [`GroundTruth::push_status`].
+pub fn push_status_text(status: u32) -> &'static str {
+    match status {
+        PUSH_ACCEPTED => "accepted",
+        PUSH_REFUSED_UNKNOWN_LINK => "the model has no link of that name",
+        PUSH_REFUSED_NON_FINITE => "force and torque must be finite",
+        PUSH_REFUSED_TOO_MANY => "too many pushes are already scheduled",
+        PUSH_REFUSED_TOO_LARGE => "the force or torque exceeds the plant's push limits ([push_limits])",
+        PUSH_REFUSED_BAD_NAME => "the link name is not UTF-8",
+        _ => "refused for a reason this build does not know",
+    }
 }
 
 impl GroundTruth {
@@ -851,7 +881,8 @@ impl GroundTruth {
             contact_points_active: [0; 2],
             external_wrench: [0.0; 6],
             fell: 0,
-            _pad: 0,
+            push_status: 0,
+            push_ack_seq: 0,
         }
     }
 }
@@ -1082,7 +1113,7 @@ mod tests {
         );
         assert_eq!(
             size_of::<GroundTruth>(),
-            24 + (3 + 4 + 6 + 3 + 3 + 12 + 6) * 8 + 8 + 6 * 8 + 8
+            24 + (3 + 4 + 6 + 3 + 3 + 12 + 6) * 8 + 8 + 6 * 8 + 8 + 8
         );
         assert_eq!(size_of::<PushRequest>(), 24 + 64 + 6 * 8 + 16);
         assert_eq!(size_of::<ModeRequest>(), 32);

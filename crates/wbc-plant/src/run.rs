@@ -33,7 +33,7 @@ use wbc_ipc::{
 };
 
 use crate::config::TimeMode;
-use crate::plant::{ModeRefusal, Plant, StepError};
+use crate::plant::{ModeRefusal, Plant, PushError, StepError};
 
 /// How to run.
 #[derive(Debug, Clone)]
@@ -186,6 +186,8 @@ struct Inputs {
     refused_modes: u64,
     commands_applied: u64,
     no_torque_answers: u64,
+    /// `header.seq` and outcome of the last push request, echoed in the ground truth.
+    push_ack: (u64, u32),
 }
 
 impl Inputs {
@@ -270,10 +272,13 @@ impl Inputs {
         rx.for_each(|p| {
             let Some(link) = p.link_name() else {
                 self.rejected_pushes += 1;
+                self.push_ack = (p.header.seq, wbc_ipc::PUSH_REFUSED_BAD_NAME);
                 warn!("push request with a link name that is not UTF-8");
                 return;
             };
-            match plant.push(link, p.force, p.torque, p.start_delay_ns, p.duration_ns) {
+            let result = plant.push(link, p.force, p.torque, p.start_delay_ns, p.duration_ns);
+            self.push_ack = (p.header.seq, push_status(&result));
+            match result {
                 Ok(()) => info!(
                     "push on `{link}`: force {:?} N, torque {:?} N·m, in {} ms for {} ms",
                     p.force,
@@ -288,6 +293,17 @@ impl Inputs {
             }
         })?;
         Ok(())
+    }
+}
+
+/// The [`GroundTruth::push_status`] code of a push's outcome.
+fn push_status(result: &Result<(), PushError>) -> u32 {
+    match result {
+        Ok(()) => wbc_ipc::PUSH_ACCEPTED,
+        Err(PushError::UnknownLink(_)) => wbc_ipc::PUSH_REFUSED_UNKNOWN_LINK,
+        Err(PushError::NonFinite) => wbc_ipc::PUSH_REFUSED_NON_FINITE,
+        Err(PushError::TooMany(_)) => wbc_ipc::PUSH_REFUSED_TOO_MANY,
+        Err(PushError::TooLarge(_)) => wbc_ipc::PUSH_REFUSED_TOO_LARGE,
     }
 }
 
@@ -429,6 +445,7 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<RunSummary, RunError>
         refused_modes: 0,
         commands_applied: 0,
         no_torque_answers: 0,
+        push_ack: (0, wbc_ipc::PUSH_ACCEPTED),
     };
     let mut lockstep = opts.mode == TimeMode::Lockstep;
     let mut fallbacks = 0u64;
@@ -521,6 +538,7 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<RunSummary, RunError>
             ports.info_tx.update_connections()?;
         }
         msgs.fill(plant, checksum);
+        (msgs.truth.push_ack_seq, msgs.truth.push_status) = inputs.push_ack;
         msgs.publish(&ports)?;
     }
 

@@ -3,6 +3,7 @@
 mod common;
 
 use common::client::{Client, PlantProcess};
+use wbc_ipc::{PUSH_ACCEPTED, PUSH_REFUSED_TOO_LARGE, PUSH_REFUSED_UNKNOWN_LINK};
 use wbc_plant::config::PushTooLarge;
 use wbc_plant::{LoadedConfig, PushError};
 
@@ -78,23 +79,36 @@ fn pushes_beyond_the_limits_are_refused() {
     );
 }
 
-/// Over the channels: the refused push is counted in the summary like other refusals.
+/// Over the channels: refused pushes are counted in the summary like other refusals, and
+/// the ground truth acknowledges each request with its outcome (what `wbc-probe push`
+/// reports).
 #[test]
-fn a_too_large_push_request_is_counted() {
+fn push_requests_are_acknowledged_in_the_ground_truth() {
     let mut plant = PlantProcess::spawn("bigpush", "", &["--mode", "lockstep", "--duration", "0.05"]);
     let mut client = Client::connect(&plant.names);
     client.wait_info(&mut plant);
-    let mut pushed = false;
+    let mut acks = Vec::new();
+    let mut last_ack = 0;
     while let Some(state) = client.next_state(&mut plant) {
-        if !pushed {
-            client.push("chest", [1e9, 0.0, 0.0], 10_000_000);
-            pushed = true;
+        if client.truth.push_ack_seq != last_ack {
+            last_ack = client.truth.push_ack_seq;
+            acks.push(client.truth.push_status);
+        }
+        match state.header.seq {
+            3 => client.push("nolink", [10.0, 0.0, 0.0], 10_000_000),
+            10 => client.push("chest", [1e9, 0.0, 0.0], 10_000_000),
+            20 => client.push("chest", [10.0, 0.0, 0.0], 10_000_000),
+            _ => {}
         }
         client.answer(&state, None);
     }
     assert!(plant.wait().success(), "{}", plant.log());
+    assert_eq!(
+        acks,
+        [PUSH_REFUSED_UNKNOWN_LINK, PUSH_REFUSED_TOO_LARGE, PUSH_ACCEPTED]
+    );
     let s = plant.summary();
-    assert_eq!(s["rejected_messages"]["push_requests"], 1, "{s}");
+    assert_eq!(s["rejected_messages"]["push_requests"], 2, "{s}");
     assert!(
         plant.log().contains("exceeds push_limits.max_force"),
         "{}",

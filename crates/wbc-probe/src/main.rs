@@ -281,8 +281,8 @@ struct PushArgs {
     #[arg(
         long,
         value_name = "SIM_S",
-        conflicts_with = "r#in",
-        required_unless_present = "r#in"
+        conflicts_with = "in",
+        required_unless_present = "in"
     )]
     at: Option<f64>,
     /// Start this many simulated seconds from now.

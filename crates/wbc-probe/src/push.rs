@@ -11,7 +11,8 @@
 use std::time::Duration;
 
 use wbc_ipc::{
-    create_node, joint_state, monotonic_ns, push_request, ChannelNames, Header, JointState, PushRequest,
+    create_node, ground_truth, joint_state, monotonic_ns, push_request, push_status_text, ChannelNames,
+    GroundTruth, Header, JointState, PushRequest, PUSH_ACCEPTED,
 };
 
 use crate::ProbeError;
@@ -74,6 +75,8 @@ pub fn run(opts: &PushOptions) -> Result<PushSent, ProbeError> {
     let duration_ns = seconds_to_ns("--duration", opts.duration_s)?;
     let node = create_node("wbc-probe-push")?;
     let state_rx = joint_state(&node, &opts.names)?.subscriber()?;
+    // The plant echoes the outcome of the last push it took in its ground truth.
+    let truth_rx = ground_truth(&node, &opts.names)?.subscriber()?;
     let push_tx = push_request(&node, &opts.names)?.publisher()?;
 
     let deadline = monotonic_ns() + u64::try_from(opts.wait.as_nanos()).unwrap_or(u64::MAX);
@@ -108,7 +111,9 @@ pub fn run(opts: &PushOptions) -> Result<PushSent, ProbeError> {
     };
     let mut req = PushRequest::new(&opts.link, opts.force, opts.torque, duration_ns, delay_ns)
         .map_err(|e| ProbeError::Usage(format!("link `{}`: {e}", opts.link)))?;
-    req.header = Header::now(1, sim_now_ns);
+    // A sequence no other sender uses, so that the acknowledgement is surely ours.
+    let seq = monotonic_ns().max(1);
+    req.header = Header::now(seq, sim_now_ns);
     // A publish reaches the subscribers connected at that moment; 0 receivers means no
     // plant listens on this prefix (yet), and the request went nowhere: send it again.
     while push_tx.publish(&req)? == 0 {
@@ -122,12 +127,14 @@ pub fn run(opts: &PushOptions) -> Result<PushSent, ProbeError> {
     }
     // iceoryx2 discards a sample still queued for a subscriber when its publisher goes
     // away, so the request must outlive this function until the plant took it. The plant
-    // reads its inputs at the start of a tick and publishes the state at the end: a state
-    // two ticks newer than the one read before publishing proves a read after it.
+    // reads its inputs at the start of a tick and publishes the state and the ground truth
+    // at the end: a ground truth two ticks newer than the state read before publishing
+    // proves a read after it, and carries the plant's acknowledgement of the request.
     let published_after = state.header.seq;
+    let mut truth = GroundTruth::zeroed();
     loop {
-        state_rx.latest_into(&mut state)?;
-        if state.header.seq >= published_after + 2 {
+        truth_rx.latest_into(&mut truth)?;
+        if truth.push_ack_seq == seq || truth.header.seq >= published_after + 2 {
             break;
         }
         if monotonic_ns() >= deadline {
@@ -138,6 +145,19 @@ pub fn run(opts: &PushOptions) -> Result<PushSent, ProbeError> {
             )));
         }
         std::thread::sleep(Duration::from_micros(500));
+    }
+    if truth.push_ack_seq == seq && truth.push_status != PUSH_ACCEPTED {
+        return Err(ProbeError::Other(format!(
+            "the plant refused the push on link `{}`: {}",
+            opts.link,
+            push_status_text(truth.push_status)
+        )));
+    }
+    if truth.push_ack_seq != seq {
+        // Another sender's push was taken after ours within the same tick.
+        eprintln!(
+            "wbc-probe: warning: the plant took the push, but another push request overwrote its acknowledgement"
+        );
     }
     Ok(PushSent {
         sim_now_s: sim_now_ns as f64 * 1e-9,

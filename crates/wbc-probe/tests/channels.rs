@@ -293,33 +293,53 @@ fn ping_works_with_a_peer_process() {
     assert_eq!(r.results[0].round_trip_us.count, 100);
 }
 
+type Received = std::sync::Arc<std::sync::Mutex<Vec<PushRequest>>>;
+
+/// A lock-stepped plant waiting for its controller: its simulated time stands still at
+/// `sim_now_ns`, and each tick it takes the pending pushes (refusing those on a link
+/// called `nolink`, as the real plant refuses an unknown link), then publishes its ground
+/// truth with the acknowledgement and its state.
+fn fake_plant(names: &ChannelNames, sim_now_ns: u64, stop: &Stop) -> (thread::JoinHandle<()>, Received) {
+    let received = Received::default();
+    let (names, stop, got) = (names.clone(), stop.clone(), received.clone());
+    let handle = thread::spawn(move || {
+        let node = create_node("fake-plant").unwrap();
+        let push_rx = push_request(&node, &names).unwrap().subscriber().unwrap();
+        let tx = joint_state(&node, &names).unwrap().publisher().unwrap();
+        let truth_tx = ground_truth(&node, &names).unwrap().publisher().unwrap();
+        let mut truth = GroundTruth::zeroed();
+        let mut k = 1;
+        while !stop.requested() {
+            push_rx
+                .for_each(|p| {
+                    got.lock().unwrap().push(*p);
+                    truth.push_ack_seq = p.header.seq;
+                    truth.push_status = if p.link_name() == Some("nolink") {
+                        PUSH_REFUSED_UNKNOWN_LINK
+                    } else {
+                        PUSH_ACCEPTED
+                    };
+                })
+                .unwrap();
+            truth.header = Header::now(k, sim_now_ns);
+            truth_tx.publish(&truth).unwrap();
+            let state = JointState {
+                header: Header::now(k, sim_now_ns),
+                ..JointState::zeroed()
+            };
+            tx.publish(&state).unwrap();
+            k += 1;
+            thread::sleep(Duration::from_millis(1));
+        }
+    });
+    (handle, received)
+}
+
 #[test]
 fn push_schedules_at_the_requested_simulated_time() {
     let names = ChannelNames::unique_for_test("push");
-    let sim_now_ns = 2_500_000_000;
-    // A lock-stepped plant waiting for its controller: its simulated time stands still,
-    // and each tick it takes the pending pushes, then publishes its state.
     let stop = Stop::new();
-    let received = std::sync::Arc::new(std::sync::Mutex::new(Vec::<PushRequest>::new()));
-    let plant = {
-        let (names, stop, received) = (names.clone(), stop.clone(), received.clone());
-        thread::spawn(move || {
-            let node = create_node("fake-plant").unwrap();
-            let push_rx = push_request(&node, &names).unwrap().subscriber().unwrap();
-            let tx = joint_state(&node, &names).unwrap().publisher().unwrap();
-            let mut k = 1;
-            while !stop.requested() {
-                push_rx.for_each(|p| received.lock().unwrap().push(*p)).unwrap();
-                let state = JointState {
-                    header: Header::now(k, sim_now_ns),
-                    ..JointState::zeroed()
-                };
-                tx.publish(&state).unwrap();
-                k += 1;
-                thread::sleep(Duration::from_millis(1));
-            }
-        })
-    };
+    let (plant, received) = fake_plant(&names, 2_500_000_000, &stop);
     let opts = PushOptions {
         names: names.clone(),
         link: "chest".into(),
@@ -346,6 +366,68 @@ fn push_schedules_at_the_requested_simulated_time() {
     };
     let e = push::run(&late).unwrap_err().to_string();
     assert!(e.contains("already 2.500 s"), "{e}");
+    stop.request();
+    plant.join().unwrap();
+}
+
+/// The plant's refusal (its acknowledgement in the ground truth) makes the push fail with
+/// the reason; on the command line that is exit status 1. `--in` works on the command
+/// line (clap once named the argument `r#in` and refused it).
+#[test]
+fn push_reports_the_plants_refusal_and_accepts_in() {
+    let names = ChannelNames::unique_for_test("push-refused");
+    let stop = Stop::new();
+    let (plant, received) = fake_plant(&names, 1_000_000_000, &stop);
+    let opts = PushOptions {
+        names: names.clone(),
+        link: "nolink".into(),
+        force: [0.0, 30.0, 0.0],
+        torque: [0.0; 3],
+        start: Start::In(0.5),
+        duration_s: 0.1,
+        wait: Duration::from_secs(10),
+    };
+    let e = push::run(&opts).unwrap_err().to_string();
+    assert_eq!(
+        e,
+        "the plant refused the push on link `nolink`: the model has no link of that name"
+    );
+
+    let cli = |link: &str| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_wbc-probe"))
+            .args([
+                "push",
+                "--link",
+                link,
+                "--force",
+                "0,30,0",
+                "--in",
+                "0.5",
+                "--duration",
+                "0.1",
+            ])
+            .args([
+                "--prefix",
+                names.robot(),
+                "--controller-prefix",
+                names.controller(),
+            ])
+            .output()
+            .unwrap()
+    };
+    let out = cli("chest");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("from simulated t = 1.500 s"));
+    let out = cli("nolink");
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("refused the push on link `nolink`"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let got = received.lock().unwrap().clone();
+    assert_eq!(got.len(), 3);
+    assert_eq!(got[1].start_delay_ns, 500_000_000);
     stop.request();
     plant.join().unwrap();
 }

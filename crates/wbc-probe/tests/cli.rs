@@ -54,6 +54,25 @@ fn bad_arguments_exit_with_status_2_and_say_why() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("three comma-separated numbers"));
+    // --at and --in together, or neither: usage errors naming both.
+    let push = |start: &[&str]| {
+        probe()
+            .args(["push", "--link", "chest", "--force", "1,2,3", "--duration", "1"])
+            .args(start)
+            .output()
+            .unwrap()
+    };
+    let out = push(&["--at", "1", "--in", "1"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("'--at <SIM_S>' cannot be used with '--in <S>'"),
+        "{err}"
+    );
+    let out = push(&[]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--at <SIM_S>"), "{err}");
     let out = probe()
         .args(["latency", "--prefix", "no-slash"])
         .output()
