@@ -52,6 +52,13 @@ fn parse_mode(s: &str) -> Result<LoopMode, String> {
     s.parse()
 }
 
+/// Colour escapes only on a terminal, never into a log file or a pipe, and never when
+/// `NO_COLOR` is set to anything non-empty (<https://no-color.org>).
+fn log_colour() -> bool {
+    use std::io::IsTerminal;
+    std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty())
+}
+
 fn main() -> ExitCode {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
@@ -60,7 +67,7 @@ fn main() -> ExitCode {
     let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
-        .with_ansi(!under_systemd);
+        .with_ansi(!under_systemd && log_colour());
     if under_systemd {
         builder.without_time().init();
     } else {

@@ -276,6 +276,9 @@ pub struct Daemon {
     ft_missing: u64,
     consecutive_rejects: u32,
     no_state_ticks: u64,
+    /// While the robot advertises its joints but has published no state yet: since when
+    /// (monotonic ns) and when to warn next.
+    silent_robot: Option<(u64, u64)>,
     stale_ticks: u64,
     ticks: u64,
     deadline_misses: u64,
@@ -285,6 +288,9 @@ pub struct Daemon {
     first_state_time: Option<f64>,
     last_state_time: f64,
 }
+
+/// Interval of the warning that the robot publishes no state, ns.
+const SILENT_ROBOT_WARN_NS: u64 = 5_000_000_000;
 
 fn phase_name(s: ControllerState) -> &'static str {
     match s {
@@ -409,6 +415,7 @@ impl Daemon {
             ft_missing: 0,
             consecutive_rejects: 0,
             no_state_ticks: 0,
+            silent_robot: None,
             stale_ticks: 0,
             ticks: 0,
             deadline_misses: 0,
@@ -769,6 +776,7 @@ impl Daemon {
         self.stale_ticks += 1;
         self.no_state_ticks += 1;
         if self.last_state_seq.is_none() {
+            self.warn_silent_robot();
             return;
         }
         let stale = match self.mode {
@@ -796,6 +804,28 @@ impl Daemon {
                 self.go_safe(SafeReason::StaleInputs, detail);
             }
             ControllerState::Waiting | ControllerState::Safe => {}
+        }
+    }
+
+    /// A driver that never hears from its device says so: while the robot advertises its
+    /// joints but publishes no state, a warning every [`SILENT_ROBOT_WARN_NS`].
+    fn warn_silent_robot(&mut self) {
+        if !self.info_known {
+            return;
+        }
+        let now = monotonic_ns();
+        let (since, next) = *self
+            .silent_robot
+            .get_or_insert((now, now.saturating_add(SILENT_ROBOT_WARN_NS)));
+        if now >= next {
+            warn!(
+                "the robot advertises {} joints but has published no state on {} for {:.0} s: is it stuck \
+                 or paused?",
+                self.info.len(),
+                self.names.service_name(wbc_ipc::Channel::JointState),
+                (now - since) as f64 * 1e-9
+            );
+            self.silent_robot = Some((since, now.saturating_add(SILENT_ROBOT_WARN_NS)));
         }
     }
 

@@ -32,6 +32,13 @@ pub struct JointTable {
 impl JointTable {
     pub fn new(model: &Model, config: &PlantConfig) -> Result<Self, KeyError> {
         let names: Vec<String> = model.joint_names().to_vec();
+        if names.is_empty() {
+            // Before the tables that name joints: with none, each would say "matches no joint".
+            return Err(KeyError::new(
+                "model",
+                "the model has no movable joint: the controller would get none",
+            ));
+        }
         for (i, pattern) in config.joints.held.iter().enumerate() {
             if !names.iter().any(|n| glob_match(pattern, n)) {
                 return Err(KeyError::new(

@@ -65,12 +65,20 @@ fn seconds(what: &str, s: f64) -> Result<Duration, String> {
         .map_err(|_| format!("{what} must be a non-negative number of seconds, got {s}"))
 }
 
+/// Colour escapes only on a terminal, never into a log file or a pipe, and never when
+/// `NO_COLOR` is set to anything non-empty (<https://no-color.org>).
+fn log_colour() -> bool {
+    use std::io::IsTerminal;
+    std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty())
+}
+
 fn main() -> ExitCode {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_ansi(log_colour())
         .init();
     let cli = Cli::parse();
     match real_main(cli) {

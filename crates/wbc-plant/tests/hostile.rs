@@ -115,3 +115,19 @@ fn push_requests_are_acknowledged_in_the_ground_truth() {
         plant.log()
     );
 }
+
+/// A model without a movable joint is reported as such, not as a `joints.held` that
+/// "holds every joint" when `held` is empty.
+#[test]
+fn a_model_without_joints_is_reported_as_such() {
+    let urdf = r#"<robot name="brick"><link name="base"><inertial><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial></link></robot>"#;
+    let model = wbc_dynamics::Model::from_urdf_str(urdf, "brick.urdf").unwrap();
+    let mut config = wbc_plant::PlantConfig::default();
+    config.joints.held.clear();
+    let e = wbc_plant::Plant::new(model, &config)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(e.contains("the model has no movable joint"), "{e}");
+    assert!(!e.contains("holds every joint"), "{e}");
+}

@@ -456,6 +456,25 @@ fn feet(rec: &Recording, controlled: &[bool]) -> Result<Feet, ProbeError> {
     Ok(out)
 }
 
+/// The facts the summary takes from a plant's `--summary` JSON: `final.fell`, and the
+/// larger of `max_foot_slip_m.left` and `.right` (the plant writes one figure per foot).
+pub fn plant_facts(v: &serde_json::Value) -> PlantFacts {
+    let slip = v.get("max_foot_slip_m").and_then(|s| {
+        let foot = |k: &str| s.get(k).and_then(serde_json::Value::as_f64);
+        match (foot("left"), foot("right")) {
+            (Some(l), Some(r)) => Some(l.max(r)),
+            (l, r) => l.or(r),
+        }
+    });
+    PlantFacts {
+        fell: v
+            .pointer("/final/fell")
+            .and_then(serde_json::Value::as_bool)
+            .unwrap_or(false),
+        max_foot_slip_m: slip,
+    }
+}
+
 /// Reads the inputs, computes the summary and writes it to `opts.out`.
 pub fn run(opts: &SummarizeOptions) -> Result<Summary, ProbeError> {
     let rec = Recording::load(&opts.recording)?;
@@ -466,13 +485,7 @@ pub fn run(opts: &SummarizeOptions) -> Result<Summary, ProbeError> {
     let plant = match &opts.plant_summary {
         Some(p) => {
             let v: serde_json::Value = read_json(p)?;
-            PlantFacts {
-                fell: v
-                    .pointer("/final/fell")
-                    .and_then(serde_json::Value::as_bool)
-                    .unwrap_or(false),
-                max_foot_slip_m: v.get("max_foot_slip_m").and_then(serde_json::Value::as_f64),
-            }
+            plant_facts(&v)
         }
         None => PlantFacts::default(),
     };

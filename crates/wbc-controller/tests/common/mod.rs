@@ -208,6 +208,12 @@ impl FakeRobot {
         }
     }
 
+    /// Hands the joint description to new subscribers without publishing a state (a
+    /// robot that advertises its joints and then hangs).
+    pub fn advertise_only(&self) {
+        self.info_tx.update_connections().unwrap();
+    }
+
     /// Publishes the next tick: F/T samples, state, event (the plant's order).
     pub fn publish(&mut self) {
         self.seq += 1;
