@@ -165,12 +165,9 @@ impl UrdfTree {
             source: source.clone(),
             line,
         };
-        let doc = roxmltree::Document::parse(text).map_err(|e| {
-            let pos = e.pos();
-            ModelError::Xml {
-                at: at(Some(pos.row)),
-                message: e.to_string(),
-            }
+        let doc = roxmltree::Document::parse(text).map_err(|e| ModelError::Xml {
+            at: at(Some(xml_error_line(text, &e))),
+            message: e.to_string(),
         })?;
         let robot_el = doc.root_element();
         if robot_el.tag_name().name() != "robot" {
@@ -549,6 +546,20 @@ impl UrdfTree {
             source: self.source.clone(),
             line,
         }
+    }
+}
+
+/// The line of an XML error. roxmltree reports errors found at the end of the text (a
+/// truncated file: the root element never closed, the stream ended inside a tag) at 1:1;
+/// they are at the last line.
+fn xml_error_line(text: &str, e: &roxmltree::Error) -> u32 {
+    use roxmltree::Error as E;
+    match e {
+        E::UnclosedRootNode | E::UnexpectedEndOfStream => {
+            let lines = text.lines().count().max(1);
+            u32::try_from(lines).unwrap_or(u32::MAX)
+        }
+        _ => e.pos().row,
     }
 }
 

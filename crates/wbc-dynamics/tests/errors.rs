@@ -220,3 +220,19 @@ fn non_finite_origins_and_empty_models_are_rejected() {
     let e = err("<robot name=\"t\"/>");
     assert!(e.contains("no <link>"), "{e}");
 }
+
+#[test]
+fn a_truncated_urdf_is_reported_at_its_end() {
+    // Cut in the middle of the file: the root element never closes.
+    let full = arm("0 0 1", "1", DIAG);
+    let lines: Vec<&str> = full.lines().collect();
+    assert!(lines.len() > 4, "{full}");
+    let cut = lines[..lines.len() - 2].join("\n");
+    let e = err(&cut);
+    let last = cut.lines().count();
+    assert!(e.starts_with(&format!("test.urdf:{last}: malformed XML")), "{e}");
+    // Cut inside a tag.
+    let cut = format!("{}\n<joint name=", lines[..2].join("\n"));
+    let e = err(&cut);
+    assert!(e.starts_with("test.urdf:3: malformed XML"), "{e}");
+}
