@@ -304,7 +304,13 @@ impl LoadedConfig {
             let (line, column, key) = match e.span() {
                 Some(span) => {
                     let (l, c) = line_column(text, span.start);
-                    (l, c, key_at(text, span.start))
+                    let mut key = key_at(text, span.start);
+                    if key.is_empty() {
+                        // A duplicate key makes the document unparsable for `key_at`; its
+                        // span covers the key itself.
+                        key = text.get(span).unwrap_or_default().trim().to_string();
+                    }
+                    (l, c, key)
                 }
                 None => (0, 0, String::new()),
             };
@@ -386,11 +392,24 @@ impl LoadedConfig {
     }
 }
 
+/// A number as a person reads it: scientific notation when huge or tiny (`1e300`, not
+/// 301 digits).
+pub fn num(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 fn finite_positive(key: &str, v: f64) -> Result<(), KeyError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(KeyError::new(key, format!("must be a positive number, got {v}")))
+        Err(KeyError::new(
+            key,
+            format!("must be a positive number, got {}", num(v)),
+        ))
     }
 }
 
@@ -398,7 +417,130 @@ fn finite_non_negative(key: &str, v: f64) -> Result<(), KeyError> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
     } else {
-        Err(KeyError::new(key, format!("must be a number ≥ 0, got {v}")))
+        Err(KeyError::new(
+            key,
+            format!("must be a number ≥ 0, got {}", num(v)),
+        ))
+    }
+}
+
+/// Upper bound of a quantity already known to be finite and in sign: what no iCub (or
+/// any humanoid of its size) would use, so a typo of a few orders of magnitude is caught
+/// by `--check-config` instead of surfacing as a diverging law.
+fn at_most(key: &str, v: f64, max: f64, unit: &str) -> Result<(), KeyError> {
+    if v.abs() <= max {
+        Ok(())
+    } else {
+        Err(KeyError::new(
+            key,
+            format!(
+                "{} {unit} is beyond the plausible range (at most {} {unit})",
+                num(v),
+                num(max)
+            ),
+        ))
+    }
+}
+
+impl ControllerConfig {
+    /// Plausible ranges of every quantity (after the sign checks of [`Self::check`]).
+    fn check_ranges(&self) -> Result<(), KeyError> {
+        let c = &self.control;
+        let g = &c.gains;
+        let each = |key: &str, v: &[f64], max: f64, unit: &str| -> Result<(), KeyError> {
+            for (i, x) in v.iter().enumerate() {
+                at_most(&format!("{key}[{i}]"), *x, max, unit)?;
+            }
+            Ok(())
+        };
+        each("control.gains.com_stiffness", &g.com_stiffness, 1e5, "N/m")?;
+        each(
+            "control.gains.linear_momentum_damping",
+            &g.linear_momentum_damping,
+            1e3,
+            "s⁻¹",
+        )?;
+        each(
+            "control.gains.angular_momentum_damping",
+            &g.angular_momentum_damping,
+            1e3,
+            "s⁻¹",
+        )?;
+        each(
+            "control.gains.angular_momentum_integral",
+            &g.angular_momentum_integral,
+            1e4,
+            "s⁻²",
+        )?;
+        at_most("control.gains.posture_stiffness", g.posture_stiffness, 1e5, "s⁻²")?;
+        at_most("control.gains.posture_damping", g.posture_damping, 1e3, "s⁻¹")?;
+        let d = &c.distribution;
+        at_most("control.distribution.moment_weight", d.moment_weight, 1e9, "")?;
+        at_most(
+            "control.distribution.min_normal_force",
+            d.min_normal_force,
+            1e4,
+            "N",
+        )?;
+        each("control.distribution.sole_x", &d.sole_x, 1.0, "m")?;
+        each("control.distribution.sole_y", &d.sole_y, 1.0, "m")?;
+        at_most(
+            "control.distribution.max_saturation_s",
+            d.max_saturation_s,
+            3600.0,
+            "s",
+        )?;
+        let r = &c.regularisation;
+        at_most("control.regularisation.force_task", r.force_task, 1e3, "")?;
+        at_most(
+            "control.regularisation.force_task_rank_tolerance",
+            r.force_task_rank_tolerance,
+            1.0,
+            "",
+        )?;
+        at_most("control.regularisation.posture_task", r.posture_task, 1e3, "")?;
+        if let ComReference::Sinusoid {
+            amplitude,
+            frequency,
+            ramp_s,
+            start_s,
+            ..
+        } = &c.com_reference
+        {
+            // The CoM of a standing iCub can move a few centimetres within its feet.
+            at_most("control.com_reference.amplitude", *amplitude, 0.2, "m")?;
+            at_most("control.com_reference.frequency", *frequency, 10.0, "Hz")?;
+            at_most("control.com_reference.ramp_s", *ramp_s, 3600.0, "s")?;
+            at_most("control.com_reference.start_s", *start_s, 1e6, "s")?;
+        }
+        for (name, limit) in &c.torque_limits {
+            at_most(&format!("control.torque_limits.{name}"), *limit, 1e4, "N·m")?;
+        }
+        at_most("control.default_torque_limit", c.default_torque_limit, 1e4, "N·m")?;
+        at_most("control.torque_rate_limit", c.torque_rate_limit, 1e7, "N·m/s")?;
+        at_most("control.blend_s", c.blend_s, 3600.0, "s")?;
+        let l = &self.loop_;
+        at_most("loop.lockstep_timeout_s", l.lockstep_timeout_s, 3600.0, "s")?;
+        at_most("loop.deadline_window_s", l.deadline_window_s, 3600.0, "s")?;
+        at_most("loop.checking_s", l.checking_s, 3600.0, "s")?;
+        at_most("loop.mode_timeout_s", l.mode_timeout_s, 3600.0, "s")?;
+        let s = &self.safety;
+        at_most(
+            "safety.position_margin",
+            s.position_margin,
+            std::f64::consts::PI,
+            "rad",
+        )?;
+        at_most("safety.max_joint_velocity", s.max_joint_velocity, 100.0, "rad/s")?;
+        for (name, q) in &self.model.locked_positions {
+            at_most(
+                &format!("model.locked_positions.{name}"),
+                *q,
+                2.0 * std::f64::consts::PI,
+                "rad",
+            )?;
+        }
+        Ok(())
     }
 }
 
@@ -446,7 +588,7 @@ impl ControllerConfig {
             if !q.is_finite() {
                 return Err(KeyError::new(
                     format!("model.locked_positions.{name}"),
-                    format!("must be a finite angle (rad), got {q}"),
+                    format!("must be a finite angle (rad), got {}", num(*q)),
                 ));
             }
             if m.controlled_joints.contains(name) {
@@ -518,7 +660,7 @@ impl ControllerConfig {
         if !(l.rate_hz.is_finite() && l.rate_hz >= 1.0 && l.rate_hz <= 10_000.0) {
             return Err(KeyError::new(
                 "loop.rate_hz",
-                format!("must be within 1–10000 Hz, got {}", l.rate_hz),
+                format!("must be within 1–10000 Hz, got {}", num(l.rate_hz)),
             ));
         }
         if l.stale_periods == 0 {
@@ -579,7 +721,7 @@ impl ControllerConfig {
                 format!("must be a fraction in [0, 0.5], got {}", s.min_foot_load),
             ));
         }
-        Ok(())
+        self.check_ranges()
     }
 
     /// Checks the joint and frame names against the (full) model.

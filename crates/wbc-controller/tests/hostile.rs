@@ -78,3 +78,44 @@ fn a_robot_that_never_publishes_a_state_is_reported() {
         "{text}"
     );
 }
+
+/// A gain of 1e308 or a CoM amplitude of 1e6 m passed `--check-config`: every quantity has
+/// a plausible range, checked there, reported with line and key in scientific notation.
+#[test]
+fn check_config_refuses_implausible_values() {
+    let shipped = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../config/controller.toml"
+    ))
+    .unwrap();
+    let model = model_path().display().to_string();
+    for (from, to, expected) in [
+        (
+            "posture_stiffness = 50.0",
+            "posture_stiffness = 1e308",
+            "key `control.gains.posture_stiffness`: 1e308 s⁻² is beyond",
+        ),
+        (
+            "amplitude = 0.02",
+            "amplitude = 1e6",
+            "key `control.com_reference.amplitude`: 1e6 m is beyond",
+        ),
+    ] {
+        assert!(shipped.contains(from), "{from}");
+        let text = shipped.replace(from, to).replace(
+            "path = \"models/iCubGenova04/model.urdf\"",
+            &format!("path = {model:?}"),
+        );
+        let path = std::env::temp_dir().join(format!("wbc-controller-range-{}.toml", std::process::id()));
+        std::fs::write(&path, text).unwrap();
+        let out = Command::new(BIN)
+            .args(["--config", path.to_str().unwrap(), "--check-config"])
+            .output()
+            .unwrap();
+        let _ = std::fs::remove_file(&path);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains(expected), "expected `{expected}` in {err}");
+        assert!(err.contains(&format!("{}:", path.display())), "{err}");
+    }
+}

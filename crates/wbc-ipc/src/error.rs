@@ -48,7 +48,12 @@ pub enum IpcError {
         name: String,
     },
     /// iceoryx2 could not create the node.
-    #[error("cannot create iceoryx2 node {name:?}: {source}")]
+    #[error(
+        "cannot create iceoryx2 node {name:?}: {source}; check that the iceoryx2 files \
+         (/dev/shm/iox2_*, /tmp/iceoryx2/) belong to this user and were not written by \
+         another: iceoryx2 0.10 creates its global management file world-writable (see \
+         docs/security.md)"
+    )]
     Node {
         /// Node name.
         name: String,

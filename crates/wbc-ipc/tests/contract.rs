@@ -172,3 +172,19 @@ fn services_created_by_wbc_pass_the_check() {
     torque_event(&node, &names).unwrap();
     control_mode(&node, &names).unwrap();
 }
+
+/// A node that cannot be created says what to check, not only iceoryx2's reason.
+#[test]
+fn a_node_creation_failure_says_what_to_check() {
+    use iceoryx2::prelude::Path as IoxPath;
+    let mut config = iceoryx2::config::Config::default();
+    // A root path no process can create files under.
+    config
+        .global
+        .set_root_path(&IoxPath::new(b"/proc/wbc-no-such-dir/").unwrap());
+    let err = create_node_with_config("test-nodefail", &config).unwrap_err();
+    let text = err.to_string();
+    assert!(matches!(err, IpcError::Node { .. }), "{err:?}");
+    assert!(text.contains("belong to this user"), "{text}");
+    assert!(text.contains("docs/security.md"), "{text}");
+}

@@ -610,6 +610,12 @@ impl LoadedConfig {
                 }
                 None => (0, 0, String::new()),
             };
+            // A duplicate key makes the document unparsable for `key_at`; its span covers
+            // the key itself.
+            let key = match (key.is_empty(), e.span()) {
+                (true, Some(span)) => text.get(span).unwrap_or_default().trim().to_string(),
+                _ => key,
+            };
             ConfigError::Invalid {
                 path: source.path.clone(),
                 line,
@@ -665,13 +671,23 @@ pub fn default_model_path() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(rel)
 }
 
+/// A number as a person reads it: scientific notation when huge or tiny (`1e300`, not
+/// 301 digits).
+pub fn num(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 fn positive(key: &str, v: f64) -> Result<(), KeyError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
         Err(KeyError::new(
             key,
-            format!("must be a finite number > 0, got {v}"),
+            format!("must be a finite number > 0, got {}", num(v)),
         ))
     }
 }
@@ -682,8 +698,115 @@ fn non_negative(key: &str, v: f64) -> Result<(), KeyError> {
     } else {
         Err(KeyError::new(
             key,
-            format!("must be a finite number ≥ 0, got {v}"),
+            format!("must be a finite number ≥ 0, got {}", num(v)),
         ))
+    }
+}
+
+/// Upper bound of a quantity already known to be finite and in sign: what no emulated
+/// iCub would use. A typo of a few orders of magnitude is caught when the file is read,
+/// with its line, instead of hanging the start-up (a settling time of 1e9 s) or making the
+/// simulation diverge.
+fn at_most(key: &str, v: f64, max: f64, unit: &str) -> Result<(), KeyError> {
+    if v.abs() <= max {
+        Ok(())
+    } else {
+        Err(KeyError::new(
+            key,
+            format!(
+                "{} {unit} is beyond the plausible range (at most {} {unit})",
+                num(v),
+                num(max)
+            ),
+        ))
+    }
+}
+
+/// Longest wait the plant accepts for anything (lock-step timeouts), s.
+pub const MAX_WAIT_S: f64 = 86_400.0;
+
+impl PlantConfig {
+    /// Plausible ranges of every quantity (after the sign checks of [`Self::check`]).
+    fn check_ranges(&self) -> Result<(), KeyError> {
+        let t = &self.time;
+        at_most("time.lockstep_timeout", t.lockstep_timeout, MAX_WAIT_S, "s")?;
+        at_most(
+            "time.lockstep_start_timeout",
+            t.lockstep_start_timeout,
+            MAX_WAIT_S,
+            "s",
+        )?;
+        at_most("time.joint_info_period", t.joint_info_period, 3600.0, "s")?;
+        let j = &self.joints;
+        at_most("joints.hold_kp", j.hold_kp, 1e6, "N·m/rad")?;
+        at_most("joints.hold_kd", j.hold_kd, 1e4, "N·m·s/rad")?;
+        at_most("joints.damping_scale", j.damping_scale, 1e3, "")?;
+        for (name, v) in &j.effort_limits {
+            at_most(&format!("joints.effort_limits.{name}"), *v, 1e5, "N·m")?;
+        }
+        let pc = &self.position_control;
+        at_most("position_control.kp", pc.kp, 1e6, "N·m/rad")?;
+        at_most("position_control.kd", pc.kd, 1e4, "N·m·s/rad")?;
+        for (name, g) in &pc.gains {
+            at_most(&format!("position_control.gains.{name}.kp"), g.kp, 1e6, "N·m/rad")?;
+            at_most(
+                &format!("position_control.gains.{name}.kd"),
+                g.kd,
+                1e4,
+                "N·m·s/rad",
+            )?;
+        }
+        at_most("torque_control.lag", self.torque_control.lag, 10.0, "s")?;
+        at_most(
+            "torque_control.command_timeout",
+            self.torque_control.command_timeout,
+            10.0,
+            "s",
+        )?;
+        for (name, v) in &self.initial_posture.joints {
+            at_most(
+                &format!("initial_posture.joints.{name}"),
+                *v,
+                2.0 * std::f64::consts::PI,
+                "rad",
+            )?;
+        }
+        // Settling is simulated before the first state is published: 60 s take a few
+        // seconds of wall time, 1e9 s would hang the start-up.
+        at_most(
+            "initial_posture.settle_time",
+            self.initial_posture.settle_time,
+            60.0,
+            "s",
+        )?;
+        let c = &self.contact;
+        at_most("contact.friction", c.friction, 10.0, "")?;
+        at_most("contact.normal_stiffness", c.normal_stiffness, 1e9, "N/m")?;
+        at_most("contact.normal_damping", c.normal_damping, 1e7, "N·s/m")?;
+        at_most("contact.tangential_stiffness", c.tangential_stiffness, 1e9, "N/m")?;
+        at_most("contact.tangential_damping", c.tangential_damping, 1e7, "N·s/m")?;
+        if c.max_iterations > 1000 {
+            return Err(KeyError::new("contact.max_iterations", "must be at most 1000"));
+        }
+        let s = &self.sensors;
+        at_most("sensors.encoder_resolution", s.encoder_resolution, 0.1, "rad")?;
+        at_most("sensors.ft_force_noise", s.ft_force_noise, 1e3, "N")?;
+        at_most("sensors.ft_torque_noise", s.ft_torque_noise, 1e2, "N·m")?;
+        for (name, off) in &s.ft_offset {
+            for (i, x) in off.iter().enumerate() {
+                at_most(&format!("sensors.ft_offset.{name}[{i}]"), *x, 1e4, "N or N·m")?;
+            }
+        }
+        at_most("fall.base_height_min", self.fall.base_height_min, 10.0, "m")?;
+        at_most("fall.max_tilt", self.fall.max_tilt, std::f64::consts::PI, "rad")?;
+        let l = &self.push_limits;
+        at_most("push_limits.max_force", l.max_force, 1e5, "N")?;
+        at_most("push_limits.max_torque", l.max_torque, 1e4, "N·m")?;
+        for (i, p) in self.pushes.iter().enumerate() {
+            at_most(&format!("push[{i}].start"), p.start, 1e6, "s")?;
+            at_most(&format!("push[{i}].duration"), p.duration, 1e6, "s")?;
+        }
+        Ok(())
     }
 }
 
@@ -811,7 +934,7 @@ impl PlantConfig {
             non_negative(&key("start"), p.start)?;
             positive(&key("duration"), p.duration)?;
         }
-        Ok(())
+        self.check_ranges()
     }
 }
 

@@ -61,8 +61,12 @@ fn parse_mode(s: &str) -> Result<TimeMode, String> {
 }
 
 fn seconds(what: &str, s: f64) -> Result<Duration, String> {
-    Duration::try_from_secs_f64(s)
-        .map_err(|_| format!("{what} must be a non-negative number of seconds, got {s}"))
+    Duration::try_from_secs_f64(s).map_err(|_| {
+        format!(
+            "{what} must be a non-negative number of seconds, got {}",
+            wbc_plant::config::num(s)
+        )
+    })
 }
 
 /// Colour escapes only on a terminal, never into a log file or a pipe, and never when
@@ -115,6 +119,17 @@ fn real_main(cli: Cli) -> Result<(), Failure> {
         if !(d.is_finite() && d >= 0.0) {
             return Err(Failure::Usage(format!(
                 "--duration must be a number of seconds ≥ 0, got {d}"
+            )));
+        }
+    }
+    if let Some(t) = cli.lockstep_start_timeout {
+        // The same range as time.lockstep_start_timeout in the file: -1 or NaN would
+        // otherwise mean "wait forever" without a word.
+        if !(t.is_finite() && (0.0..=wbc_plant::config::MAX_WAIT_S).contains(&t)) {
+            return Err(Failure::Usage(format!(
+                "--lockstep-start-timeout must be a number of seconds in [0, {}] (0: wait forever), got {}",
+                wbc_plant::config::MAX_WAIT_S,
+                wbc_plant::config::num(t)
             )));
         }
     }

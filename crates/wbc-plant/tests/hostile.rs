@@ -131,3 +131,96 @@ fn a_model_without_joints_is_reported_as_such() {
     assert!(e.contains("the model has no movable joint"), "{e}");
     assert!(!e.contains("holds every joint"), "{e}");
 }
+
+fn config_error(text: &str) -> String {
+    LoadedConfig::from_str(text, "p.toml").unwrap_err().to_string()
+}
+
+/// Values far outside what an emulated iCub uses are refused when the file is read, with
+/// file, line and key, and printed in scientific notation.
+#[test]
+fn implausible_values_are_refused_with_their_line_and_key() {
+    assert_eq!(
+        config_error("[initial_posture]\nsettle_time = 1e9\n"),
+        "p.toml:2:1: initial_posture.settle_time: 1e9 s is beyond the plausible range (at most 60 s)"
+    );
+    assert_eq!(
+        config_error("[time]\n\nlockstep_timeout = 1e300\n"),
+        "p.toml:3:1: time.lockstep_timeout: 1e300 s is beyond the plausible range (at most 86400 s)"
+    );
+    let e = config_error("[position_control]\nkp = 1e308\n");
+    assert!(
+        e.starts_with("p.toml:2:1: position_control.kp: 1e308 N·m/rad is beyond"),
+        "{e}"
+    );
+    let e = config_error("[contact]\nfriction = -1e-300\n");
+    assert!(e.ends_with("got -1e-300"), "{e}");
+    // The shipped configuration is within every range.
+    let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/plant.toml");
+    LoadedConfig::from_file(shipped).unwrap();
+}
+
+#[test]
+fn a_duplicate_key_is_named() {
+    let e = config_error("[contact]\nfriction = 0.5\nfriction = 0.6\n");
+    assert!(e.starts_with("p.toml:3:1: friction: duplicate key"), "{e}");
+}
+
+/// `--lockstep-start-timeout` takes the same range as the file: -1 and NaN used to wait
+/// forever without a word.
+#[test]
+fn a_negative_or_nan_start_timeout_is_a_usage_error() {
+    for bad in ["-1", "nan", "1e300"] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_wbc-plant"))
+            .arg(format!("--lockstep-start-timeout={bad}"))
+            .args(["--mode", "lockstep", "--duration", "0.01"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{bad}: {err}");
+        assert!(err.contains("--lockstep-start-timeout must be"), "{bad}: {err}");
+    }
+}
+
+/// The containment of docs/security.md: a plant whose `/dev/shm` and `/tmp` are private
+/// directories (a mount namespace, as the service drop-in makes) runs normally, and every
+/// iceoryx2 file it makes, the world-writable global one included, lands in them, out of
+/// other users' reach. Skips, saying so, where no unprivileged mount namespace is allowed.
+#[test]
+fn a_plant_runs_in_a_private_dev_shm() {
+    let probe = std::process::Command::new("unshare")
+        .args(["-rm", "true"])
+        .output();
+    if !probe.is_ok_and(|o| o.status.success()) {
+        eprintln!("skipped: `unshare -rm` is not available here (no unprivileged mount namespaces)");
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("wbc-private-shm-{}", std::process::id()));
+    let (shm, tmp) = (dir.join("shm"), dir.join("tmp"));
+    std::fs::create_dir_all(&shm).unwrap();
+    std::fs::create_dir_all(&tmp).unwrap();
+    let script = format!(
+        "mount --bind {shm:?} /dev/shm && mount --bind {tmp:?} /tmp && \
+         exec {plant:?} --mode fast --duration 0.05 --summary /tmp/summary.json --prefix /private-shm",
+        plant = env!("CARGO_BIN_EXE_wbc-plant"),
+    );
+    let out = std::process::Command::new("unshare")
+        .args(["-rm", "sh", "-c", &script])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    let summary = std::fs::read_to_string(tmp.join("summary.json"));
+    let global: Vec<_> = std::fs::read_dir(&shm)
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().ends_with("global_mgmt"))
+        .collect();
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(out.status.success(), "{err}");
+    assert!(summary.is_ok_and(|s| s.contains("\"ticks\"")), "{err}");
+    assert_eq!(
+        global.len(),
+        1,
+        "iceoryx2's global file is in the private /dev/shm"
+    );
+}
