@@ -951,13 +951,13 @@ pub enum PushTooLarge {
 pub fn check_push_size(force: [f64; 3], torque: [f64; 3], l: &PushLimitsConfig) -> Result<(), PushTooLarge> {
     let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
     let (f, t) = (norm(force), norm(torque));
-    if !(f <= l.max_force) {
+    if f.is_nan() || f > l.max_force {
         return Err(PushTooLarge::Force {
             norm: f,
             max: l.max_force,
         });
     }
-    if !(t <= l.max_torque) {
+    if t.is_nan() || t > l.max_torque {
         return Err(PushTooLarge::Torque {
             norm: t,
             max: l.max_torque,

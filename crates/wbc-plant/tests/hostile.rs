@@ -124,10 +124,10 @@ fn a_model_without_joints_is_reported_as_such() {
     let model = wbc_dynamics::Model::from_urdf_str(urdf, "brick.urdf").unwrap();
     let mut config = wbc_plant::PlantConfig::default();
     config.joints.held.clear();
-    let e = wbc_plant::Plant::new(model, &config)
-        .err()
-        .expect("refused")
-        .to_string();
+    let Err(e) = wbc_plant::Plant::new(model, &config) else {
+        panic!("a model without joints was accepted")
+    };
+    let e = e.to_string();
     assert!(e.contains("the model has no movable joint"), "{e}");
     assert!(!e.contains("holds every joint"), "{e}");
 }
