@@ -169,7 +169,7 @@ class Telemetry(_Message):
 
 
 class GroundTruth(_Message):
-    TYPE_NAME = "wbc.GroundTruth.v1"
+    TYPE_NAME = "wbc.GroundTruth.v2"
     _fields_ = [
         ("header", Header),
         ("base_position", _f64 * 3),
@@ -182,7 +182,8 @@ class GroundTruth(_Message):
         ("contact_points_active", _u32 * 2),
         ("external_wrench", _f64 * 6),
         ("fell", _u32),
-        ("_pad", _u32),
+        ("push_status", _u32),
+        ("push_ack_seq", _u64),
     ]
 
 

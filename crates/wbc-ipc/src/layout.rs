@@ -139,7 +139,7 @@ pub fn messages() -> Vec<MessageLayout> {
             controller_state, fault, blend, com, com_ref, com_vel, momentum, momentum_rate_ref, wrench_ref,
             wrench_meas, cop, n, law_flags, tau),
         message!(GroundTruth: header, base_position, base_orientation_xyzw, base_velocity, com, com_velocity,
-            contact_wrench, sole_position, contact_points_active, external_wrench, fell, _pad),
+            contact_wrench, sole_position, contact_points_active, external_wrench, fell, push_status, push_ack_seq),
         message!(PushRequest: header, link, force, torque, duration_ns, start_delay_ns),
         message!(ModeRequest: header, mode, _pad),
         message!(ModeResponse: header, accepted, mode, fault, reason),

@@ -68,6 +68,7 @@
 #![warn(missing_docs)]
 
 pub mod attributes;
+pub mod contract;
 pub mod error;
 pub mod layout;
 pub mod mode;
@@ -85,6 +86,10 @@ pub use msg::{
     FAULT_BAD_COMMAND, FAULT_FELL, FAULT_POSITION_LIMIT, FAULT_SENSOR, FAULT_TORQUE_SATURATED,
     FAULT_WATCHDOG, JOINT_NAME_LEN, LAW_COP_SATURATED, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT,
     LAW_TORQUE_SATURATED, LINK_NAME_LEN, TORQUE_VALID,
+};
+pub use msg::{
+    push_status_text, PUSH_ACCEPTED, PUSH_REFUSED_BAD_NAME, PUSH_REFUSED_NON_FINITE, PUSH_REFUSED_TOO_LARGE,
+    PUSH_REFUSED_TOO_MANY, PUSH_REFUSED_UNKNOWN_LINK,
 };
 pub use names::{Channel, ChannelNames, FtSensor, DEFAULT_CONTROLLER_PREFIX, DEFAULT_ROBOT_PREFIX};
 pub use service::{

@@ -78,13 +78,15 @@ pub fn control_mode(node: &IpcNode, names: &ChannelNames) -> Result<ModeFactory,
             .enable_safe_overflow_for_responses(true)
             .enable_fire_and_forget_requests(true)
     };
-    attributes::open_or_create_described(
+    let factory = attributes::open_or_create_described(
         || builder().open(),
         |e| matches!(e, RequestResponseOpenError::DoesNotExist),
         || builder().create_with_attributes(&attributes),
         || builder().open_or_create(),
     )
-    .map_err(|e| rpc_error(&service, MODE_TYPE_NAMES, size_of::<ModeRequest>(), e))
+    .map_err(|e| rpc_error(&service, MODE_TYPE_NAMES, size_of::<ModeRequest>(), e))?;
+    crate::contract::check_rpc(&service, &s, factory.static_config())?;
+    Ok(factory)
 }
 
 /// Requests mode changes and waits for the plant's answer.

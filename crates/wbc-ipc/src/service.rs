@@ -325,6 +325,7 @@ fn open_pubsub<T: Message>(
         || builder().open_or_create(),
     )
     .map_err(|e| pubsub_error(&service, T::TYPE_NAME, size_of::<T>(), e))?;
+    crate::contract::check_pubsub(&service, &s, factory.static_config())?;
     Ok(Topic {
         factory,
         channel,
@@ -539,6 +540,7 @@ fn open_event(node: &IpcNode, names: &ChannelNames, channel: Channel) -> Result<
         || builder().open_or_create(),
     )
     .map_err(|e| event_error(&service, e))?;
+    crate::contract::check_event(&service, &s, factory.static_config())?;
     Ok(EventTopic {
         factory,
         channel,

@@ -33,7 +33,7 @@ use wbc_ipc::{
 };
 
 use crate::config::TimeMode;
-use crate::plant::{ModeRefusal, Plant, StepError};
+use crate::plant::{ModeRefusal, Plant, PushError, StepError};
 
 /// How to run.
 #[derive(Debug, Clone)]
@@ -86,6 +86,8 @@ pub struct Rejected {
     pub torque_wrong_joint_count: u64,
     pub torque_wrong_names_checksum: u64,
     pub torque_stale_seq: u64,
+    /// Commands answering a state not published yet.
+    pub torque_future_seq: u64,
     pub push_requests: u64,
     pub mode_requests: u64,
 }
@@ -192,12 +194,24 @@ struct Inputs {
     refused_modes: u64,
     commands_applied: u64,
     no_torque_answers: u64,
+    /// `header.seq` and outcome of the last push request, echoed in the ground truth.
+    push_ack: (u64, u32),
 }
 
 impl Inputs {
     /// Reads every pending torque command.
     fn drain_commands(&mut self, plant: &mut Plant, rx: &Rx<TorqueCommand>) -> Result<(), IpcError> {
+        // The state published last (see `Messages::fill`): no honest command answers a
+        // later one, and taking one would count it as the answer to every state up to it.
+        let newest = plant.tick() + 1;
         rx.for_each(|cmd| {
+            if cmd.state_seq > newest {
+                self.rejects.record(Reject::FutureSeq {
+                    newest,
+                    got: cmd.state_seq,
+                });
+                return;
+            }
             // Freshness is judged on `state_seq`, the echo of the plant's own counter, not
             // on the controller's `seq`: a controller restarted after a crash starts its own
             // numbering again, and its commands must not all be taken for stale ones.
@@ -266,10 +280,13 @@ impl Inputs {
         rx.for_each(|p| {
             let Some(link) = p.link_name() else {
                 self.rejected_pushes += 1;
+                self.push_ack = (p.header.seq, wbc_ipc::PUSH_REFUSED_BAD_NAME);
                 warn!("push request with a link name that is not UTF-8");
                 return;
             };
-            match plant.push(link, p.force, p.torque, p.start_delay_ns, p.duration_ns) {
+            let result = plant.push(link, p.force, p.torque, p.start_delay_ns, p.duration_ns);
+            self.push_ack = (p.header.seq, push_status(&result));
+            match result {
                 Ok(()) => info!(
                     "push on `{link}`: force {:?} N, torque {:?} N·m, in {} ms for {} ms",
                     p.force,
@@ -284,6 +301,17 @@ impl Inputs {
             }
         })?;
         Ok(())
+    }
+}
+
+/// The [`GroundTruth::push_status`] code of a push's outcome.
+fn push_status(result: &Result<(), PushError>) -> u32 {
+    match result {
+        Ok(()) => wbc_ipc::PUSH_ACCEPTED,
+        Err(PushError::UnknownLink(_)) => wbc_ipc::PUSH_REFUSED_UNKNOWN_LINK,
+        Err(PushError::NonFinite) => wbc_ipc::PUSH_REFUSED_NON_FINITE,
+        Err(PushError::TooMany(_)) => wbc_ipc::PUSH_REFUSED_TOO_MANY,
+        Err(PushError::TooLarge(_)) => wbc_ipc::PUSH_REFUSED_TOO_LARGE,
     }
 }
 
@@ -443,6 +471,7 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<RunSummary, RunError>
         refused_modes: 0,
         commands_applied: 0,
         no_torque_answers: 0,
+        push_ack: (0, wbc_ipc::PUSH_ACCEPTED),
     };
     let mut lockstep = opts.mode == TimeMode::Lockstep;
     let mut fallbacks = 0u64;
@@ -536,6 +565,7 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<RunSummary, RunError>
             ports.info_tx.update_connections()?;
         }
         msgs.fill(plant, checksum);
+        (msgs.truth.push_ack_seq, msgs.truth.push_status) = inputs.push_ack;
         msgs.publish(&ports)?;
     }
 
@@ -548,6 +578,7 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<RunSummary, RunError>
         torque_wrong_joint_count: r.wrong_joint_count,
         torque_wrong_names_checksum: r.wrong_names_checksum,
         torque_stale_seq: r.stale_seq,
+        torque_future_seq: r.future_seq,
         push_requests: inputs.rejected_pushes,
         mode_requests: inputs.refused_modes,
     };

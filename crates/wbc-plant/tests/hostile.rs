@@ -1,0 +1,226 @@
+//! Inputs a broken or hostile peer sends over the real channels.
+
+mod common;
+
+use common::client::{Client, PlantProcess};
+use wbc_ipc::{PUSH_ACCEPTED, PUSH_REFUSED_TOO_LARGE, PUSH_REFUSED_UNKNOWN_LINK};
+use wbc_plant::config::PushTooLarge;
+use wbc_plant::{LoadedConfig, PushError};
+
+/// One command echoing a state 1000 ahead must not count as the answer to the 1000 states
+/// in between: it is refused and counted, the plant keeps waiting for the answer to the
+/// state it published, and the real answers that follow are taken (none is stale).
+#[test]
+fn a_command_answering_a_future_state_is_refused() {
+    let mut plant = PlantProcess::spawn("future", "", &["--mode", "lockstep", "--duration", "0.1"]);
+    let mut client = Client::connect(&plant.names);
+    client.wait_info(&mut plant);
+    let mut seen = Vec::new();
+    while let Some(state) = client.next_state(&mut plant) {
+        seen.push(state.header.seq);
+        if state.header.seq == 20 {
+            let mut forged = state;
+            forged.header.seq += 1000;
+            client.answer(&forged, None);
+        }
+        client.answer(&state, None);
+    }
+    assert!(plant.wait().success(), "{}", plant.log());
+    // Every state from the first to the last was published and seen in order: the plant
+    // did not run ahead on the forged answer.
+    let first = seen[0];
+    assert_eq!(seen, (first..first + seen.len() as u64).collect::<Vec<_>>());
+    let s = plant.summary();
+    let r = &s["rejected_messages"];
+    assert_eq!(r["torque_future_seq"], 1, "{s}");
+    assert_eq!(r["torque_stale_seq"], 0, "{s}");
+    assert_eq!(r["total"], 1, "{s}");
+    assert_eq!(s["ticks"], 100, "{s}");
+    assert_eq!(s["no_torque_answers"], 100, "{s}");
+}
+
+/// A finite but absurd push (1e9 N made the step matrix lose positive definiteness) is
+/// refused with the limit named, leaves the robot standing, and a scripted one is refused
+/// at load time with its line and key.
+#[test]
+fn pushes_beyond_the_limits_are_refused() {
+    let mut plant = common::plant_with(|c| c.initial_posture.settle_time = 0.2);
+    let e = plant
+        .push("chest", [1e9, 0.0, 0.0], [0.0; 3], 0, 100_000_000)
+        .unwrap_err();
+    assert!(
+        matches!(e, PushError::TooLarge(PushTooLarge::Force { .. })),
+        "{e:?}"
+    );
+    assert_eq!(
+        e.to_string(),
+        "force of 1.0000e9 N exceeds push_limits.max_force = 1.0000e3 N"
+    );
+    let e = plant
+        .push("chest", [0.0; 3], [0.0, 0.0, 101.0], 0, 100_000_000)
+        .unwrap_err();
+    assert!(
+        matches!(e, PushError::TooLarge(PushTooLarge::Torque { .. })),
+        "{e:?}"
+    );
+
+    // The refused pushes left the robot as it was: standing, the integration going on.
+    for _ in 0..1000 {
+        plant.step().expect("nothing was applied");
+    }
+    assert!(!plant.truth().fell);
+    assert_eq!(plant.truth().external_wrench, [0.0; 6]);
+
+    let text = "[push_limits]\nmax_force = 50.0\n\n[[push]]\nlink = \"chest\"\nforce = [0.0, 60.0, 0.0]\nstart = 1.0\nduration = 0.1\n";
+    let e = LoadedConfig::from_str(text, "p.toml").unwrap_err().to_string();
+    assert!(
+        e.starts_with("p.toml:6:1: push[0].force: force of 6.0000e1 N exceeds push_limits.max_force"),
+        "{e}"
+    );
+}
+
+/// Over the channels: refused pushes are counted in the summary like other refusals, and
+/// the ground truth acknowledges each request with its outcome (what `wbc-probe push`
+/// reports).
+#[test]
+fn push_requests_are_acknowledged_in_the_ground_truth() {
+    let mut plant = PlantProcess::spawn("bigpush", "", &["--mode", "lockstep", "--duration", "0.05"]);
+    let mut client = Client::connect(&plant.names);
+    client.wait_info(&mut plant);
+    let mut acks = Vec::new();
+    let mut last_ack = 0;
+    while let Some(state) = client.next_state(&mut plant) {
+        if client.truth.push_ack_seq != last_ack {
+            last_ack = client.truth.push_ack_seq;
+            acks.push(client.truth.push_status);
+        }
+        match state.header.seq {
+            3 => client.push("nolink", [10.0, 0.0, 0.0], 10_000_000),
+            10 => client.push("chest", [1e9, 0.0, 0.0], 10_000_000),
+            20 => client.push("chest", [10.0, 0.0, 0.0], 10_000_000),
+            _ => {}
+        }
+        client.answer(&state, None);
+    }
+    assert!(plant.wait().success(), "{}", plant.log());
+    assert_eq!(
+        acks,
+        [PUSH_REFUSED_UNKNOWN_LINK, PUSH_REFUSED_TOO_LARGE, PUSH_ACCEPTED]
+    );
+    let s = plant.summary();
+    assert_eq!(s["rejected_messages"]["push_requests"], 2, "{s}");
+    assert!(
+        plant.log().contains("exceeds push_limits.max_force"),
+        "{}",
+        plant.log()
+    );
+}
+
+/// A model without a movable joint is reported as such, not as a `joints.held` that
+/// "holds every joint" when `held` is empty.
+#[test]
+fn a_model_without_joints_is_reported_as_such() {
+    let urdf = r#"<robot name="brick"><link name="base"><inertial><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial></link></robot>"#;
+    let model = wbc_dynamics::Model::from_urdf_str(urdf, "brick.urdf").unwrap();
+    let mut config = wbc_plant::PlantConfig::default();
+    config.joints.held.clear();
+    let Err(e) = wbc_plant::Plant::new(model, &config) else {
+        panic!("a model without joints was accepted")
+    };
+    let e = e.to_string();
+    assert!(e.contains("the model has no movable joint"), "{e}");
+    assert!(!e.contains("holds every joint"), "{e}");
+}
+
+fn config_error(text: &str) -> String {
+    LoadedConfig::from_str(text, "p.toml").unwrap_err().to_string()
+}
+
+/// Values far outside what an emulated iCub uses are refused when the file is read, with
+/// file, line and key, and printed in scientific notation.
+#[test]
+fn implausible_values_are_refused_with_their_line_and_key() {
+    assert_eq!(
+        config_error("[initial_posture]\nsettle_time = 1e9\n"),
+        "p.toml:2:1: initial_posture.settle_time: 1e9 s is beyond the plausible range (at most 60 s)"
+    );
+    assert_eq!(
+        config_error("[time]\n\nlockstep_timeout = 1e300\n"),
+        "p.toml:3:1: time.lockstep_timeout: 1e300 s is beyond the plausible range (at most 86400 s)"
+    );
+    let e = config_error("[position_control]\nkp = 1e308\n");
+    assert!(
+        e.starts_with("p.toml:2:1: position_control.kp: 1e308 N·m/rad is beyond"),
+        "{e}"
+    );
+    let e = config_error("[contact]\nfriction = -1e-300\n");
+    assert!(e.ends_with("got -1e-300"), "{e}");
+    // The shipped configuration is within every range.
+    let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/plant.toml");
+    LoadedConfig::from_file(shipped).unwrap();
+}
+
+#[test]
+fn a_duplicate_key_is_named() {
+    let e = config_error("[contact]\nfriction = 0.5\nfriction = 0.6\n");
+    assert!(e.starts_with("p.toml:3:1: friction: duplicate key"), "{e}");
+}
+
+/// `--lockstep-start-timeout` takes the same range as the file: -1 and NaN used to wait
+/// forever without a word.
+#[test]
+fn a_negative_or_nan_start_timeout_is_a_usage_error() {
+    for bad in ["-1", "nan", "1e300"] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_wbc-plant"))
+            .arg(format!("--lockstep-start-timeout={bad}"))
+            .args(["--mode", "lockstep", "--duration", "0.01"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{bad}: {err}");
+        assert!(err.contains("--lockstep-start-timeout must be"), "{bad}: {err}");
+    }
+}
+
+/// The containment of docs/security.md: a plant whose `/dev/shm` and `/tmp` are private
+/// directories (a mount namespace, as the service drop-in makes) runs normally, and every
+/// iceoryx2 file it makes, the world-writable global one included, lands in them, out of
+/// other users' reach. Skips, saying so, where no unprivileged mount namespace is allowed.
+#[test]
+fn a_plant_runs_in_a_private_dev_shm() {
+    let probe = std::process::Command::new("unshare")
+        .args(["-rm", "true"])
+        .output();
+    if !probe.is_ok_and(|o| o.status.success()) {
+        eprintln!("skipped: `unshare -rm` is not available here (no unprivileged mount namespaces)");
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("wbc-private-shm-{}", std::process::id()));
+    let (shm, tmp) = (dir.join("shm"), dir.join("tmp"));
+    std::fs::create_dir_all(&shm).unwrap();
+    std::fs::create_dir_all(&tmp).unwrap();
+    let script = format!(
+        "mount --bind {shm:?} /dev/shm && mount --bind {tmp:?} /tmp && \
+         exec {plant:?} --mode fast --duration 0.05 --summary /tmp/summary.json --prefix /private-shm",
+        plant = env!("CARGO_BIN_EXE_wbc-plant"),
+    );
+    let out = std::process::Command::new("unshare")
+        .args(["-rm", "sh", "-c", &script])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    let summary = std::fs::read_to_string(tmp.join("summary.json"));
+    let global: Vec<_> = std::fs::read_dir(&shm)
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().ends_with("global_mgmt"))
+        .collect();
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(out.status.success(), "{err}");
+    assert!(summary.is_ok_and(|s| s.contains("\"ticks\"")), "{err}");
+    assert_eq!(
+        global.len(),
+        1,
+        "iceoryx2's global file is in the private /dev/shm"
+    );
+}
