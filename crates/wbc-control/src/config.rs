@@ -35,37 +35,76 @@ impl Default for Gains {
     }
 }
 
+/// Which solver shares `Ḣ*` between the feet.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DistributionSolver {
+    /// The contact-wrench-cone QP ([`crate::distribution`]).
+    #[default]
+    Qp,
+    /// The seed's weighted minimum norm without any contact constraint, kept as the
+    /// baseline of the benchmarks: a wrench outside the support rectangle or below the
+    /// floor is a fault at once.
+    Pseudoinverse,
+}
+
 /// How the desired wrenches are shared between the feet.
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct Distribution {
-    /// Weight `w` of the sole moments relative to the forces in the weighted minimum norm
-    /// (m²·… per N·m: moments cost `w` times more than forces). Large values keep each
-    /// centre of pressure near the middle of its sole and shift weight instead.
+    pub solver: DistributionSolver,
+    /// Weight `w` of the sole moments relative to the forces in the norm the distribution
+    /// minimises, `W = diag(1, 1, 1, w, w, w)` per foot (moments cost `w` times more than
+    /// forces). Large values keep each centre of pressure near the middle of its sole.
     pub moment_weight: f64,
-    /// Floor of each foot's desired normal force, N. When the distribution asks a foot
-    /// for less, that foot keeps the floor and the other carries the rest; when even that
-    /// is impossible (the robot would have to be pulled down), the tick is a fault.
+    /// Floor of each foot's normal force, N: a row of the QP (the foot stays loaded).
+    /// [`crate::Controller::set_normal_force_bounds`] changes it per foot.
     pub min_normal_force: f64,
-    /// Support rectangle around each sole frame origin, m: x forward, y left. A desired
-    /// CoP outside it is saturated onto its edge.
+    /// Ceiling of each foot's normal force, N (changed per foot likewise; 0 makes the
+    /// foot's wrench zero, to unload it before it lifts). The floor in force is the
+    /// smaller of the two.
+    pub max_normal_force: f64,
+    /// Support rectangle around each sole frame origin, m: x forward, y left. The centre
+    /// of pressure stays inside it (rows of the contact wrench cone).
     pub sole_x: [f64; 2],
     pub sole_y: [f64; 2],
-    /// Longest run of saturated ticks (load on one foot or a CoP on an edge), s: a push is
-    /// over within a few tenths of a second, a reference the feet cannot realise is not,
-    /// and the tick then is a fault.
+    /// Friction coefficient μ of the sole on the ground (the plant's is 0.5).
+    pub friction: f64,
+    /// Fraction of μ kept as a margin: the cone enforced is the pyramid of coefficient
+    /// `(1 − margin) μ / √2`, inscribed in the circular cone of the shrunk μ (the
+    /// pyramid of μ itself would circumscribe the plant's cone).
+    pub friction_margin: f64,
+    /// Weight of the angular rows against the linear ones (N² per (N·m)²) in the norm
+    /// of `Ḣ − Ḣ*` that the distribution minimises when `Ḣ*` is infeasible: small, so that
+    /// the CoM is served before the angular momentum.
+    pub residual_angular_weight: f64,
+    /// Longest run of ticks with an infeasible `Ḣ*` (the feet realise only the closest
+    /// momentum rate), s: a push is over within a few tenths of a second, a reference the
+    /// feet cannot realise is not, and the tick then is a fault.
     pub max_saturation_s: f64,
 }
 
 impl Default for Distribution {
     fn default() -> Self {
         Self {
+            solver: DistributionSolver::Qp,
             moment_weight: 2500.0,
             min_normal_force: 5.0,
+            max_normal_force: 1000.0,
             sole_x: [-0.07, 0.12],
             sole_y: [-0.045, 0.045],
+            friction: 0.5,
+            friction_margin: 0.1,
+            residual_angular_weight: 0.1,
             max_saturation_s: 0.5,
         }
+    }
+}
+
+impl Distribution {
+    /// The μ of the pyramid the QP enforces.
+    pub fn pyramid_friction(&self) -> f64 {
+        (1.0 - self.friction_margin) * self.friction / std::f64::consts::SQRT_2
     }
 }
 

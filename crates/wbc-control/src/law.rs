@@ -83,7 +83,10 @@ pub fn wrench_map(p_left: &Vector3<f64>, p_right: &Vector3<f64>, com: &Vector3<f
 
 /// Equation (6) with the weighted minimum norm: `f* = W⁻¹Aᵀ(AW⁻¹Aᵀ)⁻¹(Ḣ* − f_g)`,
 /// `W = diag(1, 1, 1, w, w, w)` per foot. `None` if `AW⁻¹Aᵀ` is singular (feet at the same
-/// place).
+/// place). It knows no contact constraint: the controller uses it only with
+/// `distribution.solver = "pseudoinverse"` (the benchmarks' baseline); the law's own
+/// distribution is [`crate::distribution`], which equals this while it is inside the
+/// contact wrench cones.
 pub fn distribute_wrenches(
     a: &[Matrix6<f64>; 2],
     moment_weight: f64,
@@ -102,68 +105,6 @@ pub fn distribute_wrenches(
     let chol = awa.cholesky()?;
     let y = chol.solve(&(momentum_rate - gravity_wrench));
     Some([winv * a[0].transpose() * y, winv * a[1].transpose() * y])
-}
-
-/// What the distribution does when it asks foot `unloaded` to push less than the floor
-/// (a push towards the side the CoM already leans to, say): that foot keeps just `floor`
-/// newtons along its sole normal, at its sole origin, and the other foot carries the rest
-/// of `Ḣ* − f_g` alone. A single contact's wrench map `[I 0; [p − c]× I]` is invertible, so
-/// the momentum rate is still met exactly; whether the loaded foot's CoP stays inside its
-/// sole decides feasibility. When it does not (the CoP falls outside the support
-/// rectangle), the CoP is saturated onto the rectangle's edge, as a torque would be
-/// saturated: the foot then pushes as hard as it can towards recovery, and the rate of
-/// change of the angular momentum falls short of `Ḣ*` by the moment cut off.
-pub fn shift_load_to_one_foot(
-    a: &[Matrix6<f64>; 2],
-    soles: &[Placement; 2],
-    unloaded: usize,
-    floor: f64,
-    limits: &Distribution,
-    momentum_rate: &Vector6<f64>,
-    gravity_wrench: &Vector6<f64>,
-) -> [Vector6<f64>; 2] {
-    let loaded = 1 - unloaded;
-    let normal = soles[unloaded].rotation.column(2) * floor;
-    let kept = Vector6::new(normal.x, normal.y, normal.z, 0.0, 0.0, 0.0);
-    let b = momentum_rate - gravity_wrench - a[unloaded] * kept;
-    let force = b.fixed_rows::<3>(0).into_owned();
-    let moment = b.fixed_rows::<3>(3) - a[loaded].fixed_view::<3, 3>(3, 0) * force;
-    let mut out = [Vector6::zeros(); 2];
-    out[unloaded] = kept;
-    out[loaded] = Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z);
-    saturate_center_of_pressure(&mut out[loaded], &soles[loaded], limits);
-    out
-}
-
-/// Moves the CoP of `wrench` (at the sole origin, world axes) onto the support rectangle
-/// if it lies outside, keeping the force and the moment about the sole normal; returns
-/// whether it moved. Nothing happens to a foot that does not push.
-pub fn saturate_center_of_pressure(
-    wrench: &mut Vector6<f64>,
-    sole: &Placement,
-    limits: &Distribution,
-) -> bool {
-    // In the sole frame n_x = y_cop f_z and n_y = −x_cop f_z.
-    let r = sole.rotation;
-    let f = r.transpose() * wrench.fixed_rows::<3>(0);
-    let mut n = r.transpose() * wrench.fixed_rows::<3>(3);
-    if f.z.is_nan() || f.z <= 0.0 {
-        return false;
-    }
-    // A nanometre inside, so that rounding cannot fail the check.
-    const IN: f64 = 1e-9;
-    let (x, y) = (-n.y / f.z, n.x / f.z);
-    let xs = x.clamp(limits.sole_x[0] + IN, limits.sole_x[1] - IN);
-    let ys = y.clamp(limits.sole_y[0] + IN, limits.sole_y[1] - IN);
-    let inside = |v: f64, r: [f64; 2]| (r[0]..=r[1]).contains(&v);
-    if inside(x, limits.sole_x) && inside(y, limits.sole_y) {
-        return false;
-    }
-    n.x = ys * f.z;
-    n.y = -xs * f.z;
-    let m = r * n;
-    wrench.fixed_rows_mut::<3>(3).copy_from(&m);
-    true
 }
 
 /// Centre of pressure of a wrench at the sole origin in world axes, in sole coordinates,

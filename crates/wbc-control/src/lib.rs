@@ -31,7 +31,10 @@
 //! matrix it is added to ([`config::Regularisation`]).
 
 pub mod config;
+pub mod cwc;
+pub mod distribution;
 pub mod law;
+pub mod qp;
 
 use dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt;
@@ -46,6 +49,7 @@ use wbc_dynamics::{
 };
 
 pub use config::ControlConfig;
+pub use distribution::{ContactDistribution, DistributionError, DistributionStatus};
 pub use law::ContactViolation;
 
 /// Why a tick produced no torques. The daemon goes safe on any of these.
@@ -57,8 +61,15 @@ pub enum ControlFault {
     NotStarted,
     #[error("the wrench distribution is singular (feet at the same place?)")]
     SingularDistribution,
+    /// Only with `distribution.solver = "pseudoinverse"`, which knows no constraint.
     #[error("desired contact wrenches infeasible: {0:?}")]
     Infeasible(ContactViolation),
+    #[error("contact wrench distribution failed: {0}")]
+    Distribution(#[from] DistributionError),
+    #[error(
+        "the desired momentum rate has been infeasible for {seconds:.3} s (distribution.max_saturation_s)"
+    )]
+    MomentumRateInfeasible { seconds: f64 },
     #[error("the {0} is not positive definite")]
     NotPositiveDefinite(&'static str),
     #[error("the force task is rank deficient (pivot ratio {ratio:e}): a leg is at a singularity")]
@@ -121,14 +132,12 @@ pub struct Outputs {
     pub blend: f64,
     /// Whether saturation changed any torque this tick.
     pub saturated: bool,
-    /// `Some(foot)` when the distribution asked the other foot to pull and that foot
-    /// carries the whole load instead (0 left, 1 right); see
-    /// [`law::shift_load_to_one_foot`].
-    pub load_shifted_to: Option<usize>,
-    /// Whether a centre of pressure of the two-foot `f*` was saturated onto its sole this
-    /// tick (the momentum rate is then met only approximately). A load shifted to one foot
-    /// is reported by `load_shifted_to`, whose CoP may be saturated too.
-    pub cop_saturated: bool,
+    /// `Ḣ − Ḣ* = A f* + f_g − Ḣ*`: zero (rounding) while `Ḣ*` is feasible, else the
+    /// smallest the contact wrench cones allow (see [`distribution`]).
+    pub momentum_rate_residual: Vector6<f64>,
+    /// What the distribution QP tells: `Ḣ*` infeasible, which feet have their normal force
+    /// at the floor or ceiling, a CoP on a sole edge, friction active.
+    pub distribution: DistributionStatus,
     /// Seconds since start.
     pub time: f64,
 }
@@ -179,8 +188,9 @@ pub struct Controller {
     ang_integral: Vector3<f64>,
     t0: f64,
     last_time: f64,
-    /// How long `f*` has been saturated without a break, s.
+    /// How long `Ḣ*` has been infeasible without a break, s.
     saturated_s: f64,
+    distribution: ContactDistribution,
     tau_start: Vec<f64>,
     tau_prev: Vec<f64>,
     started: bool,
@@ -220,6 +230,7 @@ impl Controller {
                 "distribution.moment_weight must be positive".into(),
             ));
         }
+        check_distribution(&cfg.distribution)?;
         let limits = (0..n)
             .map(|i| {
                 let name = &model.joint_names()[i];
@@ -265,8 +276,8 @@ impl Controller {
             base_orientation_xyzw: [0.0, 0.0, 0.0, 1.0],
             blend: 0.0,
             saturated: false,
-            load_shifted_to: None,
-            cop_saturated: false,
+            momentum_rate_residual: Vector6::zeros(),
+            distribution: DistributionStatus::default(),
             time: 0.0,
         };
         let support = match cfg.support {
@@ -287,6 +298,7 @@ impl Controller {
             t0: 0.0,
             last_time: 0.0,
             saturated_s: 0.0,
+            distribution: ContactDistribution::new(&cfg.distribution),
             tau_start: vec![0.0; n],
             tau_prev: vec![0.0; n],
             started: false,
@@ -318,6 +330,23 @@ impl Controller {
 
     pub fn outputs(&self) -> &Outputs {
         &self.out
+    }
+
+    /// Floor and ceiling of `foot`'s normal force from the next tick on, N (0 left, 1
+    /// right); see [`ContactDistribution::set_normal_force_bounds`]. Ramp the ceiling to 0
+    /// to unload a foot before it lifts.
+    pub fn set_normal_force_bounds(
+        &mut self,
+        foot: usize,
+        floor: f64,
+        ceiling: f64,
+    ) -> Result<(), DistributionError> {
+        self.distribution.set_normal_force_bounds(foot, floor, ceiling)
+    }
+
+    /// The distribution QP (bounds, friction in force).
+    pub fn distribution(&self) -> &ContactDistribution {
+        &self.distribution
     }
 
     /// (Re)starts the law at this sample: the world frame is put at the support sole, the
@@ -423,46 +452,39 @@ impl Controller {
         );
         let a = law::wrench_map(&soles[0].translation, &soles[1].translation, &com);
         let fg = law::gravity_wrench(mass, &g);
-        let mut f_star = law::distribute_wrenches(&a, self.cfg.distribution.moment_weight, &hdot, &fg)
-            .ok_or(ControlFault::SingularDistribution)?;
-        let (mut verdict, mut cop_ref) = law::check_contact_wrenches(&f_star, &soles, &self.cfg.distribution);
-        let first_violation = verdict.err();
-        self.out.load_shifted_to = None;
-        self.out.cop_saturated = false;
-        if let Err(ContactViolation::CenterOfPressure { .. }) = verdict {
-            // Saturate the CoPs onto the soles, as torques are saturated at their limits.
-            for foot in 0..2 {
-                self.out.cop_saturated |=
-                    law::saturate_center_of_pressure(&mut f_star[foot], &soles[foot], &self.cfg.distribution);
-            }
-            (verdict, cop_ref) = law::check_contact_wrenches(&f_star, &soles, &self.cfg.distribution);
-        }
-        if let Err(ContactViolation::NormalForce { foot, .. }) = verdict {
-            // A micronewton above the floor, so that rounding cannot fail the check.
-            let floor = self.cfg.distribution.min_normal_force.max(0.0) + 1e-6;
-            let shifted =
-                law::shift_load_to_one_foot(&a, &soles, foot, floor, &self.cfg.distribution, &hdot, &fg);
-            let (shifted_verdict, shifted_cop) =
-                law::check_contact_wrenches(&shifted, &soles, &self.cfg.distribution);
-            if shifted_verdict.is_ok() {
-                f_star = shifted;
-                verdict = shifted_verdict;
-                cop_ref = shifted_cop;
-                self.out.load_shifted_to = Some(1 - foot);
-            }
-        }
-        let (_, cop_meas) = law::check_contact_wrenches(&wrench_meas, &soles, &self.cfg.distribution);
-
-        if self.out.cop_saturated || self.out.load_shifted_to.is_some() {
-            self.saturated_s += dt;
-            if self.saturated_s > self.cfg.distribution.max_saturation_s {
-                if let Some(violation) = first_violation {
-                    verdict = Err(violation);
+        let limits = &self.cfg.distribution;
+        let status = match limits.solver {
+            config::DistributionSolver::Qp => *self.distribution.solve(&a, &soles, &hdot, &fg)?,
+            config::DistributionSolver::Pseudoinverse => {
+                let f = law::distribute_wrenches(&a, limits.moment_weight, &hdot, &fg)
+                    .ok_or(ControlFault::SingularDistribution)?;
+                DistributionStatus {
+                    wrenches: f,
+                    residual: a[0] * f[0] + a[1] * f[1] + fg - hdot,
+                    ..DistributionStatus::default()
                 }
+            }
+        };
+        let f_star = status.wrenches;
+        let (contact, cop_ref) = law::check_contact_wrenches(&f_star, &soles, limits);
+        // The QP's f* is inside the cones by construction; the pseudoinverse's may not be.
+        let mut verdict = match limits.solver {
+            config::DistributionSolver::Qp => Ok(()),
+            config::DistributionSolver::Pseudoinverse => contact.map_err(ControlFault::Infeasible),
+        };
+        let (_, cop_meas) = law::check_contact_wrenches(&wrench_meas, &soles, limits);
+        if status.infeasible {
+            self.saturated_s += dt;
+            if self.saturated_s > limits.max_saturation_s {
+                verdict = Err(ControlFault::MomentumRateInfeasible {
+                    seconds: self.saturated_s,
+                });
             }
         } else {
             self.saturated_s = 0.0;
         }
+        self.out.momentum_rate_residual = status.residual;
+        self.out.distribution = status;
         self.out.com = com;
         self.out.com_velocity = self.data.vcom;
         self.out.com_ref = com_ref[0];
@@ -475,7 +497,7 @@ impl Controller {
         self.out.base_position = Vector3::new(q[0], q[1], q[2]);
         self.out.base_orientation_xyzw = [q[3], q[4], q[5], q[6]];
         self.out.time = t;
-        verdict.map_err(ControlFault::Infeasible)?;
+        verdict?;
 
         // Tasks 2 and 3: torques realising f* (2), posture in the null space (7).
         // ccrba above left the kinematics of q in data, for both.
@@ -553,6 +575,32 @@ impl Controller {
     pub fn force_task_matrix(&self) -> faer::MatRef<'_, f64> {
         faer::MatRef::from_column_major_slice(self.ws.pq[6..].as_flattened(), C, self.n)
     }
+}
+
+/// The distribution keys the QP relies on (the daemon checks the file's ranges too).
+fn check_distribution(d: &config::Distribution) -> Result<(), SetupError> {
+    let bad = |key: &str, why: &str| Err(SetupError::Invalid(format!("distribution.{key} {why}")));
+    if !(d.friction.is_finite() && d.friction > 0.0) {
+        return bad("friction", "must be a positive number");
+    }
+    if !(0.0..1.0).contains(&d.friction_margin) {
+        return bad("friction_margin", "must be in [0, 1)");
+    }
+    if !(d.max_normal_force.is_finite() && d.max_normal_force >= 0.0) {
+        return bad("max_normal_force", "must be a finite number ≥ 0");
+    }
+    if d.solver == config::DistributionSolver::Qp && !d.min_normal_force.is_finite() {
+        return bad("min_normal_force", "must be finite with the QP solver");
+    }
+    if !(d.residual_angular_weight.is_finite() && d.residual_angular_weight > 0.0) {
+        return bad("residual_angular_weight", "must be a positive number");
+    }
+    for (key, r) in [("sole_x", d.sole_x), ("sole_y", d.sole_y)] {
+        if !(r[0].is_finite() && r[1].is_finite() && r[0] < r[1]) {
+            return bad(key, "must be a finite interval [lower, upper] with lower < upper");
+        }
+    }
+    Ok(())
 }
 
 fn check_inputs(inputs: &Inputs, n: usize) -> Result<(), ControlFault> {

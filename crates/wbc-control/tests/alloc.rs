@@ -6,6 +6,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use wbc_control::config::{ComReference, ControlConfig};
+use wbc_control::qp::{QpProblem, QpSolver};
 use wbc_control::Controller;
 
 struct Counting;
@@ -62,8 +63,8 @@ fn update_does_not_allocate() {
     assert_eq!(allocations() - before, 1);
 }
 
-/// The saturated distribution (load on one foot, CoPs on the sole edges) is a branch of
-/// the tick of its own: it must not allocate either.
+/// The infeasible distribution (`Ḣ*` outside the cones: stage 2 of the QP, CoPs on the
+/// sole edges) is a branch of the tick of its own: it must not allocate either.
 #[test]
 fn a_saturated_update_does_not_allocate() {
     // A reference running 30 cm to the side of a robot whose inputs do not move.
@@ -77,6 +78,10 @@ fn a_saturated_update_does_not_allocate() {
         },
         ..ControlConfig::default()
     };
+    // Infeasible for longer than the default half second is a fault; this test wants the
+    // ticks, not the fault.
+    let mut cfg = cfg;
+    cfg.distribution.max_saturation_s = 10.0;
     let mut ctrl = Controller::new(common::reduced_icub(), cfg).unwrap();
     let inputs = common::TimedInputs::new(ctrl.model());
     ctrl.start(&inputs.at(0.0)).unwrap();
@@ -96,6 +101,38 @@ fn a_saturated_update_does_not_allocate() {
     assert_eq!(n, 0, "a saturated update() allocated {n} times in 100 ticks");
 }
 
+/// Stage 2 of the distribution ran: `Ḣ*` infeasible, the cone rows binding.
 fn saturated(out: &wbc_control::Outputs) -> bool {
-    out.cop_saturated || out.load_shifted_to.is_some()
+    out.distribution.infeasible
+}
+
+/// `QpSolver::solve`, cold and warm, on problems with active rows, allocates nothing.
+#[test]
+fn qp_solve_does_not_allocate() {
+    // minimise ½‖x − (2, 2, 2)‖² over x₀ + x₁ + x₂ = 3, x_k ≤ 0.5 + k/10 and x₀ ≥ 0.
+    let h = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+    let g = [-2.0, -2.0, -2.0];
+    let ce = [1.0, 1.0, 1.0];
+    let ci = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, -1.0, 0.0, 0.0];
+    let mut qp = QpSolver::new(3, 1, 4);
+    let mut total = 0;
+    for k in 0..50 {
+        let shift = k as f64 * 1e-3;
+        let di = [0.5 + shift, 0.6, 0.7, 0.0];
+        let de = [1.75 - shift];
+        let p = QpProblem {
+            hessian: &h,
+            gradient: &g,
+            eq_matrix: &ce,
+            eq_rhs: &de,
+            ineq_matrix: &ci,
+            ineq_rhs: &di,
+        };
+        let before = allocations();
+        let s = qp.solve(&p, k % 2 == 1).unwrap();
+        total += allocations() - before;
+        assert!(s.iterations > 0);
+        assert!(!qp.active_inequalities().is_empty());
+    }
+    assert_eq!(total, 0, "solve allocated {total} times");
 }

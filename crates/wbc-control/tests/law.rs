@@ -10,9 +10,11 @@ use wbc_control::{law, Controller, Inputs};
 use wbc_dynamics::Data;
 
 /// A config whose contact checks accept anything, so that random (not physically standing)
-/// states exercise the algebra.
+/// states exercise the algebra of the hierarchy: the unconstrained weighted minimum norm
+/// (the QP's answer whenever that is inside the cones).
 fn permissive() -> ControlConfig {
     let mut cfg = ControlConfig::default();
+    cfg.distribution.solver = DistributionSolver::Pseudoinverse;
     cfg.distribution.min_normal_force = f64::NEG_INFINITY;
     cfg.distribution.sole_x = [-1e9, 1e9];
     cfg.distribution.sole_y = [-1e9, 1e9];
@@ -127,30 +129,81 @@ fn the_posture_task_is_optimal_in_the_null_space() {
     }
 }
 
+/// `A f* + f_g` assembled independently of the law from the sole frames of `q`.
+fn achieved_momentum_rate(ctrl: &Controller, out: &wbc_control::Outputs) -> Vector6<f64> {
+    let mass = ctrl.model().total_mass();
+    let mut hdot = law::gravity_wrench(mass, &ctrl.model().gravity());
+    let (q, _) = ctrl.state();
+    let mut d = Data::new(ctrl.model());
+    wbc_dynamics::forward_kinematics(ctrl.model(), &mut d, q);
+    for (foot, name) in ["l_sole", "r_sole"].iter().enumerate() {
+        let id = ctrl.model().frame_id(name).unwrap();
+        let p = wbc_dynamics::frame_placement(ctrl.model(), &d, id).translation;
+        let f = out.wrench_ref[foot];
+        let force = f.fixed_rows::<3>(0).into_owned();
+        let moment = f.fixed_rows::<3>(3) + (p - out.com).cross(&force);
+        hdot += Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z);
+    }
+    hdot
+}
+
 #[test]
 fn desired_wrenches_produce_the_desired_momentum_rate() {
     let mut ctrl = Controller::new(common::reduced_icub(), permissive()).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(3);
-    let mass = ctrl.model().total_mass();
-    let g = ctrl.model().gravity();
     for _ in 0..10 {
         let (s, ds) = random_joints(&ctrl, &mut rng, 0.3);
         let out = run_tick(&mut ctrl, &s, &ds);
-        // A f* + f_g from an independent assembly of (4).
-        let mut hdot = law::gravity_wrench(mass, &g);
-        let (q, _) = ctrl.state();
-        let mut d = Data::new(ctrl.model());
-        wbc_dynamics::forward_kinematics(ctrl.model(), &mut d, q);
-        for (foot, name) in ["l_sole", "r_sole"].iter().enumerate() {
-            let id = ctrl.model().frame_id(name).unwrap();
-            let p = wbc_dynamics::frame_placement(ctrl.model(), &d, id).translation;
-            let f = out.wrench_ref[foot];
-            let force = f.fixed_rows::<3>(0).into_owned();
-            let moment = f.fixed_rows::<3>(3) + (p - out.com).cross(&force);
-            hdot += Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z);
-        }
+        let hdot = achieved_momentum_rate(&ctrl, &out);
         assert!((hdot - out.momentum_rate_ref).norm() <= 1e-9 * out.momentum_rate_ref.norm().max(1.0));
     }
+}
+
+/// The QP's `f*` realises `Ḣ*` exactly while it is feasible and `Ḣ* + residual` always,
+/// inside the cones, on random states near standing.
+#[test]
+fn the_qp_meets_the_momentum_rate_exactly_while_feasible() {
+    let mut cfg = ControlConfig::default();
+    cfg.distribution.max_saturation_s = 1.0;
+    let mut ctrl = Controller::new(common::reduced_icub(), cfg).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(13);
+    let (mut feasible, mut infeasible) = (0, 0);
+    for k in 0..40 {
+        let spread = if k % 2 == 0 { 0.02 } else { 0.3 };
+        let (s, mut ds) = random_joints(&ctrl, &mut rng, spread);
+        ds.iter_mut().for_each(|v| *v *= spread);
+        let out = run_tick(&mut ctrl, &s, &ds);
+        let hdot = achieved_momentum_rate(&ctrl, &out);
+        let scale = out.momentum_rate_ref.norm().max(1.0);
+        assert!((hdot - out.momentum_rate_ref - out.momentum_rate_residual).norm() <= 1e-9 * scale);
+        if out.distribution.infeasible {
+            infeasible += 1;
+            assert!(out.momentum_rate_residual.norm() > 1e-6);
+        } else {
+            feasible += 1;
+            assert!(out.momentum_rate_residual.norm() <= 1e-9 * scale);
+        }
+        // Every foot pushes at least the floor, its CoP inside the sole.
+        let limits = &ctrl.config().distribution;
+        for foot in 0..2 {
+            let (fz, cop) = law::center_of_pressure(&out.wrench_ref[foot], &sole(&ctrl, foot));
+            assert!(fz >= limits.min_normal_force - 1e-9, "f_z {fz}");
+            assert!(cop[0] >= limits.sole_x[0] - 1e-9 && cop[0] <= limits.sole_x[1] + 1e-9);
+            assert!(cop[1] >= limits.sole_y[0] - 1e-9 && cop[1] <= limits.sole_y[1] + 1e-9);
+        }
+    }
+    assert!(
+        feasible >= 10 && infeasible >= 5,
+        "{feasible} feasible, {infeasible} infeasible"
+    );
+}
+
+fn sole(ctrl: &Controller, foot: usize) -> wbc_dynamics::spatial::Placement {
+    let (q, _) = ctrl.state();
+    let mut d = Data::new(ctrl.model());
+    wbc_dynamics::forward_kinematics(ctrl.model(), &mut d, q);
+    let id = ctrl.model().frame_id(["l_sole", "r_sole"][foot]).unwrap();
+    wbc_dynamics::frame_placement(ctrl.model(), &d, id)
 }
 
 #[test]
@@ -171,7 +224,7 @@ fn at_rest_on_its_reference_the_robot_is_held_statically() {
 }
 
 #[test]
-fn a_foot_that_would_have_to_pull_is_a_fault() {
+fn a_momentum_rate_that_needs_a_pull_is_met_as_closely_as_possible_then_is_a_fault() {
     // Ask for a huge downward CoM acceleration: the feet would have to pull the robot down.
     let mut cfg = ControlConfig::default();
     cfg.gains.com_stiffness = [400.0, 400.0, 1e6];
@@ -195,14 +248,36 @@ fn a_foot_that_would_have_to_pull_is_a_fault() {
     for name in ["l_knee", "r_knee"] {
         s[ctrl.model().joint_index(name).unwrap()] += 0.1;
     }
-    let err = ctrl.update(&inputs(&s, &zeros, 0.001)).unwrap_err();
+    let out = ctrl.update(&inputs(&s, &zeros, 0.001)).unwrap().clone();
+    let floor = ctrl.config().distribution.min_normal_force;
+    assert!(out.distribution.infeasible);
+    // The least vertical force the feet can give: both at the floor.
+    assert_eq!(out.distribution.at_floor, [true, true]);
+    for foot in 0..2 {
+        let (fz, _) = law::center_of_pressure(&out.wrench_ref[foot], &sole(&ctrl, foot));
+        assert!((fz - floor).abs() < 1e-6, "foot {foot}: f_z {fz}");
+    }
     assert!(
-        matches!(
-            err,
-            wbc_control::ControlFault::Infeasible(ContactViolation::NormalForce { .. })
-        ),
+        out.momentum_rate_residual[2] > 1000.0,
+        "{:?}",
+        out.momentum_rate_residual
+    );
+    // Infeasible for longer than distribution.max_saturation_s: a fault.
+    let max = ctrl.config().distribution.max_saturation_s;
+    let mut k = 2;
+    let err = loop {
+        match ctrl.update(&inputs(&s, &zeros, k as f64 * 1e-3)) {
+            Ok(o) => assert!(o.distribution.infeasible),
+            Err(e) => break e,
+        }
+        k += 1;
+        assert!((k as f64) * 1e-3 < max + 0.1, "no fault after {k} ticks");
+    };
+    assert!(
+        matches!(err, wbc_control::ControlFault::MomentumRateInfeasible { seconds } if seconds > max),
         "{err}"
     );
+    assert!((k as f64 * 1e-3) > max, "fault after {k} ticks");
     // NaN input is rejected before any computation.
     let mut bad = s.clone();
     bad[3] = f64::NAN;
@@ -216,7 +291,7 @@ fn a_foot_that_would_have_to_pull_is_a_fault() {
     );
 }
 
-use wbc_control::ContactViolation;
+use wbc_control::{ContactDistribution, ContactViolation};
 
 /// Feet 14 cm apart, flat, the CoM between them; `Ḣ*` leaning hard to the right.
 fn two_feet() -> (
@@ -239,12 +314,23 @@ fn two_feet() -> (
     ([a[0], a[1]], [left, right], fg)
 }
 
+/// The limits less a nanonewton of floor and a nanometre of sole: the QP's rows hold to
+/// rounding.
+fn rounding(limits: &Distribution) -> Distribution {
+    Distribution {
+        min_normal_force: limits.min_normal_force - 1e-9,
+        sole_x: [limits.sole_x[0] - 1e-9, limits.sole_x[1] + 1e-9],
+        sole_y: [limits.sole_y[0] - 1e-9, limits.sole_y[1] + 1e-9],
+        ..limits.clone()
+    }
+}
+
 #[test]
-fn a_foot_asked_to_pull_hands_its_load_to_the_other_foot() {
+fn a_foot_the_pseudoinverse_would_pull_on_keeps_its_floor_and_the_rate_is_met() {
     let (a, soles, fg) = two_feet();
     let limits = ControlConfig::default().distribution;
-    // A rate of angular momentum that the weighted distribution can only meet by pulling
-    // on the left foot, but that the right foot alone can realise inside its sole.
+    // A rate of angular momentum that the weighted minimum norm can only meet by pulling
+    // on the left foot, but that the right foot can realise inside its cone.
     let hdot = Vector6::new(0.0, 0.0, 0.0, -25.0, 0.0, 0.0);
     let f = law::distribute_wrenches(&a, limits.moment_weight, &hdot, &fg).unwrap();
     let (verdict, _) = law::check_contact_wrenches(&f, &soles, &limits);
@@ -252,38 +338,58 @@ fn a_foot_asked_to_pull_hands_its_load_to_the_other_foot() {
         matches!(verdict, Err(ContactViolation::NormalForce { foot: 0, .. })),
         "{verdict:?}"
     );
-    let floor = 5.0 + 1e-6;
-    let g = law::shift_load_to_one_foot(&a, &soles, 0, floor, &limits, &hdot, &fg);
+    let mut qp = ContactDistribution::new(&limits);
+    let st = *qp.solve(&a, &soles, &hdot, &fg).unwrap();
+    assert!(!st.infeasible);
+    assert_eq!(st.at_floor, [true, false]);
     assert_eq!(
-        law::check_contact_wrenches(&g, &soles, &limits).0,
-        Ok(()),
-        "{g:?}"
+        law::check_contact_wrenches(&st.wrenches, &soles, &rounding(&limits)).0,
+        Ok(())
     );
-    assert!((g[0] - Vector6::new(0.0, 0.0, floor, 0.0, 0.0, 0.0)).norm() < 1e-12);
+    assert!((st.wrenches[0][2] - limits.min_normal_force).abs() < 1e-9);
     // The momentum rate is met exactly: A f + f_g = Ḣ*.
-    let achieved = a[0] * g[0] + a[1] * g[1] + fg;
+    let achieved = a[0] * st.wrenches[0] + a[1] * st.wrenches[1] + fg;
     assert!((achieved - hdot).norm() < 1e-9, "{achieved:?}");
+    assert!(st.residual.norm() < 1e-9);
 }
 
 #[test]
-fn a_center_of_pressure_beyond_the_sole_is_saturated_onto_its_edge() {
-    let (_, soles, _) = two_feet();
+fn a_momentum_rate_beyond_the_soles_leaves_a_residual_no_larger_than_the_old_saturation() {
+    let (a, soles, fg) = two_feet();
     let limits = ControlConfig::default().distribution;
-    // 300 N with the CoP 8 cm to the left of the right sole's origin (its edge is 4.5 cm)
-    // and 2 cm forward, plus a yaw moment.
-    let (fz, x, y) = (300.0, 0.02, 0.08);
-    let mut w = Vector6::new(3.0, -2.0, fz, y * fz, -x * fz, 0.7);
-    let before = w;
-    assert!(law::saturate_center_of_pressure(&mut w, &soles[1], &limits));
-    let (force, cop) = law::center_of_pressure(&w, &soles[1]);
-    assert!((force - fz).abs() < 1e-12);
-    assert!((cop[0] - x).abs() < 1e-9, "x {}", cop[0]);
-    assert!((cop[1] - limits.sole_y[1]).abs() < 1e-8, "y {}", cop[1]);
-    // Force and yaw moment untouched.
-    assert_eq!(w.fixed_rows::<3>(0), before.fixed_rows::<3>(0));
-    assert_eq!(w[5], before[5]);
-    // Inside already: nothing moves.
-    let inside = w;
-    assert!(!law::saturate_center_of_pressure(&mut w, &soles[1], &limits));
-    assert_eq!(w, inside);
+    // Far more roll than the right sole's edge allows.
+    let hdot = Vector6::new(0.0, 0.0, 0.0, -60.0, 0.0, 0.0);
+    let mut qp = ContactDistribution::new(&limits);
+    let st = *qp.solve(&a, &soles, &hdot, &fg).unwrap();
+    assert!(st.infeasible);
+    assert!(st.cop_at_edge[1], "{st:?}");
+    assert_eq!(
+        law::check_contact_wrenches(&st.wrenches, &soles, &rounding(&limits)).0,
+        Ok(())
+    );
+    // What the seed's heuristics did (the left foot at the floor, the right carrying the
+    // rest with its CoP moved onto the edge) is feasible; the QP's residual is no larger
+    // in its norm.
+    let floor = limits.min_normal_force;
+    let left = Vector6::new(0.0, 0.0, floor, 0.0, 0.0, 0.0);
+    let b = hdot - fg - a[0] * left;
+    let force = b.fixed_rows::<3>(0).into_owned();
+    let mut moment = b.fixed_rows::<3>(3) - a[1].fixed_view::<3, 3>(3, 0) * force;
+    let (x, y) = (-moment.y / force.z, moment.x / force.z);
+    assert!(y < limits.sole_y[0], "the example's CoP is inside the sole: {y}");
+    moment.x = y.clamp(limits.sole_y[0], limits.sole_y[1]) * force.z;
+    moment.y = -x.clamp(limits.sole_x[0], limits.sole_x[1]) * force.z;
+    let right = Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z);
+    let rho = limits.residual_angular_weight;
+    let norm = |r: Vector6<f64>| {
+        (r.fixed_rows::<3>(0).norm_squared() + rho * r.fixed_rows::<3>(3).norm_squared()).sqrt()
+    };
+    let heuristic = a[0] * left + a[1] * right + fg - hdot;
+    assert!(
+        norm(st.residual) <= norm(heuristic) + 1e-9,
+        "{} vs {}",
+        norm(st.residual),
+        norm(heuristic)
+    );
+    assert!(norm(st.residual) > 0.0);
 }

@@ -1,0 +1,263 @@
+//! The contact-wrench-cone distribution on problems of the real kind (random sole poses,
+//! CoM and `Ḣ*`), against clarabel on the same QPs built here from the cone rows.
+
+mod reference;
+
+use nalgebra::{Matrix6, Rotation3, Vector3, Vector6};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use reference::{clarabel_solve, Dense, Reference};
+use wbc_control::config::Distribution;
+use wbc_control::cwc::{self, SupportRectangle};
+use wbc_control::distribution::{ContactDistribution, REGULARISATION};
+use wbc_control::law;
+use wbc_dynamics::spatial::Placement;
+
+const MASS: f64 = 33.0;
+
+struct Case {
+    a: [Matrix6<f64>; 2],
+    soles: [Placement; 2],
+    hdot: Vector6<f64>,
+    fg: Vector6<f64>,
+}
+
+/// Feet about 14 cm apart, a little turned and tilted, the CoM 0.5 m above them, `Ḣ*`
+/// around gravity compensation: `spread` scales how far (0.3 mostly feasible, 3 often not).
+fn random_case(rng: &mut ChaCha8Rng, spread: f64) -> Case {
+    let mut sole = |y: f64| {
+        let r = Rotation3::from_euler_angles(
+            rng.random_range(-0.05..0.05),
+            rng.random_range(-0.05..0.05),
+            rng.random_range(-0.3..0.3),
+        );
+        let p = Vector3::new(
+            rng.random_range(-0.05..0.05),
+            y + rng.random_range(-0.03..0.03),
+            rng.random_range(-0.01..0.01),
+        );
+        Placement::new(*r.matrix(), p)
+    };
+    let soles = [sole(0.07), sole(-0.07)];
+    let com = Vector3::new(
+        rng.random_range(-0.03..0.05),
+        rng.random_range(-0.08..0.08),
+        rng.random_range(0.45..0.55),
+    );
+    let a = law::wrench_map(&soles[0].translation, &soles[1].translation, &com);
+    let fg = law::gravity_wrench(MASS, &Vector3::new(0.0, 0.0, -9.81));
+    let w = MASS * 9.81 * spread;
+    let hdot = Vector6::new(
+        rng.random_range(-0.3..0.3) * w,
+        rng.random_range(-0.3..0.3) * w,
+        rng.random_range(-0.3..0.3) * w,
+        rng.random_range(-0.05..0.05) * w,
+        rng.random_range(-0.05..0.05) * w,
+        rng.random_range(-0.02..0.02) * w,
+    );
+    Case { a, soles, hdot, fg }
+}
+
+/// Stage 1 and stage 2 of the distribution, built from the documented formulation.
+fn dense_problems(c: &Case, cfg: &Distribution, bounds: [[f64; 2]; 2]) -> (Dense, Dense) {
+    let rect = SupportRectangle {
+        x: cfg.sole_x,
+        y: cfg.sole_y,
+    };
+    let b = c.hdot - c.fg;
+    let mut h = vec![0.0; 144];
+    for i in 0..12 {
+        h[i * 12 + i] = if i % 6 < 3 { 1.0 } else { cfg.moment_weight };
+    }
+    let (mut ce, mut de, mut ci, mut di) = (vec![], vec![], vec![], vec![]);
+    for r in 0..6 {
+        for foot in 0..2 {
+            ce.extend((0..6).map(|k| c.a[foot][(r, k)]));
+        }
+        de.push(b[r]);
+    }
+    let mut zero_rows = (vec![], vec![]);
+    for foot in 0..2 {
+        let [floor, ceiling] = bounds[foot];
+        let push = |row: [f64; 6], rhs: f64, ci: &mut Vec<f64>, di: &mut Vec<f64>| {
+            let mut full = [0.0; 12];
+            full[6 * foot..6 * foot + 6].copy_from_slice(&row);
+            ci.extend(full);
+            di.push(rhs);
+        };
+        if ceiling <= 0.0 {
+            for k in 0..6 {
+                let mut row = [0.0; 6];
+                row[k] = 1.0;
+                push(row, 0.0, &mut zero_rows.0, &mut zero_rows.1);
+            }
+            continue;
+        }
+        for row in cwc::rows_world(&c.soles[foot], &rect, cfg.pyramid_friction()) {
+            push(row, 0.0, &mut ci, &mut di);
+        }
+        let n = c.soles[foot].rotation.column(2);
+        push(
+            [-n.x, -n.y, -n.z, 0.0, 0.0, 0.0],
+            -floor.min(ceiling),
+            &mut ci,
+            &mut di,
+        );
+        push([n.x, n.y, n.z, 0.0, 0.0, 0.0], ceiling, &mut ci, &mut di);
+    }
+    let stage1 = Dense {
+        n: 12,
+        h: h.clone(),
+        g: vec![0.0; 12],
+        ce: [ce.clone(), zero_rows.0.clone()].concat(),
+        de: [de.clone(), zero_rows.1.clone()].concat(),
+        ci: ci.clone(),
+        di: di.clone(),
+    };
+    // Stage 2: ½‖Af − b‖²_Q + ½ε fᵀWf.
+    let rho = cfg.residual_angular_weight;
+    let q = |r: usize| if r < 3 { 1.0 } else { rho };
+    let mut h2 = vec![0.0; 144];
+    let mut g2 = vec![0.0; 12];
+    for i in 0..12 {
+        for j in 0..12 {
+            h2[i * 12 + j] = (0..6)
+                .map(|r| ce[r * 12 + i] * q(r) * ce[r * 12 + j])
+                .sum::<f64>();
+        }
+        h2[i * 12 + i] += REGULARISATION * h[i * 12 + i];
+        g2[i] = -(0..6).map(|r| ce[r * 12 + i] * q(r) * b[r]).sum::<f64>();
+    }
+    let stage2 = Dense {
+        n: 12,
+        h: h2,
+        g: g2,
+        ce: zero_rows.0,
+        de: zero_rows.1,
+        ci,
+        di,
+    };
+    (stage1, stage2)
+}
+
+fn residual_norm(c: &Case, f: &[f64], rho: f64) -> f64 {
+    let fl = Vector6::from_column_slice(&f[..6]);
+    let fr = Vector6::from_column_slice(&f[6..]);
+    let r = c.a[0] * fl + c.a[1] * fr + c.fg - c.hdot;
+    (r.fixed_rows::<3>(0).norm_squared() + rho * r.fixed_rows::<3>(3).norm_squared()).sqrt()
+}
+
+#[test]
+fn the_distribution_agrees_with_clarabel_on_problems_of_the_real_kind() {
+    let cfg = Distribution::default();
+    let mut dist = ContactDistribution::new(&cfg);
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let (mut feasible, mut infeasible, mut unloaded) = (0, 0, 0);
+    for case in 0..2000 {
+        let spread = if case % 2 == 0 { 0.3 } else { 3.0 };
+        let c = random_case(&mut rng, spread);
+        // Sometimes a foot being unloaded: ceiling ramping to zero, or zero.
+        let mut bounds = [[cfg.min_normal_force, cfg.max_normal_force]; 2];
+        if case % 7 == 0 {
+            let foot = rng.random_range(0..2);
+            bounds[foot] = [
+                0.0,
+                if rng.random_bool(0.5) {
+                    0.0
+                } else {
+                    rng.random_range(0.0..50.0)
+                },
+            ];
+            unloaded += 1;
+        }
+        for foot in 0..2 {
+            dist.set_normal_force_bounds(foot, bounds[foot][0], bounds[foot][1])
+                .unwrap();
+        }
+        let st = *dist.solve(&c.a, &c.soles, &c.hdot, &c.fg).unwrap();
+        let f: Vec<f64> = st.wrenches.iter().flat_map(|w| w.iter().copied()).collect();
+        let (p1, p2) = dense_problems(&c, &cfg, bounds);
+        match clarabel_solve(&p1) {
+            Reference::Solved { x, .. } => {
+                feasible += 1;
+                assert!(!st.infeasible, "case {case}: clarabel found Ḣ* feasible");
+                for i in 0..12 {
+                    assert!(
+                        (f[i] - x[i]).abs() <= 1e-8 * 400.0,
+                        "case {case}: f[{i}] {} vs {}",
+                        f[i],
+                        x[i]
+                    );
+                }
+                assert!(
+                    st.residual.norm() <= 1e-9,
+                    "case {case}: residual {:e}",
+                    st.residual.norm()
+                );
+            }
+            Reference::PrimalInfeasible => {
+                infeasible += 1;
+                assert!(st.infeasible, "case {case}: clarabel found Ḣ* infeasible");
+                let Reference::Solved { objective, .. } = clarabel_solve(&p2) else {
+                    panic!("case {case}: stage 2 unsolved by clarabel");
+                };
+                // Stage 2 is ill-conditioned on purpose (ε = 1e-9 picks among the
+                // least-residual f): its optimum value is well determined, the point only
+                // to about a millinewton along the feet's internal forces.
+                // Ours is never worse than clarabel's (its rows are checked below), and
+                // clarabel, stalling on the conditioning at times, is within 1e-6.
+                let ours = p2.objective(&f);
+                let scale = 1.0 + objective.abs();
+                assert!(
+                    ours <= objective + 1e-8 * scale && ours >= objective - 1e-6 * scale,
+                    "case {case}: stage 2 objective {ours} vs clarabel {objective}"
+                );
+                // The residual is the smallest the cones allow: against the unregularised
+                // least squares (only positive semidefinite, which clarabel takes).
+                let mut ls = p2.clone();
+                for i in 0..12 {
+                    ls.h[i * 12 + i] -= REGULARISATION * p1.h[i * 12 + i];
+                }
+                let Reference::Solved { x: xl, .. } = clarabel_solve(&ls) else {
+                    panic!("case {case}: least squares unsolved by clarabel");
+                };
+                let rho = cfg.residual_angular_weight;
+                let (ours, best) = (residual_norm(&c, &f, rho), residual_norm(&c, &xl, rho));
+                assert!(ours <= best + 1e-3, "case {case}: residual {ours} > least {best}");
+                assert!(
+                    (st.residual.norm()
+                        - (c.a[0] * st.wrenches[0] + c.a[1] * st.wrenches[1] + c.fg - c.hdot).norm())
+                    .abs()
+                        < 1e-9
+                );
+            }
+            r => panic!("case {case}: clarabel {r:?}"),
+        }
+        // Every row holds.
+        for foot in 0..2 {
+            let rect = SupportRectangle {
+                x: cfg.sole_x,
+                y: cfg.sole_y,
+            };
+            let rows = cwc::rows_world(&c.soles[foot], &rect, dist.pyramid_friction());
+            let (v, row) = cwc::max_violation(&rows, &st.wrenches[foot]);
+            assert!(v <= 1e-8, "case {case}: foot {foot} row {row} violated by {v:e}");
+            let fz = c.soles[foot]
+                .rotation
+                .column(2)
+                .dot(&st.wrenches[foot].fixed_rows::<3>(0));
+            let [floor, ceiling] = bounds[foot];
+            assert!(
+                fz >= floor.min(ceiling) - 1e-8 && fz <= ceiling + 1e-8,
+                "case {case}: f_z {fz}"
+            );
+            if ceiling == 0.0 {
+                assert_eq!(st.wrenches[foot], Vector6::zeros(), "case {case}");
+            }
+        }
+    }
+    assert!(
+        feasible > 300 && infeasible > 300 && unloaded > 200,
+        "{feasible} feasible, {infeasible} infeasible"
+    );
+}
