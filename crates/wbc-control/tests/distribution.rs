@@ -3,10 +3,10 @@
 
 mod reference;
 
-use nalgebra::{Matrix6, Rotation3, Vector3, Vector6};
+use nalgebra::{Rotation3, Vector3, Vector6};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use reference::{clarabel_solve, Dense, Reference};
+use reference::{clarabel_solve, dense_problems, Case, Reference};
 use wbc_control::config::Distribution;
 use wbc_control::cwc::{self, SupportRectangle};
 use wbc_control::distribution::{ContactDistribution, REGULARISATION};
@@ -14,13 +14,6 @@ use wbc_control::law;
 use wbc_dynamics::spatial::Placement;
 
 const MASS: f64 = 33.0;
-
-struct Case {
-    a: [Matrix6<f64>; 2],
-    soles: [Placement; 2],
-    hdot: Vector6<f64>,
-    fg: Vector6<f64>,
-}
 
 /// Feet about 14 cm apart, a little turned and tilted, the CoM 0.5 m above them, `Ḣ*`
 /// around gravity compensation: `spread` scales how far (0.3 mostly feasible, 3 often not).
@@ -56,88 +49,6 @@ fn random_case(rng: &mut ChaCha8Rng, spread: f64) -> Case {
         rng.random_range(-0.02..0.02) * w,
     );
     Case { a, soles, hdot, fg }
-}
-
-/// Stage 1 and stage 2 of the distribution, built from the documented formulation.
-fn dense_problems(c: &Case, cfg: &Distribution, bounds: [[f64; 2]; 2]) -> (Dense, Dense) {
-    let rect = SupportRectangle {
-        x: cfg.sole_x,
-        y: cfg.sole_y,
-    };
-    let b = c.hdot - c.fg;
-    let mut h = vec![0.0; 144];
-    for i in 0..12 {
-        h[i * 12 + i] = if i % 6 < 3 { 1.0 } else { cfg.moment_weight };
-    }
-    let (mut ce, mut de, mut ci, mut di) = (vec![], vec![], vec![], vec![]);
-    for r in 0..6 {
-        for foot in 0..2 {
-            ce.extend((0..6).map(|k| c.a[foot][(r, k)]));
-        }
-        de.push(b[r]);
-    }
-    let mut zero_rows = (vec![], vec![]);
-    for foot in 0..2 {
-        let [floor, ceiling] = bounds[foot];
-        let push = |row: [f64; 6], rhs: f64, ci: &mut Vec<f64>, di: &mut Vec<f64>| {
-            let mut full = [0.0; 12];
-            full[6 * foot..6 * foot + 6].copy_from_slice(&row);
-            ci.extend(full);
-            di.push(rhs);
-        };
-        if ceiling <= 0.0 {
-            for k in 0..6 {
-                let mut row = [0.0; 6];
-                row[k] = 1.0;
-                push(row, 0.0, &mut zero_rows.0, &mut zero_rows.1);
-            }
-            continue;
-        }
-        for row in cwc::rows_world(&c.soles[foot], &rect, cfg.pyramid_friction()) {
-            push(row, 0.0, &mut ci, &mut di);
-        }
-        let n = c.soles[foot].rotation.column(2);
-        push(
-            [-n.x, -n.y, -n.z, 0.0, 0.0, 0.0],
-            -floor.min(ceiling),
-            &mut ci,
-            &mut di,
-        );
-        push([n.x, n.y, n.z, 0.0, 0.0, 0.0], ceiling, &mut ci, &mut di);
-    }
-    let stage1 = Dense {
-        n: 12,
-        h: h.clone(),
-        g: vec![0.0; 12],
-        ce: [ce.clone(), zero_rows.0.clone()].concat(),
-        de: [de.clone(), zero_rows.1.clone()].concat(),
-        ci: ci.clone(),
-        di: di.clone(),
-    };
-    // Stage 2: ½‖Af − b‖²_Q + ½ε fᵀWf.
-    let rho = cfg.residual_angular_weight;
-    let q = |r: usize| if r < 3 { 1.0 } else { rho };
-    let mut h2 = vec![0.0; 144];
-    let mut g2 = vec![0.0; 12];
-    for i in 0..12 {
-        for j in 0..12 {
-            h2[i * 12 + j] = (0..6)
-                .map(|r| ce[r * 12 + i] * q(r) * ce[r * 12 + j])
-                .sum::<f64>();
-        }
-        h2[i * 12 + i] += REGULARISATION * h[i * 12 + i];
-        g2[i] = -(0..6).map(|r| ce[r * 12 + i] * q(r) * b[r]).sum::<f64>();
-    }
-    let stage2 = Dense {
-        n: 12,
-        h: h2,
-        g: g2,
-        ce: zero_rows.0,
-        de: zero_rows.1,
-        ci,
-        di,
-    };
-    (stage1, stage2)
 }
 
 fn residual_norm(c: &Case, f: &[f64], rho: f64) -> f64 {

@@ -480,6 +480,18 @@ impl ControllerConfig {
         interval("control.distribution.sole_x", d.sole_x)?;
         interval("control.distribution.sole_y", d.sole_y)?;
         finite_non_negative("control.distribution.max_saturation_s", d.max_saturation_s)?;
+        finite_non_negative("control.distribution.max_normal_force", d.max_normal_force)?;
+        finite_positive("control.distribution.friction", d.friction)?;
+        if !(0.0..1.0).contains(&d.friction_margin) {
+            return Err(KeyError::new(
+                "control.distribution.friction_margin",
+                format!("must be in [0, 1) (a fraction of μ), got {}", d.friction_margin),
+            ));
+        }
+        finite_positive(
+            "control.distribution.residual_angular_weight",
+            d.residual_angular_weight,
+        )?;
         let r = &c.regularisation;
         finite_non_negative("control.regularisation.force_task", r.force_task)?;
         finite_non_negative(

@@ -31,7 +31,8 @@ use wbc_ipc::{
     validate_ft, validate_joint_state, ChannelNames, ControlMode, ControllerState, FtInputs, FtSensor,
     Header, IpcError, IpcNode, JointInfo, JointState, ModeRejectReason, Notify, Reject, RejectCounters, Rx,
     Telemetry, TorqueCommand, Tx, Wait, FAULT_BAD_COMMAND, FAULT_FELL, FAULT_SENSOR, FAULT_WATCHDOG,
-    LAW_COP_SATURATED, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT, LAW_TORQUE_SATURATED, MAX_JOINTS, TORQUE_VALID,
+    LAW_COP_SATURATED, LAW_FRICTION_ACTIVE, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT, LAW_MOMENTUM_INFEASIBLE,
+    LAW_TORQUE_SATURATED, MAX_JOINTS, TORQUE_VALID,
 };
 
 use crate::config::{ControllerConfig, LoopMode};
@@ -1331,17 +1332,26 @@ impl Daemon {
 
 /// The `LAW_*` bits of [`Telemetry::law_flags`] for the law's outputs.
 fn law_flags(o: &wbc_control::Outputs) -> u32 {
+    let d = &o.distribution;
     let mut f = 0;
     if o.saturated {
         f |= LAW_TORQUE_SATURATED;
     }
-    if o.cop_saturated {
+    if d.cop_at_edge[0] || d.cop_at_edge[1] {
         f |= LAW_COP_SATURATED;
     }
-    match o.load_shifted_to {
-        Some(0) => f |= LAW_LOAD_ON_LEFT,
-        Some(_) => f |= LAW_LOAD_ON_RIGHT,
-        None => {}
+    // A foot whose normal force is at its floor (or ceiling) leaves the rest to the other.
+    if d.at_floor[1] || d.at_ceiling[1] {
+        f |= LAW_LOAD_ON_LEFT;
+    }
+    if d.at_floor[0] || d.at_ceiling[0] {
+        f |= LAW_LOAD_ON_RIGHT;
+    }
+    if d.friction_active[0] || d.friction_active[1] {
+        f |= LAW_FRICTION_ACTIVE;
+    }
+    if d.infeasible {
+        f |= LAW_MOMENTUM_INFEASIBLE;
     }
     f
 }

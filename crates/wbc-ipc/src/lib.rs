@@ -81,8 +81,8 @@ pub use msg::{
     Header, InvalidEnumValue, JointInfo, JointInfoError, JointNamesMismatch, JointState, Message, Misplaced,
     ModeRejectReason, ModeRequest, ModeResponse, PushRequest, Telemetry, TorqueCommand, FAULT_BAD_COMMAND,
     FAULT_FELL, FAULT_POSITION_LIMIT, FAULT_SENSOR, FAULT_TORQUE_SATURATED, FAULT_WATCHDOG, JOINT_NAME_LEN,
-    LAW_COP_SATURATED, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT, LAW_TORQUE_SATURATED, LINK_NAME_LEN,
-    TORQUE_VALID,
+    LAW_COP_SATURATED, LAW_FRICTION_ACTIVE, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT, LAW_MOMENTUM_INFEASIBLE,
+    LAW_TORQUE_SATURATED, LINK_NAME_LEN, TORQUE_VALID,
 };
 pub use names::{Channel, ChannelNames, FtSensor, DEFAULT_CONTROLLER_PREFIX, DEFAULT_ROBOT_PREFIX};
 pub use service::{

@@ -758,14 +758,19 @@ pub struct Telemetry {
 
 /// `Telemetry::law_flags`: a torque was clipped to its limit or rate limit.
 pub const LAW_TORQUE_SATURATED: u32 = 1;
-/// `Telemetry::law_flags`: a centre of pressure of the two-foot `f*` was saturated onto its
-/// sole (a CoP saturated after the load was shifted to one foot shows as `LAW_LOAD_ON_*`).
+/// `Telemetry::law_flags`: the centre of pressure of a foot's `f*` is on an edge of its
+/// sole (a CoP row of the distribution QP's contact wrench cone is active).
 pub const LAW_COP_SATURATED: u32 = 2;
-/// `Telemetry::law_flags`: the left foot carries the whole load (the right one was asked
-/// to pull and keeps the minimum normal force).
+/// `Telemetry::law_flags`: the right foot's normal force is at its floor (or ceiling):
+/// the left foot carries the rest of the load.
 pub const LAW_LOAD_ON_LEFT: u32 = 4;
-/// `Telemetry::law_flags`: the right foot carries the whole load.
+/// `Telemetry::law_flags`: the left foot's normal force is at its floor (or ceiling).
 pub const LAW_LOAD_ON_RIGHT: u32 = 8;
+/// `Telemetry::law_flags`: a friction row (tangential or yaw) of a foot's cone is active.
+pub const LAW_FRICTION_ACTIVE: u32 = 16;
+/// `Telemetry::law_flags`: `Ḣ*` is infeasible inside the cones; the law realises the
+/// closest momentum rate.
+pub const LAW_MOMENTUM_INFEASIBLE: u32 = 32;
 
 impl Telemetry {
     /// All fields zero.
