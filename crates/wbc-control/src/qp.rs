@@ -283,7 +283,7 @@ impl QpSolver {
                     s -= l[i * n + m] * l[k * n + m];
                 }
                 if i == k {
-                    if !(s > 1e-14 * scale) {
+                    if s.is_nan() || s <= 1e-14 * scale {
                         return Err(QpError::NotPositiveDefinite { pivot: i });
                     }
                     l[i * n + i] = s.sqrt();
