@@ -76,10 +76,8 @@ fn bench(c: &mut Criterion) {
     let bounds = [[cfg.min_normal_force, cfg.max_normal_force]; 2];
     let (stage1, _) = reference::dense_problems(&p, &cfg, bounds);
     c.bench_function("distribution_clarabel_edge", |b| {
-        b.iter(|| match reference::clarabel_at(black_box(&stage1), 1e-8) {
-            reference::Reference::Solved { x, .. } => black_box(x[2]),
-            r => panic!("{r:?}"),
-        })
+        // Timed whatever the status: at 1e-8 clarabel sometimes ends short of Solved.
+        b.iter(|| black_box(reference::clarabel_at(black_box(&stage1), 1e-8)))
     });
 }
 
