@@ -38,4 +38,6 @@ __all__ = list(_channels_all) + [
     "LAW_COP_SATURATED",
     "LAW_LOAD_ON_LEFT",
     "LAW_LOAD_ON_RIGHT",
+    "LAW_FRICTION_ACTIVE",
+    "LAW_MOMENTUM_INFEASIBLE",
 ]

@@ -27,6 +27,8 @@ LAW_TORQUE_SATURATED = 1
 LAW_COP_SATURATED = 2
 LAW_LOAD_ON_LEFT = 4
 LAW_LOAD_ON_RIGHT = 8
+LAW_FRICTION_ACTIVE = 16
+LAW_MOMENTUM_INFEASIBLE = 32
 
 _u8, _u32, _u64, _f64 = ctypes.c_uint8, ctypes.c_uint32, ctypes.c_uint64, ctypes.c_double
 _JOINTS = _f64 * MAX_JOINTS
