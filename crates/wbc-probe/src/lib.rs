@@ -29,7 +29,9 @@ pub mod ping;
 pub mod plot;
 pub mod push;
 pub mod record;
+pub mod record_mcap;
 pub mod recording;
+pub mod schemas;
 pub mod stats;
 pub mod summarize;
 

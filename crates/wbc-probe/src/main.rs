@@ -11,7 +11,7 @@ use wbc_probe::jitter::JitterOptions;
 use wbc_probe::latency::{LatencyOptions, Live};
 use wbc_probe::ping::{Payload, Peer, PingOptions, Wake};
 use wbc_probe::push::{PushOptions, Start};
-use wbc_probe::record::RecordOptions;
+use wbc_probe::record::{Format, RecordOptions};
 use wbc_probe::summarize::{AxisChoice, SummarizeOptions};
 use wbc_probe::{ProbeError, Stop};
 
@@ -43,7 +43,8 @@ enum Cmd {
     /// iceoryx2 node, dead ones (left by a crash) marked.
     List(ListArgs),
     /// Telemetry (joined with the simulator's ground truth of the same tick) to CSV, with
-    /// a fixed header and a NAME.meta.json sidecar (column units, joint names).
+    /// a fixed header and a NAME.meta.json sidecar (column units, joint names); or every
+    /// channel to MCAP (--format mcap, or --mcap FILE beside the CSV).
     Record(RecordArgs),
     /// PNG figures from a recording: CoM and its reference, foot normal forces, joint
     /// torques, latency histogram.
@@ -132,11 +133,30 @@ struct ListArgs {
     json: Option<PathBuf>,
 }
 
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum FormatArg {
+    /// Telemetry joined with ground truth, one row per tick, and FILE.meta.json.
+    Csv,
+    /// Every channel (states, F/T, torques, telemetry, ground truth, joint description),
+    /// protobuf in zstd chunks, the URDF attached; opens in Foxglove and the mcap CLI.
+    Mcap,
+}
+
 #[derive(Debug, Args)]
 struct RecordArgs {
-    /// The CSV file to write (its sidecar is FILE with extension .meta.json).
-    #[arg(long, value_name = "FILE.csv", required_unless_present = "columns")]
+    /// The file to write: CSV (its sidecar is FILE with extension .meta.json) or MCAP.
+    #[arg(long, value_name = "FILE", required_unless_present = "columns")]
     out: Option<PathBuf>,
+    /// Format of --out [default: mcap when FILE ends in .mcap, else csv].
+    #[arg(long, value_enum)]
+    format: Option<FormatArg>,
+    /// Also write an MCAP recording of every channel to FILE.mcap, from the same
+    /// subscriptions (with a CSV --out).
+    #[arg(long, value_name = "FILE.mcap")]
+    mcap: Option<PathBuf>,
+    /// The robot's URDF, attached to the MCAP recording as model.urdf.
+    #[arg(long, value_name = "FILE.urdf")]
+    urdf: Option<PathBuf>,
     /// Print the fixed columns (name, unit, meaning) as a Markdown table and exit.
     #[arg(long)]
     columns: bool,
@@ -377,22 +397,56 @@ fn run(cli: Cli) -> Result<ExitCode, ProbeError> {
                 return Ok(ExitCode::SUCCESS);
             }
             let Some(out) = a.out else {
-                return Err(ProbeError::Usage("record needs --out FILE.csv".into()));
+                return Err(ProbeError::Usage("record needs --out FILE".into()));
             };
+            let format = match a.format {
+                Some(FormatArg::Csv) => Format::Csv,
+                Some(FormatArg::Mcap) => Format::Mcap,
+                None => Format::from_path(&out),
+            };
+            if format == Format::Mcap && a.mcap.is_some() {
+                return Err(ProbeError::Usage(
+                    "--mcap FILE goes with a CSV --out; an MCAP --out is the MCAP recording".into(),
+                ));
+            }
             let opts = RecordOptions {
                 names: a.prefixes.names()?,
                 out,
                 duration: opt_seconds("--duration", a.duration)?,
+                format,
+                mcap: a.mcap,
+                urdf: a.urdf,
             };
+            if opts.mcap_path().is_none() && opts.urdf.is_some() {
+                return Err(ProbeError::Usage(
+                    "--urdf is attached to an MCAP recording only".into(),
+                ));
+            }
+            if let Some(u) = &opts.urdf {
+                if !u.is_file() {
+                    return Err(ProbeError::Usage(format!("--urdf {}: no such file", u.display())));
+                }
+            }
             let stop = Stop::on_signals()?;
             let r = wbc_probe::record::run(&opts, &stop)?;
-            println!(
-                "recorded {} rows ({} with ground truth, {} telemetry samples missed) to {}",
-                r.rows,
-                r.rows_with_ground_truth,
-                r.telemetry_lost,
-                opts.out.display()
-            );
+            if format == Format::Csv {
+                println!(
+                    "recorded {} rows ({} with ground truth, {} telemetry samples missed) to {}",
+                    r.rows,
+                    r.rows_with_ground_truth,
+                    r.telemetry_lost,
+                    opts.out.display()
+                );
+            }
+            if let (Some(path), Some(counts)) = (opts.mcap_path(), &r.mcap) {
+                let total: u64 = counts.messages.values().sum();
+                let lost: u64 = r.mcap_lost.values().sum();
+                println!(
+                    "recorded {total} messages on {} channels ({lost} samples missed) to {}",
+                    counts.messages.len(),
+                    path.display()
+                );
+            }
         }
         Cmd::Plot(a) => {
             for p in wbc_probe::plot::run(&a.input, &a.out)? {

@@ -10,7 +10,7 @@
 //! ([`columns`]), so scripts can rely on names. A sidecar `NAME.meta.json` holds the column
 //! descriptions with units, the joint names of the `tau_*` columns and the run's counts.
 
-use std::collections::VecDeque;
+use std::collections::{BTreeMap, VecDeque};
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -18,10 +18,12 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 use wbc_ipc::{
-    create_node, ground_truth, joint_info, monotonic_ns, state_event, telemetry, ChannelNames, GroundTruth,
-    IpcError, JointInfo, Telemetry, MAX_JOINTS,
+    create_node, ft_measure, ground_truth, joint_info, joint_state, monotonic_ns, state_event, telemetry,
+    torque_command, Channel, ChannelNames, FtMeasure, FtSensor, GroundTruth, IpcError, IpcNode, JointInfo,
+    JointState, Rx, Telemetry, TorqueCommand, MAX_JOINTS,
 };
 
+use crate::record_mcap::{McapCounts, McapMeta, McapThread, Sample};
 use crate::{ProbeError, Stop};
 
 /// One CSV column: name, unit and meaning.
@@ -551,26 +553,78 @@ pub fn meta_path(csv: &Path) -> PathBuf {
     csv.with_extension("meta.json")
 }
 
+/// The file format of `record --out`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// Telemetry joined with ground truth, one row per tick, and a `.meta.json` sidecar.
+    Csv,
+    /// Every channel, protobuf messages in zstd chunks ([`crate::record_mcap`]).
+    Mcap,
+}
+
+impl Format {
+    /// `mcap` for a path ending in `.mcap`, else `csv`.
+    pub fn from_path(p: &Path) -> Self {
+        if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("mcap")) {
+            Self::Mcap
+        } else {
+            Self::Csv
+        }
+    }
+}
+
 /// What `record` does.
 #[derive(Debug, Clone)]
 pub struct RecordOptions {
     /// Channel prefixes.
     pub names: ChannelNames,
-    /// The CSV file.
+    /// The file to write, in `format`.
     pub out: PathBuf,
     /// Stop after this long; `None`: until SIGINT/SIGTERM.
     pub duration: Option<Duration>,
+    /// The format of `out`.
+    pub format: Format,
+    /// An MCAP recording written beside a CSV one, from the same subscriptions.
+    pub mcap: Option<PathBuf>,
+    /// The robot's URDF, attached to an MCAP recording.
+    pub urdf: Option<PathBuf>,
+}
+
+impl RecordOptions {
+    /// A CSV recording to `out`.
+    pub fn csv(names: ChannelNames, out: PathBuf, duration: Option<Duration>) -> Self {
+        Self {
+            names,
+            out,
+            duration,
+            format: Format::Csv,
+            mcap: None,
+            urdf: None,
+        }
+    }
+
+    /// The MCAP file to write, if any.
+    pub fn mcap_path(&self) -> Option<&Path> {
+        match self.format {
+            Format::Mcap => Some(&self.out),
+            Format::Csv => self.mcap.as_deref(),
+        }
+    }
 }
 
 /// Counts of a finished recording.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RecordReport {
-    /// Rows written.
+    /// CSV rows written (0 for an MCAP-only recording).
     pub rows: u64,
     /// Rows with ground truth.
     pub rows_with_ground_truth: u64,
     /// Telemetry samples missed.
     pub telemetry_lost: u64,
+    /// Messages per MCAP topic, when an MCAP file was written.
+    pub mcap: Option<McapCounts>,
+    /// Samples missed per MCAP topic (sequence gaps).
+    pub mcap_lost: BTreeMap<String, u64>,
 }
 
 /// How long a telemetry row waits for the ground truth of its state before it is written
@@ -581,18 +635,106 @@ const TRUTH_WAIT_NS: u64 = 50_000_000;
 /// Ground-truth samples kept for joining, by `seq` modulo this.
 const TRUTH_RING: usize = 1024;
 
-/// Records until the duration elapses or `stop` is set; writes the CSV and its sidecar.
+/// Sequence-gap counter of one channel.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Gaps {
+    last: Option<u64>,
+    /// Samples missed between two received ones.
+    pub(crate) lost: u64,
+}
+
+impl Gaps {
+    pub(crate) fn see(&mut self, seq: u64) {
+        if let Some(last) = self.last {
+            self.lost += seq.saturating_sub(last + 1);
+        }
+        self.last = Some(seq);
+    }
+}
+
+/// The channels every MCAP recording takes beyond what the CSV needs: joint states, F/T
+/// and torques, each with its gap counter.
+struct ExtraChannels {
+    state_rx: Rx<JointState>,
+    ft_rx: Vec<(FtSensor, Rx<FtMeasure>)>,
+    torque_rx: Rx<TorqueCommand>,
+    gaps: [Gaps; 6],
+}
+
+impl ExtraChannels {
+    fn open(node: &IpcNode, names: &ChannelNames) -> Result<Self, ProbeError> {
+        let mut ft_rx = Vec::new();
+        for s in FtSensor::ALL {
+            ft_rx.push((s, ft_measure(node, names, s)?.subscriber()?));
+        }
+        Ok(Self {
+            state_rx: joint_state(node, names)?.subscriber()?,
+            ft_rx,
+            torque_rx: torque_command(node, names)?.subscriber()?,
+            gaps: [Gaps::default(); 6],
+        })
+    }
+
+    /// Hands every pending sample to `mcap`.
+    fn drain(&mut self, mcap: &McapThread) -> Result<(), ProbeError> {
+        let gaps = &mut self.gaps;
+        self.state_rx.for_each(|m| {
+            gaps[0].see(m.header.seq);
+            mcap.send(Sample::State(Box::new(*m)));
+        })?;
+        for (k, (sensor, rx)) in self.ft_rx.iter().enumerate() {
+            rx.for_each(|m| {
+                gaps[1 + k].see(m.header.seq);
+                mcap.send(Sample::Ft(*sensor, *m));
+            })?;
+        }
+        self.torque_rx.for_each(|m| {
+            gaps[5].see(m.header.seq);
+            mcap.send(Sample::Torques(Box::new(*m)));
+        })?;
+        Ok(())
+    }
+
+    fn lost(&self, names: &ChannelNames, out: &mut BTreeMap<String, u64>) {
+        let mut put = |c: Channel, g: &Gaps| {
+            out.insert(names.service_name(c), g.lost);
+        };
+        put(Channel::JointState, &self.gaps[0]);
+        for (k, (sensor, _)) in self.ft_rx.iter().enumerate() {
+            put(Channel::Ft(*sensor), &self.gaps[1 + k]);
+        }
+        put(Channel::Torques, &self.gaps[5]);
+    }
+}
+
+/// Records until the duration elapses or `stop` is set; writes the CSV and its sidecar,
+/// and/or the MCAP file.
 pub fn run(opts: &RecordOptions, stop: &Stop) -> Result<RecordReport, ProbeError> {
-    let file =
-        File::create(&opts.out).map_err(|e| ProbeError::file(&opts.out, format!("cannot create: {e}")))?;
-    let mut rec = CsvRecorder::new(BufWriter::with_capacity(1 << 20, file))
-        .map_err(|e| ProbeError::file(&opts.out, e))?;
+    let mut rec = match opts.format {
+        Format::Csv => {
+            let file = File::create(&opts.out)
+                .map_err(|e| ProbeError::file(&opts.out, format!("cannot create: {e}")))?;
+            Some(
+                CsvRecorder::new(BufWriter::with_capacity(1 << 20, file))
+                    .map_err(|e| ProbeError::file(&opts.out, e))?,
+            )
+        }
+        Format::Mcap => None,
+    };
+    let names = &opts.names;
+    let mcap = match opts.mcap_path() {
+        Some(p) => Some(McapThread::start(p, names, opts.urdf.as_deref())?),
+        None => None,
+    };
 
     let node = create_node("wbc-probe-record")?;
-    let names = &opts.names;
     let telemetry_rx = telemetry(&node, names)?.subscriber()?;
     let truth_rx = ground_truth(&node, names)?.subscriber()?;
     let info_rx = joint_info(&node, names)?.subscriber()?;
+    let mut extra = match &mcap {
+        Some(_) => Some(ExtraChannels::open(&node, names)?),
+        None => None,
+    };
     // Woken once per plant tick, right after the plant published the tick's ground truth,
     // whose queue (4 samples) would overflow if the probe only polled now and then.
     let state_wait = state_event(&node, names)?.listener()?;
@@ -601,8 +743,8 @@ pub fn run(opts: &RecordOptions, stop: &Stop) -> Result<RecordReport, ProbeError
     let mut pending: VecDeque<(u64, Telemetry)> = VecDeque::new();
     let mut info = JointInfo::zeroed();
     let mut have_info = false;
-    let mut last_seq: Option<u64> = None;
-    let mut lost = 0u64;
+    let mut tele_gaps = Gaps::default();
+    let mut truth_gaps = Gaps::default();
     let start = monotonic_ns();
     let io_err = |e: std::io::Error| ProbeError::file(&opts.out, e);
     loop {
@@ -616,55 +758,92 @@ pub fn run(opts: &RecordOptions, stop: &Stop) -> Result<RecordReport, ProbeError
             Err(e) => return Err(e.into()),
         }
         let now = monotonic_ns();
-        if !have_info && info_rx.latest_into(&mut info)? > 0 {
+        info_rx.for_each(|i| {
+            info = *i;
             have_info = true;
-        }
-        truth_rx.for_each(|g| truth[(g.header.seq % TRUTH_RING as u64) as usize] = Some(*g))?;
-        telemetry_rx.for_each(|t| {
-            if let Some(last) = last_seq {
-                lost += t.header.seq.saturating_sub(last + 1);
+            if let Some(m) = &mcap {
+                m.send(Sample::Info(Box::new(*i)));
             }
-            last_seq = Some(t.header.seq);
-            pending.push_back((now, *t));
         })?;
+        truth_rx.for_each(|g| {
+            truth_gaps.see(g.header.seq);
+            truth[(g.header.seq % TRUTH_RING as u64) as usize] = Some(*g);
+            if let Some(m) = &mcap {
+                m.send(Sample::Truth(Box::new(*g)));
+            }
+        })?;
+        telemetry_rx.for_each(|t| {
+            tele_gaps.see(t.header.seq);
+            if rec.is_some() {
+                pending.push_back((now, *t));
+            }
+            if let Some(m) = &mcap {
+                m.send(Sample::Telemetry(Box::new(*t)));
+            }
+        })?;
+        if let (Some(x), Some(m)) = (&mut extra, &mcap) {
+            x.drain(m)?;
+        }
         // Rows leave in publication order: the oldest waits for its ground truth (or
         // gives up), the others wait behind it.
-        while let Some((received, t)) = pending.front() {
-            let slot =
-                truth[(t.state_seq % TRUTH_RING as u64) as usize].filter(|g| g.header.seq == t.state_seq);
-            let no_state = t.state_seq == 0;
-            if slot.is_some() || no_state || done || now.saturating_sub(*received) > TRUTH_WAIT_NS {
-                rec.write(t, slot.as_ref()).map_err(io_err)?;
-                pending.pop_front();
-            } else {
-                break;
+        if let Some(rec) = &mut rec {
+            while let Some((received, t)) = pending.front() {
+                let slot =
+                    truth[(t.state_seq % TRUTH_RING as u64) as usize].filter(|g| g.header.seq == t.state_seq);
+                let no_state = t.state_seq == 0;
+                if slot.is_some() || no_state || done || now.saturating_sub(*received) > TRUTH_WAIT_NS {
+                    rec.write(t, slot.as_ref()).map_err(io_err)?;
+                    pending.pop_front();
+                } else {
+                    break;
+                }
             }
         }
         if done {
             break;
         }
     }
-    let report = RecordReport {
-        rows: rec.rows(),
-        rows_with_ground_truth: rec.rows_with_truth(),
-        telemetry_lost: lost,
+    let joint_names: Vec<String> = if have_info {
+        info.names().map(str::to_string).collect()
+    } else {
+        Vec::new()
     };
-    rec.finish().map_err(io_err)?;
-    let meta = RecordingMeta {
-        format: FORMAT.to_string(),
-        robot_prefix: names.robot().to_string(),
-        controller_prefix: names.controller().to_string(),
-        joint_names: if have_info {
-            info.names().map(str::to_string).collect()
-        } else {
-            Vec::new()
-        },
-        rows: report.rows,
-        rows_with_ground_truth: report.rows_with_ground_truth,
-        telemetry_lost: report.telemetry_lost,
-        columns: columns(),
+    let mut report = RecordReport {
+        rows: 0,
+        rows_with_ground_truth: 0,
+        telemetry_lost: tele_gaps.lost,
+        mcap: None,
+        mcap_lost: BTreeMap::new(),
     };
-    crate::latency::write_json(&meta_path(&opts.out), &meta)?;
+    if let Some(mcap) = mcap {
+        let lost = &mut report.mcap_lost;
+        lost.insert(names.service_name(Channel::Telemetry), tele_gaps.lost);
+        lost.insert(names.service_name(Channel::GroundTruth), truth_gaps.lost);
+        if let Some(x) = &extra {
+            x.lost(names, lost);
+        }
+        let meta = McapMeta {
+            joint_names: joint_names.clone(),
+            lost: lost.clone(),
+        };
+        report.mcap = Some(mcap.finish(meta)?);
+    }
+    if let Some(rec) = rec {
+        report.rows = rec.rows();
+        report.rows_with_ground_truth = rec.rows_with_truth();
+        rec.finish().map_err(io_err)?;
+        let meta = RecordingMeta {
+            format: FORMAT.to_string(),
+            robot_prefix: names.robot().to_string(),
+            controller_prefix: names.controller().to_string(),
+            joint_names,
+            rows: report.rows,
+            rows_with_ground_truth: report.rows_with_ground_truth,
+            telemetry_lost: report.telemetry_lost,
+            columns: columns(),
+        };
+        crate::latency::write_json(&meta_path(&opts.out), &meta)?;
+    }
     Ok(report)
 }
 

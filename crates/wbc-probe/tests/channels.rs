@@ -165,11 +165,7 @@ fn record_joins_telemetry_with_the_ground_truth_of_its_state() {
     let dir = temp_dir("record");
     let csv = dir.join("rec.csv");
     let stop = Stop::new();
-    let opts = RecordOptions {
-        names: names.clone(),
-        out: csv.clone(),
-        duration: None,
-    };
+    let opts = RecordOptions::csv(names.clone(), csv.clone(), None);
     let recorder = {
         let stop = stop.clone();
         thread::spawn(move || record::run(&opts, &stop))
