@@ -11,9 +11,10 @@
 //! Time: an MCAP message has a `log_time` (the time line Foxglove plays back) and a
 //! `publish_time`. With a simulator both are the simulated time of the message
 //! (`header.sim_time_ns`; lock step runs faster than real time, so wall time would not be
-//! the robot's), messages without one take the newest simulated time seen. On a robot
-//! (`sim_time_ns` 0) they are the publisher's CLOCK_MONOTONIC stamp. The stamps themselves
-//! are fields of every message.
+//! the robot's); a telemetry sample of a tick without a state takes the newest simulated
+//! time seen. On a robot (joint states with `sim_time_ns` 0 from the second tick on) they
+//! are the publisher's CLOCK_MONOTONIC stamp. The first messages wait in memory until the
+//! joint states tell which. The stamps themselves are fields of every message.
 //!
 //! The subscription loop of `record` only copies samples into a queue; a thread of its own
 //! encodes, compresses and writes ([`McapThread`]), so a slow disk or a chunk being
@@ -101,7 +102,7 @@ const PROFILE: &str = "";
 /// zstd to find the repetition between successive messages.
 const CHUNK_SIZE: u64 = 4 << 20;
 
-/// Which simulated/monotonic time line the recording uses, fixed by its first message.
+/// Which time line the recording uses: simulated or CLOCK_MONOTONIC.
 #[derive(Debug, Clone, Copy, Default)]
 struct Timeline {
     simulated: Option<bool>,
@@ -109,29 +110,36 @@ struct Timeline {
 }
 
 impl Timeline {
-    /// The log time of a message without a simulated time of its own (the joint
-    /// description): the newest simulated time on a simulated time line, else its stamp.
-    fn log_time_unsimulated(&self, stamp_ns: u64) -> u64 {
-        match self.simulated {
-            Some(true) => self.last_sim_ns,
-            _ => stamp_ns,
+    /// Decides from a joint state: a simulator's states carry a simulated time, which is 0
+    /// only at its first tick; a robot's are 0 throughout.
+    fn see_state(&mut self, seq: u64, sim_time_ns: u64) {
+        if self.simulated.is_none() {
+            if sim_time_ns != 0 {
+                self.simulated = Some(true);
+            } else if seq >= 2 {
+                self.simulated = Some(false);
+            }
         }
     }
 
-    /// The log time of a message with these stamps.
+    /// The log time of a message with these stamps (the time line must be decided).
     fn log_time(&mut self, sim_time_ns: u64, stamp_ns: u64) -> u64 {
-        let simulated = *self.simulated.get_or_insert(sim_time_ns != 0);
-        if !simulated {
+        if self.simulated == Some(false) {
             return stamp_ns;
         }
+        self.last_sim_ns = self.last_sim_ns.max(sim_time_ns);
         if sim_time_ns != 0 {
-            self.last_sim_ns = self.last_sim_ns.max(sim_time_ns);
             sim_time_ns
         } else {
+            // A tick without a state of its own (telemetry of a tick that had none).
             self.last_sim_ns
         }
     }
 }
+
+/// Samples held back while the time line is not decided (the first states); past this,
+/// without a joint state, the recording uses the monotonic stamps.
+const EARLY_MAX: usize = 4096;
 
 /// Writes samples to an MCAP file.
 pub struct McapRecorder<W: Write + Seek> {
@@ -140,9 +148,8 @@ pub struct McapRecorder<W: Write + Seek> {
     channels: [Option<u16>; SLOTS],
     sequence: [u32; SLOTS],
     timeline: Timeline,
-    /// Joint descriptions that came before the time line was known (they carry no
-    /// simulated time); written with the first message that fixes it.
-    early_info: Vec<JointInfo>,
+    /// Samples that came before the time line was decided, written once it is.
+    early: Vec<Sample>,
     buf: Vec<u8>,
 }
 
@@ -176,7 +183,7 @@ impl<W: Write + Seek> McapRecorder<W> {
             channels: [None; SLOTS],
             sequence: [0; SLOTS],
             timeline: Timeline::default(),
-            early_info: Vec::new(),
+            early: Vec::new(),
             buf: Vec::with_capacity(4096),
         })
     }
@@ -208,15 +215,6 @@ impl<W: Write + Seek> McapRecorder<W> {
 
     fn put<T: Encode>(&mut self, k: usize, msg: &T, sim_time_ns: u64, stamp_ns: u64) -> Result<(), String> {
         let time = self.timeline.log_time(sim_time_ns, stamp_ns);
-        if !self.early_info.is_empty() {
-            for i in std::mem::take(&mut self.early_info) {
-                self.put_at(0, &JointInfoMsg::from(&i), time)?;
-            }
-        }
-        self.put_at(k, msg, time)
-    }
-
-    fn put_at<T: Encode>(&mut self, k: usize, msg: &T, time: u64) -> Result<(), String> {
         let channel_id = self.channel::<T>(k)?;
         self.buf.clear();
         msg.encode(&mut self.buf).map_err(|e| e.to_string())?;
@@ -232,18 +230,33 @@ impl<W: Write + Seek> McapRecorder<W> {
             .map_err(mcap_err)
     }
 
-    /// Writes one sample.
+    /// Writes one sample (or holds it back until the time line is decided).
     pub fn write(&mut self, s: &Sample) -> Result<(), String> {
+        if let Sample::State(m) = s {
+            self.timeline.see_state(m.header.seq, m.header.sim_time_ns);
+        }
+        if self.timeline.simulated.is_none() {
+            if self.early.len() < EARLY_MAX {
+                self.early.push(s.clone());
+                return Ok(());
+            }
+            self.timeline.simulated = Some(false);
+        }
+        for e in std::mem::take(&mut self.early) {
+            self.write_now(&e)?;
+        }
+        self.write_now(s)
+    }
+
+    fn write_now(&mut self, s: &Sample) -> Result<(), String> {
         let k = slot(s);
         match s {
-            Sample::Info(i) if self.timeline.simulated.is_none() => {
-                self.early_info.push(**i);
-                Ok(())
-            }
-            Sample::Info(i) => {
-                let time = self.timeline.log_time_unsimulated(i.header.stamp_ns);
-                self.put_at(k, &JointInfoMsg::from(&**i), time)
-            }
+            Sample::Info(i) => self.put(
+                k,
+                &JointInfoMsg::from(&**i),
+                i.header.sim_time_ns,
+                i.header.stamp_ns,
+            ),
             Sample::State(m) => self.put(
                 k,
                 &JointStateMsg::from(&**m),
@@ -272,10 +285,13 @@ impl<W: Write + Seek> McapRecorder<W> {
         }
     }
 
-    /// Writes the `wbc` metadata and the summary; returns the counts.
-    pub fn finish(mut self, meta: &McapMeta) -> Result<McapCounts, String> {
-        for i in std::mem::take(&mut self.early_info) {
-            self.put_at(0, &JointInfoMsg::from(&i), i.header.stamp_ns)?;
+    /// Writes the `wbc` metadata and the summary; returns the counts and the output.
+    pub fn finish(mut self, meta: &McapMeta) -> Result<(McapCounts, W), String> {
+        if self.timeline.simulated.is_none() {
+            self.timeline.simulated = Some(false);
+        }
+        for e in std::mem::take(&mut self.early) {
+            self.write_now(&e)?;
         }
         let mut counts = McapCounts::default();
         let mut record = BTreeMap::from([
@@ -311,7 +327,7 @@ impl<W: Write + Seek> McapRecorder<W> {
             })
             .map_err(mcap_err)?;
         self.writer.finish().map_err(mcap_err)?;
-        Ok(counts)
+        Ok((counts, self.writer.into_inner()))
     }
 }
 
@@ -349,7 +365,9 @@ impl McapThread {
                     rec.write(&s).map_err(err)?;
                 }
                 let meta = meta_rx.recv().unwrap_or_default();
-                rec.finish(&meta).map_err(err)
+                let (counts, mut out) = rec.finish(&meta).map_err(err)?;
+                out.flush().map_err(|e| err(e.to_string()))?;
+                Ok(counts)
             })
             .map_err(|e| ProbeError::Other(format!("cannot start the MCAP writer thread: {e}")))?;
         Ok(Self {
@@ -373,5 +391,47 @@ impl McapThread {
         self.handle
             .join()
             .map_err(|_| ProbeError::file(&self.path, "the MCAP writer thread panicked"))?
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wbc_ipc::Header;
+
+    /// (seq, log_time) of the joint states and telemetry written from `samples`.
+    fn log_times(samples: &[Sample]) -> Vec<(u64, u64)> {
+        let names = ChannelNames::default();
+        let mut rec = McapRecorder::new(std::io::Cursor::new(Vec::new()), &names, None).unwrap();
+        for s in samples {
+            rec.write(s).unwrap();
+        }
+        let (_, out) = rec.finish(&McapMeta::default()).unwrap();
+        let bytes = out.into_inner();
+        let mut v = Vec::new();
+        for m in mcap::MessageStream::new(&bytes).unwrap() {
+            let m = m.unwrap();
+            v.push((u64::from(m.sequence), m.log_time));
+        }
+        v
+    }
+
+    fn state(seq: u64, stamp: u64, sim: u64) -> Sample {
+        Sample::State(Box::new(JointState {
+            header: Header::new(seq, stamp, sim),
+            ..JointState::zeroed()
+        }))
+    }
+
+    #[test]
+    fn a_simulation_starting_at_zero_is_on_the_simulated_time_line() {
+        let t = log_times(&[state(1, 5_000, 0), state(2, 6_000, 1_000), state(3, 7_000, 2_000)]);
+        assert_eq!(t, [(1, 0), (2, 1_000), (3, 2_000)]);
+    }
+
+    #[test]
+    fn a_robot_without_simulated_time_is_on_the_monotonic_time_line() {
+        let t = log_times(&[state(1, 5_000, 0), state(2, 6_000, 0), state(3, 7_000, 0)]);
+        assert_eq!(t, [(1, 5_000), (2, 6_000), (3, 7_000)]);
     }
 }
