@@ -11,7 +11,10 @@
 //!   counters and message rates as live percentiles, and a JSON summary.
 //! * [`list`]: the wbc services on the machine with their ports and nodes, dead nodes
 //!   included (and their clean-up).
-//! * [`record`]: telemetry, joined with the simulator's ground truth, to CSV.
+//! * [`record`]: telemetry, joined with the simulator's ground truth, to CSV; or every
+//!   channel to MCAP ([`record_mcap`], messages of [`schemas`]).
+//! * [`serve`]: a Foxglove WebSocket server with the live channels and the robot's link
+//!   transforms ([`scene`]).
 //! * [`plot`]: PNG figures from a recording.
 //! * [`summarize`]: the demo's `summary.json` from a recording.
 //! * [`ping`]: the raw round trip of the iceoryx2 transport.
@@ -31,7 +34,9 @@ pub mod push;
 pub mod record;
 pub mod record_mcap;
 pub mod recording;
+pub mod scene;
 pub mod schemas;
+pub mod serve;
 pub mod stats;
 pub mod summarize;
 

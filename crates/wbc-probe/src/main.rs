@@ -12,6 +12,7 @@ use wbc_probe::latency::{LatencyOptions, Live};
 use wbc_probe::ping::{Payload, Peer, PingOptions, Wake};
 use wbc_probe::push::{PushOptions, Start};
 use wbc_probe::record::{Format, RecordOptions};
+use wbc_probe::serve::ServeOptions;
 use wbc_probe::summarize::{AxisChoice, SummarizeOptions};
 use wbc_probe::{ProbeError, Stop};
 
@@ -46,6 +47,14 @@ enum Cmd {
     /// a fixed header and a NAME.meta.json sidecar (column units, joint names); or every
     /// channel to MCAP (--format mcap, or --mcap FILE beside the CSV).
     Record(RecordArgs),
+    /// A Foxglove WebSocket server showing the run live: telemetry, joint states, F/T,
+    /// ground truth, the robot's link transforms (/tf), a stick figure (/robot) and the
+    /// contact forces (/contact_forces); the URDF as parameter /robot_description.
+    ///
+    /// Open Foxglove, "Open connection", Foxglove WebSocket, ws://127.0.0.1:8765. One more
+    /// subscriber like the other subcommands: the loops never wait for it; each topic is
+    /// sent at most --rate times a second and only while a client subscribes.
+    Serve(ServeArgs),
     /// PNG figures from a recording: CoM and its reference, foot normal forces, joint
     /// torques, latency histogram.
     Plot(PlotArgs),
@@ -160,6 +169,28 @@ struct RecordArgs {
     /// Print the fixed columns (name, unit, meaning) as a Markdown table and exit.
     #[arg(long)]
     columns: bool,
+    /// Stop after S seconds (wall clock); without it, run until Ctrl-C / SIGTERM.
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    #[command(flatten)]
+    prefixes: Prefixes,
+}
+
+#[derive(Debug, Args)]
+struct ServeArgs {
+    /// Address and port to listen on; another address than 127.0.0.1 exposes the robot's
+    /// data (and, with --accept-push, pushes) to that network.
+    #[arg(long, value_name = "ADDR:PORT", default_value = wbc_probe::serve::DEFAULT_BIND)]
+    bind: std::net::SocketAddr,
+    /// The robot's URDF: link transforms, stick figure, /robot_description.
+    #[arg(long, value_name = "FILE.urdf")]
+    urdf: Option<PathBuf>,
+    /// Messages per second per topic, at most.
+    #[arg(long, value_name = "HZ", default_value_t = 50.0)]
+    rate: f64,
+    /// Forward JSON messages that clients publish on {robot}/push:i to the plant.
+    #[arg(long)]
+    accept_push: bool,
     /// Stop after S seconds (wall clock); without it, run until Ctrl-C / SIGTERM.
     #[arg(long, value_name = "S")]
     duration: Option<f64>,
@@ -447,6 +478,26 @@ fn run(cli: Cli) -> Result<ExitCode, ProbeError> {
                     path.display()
                 );
             }
+        }
+        Cmd::Serve(a) => {
+            let opts = ServeOptions {
+                names: a.prefixes.names()?,
+                bind: a.bind,
+                urdf: a.urdf,
+                rate_hz: a.rate,
+                accept_push: a.accept_push,
+                duration: opt_seconds("--duration", a.duration)?,
+            };
+            let stop = Stop::on_signals()?;
+            let r = wbc_probe::serve::run(&opts, &stop, |port| {
+                use std::io::Write;
+                println!(
+                    "serving on ws://{}:{port} (Foxglove: Open connection, Foxglove WebSocket)",
+                    opts.bind.ip()
+                );
+                let _ = std::io::stdout().flush();
+            })?;
+            println!("sent {} messages, forwarded {} pushes", r.messages, r.pushes);
         }
         Cmd::Plot(a) => {
             for p in wbc_probe::plot::run(&a.input, &a.out)? {

@@ -1,0 +1,433 @@
+//! `wbc-probe serve`: a Foxglove WebSocket server showing the running system live.
+//!
+//! One more subscriber on the wbc channels, like the other subcommands (every channel
+//! overwrites its oldest sample for a slow reader, so the loops never wait for it). It
+//! keeps the newest sample of each channel and sends at most `rate_hz` messages per second
+//! per topic, and only encodes a topic when a client subscribed to it. The server itself
+//! (the `foxglove` crate) runs on threads of its own; a slow client loses messages there.
+//!
+//! Topics (protobuf, schemas advertised):
+//! * `{controller}/telemetry:o`, `{robot}/joints/state:o`, `{robot}/ground_truth:o`, the
+//!   four `{robot}/…_ft/measures:o`: the wbc messages ([`crate::schemas`]);
+//! * `/tf` (`foxglove.FrameTransforms`): every URDF link from the measured joint state,
+//!   `world` → root link from the ground truth's base pose (identity without simulator);
+//! * `/robot` (`foxglove.SceneUpdate`): the stick figure of the links, once a second;
+//! * `/contact_forces` (`foxglove.SceneUpdate`): the true contact forces as arrows.
+//!
+//! The URDF is the parameter `/robot_description` (Foxglove's URDF layer reads it). With
+//! `accept_push`, a client may publish JSON on `{robot}/push:i`
+//! (`{"link": "chest", "force": [0, 40, 0], "torque": [0, 0, 0], "duration_s": 0.2,
+//! "delay_s": 0}`), forwarded to the plant as a [`wbc_ipc::PushRequest`].
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::mpsc;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use foxglove::websocket::{
+    AnyClient, Capability, Client, ClientChannel, GetParametersResponder, Parameter, ParameterHandler,
+    ServerListener, SetParametersResponder,
+};
+use foxglove::{Channel as FoxChannel, Context, Encode};
+use serde::Deserialize;
+use wbc_ipc::{
+    create_node, ft_measure, ground_truth, joint_info, joint_state, monotonic_ns, push_request, state_event,
+    telemetry, Channel, ChannelNames, FtMeasure, FtSensor, GroundTruth, Header, IpcError, JointInfo,
+    JointState, PushRequest, Telemetry,
+};
+
+use crate::scene::{now, Scene};
+use crate::schemas::{FtMsg, GroundTruthMsg, JointStateMsg, TelemetryMsg};
+use crate::{ProbeError, Stop};
+
+/// The default address: this machine only.
+pub const DEFAULT_BIND: &str = "127.0.0.1:8765";
+/// The topic of the link transforms.
+pub const TF_TOPIC: &str = "/tf";
+/// The topic of the stick figure.
+pub const FIGURE_TOPIC: &str = "/robot";
+/// The topic of the contact-force arrows.
+pub const CONTACT_TOPIC: &str = "/contact_forces";
+/// The parameter holding the URDF text.
+pub const URDF_PARAMETER: &str = "/robot_description";
+
+/// What `serve` does.
+#[derive(Debug, Clone)]
+pub struct ServeOptions {
+    /// Channel prefixes.
+    pub names: ChannelNames,
+    /// Address and port to listen on (port 0: any free one).
+    pub bind: SocketAddr,
+    /// The robot's URDF: transforms, stick figure and `/robot_description`.
+    pub urdf: Option<PathBuf>,
+    /// Messages per second per topic, at most.
+    pub rate_hz: f64,
+    /// Forward client publications on `{robot}/push:i` to the plant.
+    pub accept_push: bool,
+    /// Stop after this long; `None`: until SIGINT/SIGTERM.
+    pub duration: Option<Duration>,
+}
+
+/// What a run of `serve` sent.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ServeReport {
+    /// The port listened on.
+    pub port: u16,
+    /// Messages sent to clients, all topics.
+    pub messages: u64,
+    /// Push requests forwarded to the plant.
+    pub pushes: u64,
+}
+
+/// A push as a client publishes it (JSON).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PushJson {
+    link: String,
+    force: [f64; 3],
+    #[serde(default)]
+    torque: [f64; 3],
+    duration_s: f64,
+    #[serde(default)]
+    delay_s: f64,
+}
+
+/// Hands client publications to the loop (whose iceoryx2 ports are not `Send`).
+struct Listener {
+    push_topic: String,
+    tx: Mutex<mpsc::Sender<Result<PushJson, String>>>,
+}
+
+impl ServerListener for Listener {
+    fn on_message_data(&self, _client: Client, channel: &ClientChannel, payload: &[u8]) {
+        if channel.topic != self.push_topic {
+            return;
+        }
+        let parsed = if channel.encoding != "json" {
+            Err(format!(
+                "{}: expected JSON messages, got encoding `{}`",
+                channel.topic, channel.encoding
+            ))
+        } else {
+            serde_json::from_slice::<PushJson>(payload).map_err(|e| format!("{}: {e}", channel.topic))
+        };
+        if let Ok(tx) = self.tx.lock() {
+            let _ = tx.send(parsed);
+        }
+    }
+}
+
+/// Answers parameter requests with the URDF.
+struct Parameters {
+    urdf: Option<String>,
+}
+
+impl Parameters {
+    fn values(&self, names: &[String]) -> Vec<Parameter> {
+        match &self.urdf {
+            Some(u) if names.is_empty() || names.iter().any(|n| n == URDF_PARAMETER) => {
+                vec![Parameter::string(URDF_PARAMETER, u.clone())]
+            }
+            _ => Vec::new(),
+        }
+    }
+}
+
+impl ParameterHandler for Parameters {
+    fn get(&self, _c: AnyClient, names: Vec<String>, _id: Option<String>, responder: GetParametersResponder) {
+        responder.respond(self.values(&names));
+    }
+
+    fn set(&self, _c: AnyClient, _p: Vec<Parameter>, _id: Option<String>, responder: SetParametersResponder) {
+        // Read-only: answer with the values in force.
+        responder.respond(self.values(&[]));
+    }
+}
+
+fn push_request_from(p: &PushJson) -> Result<PushRequest, String> {
+    let finite = |v: f64| v.is_finite();
+    if !p.force.iter().chain(&p.torque).all(|v| finite(*v)) {
+        return Err("force and torque must be finite".into());
+    }
+    let ns = |what: &str, s: f64| {
+        if s.is_finite() && s >= 0.0 {
+            Ok((s * 1e9).round() as u64)
+        } else {
+            Err(format!("{what} must be a number of seconds ≥ 0, got {s}"))
+        }
+    };
+    let mut req = PushRequest::new(
+        &p.link,
+        p.force,
+        p.torque,
+        ns("duration_s", p.duration_s)?,
+        ns("delay_s", p.delay_s)?,
+    )
+    .map_err(|e| format!("link `{}`: {e}", p.link))?;
+    req.header = Header::now(1, 0);
+    Ok(req)
+}
+
+/// The topics and the newest sample of each, sent at most every `period_ns`.
+struct Topics {
+    telemetry: FoxChannel<TelemetryMsg>,
+    state: FoxChannel<JointStateMsg>,
+    truth: FoxChannel<GroundTruthMsg>,
+    ft: Vec<FoxChannel<FtMsg>>,
+    tf: FoxChannel<foxglove::messages::FrameTransforms>,
+    figure: FoxChannel<foxglove::messages::SceneUpdate>,
+    contacts: FoxChannel<foxglove::messages::SceneUpdate>,
+    messages: u64,
+}
+
+impl Topics {
+    fn new(ctx: &Arc<Context>, names: &ChannelNames) -> Self {
+        let topic = |c: Channel| names.service_name(c);
+        Self {
+            telemetry: ctx.channel_builder(topic(Channel::Telemetry)).build(),
+            state: ctx.channel_builder(topic(Channel::JointState)).build(),
+            truth: ctx.channel_builder(topic(Channel::GroundTruth)).build(),
+            ft: FtSensor::ALL
+                .iter()
+                .map(|s| ctx.channel_builder(topic(Channel::Ft(*s))).build())
+                .collect(),
+            tf: ctx.channel_builder(TF_TOPIC).build(),
+            figure: ctx.channel_builder(FIGURE_TOPIC).build(),
+            contacts: ctx.channel_builder(CONTACT_TOPIC).build(),
+            messages: 0,
+        }
+    }
+
+    /// Logs `make()` on `ch` when a client listens.
+    fn send<T: Encode>(ch: &FoxChannel<T>, count: &mut u64, make: impl FnOnce() -> T) {
+        if ch.has_sinks() {
+            ch.log(&make());
+            *count += 1;
+        }
+    }
+}
+
+/// The newest sample of every channel the server shows.
+#[derive(Default)]
+struct Latest {
+    telemetry: Option<Telemetry>,
+    state: Option<JointState>,
+    truth: Option<GroundTruth>,
+    ft: [Option<FtMeasure>; 4],
+}
+
+/// Serves until the duration elapses or `stop` is set. `ready` is called with the port
+/// once clients can connect.
+pub fn run(opts: &ServeOptions, stop: &Stop, ready: impl FnOnce(u16)) -> Result<ServeReport, ProbeError> {
+    if !(opts.rate_hz.is_finite() && opts.rate_hz > 0.0) {
+        return Err(ProbeError::Usage(format!(
+            "--rate must be a positive number of messages per second, got {}",
+            opts.rate_hz
+        )));
+    }
+    let urdf_text = match &opts.urdf {
+        Some(p) => Some(
+            std::fs::read_to_string(p)
+                .map_err(|e| ProbeError::file(p, format!("cannot read the URDF: {e}")))?,
+        ),
+        None => None,
+    };
+    let mut scene = match &opts.urdf {
+        Some(p) => Some(Scene::from_urdf(p)?),
+        None => None,
+    };
+    let names = &opts.names;
+    let node = create_node("wbc-probe-serve")?;
+    let telemetry_rx = telemetry(&node, names)?.subscriber()?;
+    let state_rx = joint_state(&node, names)?.subscriber()?;
+    let truth_rx = ground_truth(&node, names)?.subscriber()?;
+    let info_rx = joint_info(&node, names)?.subscriber()?;
+    let mut ft_rx = Vec::new();
+    for s in FtSensor::ALL {
+        ft_rx.push(ft_measure(&node, names, s)?.subscriber()?);
+    }
+    let push_tx = if opts.accept_push {
+        Some(push_request(&node, names)?.publisher()?)
+    } else {
+        None
+    };
+    let state_wait = state_event(&node, names)?.listener()?;
+
+    let ctx = Context::new();
+    let topics = Topics::new(&ctx, names);
+    let (push_sender, push_inbox) = mpsc::channel();
+    let mut capabilities = vec![Capability::Parameters];
+    let mut server = ctx
+        .websocket_server()
+        .name("wbc-probe")
+        .bind(opts.bind.ip().to_string(), opts.bind.port())
+        .parameter_handler(Arc::new(Parameters { urdf: urdf_text }));
+    if opts.accept_push {
+        capabilities.push(Capability::ClientPublish);
+        server = server.supported_encodings(["json"]).listener(Arc::new(Listener {
+            push_topic: names.service_name(Channel::Push),
+            tx: Mutex::new(push_sender),
+        }));
+    }
+    let handle = server
+        .capabilities(capabilities)
+        .start_blocking()
+        .map_err(|e| ProbeError::Other(format!("cannot serve on {}: {e}", opts.bind)))?;
+    let port = handle.port();
+    ready(port);
+
+    let mut report = ServeReport {
+        port,
+        ..ServeReport::default()
+    };
+    let mut topics = topics;
+    let result = serve_loop(
+        opts,
+        stop,
+        &mut LoopPorts {
+            telemetry_rx: &telemetry_rx,
+            state_rx: &state_rx,
+            truth_rx: &truth_rx,
+            info_rx: &info_rx,
+            ft_rx: &ft_rx,
+            state_wait: &state_wait,
+            push_tx: push_tx.as_ref(),
+            push_inbox: &push_inbox,
+        },
+        &mut topics,
+        scene.as_mut(),
+        &mut report,
+    );
+    report.messages = topics.messages;
+    let _ = handle.stop();
+    result.map(|()| report)
+}
+
+struct LoopPorts<'a> {
+    telemetry_rx: &'a wbc_ipc::Rx<Telemetry>,
+    state_rx: &'a wbc_ipc::Rx<JointState>,
+    truth_rx: &'a wbc_ipc::Rx<GroundTruth>,
+    info_rx: &'a wbc_ipc::Rx<JointInfo>,
+    ft_rx: &'a [wbc_ipc::Rx<FtMeasure>],
+    state_wait: &'a wbc_ipc::Wait,
+    push_tx: Option<&'a wbc_ipc::Tx<PushRequest>>,
+    push_inbox: &'a mpsc::Receiver<Result<PushJson, String>>,
+}
+
+fn serve_loop(
+    opts: &ServeOptions,
+    stop: &Stop,
+    ports: &mut LoopPorts<'_>,
+    topics: &mut Topics,
+    mut scene: Option<&mut Scene>,
+    report: &mut ServeReport,
+) -> Result<(), ProbeError> {
+    let period_ns = (1e9 / opts.rate_hz) as u64;
+    let start = monotonic_ns();
+    let mut next_send = start;
+    let mut next_figure = start;
+    let mut latest = Latest::default();
+    let mut info = JointInfo::zeroed();
+    loop {
+        let now_ns = monotonic_ns();
+        if stop.requested()
+            || opts
+                .duration
+                .is_some_and(|d| Duration::from_nanos(now_ns - start) >= d)
+        {
+            return Ok(());
+        }
+        match ports.state_wait.wait_timeout(Duration::from_millis(1)) {
+            Ok(_) | Err(IpcError::Interrupted { .. }) => {}
+            Err(e) => return Err(e.into()),
+        }
+        if ports.info_rx.latest_into(&mut info)? > 0 {
+            if let Some(s) = scene.as_deref_mut() {
+                s.set_joint_info(&info);
+            }
+        }
+        ports.telemetry_rx.for_each(|t| latest.telemetry = Some(*t))?;
+        ports.state_rx.for_each(|s| latest.state = Some(*s))?;
+        ports.truth_rx.for_each(|g| latest.truth = Some(*g))?;
+        for (k, rx) in ports.ft_rx.iter().enumerate() {
+            rx.for_each(|m| latest.ft[k] = Some(*m))?;
+        }
+        while let Ok(p) = ports.push_inbox.try_recv() {
+            let req = p.and_then(|p| push_request_from(&p));
+            match (req, ports.push_tx) {
+                (Ok(r), Some(tx)) => {
+                    tx.publish(&r)?;
+                    report.pushes += 1;
+                }
+                (Err(e), _) => eprintln!("wbc-probe serve: push refused: {e}"),
+                (Ok(_), None) => {}
+            }
+        }
+        let now_ns = monotonic_ns();
+        if now_ns < next_send {
+            continue;
+        }
+        next_send = now_ns + period_ns;
+        send_latest(topics, &mut latest, scene.as_deref());
+        if let Some(s) = scene.as_deref() {
+            if now_ns >= next_figure {
+                next_figure = now_ns + 1_000_000_000;
+                Topics::send(&topics.figure, &mut topics.messages, || s.figure().clone());
+            }
+        }
+    }
+}
+
+/// Sends what arrived since the last call, each topic once.
+fn send_latest(topics: &mut Topics, latest: &mut Latest, scene: Option<&Scene>) {
+    let count = &mut topics.messages;
+    if let Some(t) = latest.telemetry.take() {
+        Topics::send(&topics.telemetry, count, || TelemetryMsg::from(&t));
+    }
+    let truth = latest.truth.take();
+    if let Some(g) = &truth {
+        Topics::send(&topics.truth, count, || GroundTruthMsg::from(g));
+    }
+    for (k, m) in latest.ft.iter_mut().enumerate() {
+        if let Some(m) = m.take() {
+            Topics::send(&topics.ft[k], count, || FtMsg::from(&m));
+        }
+    }
+    if let Some(s) = latest.state.take() {
+        Topics::send(&topics.state, count, || JointStateMsg::from(&s));
+        if let Some(scene) = scene.filter(|sc| sc.has_joint_info()) {
+            let n = (s.n as usize).min(s.position.len());
+            Topics::send(&topics.tf, count, || {
+                scene.transforms(&s.position[..n], truth.as_ref(), now())
+            });
+        }
+    }
+    if let (Some(scene), Some(g)) = (scene, &truth) {
+        Topics::send(&topics.contacts, count, || scene.contact_arrows(g, now()));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn push_json_is_checked() {
+        let p: PushJson =
+            serde_json::from_str(r#"{"link": "chest", "force": [0, 40, 0], "duration_s": 0.2}"#).unwrap();
+        let r = push_request_from(&p).unwrap();
+        assert_eq!(r.link_name(), Some("chest"));
+        assert_eq!(r.duration_ns, 200_000_000);
+        assert_eq!(r.force, [0.0, 40.0, 0.0]);
+        let bad = PushJson {
+            duration_s: -1.0,
+            ..p.clone()
+        };
+        assert!(push_request_from(&bad).unwrap_err().contains("duration_s"));
+        assert!(
+            serde_json::from_str::<PushJson>(r#"{"link": "chest", "force": [0, 0], "duration_s": 1}"#)
+                .is_err()
+        );
+    }
+}
