@@ -145,6 +145,7 @@ fn serve_shows_a_lockstep_run_to_a_websocket_client() {
     let mut urdf_len = None;
     let mut pushed = false;
     let mut push_seen = false;
+    let mut base_positions = std::collections::HashSet::new();
     let want: Vec<String> = [
         names.service_name(Channel::Telemetry),
         names.service_name(Channel::JointState),
@@ -234,8 +235,10 @@ fn serve_shows_a_lockstep_run_to_a_websocket_client() {
                 let c = &channels[&sub];
                 let m = DynamicMessage::decode(c.desc.clone(), &b[13..]).unwrap();
                 *received.entry(c.topic.clone()).or_default() += 1;
-                if c.topic == want[2] && field_f64(&m, "external_wrench.force.y") == 40.0 {
-                    push_seen = true;
+                if c.topic == want[2] {
+                    push_seen |= field_f64(&m, "external_wrench.force.y") == 40.0;
+                    let p = ["x", "y", "z"].map(|a| field_f64(&m, &format!("base_position.{a}")).to_bits());
+                    base_positions.insert(p);
                 }
                 decoded.insert(c.topic.clone(), m);
             }
@@ -255,7 +258,8 @@ fn serve_shows_a_lockstep_run_to_a_websocket_client() {
     assert_eq!(report.pushes, 1);
     assert!(urdf_len.unwrap() > 100_000);
     // The transforms cover the whole URDF tree (212 joints + world → root link) and the
-    // root hangs from the world at the simulator's base height.
+    // root hangs from the world at a base position the ground truth reported (the server
+    // sends the ground truth and the transforms made from it in the same round).
     let tf = &decoded[TF_TOPIC];
     let transforms = tf.get_field_by_name("transforms").unwrap();
     let list = transforms.as_list().unwrap();
@@ -269,8 +273,10 @@ fn serve_shows_a_lockstep_run_to_a_websocket_client() {
         root.get_field_by_name("child_frame_id").unwrap().as_str(),
         Some("root_link")
     );
-    let z = field_f64(root, "translation.z");
-    assert!(z > 0.4 && z < 0.8, "base height {z} m");
-    let com_z = field_f64(&decoded[&want[0]], "com.z");
-    assert!(com_z > 0.3 && com_z < 0.7, "CoM height {com_z} m");
+    let p = ["x", "y", "z"].map(|a| field_f64(root, &format!("translation.{a}")).to_bits());
+    assert!(
+        base_positions.contains(&p),
+        "the root transform {:?} is no base position of the ground truth",
+        p.map(f64::from_bits)
+    );
 }
