@@ -359,6 +359,13 @@ impl McapThread {
         let handle = std::thread::Builder::new()
             .name("mcap-writer".into())
             .spawn(move || {
+                // Below the subscription loop, which must drain the 4-deep queues every
+                // tick: on a busy machine the writer falls behind (its queue grows) rather
+                // than the loop missing samples. Failing to lower it changes nothing else.
+                // SAFETY: plain system calls on this thread's own id.
+                unsafe {
+                    libc::setpriority(libc::PRIO_PROCESS, libc::gettid() as libc::id_t, 10);
+                }
                 let err = |e: String| ProbeError::file(&thread_path, e);
                 // Ends when the sender is dropped, after the last queued sample.
                 for s in rx {
