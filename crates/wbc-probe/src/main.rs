@@ -11,7 +11,8 @@ use wbc_probe::jitter::JitterOptions;
 use wbc_probe::latency::{LatencyOptions, Live};
 use wbc_probe::ping::{Payload, Peer, PingOptions, Wake};
 use wbc_probe::push::{PushOptions, Start};
-use wbc_probe::record::RecordOptions;
+use wbc_probe::record::{Format, RecordOptions};
+use wbc_probe::serve::ServeOptions;
 use wbc_probe::summarize::{AxisChoice, SummarizeOptions};
 use wbc_probe::{ProbeError, Stop};
 
@@ -43,8 +44,17 @@ enum Cmd {
     /// iceoryx2 node, dead ones (left by a crash) marked.
     List(ListArgs),
     /// Telemetry (joined with the simulator's ground truth of the same tick) to CSV, with
-    /// a fixed header and a NAME.meta.json sidecar (column units, joint names).
+    /// a fixed header and a NAME.meta.json sidecar (column units, joint names); or every
+    /// channel to MCAP (--format mcap, or --mcap FILE beside the CSV).
     Record(RecordArgs),
+    /// A Foxglove WebSocket server showing the run live: telemetry, joint states, F/T,
+    /// ground truth, the robot's link transforms (/tf), a stick figure (/robot) and the
+    /// contact forces (/contact_forces); the URDF as parameter /robot_description.
+    ///
+    /// Open Foxglove, "Open connection", Foxglove WebSocket, ws://127.0.0.1:8765. One more
+    /// subscriber like the other subcommands: the loops never wait for it; each topic is
+    /// sent at most --rate times a second and only while a client subscribes.
+    Serve(ServeArgs),
     /// PNG figures from a recording: CoM and its reference, foot normal forces, joint
     /// torques, latency histogram.
     Plot(PlotArgs),
@@ -136,14 +146,55 @@ struct ListArgs {
     json: Option<PathBuf>,
 }
 
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum FormatArg {
+    /// Telemetry joined with ground truth, one row per tick, and FILE.meta.json.
+    Csv,
+    /// Every channel (states, F/T, torques, telemetry, ground truth, joint description),
+    /// protobuf in zstd chunks, the URDF attached; opens in Foxglove and the mcap CLI.
+    Mcap,
+}
+
 #[derive(Debug, Args)]
 struct RecordArgs {
-    /// The CSV file to write (its sidecar is FILE with extension .meta.json).
-    #[arg(long, value_name = "FILE.csv", required_unless_present = "columns")]
+    /// The file to write: CSV (its sidecar is FILE with extension .meta.json) or MCAP.
+    #[arg(long, value_name = "FILE", required_unless_present = "columns")]
     out: Option<PathBuf>,
+    /// Format of --out [default: mcap when FILE ends in .mcap, else csv].
+    #[arg(long, value_enum)]
+    format: Option<FormatArg>,
+    /// Also write an MCAP recording of every channel to FILE.mcap, from the same
+    /// subscriptions (with a CSV --out).
+    #[arg(long, value_name = "FILE.mcap")]
+    mcap: Option<PathBuf>,
+    /// The robot's URDF, attached to the MCAP recording as model.urdf.
+    #[arg(long, value_name = "FILE.urdf")]
+    urdf: Option<PathBuf>,
     /// Print the fixed columns (name, unit, meaning) as a Markdown table and exit.
     #[arg(long)]
     columns: bool,
+    /// Stop after S seconds (wall clock); without it, run until Ctrl-C / SIGTERM.
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    #[command(flatten)]
+    prefixes: Prefixes,
+}
+
+#[derive(Debug, Args)]
+struct ServeArgs {
+    /// Address and port to listen on; another address than 127.0.0.1 exposes the robot's
+    /// data (and, with --accept-push, pushes) to that network.
+    #[arg(long, value_name = "ADDR:PORT", default_value = wbc_probe::serve::DEFAULT_BIND)]
+    bind: std::net::SocketAddr,
+    /// The robot's URDF: link transforms, stick figure, /robot_description.
+    #[arg(long, value_name = "FILE.urdf")]
+    urdf: Option<PathBuf>,
+    /// Messages per second per topic, at most.
+    #[arg(long, value_name = "HZ", default_value_t = 50.0)]
+    rate: f64,
+    /// Forward JSON messages that clients publish on {robot}/push:i to the plant.
+    #[arg(long)]
+    accept_push: bool,
     /// Stop after S seconds (wall clock); without it, run until Ctrl-C / SIGTERM.
     #[arg(long, value_name = "S")]
     duration: Option<f64>,
@@ -391,22 +442,76 @@ fn run(cli: Cli) -> Result<ExitCode, ProbeError> {
                 return Ok(ExitCode::SUCCESS);
             }
             let Some(out) = a.out else {
-                return Err(ProbeError::Usage("record needs --out FILE.csv".into()));
+                return Err(ProbeError::Usage("record needs --out FILE".into()));
             };
+            let format = match a.format {
+                Some(FormatArg::Csv) => Format::Csv,
+                Some(FormatArg::Mcap) => Format::Mcap,
+                None => Format::from_path(&out),
+            };
+            if format == Format::Mcap && a.mcap.is_some() {
+                return Err(ProbeError::Usage(
+                    "--mcap FILE goes with a CSV --out; an MCAP --out is the MCAP recording".into(),
+                ));
+            }
             let opts = RecordOptions {
                 names: a.prefixes.names()?,
                 out,
                 duration: opt_seconds("--duration", a.duration)?,
+                format,
+                mcap: a.mcap,
+                urdf: a.urdf,
             };
+            if opts.mcap_path().is_none() && opts.urdf.is_some() {
+                return Err(ProbeError::Usage(
+                    "--urdf is attached to an MCAP recording only".into(),
+                ));
+            }
+            if let Some(u) = &opts.urdf {
+                if !u.is_file() {
+                    return Err(ProbeError::Usage(format!("--urdf {}: no such file", u.display())));
+                }
+            }
             let stop = Stop::on_signals()?;
             let r = wbc_probe::record::run(&opts, &stop)?;
-            println!(
-                "recorded {} rows ({} with ground truth, {} telemetry samples missed) to {}",
-                r.rows,
-                r.rows_with_ground_truth,
-                r.telemetry_lost,
-                opts.out.display()
-            );
+            if format == Format::Csv {
+                println!(
+                    "recorded {} rows ({} with ground truth, {} telemetry samples missed) to {}",
+                    r.rows,
+                    r.rows_with_ground_truth,
+                    r.telemetry_lost,
+                    opts.out.display()
+                );
+            }
+            if let (Some(path), Some(counts)) = (opts.mcap_path(), &r.mcap) {
+                let total: u64 = counts.messages.values().sum();
+                let lost: u64 = r.mcap_lost.values().sum();
+                println!(
+                    "recorded {total} messages on {} channels ({lost} samples missed) to {}",
+                    counts.messages.len(),
+                    path.display()
+                );
+            }
+        }
+        Cmd::Serve(a) => {
+            let opts = ServeOptions {
+                names: a.prefixes.names()?,
+                bind: a.bind,
+                urdf: a.urdf,
+                rate_hz: a.rate,
+                accept_push: a.accept_push,
+                duration: opt_seconds("--duration", a.duration)?,
+            };
+            let stop = Stop::on_signals()?;
+            let r = wbc_probe::serve::run(&opts, &stop, |port| {
+                use std::io::Write;
+                println!(
+                    "serving on ws://{}:{port} (Foxglove: Open connection, Foxglove WebSocket)",
+                    opts.bind.ip()
+                );
+                let _ = std::io::stdout().flush();
+            })?;
+            println!("sent {} messages, forwarded {} pushes", r.messages, r.pushes);
         }
         Cmd::Plot(a) => {
             for p in wbc_probe::plot::run(&a.input, &a.out)? {
