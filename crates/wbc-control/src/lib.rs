@@ -31,9 +31,9 @@
 //! matrix it is added to ([`config::Regularisation`]).
 
 pub mod config;
-pub mod estimator;
 pub mod cwc;
 pub mod distribution;
+pub mod estimator;
 pub mod law;
 pub mod qp;
 
@@ -50,8 +50,8 @@ use wbc_dynamics::{
 };
 
 pub use config::ControlConfig;
-pub use estimator::{Estimator, EstimatorConfig, EstimatorFlags, ImuSample};
 pub use distribution::{ContactDistribution, DistributionError, DistributionStatus};
+pub use estimator::{Estimator, EstimatorConfig, EstimatorFlags, ImuSample};
 pub use law::ContactViolation;
 
 /// Why a tick produced no torques. The daemon goes safe on any of these.

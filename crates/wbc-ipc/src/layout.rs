@@ -16,8 +16,8 @@ use core::mem::{align_of, offset_of, size_of};
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::msg::{
-    FtMeasure, ImuMeasure, GroundTruth, Header, JointInfo, JointState, ModeRequest, ModeResponse, PushRequest, Telemetry,
-    TorqueCommand,
+    FtMeasure, GroundTruth, Header, ImuMeasure, JointInfo, JointState, ModeRequest, ModeResponse,
+    PushRequest, Telemetry, TorqueCommand,
 };
 use crate::{CONTRACT_VERSION, MAX_JOINTS};
 
