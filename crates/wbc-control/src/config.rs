@@ -1,5 +1,5 @@
 //! Parameters of the control law, with their units. Deserialised from the `[control]`
-//! part of `config/controller.toml`; every field has the default of the design page.
+//! part of `config/controller.toml`; every field's default is the shipped value (docs/control-law.md, Gains).
 
 use serde::Deserialize;
 

@@ -1,7 +1,7 @@
 //! The iCub balancing law, pure: no I/O, no clocks, no threads.
 //!
-//! A two-level hierarchy (see `shared/design/control-law.md`, equation numbers of the
-//! seed paper): the contact wrenches `f*` realise a desired rate of change of the
+//! A two-level hierarchy (docs/control-law.md derives it; the equation numbers are
+//! that page's): the contact wrenches `f*` realise a desired rate of change of the
 //! centroidal momentum (3)–(6); the joint torques realise `f*` (2); a posture task (7)
 //! acts in the null space of the force task. [`Controller::new`] allocates everything;
 //! [`Controller::update`] does one tick and allocates nothing (see `tests/alloc.rs`).

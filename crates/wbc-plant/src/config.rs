@@ -304,7 +304,7 @@ impl Default for TorqueControlConfig {
     }
 }
 
-/// The standing posture of `/work/shared/design/facts.md` (left and right alike).
+/// The standing posture with both soles flat (left and right alike).
 pub const STANDING_POSTURE: [(&str, f64); 12] = [
     ("l_hip_pitch", 0.3),
     ("r_hip_pitch", 0.3),

@@ -182,8 +182,8 @@ fn a_negative_or_nan_start_timeout_is_a_usage_error() {
     }
 }
 
-/// The containment of docs/security.md: a plant whose `/dev/shm` and `/tmp` are private
-/// directories (a mount namespace, as the service drop-in makes) runs normally, and every
+/// The containment of docs/security.md: a plant whose `/dev/shm` and `/tmp/iceoryx2` are
+/// private directories (a mount namespace, as the service drop-in makes) runs normally, and every
 /// iceoryx2 file it makes, the world-writable global one included, lands in them, out of
 /// other users' reach. Skips, saying so, where no unprivileged mount namespace is allowed.
 #[test]
@@ -199,9 +199,12 @@ fn a_plant_runs_in_a_private_dev_shm() {
     let (shm, tmp) = (dir.join("shm"), dir.join("tmp"));
     std::fs::create_dir_all(&shm).unwrap();
     std::fs::create_dir_all(&tmp).unwrap();
+    // Only iceoryx2's own folder of /tmp is replaced, not /tmp itself: the binary and the
+    // model may live under /tmp (a CI clone does), and must stay visible.
+    let summary_path = tmp.join("summary.json");
     let script = format!(
-        "mount --bind {shm:?} /dev/shm && mount --bind {tmp:?} /tmp && \
-         exec {plant:?} --mode fast --duration 0.05 --summary /tmp/summary.json --prefix /private-shm",
+        "mkdir -p /tmp/iceoryx2 && mount --bind {shm:?} /dev/shm && mount --bind {tmp:?} /tmp/iceoryx2 && \
+         exec {plant:?} --mode fast --duration 0.05 --summary {summary_path:?} --prefix /private-shm",
         plant = env!("CARGO_BIN_EXE_wbc-plant"),
     );
     let out = std::process::Command::new("unshare")

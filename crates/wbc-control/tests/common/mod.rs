@@ -23,7 +23,7 @@ pub fn reduced_icub() -> Model {
     full.reduced(&keep, &vec![0.0; full.njoints()]).unwrap()
 }
 
-/// Both feet flat, knees bent (the values of facts.md).
+/// Both feet flat, knees bent: hip pitch 0.3, knee −0.6, ankle pitch −0.3 rad.
 pub fn standing_posture(model: &Model) -> Vec<f64> {
     model
         .joint_names()

@@ -38,7 +38,8 @@ pub fn full_model() -> Model {
     Model::from_urdf_file(model_path()).expect("the shipped model loads")
 }
 
-/// The standing posture of facts.md (both soles flat and parallel to the base).
+/// The standing posture: hip pitch 0.3, knee −0.6, ankle pitch −0.3 rad (both soles flat
+/// and parallel to the base).
 pub fn standing_joint(name: &str) -> f64 {
     match name {
         "l_hip_pitch" | "r_hip_pitch" => 0.3,
