@@ -207,13 +207,14 @@ mod tests {
     use super::*;
     use crate::names::FtSensor;
 
-    const ALL: [Channel; 11] = [
+    const ALL: [Channel; 12] = [
         Channel::JointState,
         Channel::JointInfo,
         Channel::Ft(FtSensor::LeftFoot),
         Channel::Ft(FtSensor::RightFoot),
         Channel::Ft(FtSensor::LeftLeg),
         Channel::Ft(FtSensor::RightLeg),
+        Channel::Imu,
         Channel::Torques,
         Channel::Telemetry,
         Channel::GroundTruth,

@@ -255,6 +255,7 @@ fn settings_json(o: &mut String) {
         Channel::Ft(FtSensor::RightFoot),
         Channel::Ft(FtSensor::LeftLeg),
         Channel::Ft(FtSensor::RightLeg),
+        Channel::Imu,
         Channel::Torques,
         Channel::Telemetry,
         Channel::GroundTruth,
