@@ -205,22 +205,8 @@ pub(crate) fn open_or_create_described<F, OpenErr, CreateErr, Err>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::names::FtSensor;
 
-    const ALL: [Channel; 12] = [
-        Channel::JointState,
-        Channel::JointInfo,
-        Channel::Ft(FtSensor::LeftFoot),
-        Channel::Ft(FtSensor::RightFoot),
-        Channel::Ft(FtSensor::LeftLeg),
-        Channel::Ft(FtSensor::RightLeg),
-        Channel::Imu,
-        Channel::Torques,
-        Channel::Telemetry,
-        Channel::GroundTruth,
-        Channel::Push,
-        Channel::ControlMode,
-    ];
+    const ALL: [Channel; 12] = Channel::ALL;
 
     #[test]
     fn every_attribute_fits_iceoryx2_limits() {

@@ -247,20 +247,12 @@ pub fn to_json(messages: &[MessageLayout]) -> String {
 /// `"settings"`: every service's settings as `wbc_ipc` gives them (the Python package's
 /// tests compare its own with these).
 fn settings_json(o: &mut String) {
-    use crate::names::{Channel, FtSensor};
-    let channels = [
-        Channel::JointState,
-        Channel::JointInfo,
-        Channel::Ft(FtSensor::LeftFoot),
-        Channel::Ft(FtSensor::RightFoot),
-        Channel::Ft(FtSensor::LeftLeg),
-        Channel::Ft(FtSensor::RightLeg),
-        Channel::Imu,
-        Channel::Torques,
-        Channel::Telemetry,
-        Channel::GroundTruth,
-        Channel::Push,
-    ];
+    use crate::names::Channel;
+    // Publish–subscribe services only: the mode service's settings are in "rpc".
+    let channels: Vec<Channel> = Channel::ALL
+        .into_iter()
+        .filter(|c| *c != Channel::ControlMode)
+        .collect();
     o.push_str("  \"settings\": {\n    \"pubsub\": {");
     for (i, c) in channels.iter().enumerate() {
         let s = crate::pubsub_settings(*c);

@@ -95,6 +95,26 @@ pub enum Channel {
 }
 
 impl Channel {
+    /// Every service of the contract, in the order of docs/channels.md: the one list the
+    /// layout description and the attribute tests go through (a second list once missed
+    /// the IMU).
+    pub const ALL: [Channel; 12] = [
+        Channel::JointState,
+        Channel::JointInfo,
+        Channel::Ft(FtSensor::LeftFoot),
+        Channel::Ft(FtSensor::RightFoot),
+        Channel::Ft(FtSensor::LeftLeg),
+        Channel::Ft(FtSensor::RightLeg),
+        Channel::Imu,
+        Channel::Torques,
+        Channel::Telemetry,
+        Channel::GroundTruth,
+        Channel::Push,
+        Channel::ControlMode,
+    ];
+}
+
+impl Channel {
     /// True for channels under the controller prefix, false for the robot prefix.
     pub const fn under_controller(self) -> bool {
         matches!(self, Channel::Torques | Channel::Telemetry)
