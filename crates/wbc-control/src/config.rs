@@ -209,6 +209,8 @@ pub struct ControlConfig {
     pub friction_compensation: f64,
     /// The floating-base estimator (IMU, anchor switching, foot flags).
     pub estimator: crate::estimator::EstimatorConfig,
+    /// The contact plan: standing on one foot and back ([`crate::sequence`]).
+    pub sequence: crate::sequence::SequenceConfig,
 }
 
 impl Default for ControlConfig {
@@ -229,6 +231,7 @@ impl Default for ControlConfig {
             blend_s: 1.0,
             friction_compensation: 1.0,
             estimator: Default::default(),
+            sequence: Default::default(),
         }
     }
 }

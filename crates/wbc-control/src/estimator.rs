@@ -136,6 +136,8 @@ pub struct Estimator {
     anchor_flat: bool,
     /// Each sole's tilt from the vertical in this tick's estimate, rad.
     tilt: [f64; 2],
+    /// The feet the anchor may move to: those in the law's contact set.
+    candidates: [bool; 2],
     flags: EstimatorFlags,
 }
 
@@ -175,6 +177,7 @@ impl Estimator {
             pivot_world: Vector3::zeros(),
             next_pivot: Vector3::zeros(),
             tilt: [0.0; 2],
+            candidates: [true; 2],
             anchor_flat: true,
             flags: EstimatorFlags {
                 anchor: support,
@@ -308,6 +311,12 @@ impl Estimator {
         self.flags.anchor = a;
     }
 
+    /// The feet the anchor may move to from now on (the law's contact set): a foot in the
+    /// air is never anchored to, however its F/T sensor reads. Both by default.
+    pub fn set_anchor_candidates(&mut self, in_contact: [bool; 2]) {
+        self.candidates = in_contact;
+    }
+
     /// Reads this tick's contact wrenches (at the sole origins, world axes, computed with
     /// this tick's estimate; `soles` their world placements): contact and flatness flags,
     /// the pivot and the anchor of the next tick.
@@ -332,7 +341,9 @@ impl Estimator {
         }
         let a = self.anchor;
         let other = 1 - a;
-        let next = if load[other] > load[a] + c.anchor_hysteresis {
+        let next = if self.candidates[other]
+            && (load[other] > load[a] + c.anchor_hysteresis || !self.candidates[a])
+        {
             other
         } else {
             a

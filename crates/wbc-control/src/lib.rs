@@ -36,6 +36,7 @@ pub mod distribution;
 pub mod estimator;
 pub mod law;
 pub mod qp;
+pub mod sequence;
 
 use dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt;
@@ -53,6 +54,7 @@ pub use config::ControlConfig;
 pub use distribution::{ContactDistribution, DistributionError, DistributionStatus};
 pub use estimator::{Estimator, EstimatorConfig, EstimatorFlags, ImuSample};
 pub use law::ContactViolation;
+pub use sequence::{ContactPlan, ContactState, Phase, SequenceConfig};
 
 /// Why a tick produced no torques. The daemon goes safe on any of these.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
@@ -76,6 +78,8 @@ pub enum ControlFault {
     NotPositiveDefinite(&'static str),
     #[error("the force task is rank deficient (pivot ratio {ratio:e}): a leg is at a singularity")]
     RankDeficient { ratio: f64 },
+    #[error("no foot is in contact or moved by the swing task")]
+    NoContact,
     #[error("computed torque of joint {0} is not finite")]
     NonFiniteOutput(usize),
 }
@@ -146,6 +150,11 @@ pub struct Outputs {
     /// What the distribution QP tells: `Ḣ*` infeasible, which feet have their normal force
     /// at the floor or ceiling, a CoP on a sole edge, friction active.
     pub distribution: DistributionStatus,
+    /// The contact plan this tick: phase, step, the law's contact set, the swing foot and
+    /// its reference, the normal-force ceilings (see [`sequence`]).
+    pub contact: ContactState,
+    /// Sole origins, left then right, world (estimate), m.
+    pub sole_positions: [Vector3<f64>; 2],
     /// Seconds since start.
     pub time: f64,
 }
@@ -171,6 +180,8 @@ struct Workspace {
     r: Vec<f64>,
     /// faer's scratch for the 12 × 12 factors and solves.
     mem: MemBuffer,
+    /// Rows of the top task in the last tick (6 per foot in it).
+    rows: usize,
 }
 
 /// The balancing controller: model, law state and every buffer.
@@ -201,6 +212,10 @@ pub struct Controller {
     /// How long `Ḣ*` has been infeasible without a break, s.
     saturated_s: f64,
     distribution: ContactDistribution,
+    /// Normal-force bounds set through [`Controller::set_normal_force_bounds`]; the plan's
+    /// ceilings apply below them.
+    user_bounds: [[f64; 2]; 2],
+    plan: ContactPlan,
     tau_start: Vec<f64>,
     tau_prev: Vec<f64>,
     started: bool,
@@ -241,6 +256,12 @@ impl Controller {
             ));
         }
         check_distribution(&cfg.distribution)?;
+        if !cfg.sequence.steps.is_empty() && cfg.distribution.solver != config::DistributionSolver::Qp {
+            return Err(SetupError::Invalid(
+                "sequence.steps need distribution.solver = \"qp\" (the pseudoinverse cannot unload a foot)"
+                    .into(),
+            ));
+        }
         let limits = (0..n)
             .map(|i| {
                 let name = &model.joint_names()[i];
@@ -276,6 +297,7 @@ impl Controller {
             vc: vec![0.0; C],
             r: vec![0.0; n],
             mem: MemBuffer::new(req),
+            rows: C,
         };
         let out = Outputs {
             tau: vec![0.0; n],
@@ -296,8 +318,15 @@ impl Controller {
             saturated: false,
             momentum_rate_residual: Vector6::zeros(),
             distribution: DistributionStatus::default(),
+            contact: ContactState::default(),
+            sole_positions: [Vector3::zeros(); 2],
             time: 0.0,
         };
+        if let Err((key, why)) = cfg.sequence.check() {
+            return Err(SetupError::Invalid(format!("sequence.{key} {why}")));
+        }
+        let weight = model.total_mass() * model.gravity().norm();
+        let plan = ContactPlan::new(&cfg.sequence, cfg.distribution.max_normal_force, weight);
         let support = match cfg.support {
             config::Support::Left => 0,
             config::Support::Right => 1,
@@ -318,6 +347,11 @@ impl Controller {
             last_time: 0.0,
             saturated_s: 0.0,
             distribution: ContactDistribution::new(&cfg.distribution),
+            user_bounds: [[
+                cfg.distribution.min_normal_force,
+                cfg.distribution.max_normal_force,
+            ]; 2],
+            plan,
             tau_start: vec![0.0; n],
             tau_prev: vec![0.0; n],
             started: false,
@@ -361,7 +395,14 @@ impl Controller {
         floor: f64,
         ceiling: f64,
     ) -> Result<(), DistributionError> {
-        self.distribution.set_normal_force_bounds(foot, floor, ceiling)
+        self.distribution.set_normal_force_bounds(foot, floor, ceiling)?;
+        self.user_bounds[foot] = [floor, ceiling];
+        Ok(())
+    }
+
+    /// The contact plan (its configuration and state).
+    pub fn plan(&self) -> &ContactPlan {
+        &self.plan
     }
 
     /// The distribution QP (bounds, friction in force).
@@ -389,6 +430,7 @@ impl Controller {
         self.t0 = inputs.time;
         self.last_time = inputs.time;
         self.saturated_s = 0.0;
+        self.plan.reset();
         self.tau_start.copy_from_slice(inputs.joint_torques);
         self.tau_prev.copy_from_slice(inputs.joint_torques);
         self.started = true;
@@ -439,12 +481,31 @@ impl Controller {
             };
             wrench_meas[foot] = law::contact_wrench_from_ft(ft, &x_ft, &soles[foot], below.mass, &com_w, &g);
         }
+
+        // The contact plan: which feet are in J_c, which one swings, the CoM offset.
+        let mut com_ref = law::com_reference(&self.cfg.com_reference, &self.com0, t);
+        let feet = [0, 1].map(|foot| sequence::FootObservation {
+            sole: soles[foot],
+            normal_force: law::center_of_pressure(&wrench_meas[foot], &soles[foot]).0,
+        });
+        let plan = *self.plan.update(t, &feet, &com_ref[0]);
+        for k in 0..3 {
+            com_ref[k] += plan.com_offset[k];
+        }
+        if self.cfg.distribution.solver == config::DistributionSolver::Qp {
+            for foot in 0..2 {
+                let [floor, ceiling] = self.user_bounds[foot];
+                self.distribution
+                    .set_normal_force_bounds(foot, floor, ceiling.min(plan.ceiling[foot]))?;
+            }
+        }
+
+        self.estimator.set_anchor_candidates(plan.in_contact);
         self.estimator.observe_contacts(&wrench_meas, &soles);
         self.out.estimator = self.estimator.flags();
 
         // Task 1: momentum rate (3) through the contact wrenches (4), (6).
         self.ang_integral += momentum.fixed_rows::<3>(3) * dt;
-        let com_ref = law::com_reference(&self.cfg.com_reference, &self.com0, t);
         let mass = model.total_mass();
         let hdot = law::momentum_rate_reference(
             &self.cfg.gains,
@@ -500,8 +561,27 @@ impl Controller {
         self.out.cop_meas = cop_meas;
         self.out.base_position = Vector3::new(q[0], q[1], q[2]);
         self.out.base_orientation_xyzw = [q[3], q[4], q[5], q[6]];
+        self.out.contact = plan;
+        self.out.sole_positions = [soles[0].translation, soles[1].translation];
         self.out.time = t;
         verdict?;
+
+        // The feet's rows of the top task: a foot in contact must not accelerate; the
+        // swing foot follows its reference (docs/control-law.md, (8)).
+        let mut foot_tasks = [None; 2];
+        for foot in 0..2 {
+            if plan.in_contact[foot] {
+                foot_tasks[foot] = Some(Vector6::zeros());
+            } else if plan.swing == Some(foot) {
+                let vel = jacobian_times(&self.jac[foot], v);
+                foot_tasks[foot] = Some(sequence::swing_acceleration(
+                    &self.cfg.sequence.swing_gains,
+                    &plan.swing_ref,
+                    &soles[foot],
+                    &vel,
+                ));
+            }
+        }
 
         // Tasks 2 and 3: torques realising f* (2), posture in the null space (7).
         // ccrba above left the kinematics of q in data, for both.
@@ -520,6 +600,7 @@ impl Controller {
             &mut self.data,
             &self.jac,
             &self.jdv,
+            &foot_tasks,
             &f_star,
             &self.posture_acc,
             &self.cfg.regularisation,
@@ -574,13 +655,14 @@ impl Controller {
         let k = lam * lam.transpose();
         let p = k
             .llt(faer::Side::Lower)
-            .map_or_else(|_| Mat::zeros(C, self.n), |f| f.solve(lam));
+            .map_or_else(|_| Mat::zeros(lam.nrows(), self.n), |f| f.solve(lam));
         Mat::<f64>::identity(self.n, self.n) - lam.transpose() * p
     }
 
-    /// `Λ = J_c M⁻¹ S` of the last tick (12 × n).
+    /// `Λ = J M⁻¹ S` of the last tick (c × n): the rows of the feet in the top task, those
+    /// in contact and the swing foot, left first (12 rows with two feet, 6 with one).
     pub fn force_task_matrix(&self) -> faer::MatRef<'_, f64> {
-        faer::MatRef::from_column_major_slice(self.ws.pq[6..].as_flattened(), C, self.n)
+        rows_view(&self.ws.pq[6..], self.ws.rows)
     }
 }
 
@@ -649,22 +731,38 @@ fn hierarchy(
     data: &mut Data,
     jac: &[DMatrix<f64>; 2],
     jdv: &[Vector6<f64>; 2],
+    foot_tasks: &[Option<Vector6<f64>>; 2],
     f_star: &[Vector6<f64>; 2],
     posture_acc: &[f64],
     reg: &config::Regularisation,
     tau: &mut [f64],
 ) -> Result<(), ControlFault> {
-    let nv = model.nv();
-    let n = nv - 6;
     let stack = MemStack::new(&mut ws.mem);
+    // The task's feet, packed: rows 6k..6k+6 of every C-block are the k-th of them; the
+    // entries past c stay zero and cost only the arithmetic on zeros.
+    let mut feet = [0usize; 2];
+    let mut nfeet = 0;
+    for (foot, task) in foot_tasks.iter().enumerate() {
+        if task.is_some() {
+            feet[nfeet] = foot;
+            nfeet += 1;
+        }
+    }
+    let feet = &feet[..nfeet];
+    let c = 6 * nfeet;
+    if c == 0 {
+        return Err(ControlFault::NoContact);
+    }
+    ws.rows = c;
 
     mass_matrix_ltl(model, data).map_err(|_| ControlFault::NotPositiveDefinite("mass matrix"))?;
     let (m, l, h) = (&data.mass_matrix, &data.mass_ltl, &data.nle);
 
-    // P = L⁻ᵀ J_cᵀ (row k of J_cᵀ is column k of the two sole Jacobians).
+    // P = L⁻ᵀ J_cᵀ (row k of J_cᵀ is column k of the task feet's sole Jacobians).
     for (k, row) in ws.pq.iter_mut().enumerate() {
-        for foot in 0..2 {
-            row[6 * foot..6 * foot + 6].copy_from_slice(jac[foot].fixed_view::<6, 1>(0, k).as_slice());
+        row.fill(0.0);
+        for (slot, &foot) in feet.iter().enumerate() {
+            row[6 * slot..6 * slot + 6].copy_from_slice(jac[foot].fixed_view::<6, 1>(0, k).as_slice());
         }
     }
     ltl_solve_transposed(l, &mut ws.pq);
@@ -673,20 +771,23 @@ fn hierarchy(
     bias_minus_contact_forces(w, h, jac, f_star);
     ltl_solve_transposed(l, &mut ws.w);
     combine_rows(&ws.pq, ws.w.iter().map(|wk| wk[0]), &mut ws.vc);
-    for foot in 0..2 {
+    // A foot in contact must not accelerate (its task is 0); the swing foot's is its
+    // reference's: J ν̇ + J̇ν = a*.
+    for (slot, &foot) in feet.iter().enumerate() {
+        let target = foot_tasks[foot].unwrap_or_default();
         for r in 0..6 {
-            ws.vc[6 * foot + r] -= jdv[foot][r];
+            ws.vc[6 * slot + r] += target[r] - jdv[foot][r];
         }
     }
     // Q = L⁻¹P, whose joint rows are Λᵀ.
     ltl_solve(l, &mut ws.pq);
-    let lam = faer::MatRef::from_column_major_slice(ws.pq[6..].as_flattened(), C, n);
+    let lam = rows_view(&ws.pq[6..], c);
 
     // K = ΛΛᵀ. Its Cholesky pivots are Λ's singular-value spread: a small one means a
     // leg at a singularity.
     factor_gram(&mut ws.kk, lam, reg.force_task, "force task matrix ΛΛᵀ", stack)?;
     let (mut dmin, mut dmax) = (f64::INFINITY, 0.0f64);
-    for i in 0..C {
+    for i in 0..c {
         let d = ws.kk[(i, i)] * ws.kk[(i, i)];
         dmin = dmin.min(d);
         dmax = dmax.max(d);
@@ -695,7 +796,7 @@ fn hierarchy(
         return Err(ControlFault::RankDeficient { ratio: dmin / dmax });
     }
     // τ_f = Λᵀ K⁻¹ rhs.
-    gram_solve(&ws.kk, &mut ws.vc, stack);
+    gram_solve(&ws.kk, &mut ws.vc[..c], stack);
     for (t, row) in tau.iter_mut().zip(&ws.pq[6..]) {
         *t = dot(row, &ws.vc);
     }
@@ -720,10 +821,10 @@ fn hierarchy(
         .cholesky()
         .ok_or(ControlFault::NotPositiveDefinite("base block of the mass matrix"))?;
     let mut jbt = SMatrix::<f64, 6, C>::zeros();
-    for foot in 0..2 {
+    for (slot, &foot) in feet.iter().enumerate() {
         for r in 0..6 {
             for b in 0..6 {
-                jbt[(b, 6 * foot + r)] = jac[foot][(r, b)];
+                jbt[(b, 6 * slot + r)] = jac[foot][(r, b)];
             }
         }
     }
@@ -732,14 +833,15 @@ fn hierarchy(
         // M is symmetric: row j of M_jb is the base part of column 6 + j.
         let b_j: Vector6<f64> = m.fixed_view::<6, 1>(0, 6 + j).into_owned();
         let v = xt * b_j;
-        for foot in 0..2 {
+        row.fill(0.0);
+        for (slot, &foot) in feet.iter().enumerate() {
             let jcol = jac[foot].fixed_view::<6, 1>(0, 6 + j);
             for r in 0..6 {
-                row[6 * foot + r] = jcol[r] - v[6 * foot + r];
+                row[6 * slot + r] = jcol[r] - v[6 * slot + r];
             }
         }
     }
-    let cmat = faer::MatRef::from_column_major_slice(ws.ct.as_flattened(), C, n);
+    let cmat = rows_view(&ws.ct, c);
     factor_gram(
         &mut ws.kc,
         cmat,
@@ -749,7 +851,7 @@ fn hierarchy(
     )?;
     // u = r − Cᵀ(CCᵀ)⁻¹C r.
     combine_rows(&ws.ct, ws.r.iter().copied(), &mut ws.vc);
-    gram_solve(&ws.kc, &mut ws.vc, stack);
+    gram_solve(&ws.kc, &mut ws.vc[..c], stack);
     for (uj, row) in ws.r.iter_mut().zip(&ws.ct) {
         *uj -= dot(row, &ws.vc);
     }
@@ -786,6 +888,8 @@ fn factor_gram(
     stack: &mut MemStack,
 ) -> Result<(), ControlFault> {
     use BlockStructure::{Rectangular, TriangularLower};
+    let c = a.nrows();
+    let mut out = out.as_mut().submatrix_mut(0, 0, c, c);
     // Only the lower triangle: the factorisation reads nothing else.
     triangular::matmul(
         out.as_mut(),
@@ -798,23 +902,19 @@ fn factor_gram(
         1.0,
         Par::Seq,
     );
-    damp(out, eps);
-    llt::factor::cholesky_in_place(
-        out.as_mut(),
-        Default::default(),
-        Par::Seq,
-        stack,
-        Default::default(),
-    )
-    .map(|_| ())
-    .map_err(|_| ControlFault::NotPositiveDefinite(what))
+    damp(out.as_mut(), eps);
+    llt::factor::cholesky_in_place(out, Default::default(), Par::Seq, stack, Default::default())
+        .map(|_| ())
+        .map_err(|_| ControlFault::NotPositiveDefinite(what))
 }
 
-/// Solves `L Lᵀ x = b` in place with a factor of [`factor_gram`].
+/// Solves `L Lᵀ x = b` in place with a factor of [`factor_gram`] (its leading
+/// `x.len()` block).
 fn gram_solve(factor: &Mat<f64>, x: &mut [f64], stack: &mut MemStack) {
+    let c = x.len();
     llt::solve::solve_in_place(
-        factor.as_ref(),
-        faer::MatMut::from_column_major_slice_mut(x, C, 1),
+        factor.as_ref().submatrix(0, 0, c, c),
+        faer::MatMut::from_column_major_slice_mut(x, c, 1),
         Par::Seq,
         stack,
     );
@@ -860,8 +960,24 @@ fn bias_minus_contact_forces(
     }
 }
 
+/// The first `c` entries of each row block as a c × (rows) matrix: column k is block k.
+fn rows_view(rows: &[[f64; C]], c: usize) -> faer::MatRef<'_, f64> {
+    faer::MatRef::from_column_major_slice_with_stride(rows.as_flattened(), c, rows.len(), C)
+}
+
+/// `J ν` for a 6-row Jacobian, without allocating.
+fn jacobian_times(jac: &DMatrix<f64>, v: &[f64]) -> Vector6<f64> {
+    let mut out = Vector6::zeros();
+    for (k, vk) in v.iter().enumerate() {
+        for r in 0..6 {
+            out[r] += jac[(r, k)] * vk;
+        }
+    }
+    out
+}
+
 /// Adds `ε · mean(diag)` to the diagonal (Tikhonov damping relative to the matrix scale).
-fn damp(m: &mut Mat<f64>, eps: f64) {
+fn damp(mut m: faer::MatMut<'_, f64>, eps: f64) {
     if eps == 0.0 {
         return;
     }

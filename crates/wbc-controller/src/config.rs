@@ -674,6 +674,15 @@ impl ControllerConfig {
         finite_non_negative("control.estimator.cop_edge_margin", e.cop_edge_margin)?;
         interval("control.estimator.sole_x", e.sole_x)?;
         interval("control.estimator.sole_y", e.sole_y)?;
+        if let Err((key, why)) = c.sequence.check() {
+            return Err(KeyError::new(format!("control.sequence.{key}"), why));
+        }
+        if !c.sequence.steps.is_empty() && d.solver != wbc_control::config::DistributionSolver::Qp {
+            return Err(KeyError::new(
+                "control.sequence.steps",
+                "need control.distribution.solver = \"qp\" (the pseudoinverse cannot unload a foot)",
+            ));
+        }
 
         let l = &self.loop_;
         if !(l.rate_hz.is_finite() && l.rate_hz >= 1.0 && l.rate_hz <= 10_000.0) {
