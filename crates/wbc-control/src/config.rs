@@ -20,6 +20,12 @@ pub struct Gains {
     pub posture_stiffness: f64,
     /// Posture damping `K_d^q`, s⁻¹.
     pub posture_damping: f64,
+    /// Weight of each named joint's posture error in the posture task (1 for joints not
+    /// named): the task realises `s̈*` in the least squares of `Σ wᵢ (s̈ᵢ − s̈ᵢ*)²` inside the
+    /// null space of the tasks above. When the CoM must move far (over one foot), the
+    /// unweighted least squares leans the light torso, whose roll moves the CoM most per
+    /// radian; weighting the torso makes the legs carry the move.
+    pub posture_weights: std::collections::BTreeMap<String, f64>,
 }
 
 impl Default for Gains {
@@ -31,6 +37,7 @@ impl Default for Gains {
             angular_momentum_integral: [4.0; 3],
             posture_stiffness: 50.0,
             posture_damping: 14.0,
+            posture_weights: Default::default(),
         }
     }
 }
@@ -64,8 +71,12 @@ pub struct Distribution {
     /// foot's wrench zero, to unload it before it lifts). The floor in force is the
     /// smaller of the two.
     pub max_normal_force: f64,
-    /// Support rectangle around each sole frame origin, m: x forward, y left. The centre
-    /// of pressure stays inside it (rows of the contact wrench cone).
+    /// Support rectangle of the left sole around its frame origin, m: x forward (heel to
+    /// toe), y left (inner to outer edge); the right sole's mirrors it (y negated). The
+    /// centre of pressure stays inside it (rows of the contact wrench cone): it must lie
+    /// inside the real sole, with a margin, or a foot asked for a CoP beyond its edge
+    /// rolls onto that edge. The default is the shipped model's sole (its foot collision
+    /// box, x −0.0535…0.1065, y −0.031…0.041) shrunk by 5 mm on every side.
     pub sole_x: [f64; 2],
     pub sole_y: [f64; 2],
     /// Friction coefficient μ of the sole on the ground (the plant's is 0.5).
@@ -91,8 +102,8 @@ impl Default for Distribution {
             moment_weight: 2500.0,
             min_normal_force: 5.0,
             max_normal_force: 1000.0,
-            sole_x: [-0.07, 0.12],
-            sole_y: [-0.045, 0.045],
+            sole_x: [-0.0485, 0.1015],
+            sole_y: [-0.026, 0.036],
             friction: 0.5,
             friction_margin: 0.1,
             residual_angular_weight: 0.1,
@@ -102,6 +113,15 @@ impl Default for Distribution {
 }
 
 impl Distribution {
+    /// The support rectangle of `foot` (0 left, 1 right: the left's mirrored in y).
+    pub fn support_rectangle(&self, foot: usize) -> crate::cwc::SupportRectangle {
+        let y = self.sole_y;
+        crate::cwc::SupportRectangle {
+            x: self.sole_x,
+            y: if foot == 0 { y } else { [-y[1], -y[0]] },
+        }
+    }
+
     /// The μ of the pyramid the QP enforces.
     pub fn pyramid_friction(&self) -> f64 {
         (1.0 - self.friction_margin) * self.friction / std::f64::consts::SQRT_2

@@ -84,7 +84,8 @@ pub struct ContactDistribution {
     /// Foot and row-within-foot of each inequality row of the last problem.
     kind: [(usize, usize); MAX_IN],
     bounds: [[f64; 2]; 2],
-    rect: SupportRectangle,
+    /// Each sole's support rectangle (the right one mirrors the left's).
+    rect: [SupportRectangle; 2],
     mu: f64,
     moment_weight: f64,
     angular_weight: f64,
@@ -110,10 +111,7 @@ impl ContactDistribution {
             di: [0.0; MAX_IN],
             kind: [(0, 0); MAX_IN],
             bounds: [[cfg.min_normal_force, cfg.max_normal_force]; 2],
-            rect: SupportRectangle {
-                x: cfg.sole_x,
-                y: cfg.sole_y,
-            },
+            rect: [0, 1].map(|foot| cfg.support_rectangle(foot)),
             mu: cfg.pyramid_friction(),
             moment_weight: cfg.moment_weight,
             angular_weight: cfg.residual_angular_weight,
@@ -253,7 +251,7 @@ impl ContactDistribution {
                 }
                 continue;
             }
-            let cone = cwc::rows_world(&soles[foot], &self.rect, self.mu);
+            let cone = cwc::rows_world(&soles[foot], &self.rect[foot], self.mu);
             let normal = soles[foot].rotation.column(2);
             for (k, row) in cone.iter().enumerate() {
                 self.set_in_row(mi, foot, k, row, 0.0);

@@ -146,9 +146,10 @@ pub fn check_contact_wrenches(
         }
         if fz.is_nan() || fz < limits.min_normal_force {
             verdict = Err(ContactViolation::NormalForce { foot, force: fz });
-        } else if !(limits.sole_x[0]..=limits.sole_x[1]).contains(&cop[0])
-            || !(limits.sole_y[0]..=limits.sole_y[1]).contains(&cop[1])
-        {
+        } else if !{
+            let r = limits.support_rectangle(foot);
+            (r.x[0]..=r.x[1]).contains(&cop[0]) && (r.y[0]..=r.y[1]).contains(&cop[1])
+        } {
             verdict = Err(ContactViolation::CenterOfPressure { foot, cop });
         }
     }

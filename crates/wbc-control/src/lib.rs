@@ -197,6 +197,8 @@ pub struct Controller {
     limits: Vec<f64>,
     /// `friction_compensation · b_i`, N·m·s/rad, in model joint order.
     friction: Vec<f64>,
+    /// `√wᵢ` of the posture weights, in model joint order.
+    posture_sqrt_weights: Vec<f64>,
     n: usize,
     q: Vec<f64>,
     v: Vec<f64>,
@@ -282,6 +284,18 @@ impl Controller {
             )));
         }
         let friction = (0..n).map(|i| friction_scale * model.joint_damping(i)).collect();
+        let mut posture_sqrt_weights = vec![1.0; n];
+        for (name, &w) in &cfg.gains.posture_weights {
+            let i = model
+                .joint_index(name)
+                .ok_or_else(|| SetupError::UnknownJoint(name.clone()))?;
+            if !(w.is_finite() && w > 0.0) {
+                return Err(SetupError::Invalid(format!(
+                    "gains.posture_weights.{name} must be a positive number, got {w:e}"
+                )));
+            }
+            posture_sqrt_weights[i] = w.sqrt();
+        }
         let par = Par::Seq;
         let req = StackReq::any_of(&[
             llt::factor::cholesky_in_place_scratch::<f64>(C, par, Default::default()),
@@ -363,6 +377,7 @@ impl Controller {
             foot_below_ft,
             limits,
             friction,
+            posture_sqrt_weights,
             n,
             ws,
             out,
@@ -603,6 +618,7 @@ impl Controller {
             &foot_tasks,
             &f_star,
             &self.posture_acc,
+            &self.posture_sqrt_weights,
             &self.cfg.regularisation,
             &mut self.out.tau_law,
         )?;
@@ -734,6 +750,7 @@ fn hierarchy(
     foot_tasks: &[Option<Vector6<f64>>; 2],
     f_star: &[Vector6<f64>; 2],
     posture_acc: &[f64],
+    sqrt_w: &[f64],
     reg: &config::Regularisation,
     tau: &mut [f64],
 ) -> Result<(), ControlFault> {
@@ -834,12 +851,18 @@ fn hierarchy(
         let b_j: Vector6<f64> = m.fixed_view::<6, 1>(0, 6 + j).into_owned();
         let v = xt * b_j;
         row.fill(0.0);
+        // Weighted least squares: with Ĉ = C W^(−1/2) and r̂ = W^(1/2) r, the unweighted
+        // projection of r̂ gives W^(1/2) u.
+        let scale = 1.0 / sqrt_w[j];
         for (slot, &foot) in feet.iter().enumerate() {
             let jcol = jac[foot].fixed_view::<6, 1>(0, 6 + j);
             for r in 0..6 {
-                row[6 * slot + r] = jcol[r] - v[6 * slot + r];
+                row[6 * slot + r] = (jcol[r] - v[6 * slot + r]) * scale;
             }
         }
+    }
+    for (ri, w) in ws.r.iter_mut().zip(sqrt_w) {
+        *ri *= w;
     }
     let cmat = rows_view(&ws.ct, c);
     factor_gram(
@@ -852,8 +875,8 @@ fn hierarchy(
     // u = r − Cᵀ(CCᵀ)⁻¹C r.
     combine_rows(&ws.ct, ws.r.iter().copied(), &mut ws.vc);
     gram_solve(&ws.kc, &mut ws.vc[..c], stack);
-    for (uj, row) in ws.r.iter_mut().zip(&ws.ct) {
-        *uj -= dot(row, &ws.vc);
+    for ((uj, row), w) in ws.r.iter_mut().zip(&ws.ct).zip(sqrt_w) {
+        *uj = (*uj - dot(row, &ws.vc)) / w;
     }
     // τ' = G⁻¹u = M_jj u − M_jb M_bb⁻¹(M_bj u).
     let u = &ws.r;

@@ -164,6 +164,12 @@ pub struct SequenceConfig {
     /// Where the CoM goes over the stance sole, sole frame (x forward, y to the left of
     /// the left sole and to the right of the right one, i.e. outward positive), m.
     pub com_offset: [f64; 2],
+    /// How far short of that target the CoM stops while the swing foot is still loaded,
+    /// m: the foot keeps a share of the weight (about `weight × inset / stance width`)
+    /// until its ceiling ramps it off, instead of sliding to a few newtons in the shift
+    /// where friction and the sole edge hold it only barely. The rest of the move is made
+    /// during the lift.
+    pub com_inset: f64,
     /// The swing foot counts as unloaded below this measured normal force, N.
     pub unloaded_force: f64,
     /// Longest wait for the swing foot to unload after its ramp, s.
@@ -190,6 +196,7 @@ impl Default for SequenceConfig {
             pause_s: 1.0,
             lift_height: 0.03,
             com_offset: [0.0, 0.0],
+            com_inset: 0.02,
             unloaded_force: 10.0,
             unload_timeout_s: 1.0,
             touchdown_force: 30.0,
@@ -251,6 +258,9 @@ impl SequenceConfig {
         }
         if !self.com_offset.iter().all(|x| x.is_finite()) {
             return Err(("com_offset", "must be finite"));
+        }
+        if !(self.com_inset.is_finite() && self.com_inset >= 0.0) {
+            return Err(("com_inset", "must be a finite distance ≥ 0"));
         }
         let g = &self.swing_gains;
         for (key, v) in [
@@ -330,9 +340,11 @@ pub struct ContactPlan {
     next_step: usize,
     /// Index of the step under way.
     step: usize,
-    /// CoM offset at the start of the current CoM motion, and its target.
+    /// CoM offset at the start of the current CoM motion, its target, and the step's
+    /// final target (over the stance sole).
     com_from: Vector3<f64>,
     com_to: Vector3<f64>,
+    com_final: Vector3<f64>,
     /// The swing foot's normal-force ceiling when its unloading started, N.
     unload_from: f64,
     /// The swing sole's placement when it lifted off.
@@ -357,6 +369,7 @@ impl ContactPlan {
             step: 0,
             com_from: Vector3::zeros(),
             com_to: Vector3::zeros(),
+            com_final: Vector3::zeros(),
             unload_from: 0.0,
             lift_off: Placement::IDENTITY,
             lower_from: 0.0,
@@ -449,7 +462,13 @@ impl ContactPlan {
                     // The target offset puts reference + offset over the target, at the
                     // reference's height.
                     let d = target - self.home;
-                    self.com_to = Vector3::new(d.x, d.y, 0.0);
+                    self.com_final = Vector3::new(d.x, d.y, 0.0);
+                    let way = self.com_final - self.com_from;
+                    let inset = c.com_inset.min(way.norm());
+                    self.com_to = self.com_final - way.normalize() * inset;
+                    if !self.com_to.iter().all(|x| x.is_finite()) {
+                        self.com_to = self.com_final;
+                    }
                     self.enter(Phase::ShiftCom, t);
                     return true;
                 }
@@ -464,6 +483,8 @@ impl ContactPlan {
                 if swing_force < c.unloaded_force {
                     self.lift_off = feet[swing].sole;
                     self.state.in_contact[swing] = false;
+                    self.com_from = self.state.com_offset[0];
+                    self.com_to = self.com_final;
                     self.enter(Phase::Lift, t);
                     true
                 } else if tau >= c.unload_s + c.unload_timeout_s {
@@ -516,8 +537,13 @@ impl ContactPlan {
         let swing = st.swing.unwrap_or(0);
         // CoM offset: a quintic between the ends of a move, constant otherwise.
         match st.phase {
-            Phase::ShiftCom | Phase::ShiftBack => {
-                let (s, ds, dds) = quintic(tau, c.shift_s);
+            Phase::ShiftCom | Phase::ShiftBack | Phase::Lift => {
+                let duration = if st.phase == Phase::Lift {
+                    c.lift_s
+                } else {
+                    c.shift_s
+                };
+                let (s, ds, dds) = quintic(tau, duration);
                 let d = self.com_to - self.com_from;
                 st.com_offset = [self.com_from + d * s, d * ds, d * dds];
             }

@@ -8,7 +8,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use reference::{clarabel_solve, dense_problems, Case, Reference};
 use wbc_control::config::Distribution;
-use wbc_control::cwc::{self, SupportRectangle};
+use wbc_control::cwc;
 use wbc_control::distribution::{ContactDistribution, REGULARISATION};
 use wbc_control::law;
 use wbc_dynamics::spatial::Placement;
@@ -146,10 +146,7 @@ fn the_distribution_agrees_with_clarabel_on_problems_of_the_real_kind() {
         }
         // Every row holds.
         for foot in 0..2 {
-            let rect = SupportRectangle {
-                x: cfg.sole_x,
-                y: cfg.sole_y,
-            };
+            let rect = cfg.support_rectangle(foot);
             let rows = cwc::rows_world(&c.soles[foot], &rect, dist.pyramid_friction());
             let (v, row) = cwc::max_violation(&rows, &st.wrenches[foot]);
             assert!(v <= 1e-8, "case {case}: foot {foot} row {row} violated by {v:e}");

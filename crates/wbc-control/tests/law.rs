@@ -189,8 +189,15 @@ fn the_qp_meets_the_momentum_rate_exactly_while_feasible() {
         for foot in 0..2 {
             let (fz, cop) = law::center_of_pressure(&out.wrench_ref[foot], &sole(&ctrl, foot));
             assert!(fz >= limits.min_normal_force - 1e-9, "f_z {fz}");
-            assert!(cop[0] >= limits.sole_x[0] - 1e-9 && cop[0] <= limits.sole_x[1] + 1e-9);
-            assert!(cop[1] >= limits.sole_y[0] - 1e-9 && cop[1] <= limits.sole_y[1] + 1e-9);
+            let r = limits.support_rectangle(foot);
+            assert!(
+                cop[0] >= r.x[0] - 1e-9 && cop[0] <= r.x[1] + 1e-9,
+                "foot {foot} CoP {cop:?}"
+            );
+            assert!(
+                cop[1] >= r.y[0] - 1e-9 && cop[1] <= r.y[1] + 1e-9,
+                "foot {foot} CoP {cop:?}"
+            );
         }
     }
     assert!(
@@ -378,8 +385,9 @@ fn a_momentum_rate_beyond_the_soles_leaves_a_residual_no_larger_than_the_old_sat
     let force = b.fixed_rows::<3>(0).into_owned();
     let mut moment = b.fixed_rows::<3>(3) - a[1].fixed_view::<3, 3>(3, 0) * force;
     let (x, y) = (-moment.y / force.z, moment.x / force.z);
-    assert!(y < limits.sole_y[0], "the example's CoP is inside the sole: {y}");
-    moment.x = y.clamp(limits.sole_y[0], limits.sole_y[1]) * force.z;
+    let r = limits.support_rectangle(1);
+    assert!(y < r.y[0], "the example's CoP is inside the sole: {y}");
+    moment.x = y.clamp(r.y[0], r.y[1]) * force.z;
     moment.y = -x.clamp(limits.sole_x[0], limits.sole_x[1]) * force.z;
     let right = Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z);
     let rho = limits.residual_angular_weight;

@@ -616,6 +616,9 @@ impl ControllerConfig {
         )?;
         finite_positive("control.gains.posture_stiffness", g.posture_stiffness)?;
         finite_positive("control.gains.posture_damping", g.posture_damping)?;
+        for (name, w) in &g.posture_weights {
+            finite_positive(&format!("control.gains.posture_weights.{name}"), *w)?;
+        }
         let d = &c.distribution;
         finite_positive("control.distribution.moment_weight", d.moment_weight)?;
         finite_non_negative("control.distribution.min_normal_force", d.min_normal_force)?;

@@ -9,7 +9,7 @@ use clarabel::solver::{
 use nalgebra::Matrix6;
 use nalgebra::Vector6;
 use wbc_control::config::Distribution;
-use wbc_control::cwc::{self, SupportRectangle};
+use wbc_control::cwc;
 use wbc_control::distribution::REGULARISATION;
 use wbc_control::qp::QpProblem;
 use wbc_dynamics::spatial::Placement;
@@ -134,10 +134,6 @@ pub struct Case {
 
 /// Stage 1 and stage 2 of the distribution, built from the documented formulation.
 pub fn dense_problems(c: &Case, cfg: &Distribution, bounds: [[f64; 2]; 2]) -> (Dense, Dense) {
-    let rect = SupportRectangle {
-        x: cfg.sole_x,
-        y: cfg.sole_y,
-    };
     let b = c.hdot - c.fg;
     let mut h = vec![0.0; 144];
     for i in 0..12 {
@@ -167,7 +163,11 @@ pub fn dense_problems(c: &Case, cfg: &Distribution, bounds: [[f64; 2]; 2]) -> (D
             }
             continue;
         }
-        for row in cwc::rows_world(&c.soles[foot], &rect, cfg.pyramid_friction()) {
+        for row in cwc::rows_world(
+            &c.soles[foot],
+            &cfg.support_rectangle(foot),
+            cfg.pyramid_friction(),
+        ) {
             push(row, 0.0, &mut ci, &mut di);
         }
         let n = c.soles[foot].rotation.column(2);
