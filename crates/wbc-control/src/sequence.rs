@@ -17,13 +17,15 @@
 //!   is abandoned ([`EVENT_UNLOAD_TIMEOUT`]): the foot is reloaded, the CoM returns and
 //!   the plan goes on with the next step.
 //! * **Lower → Reload** only when the measured normal force exceeds `touchdown_force`:
-//!   the time of the plan does not count. Touching down before the lowering ends (or
-//!   while the foot is meant to be in the air: an obstacle) is early
-//!   ([`EVENT_TOUCHDOWN_EARLY`]) and reloads at once. A foot that has not touched down
-//!   when the planned lowering is over keeps descending at `search_speed` down to
-//!   `search_depth` below where it lifted off ([`EVENT_TOUCHDOWN_LATE`]), and is held
-//!   there, balanced on the stance foot, until the force confirms: the plan never puts a
-//!   foot that has not touched into the contact set.
+//!   the time of the plan does not count. The planned lowering ends `touchdown_depth`
+//!   below the height the foot lifted off from, so that the foot presses into the ground
+//!   it left. Touching down while the reference is still above that height (or while
+//!   the foot is meant to be in the air: an obstacle) is early ([`EVENT_TOUCHDOWN_EARLY`])
+//!   and reloads at once. A foot that has not touched down when the planned lowering is
+//!   over keeps descending at `search_speed` down to `search_depth` below where it lifted
+//!   off ([`EVENT_TOUCHDOWN_LATE`]), and is held there, balanced on the stance foot, until
+//!   the force confirms: the plan never puts a foot that has not touched into the
+//!   contact set.
 //!
 //! [`ContactPlan::update`] allocates nothing.
 
@@ -176,6 +178,9 @@ pub struct SequenceConfig {
     pub unload_timeout_s: f64,
     /// The touch-down is confirmed above this measured normal force, N.
     pub touchdown_force: f64,
+    /// How far below its lift-off height the planned lowering ends, m: the foot must
+    /// press into the ground to load its sensor past `touchdown_force`.
+    pub touchdown_depth: f64,
     /// How far below its lift-off height a late foot keeps looking for the ground, m.
     pub search_depth: f64,
     /// Speed of that search, m/s.
@@ -200,6 +205,7 @@ impl Default for SequenceConfig {
             unloaded_force: 10.0,
             unload_timeout_s: 1.0,
             touchdown_force: 30.0,
+            touchdown_depth: 0.005,
             search_depth: 0.02,
             search_speed: 0.01,
             swing_gains: SwingGains::default(),
@@ -247,8 +253,11 @@ impl SequenceConfig {
                 return Err((key, "must be a positive number"));
             }
         }
-        if !(self.search_depth.is_finite() && self.search_depth >= 0.0) {
-            return Err(("search_depth", "must be a finite number ≥ 0"));
+        if !(self.touchdown_depth.is_finite() && self.touchdown_depth >= 0.0) {
+            return Err(("touchdown_depth", "must be a finite number ≥ 0"));
+        }
+        if !(self.search_depth.is_finite() && self.search_depth >= self.touchdown_depth) {
+            return Err(("search_depth", "must be a finite number ≥ touchdown_depth"));
         }
         if !(self.unloaded_force.is_finite() && self.unloaded_force >= 0.0) {
             return Err(("unloaded_force", "must be a finite number ≥ 0"));
@@ -475,6 +484,7 @@ impl ContactPlan {
                 false
             }
             Phase::ShiftCom if tau >= c.shift_s => {
+                self.state.com_offset[0] = self.com_to;
                 self.unload_from = self.state.ceiling[swing].min(swing_force.max(c.unloaded_force));
                 self.enter(Phase::Unload, t);
                 true
@@ -496,9 +506,11 @@ impl ContactPlan {
                 }
             }
             Phase::Lift | Phase::SingleSupport | Phase::Lower if swing_force > c.touchdown_force => {
-                // Touched: planned, early, or late (the flags were set while lowering).
-                let planned_end = phase == Phase::Lower && tau >= c.lower_s;
-                if !planned_end && self.state.events & EVENT_TOUCHDOWN_LATE == 0 {
+                // Touched: early while the reference is still above the height the foot
+                // left (something is in the way), late once the planned lowering is over
+                // (the flag was set then), on time in between.
+                let above = self.state.swing_ref.position.z > self.lift_off.translation.z;
+                if phase != Phase::Lower || above {
                     self.state.events |= EVENT_TOUCHDOWN_EARLY;
                 }
                 self.state.events |= EVENT_TOUCHDOWN;
@@ -507,6 +519,7 @@ impl ContactPlan {
                 true
             }
             Phase::Lift if tau >= c.lift_s => {
+                self.state.com_offset[0] = self.com_to;
                 self.enter(Phase::SingleSupport, t);
                 true
             }
@@ -522,6 +535,7 @@ impl ContactPlan {
                 true
             }
             Phase::ShiftBack if tau >= c.shift_s => {
+                self.state.com_offset[0] = self.com_to;
                 self.state.swing = None;
                 self.enter(Phase::DoubleSupport, t);
                 true
@@ -576,13 +590,14 @@ impl ContactPlan {
             }
             Phase::SingleSupport => (c.lift_height, 0.0, 0.0),
             Phase::Lower if tau < c.lower_s => {
+                // From the hold height to touchdown_depth below the lift-off height.
                 let (s, ds, dds) = quintic(tau, c.lower_s);
-                let h = self.lower_from;
-                (h * (1.0 - s), -h * ds, -h * dds)
+                let h = self.lower_from + c.touchdown_depth;
+                (self.lower_from - h * s, -h * ds, -h * dds)
             }
             Phase::Lower => {
                 st.events |= EVENT_TOUCHDOWN_LATE;
-                let depth = c.search_speed * (tau - c.lower_s);
+                let depth = c.touchdown_depth + c.search_speed * (tau - c.lower_s);
                 if depth < c.search_depth {
                     (-depth, -c.search_speed, 0.0)
                 } else {

@@ -1,0 +1,399 @@
+//! The contact plan on its own: phases in order, the transitions that wait on the robot
+//! (unloading, touch-down), and what it does when the robot does not do what was planned.
+//! The feet are synthetic: a sole pose each and a normal force the test chooses per tick.
+
+use nalgebra::{Matrix3, Vector3};
+use wbc_control::config::Support;
+use wbc_control::sequence::*;
+use wbc_dynamics::spatial::Placement;
+
+const DT: f64 = 1e-3;
+const WEIGHT: f64 = 320.0;
+
+fn soles() -> [Placement; 2] {
+    [
+        Placement::new(Matrix3::identity(), Vector3::new(0.0, 0.0, 0.0)),
+        Placement::new(Matrix3::identity(), Vector3::new(0.0, -0.14, 0.0)),
+    ]
+}
+
+fn config(steps: &[(Support, f64)]) -> SequenceConfig {
+    SequenceConfig {
+        steps: steps
+            .iter()
+            .map(|&(stance, hold_s)| Step { stance, hold_s })
+            .collect(),
+        ..SequenceConfig::default()
+    }
+}
+
+/// What the synthetic robot does with the swing foot.
+#[derive(Clone, Copy, PartialEq)]
+enum Robot {
+    /// Carries what the ceiling allows (up to half the weight) while in contact, nothing in
+    /// the air, and touches the ground once the reference is 1 mm below the lift-off height.
+    Obedient,
+    /// Something 1 cm above the floor, put under the swing foot while it is held up: it
+    /// touches as soon as the lowering reference is below 1 cm.
+    Obstacle,
+    /// The swing foot is pressed on while held up (someone steps under it).
+    Bumped,
+    /// The ground is not where it was: never touches.
+    Hole,
+    /// The foot stays loaded whatever the ceiling.
+    Stuck,
+}
+
+struct Trace {
+    phases: Vec<(Phase, f64)>,
+    states: Vec<(f64, ContactState)>,
+}
+
+fn run(plan: &mut ContactPlan, robot: Robot, seconds: f64) -> Trace {
+    let home = Vector3::new(0.0, -0.07, 0.53);
+    let mut trace = Trace {
+        phases: vec![(Phase::DoubleSupport, 0.0)],
+        states: Vec::new(),
+    };
+    let mut last = *plan.state();
+    for k in 0..(seconds / DT).round() as usize {
+        let t = k as f64 * DT;
+        let mut feet = soles().map(|sole| FootObservation {
+            sole,
+            normal_force: WEIGHT / 2.0,
+        });
+        if let Some(swing) = last.swing {
+            let z = last.swing_ref.position.z;
+            let force = if last.phase.swinging() {
+                match robot {
+                    Robot::Obedient => (z < -1e-3) as u8 as f64 * 80.0,
+                    Robot::Obstacle => (last.phase == Phase::Lower && z < 0.01) as u8 as f64 * 80.0,
+                    Robot::Bumped => (last.phase == Phase::SingleSupport) as u8 as f64 * 80.0,
+                    Robot::Hole => 0.0,
+                    Robot::Stuck => 100.0,
+                }
+            } else if robot == Robot::Stuck {
+                100.0
+            } else {
+                last.ceiling[swing].min(WEIGHT / 2.0)
+            };
+            feet[swing].normal_force = force;
+            if last.phase.swinging() {
+                feet[swing].sole.translation = last.swing_ref.position;
+            }
+            feet[1 - swing].normal_force = WEIGHT - force;
+        }
+        let st = *plan.update(t, &feet, &home);
+        if st.phase != trace.phases.last().unwrap().0 {
+            trace.phases.push((st.phase, t));
+        }
+        trace.states.push((t, st));
+        last = st;
+    }
+    trace
+}
+
+fn names(trace: &Trace) -> Vec<&'static str> {
+    trace.phases.iter().map(|(p, _)| p.name()).collect()
+}
+
+const ONE_STEP: [&str; 9] = [
+    "double_support",
+    "shift_com",
+    "unload",
+    "lift",
+    "single_support",
+    "lower",
+    "reload",
+    "shift_back",
+    "double_support",
+];
+
+#[test]
+fn a_step_goes_through_every_phase_in_order_and_then_stands() {
+    let cfg = config(&[(Support::Left, 3.0)]);
+    let mut plan = ContactPlan::new(&cfg, 1000.0, WEIGHT);
+    let trace = run(&mut plan, Robot::Obedient, 20.0);
+    assert_eq!(names(&trace), ONE_STEP);
+    assert!(plan.finished());
+    // The planned times: start, shift, unload (the foot is unloaded at the ramp's end),
+    // lift, hold.
+    let starts: Vec<f64> = trace.phases.iter().map(|p| p.1).collect();
+    let expect = [2.0, 4.0, 4.5, 5.5, 8.5];
+    for (i, &e) in expect.iter().enumerate() {
+        assert!(
+            (starts[i + 1] - e).abs() < 1.5 * DT,
+            "phase {} at {} s, planned {e}",
+            i + 1,
+            starts[i + 1]
+        );
+    }
+    // Touch-down on time: once the reference is 1 mm below the ground, within the planned
+    // lowering (which ends 5 mm below), neither early nor late.
+    let touch = trace
+        .states
+        .iter()
+        .find(|(_, s)| s.events & EVENT_TOUCHDOWN != 0)
+        .unwrap();
+    assert_eq!(touch.1.phase, Phase::Reload);
+    assert!(touch.0 > 8.5 && touch.0 < 9.5, "touch-down at {}", touch.0);
+    assert_eq!(touch.1.events & (EVENT_TOUCHDOWN_EARLY | EVENT_TOUCHDOWN_LATE), 0);
+    for (t, s) in &trace.states {
+        // The swing foot is out of the contact set exactly while it swings, with no force.
+        assert_eq!(s.in_contact[1], !s.phase.swinging(), "t = {t}");
+        assert!(s.in_contact[0]);
+        if s.phase.swinging() {
+            assert_eq!(s.ceiling[1], 0.0);
+            assert_eq!(s.swing, Some(1));
+        }
+    }
+}
+
+#[test]
+fn the_com_goes_over_the_stance_sole_the_swing_foot_rises_flat_and_everything_comes_back() {
+    let cfg = config(&[(Support::Right, 2.0)]);
+    let mut plan = ContactPlan::new(&cfg, 1000.0, WEIGHT);
+    let trace = run(&mut plan, Robot::Obedient, 16.0);
+    let at = |time: f64| trace.states.iter().find(|(t, _)| *t >= time - 1e-9).unwrap().1;
+    // End of the shift: the inset short of the right sole (y = −0.14), on the home's side.
+    let home_y = -0.07;
+    let s = at(3.999);
+    assert!((home_y + s.com_offset[0].y - (-0.14 + cfg.com_inset)).abs() < 1e-6);
+    // Held in single support: over the sole, the swing foot (left) at the lift height,
+    // above where it lifted off, flat.
+    let s = at(6.5);
+    assert_eq!(s.phase, Phase::SingleSupport);
+    assert!((home_y + s.com_offset[0].y + 0.14).abs() < 1e-9);
+    assert_eq!(s.com_offset[0].z, 0.0);
+    assert!((s.swing_ref.position - Vector3::new(0.0, 0.0, cfg.lift_height)).norm() < 1e-12);
+    assert_eq!(s.swing_ref.rotation, Matrix3::identity());
+    assert_eq!(s.swing, Some(0));
+    // The references are smooth: velocity and acceleration of the quintics vanish at the
+    // phase ends, and the position is continuous tick to tick.
+    let mut prev: Option<ContactState> = None;
+    for (t, s) in &trace.states {
+        if let Some(p) = prev {
+            let jump = (s.com_offset[0] - p.com_offset[0]).norm();
+            assert!(jump < 1e-4, "t = {t}: the CoM offset jumps {jump}");
+            if s.phase.swinging() && p.phase.swinging() {
+                let dz = (s.swing_ref.position - p.swing_ref.position).norm();
+                assert!(dz < 1e-4, "t = {t}: the swing reference jumps {dz}");
+            }
+        }
+        prev = Some(*s);
+    }
+    // Back where it started.
+    let s = at(15.9);
+    assert!(plan.finished());
+    assert!(s.com_offset[0].norm() < 1e-12);
+    assert_eq!(s.in_contact, [true, true]);
+    assert_eq!(s.ceiling, [1000.0, 1000.0]);
+}
+
+#[test]
+fn an_obstacle_under_the_swing_foot_is_an_early_touch_down_and_reloads_at_once() {
+    let cfg = config(&[(Support::Left, 3.0)]);
+    let mut plan = ContactPlan::new(&cfg, 1000.0, WEIGHT);
+    let trace = run(&mut plan, Robot::Obstacle, 20.0);
+    assert_eq!(names(&trace), ONE_STEP);
+    let touch = trace
+        .states
+        .iter()
+        .find(|(_, s)| s.events & EVENT_TOUCHDOWN != 0)
+        .unwrap();
+    assert_ne!(touch.1.events & EVENT_TOUCHDOWN_EARLY, 0);
+    // At 1 cm on the way down, before the reference is back at the ground.
+    let lower = trace.phases.iter().find(|p| p.0 == Phase::Lower).unwrap().1;
+    assert!(
+        touch.0 > lower && touch.0 < lower + 0.9 * cfg.lower_s,
+        "touched at {}",
+        touch.0
+    );
+    assert!(touch.1.swing_ref.position.z > 0.0);
+    assert!(plan.finished());
+}
+
+#[test]
+fn a_force_on_the_foot_while_it_is_held_up_is_a_touch_down_too() {
+    let cfg = config(&[(Support::Left, 3.0)]);
+    let mut plan = ContactPlan::new(&cfg, 1000.0, WEIGHT);
+    let trace = run(&mut plan, Robot::Bumped, 20.0);
+    let expect = [
+        "double_support",
+        "shift_com",
+        "unload",
+        "lift",
+        "single_support",
+        "reload",
+        "shift_back",
+        "double_support",
+    ];
+    assert_eq!(names(&trace), expect);
+    let touch = trace
+        .states
+        .iter()
+        .find(|(_, s)| s.events & EVENT_TOUCHDOWN != 0)
+        .unwrap();
+    assert_ne!(touch.1.events & EVENT_TOUCHDOWN_EARLY, 0);
+    assert_eq!(touch.1.in_contact, [true, true]);
+    assert!(plan.finished());
+}
+
+#[test]
+fn a_foot_that_finds_no_ground_searches_below_and_stays_out_of_the_contact_set() {
+    let cfg = config(&[(Support::Left, 1.0)]);
+    let mut plan = ContactPlan::new(&cfg, 1000.0, WEIGHT);
+    let trace = run(&mut plan, Robot::Hole, 30.0);
+    assert_eq!(names(&trace), &ONE_STEP[..6]);
+    let (_, last) = trace.states.last().unwrap();
+    assert_eq!(last.phase, Phase::Lower);
+    assert_ne!(last.events & EVENT_TOUCHDOWN_LATE, 0);
+    assert_eq!(last.in_contact, [true, false]);
+    // Held at the bottom of the search, at rest.
+    assert!((last.swing_ref.position.z + cfg.search_depth).abs() < 1e-12);
+    assert_eq!(last.swing_ref.velocity, Vector3::zeros());
+    assert!(!plan.finished());
+    // The ground turns up after all: it touches down, late, and the plan goes on.
+    let mut feet = soles().map(|sole| FootObservation {
+        sole,
+        normal_force: 80.0,
+    });
+    feet[1].sole.translation = last.swing_ref.position;
+    let st = *plan.update(30.0, &feet, &Vector3::new(0.0, -0.07, 0.53));
+    assert_eq!(st.phase, Phase::Reload);
+    assert_ne!(st.events & EVENT_TOUCHDOWN_LATE, 0);
+    assert_eq!(st.events & EVENT_TOUCHDOWN_EARLY, 0);
+    assert_eq!(st.in_contact, [true, true]);
+}
+
+#[test]
+fn a_foot_that_does_not_unload_abandons_the_step_and_the_plan_goes_on() {
+    let cfg = config(&[(Support::Left, 1.0), (Support::Right, 1.0)]);
+    let mut plan = ContactPlan::new(&cfg, 1000.0, WEIGHT);
+    let trace = run(&mut plan, Robot::Stuck, 30.0);
+    // Each step: shift, unload, wait for the timeout, reload, back — never a lift.
+    let expect = [
+        "double_support",
+        "shift_com",
+        "unload",
+        "reload",
+        "shift_back",
+        "double_support",
+        "shift_com",
+        "unload",
+        "reload",
+        "shift_back",
+        "double_support",
+    ];
+    assert_eq!(names(&trace), expect);
+    let unload_to_reload = trace.phases[3].1 - trace.phases[2].1;
+    assert!((unload_to_reload - cfg.unload_s - cfg.unload_timeout_s).abs() < 1.5 * DT);
+    assert!(trace.states.iter().all(|(_, s)| s.in_contact == [true, true]));
+    let reload = trace
+        .states
+        .iter()
+        .find(|(_, s)| s.phase == Phase::Reload)
+        .unwrap();
+    assert_ne!(reload.1.events & EVENT_UNLOAD_TIMEOUT, 0);
+    assert!(plan.finished());
+}
+
+#[test]
+fn the_unloading_ramp_starts_from_the_foot_s_load_and_the_reload_ramps_to_the_weight() {
+    let cfg = config(&[(Support::Left, 1.0)]);
+    let mut plan = ContactPlan::new(&cfg, 1000.0, WEIGHT);
+    let trace = run(&mut plan, Robot::Obedient, 16.0);
+    let unload: Vec<f64> = trace
+        .states
+        .iter()
+        .filter(|(_, s)| s.phase == Phase::Unload)
+        .map(|(_, s)| s.ceiling[1])
+        .collect();
+    // The foot carried half the weight when its unloading began; the ramp falls from
+    // there to zero without rising.
+    assert!((unload[0] - WEIGHT / 2.0).abs() < 1.0, "{}", unload[0]);
+    assert!(unload.windows(2).all(|w| w[1] <= w[0]));
+    assert!(*unload.last().unwrap() < 1e-3);
+    let reload: Vec<f64> = trace
+        .states
+        .iter()
+        .filter(|(_, s)| s.phase == Phase::Reload)
+        .map(|(_, s)| s.ceiling[1])
+        .collect();
+    assert!(reload.windows(2).all(|w| w[1] >= w[0]));
+    assert!(reload.iter().all(|&c| c <= WEIGHT + 1e-9));
+}
+
+#[test]
+fn without_steps_the_plan_is_double_support_for_ever() {
+    let mut plan = ContactPlan::new(&SequenceConfig::default(), 1000.0, WEIGHT);
+    let trace = run(&mut plan, Robot::Obedient, 5.0);
+    assert_eq!(names(&trace), ["double_support"]);
+    assert!(plan.finished());
+}
+
+#[test]
+fn unusable_values_name_their_key() {
+    let bad = [
+        SequenceConfig {
+            lift_s: 0.0,
+            ..Default::default()
+        },
+        SequenceConfig {
+            shift_s: f64::NAN,
+            ..Default::default()
+        },
+        SequenceConfig {
+            lift_height: -0.01,
+            ..Default::default()
+        },
+        SequenceConfig {
+            unloaded_force: 40.0,
+            touchdown_force: 30.0,
+            ..Default::default()
+        },
+        SequenceConfig {
+            search_depth: 0.001,
+            touchdown_depth: 0.005,
+            ..Default::default()
+        },
+        SequenceConfig {
+            com_inset: -1.0,
+            ..Default::default()
+        },
+        config(&[(Support::Left, f64::INFINITY)]),
+    ];
+    let keys = [
+        "lift_s",
+        "shift_s",
+        "lift_height",
+        "unloaded_force",
+        "search_depth",
+        "com_inset",
+        "steps",
+    ];
+    for (cfg, key) in bad.iter().zip(keys) {
+        assert_eq!(cfg.check().map_err(|e| e.0), Err(key));
+    }
+    assert_eq!(SequenceConfig::default().check(), Ok(()));
+}
+
+#[test]
+fn the_swing_acceleration_is_the_pd_of_the_pose_error_plus_the_feed_forward() {
+    let gains = SwingGains::default();
+    let reference = SwingReference {
+        position: Vector3::new(0.0, 0.0, 0.03),
+        velocity: Vector3::new(0.0, 0.0, 0.01),
+        acceleration: Vector3::new(0.0, 0.0, 0.2),
+        rotation: Matrix3::identity(),
+    };
+    // 1 mm low, at rest, turned 0.01 rad about z.
+    let (c, s) = (0.01f64.cos(), 0.01f64.sin());
+    let rot = Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
+    let sole = Placement::new(rot, Vector3::new(0.0, 0.0, 0.029));
+    let a = swing_acceleration(&gains, &reference, &sole, &nalgebra::Vector6::zeros());
+    assert!((a[2] - (0.2 + 400.0 * 0.001 + 40.0 * 0.01)).abs() < 1e-12);
+    assert!(a[0].abs() < 1e-15 && a[1].abs() < 1e-15);
+    // The rotation error turns back about −z.
+    assert!((a[5] + 400.0 * 0.01).abs() < 1e-9, "{}", a[5]);
+}
