@@ -155,6 +155,9 @@ pub struct Outputs {
     pub contact: ContactState,
     /// Sole origins, left then right, world (estimate), m.
     pub sole_positions: [Vector3<f64>; 2],
+    /// The swing task's desired sole acceleration `a*` (linear, angular; world axes),
+    /// zero while no foot swings.
+    pub swing_acceleration: Vector6<f64>,
     /// Seconds since start.
     pub time: f64,
 }
@@ -334,6 +337,7 @@ impl Controller {
             distribution: DistributionStatus::default(),
             contact: ContactState::default(),
             sole_positions: [Vector3::zeros(); 2],
+            swing_acceleration: Vector6::zeros(),
             time: 0.0,
         };
         if let Err((key, why)) = cfg.sequence.check() {
@@ -584,17 +588,20 @@ impl Controller {
         // The feet's rows of the top task: a foot in contact must not accelerate; the
         // swing foot follows its reference (docs/control-law.md, (8)).
         let mut foot_tasks = [None; 2];
+        self.out.swing_acceleration = Vector6::zeros();
         for foot in 0..2 {
             if plan.in_contact[foot] {
                 foot_tasks[foot] = Some(Vector6::zeros());
             } else if plan.swing == Some(foot) {
                 let vel = jacobian_times(&self.jac[foot], v);
-                foot_tasks[foot] = Some(sequence::swing_acceleration(
+                let a = sequence::swing_acceleration(
                     &self.cfg.sequence.swing_gains,
                     &plan.swing_ref,
                     &soles[foot],
                     &vel,
-                ));
+                );
+                self.out.swing_acceleration = a;
+                foot_tasks[foot] = Some(a);
             }
         }
 

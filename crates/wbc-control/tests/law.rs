@@ -403,3 +403,121 @@ fn a_momentum_rate_beyond_the_soles_leaves_a_residual_no_larger_than_the_old_sat
     );
     assert!(norm(st.residual) > 0.0);
 }
+
+/// The law on the left foot alone, the right one swinging: a plan whose first step begins
+/// at once with zero-length shift and unloading, and which counts the right foot (its F/T
+/// reading zero: only the foot's own weight) as unloaded.
+fn one_foot() -> ControlConfig {
+    let mut cfg = ControlConfig::default();
+    cfg.sequence = wbc_control::SequenceConfig {
+        steps: vec![wbc_control::sequence::Step {
+            stance: Support::Left,
+            hold_s: 100.0,
+        }],
+        start_s: 0.0,
+        shift_s: 0.0,
+        unload_s: 0.0,
+        unloaded_force: 50.0,
+        touchdown_force: 1e4,
+        com_inset: 0.0,
+        ..Default::default()
+    };
+    cfg.gains.posture_weights = [("torso_roll".to_string(), 10.0), ("l_knee".to_string(), 0.2)]
+        .into_iter()
+        .collect();
+    cfg
+}
+
+/// Two ticks: the start, then one in single support on the left foot (with a swing
+/// reference the foot is already off, so that `a*` has a PD part).
+fn one_foot_tick(ctrl: &mut Controller, s: &[f64], ds: &[f64]) -> wbc_control::Outputs {
+    let n = s.len();
+    let zeros = vec![0.0; n];
+    let mk = |time| Inputs {
+        time,
+        joint_positions: s,
+        joint_velocities: ds,
+        joint_torques: &zeros,
+        ft_left: [0.0, 0.0, 300.0, 0.0, 0.0, 0.0],
+        ft_right: [0.0; 6],
+        imu: None,
+    };
+    ctrl.start(&mk(0.0)).unwrap();
+    ctrl.update(&mk(0.001)).unwrap();
+    ctrl.update(&mk(0.3)).unwrap().clone()
+}
+
+#[test]
+fn on_one_foot_the_torques_realise_its_wrench_and_the_swing_foot_s_acceleration() {
+    let mut ctrl = Controller::new(common::reduced_icub(), one_foot()).unwrap();
+    let mut data = Data::new(ctrl.model());
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    for case in 0..20 {
+        let (s, ds) = random_joints(&ctrl, &mut rng, 0.2);
+        let out = one_foot_tick(&mut ctrl, &s, &ds);
+        assert_eq!(out.contact.phase, wbc_control::Phase::Lift, "case {case}");
+        assert_eq!(out.contact.in_contact, [true, false]);
+        assert_eq!(out.wrench_ref[1], Vector6::zeros());
+        assert_eq!(ctrl.force_task_matrix().nrows(), 12);
+        let (nu_dot, f) = common::constrained_dynamics_with(&ctrl, &mut data, &out.tau_law, [true, false]);
+        let f_star = out.wrench_ref[0];
+        let err = (Vector6::from_column_slice(f.as_slice()) - f_star).norm() / f_star.norm();
+        assert!(
+            err <= 1e-8,
+            "case {case}: f differs from f* by {err:e} (relative)"
+        );
+        // The swing foot accelerates as its task asks: J ν̇ + J̇ν = a*.
+        let (jac, jdv) = ctrl.contact_jacobians();
+        let acc = &jac[1] * &nu_dot + DVector::from_column_slice(jdv[1].as_slice());
+        let a = out.swing_acceleration;
+        assert!(a.norm() > 1e-3, "case {case}: a trivial swing task");
+        let err = (Vector6::from_column_slice(acc.as_slice()) - a).norm() / a.norm();
+        assert!(
+            err <= 1e-8,
+            "case {case}: swing acceleration off by {err:e} (relative)"
+        );
+    }
+}
+
+#[test]
+fn on_one_foot_the_weighted_posture_task_is_optimal_in_the_null_space() {
+    let cfg = one_foot();
+    let mut ctrl = Controller::new(common::reduced_icub(), cfg.clone()).unwrap();
+    let mut data = Data::new(ctrl.model());
+    let mut rng = ChaCha8Rng::seed_from_u64(22);
+    let model = ctrl.model().clone();
+    let n = model.njoints();
+    let w = DVector::from_fn(n, |i, _| {
+        cfg.gains
+            .posture_weights
+            .get(&model.joint_names()[i])
+            .copied()
+            .unwrap_or(1.0)
+    });
+    for case in 0..10 {
+        let (s, ds) = random_joints(&ctrl, &mut rng, 0.2);
+        let out = one_foot_tick(&mut ctrl, &s, &ds);
+        let mut acc_ref = vec![0.0; n];
+        law::posture_reference(&cfg.gains, &s, &ds, &s, &mut acc_ref);
+        let (nu_dot, _) = common::constrained_dynamics_with(&ctrl, &mut data, &out.tau_law, [true, false]);
+        // The weighted error's gradient along the null space of both feet's rows vanishes.
+        let e = DVector::from_fn(n, |i, _| w[i] * (nu_dot[6 + i] - acc_ref[i]));
+        let (q, _) = ctrl.state();
+        wbc_dynamics::crba(&model, &mut data, q);
+        let m_inv = data.mass_matrix.clone().try_inverse().unwrap();
+        let g = m_inv.view((6, 6), (n, n)).into_owned();
+        let np = ctrl.null_space_projector();
+        let np = DMatrix::from_fn(n, n, |r, c| np[(r, c)]);
+        let gradient = &np * &g * &e;
+        let scale = (&np * &g).norm() * e.norm();
+        assert!(
+            gradient.norm() <= 1e-9 * scale,
+            "case {case}: gradient {:e} (scale {scale:e})",
+            gradient.norm()
+        );
+        assert!(e.norm() > 1e-6);
+        // Unweighted, the same torques would not be optimal: the weights matter.
+        let e1 = DVector::from_fn(n, |i, _| nu_dot[6 + i] - acc_ref[i]);
+        assert!((&np * &g * &e1).norm() > 1e-6 * scale, "case {case}");
+    }
+}

@@ -115,3 +115,40 @@ pub fn constrained_dynamics(ctrl: &Controller, data: &mut Data, tau: &[f64]) -> 
     let sol = kkt.lu().solve(&rhs).expect("KKT system solvable");
     (sol.rows(0, nv).into_owned(), sol.rows(nv, 12).into_owned())
 }
+
+/// The constrained dynamics with only the feet in `contact` held (the others free): returns
+/// `(ν̇, f)` with `f` the 6 wrench components of each held foot, left first.
+pub fn constrained_dynamics_with(
+    ctrl: &Controller,
+    data: &mut Data,
+    tau: &[f64],
+    contact: [bool; 2],
+) -> (DVector<f64>, DVector<f64>) {
+    let model = ctrl.model();
+    let (q, v) = ctrl.state();
+    let (jac, jdv) = ctrl.contact_jacobians();
+    let nv = model.nv();
+    let feet: Vec<usize> = (0..2).filter(|&f| contact[f]).collect();
+    let c = 6 * feet.len();
+    crba(model, data, q);
+    let m = data.mass_matrix.clone();
+    nonlinear_effects(model, data, q, v);
+    let h = data.nle.clone();
+    let mut kkt = DMatrix::zeros(nv + c, nv + c);
+    let mut rhs = DVector::zeros(nv + c);
+    kkt.view_mut((0, 0), (nv, nv)).copy_from(&m);
+    for (k, &foot) in feet.iter().enumerate() {
+        let j = &jac[foot];
+        kkt.view_mut((nv + 6 * k, 0), (6, nv)).copy_from(j);
+        kkt.view_mut((0, nv + 6 * k), (nv, 6))
+            .copy_from(&(-j.transpose()));
+        for r in 0..6 {
+            rhs[nv + 6 * k + r] = -jdv[foot][r];
+        }
+    }
+    for i in 0..nv {
+        rhs[i] = -h[i] + if i >= 6 { tau[i - 6] } else { 0.0 };
+    }
+    let sol = kkt.lu().solve(&rhs).expect("KKT system solvable");
+    (sol.rows(0, nv).into_owned(), sol.rows(nv, c).into_owned())
+}
