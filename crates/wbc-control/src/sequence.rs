@@ -214,6 +214,20 @@ impl Default for SequenceConfig {
 }
 
 impl SequenceConfig {
+    /// Seconds from the law's start to the end of the last step as planned (touch-downs on
+    /// time), 0 without steps.
+    pub fn planned_duration(&self) -> f64 {
+        if self.steps.is_empty() {
+            return 0.0;
+        }
+        let per_step = 2.0 * self.shift_s + self.unload_s + self.lift_s + self.lower_s + self.reload_s;
+        let holds: f64 = self.steps.iter().map(|s| s.hold_s).sum();
+        self.start_s
+            + per_step * self.steps.len() as f64
+            + holds
+            + self.pause_s * (self.steps.len() - 1) as f64
+    }
+
     /// The first key whose value cannot be used, and why.
     pub fn check(&self) -> Result<(), (&'static str, &'static str)> {
         let durations = [

@@ -152,6 +152,26 @@ fn real_main(cli: Cli) -> Result<ExitCode, Failure> {
             names.robot(),
             names.controller()
         );
+        let plan = &cfg.control.sequence;
+        let stances: Vec<&str> = plan
+            .steps
+            .iter()
+            .map(|s| match s.stance {
+                wbc_control::config::Support::Left => "left",
+                wbc_control::config::Support::Right => "right",
+            })
+            .collect();
+        // The last line is for scripts (scripts/demo sizes its run with it).
+        println!(
+            "contact plan: {} step(s) on {}",
+            stances.len(),
+            if stances.is_empty() {
+                "-".to_string()
+            } else {
+                stances.join(", ")
+            }
+        );
+        println!("plan_s {:.3}", plan.planned_duration());
         return Ok(ExitCode::SUCCESS);
     }
 

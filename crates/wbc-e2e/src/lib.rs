@@ -125,6 +125,10 @@ pub struct TruthSample {
     pub com: [f64; 3],
     /// Left sole origin, world, m.
     pub left_sole: [f64; 3],
+    /// Height of the left and the right sole origin, world, m.
+    pub sole_z: [f64; 2],
+    /// Active contact points of the left and the right sole.
+    pub contacts: [u32; 2],
 }
 
 /// One joint-state sample.
@@ -197,6 +201,8 @@ impl Watcher {
                 normal_force: [g.contact_wrench[2], g.contact_wrench[8]],
                 com: g.com,
                 left_sole: [g.sole_position[0], g.sole_position[1], g.sole_position[2]],
+                sole_z: [g.sole_position[2], g.sole_position[5]],
+                contacts: g.contact_points_active,
             });
         }
         while let Ok(Some(s)) = self.state.receive() {
@@ -316,8 +322,14 @@ impl Run {
     /// Runs the controller with the shipped configuration with `replace` applied: each
     /// `(key, line)` replaces the first line that starts with `key =` by `line`, and a key
     /// that is not found fails the test. The model path is made absolute.
-    pub fn with_controller_config(mut self, replace: &[(&str, &str)]) -> Run {
-        let text = std::fs::read_to_string(repo().join("config/controller.toml")).unwrap();
+    pub fn with_controller_config(self, replace: &[(&str, &str)]) -> Run {
+        self.with_controller_config_from("config/controller.toml", replace)
+    }
+
+    /// [`Run::with_controller_config`] from another shipped configuration (`file`
+    /// relative to the repository, e.g. `config/one-foot.toml`).
+    pub fn with_controller_config_from(mut self, file: &str, replace: &[(&str, &str)]) -> Run {
+        let text = std::fs::read_to_string(repo().join(file)).unwrap();
         let mut lines: Vec<String> = text.lines().map(String::from).collect();
         let model = repo().join("models/iCubGenova04/model.urdf");
         let mut all = vec![("path", format!("path = {:?}", model.display().to_string()))];
@@ -326,7 +338,7 @@ impl Run {
             let i = lines
                 .iter()
                 .position(|l| l.trim_start().starts_with(&format!("{key} =")))
-                .unwrap_or_else(|| panic!("config/controller.toml has no line `{key} = …`"));
+                .unwrap_or_else(|| panic!("{file} has no line `{key} = …`"));
             lines[i] = line;
         }
         let path = self.dir.join("controller.toml");

@@ -1,0 +1,193 @@
+//! Balancing on one foot (config/one-foot.toml) in lockstep, plant and controller as
+//! processes: on the left foot for 10 s, back to two feet, on the right foot for 10 s,
+//! back to two feet. Every figure is from the simulator's ground truth.
+//!
+//! Floors (issue "Balancing on one foot"): the robot stands throughout with the controller
+//! balancing to the end; ≥ 18 s with exactly one sole in contact; true CoM error ≤ 2 mm
+//! RMS during single support; the swing foot held at its lift height within 2 mm RMS;
+//! stance slip < 1 mm; both landings loaded past the touch-down force; a 20 N lateral chest
+//! push of 0.1 s in single support, on either foot and either way, survived.
+
+use wbc_e2e::*;
+use wbc_ipc::ControllerState;
+
+/// The plan's length after take-over (`wbc-controller --check-config` prints it) and a
+/// margin for the take-over and the return to two feet.
+const DURATION: f64 = 37.0 + 6.0;
+/// The shipped plan's lift height and touch-down force.
+const LIFT: f64 = 0.03;
+const TOUCHDOWN_N: f64 = 30.0;
+
+struct Spans {
+    /// Intervals with exactly one sole in contact: (stance foot, start, end).
+    single: Vec<(usize, f64, f64)>,
+}
+
+fn single_support(seen: &Observed, from: f64) -> Spans {
+    let mut single = Vec::new();
+    let mut open: Option<(usize, f64)> = None;
+    for g in seen.truth.iter().filter(|g| g.t >= from) {
+        let down = [g.contacts[0] > 0, g.contacts[1] > 0];
+        let stance = match down {
+            [true, false] => Some(0),
+            [false, true] => Some(1),
+            _ => None,
+        };
+        match (open, stance) {
+            (None, Some(f)) => open = Some((f, g.t)),
+            (Some((f, t0)), s) if s != Some(f) => {
+                single.push((f, t0, g.t));
+                open = s.map(|f| (f, g.t));
+            }
+            _ => {}
+        }
+    }
+    if let Some((f, t0)) = open {
+        single.push((f, t0, seen.truth.last().unwrap().t));
+    }
+    // Contact-point flicker at lift-off and landing makes a few short spans: keep the long.
+    single.retain(|s| s.2 - s.1 > 0.5);
+    Spans { single }
+}
+
+fn left_balancing_at(seen: &Observed) -> Option<f64> {
+    let balancing = seen
+        .telemetry
+        .iter()
+        .find(|t| t.state == ControllerState::Balancing as u32)
+        .map_or(f64::INFINITY, |t| t.t);
+    seen.telemetry
+        .iter()
+        .find(|t| t.t > balancing && t.state != ControllerState::Balancing as u32)
+        .map(|t| t.t)
+}
+
+#[test]
+fn the_robot_stands_on_each_foot_for_10_seconds_and_comes_back_to_two() {
+    let run = Run::new("one-foot").with_controller_config_from("config/one-foot.toml", &[]);
+    let cfg = run.plant_config("");
+    let (w, status) = run.to_the_end(&cfg, DURATION);
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "the plant failed: {status:?}"
+    );
+    let seen = &w.seen;
+    let t0 = balancing_start(seen);
+    assert_eq!(left_balancing_at(seen), None, "the controller stopped balancing");
+    check_upright(seen, t0, false);
+
+    let spans = single_support(seen, t0);
+    let total: f64 = spans.single.iter().map(|s| s.2 - s.1).sum();
+    eprintln!(
+        "single support spans (stance, from, to): {:?}, total {total:.2} s",
+        spans.single
+    );
+    assert_eq!(
+        spans.single.iter().map(|s| s.0).collect::<Vec<_>>(),
+        [0, 1],
+        "one span on the left foot, then one on the right"
+    );
+    assert!(total >= 18.0, "single support {total:.2} s");
+
+    let errors = true_errors(seen);
+    for &(stance, from, to) in &spans.single {
+        let swing = 1 - stance;
+        // True CoM error while on one foot.
+        let e: Vec<f64> = errors
+            .iter()
+            .filter(|e| e.t >= from && e.t <= to)
+            .map(TrueError::horizontal)
+            .collect();
+        let rms = (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt();
+        // The swing foot during the hold (from 1.5 s after lift-off to 1.5 s before the
+        // landing: the lift and the lowering take 1 s each): at the lift height above the
+        // ground it left.
+        let ground = seen.truth.iter().rfind(|g| g.t < from).unwrap().sole_z[swing];
+        let held: Vec<f64> = seen
+            .truth
+            .iter()
+            .filter(|g| g.t >= from + 1.5 && g.t <= to - 1.5)
+            .map(|g| g.sole_z[swing] - ground - LIFT)
+            .collect();
+        let swing_rms = (held.iter().map(|x| x * x).sum::<f64>() / held.len() as f64).sqrt();
+        // The landing: the swing foot loaded past the touch-down force within 0.5 s.
+        let landed = seen
+            .truth
+            .iter()
+            .filter(|g| g.t >= to && g.t <= to + 0.5)
+            .map(|g| g.normal_force[swing])
+            .fold(0.0, f64::max);
+        let slip = max_slip(seen, from - 0.1);
+        eprintln!(
+            "stance {stance}: CoM error {:.3} mm RMS, swing height error {:.3} mm RMS, landing {landed:.1} N, slip {:.3} mm",
+            rms * 1e3,
+            swing_rms * 1e3,
+            slip * 1e3
+        );
+        assert!(rms <= 2e-3, "stance {stance}: CoM error {:.3} mm RMS", rms * 1e3);
+        assert!(
+            swing_rms <= 2e-3,
+            "stance {stance}: swing foot {:.3} mm RMS off its height",
+            swing_rms * 1e3
+        );
+        assert!(
+            landed > TOUCHDOWN_N,
+            "stance {stance}: the landing reached {landed:.1} N"
+        );
+        assert!(slip < 1e-3, "stance {stance}: slip {:.3} mm", slip * 1e3);
+    }
+    // Back on two feet, each carrying a share.
+    let last = seen.truth.last().unwrap();
+    assert!(
+        last.normal_force.iter().all(|&f| f > 100.0),
+        "at the end the feet carry {:?} N",
+        last.normal_force
+    );
+}
+
+/// Pushes 20 N for 0.1 s sideways at the chest in the middle of each single support (10 s
+/// and 29 s of robot time: the holds run from about 5.5 to 15.5 s and 24 to 34 s).
+fn pushed(tag: &str, fy: f64) {
+    let run = Run::new(tag).with_controller_config_from("config/one-foot.toml", &[]);
+    let push = |at: f64| {
+        format!("[[push]]\nlink = \"chest\"\nforce = [0.0, {fy}, 0.0]\nstart = {at}\nduration = 0.1\n")
+    };
+    let cfg = run.plant_config(&(push(10.0) + &push(29.0)));
+    let (w, status) = run.to_the_end(&cfg, DURATION);
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "the plant failed: {status:?}"
+    );
+    let seen = &w.seen;
+    let t0 = balancing_start(seen);
+    assert_eq!(
+        left_balancing_at(seen),
+        None,
+        "{tag}: the controller stopped balancing"
+    );
+    check_upright(seen, t0, false);
+    let spans = single_support(seen, t0);
+    for at in [10.0, 29.0] {
+        assert!(
+            spans.single.iter().any(|s| s.1 < at && s.2 > at + 1.0),
+            "{tag}: not on one foot through the push at {at} s: {:?}",
+            spans.single
+        );
+    }
+    let peak = true_errors(seen)
+        .iter()
+        .filter(|e| e.t >= 10.0)
+        .map(TrueError::horizontal)
+        .fold(0.0, f64::max);
+    eprintln!("{tag}: peak true CoM error after the pushes {:.2} mm", peak * 1e3);
+}
+
+#[test]
+fn a_20_newton_push_to_the_left_in_single_support_is_survived() {
+    pushed("one-foot-push-left", 20.0);
+}
+
+#[test]
+fn a_20_newton_push_to_the_right_in_single_support_is_survived() {
+    pushed("one-foot-push-right", -20.0);
+}
