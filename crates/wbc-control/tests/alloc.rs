@@ -178,3 +178,70 @@ fn an_update_with_the_imu_and_anchor_switches_does_not_allocate() {
         "the anchor never switched: {anchors:?}"
     );
 }
+
+/// A whole step on one foot, with every phase of the plan and the swing task, through
+/// both kinds of tick (one foot in contact, two): no allocation anywhere.
+#[test]
+fn a_step_on_one_foot_does_not_allocate() {
+    use wbc_control::sequence::{SequenceConfig, Step};
+    use wbc_control::{config::Support, Phase};
+    let mut cfg = common::seed_sway();
+    cfg.sequence = SequenceConfig {
+        steps: vec![
+            Step {
+                stance: Support::Left,
+                hold_s: 0.02,
+            },
+            Step {
+                stance: Support::Right,
+                hold_s: 0.02,
+            },
+        ],
+        start_s: 0.01,
+        shift_s: 0.02,
+        unload_s: 0.02,
+        lift_s: 0.02,
+        lower_s: 0.02,
+        reload_s: 0.02,
+        pause_s: 0.01,
+        unloaded_force: 50.0,
+        touchdown_force: 100.0,
+        ..SequenceConfig::default()
+    };
+    let mut ctrl = Controller::new(common::reduced_icub(), cfg).unwrap();
+    let inputs = common::TimedInputs::new(ctrl.model());
+    ctrl.start(&inputs.at(0.0)).unwrap();
+    ctrl.update(&inputs.at(0.001)).unwrap();
+    let mut seen = [false; 8];
+    let before = allocations();
+    for k in 2..400 {
+        let mut i = inputs.at(k as f64 * 1e-3);
+        // Both feet loaded (the sensors' z points down: −150 N along it is 150 N of
+        // support); the swing foot reads nothing while the plan has it unloaded or in the
+        // air, and lands once it is lowered.
+        i.ft_left = [0.0, 0.0, -150.0, 0.0, 0.0, 0.0];
+        i.ft_right = i.ft_left;
+        let st = *ctrl.plan().state();
+        if let Some(swing) = st.swing {
+            let ft = if swing == 0 {
+                &mut i.ft_left
+            } else {
+                &mut i.ft_right
+            };
+            match st.phase {
+                Phase::Unload | Phase::Lift | Phase::SingleSupport => *ft = [0.0; 6],
+                _ => {}
+            }
+        }
+        let out = ctrl.update(&i).unwrap();
+        seen[out.contact.phase.code() as usize] = true;
+    }
+    let n = allocations() - before;
+    assert_eq!(n, 0, "update() allocated {n} times in a step on one foot");
+    assert_eq!(seen, [true; 8], "phases visited (in code order)");
+    assert!(
+        ctrl.plan().finished(),
+        "the plan did not finish: {:?}",
+        ctrl.plan().state().phase
+    );
+}
