@@ -48,9 +48,61 @@ fn bench(c: &mut Criterion) {
     }
 }
 
+/// The same tick on one foot: the left sole in contact, the right one moved by the swing
+/// task (12 rows in the top task as with two feet, 6 of them the swing foot's), the QP with
+/// the right foot's wrench fixed to zero.
+fn bench_one_foot(c: &mut Criterion) {
+    use wbc_control::sequence::{SequenceConfig, Step};
+    let mut cfg = common::seed_sway();
+    cfg.com_reference = wbc_control::config::ComReference::Hold;
+    cfg.sequence = SequenceConfig {
+        steps: vec![Step {
+            stance: wbc_control::config::Support::Left,
+            hold_s: 1e9,
+        }],
+        start_s: 0.0,
+        shift_s: 0.0,
+        unload_s: 0.0,
+        com_inset: 0.0,
+        unloaded_force: 50.0,
+        touchdown_force: 1e4,
+        ..SequenceConfig::default()
+    };
+    let mut ctrl = Controller::new(common::reduced_icub(), cfg).unwrap();
+    let timed = common::TimedInputs::new(ctrl.model());
+    let mk = |time| {
+        let mut i = timed.at(time);
+        // Loaded left sole (the sensors' z points down), nothing under the right one.
+        i.ft_left = [0.0, 0.0, -300.0, 0.0, 0.0, 0.0];
+        i.ft_right = [0.0; 6];
+        i
+    };
+    let mut t = 0.0;
+    ctrl.start(&mk(0.0)).unwrap();
+    ctrl.update(&mk(1e-3)).unwrap();
+    assert!(ctrl.plan().state().phase.swinging(), "the bench is not on one foot");
+    c.bench_function("controller_tick_23_joints_one_foot", |b| {
+        b.iter(|| {
+            t += 1e-3;
+            if t > 10.0 {
+                t = 0.0;
+                ctrl.start(&mk(t)).unwrap();
+            }
+            match ctrl.update(&mk(t)) {
+                Ok(out) => out.tau[0],
+                Err(_) => {
+                    t = 0.0;
+                    ctrl.start(&mk(t)).unwrap();
+                    0.0
+                }
+            }
+        })
+    });
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().measurement_time(std::time::Duration::from_secs(3)).warm_up_time(std::time::Duration::from_secs(1));
-    targets = bench
+    targets = bench, bench_one_foot
 }
 criterion_main!(benches);
