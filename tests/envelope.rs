@@ -19,11 +19,14 @@
 //!
 //! **Not met yet** (the tests are `#[ignore]`d with the reason; `cargo nextest run -p
 //! wbc-e2e --test envelope --run-ignored all` runs them): at the phases where the push is
-//! outwards (towards the side the sway leans to), the unloaded foot rolls, its ankle roll
-//! passes `safety.max_joint_velocity` or its limit and the controller goes safe; the 5 cm
-//! sway at 0.5 Hz does the same at its first extreme. What holds today, and is asserted:
-//! the inward and the early-phase 60 N lateral pushes with both feet down, and ±40 N
-//! forward and backward at every phase tried.
+//! outwards (towards the side the sway leans to) the unloaded foot keeps a few newtons and
+//! slips 4.5–4.9 mm at two phases each way (0.5 mm at two more); ±80 N: 6 of 8 survive.
+//! What holds today, and is asserted: every 60 N lateral push at every phase survived with
+//! the controller balancing and both feet loaded; the inward ones with slip < 1 mm and the
+//! CoM back within 2 mm; ±40 N forward and backward; the 5 cm sway at 0.5 Hz. (Before the
+//! QP's support rectangle was made the real sole less 5 mm, mirrored for the right foot —
+//! it had been 14 mm wider than the sole on its inner side — the outward pushes and the
+//! fast sway rolled the unloaded foot onto its inner edge and went safe.)
 
 use wbc_e2e::*;
 use wbc_ipc::ControllerState;
@@ -197,21 +200,21 @@ fn lateral_60_newton_pushes_away_from_the_loaded_foot_keep_both_feet_down() {
 }
 
 #[test]
-#[ignore = "floor not met yet: outward phases 5-7 go safe (ankle roll of the unloaded foot), phase 0 slips 6 mm"]
+#[ignore = "floor not met yet: every case survives balancing, but the unloaded right foot slips 4.5-4.8 mm at phases 6-7 (0.5 mm at 0 and 5)"]
 fn lateral_60_newton_pushes_to_the_left_at_eight_phases_keep_both_feet_down() {
     let cases: Vec<_> = (0..8).map(|k| ("left60", [0.0, 60.0], k)).collect();
     check("+60 N lateral", &cases, strict_floor);
 }
 
 #[test]
-#[ignore = "floor not met yet: outward phases 1-3 go safe (ankle roll of the unloaded foot), phase 4 slips 6 mm"]
+#[ignore = "floor not met yet: every case survives balancing, but the unloaded left foot slips 4.5-4.9 mm at phases 2-3 (0.5 mm at 1 and 4)"]
 fn lateral_60_newton_pushes_to_the_right_at_eight_phases_keep_both_feet_down() {
     let cases: Vec<_> = (0..8).map(|k| ("right60", [0.0, -60.0], k)).collect();
     check("−60 N lateral", &cases, strict_floor);
 }
 
 #[test]
-#[ignore = "floor not met yet: 6 of 8 cases go safe (ankle roll of the unloaded foot)"]
+#[ignore = "floor not met yet: 6 of 8 survive; -80 N at phase 2 goes safe, +80 N at phase 6 falls"]
 fn lateral_80_newton_pushes_are_survived_under_control() {
     let mut cases = Vec::new();
     for k in [0, 2, 4, 6] {
@@ -231,8 +234,21 @@ fn forward_and_backward_40_newton_pushes_are_survived_under_control() {
     check("±40 N sagittal", &cases, survival_floor);
 }
 
+/// Every 60 N lateral push, at every phase, either way: the robot stays up with the
+/// controller balancing to the end and both feet keeping some load (what the strict
+/// floor above adds is the slip, not met at four phases).
 #[test]
-#[ignore = "floor not met yet: at the first extreme the unloaded left foot rolls, l_ankle_roll passes its limit, safe"]
+fn lateral_60_newton_pushes_at_every_phase_are_survived_under_control() {
+    let mut cases: Vec<_> = (0..8).map(|k| ("left60", [0.0, 60.0], k)).collect();
+    cases.extend((0..8).map(|k| ("right60", [0.0, -60.0], k)));
+    check("±60 N lateral, every phase", &cases, |r| {
+        survival_floor(r).or_else(|| {
+            (!r.both_feet_down()).then(|| format!("a foot unloaded (min f_z {:?} N)", r.min_normal_force))
+        })
+    });
+}
+
+#[test]
 fn a_5_cm_sway_at_half_a_hertz_is_tracked_without_slipping() {
     let run = Run::new("sway05").with_controller_config(&[(
         "com_reference",

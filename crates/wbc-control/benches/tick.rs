@@ -80,7 +80,10 @@ fn bench_one_foot(c: &mut Criterion) {
     let mut t = 0.0;
     ctrl.start(&mk(0.0)).unwrap();
     ctrl.update(&mk(1e-3)).unwrap();
-    assert!(ctrl.plan().state().phase.swinging(), "the bench is not on one foot");
+    assert!(
+        ctrl.plan().state().phase.swinging(),
+        "the bench is not on one foot"
+    );
     c.bench_function("controller_tick_23_joints_one_foot", |b| {
         b.iter(|| {
             t += 1e-3;
