@@ -22,6 +22,14 @@ def test_every_rust_message_has_a_mirror_and_back(rust_layout):
 
 def test_constants_match(rust_layout):
     assert rust_layout["max_joints"] == w.MAX_JOINTS
+    for name, value in rust_layout["constants"].items():
+        assert getattr(w, name) == value, name
+
+
+def test_phase_names_match(rust_layout):
+    assert list(w.PHASE_NAMES) == rust_layout["phases"]
+    assert [p.value for p in w.Phase] == list(range(len(rust_layout["phases"])))
+    assert [p.name.lower() for p in w.Phase] == rust_layout["phases"]
 
 
 @pytest.mark.parametrize("cls", w.MESSAGES, ids=lambda c: c.__name__)

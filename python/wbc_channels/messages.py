@@ -30,6 +30,39 @@ LAW_LOAD_ON_RIGHT = 8
 LAW_FRICTION_ACTIVE = 16
 LAW_MOMENTUM_INFEASIBLE = 32
 
+# Telemetry.contact_flags
+CONTACT_LEFT = 1
+CONTACT_RIGHT = 2
+SWING_LEFT = 4
+SWING_RIGHT = 8
+
+# Telemetry.estimator_flags
+ESTIMATOR_IMU_USED = 1
+ESTIMATOR_TILT_FROM_IMU = 2
+ESTIMATOR_ANCHOR_RIGHT = 4
+ESTIMATOR_CONTACT_LEFT = 8
+ESTIMATOR_CONTACT_RIGHT = 16
+ESTIMATOR_NOT_FLAT_LEFT = 32
+ESTIMATOR_NOT_FLAT_RIGHT = 64
+
+# Telemetry.plan_events
+PLAN_EVENT_TOUCHDOWN = 1
+PLAN_EVENT_TOUCHDOWN_EARLY = 2
+PLAN_EVENT_TOUCHDOWN_LATE = 4
+PLAN_EVENT_UNLOAD_TIMEOUT = 8
+
+# Telemetry.phase: the contact plan's phases, names indexed by code.
+PHASE_NAMES = (
+    "double_support",
+    "shift_com",
+    "unload",
+    "lift",
+    "single_support",
+    "lower",
+    "reload",
+    "shift_back",
+)
+
 _u8, _u32, _u64, _f64 = ctypes.c_uint8, ctypes.c_uint32, ctypes.c_uint64, ctypes.c_double
 _JOINTS = _f64 * MAX_JOINTS
 
@@ -46,6 +79,19 @@ class ControllerState(enum.IntEnum):
     BLENDING = 2
     BALANCING = 3
     SAFE = 4
+
+
+class Phase(enum.IntEnum):
+    """Telemetry.phase codes (docs/channels.md, "Contact plan phases")."""
+
+    DOUBLE_SUPPORT = 0
+    SHIFT_COM = 1
+    UNLOAD = 2
+    LIFT = 3
+    SINGLE_SUPPORT = 4
+    LOWER = 5
+    RELOAD = 6
+    SHIFT_BACK = 7
 
 
 class ModeRejectReason(enum.IntEnum):
@@ -138,7 +184,7 @@ class TorqueCommand(_Message):
 
 
 class Telemetry(_Message):
-    TYPE_NAME = "wbc.Telemetry.v2"
+    TYPE_NAME = "wbc.Telemetry.v3"
     _fields_ = [
         ("header", Header),
         ("state_seq", _u64),
@@ -167,6 +213,18 @@ class Telemetry(_Message):
         ("n", _u32),
         ("law_flags", _u32),
         ("tau", _JOINTS),
+        ("contact_flags", _u32),
+        ("phase", _u32),
+        ("step", _u32),
+        ("plan_events", _u32),
+        ("estimator_flags", _u32),
+        ("_pad", _u32),
+        ("normal_force_ceiling", _f64 * 2),
+        ("swing_position_ref", _f64 * 3),
+        ("sole_position", _f64 * 6),
+        ("momentum_rate_residual", _f64 * 6),
+        ("base_position", _f64 * 3),
+        ("base_orientation_xyzw", _f64 * 4),
     ]
 
 

@@ -137,7 +137,9 @@ pub fn messages() -> Vec<MessageLayout> {
         message!(Telemetry: header, state_seq, state_stamp_ns, state_sim_time_ns, wake_ns, compute_start_ns,
             compute_end_ns, torque_publish_ns, period_ns, deadline_misses, rejected_inputs, stale_ticks, ticks,
             controller_state, fault, blend, com, com_ref, com_vel, momentum, momentum_rate_ref, wrench_ref,
-            wrench_meas, cop, n, law_flags, tau),
+            wrench_meas, cop, n, law_flags, tau, contact_flags, phase, step, plan_events, estimator_flags, _pad,
+            normal_force_ceiling, swing_position_ref, sole_position, momentum_rate_residual, base_position,
+            base_orientation_xyzw),
         message!(GroundTruth: header, base_position, base_orientation_xyzw, base_velocity, com, com_velocity,
             contact_wrench, sole_position, contact_points_active, external_wrench, fell, push_status, push_ack_seq),
         message!(PushRequest: header, link, force, torque, duration_ns, start_delay_ns),
@@ -211,7 +213,7 @@ fn json_str(out: &mut String, s: &str) {
 
 /// The description as JSON: `{"contract", "max_joints", "messages": [{"name", "type_name",
 /// "size", "align", "fields": [{"name", "offset", "size", "elem", "shape", "type"}]}],
-/// "settings": {"pubsub": {suffix: {…}}, "event": {…}, "rpc": {…}}}`.
+/// "constants": {name: value}, "phases": [name], "settings": {"pubsub": {suffix: {…}}, "event": {…}, "rpc": {…}}}`.
 pub fn to_json(messages: &[MessageLayout]) -> String {
     let mut o = String::new();
     let _ = write!(
@@ -239,9 +241,66 @@ pub fn to_json(messages: &[MessageLayout]) -> String {
         o.push_str("\n    ]}");
     }
     o.push_str("\n  ],\n");
+    constants_json(&mut o);
     settings_json(&mut o);
     o.push_str("}\n");
     o
+}
+
+/// The contract's named bits and codes, as `(name, value)`: what a mirror must spell the
+/// same.
+pub fn constants() -> Vec<(&'static str, u32)> {
+    use crate::msg::*;
+    macro_rules! named {
+        ($($c:ident),+ $(,)?) => { vec![$((stringify!($c), $c)),+] };
+    }
+    named![
+        FAULT_WATCHDOG,
+        FAULT_BAD_COMMAND,
+        FAULT_POSITION_LIMIT,
+        FAULT_TORQUE_SATURATED,
+        FAULT_FELL,
+        FAULT_SENSOR,
+        TORQUE_VALID,
+        LAW_TORQUE_SATURATED,
+        LAW_COP_SATURATED,
+        LAW_LOAD_ON_LEFT,
+        LAW_LOAD_ON_RIGHT,
+        LAW_FRICTION_ACTIVE,
+        LAW_MOMENTUM_INFEASIBLE,
+        CONTACT_LEFT,
+        CONTACT_RIGHT,
+        SWING_LEFT,
+        SWING_RIGHT,
+        ESTIMATOR_IMU_USED,
+        ESTIMATOR_TILT_FROM_IMU,
+        ESTIMATOR_ANCHOR_RIGHT,
+        ESTIMATOR_CONTACT_LEFT,
+        ESTIMATOR_CONTACT_RIGHT,
+        ESTIMATOR_NOT_FLAT_LEFT,
+        ESTIMATOR_NOT_FLAT_RIGHT,
+        PLAN_EVENT_TOUCHDOWN,
+        PLAN_EVENT_TOUCHDOWN_EARLY,
+        PLAN_EVENT_TOUCHDOWN_LATE,
+        PLAN_EVENT_UNLOAD_TIMEOUT,
+    ]
+}
+
+/// `"constants"` ([`constants`]) and `"phases"` (the names of the `Telemetry::phase` codes,
+/// by code).
+fn constants_json(o: &mut String) {
+    o.push_str("  \"constants\": {");
+    for (i, (name, value)) in constants().iter().enumerate() {
+        let _ = write!(o, "{}\n    \"{name}\": {value}", if i == 0 { "" } else { "," });
+    }
+    o.push_str("\n  },\n  \"phases\": [");
+    for (i, name) in crate::msg::PHASE_NAMES.iter().enumerate() {
+        if i > 0 {
+            o.push_str(", ");
+        }
+        json_str(o, name);
+    }
+    o.push_str("],\n");
 }
 
 /// `"settings"`: every service's settings as `wbc_ipc` gives them (the Python package's
@@ -571,5 +630,10 @@ mod tests {
             "\"name\": \"names\", \"offset\": 40, \"size\": 1280, \"elem\": \"u8\", \"shape\": [40, 32]"
         ));
         assert_eq!(json.matches("\"type_name\"").count(), messages().len());
+        assert!(json.contains("\n    \"PLAN_EVENT_UNLOAD_TIMEOUT\": 8"), "{json}");
+        assert!(
+            json.contains("\"phases\": [\"double_support\", \"shift_com\", "),
+            "{json}"
+        );
     }
 }

@@ -50,7 +50,7 @@ pub mod type_names {
     /// [`super::TorqueCommand`]
     pub const TORQUE_COMMAND: &str = "wbc.TorqueCommand.v2";
     /// [`super::Telemetry`]
-    pub const TELEMETRY: &str = "wbc.Telemetry.v2";
+    pub const TELEMETRY: &str = "wbc.Telemetry.v3";
     /// [`super::GroundTruth`]
     pub const GROUND_TRUTH: &str = "wbc.GroundTruth.v2";
     /// [`super::PushRequest`]
@@ -733,7 +733,7 @@ impl_message!(TorqueCommand, type_names::TORQUE_COMMAND);
 /// One controller tick's timing and internals, on `{controller}/telemetry:o`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("wbc.Telemetry.v2")]
+#[type_name("wbc.Telemetry.v3")]
 pub struct Telemetry {
     /// Controller tick sequence and publish stamp.
     pub header: Header,
@@ -790,6 +790,113 @@ pub struct Telemetry {
     pub law_flags: u32,
     /// Torques sent this tick, N·m.
     pub tau: [f64; MAX_JOINTS],
+    // v3: the contact plan and the estimator. Appended, so that every v2 field keeps its
+    // offset.
+    /// The law's contact set and the step's swing foot: `CONTACT_*` and `SWING_*` bits.
+    pub contact_flags: u32,
+    /// The contact plan's phase: a [`PHASE_NAMES`] index (`PHASE_*`).
+    pub phase: u32,
+    /// The plan's step under way, from 1; 0 before the first.
+    pub step: u32,
+    /// The plan's `PLAN_EVENT_*` bits: this tick's touch-down, and what went unplanned in
+    /// the step under way.
+    pub plan_events: u32,
+    /// What the base estimator used and saw: `ESTIMATOR_*` bits.
+    pub estimator_flags: u32,
+    /// Explicit padding, always 0.
+    pub _pad: u32,
+    /// Upper bound of each foot's normal force in the distribution, left then right, N.
+    pub normal_force_ceiling: [f64; 2],
+    /// Position reference of the swing foot's sole origin, world, m (0 when no foot is the
+    /// step's swing foot).
+    pub swing_position_ref: [f64; 3],
+    /// Sole origins estimated by the controller, left x y z then right x y z, world, m.
+    pub sole_position: [f64; 6],
+    /// `Ḣ − Ḣ*` the distribution leaves (0 but rounding while `Ḣ*` is feasible): N then
+    /// N·m, world axes.
+    pub momentum_rate_residual: [f64; 6],
+    /// Estimated base (root link) origin, world, m.
+    pub base_position: [f64; 3],
+    /// Estimated base orientation quaternion x, y, z, w (world from base).
+    pub base_orientation_xyzw: [f64; 4],
+}
+
+/// `Telemetry::contact_flags`: the left foot is in the law's contact set.
+pub const CONTACT_LEFT: u32 = 1;
+/// `Telemetry::contact_flags`: the right foot is in the law's contact set.
+pub const CONTACT_RIGHT: u32 = 2;
+/// `Telemetry::contact_flags`: the left foot is the step's swing foot (from `shift_com` to
+/// `shift_back`; in the air when it is also out of the contact set).
+pub const SWING_LEFT: u32 = 4;
+/// `Telemetry::contact_flags`: the right foot is the step's swing foot.
+pub const SWING_RIGHT: u32 = 8;
+
+/// `Telemetry::estimator_flags`: an IMU sample was used this tick.
+pub const ESTIMATOR_IMU_USED: u32 = 1;
+/// `Telemetry::estimator_flags`: the tilt came from the IMU (the anchor foot's CoP on an
+/// edge), not from the anchor foot's kinematics.
+pub const ESTIMATOR_TILT_FROM_IMU: u32 = 2;
+/// `Telemetry::estimator_flags`: the odometry is anchored to the right foot (clear: left).
+pub const ESTIMATOR_ANCHOR_RIGHT: u32 = 4;
+/// `Telemetry::estimator_flags`: the left foot's measured normal force says contact.
+pub const ESTIMATOR_CONTACT_LEFT: u32 = 8;
+/// `Telemetry::estimator_flags`: the right foot's measured normal force says contact.
+pub const ESTIMATOR_CONTACT_RIGHT: u32 = 16;
+/// `Telemetry::estimator_flags`: the left foot is in contact but not flat (tilted, or its
+/// CoP on an edge).
+pub const ESTIMATOR_NOT_FLAT_LEFT: u32 = 32;
+/// `Telemetry::estimator_flags`: the right foot is in contact but not flat.
+pub const ESTIMATOR_NOT_FLAT_RIGHT: u32 = 64;
+
+/// `Telemetry::plan_events`: the swing foot touched down this tick (confirmed by force).
+pub const PLAN_EVENT_TOUCHDOWN: u32 = 1;
+/// `Telemetry::plan_events`: the step's touch-down came before the planned lowering ended.
+pub const PLAN_EVENT_TOUCHDOWN_EARLY: u32 = 2;
+/// `Telemetry::plan_events`: the step's planned lowering ended without a touch-down (the
+/// foot searched for the ground).
+pub const PLAN_EVENT_TOUCHDOWN_LATE: u32 = 4;
+/// `Telemetry::plan_events`: the step was abandoned, its swing foot did not unload in time.
+pub const PLAN_EVENT_UNLOAD_TIMEOUT: u32 = 8;
+
+/// `Telemetry::phase`: both feet in contact, the CoM at its reference.
+pub const PHASE_DOUBLE_SUPPORT: u32 = 0;
+/// `Telemetry::phase`: both feet in contact, the CoM moving over the stance sole.
+pub const PHASE_SHIFT_COM: u32 = 1;
+/// `Telemetry::phase`: the swing foot's normal-force ceiling ramping to zero.
+pub const PHASE_UNLOAD: u32 = 2;
+/// `Telemetry::phase`: the stance foot alone in contact, the swing foot rising.
+pub const PHASE_LIFT: u32 = 3;
+/// `Telemetry::phase`: the stance foot alone, the swing foot held in the air.
+pub const PHASE_SINGLE_SUPPORT: u32 = 4;
+/// `Telemetry::phase`: the stance foot alone, the swing foot descending until its F/T
+/// sensor confirms the touch-down.
+pub const PHASE_LOWER: u32 = 5;
+/// `Telemetry::phase`: both feet in contact again, the swing foot's ceiling ramping up.
+pub const PHASE_RELOAD: u32 = 6;
+/// `Telemetry::phase`: both feet, the CoM returning to where it was before the step.
+pub const PHASE_SHIFT_BACK: u32 = 7;
+
+/// The names of the `Telemetry::phase` codes, indexed by code (logs, plots, `summary.json`).
+pub const PHASE_NAMES: [&str; 8] = [
+    "double_support",
+    "shift_com",
+    "unload",
+    "lift",
+    "single_support",
+    "lower",
+    "reload",
+    "shift_back",
+];
+
+/// The name of a `Telemetry::phase` code, `None` for a code this build does not know.
+pub fn phase_name(code: u32) -> Option<&'static str> {
+    PHASE_NAMES.get(code as usize).copied()
+}
+
+/// Whether the swing foot is out of the contact set in phase `code` (lift, single
+/// support, lower).
+pub fn phase_is_swinging(code: u32) -> bool {
+    matches!(code, PHASE_LIFT | PHASE_SINGLE_SUPPORT | PHASE_LOWER)
 }
 
 /// `Telemetry::law_flags`: a torque was clipped to its limit or rate limit.
@@ -839,6 +946,18 @@ impl Telemetry {
             n: 0,
             law_flags: 0,
             tau: [0.0; MAX_JOINTS],
+            contact_flags: 0,
+            phase: 0,
+            step: 0,
+            plan_events: 0,
+            estimator_flags: 0,
+            _pad: 0,
+            normal_force_ceiling: [0.0; 2],
+            swing_position_ref: [0.0; 3],
+            sole_position: [0.0; 6],
+            momentum_rate_residual: [0.0; 6],
+            base_position: [0.0; 3],
+            base_orientation_xyzw: [0.0; 4],
         }
     }
 }
@@ -1153,7 +1272,14 @@ mod tests {
         assert_eq!(size_of::<TorqueCommand>(), 24 + 16 + 16 + 8 * MAX_JOINTS);
         assert_eq!(
             size_of::<Telemetry>(),
-            24 + 12 * 8 + 8 + 8 + (3 * 3 + 6 + 6 + 12 + 12 + 4) * 8 + 8 + 8 * MAX_JOINTS
+            24 + 12 * 8
+                + 8
+                + 8
+                + (3 * 3 + 6 + 6 + 12 + 12 + 4) * 8
+                + 8
+                + 8 * MAX_JOINTS
+                + 6 * 4
+                + (2 + 3 + 6 + 6 + 3 + 4) * 8
         );
         assert_eq!(
             size_of::<GroundTruth>(),
@@ -1284,6 +1410,25 @@ mod tests {
         assert!(ControllerState::try_from(5).is_err());
         assert_eq!(ModeRejectReason::try_from(1), Ok(ModeRejectReason::UnknownMode));
         assert!(ModeRejectReason::try_from(9).is_err());
+    }
+
+    #[test]
+    fn phase_codes_name_their_phases() {
+        for (code, name) in [
+            (PHASE_DOUBLE_SUPPORT, "double_support"),
+            (PHASE_SHIFT_COM, "shift_com"),
+            (PHASE_UNLOAD, "unload"),
+            (PHASE_LIFT, "lift"),
+            (PHASE_SINGLE_SUPPORT, "single_support"),
+            (PHASE_LOWER, "lower"),
+            (PHASE_RELOAD, "reload"),
+            (PHASE_SHIFT_BACK, "shift_back"),
+        ] {
+            assert_eq!(phase_name(code), Some(name));
+        }
+        assert_eq!(phase_name(8), None);
+        let swinging: Vec<u32> = (0..9).filter(|&c| phase_is_swinging(c)).collect();
+        assert_eq!(swinging, [3, 4, 5]);
     }
 
     #[test]

@@ -193,7 +193,7 @@ fn allocations_per_operation_in_steady_state() {
     let no_sub = measure(|| {
         lonely.publish(&telem).unwrap();
     });
-    rows.push(("Tx::publish Telemetry (856 B), no subscriber", no_sub));
+    rows.push(("Tx::publish Telemetry (1072 B), no subscriber", no_sub));
 
     let info_tx = joint_info(&node, &names).unwrap().publisher().unwrap();
     let update = measure(|| info_tx.update_connections().unwrap());
