@@ -11,6 +11,7 @@
 //! * [`mode`]: non-blocking control-mode requests.
 //! * [`realtime`]: `mlockall`, SCHED_FIFO, CPU affinity, absolute-time sleep.
 //! * [`systemd`]: readiness, status and watchdog via `sd_notify`.
+//! * [`telemetry`]: the law's outputs packed into the telemetry message, the contact plan's log lines.
 //!
 //! See `docs/controller.md` for the configuration reference and the safety rules.
 
@@ -20,6 +21,7 @@ pub mod realtime;
 pub mod run;
 pub mod supervisor;
 pub mod systemd;
+pub mod telemetry;
 
 pub use config::{ControllerConfig, LoadedConfig, LoopMode};
 pub use supervisor::{check_controller, Daemon, DaemonError, SafeReason, Wake};

@@ -31,8 +31,7 @@ use wbc_ipc::{
     validate_ft, validate_imu, validate_joint_state, ChannelNames, ControlMode, ControllerState, FtInputs,
     FtSensor, Header, ImuInputs, IpcError, IpcNode, JointInfo, JointState, ModeRejectReason, Notify, Reject,
     RejectCounters, Rx, Telemetry, TorqueCommand, Tx, Wait, FAULT_BAD_COMMAND, FAULT_FELL, FAULT_SENSOR,
-    FAULT_WATCHDOG, LAW_COP_SATURATED, LAW_FRICTION_ACTIVE, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT,
-    LAW_MOMENTUM_INFEASIBLE, LAW_TORQUE_SATURATED, MAX_JOINTS, TORQUE_VALID,
+    FAULT_WATCHDOG, MAX_JOINTS, TORQUE_VALID,
 };
 
 use crate::config::{ControllerConfig, LoopMode};
@@ -265,6 +264,8 @@ pub struct Daemon {
     last_imu_seq: Option<u64>,
     cmd: TorqueCommand,
     tele: Telemetry,
+    /// The contact plan's last phase and events, for its log lines.
+    plan_log: crate::telemetry::PlanLog,
 
     phase: ControllerState,
     safe_reason: Option<SafeReason>,
@@ -409,6 +410,7 @@ impl Daemon {
             last_imu_seq: None,
             cmd: TorqueCommand::zeroed(),
             tele: Telemetry::zeroed(),
+            plan_log: Default::default(),
             phase: ControllerState::Waiting,
             safe_reason: None,
             faulted: false,
@@ -1375,19 +1377,10 @@ impl Daemon {
         t.law_flags = 0;
         if let Some(ctrl) = &self.ctrl {
             let o = ctrl.outputs();
-            t.blend = o.blend;
-            t.com.copy_from_slice(o.com.as_slice());
-            t.com_ref.copy_from_slice(o.com_ref.as_slice());
-            t.com_vel.copy_from_slice(o.com_velocity.as_slice());
-            t.momentum.copy_from_slice(o.momentum.as_slice());
-            t.momentum_rate_ref
-                .copy_from_slice(o.momentum_rate_ref.as_slice());
-            for foot in 0..2 {
-                t.wrench_ref[6 * foot..6 * foot + 6].copy_from_slice(o.wrench_ref[foot].as_slice());
-                t.wrench_meas[6 * foot..6 * foot + 6].copy_from_slice(o.wrench_meas[foot].as_slice());
-            }
-            t.cop = o.cop_meas;
-            t.law_flags = law_flags(o);
+            crate::telemetry::fill_law(t, o);
+            self.plan_log.log(&o.contact);
+        } else {
+            self.plan_log.reset();
         }
         let n = self.info.len();
         t.n = n as u32;
@@ -1399,30 +1392,4 @@ impl Daemon {
         self.ports.tele_tx.publish(t)?;
         Ok(())
     }
-}
-
-/// The `LAW_*` bits of [`Telemetry::law_flags`] for the law's outputs.
-fn law_flags(o: &wbc_control::Outputs) -> u32 {
-    let d = &o.distribution;
-    let mut f = 0;
-    if o.saturated {
-        f |= LAW_TORQUE_SATURATED;
-    }
-    if d.cop_at_edge[0] || d.cop_at_edge[1] {
-        f |= LAW_COP_SATURATED;
-    }
-    // A foot whose normal force is at its floor (or ceiling) leaves the rest to the other.
-    if d.at_floor[1] || d.at_ceiling[1] {
-        f |= LAW_LOAD_ON_LEFT;
-    }
-    if d.at_floor[0] || d.at_ceiling[0] {
-        f |= LAW_LOAD_ON_RIGHT;
-    }
-    if d.friction_active[0] || d.friction_active[1] {
-        f |= LAW_FRICTION_ACTIVE;
-    }
-    if d.infeasible {
-        f |= LAW_MOMENTUM_INFEASIBLE;
-    }
-    f
 }
