@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use wbc_ipc::{
     create_node, ft_measure, ground_truth, joint_info, joint_state, monotonic_ns, state_event, telemetry,
     torque_command, Channel, ChannelNames, FtMeasure, FtSensor, GroundTruth, IpcError, IpcNode, JointInfo,
-    JointState, Rx, Telemetry, TorqueCommand, MAX_JOINTS,
+    JointState, Rx, Telemetry, TorqueCommand, MAX_JOINTS, SWING_LEFT, SWING_RIGHT,
 };
 
 use crate::record_mcap::{McapCounts, McapMeta, McapThread, Sample};
@@ -205,7 +205,8 @@ fn emit_row(sink: &mut dyn Sink, t: &Telemetry, gt: Option<&GroundTruth>, base: 
     sink.field(
         "law_flags",
         "1",
-        "where the law saturated: 1 a torque, 2 a CoP of f*, 4 load all on the left foot, 8 on the right",
+        "where the law saturated: 1 a torque, 2 a CoP of f*, 4 load all on the left foot, 8 on the right, \
+         16 a friction row active, 32 the momentum rate infeasible",
         Value::U(u64::from(t.law_flags)),
     );
     sink.field(
@@ -308,6 +309,7 @@ fn emit_row(sink: &mut dyn Sink, t: &Telemetry, gt: Option<&GroundTruth>, base: 
             v,
         );
     }
+    plan_columns(sink, t);
 
     let g = |f: &dyn Fn(&GroundTruth) -> f64| gt.map_or(Value::Empty, |g| Value::F(f(g)));
     sink.field(
@@ -401,6 +403,107 @@ fn emit_row(sink: &mut dyn Sink, t: &Telemetry, gt: Option<&GroundTruth>, base: 
         "1 when the simulator considers the robot fallen",
         gt.map_or(Value::Empty, |g| Value::U(u64::from(g.fell))),
     );
+}
+
+/// The contact plan's and the estimator's columns (Telemetry v3).
+fn plan_columns(sink: &mut dyn Sink, t: &Telemetry) {
+    sink.field(
+        "contact_flags",
+        "1",
+        "the law's contact set and the step's swing foot: 1 left in contact, 2 right in contact, \
+         4 left is the swing foot, 8 right is",
+        Value::U(u64::from(t.contact_flags)),
+    );
+    sink.field(
+        "phase",
+        "1",
+        "contact plan phase: 0 double_support, 1 shift_com, 2 unload, 3 lift, 4 single_support, \
+         5 lower, 6 reload, 7 shift_back",
+        Value::U(u64::from(t.phase)),
+    );
+    sink.field(
+        "step",
+        "1",
+        "contact plan step under way, from 1 (0 before the first)",
+        Value::U(u64::from(t.step)),
+    );
+    sink.field(
+        "plan_events",
+        "1",
+        "contact plan events: 1 touch-down this tick, 2 the step's touch-down early, 4 late, \
+         8 the step abandoned (no unload in time)",
+        Value::U(u64::from(t.plan_events)),
+    );
+    sink.field(
+        "estimator_flags",
+        "1",
+        "base estimator: 1 IMU used, 2 tilt from the IMU, 4 anchored to the right foot, 8 / 16 \
+         left / right in contact, 32 / 64 left / right not flat",
+        Value::U(u64::from(t.estimator_flags)),
+    );
+    for (f, foot) in FEET.iter().enumerate() {
+        sink.field(
+            &format!("normal_force_ceiling_{foot}"),
+            "N",
+            "upper bound of the foot's normal force in the distribution",
+            Value::F(t.normal_force_ceiling[f]),
+        );
+    }
+    let swinging = t.contact_flags & (SWING_LEFT | SWING_RIGHT) != 0;
+    for (k, a) in AXES.iter().enumerate() {
+        sink.field(
+            &format!("swing_ref_{a}"),
+            "m",
+            &format!("swing sole position reference, world {a}; empty when no foot is the step's swing foot"),
+            if swinging {
+                Value::F(t.swing_position_ref[k])
+            } else {
+                Value::Empty
+            },
+        );
+    }
+    for (f, foot) in FEET.iter().enumerate() {
+        for (k, a) in AXES.iter().enumerate() {
+            sink.field(
+                &format!("sole_{foot}_{a}"),
+                "m",
+                &format!("controller's estimate of the sole origin, world {a}"),
+                Value::F(t.sole_position[3 * f + k]),
+            );
+        }
+    }
+    for (k, c) in ["lx", "ly", "lz", "ax", "ay", "az"].iter().enumerate() {
+        let (unit, part) = if k < 3 {
+            ("N", "linear")
+        } else {
+            ("N·m", "angular")
+        };
+        sink.field(
+            &format!("momentum_rate_residual_{c}"),
+            unit,
+            &format!(
+                "momentum rate the distribution could not realise (Ḣ − Ḣ*), {part}, world {}",
+                AXES[k % 3]
+            ),
+            Value::F(t.momentum_rate_residual[k]),
+        );
+    }
+    for (k, a) in AXES.iter().enumerate() {
+        sink.field(
+            &format!("base_{a}"),
+            "m",
+            &format!("controller's estimate of the base position, world {a}"),
+            Value::F(t.base_position[k]),
+        );
+    }
+    for (k, a) in ["x", "y", "z", "w"].iter().enumerate() {
+        sink.field(
+            &format!("base_q{a}"),
+            "1",
+            "controller's estimate of the base orientation quaternion",
+            Value::F(t.base_orientation_xyzw[k]),
+        );
+    }
 }
 
 struct ColumnCollector(Vec<Column>);

@@ -15,7 +15,10 @@
 //! joint names are in the recording's metadata and on the joint-info channel).
 
 use foxglove::Encode;
-use wbc_ipc::{FtMeasure, GroundTruth, JointInfo, JointState, Telemetry, TorqueCommand, MAX_JOINTS};
+use wbc_ipc::{
+    phase_name, FtMeasure, GroundTruth, JointInfo, JointState, Telemetry, TorqueCommand, CONTACT_LEFT,
+    CONTACT_RIGHT, MAX_JOINTS,
+};
 
 /// A vector in 3-space (m, m/s, N, … as the field says).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Encode)]
@@ -209,7 +212,7 @@ impl From<&TorqueCommand> for TorqueCommandMsg {
     }
 }
 
-/// `wbc.Telemetry.v2`: one controller tick. World frame: the support sole at take-over.
+/// `wbc.Telemetry.v3`: one controller tick. World frame: the support sole at take-over.
 #[derive(Debug, Clone, Default, PartialEq, Encode)]
 pub struct TelemetryMsg {
     /// Controller's sequence number.
@@ -280,6 +283,42 @@ pub struct TelemetryMsg {
     pub cop_right: Vec2,
     /// Commanded torques, N·m, state joint order.
     pub tau: Vec<f64>,
+    /// The law's contact set and the step's swing foot (bits: 1 left in contact, 2 right,
+    /// 4 left swing foot, 8 right).
+    pub contact_flags: u32,
+    /// Whether each foot is in the law's contact set (from `contact_flags`), for plots.
+    pub in_contact_left: bool,
+    /// The right foot.
+    pub in_contact_right: bool,
+    /// Contact plan phase code (0 double support … 7 shift back, docs/channels.md).
+    pub phase: u32,
+    /// Its name (`single_support`, …).
+    pub phase_name: String,
+    /// Step under way, from 1; 0 before the first.
+    pub step: u32,
+    /// Plan events (bits: 1 touch-down this tick, 2 early, 4 late, 8 unload timeout).
+    pub plan_events: u32,
+    /// Base estimator flags (bits: 1 IMU used, 2 tilt from the IMU, 4 anchored right,
+    /// 8/16 left/right in contact, 32/64 left/right not flat).
+    pub estimator_flags: u32,
+    /// Normal-force ceiling of the left foot in the distribution, N.
+    pub normal_force_ceiling_left: f64,
+    /// Normal-force ceiling of the right foot, N.
+    pub normal_force_ceiling_right: f64,
+    /// Swing sole position reference, m (0 when no foot swings).
+    pub swing_position_ref: Vec3,
+    /// Estimated left sole origin, m.
+    pub sole_position_left: Vec3,
+    /// Estimated right sole origin, m.
+    pub sole_position_right: Vec3,
+    /// Momentum-rate residual Ḣ − Ḣ*, linear, N.
+    pub momentum_rate_residual_linear: Vec3,
+    /// Momentum-rate residual, angular, N·m.
+    pub momentum_rate_residual_angular: Vec3,
+    /// Estimated base origin, m.
+    pub base_position: Vec3,
+    /// Estimated base orientation (world from base).
+    pub base_orientation: Quat,
 }
 
 fn span_us(from: u64, to: u64) -> f64 {
@@ -339,6 +378,28 @@ impl From<&Telemetry> for TelemetryMsg {
                 y: t.cop[3],
             },
             tau: t.tau[..n].to_vec(),
+            contact_flags: t.contact_flags,
+            in_contact_left: t.contact_flags & CONTACT_LEFT != 0,
+            in_contact_right: t.contact_flags & CONTACT_RIGHT != 0,
+            phase: t.phase,
+            phase_name: phase_name(t.phase).unwrap_or("unknown").to_string(),
+            step: t.step,
+            plan_events: t.plan_events,
+            estimator_flags: t.estimator_flags,
+            normal_force_ceiling_left: t.normal_force_ceiling[0],
+            normal_force_ceiling_right: t.normal_force_ceiling[1],
+            swing_position_ref: Vec3::from_slice(&t.swing_position_ref),
+            sole_position_left: Vec3::from_slice(&t.sole_position[..3]),
+            sole_position_right: Vec3::from_slice(&t.sole_position[3..]),
+            momentum_rate_residual_linear: Vec3::from_slice(&t.momentum_rate_residual[..3]),
+            momentum_rate_residual_angular: Vec3::from_slice(&t.momentum_rate_residual[3..]),
+            base_position: Vec3::from_slice(&t.base_position),
+            base_orientation: Quat {
+                x: t.base_orientation_xyzw[0],
+                y: t.base_orientation_xyzw[1],
+                z: t.base_orientation_xyzw[2],
+                w: t.base_orientation_xyzw[3],
+            },
         }
     }
 }

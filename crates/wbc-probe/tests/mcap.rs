@@ -82,6 +82,13 @@ fn telemetry_msg(k: u64, stamp: u64) -> Telemetry {
     };
     t.wrench_meas[8] = 160.0 + k as f64;
     t.tau[1] = k as f64;
+    // v3: on the left foot, the right one swinging, in single support (code 4).
+    t.contact_flags = CONTACT_LEFT | SWING_RIGHT;
+    t.phase = 4;
+    t.step = 1;
+    t.swing_position_ref = [0.0, -0.1, 0.03 + k as f64 * 1e-6];
+    t.sole_position[5] = -0.002;
+    t.base_orientation_xyzw = [0.0, 0.0, 0.0, 1.0];
     t
 }
 
@@ -275,6 +282,13 @@ fn mcap_recording_reads_back_with_schemas_counts_and_values() {
             assert_eq!(doubles(&msg, "tau"), tm.tau[..3]);
             assert_eq!(f64_at(&msg, "latency_us"), 45.0);
             assert_eq!(f64_at(&msg, "compute_us"), 20.0);
+            assert_eq!(field(&msg, "phase").as_u32(), Some(4));
+            assert_eq!(field(&msg, "phase_name").as_str(), Some("single_support"));
+            assert_eq!(field(&msg, "in_contact_left").as_bool(), Some(true));
+            assert_eq!(field(&msg, "in_contact_right").as_bool(), Some(false));
+            assert_eq!(f64_at(&msg, "swing_position_ref.z"), tm.swing_position_ref[2]);
+            assert_eq!(f64_at(&msg, "sole_position_right.z"), -0.002);
+            assert_eq!(f64_at(&msg, "base_orientation.w"), 1.0);
         } else if *t == topic(Channel::GroundTruth) {
             let g = truth(k, stamp);
             assert_eq!(f64_at(&msg, "base_orientation.z"), g.base_orientation_xyzw[2]);
