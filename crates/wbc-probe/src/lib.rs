@@ -25,6 +25,7 @@
 //!
 //! `docs/probe.md` documents the command line, the JSON schemas and every CSV column.
 
+pub mod contacts;
 pub mod envelope;
 pub mod error;
 pub mod jitter;

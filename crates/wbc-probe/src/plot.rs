@@ -4,6 +4,9 @@
 //!   and below the tracking error;
 //! * `feet_normal_force.png`: the normal force of each foot, true (ground truth) and as
 //!   the controller measured it;
+//!
+//!   both with the contact plan's phases shaded (single support darker, from the
+//!   telemetry's `phase` column when the recording has it);
 //! * `joint_torques.png`: the commanded joint torques, one panel per limb;
 //! * `latency_histogram.png`: sensor → torque latency and compute time, controlled ticks.
 //!
@@ -146,6 +149,61 @@ fn draw_takeover<'a, DB: DrawingBackend + 'a>(
     Ok(())
 }
 
+/// The shaded spans of the contact plan: (start, end, single support). Phases other than
+/// double support are shaded, single support (the swing foot out of the contact set: lift,
+/// single_support, lower) darker than the transitions around it.
+fn plan_spans(rec: &Recording) -> Result<Vec<(f64, f64, bool)>, ProbeError> {
+    let t = rec.column("t_s")?;
+    let s = rec.column("controller_state")?;
+    let controlled: Vec<bool> = s
+        .iter()
+        .map(|&v| v.is_finite() && is_controlling(v as u32))
+        .collect();
+    Ok(crate::contacts::phase_spans(rec, t, &controlled)
+        .into_iter()
+        .filter(|p| p.name != "double_support" && p.end_s > p.start_s)
+        .map(|p| {
+            let single = matches!(p.name.as_str(), "lift" | "single_support" | "lower");
+            (p.start_s, p.end_s, single)
+        })
+        .collect())
+}
+
+const SINGLE_SUPPORT_SHADE: RGBColor = RGBColor(255, 160, 60);
+const TRANSITION_SHADE: RGBColor = RGBColor(150, 150, 150);
+
+/// Shades the plan's spans under the curves, with one legend entry per kind present.
+fn draw_plan<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    spans: &[(f64, f64, bool)],
+    y: &Range<f64>,
+) -> Result<(), String> {
+    for (single, colour, alpha, label) in [
+        (
+            true,
+            SINGLE_SUPPORT_SHADE,
+            0.35,
+            "single support (lift, hold, lower)",
+        ),
+        (false, TRANSITION_SHADE, 0.18, "CoM shift, unload, reload"),
+    ] {
+        let rects: Vec<_> = spans
+            .iter()
+            .filter(|s| s.2 == single)
+            .map(|&(a, b, _)| Rectangle::new([(a, y.start), (b, y.end)], colour.mix(alpha).filled()))
+            .collect();
+        if rects.is_empty() {
+            continue;
+        }
+        chart
+            .draw_series(rects)
+            .map_err(|e| e.to_string())?
+            .label(label)
+            .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], colour.mix(alpha).filled()));
+    }
+    Ok(())
+}
+
 fn legend<'a, DB: DrawingBackend + 'a>(
     chart: &mut Chart<'a, DB>,
     at: SeriesLabelPosition,
@@ -176,6 +234,7 @@ fn com(rec: &Recording, path: &Path) -> Result<(), ProbeError> {
         .map(|i| (t[i], reference[i]))
         .collect();
     let com_pts = series(t, com);
+    let spans = plan_spans(rec)?;
     let err_pts: Vec<(f64, f64)> = (0..rec.len())
         .filter(|&i| state[i].is_finite() && is_controlling(state[i] as u32))
         .filter(|&i| t[i].is_finite() && com[i].is_finite() && reference[i].is_finite())
@@ -204,6 +263,7 @@ fn com(rec: &Recording, path: &Path) -> Result<(), ProbeError> {
             .label_style((FONT, 15))
             .draw()
             .map_err(|e| err(e.to_string()))?;
+        draw_plan(&mut chart, &spans, &y).map_err(&err)?;
         chart
             .draw_series(LineSeries::new(com_pts, BLUE.stroke_width(2)))
             .map_err(|e| err(e.to_string()))?
@@ -231,6 +291,19 @@ fn com(rec: &Recording, path: &Path) -> Result<(), ProbeError> {
         .label_style((FONT, 15))
         .draw()
         .map_err(|e| err(e.to_string()))?;
+    for &(a, b, single) in &spans {
+        let (colour, alpha) = if single {
+            (SINGLE_SUPPORT_SHADE, 0.35)
+        } else {
+            (TRANSITION_SHADE, 0.18)
+        };
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(a, ye.start), (b, ye.end)],
+                colour.mix(alpha).filled(),
+            )))
+            .map_err(|e| err(e.to_string()))?;
+    }
     chart
         .draw_series(LineSeries::new(err_pts, GREEN.mix(0.9).stroke_width(1)))
         .map_err(|e| err(e.to_string()))?
@@ -285,6 +358,7 @@ fn feet(rec: &Recording, path: &Path) -> Result<(), ProbeError> {
         .label_style((FONT, 15))
         .draw()
         .map_err(|e| err(e.to_string()))?;
+    draw_plan(&mut chart, &plan_spans(rec)?, &y).map_err(&err)?;
     for (label, pts, style, dashed) in lines {
         let anno = if dashed {
             chart
@@ -552,6 +626,31 @@ fn histogram(area: &Area<'_>, what: &str, values: &[f64], colour: RGBColor) -> R
 #[cfg(test)]
 mod tests {
     use super::limb;
+
+    #[test]
+    fn plan_spans_shade_all_but_double_support() {
+        // 0.1 s rows: checking, then double support, shift, lift, lift, single support,
+        // lower, reload, double support.
+        let text = "t_s,controller_state,phase,step\n\
+                    0.0,1,0,0\n0.1,3,0,0\n0.2,3,1,1\n0.3,3,3,1\n0.4,3,3,1\n\
+                    0.5,3,4,1\n0.6,3,5,1\n0.7,3,6,1\n0.8,3,0,1\n";
+        let rec = crate::recording::Recording::parse(text, std::path::Path::new("x.csv")).unwrap();
+        let spans = super::plan_spans(&rec).unwrap();
+        let want = [
+            (0.2, 0.3, false),
+            (0.3, 0.5, true),
+            (0.5, 0.6, true),
+            (0.6, 0.7, true),
+            (0.7, 0.8, false),
+        ];
+        assert_eq!(spans.len(), want.len(), "{spans:?}");
+        for (g, w) in spans.iter().zip(want) {
+            assert!(
+                (g.0 - w.0).abs() < 1e-12 && (g.1 - w.1).abs() < 1e-12 && g.2 == w.2,
+                "{g:?}"
+            );
+        }
+    }
 
     #[test]
     fn icub_joints_map_to_limbs() {

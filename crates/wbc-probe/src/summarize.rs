@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::contacts::{contact_figures, PhaseSpan, SwingTracking, Touchdown};
 use crate::jitter::JitterReport;
 use crate::latency::{ChannelReport, LatencyReport};
 use crate::recording::Recording;
@@ -183,6 +184,30 @@ pub struct Summary {
     pub pushes: Vec<PushResponse>,
     /// Slip and normal forces.
     pub feet: Feet,
+    /// The contact plan's phases over the controlled rows, in order (from the telemetry's
+    /// `phase` and `step`); empty for a recording without them.
+    #[serde(default)]
+    pub phases: Vec<PhaseSpan>,
+    /// Seconds with exactly one sole in contact (null when the recording cannot tell).
+    #[serde(default)]
+    pub single_support_s: Option<f64>,
+    /// Where `single_support_s` comes from: `ground_truth` (the plant's sole corners in
+    /// contact) or `telemetry` (the law's contact set).
+    #[serde(default)]
+    pub single_support_source: Option<String>,
+    /// Swing sole against its reference during lift, single support and lower, from the
+    /// ground truth when the recording has it (`source` says which); null without swing.
+    #[serde(default)]
+    pub swing_tracking: Option<SwingTracking>,
+    /// The same from the controller's own sole estimate, beside the truth.
+    #[serde(default)]
+    pub swing_tracking_estimate: Option<SwingTracking>,
+    /// Largest horizontal slip of the true stance sole within a single support, mm.
+    #[serde(default)]
+    pub stance_slip_mm: Option<f64>,
+    /// Every touch-down, in time order.
+    #[serde(default)]
+    pub touchdowns: Vec<Touchdown>,
     /// Sensor → torque published, µs, controlled rows.
     pub latency_us: Percentiles,
     /// Compute time per tick, µs, controlled rows.
@@ -338,6 +363,7 @@ pub fn summarize(
         Some(truth) => (truth, Some(estimate)),
         None => (estimate, None),
     };
+    let plan = contact_figures(rec, t, &controlled, offset)?;
     let mut feet = feet(rec, &controlled)?;
     if let Some(slip) = plant.max_foot_slip_m.filter(|v| v.is_finite()) {
         feet.max_slip_m = Some(slip);
@@ -379,6 +405,13 @@ pub fn summarize(
         com_estimate_error,
         pushes,
         feet,
+        phases: plan.phases,
+        single_support_s: plan.single_support_s,
+        single_support_source: plan.single_support_source,
+        swing_tracking: plan.swing_tracking,
+        swing_tracking_estimate: plan.swing_tracking_estimate,
+        stance_slip_mm: plan.stance_slip_mm,
+        touchdowns: plan.touchdowns,
         latency_us,
         compute_us,
         saturation,
@@ -798,6 +831,49 @@ pub fn table(s: &Summary) -> String {
         newton(s.feet.min_normal_force_n),
         s.feet.force_source
     );
+    if let Some(ss) = s.single_support_s {
+        let steps = s.phases.iter().filter(|p| p.name == "single_support").count();
+        let _ = writeln!(
+            o,
+            "  {:<26}{ss:.2} s with one sole in contact ({}), {steps} holds, stance slip {}",
+            "single support",
+            s.single_support_source.as_deref().unwrap_or("?"),
+            s.stance_slip_mm
+                .map_or("n/a".to_string(), |v| format!("{v:.3} mm"))
+        );
+    }
+    for w in s.swing_tracking.iter().chain(&s.swing_tracking_estimate) {
+        let who = if w.source == "ground_truth" {
+            "true"
+        } else {
+            "estimated"
+        };
+        let phases: Vec<String> = w
+            .phases
+            .iter()
+            .map(|(k, v)| format!("{k} {}", mm(v.rms_m)))
+            .collect();
+        let _ = writeln!(
+            o,
+            "  {:<26}rms {}   max {}   ({})",
+            format!("swing foot ({who})"),
+            mm(w.all.rms_m),
+            mm(w.all.max_m),
+            phases.join(", ")
+        );
+    }
+    for td in &s.touchdowns {
+        let how = match (td.early, td.late) {
+            (true, _) => ", early",
+            (_, true) => ", late",
+            _ => "",
+        };
+        let _ = writeln!(
+            o,
+            "  {:<26}{} foot at {:.2} s (step {}{how})",
+            "touch-down", td.foot, td.time_s, td.step
+        );
+    }
     let _ = writeln!(
         o,
         "  {:<26}p50 {:.1}   p99 {:.1}   p99.9 {:.1}   max {:.1} µs  ({} ticks)",
