@@ -264,10 +264,11 @@ fn single_support(rec: &Recording, t: &[f64], controlled: &[bool]) -> Option<(f6
 
 /// Sum of the time steps between consecutive rows (of those given) that both hold.
 fn summed(t: &[f64], rows: &[(usize, bool)]) -> f64 {
+    // A fold from +0: `sum` of no terms is −0.0, which would print as such.
     rows.windows(2)
         .filter(|w| w[0].1 && w[1].1)
         .map(|w| (t[w[1].0] - t[w[0].0]).max(0.0))
-        .sum()
+        .fold(0.0, |a, b| a + b)
 }
 
 fn touchdowns(rec: &Recording, t: &[f64], controlled: &[bool], flags: &[f64]) -> Vec<Touchdown> {
@@ -607,6 +608,7 @@ mod tests {
         let controlled = [false, true, true];
         let f = contact_figures(&rec, &t, &controlled, None).unwrap();
         assert!(f.touchdowns.is_empty());
-        assert_eq!(f.single_support_s, Some(0.0));
+        let s = f.single_support_s.unwrap();
+        assert!(s == 0.0 && s.is_sign_positive(), "{s}");
     }
 }
