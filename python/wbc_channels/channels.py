@@ -66,15 +66,17 @@ class RpcSettings:
 
 
 BASE = PubSubSettings()
+#: The channels recorders read in batches (telemetry, ground truth, state, F/T, torques).
+DEEP = PubSubSettings(subscriber_buffer=256)
 #: Per channel (the suffix after the prefix): payload type and settings.
 PUBSUB = {
-    "/joints/state:o": (JointState, BASE),
+    "/joints/state:o": (JointState, DEEP),
     "/joints/info:o": (JointInfo, PubSubSettings(history_size=1, subscriber_buffer=2)),
-    **{f"/{s}/measures:o": (FtMeasure, BASE) for s in FT_SENSORS},
+    **{f"/{s}/measures:o": (FtMeasure, DEEP) for s in FT_SENSORS},
     "/head/inertials/measures:o": (ImuMeasure, BASE),
-    "/torques:o": (TorqueCommand, BASE),
-    "/telemetry:o": (Telemetry, PubSubSettings(subscriber_buffer=256)),
-    "/ground_truth:o": (GroundTruth, PubSubSettings(subscriber_buffer=256)),
+    "/torques:o": (TorqueCommand, DEEP),
+    "/telemetry:o": (Telemetry, DEEP),
+    "/ground_truth:o": (GroundTruth, DEEP),
     "/push:i": (PushRequest, PubSubSettings(max_publishers=4, subscriber_buffer=16)),
 }
 EVENT = EventSettings()

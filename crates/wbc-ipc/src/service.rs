@@ -167,8 +167,16 @@ pub const fn pubsub_settings(channel: Channel) -> PubSubSettings {
         // The probe and loggers read telemetry in batches; 256 samples = 256 ms at 1 kHz.
         // The ground truth is joined with the telemetry row by row by the same readers (in
         // lockstep the plant runs several times faster than real time): the same depth, or
-        // a reader that wakes once per millisecond loses most of it.
-        Channel::Telemetry | Channel::GroundTruth => PubSubSettings {
+        // a reader that wakes once per millisecond loses most of it. The probe records the
+        // joint state, F/T and torques too (MCAP), and lost 35–45 % of them in lockstep at
+        // 4 deep. The loops are not affected by the depth: the controller takes the newest
+        // state (`Rx::latest_into`), the plant every command in order, and in steady state
+        // neither has more than one waiting.
+        Channel::Telemetry
+        | Channel::GroundTruth
+        | Channel::JointState
+        | Channel::Ft(_)
+        | Channel::Torques => PubSubSettings {
             subscriber_buffer: 256,
             ..BASE
         },
@@ -178,7 +186,7 @@ pub const fn pubsub_settings(channel: Channel) -> PubSubSettings {
             subscriber_buffer: 16,
             ..BASE
         },
-        Channel::JointState | Channel::Ft(_) | Channel::Imu | Channel::Torques | Channel::ControlMode => BASE,
+        Channel::Imu | Channel::ControlMode => BASE,
     }
 }
 

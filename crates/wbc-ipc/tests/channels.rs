@@ -159,15 +159,16 @@ fn readers_see_the_newest_state() {
     let rx = topic.subscriber().unwrap();
     let tx = topic.publisher().unwrap();
     // More than the subscriber buffer: safe overflow drops the oldest, never blocks.
-    for seq in 1..=10 {
+    let depth = pubsub_settings(Channel::JointState).subscriber_buffer as u64;
+    for seq in 1..=depth + 6 {
         let mut s = JointState::zeroed();
         s.header.seq = seq;
         tx.publish(&s).unwrap();
     }
     let mut s = JointState::zeroed();
     let drained = rx.latest_into(&mut s).unwrap();
-    assert_eq!(s.header.seq, 10);
-    assert_eq!(drained, pubsub_settings(Channel::JointState).subscriber_buffer);
+    assert_eq!(s.header.seq, depth + 6);
+    assert_eq!(drained as u64, depth);
     assert_eq!(rx.latest_into(&mut s).unwrap(), 0);
 }
 

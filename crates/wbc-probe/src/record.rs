@@ -838,8 +838,8 @@ pub fn run(opts: &RecordOptions, stop: &Stop) -> Result<RecordReport, ProbeError
         Some(_) => Some(ExtraChannels::open(&node, names)?),
         None => None,
     };
-    // Woken once per plant tick, right after the plant published the tick's ground truth,
-    // whose queue (4 samples) would overflow if the probe only polled now and then.
+    // Woken once per plant tick, right after the plant published the tick's ground truth:
+    // the queues (256 samples) are drained in small batches, long before they overflow.
     let state_wait = state_event(&node, names)?.listener()?;
 
     let mut truth: Vec<Option<GroundTruth>> = vec![None; TRUTH_RING];

@@ -18,7 +18,7 @@
 //!
 //! The subscription loop of `record` only copies samples into a queue; a thread of its own
 //! encodes, compresses and writes ([`McapThread`]), so a slow disk or a chunk being
-//! compressed never makes the probe miss samples of the 4-deep state queues.
+//! compressed never makes the probe miss samples of the channels' queues.
 
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
@@ -359,8 +359,8 @@ impl McapThread {
         let handle = std::thread::Builder::new()
             .name("mcap-writer".into())
             .spawn(move || {
-                // Below the subscription loop, which must drain the 4-deep queues every
-                // tick: on a busy machine the writer falls behind (its queue grows) rather
+                // Below the subscription loop, which must drain the channels' queues before
+                // they overflow: on a busy machine the writer falls behind (its queue grows) rather
                 // than the loop missing samples. Failing to lower it changes nothing else.
                 // SAFETY: plain system calls on this thread's own id.
                 unsafe {

@@ -313,12 +313,13 @@ fn mcap_recording_reads_back_with_schemas_counts_and_values() {
         if *t == topic(Channel::JointInfo) {
             continue;
         }
-        // The telemetry queue (256) never overflows here; the 4-deep ones may when the
-        // recorder is descheduled, and what was missed is counted as lost.
+        // Every queue the recorder reads is 256 deep: none overflows here (what was missed
+        // would be counted as lost). The telemetry's subscriber exists before the first
+        // tick; the others may miss the first samples, published before they connected.
         let lost = report.mcap_lost[t];
+        assert_eq!(lost, 0, "{t}");
         if *t == topic(Channel::Telemetry) {
             assert_eq!(seqs.len() as u64, TICKS);
-            assert_eq!(lost, 0);
         } else {
             assert!(seqs.len() as u64 >= TICKS / 2, "{t}: {} of {TICKS}", seqs.len());
             assert!(seqs.len() as u64 + lost <= TICKS, "{t}");
