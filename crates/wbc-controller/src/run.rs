@@ -14,11 +14,13 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use wbc_ipc::{monotonic_ns, IpcError};
+use wbc_ipc::{monotonic_ns, IpcError, SafeReason};
 
 use crate::config::LoopMode;
 use crate::realtime::sleep_until;
-use crate::supervisor::{Daemon, DaemonError, SafeReason, Wake};
+use crate::deadline::Wake;
+use crate::error::DaemonError;
+use crate::supervisor::Daemon;
 
 /// How a run ended without error.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -12,9 +12,7 @@ use std::time::Duration;
 
 use sd_notify::NotifyState;
 use tracing::warn;
-use wbc_ipc::ControllerState;
-
-use crate::supervisor::SafeReason;
+use wbc_ipc::{ControllerState, SafeReason};
 
 /// What the loop publishes for the notifier thread.
 #[derive(Debug, Default)]

@@ -15,6 +15,7 @@
 //!   service; plus thin allocation-aware port wrappers ([`Tx`], [`Rx`], [`Notify`],
 //!   [`Wait`], [`FtInputs`]).
 //! * [`mode`]: control-mode changes as request–response ([`ModeClient`], [`ModeServer`]).
+//! * [`fault`]: [`SafeReason`], the meaning of `Telemetry::fault`.
 //! * [`validate`]: checks on receipt ([`validate_joint_state`], [`validate_ft`],
 //!   [`validate_imu`], [`validate_torque_command`]) with a precise, allocation-free [`Reject`] and
 //!   [`RejectCounters`].
@@ -70,6 +71,7 @@
 pub mod attributes;
 pub mod contract;
 pub mod error;
+pub mod fault;
 pub mod layout;
 pub mod mode;
 pub mod msg;
@@ -78,6 +80,7 @@ pub mod service;
 pub mod validate;
 
 pub use error::IpcError;
+pub use fault::{SafeReason, NO_FAULT};
 pub use mode::{control_mode, ModeClient, ModeFactory, ModeServer, RpcSettings, MODE_RPC_SETTINGS};
 pub use msg::{
     check_joint_names, names_checksum, type_names, ControlMode, ControllerState, FtMeasure, GroundTruth,
