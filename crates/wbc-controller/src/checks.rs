@@ -5,9 +5,7 @@
 //! "start the checks over" (checking) or "go safe" (blending, balancing).
 
 use wbc_control::ControlFault;
-use wbc_ipc::{
-    ControlMode, JointState, FAULT_BAD_COMMAND, FAULT_FELL, FAULT_SENSOR, FAULT_WATCHDOG,
-};
+use wbc_ipc::{ControlMode, JointState, FAULT_BAD_COMMAND, FAULT_FELL, FAULT_SENSOR, FAULT_WATCHDOG};
 
 use crate::config::SafetyConfig;
 
@@ -160,7 +158,10 @@ mod tests {
         let ok = joint_limits(&safety(), &[1.04, -1.04], &[5.9, -5.9], &lower, &upper);
         assert_eq!(ok, Ok(()));
         let far = joint_limits(&safety(), &[0.0, -1.06], &[0.0, 0.0], &lower, &upper);
-        assert!(matches!(far, Err(Violation::Position { joint: 1, .. })), "{far:?}");
+        assert!(
+            matches!(far, Err(Violation::Position { joint: 1, .. })),
+            "{far:?}"
+        );
         let fast = joint_limits(&safety(), &[0.0, 0.0], &[6.1, 0.0], &lower, &upper);
         assert!(matches!(fast, Err(Violation::Velocity { joint: 0, max, .. }) if max == 6.0));
     }

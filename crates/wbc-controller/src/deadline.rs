@@ -44,9 +44,11 @@ pub fn missed(
     state_stamp_ns: u64,
     compute_end_ns: u64,
 ) -> bool {
-    let deadline_start = wake
-        .scheduled_ns
-        .or(if new_states > 0 { Some(state_stamp_ns) } else { None });
+    let deadline_start = wake.scheduled_ns.or(if new_states > 0 {
+        Some(state_stamp_ns)
+    } else {
+        None
+    });
     let late_wake = wake
         .scheduled_ns
         .is_some_and(|s| wake.wake_ns > s.saturating_add(period_ns));
@@ -119,7 +121,14 @@ mod tests {
             scheduled_ns: Some(100 * MS),
             timed_out: false,
         };
-        assert!(!missed(LoopMode::Periodic, MS, &on_time, 1, 99 * MS, 100 * MS + MS / 2));
+        assert!(!missed(
+            LoopMode::Periodic,
+            MS,
+            &on_time,
+            1,
+            99 * MS,
+            100 * MS + MS / 2
+        ));
         // Computation ends after the next grid point.
         assert!(missed(LoopMode::Periodic, MS, &on_time, 1, 99 * MS, 101 * MS + 1));
         let late = Wake {
@@ -130,7 +139,14 @@ mod tests {
         // Event loop: the deadline runs from the state's stamp; two states in one tick
         // means one was skipped.
         let event = Wake::event(100 * MS);
-        assert!(!missed(LoopMode::Event, MS, &event, 1, 100 * MS, 100 * MS + MS / 2));
+        assert!(!missed(
+            LoopMode::Event,
+            MS,
+            &event,
+            1,
+            100 * MS,
+            100 * MS + MS / 2
+        ));
         assert!(missed(LoopMode::Event, MS, &event, 1, 100 * MS, 101 * MS + 1));
         assert!(missed(LoopMode::Event, MS, &event, 2, 100 * MS, 100 * MS + 1));
         // Lock-step reads every state; a tick without a state has no deadline.

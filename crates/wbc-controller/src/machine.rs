@@ -305,7 +305,13 @@ impl Supervisor {
     /// The end of a tick: the deadline rule (with this tick's miss counted in
     /// `window_misses`, `deadline_misses`), then what to write. `state` is the
     /// [`Reading::state`] of the tick.
-    pub fn conclude(&mut self, d: Decision, state: &JointState, window_misses: u32, deadline_misses: u64) -> Actions {
+    pub fn conclude(
+        &mut self,
+        d: Decision,
+        state: &JointState,
+        window_misses: u32,
+        deadline_misses: u64,
+    ) -> Actions {
         self.deadline_misses = deadline_misses;
         let mut command = d.command;
         if command && self.mode != LoopMode::Lockstep && window_misses > self.cfg.loop_.max_deadline_misses {
@@ -345,12 +351,16 @@ impl Supervisor {
                 "checks passed for {:.3} s: asked the robot for torque mode",
                 self.take_over.asked_after
             ),
-            (ControlMode::Torque, Err(e)) => {
-                self.go_safe(SafeReason::TorqueModeRefused, format!("cannot ask for torque mode: {e}"))
-            }
+            (ControlMode::Torque, Err(e)) => self.go_safe(
+                SafeReason::TorqueModeRefused,
+                format!("cannot ask for torque mode: {e}"),
+            ),
             (_, Ok(())) => info!("asked the robot for position hold"),
             (_, Err(IpcError::NoServer { .. })) => {
-                warn!("no robot serves {}: cannot ask it for position hold", self.names.robot())
+                warn!(
+                    "no robot serves {}: cannot ask it for position hold",
+                    self.names.robot()
+                )
             }
             (_, Err(e)) => warn!("cannot ask the robot for position hold: {e}"),
         }
@@ -522,7 +532,8 @@ impl Supervisor {
         match self.phase {
             ControllerState::Blending | ControllerState::Balancing => {
                 let i = &self.intake;
-                let detail = text::rejected_inputs(&self.cfg, i.consecutive_rejects, &i.rejects, i.ft_missing);
+                let detail =
+                    text::rejected_inputs(&self.cfg, i.consecutive_rejects, &i.rejects, i.ft_missing);
                 self.go_safe(SafeReason::RejectedInputs, detail);
             }
             ControllerState::Checking => self.check_failed(CheckFailure::Rejected),
@@ -618,7 +629,13 @@ impl Supervisor {
         self.take_over.checks_since = None;
         if !self.take_over.failure.is_some_and(|old| old.same_kind(&f)) {
             let i = &self.intake;
-            let why = text::check_failure(&self.cfg, self.law_joint_names(), &f, i.consecutive_rejects, &i.rejects);
+            let why = text::check_failure(
+                &self.cfg,
+                self.law_joint_names(),
+                &f,
+                i.consecutive_rejects,
+                &i.rejects,
+            );
             warn!("checking: {why}; the checks start over");
         }
         self.take_over.failure = Some(f);
@@ -681,7 +698,9 @@ impl Supervisor {
         }
         self.take_over.since_stamp = granted_stamp;
         if self.intake.imu_sample.is_some() {
-            info!("base estimate: tilt and angular velocity from the head IMU, yaw and position from the legs");
+            info!(
+                "base estimate: tilt and angular velocity from the head IMU, yaw and position from the legs"
+            );
         } else {
             info!(
                 "no IMU samples on {}: base estimate from leg odometry alone",
@@ -728,7 +747,10 @@ impl Supervisor {
         let blend = out.blend;
         map.scatter(&out.tau, n, &mut self.tau);
         if self.phase == ControllerState::Blending && blend >= 1.0 {
-            self.set_phase(ControllerState::Balancing, "blend complete: the law's torques only");
+            self.set_phase(
+                ControllerState::Balancing,
+                "blend complete: the law's torques only",
+            );
         }
         true
     }

@@ -17,9 +17,9 @@ use std::time::Duration;
 use wbc_ipc::{monotonic_ns, IpcError, SafeReason};
 
 use crate::config::LoopMode;
-use crate::realtime::sleep_until;
 use crate::deadline::Wake;
 use crate::error::DaemonError;
+use crate::realtime::sleep_until;
 use crate::supervisor::Daemon;
 
 /// How a run ended without error.

@@ -28,8 +28,8 @@ use wbc_ipc::{
 
 pub use crate::checks::FATAL_ROBOT_FAULTS;
 use crate::config::{ControllerConfig, LoopMode};
-use crate::deadline::{self, DeadlineWindow};
 pub use crate::deadline::Wake;
+use crate::deadline::{self, DeadlineWindow};
 pub use crate::error::DaemonError;
 use crate::machine::{Publish, Reading, Supervisor};
 use crate::ports::Ports;
@@ -192,9 +192,11 @@ impl Daemon {
         self.last_wake_ns = wake.wake_ns;
 
         // Read.
-        let got = self
-            .ports
-            .read(&mut self.info_scratch, &mut self.state, self.sup.mode_timeout_ns())?;
+        let got = self.ports.read(
+            &mut self.info_scratch,
+            &mut self.state,
+            self.sup.mode_timeout_ns(),
+        )?;
         let compute_start = got.read_ns;
 
         // Update.
@@ -260,7 +262,9 @@ impl Daemon {
 
     /// The supervisor state for the systemd notifier thread.
     fn publish_health(&self) {
-        self.health.state.store(self.sup.phase() as u32, Ordering::Relaxed);
+        self.health
+            .state
+            .store(self.sup.phase() as u32, Ordering::Relaxed);
         if let Some(reason) = self.sup.safe_reason() {
             self.health.safe_reason.store(reason as u32, Ordering::Relaxed);
         }

@@ -73,7 +73,9 @@ pub fn check_failure(
 ) -> String {
     match f {
         CheckFailure::RobotFault(bits) => format!("the robot reports faults {bits:#x}"),
-        CheckFailure::RobotInTorqueMode => "the robot is in torque mode (a previous controller's command?)".into(),
+        CheckFailure::RobotInTorqueMode => {
+            "the robot is in torque mode (a previous controller's command?)".into()
+        }
         CheckFailure::Limit(v) => violation(cfg, joints, v),
         CheckFailure::Law(fault) => format!("a dry run of the law fails: {fault}"),
         CheckFailure::Weight { total, expected } => format!(
@@ -86,7 +88,9 @@ pub fn check_failure(
             if *foot == 0 { "left" } else { "right" }
         ),
         CheckFailure::Deadlines(n) => deadline_misses(cfg, *n),
-        CheckFailure::Rejected => format!("{consecutive_rejects} robot messages rejected in a row; {rejects}"),
+        CheckFailure::Rejected => {
+            format!("{consecutive_rejects} robot messages rejected in a row; {rejects}")
+        }
     }
 }
 
@@ -125,7 +129,12 @@ pub fn stale_inputs(cfg: &ControllerConfig, mode: LoopMode, no_state_ticks: u64)
 }
 
 /// Too many rejected states in a row while controlling.
-pub fn rejected_inputs(cfg: &ControllerConfig, consecutive: u32, rejects: &RejectCounters, ft_missing: u64) -> String {
+pub fn rejected_inputs(
+    cfg: &ControllerConfig,
+    consecutive: u32,
+    rejects: &RejectCounters,
+    ft_missing: u64,
+) -> String {
     format!(
         "{consecutive} robot messages rejected in a row (loop.max_consecutive_rejects = {}); {rejects}, {ft_missing} F/T missing",
         cfg.loop_.max_consecutive_rejects,

@@ -43,8 +43,14 @@ impl Bench {
         let st = standing(&model);
         let advertised: Vec<String> = st.names.iter().rev().cloned().collect();
         let lookup = |n: &String| model.joint_index(n).unwrap();
-        let lower: Vec<f64> = advertised.iter().map(|n| model.joint_limits(lookup(n)).lower).collect();
-        let upper: Vec<f64> = advertised.iter().map(|n| model.joint_limits(lookup(n)).upper).collect();
+        let lower: Vec<f64> = advertised
+            .iter()
+            .map(|n| model.joint_limits(lookup(n)).lower)
+            .collect();
+        let upper: Vec<f64> = advertised
+            .iter()
+            .map(|n| model.joint_limits(lookup(n)).upper)
+            .collect();
         let effort = vec![100.0; advertised.len()];
         let info = JointInfo::new(&advertised, &lower, &upper, &effort).unwrap();
         let mut state = JointState::zeroed();
@@ -104,7 +110,11 @@ impl Bench {
             state: &self.state,
             new_states: states,
             timed_out,
-            ft_feet: if states > 0 { [Some(self.ft[0]), Some(self.ft[1])] } else { [None; 2] },
+            ft_feet: if states > 0 {
+                [Some(self.ft[0]), Some(self.ft[1])]
+            } else {
+                [None; 2]
+            },
             imu: None,
             mode,
             mode_pending: self.pending,
@@ -129,7 +139,10 @@ impl Bench {
         if self.answer_modes {
             if let Some(m) = self.pending.take() {
                 self.mode_answer = if m == ControlMode::Torque && self.refuse_torque {
-                    ModePoll::Answered(m, ModeResponse::reject(ControlMode::Position, ModeRejectReason::NotAllowed, 0))
+                    ModePoll::Answered(
+                        m,
+                        ModeResponse::reject(ControlMode::Position, ModeRejectReason::NotAllowed, 0),
+                    )
                 } else {
                     self.state.mode = m as u32;
                     ModePoll::Answered(m, ModeResponse::accept(m, 0))
@@ -197,7 +210,10 @@ fn takes_over_in_order_and_asks_for_torque_mode_once() {
     assert_eq!(b.requests, [ControlMode::Torque]);
     // Lock-step: every state answered; "no torque" until take-over, torques after.
     let first = actions.iter().position(|a| a.publish == Publish::Torque).unwrap();
-    assert!(first >= 20, "checking_s = 0.02 s of passes at 1 ms per state: {first}");
+    assert!(
+        first >= 20,
+        "checking_s = 0.02 s of passes at 1 ms per state: {first}"
+    );
     assert!(actions[..first].iter().all(|a| a.publish == Publish::NoTorque));
     assert!(actions[first..].iter().all(|a| a.publish == Publish::Torque));
     // The uncontrolled joints get 0 N·m, the legs carry the robot.
@@ -307,7 +323,11 @@ fn stale_states_in_the_event_loop_count_periods() {
     b.run_until(ControllerState::Balancing, 400);
     for _ in 0..3 {
         let a = b.tick_with(0, false);
-        assert_eq!(a.publish, Publish::Nothing, "event loop: no answer without a state");
+        assert_eq!(
+            a.publish,
+            Publish::Nothing,
+            "event loop: no answer without a state"
+        );
         assert_eq!(b.sup.phase(), ControllerState::Balancing);
     }
     b.tick_with(0, false);
@@ -322,7 +342,10 @@ fn robot_faults_end_torque_control_but_clipping_does_not() {
     b.state.fault = FAULT_WATCHDOG;
     let a = b.tick();
     b.assert_safe(SafeReason::RobotFault);
-    assert_eq!((a.publish, a.mode_request), (Publish::NoTorque, Some(ControlMode::Position)));
+    assert_eq!(
+        (a.publish, a.mode_request),
+        (Publish::NoTorque, Some(ControlMode::Position))
+    );
 }
 
 #[test]
@@ -403,7 +426,10 @@ fn a_failed_torque_request_is_safe_and_asks_for_position_hold() {
 #[test]
 fn sigterm_stops_balancing_into_position_hold_without_a_fault() {
     let mut b = Bench::balancing();
-    assert_eq!(b.sup.request_stop(SafeReason::Shutdown), Some(ControlMode::Position));
+    assert_eq!(
+        b.sup.request_stop(SafeReason::Shutdown),
+        Some(ControlMode::Position)
+    );
     b.assert_safe(SafeReason::Shutdown);
     assert!(!b.sup.faulted());
     // A second stop asks for nothing more.
@@ -465,7 +491,9 @@ fn missed_deadlines_do_not_count_in_lock_step() {
 #[test]
 fn another_joint_set_while_controlled_is_safe() {
     let mut b = Bench::balancing();
-    let names: Vec<String> = (0..b.info.len() - 1).map(|k| b.info.name(k).to_string()).collect();
+    let names: Vec<String> = (0..b.info.len() - 1)
+        .map(|k| b.info.name(k).to_string())
+        .collect();
     let n = names.len();
     b.info = JointInfo::new(&names, &vec![-1.0; n], &vec![1.0; n], &vec![10.0; n]).unwrap();
     b.info_sent = false;

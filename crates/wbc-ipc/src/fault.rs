@@ -139,7 +139,10 @@ mod tests {
         assert_eq!(SafeReason::ALL.len(), table.len());
         for (code, text) in table {
             let r = SafeReason::try_from(code).unwrap();
-            assert_eq!((r.code(), r.name(), SafeReason::describe_code(code)), (code, text, text));
+            assert_eq!(
+                (r.code(), r.name(), SafeReason::describe_code(code)),
+                (code, text, text)
+            );
             assert_eq!(r.to_string(), text);
         }
         assert_eq!(SafeReason::describe_code(0), "none");

@@ -28,7 +28,8 @@ use std::time::Duration;
 use serde::{Deserialize, Serialize};
 use wbc_ipc::{
     create_node, ground_truth, joint_state, monotonic_ns, telemetry, torque_command, torque_event,
-    ChannelNames, GroundTruth, IpcError, JointState, Telemetry, TorqueCommand, FAULT_FELL, TORQUE_VALID,
+    ChannelNames, GroundTruth, IpcError, JointState, SafeReason, Telemetry, TorqueCommand, FAULT_FELL,
+    TORQUE_VALID,
 };
 
 use crate::stats::{DurationHistogram, Percentiles};
@@ -230,6 +231,8 @@ pub struct LatencyStats {
     stale_ticks: Counter,
     ticks: u64,
     controller_state: Option<u32>,
+    /// The controller's `Telemetry::fault` code in the last sample.
+    controller_fault: u32,
     fault_bits: u32,
     fell: bool,
     state_seq: SeqTracker,
@@ -256,6 +259,7 @@ impl LatencyStats {
             stale_ticks: Counter::default(),
             ticks: 0,
             controller_state: None,
+            controller_fault: 0,
             fault_bits: 0,
             fell: false,
             state_seq: SeqTracker::default(),
@@ -275,6 +279,7 @@ impl LatencyStats {
         self.telemetry_seen = true;
         self.ticks = t.ticks;
         self.controller_state = Some(t.controller_state);
+        self.controller_fault = t.fault;
         if !(self.all_states || is_controlling(t.controller_state)) {
             return;
         }
@@ -380,10 +385,13 @@ impl LatencyStats {
     pub fn table(&self, names: &ChannelNames, elapsed: Duration) -> String {
         use std::fmt::Write as _;
         let mut s = String::new();
-        let state = self
+        let mut state = self
             .controller_state
             .map(controller_state_name)
             .unwrap_or_else(|| "no telemetry yet".into());
+        if self.controller_fault != wbc_ipc::NO_FAULT {
+            let _ = write!(state, " ({})", SafeReason::describe_code(self.controller_fault));
+        }
         let _ = writeln!(
             s,
             "wbc-probe latency  robot {}  controller {}  t = {:.0} s  controller: {}  ticks {}",

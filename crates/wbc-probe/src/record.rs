@@ -199,7 +199,7 @@ fn emit_row(sink: &mut dyn Sink, t: &Telemetry, gt: Option<&GroundTruth>, base: 
     sink.field(
         "fault",
         "1",
-        "controller's fault bits",
+        "controller's safe reason (wbc_ipc::SafeReason code, 0 while not safe)",
         Value::U(u64::from(t.fault)),
     );
     sink.field(

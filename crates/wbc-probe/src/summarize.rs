@@ -21,7 +21,7 @@ use crate::jitter::JitterReport;
 use crate::latency::{ChannelReport, LatencyReport};
 use crate::recording::Recording;
 use crate::stats::Percentiles;
-use wbc_ipc::{LAW_COP_SATURATED, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT, LAW_TORQUE_SATURATED};
+use wbc_ipc::{SafeReason, LAW_COP_SATURATED, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT, LAW_TORQUE_SATURATED};
 
 use crate::{controller_state_name, is_controlling, ProbeError};
 
@@ -201,6 +201,10 @@ pub struct Summary {
     pub stale_ticks: u64,
     /// Controller states in the order visited.
     pub controller_states: Vec<String>,
+    /// The fault that sent the controller safe (`wbc_ipc::SafeReason`, e.g. "joint
+    /// limits"), if one did; an ordered stop is not a fault.
+    #[serde(default)]
+    pub controller_fault: Option<String>,
     /// Time spent under control (blending or balancing), s.
     pub controlled_s: f64,
     /// Rows of the run: up to the last tick that got a new state from the robot.
@@ -309,6 +313,14 @@ pub fn summarize(
         }
     }
 
+    let controller_fault = rec.get("fault").and_then(|codes| {
+        codes
+            .iter()
+            .filter(|c| c.is_finite())
+            .find_map(|&c| SafeReason::try_from(c as u32).ok().filter(|r| r.is_fault()))
+            .map(|r| r.name().to_string())
+    });
+
     // Time under control: sum of the time steps between consecutive controlled rows.
     let mut controlled_s = 0.0;
     let mut prev: Option<f64> = None;
@@ -387,6 +399,7 @@ pub fn summarize(
         rejected_inputs: counter("rejected_inputs")?,
         stale_ticks: counter("stale_ticks")?,
         controller_states: visited,
+        controller_fault,
         controlled_s,
         rows: n as u64,
         rows_after_last_state,
@@ -835,9 +848,13 @@ pub fn table(s: &Summary) -> String {
         "  {:<26}{} in {} ticks (rejected inputs {}, stale ticks {})",
         "deadline misses", s.deadline_misses, s.ticks, s.rejected_inputs, s.stale_ticks
     );
+    let fault = s
+        .controller_fault
+        .as_ref()
+        .map_or(String::new(), |f| format!(" ({f})"));
     let _ = writeln!(
         o,
-        "  {:<26}{}",
+        "  {:<26}{}{fault}",
         "controller states",
         s.controller_states.join(" -> ")
     );

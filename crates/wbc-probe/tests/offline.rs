@@ -609,3 +609,60 @@ fn summarize_tracks_the_true_com_and_the_push_the_estimate_does_not_see() {
     assert!(p.peak_error_m.unwrap() > 9e-3 && est.max_m.unwrap() < 1.6e-3);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The synthetic recording with a `fault` column: `code` (and the safe state) from row
+/// `from` on.
+fn with_fault(csv: &Path, from: usize, code: u32) {
+    let text = std::fs::read_to_string(csv).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    let state_col = header.split(',').position(|c| c == "controller_state").unwrap();
+    let mut out = format!("{header},fault\n");
+    for (i, line) in lines.enumerate() {
+        let mut cells: Vec<String> = line.split(',').map(String::from).collect();
+        let fault = if i >= from {
+            cells[state_col] = "4".into();
+            code
+        } else {
+            0
+        };
+        out += &format!("{},{fault}\n", cells.join(","));
+    }
+    std::fs::write(csv, out).unwrap();
+}
+
+#[test]
+fn summarize_names_the_fault_that_sent_the_controller_safe() {
+    let dir = temp_dir("fault");
+    let csv = dir.join("rec.csv");
+    let synthetic = Synthetic {
+        fell_at: None,
+        slip_spike_at: 10,
+        trailing_stale: 0,
+        truth: false,
+    };
+    let summary = |csv: &Path| {
+        let rec = Recording::load(csv).unwrap();
+        summarize::summarize(
+            &rec,
+            AxisChoice::Auto,
+            1.0,
+            "lockstep",
+            None,
+            &PlantFacts::default(),
+        )
+        .unwrap()
+    };
+    // Code 3 of docs/controller.md's table.
+    write_csv(&csv, &synthetic);
+    with_fault(&csv, 9000, 3);
+    let s = summary(&csv);
+    assert_eq!(s.controller_fault.as_deref(), Some("joint limits"));
+    assert_eq!(s.controller_states, vec!["checking", "balancing", "safe"]);
+    assert!(summarize::table(&s).contains("balancing -> safe (joint limits)"));
+    // Code 10, a shutdown, is an ordered stop, not a fault.
+    write_csv(&csv, &synthetic);
+    with_fault(&csv, 9000, 10);
+    assert_eq!(summary(&csv).controller_fault, None);
+    let _ = std::fs::remove_dir_all(&dir);
+}
