@@ -9,6 +9,7 @@ use common::*;
 use wbc_controller::config::{ControllerConfig, LoopMode};
 use wbc_controller::machine::{Actions, Publish, Reading, Supervisor};
 use wbc_controller::mode::ModePoll;
+use wbc_controller::DaemonError;
 use wbc_ipc::{
     ChannelNames, ControlMode, ControllerState, FtMeasure, Header, JointInfo, JointState, ModeRejectReason,
     ModeResponse, SafeReason, FAULT_TORQUE_SATURATED, FAULT_WATCHDOG,
@@ -32,6 +33,8 @@ struct Bench {
     refuse_torque: bool,
     /// No robot serves the mode service: every send fails.
     no_server: bool,
+    /// The left foot's F/T sample of each state is lost.
+    lose_left_ft: bool,
     requests: Vec<ControlMode>,
     info_sent: bool,
     window_misses: u32,
@@ -76,6 +79,7 @@ impl Bench {
             answer_modes: true,
             refuse_torque: false,
             no_server: false,
+            lose_left_ft: false,
             requests: Vec::new(),
             info_sent: false,
             window_misses: 0,
@@ -93,6 +97,10 @@ impl Bench {
 
     /// One tick with a new state (`states == 1`) or none (`states == 0`).
     fn tick_with(&mut self, states: usize, timed_out: bool) -> Actions {
+        self.try_tick_with(states, timed_out).unwrap()
+    }
+
+    fn try_tick_with(&mut self, states: usize, timed_out: bool) -> Result<Actions, DaemonError> {
         if states > 0 {
             self.seq += 1;
             let header = Header::new(self.seq, self.seq * 1_000_000, self.seq * 1_000_000);
@@ -111,7 +119,7 @@ impl Bench {
             new_states: states,
             timed_out,
             ft_feet: if states > 0 {
-                [Some(self.ft[0]), Some(self.ft[1])]
+                [Some(self.ft[0]).filter(|_| !self.lose_left_ft), Some(self.ft[1])]
             } else {
                 [None; 2]
             },
@@ -121,7 +129,7 @@ impl Bench {
             window_misses: self.window_misses,
             deadline_misses: 0,
         };
-        let actions = self.sup.step(&reading).unwrap();
+        let actions = self.sup.step(&reading)?;
         // The daemon's write half: send, report, send what the supervisor asks next.
         let no_server = wbc_ipc::IpcError::NoServer {
             channel: wbc_ipc::Channel::ControlMode,
@@ -149,7 +157,7 @@ impl Bench {
                 };
             }
         }
-        actions
+        Ok(actions)
     }
 
     fn tick(&mut self) -> Actions {
@@ -190,8 +198,10 @@ fn takes_over_in_order_and_asks_for_torque_mode_once() {
     let mut b = Bench::lockstep();
     // Nothing from the robot yet.
     let a = b.tick_with(0, false);
-    assert_eq!(b.sup.phase(), ControllerState::Waiting);
-    assert_eq!(a.publish, Publish::Nothing);
+    assert_eq!(
+        (b.sup.phase(), a.publish),
+        (ControllerState::Waiting, Publish::Nothing)
+    );
     b.info_sent = false;
 
     let mut phases = vec![b.sup.phase()];
@@ -240,23 +250,7 @@ fn a_missing_controlled_joint_is_fatal_and_named() {
     b.info = JointInfo::new(&names, &vec![-1.0; n], &vec![1.0; n], &vec![10.0; n]).unwrap();
     b.state.n = b.info.n;
     b.state.names_checksum = b.info.names_checksum;
-    b.seq += 1;
-    b.state.header = Header::new(b.seq, 1, 1);
-    b.ft.iter_mut().for_each(|m| m.header = b.state.header);
-    let reading = Reading {
-        now_ns: 1,
-        joint_info: Some(&b.info),
-        state: &b.state,
-        new_states: 1,
-        timed_out: false,
-        ft_feet: [Some(b.ft[0]), Some(b.ft[1])],
-        imu: None,
-        mode: ModePoll::Idle,
-        mode_pending: None,
-        window_misses: 0,
-        deadline_misses: 0,
-    };
-    let Err(err) = b.sup.step(&reading) else {
+    let Err(err) = b.try_tick_with(1, false) else {
         panic!("a missing joint is fatal");
     };
     assert!(err.to_string().contains("[l_wrist_yaw]"), "{err}");
@@ -406,21 +400,20 @@ fn an_unanswered_torque_request_times_out_into_safe() {
 }
 
 #[test]
-fn a_refused_torque_request_is_safe() {
-    let mut b = Bench::lockstep();
-    b.refuse_torque = true;
-    b.run_until(ControllerState::Safe, 200);
-    b.assert_safe(SafeReason::TorqueModeRefused);
-    assert_eq!(b.requests, [ControlMode::Torque, ControlMode::Position]);
-}
-
-#[test]
-fn a_failed_torque_request_is_safe_and_asks_for_position_hold() {
-    let mut b = Bench::lockstep();
-    b.no_server = true;
-    b.run_until(ControllerState::Safe, 200);
-    b.assert_safe(SafeReason::TorqueModeRefused);
-    assert_eq!(b.requests, [ControlMode::Torque, ControlMode::Position]);
+fn a_refused_or_failed_torque_request_is_safe_and_asks_for_position_hold() {
+    // Refused by the robot; and not even sent, no robot serving the mode service.
+    for no_server in [false, true] {
+        let mut b = Bench::lockstep();
+        b.refuse_torque = !no_server;
+        b.no_server = no_server;
+        b.run_until(ControllerState::Safe, 200);
+        b.assert_safe(SafeReason::TorqueModeRefused);
+        assert_eq!(
+            b.requests,
+            [ControlMode::Torque, ControlMode::Position],
+            "no server: {no_server}"
+        );
+    }
 }
 
 #[test]
@@ -504,22 +497,8 @@ fn another_joint_set_while_controlled_is_safe() {
 #[test]
 fn a_state_without_its_ft_samples_is_not_answered_before_the_start() {
     let mut b = Bench::lockstep();
-    b.seq += 1;
-    b.state.header = Header::new(b.seq, 1_000_000, 1_000_000);
-    let reading = Reading {
-        now_ns: 1,
-        joint_info: Some(&b.info),
-        state: &b.state,
-        new_states: 1,
-        timed_out: false,
-        ft_feet: [None, Some(b.ft[1])],
-        imu: None,
-        mode: ModePoll::Idle,
-        mode_pending: None,
-        window_misses: 0,
-        deadline_misses: 0,
-    };
-    let a = b.sup.step(&reading).unwrap();
+    b.lose_left_ft = true;
+    let a = b.tick();
     // The lock-step robot republishes it until answered: the law starts from it whole.
     assert_eq!(a.publish, Publish::Nothing);
     assert_eq!(b.sup.phase(), ControllerState::Waiting);

@@ -641,17 +641,10 @@ fn summarize_names_the_fault_that_sent_the_controller_safe() {
         trailing_stale: 0,
         truth: false,
     };
+    let facts = PlantFacts::default();
     let summary = |csv: &Path| {
         let rec = Recording::load(csv).unwrap();
-        summarize::summarize(
-            &rec,
-            AxisChoice::Auto,
-            1.0,
-            "lockstep",
-            None,
-            &PlantFacts::default(),
-        )
-        .unwrap()
+        summarize::summarize(&rec, AxisChoice::Auto, 1.0, "lockstep", None, &facts).unwrap()
     };
     // Code 3 of docs/controller.md's table.
     write_csv(&csv, &synthetic);
