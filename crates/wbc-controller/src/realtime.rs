@@ -1,4 +1,4 @@
-//! Real-time set-up of the loop thread and the absolute-time sleep.
+//! Real-time set-up of the loop thread (the absolute-time sleep is `wbc_ipc::sleep_until`).
 //!
 //! Each setting is optional. Missing privileges are not errors: a developer's machine runs
 //! the controller without them, so each failure is returned as a warning that names the
@@ -62,23 +62,4 @@ pub fn apply(cfg: &RealtimeConfig) -> (Vec<String>, Vec<String>) {
         }
     }
     (warnings, applied)
-}
-
-/// Sleeps until `deadline_ns` on `CLOCK_MONOTONIC` (absolute, so that wake-up latencies do
-/// not accumulate into drift). Returns early when a signal interrupts the sleep.
-pub fn sleep_until(deadline_ns: u64) {
-    let ts = libc::timespec {
-        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
-        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
-    };
-    // SAFETY: `ts` is a valid timespec; the remaining-time pointer may be null with
-    // TIMER_ABSTIME.
-    unsafe {
-        libc::clock_nanosleep(
-            libc::CLOCK_MONOTONIC,
-            libc::TIMER_ABSTIME,
-            &ts,
-            std::ptr::null_mut(),
-        );
-    }
 }

@@ -14,12 +14,11 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use wbc_ipc::{monotonic_ns, IpcError, SafeReason};
+use wbc_ipc::{monotonic_ns, sleep_until, IpcError, SafeReason};
 
 use crate::config::LoopMode;
 use crate::deadline::Wake;
 use crate::error::DaemonError;
-use crate::realtime::sleep_until;
 use crate::supervisor::Daemon;
 
 /// How a run ended without error.
@@ -91,6 +90,7 @@ fn run_periodic(daemon: &mut Daemon, rule: &mut StopRule) -> Result<(), DaemonEr
         if rule.check(daemon) {
             return Ok(());
         }
+        // A signal may cut the sleep short: the wake-up check below tells.
         sleep_until(next);
         let wake = monotonic_ns();
         if wake < next {

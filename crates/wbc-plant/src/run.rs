@@ -26,10 +26,10 @@ use serde::Serialize;
 use tracing::{info, warn};
 use wbc_ipc::{
     create_node, ft_measure, ground_truth, imu_measure, joint_info, joint_state, monotonic_ns,
-    names_checksum, push_request, state_event, torque_command, torque_event, validate_torque_command,
-    ChannelNames, ControlMode, FtMeasure, FtSensor, GroundTruth, Header, ImuMeasure, IpcError, JointInfo,
-    JointState, ModeRejectReason, ModeResponse, ModeServer, Notify, PushRequest, Reject, RejectCounters, Rx,
-    TorqueCommand, Tx, Wait, MAX_JOINTS, TORQUE_VALID,
+    names_checksum, push_request, sleep_until, state_event, torque_command, torque_event,
+    validate_torque_command, ChannelNames, ControlMode, FtMeasure, FtSensor, GroundTruth, Header, ImuMeasure,
+    IpcError, JointInfo, JointState, ModeRejectReason, ModeResponse, ModeServer, Notify, PushRequest, Reject,
+    RejectCounters, Rx, TorqueCommand, Tx, Wait, MAX_JOINTS, TORQUE_VALID,
 };
 
 use crate::config::TimeMode;
@@ -399,25 +399,6 @@ fn fill_truth(plant: &Plant, header: Header, out: &mut GroundTruth) {
     out.contact_points_active = t.contact_points_active;
     out.external_wrench = t.external_wrench;
     out.fell = u32::from(t.fell);
-}
-
-/// Absolute-time sleep on `CLOCK_MONOTONIC` (no drift from wake-up latencies). Returns
-/// early when a signal interrupts it.
-fn sleep_until(deadline_ns: u64) {
-    let ts = libc::timespec {
-        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
-        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
-    };
-    // SAFETY: `ts` is a valid timespec; the remaining-time pointer may be null with
-    // TIMER_ABSTIME.
-    unsafe {
-        libc::clock_nanosleep(
-            libc::CLOCK_MONOTONIC,
-            libc::TIMER_ABSTIME,
-            &ts,
-            std::ptr::null_mut(),
-        );
-    }
 }
 
 enum Answer {

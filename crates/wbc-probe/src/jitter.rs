@@ -19,7 +19,7 @@
 use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
-use wbc_ipc::monotonic_ns;
+use wbc_ipc::{monotonic_ns, sleep_until};
 
 use crate::stats::{DurationHistogram, Percentiles};
 use crate::ProbeError;
@@ -198,30 +198,6 @@ pub struct Counts {
     pub late_over_period: u64,
 }
 
-/// Sleeps until `deadline_ns` on `CLOCK_MONOTONIC`, absolute; a signal does not end the
-/// sleep early (it is resumed).
-pub fn sleep_until(deadline_ns: u64) {
-    let ts = libc::timespec {
-        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
-        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
-    };
-    loop {
-        // SAFETY: `ts` is a valid timespec; the remaining-time pointer may be null with
-        // TIMER_ABSTIME.
-        let rc = unsafe {
-            libc::clock_nanosleep(
-                libc::CLOCK_MONOTONIC,
-                libc::TIMER_ABSTIME,
-                &ts,
-                std::ptr::null_mut(),
-            )
-        };
-        if rc != libc::EINTR {
-            return;
-        }
-    }
-}
-
 /// Sleeps on the calling thread to `planned` absolute deadlines `start + k · 1e9 / rate_hz`
 /// (k = 1 …, rounded to the ns, `start` = now) and records into `hist` how late each
 /// wake-up was, ns. Deadlines already past at a wake-up are skipped. Allocates nothing.
@@ -233,7 +209,8 @@ pub fn measure(hist: &mut DurationHistogram, rate_hz: f64, planned: u64) -> Coun
     let mut k = 1;
     while k <= planned {
         let due = deadline(k);
-        sleep_until(due);
+        // A signal does not end the measured sleep early: it is resumed.
+        while !sleep_until(due) {}
         let now = monotonic_ns();
         let late = now.saturating_sub(due);
         hist.record_ns(late);
