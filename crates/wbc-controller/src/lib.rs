@@ -17,7 +17,6 @@
 //! * [`text`]: the supervisor's log text.
 //! * [`ports`]: the daemon's channels, the read and write halves of a tick.
 //! * [`run`]: the periodic, event and lock-step loops.
-//! * [`mode`]: non-blocking control-mode requests.
 //! * [`realtime`]: `mlockall`, SCHED_FIFO, CPU affinity, absolute-time sleep.
 //! * [`systemd`]: readiness, status and watchdog via `sd_notify`.
 //!
@@ -29,7 +28,6 @@ pub mod deadline;
 pub mod error;
 pub mod intake;
 pub mod machine;
-pub mod mode;
 pub mod ports;
 pub mod realtime;
 pub mod robot_map;

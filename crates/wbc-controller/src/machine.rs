@@ -31,14 +31,13 @@ use wbc_control::{Controller, Inputs};
 use wbc_dynamics::Model;
 use wbc_ipc::{
     Channel, ChannelNames, ControlMode, ControllerState, FtMeasure, ImuMeasure, IpcError, JointInfo,
-    JointState, RejectCounters, SafeReason, MAX_JOINTS,
+    JointState, ModePoll, RejectCounters, SafeReason, MAX_JOINTS,
 };
 
 use crate::checks::{self, CheckFailure};
 use crate::config::{ControllerConfig, LoopMode};
 use crate::error::DaemonError;
 use crate::intake::Intake;
-use crate::mode::ModePoll;
 use crate::robot_map::RobotMap;
 use crate::text::{self, phase_name};
 

@@ -12,10 +12,8 @@ use tracing::{info, warn};
 use wbc_ipc::{
     create_node, joint_info, joint_state, monotonic_ns, state_event, telemetry, torque_command, torque_event,
     ChannelNames, ControlMode, FtInputs, FtMeasure, FtSensor, ImuInputs, ImuMeasure, IpcError, IpcNode,
-    JointInfo, JointState, Notify, Rx, Telemetry, TorqueCommand, Tx, Wait,
+    JointInfo, JointState, ModePoll, ModeRequester, Notify, Rx, Telemetry, TorqueCommand, Tx, Wait,
 };
-
-use crate::mode::{ModePoll, ModeRequester};
 
 /// What [`Ports::read`] found besides the buffers it filled.
 #[derive(Debug, Clone, Copy)]

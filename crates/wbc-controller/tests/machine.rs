@@ -8,11 +8,10 @@ mod common;
 use common::*;
 use wbc_controller::config::{ControllerConfig, LoopMode};
 use wbc_controller::machine::{Actions, Publish, Reading, Supervisor};
-use wbc_controller::mode::ModePoll;
 use wbc_controller::DaemonError;
 use wbc_ipc::{
-    ChannelNames, ControlMode, ControllerState, FtMeasure, Header, JointInfo, JointState, ModeRejectReason,
-    ModeResponse, SafeReason, FAULT_TORQUE_SATURATED, FAULT_WATCHDOG,
+    ChannelNames, ControlMode, ControllerState, FtMeasure, Header, JointInfo, JointState, ModePoll,
+    ModeRejectReason, ModeResponse, SafeReason, FAULT_TORQUE_SATURATED, FAULT_WATCHDOG,
 };
 
 /// The robot's side, pure: a standing iCub advertising all its joints in reverse model

@@ -14,7 +14,8 @@
 //!   `open_or_create` as minimum requirements and whoever comes first creates the
 //!   service; plus thin allocation-aware port wrappers ([`Tx`], [`Rx`], [`Notify`],
 //!   [`Wait`], [`FtInputs`]).
-//! * [`mode`]: control-mode changes as request–response ([`ModeClient`], [`ModeServer`]).
+//! * [`mode`]: control-mode changes as request–response ([`ModeRequester`], which never
+//!   blocks, the blocking [`ModeClient`] on top of it, [`ModeServer`]).
 //! * [`fault`]: [`SafeReason`], the meaning of `Telemetry::fault`.
 //! * [`validate`]: checks on receipt ([`validate_joint_state`], [`validate_ft`],
 //!   [`validate_imu`], [`validate_torque_command`]) with a precise, allocation-free [`Reject`] and
@@ -81,7 +82,10 @@ pub mod validate;
 
 pub use error::IpcError;
 pub use fault::{SafeReason, NO_FAULT};
-pub use mode::{control_mode, ModeClient, ModeFactory, ModeServer, RpcSettings, MODE_RPC_SETTINGS};
+pub use mode::{
+    control_mode, ModeClient, ModeFactory, ModePoll, ModeRequester, ModeServer, RpcSettings,
+    MODE_RPC_SETTINGS,
+};
 pub use msg::{
     check_joint_names, names_checksum, type_names, ControlMode, ControllerState, FtMeasure, GroundTruth,
     Header, ImuMeasure, InvalidEnumValue, JointInfo, JointInfoError, JointNamesMismatch, JointState, Message,

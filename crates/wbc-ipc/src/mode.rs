@@ -4,8 +4,8 @@
 
 use core::mem::size_of;
 use core::time::Duration;
-use std::time::Instant;
 
+use iceoryx2::pending_response::PendingResponse;
 use iceoryx2::port::client::Client;
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
@@ -89,17 +89,64 @@ pub fn control_mode(node: &IpcNode, names: &ChannelNames) -> Result<ModeFactory,
     Ok(factory)
 }
 
-/// Requests mode changes and waits for the plant's answer.
-#[derive(Debug)]
-pub struct ModeClient {
-    client: Client<IpcService, ModeRequest, (), ModeResponse, ()>,
+/// What [`ModeRequester::poll`] found.
+#[derive(Debug, Clone, Copy)]
+pub enum ModePoll {
+    /// Nothing was requested.
+    Idle,
+    /// Still waiting for the answer.
+    Waiting,
+    /// The robot answered the request for this mode.
+    Answered(ControlMode, ModeResponse),
+    /// No answer within the timeout; the request is abandoned.
+    TimedOut(ControlMode),
+    /// The robot's mode server disappeared before answering.
+    ServerGone(ControlMode),
+}
+
+type ModeClientPort = Client<IpcService, ModeRequest, (), ModeResponse, ()>;
+type PendingMode = PendingResponse<IpcService, ModeRequest, (), ModeResponse, ()>;
+
+/// A request in flight; `mode` as sent (raw, see [`ModeClient::request_raw`]).
+struct Pending {
+    mode: u32,
+    seq: u64,
+    sent_ns: u64,
+    response: PendingMode,
+}
+
+/// Where a request in flight stands.
+enum Progress {
+    Waiting,
+    Answered(ModeResponse),
+    TimedOut,
+    ServerGone,
+}
+
+/// Control-mode requests that do not block: one request in flight at most, sent in one
+/// call and looked for in later ones. A control loop cannot wait for the answer: in
+/// lock-step the plant answers mode requests only while it waits for the loop's torque
+/// answer, and in a periodic loop a blocked tick is a missed deadline. [`ModeClient`]
+/// is the blocking client on top of it.
+pub struct ModeRequester {
+    client: ModeClientPort,
+    pending: Option<Pending>,
     seq: u64,
     // Keeps the service open for the client's lifetime.
     _factory: ModeFactory,
 }
 
-impl ModeClient {
-    /// Opens the mode service and creates a client.
+impl std::fmt::Debug for ModeRequester {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ModeRequester")
+            .field("pending", &self.pending.as_ref().map(|p| (p.mode, p.seq)))
+            .field("seq", &self.seq)
+            .finish()
+    }
+}
+
+impl ModeRequester {
+    /// Opens the robot's mode service and creates a client.
     pub fn new(node: &IpcNode, names: &ChannelNames) -> Result<Self, IpcError> {
         let factory = control_mode(node, names)?;
         let service = names.service_name(Channel::ControlMode);
@@ -109,15 +156,125 @@ impl ModeClient {
                 role: "client",
                 max: MODE_RPC_SETTINGS.max_clients,
             },
-            source => IpcError::ClientCreate {
-                service: service.clone(),
-                source,
-            },
+            source => IpcError::ClientCreate { service, source },
         })?;
         Ok(Self {
             client,
+            pending: None,
             seq: 0,
             _factory: factory,
+        })
+    }
+
+    /// The mode asked for and not yet answered.
+    pub fn pending(&self) -> Option<ControlMode> {
+        self.pending
+            .as_ref()
+            .and_then(|p| ControlMode::try_from(p.mode).ok())
+    }
+
+    /// Sends a request for `mode` at `now_ns`, replacing (abandoning) one in flight. Fails
+    /// with [`IpcError::NoServer`] when no robot serves the mode service.
+    pub fn send(&mut self, mode: ControlMode, now_ns: u64) -> Result<(), IpcError> {
+        self.send_raw(mode as u32, now_ns)
+    }
+
+    fn send_raw(&mut self, mode: u32, now_ns: u64) -> Result<(), IpcError> {
+        const CHANNEL: Channel = Channel::ControlMode;
+        self.pending = None;
+        self.seq += 1;
+        let request = ModeRequest {
+            header: Header::new(self.seq, now_ns, 0),
+            mode,
+            ..ModeRequest::zeroed()
+        };
+        let response = self
+            .client
+            .send_copy(request)
+            .map_err(|source| IpcError::RequestSend {
+                channel: CHANNEL,
+                source,
+            })?;
+        if response.number_of_server_connections() == 0 {
+            return Err(IpcError::NoServer { channel: CHANNEL });
+        }
+        self.pending = Some(Pending {
+            mode,
+            seq: self.seq,
+            sent_ns: now_ns,
+            response,
+        });
+        Ok(())
+    }
+
+    /// Looks for the answer without blocking; gives up after `timeout_ns` since the send.
+    pub fn poll(&mut self, now_ns: u64, timeout_ns: u64) -> Result<ModePoll, IpcError> {
+        let Some((raw, progress)) = self.progress(now_ns, timeout_ns)? else {
+            return Ok(ModePoll::Idle);
+        };
+        // Only `ModeClient::request_raw` sends values that are no mode, and it does not
+        // come through here.
+        let mode = ControlMode::try_from(raw).unwrap_or(ControlMode::Idle);
+        Ok(match progress {
+            Progress::Waiting => ModePoll::Waiting,
+            Progress::Answered(r) => ModePoll::Answered(mode, r),
+            Progress::TimedOut => ModePoll::TimedOut(mode),
+            Progress::ServerGone => ModePoll::ServerGone(mode),
+        })
+    }
+
+    /// The raw mode of the request in flight and where it stands; `None` when there is
+    /// none. A request that is answered, timed out or whose server is gone is no longer
+    /// in flight afterwards.
+    fn progress(&mut self, now_ns: u64, timeout_ns: u64) -> Result<Option<(u32, Progress)>, IpcError> {
+        const CHANNEL: Channel = Channel::ControlMode;
+        let Some(p) = &self.pending else {
+            return Ok(None);
+        };
+        let mode = p.mode;
+        loop {
+            match p.response.receive() {
+                Ok(Some(r)) => {
+                    let r = *r.payload();
+                    // The server echoes the request's seq; anything else is stale.
+                    if r.header.seq == p.seq {
+                        self.pending = None;
+                        return Ok(Some((mode, Progress::Answered(r))));
+                    }
+                }
+                Ok(None) => break,
+                Err(source) => {
+                    return Err(IpcError::Receive {
+                        channel: CHANNEL,
+                        source,
+                    })
+                }
+            }
+        }
+        if !p.response.is_connected() {
+            self.pending = None;
+            return Ok(Some((mode, Progress::ServerGone)));
+        }
+        if now_ns.saturating_sub(p.sent_ns) >= timeout_ns {
+            self.pending = None;
+            return Ok(Some((mode, Progress::TimedOut)));
+        }
+        Ok(Some((mode, Progress::Waiting)))
+    }
+}
+
+/// Requests mode changes and waits for the plant's answer (tools, tests, set-up paths):
+/// [`ModeRequester`] polled with short sleeps.
+#[derive(Debug)]
+pub struct ModeClient {
+    requester: ModeRequester,
+}
+
+impl ModeClient {
+    /// Opens the mode service and creates a client.
+    pub fn new(node: &IpcNode, names: &ChannelNames) -> Result<Self, IpcError> {
+        Ok(Self {
+            requester: ModeRequester::new(node, names)?,
         })
     }
 
@@ -133,50 +290,22 @@ impl ModeClient {
     /// of unknown values).
     pub fn request_raw(&mut self, mode: u32, timeout: Duration) -> Result<ModeResponse, IpcError> {
         const CHANNEL: Channel = Channel::ControlMode;
-        self.seq += 1;
-        let request = ModeRequest {
-            header: Header::now(self.seq, 0),
-            mode,
-            ..ModeRequest::zeroed()
-        };
-        let start = Instant::now();
-        let pending = self
-            .client
-            .send_copy(request)
-            .map_err(|source| IpcError::RequestSend {
-                channel: CHANNEL,
-                source,
-            })?;
-        if pending.number_of_server_connections() == 0 {
-            return Err(IpcError::NoServer { channel: CHANNEL });
-        }
+        let timeout_ns = u64::try_from(timeout.as_nanos()).unwrap_or(u64::MAX);
+        self.requester.send_raw(mode, monotonic_ns())?;
         loop {
-            match pending.receive() {
-                Ok(Some(response)) => {
-                    let r = *response.payload();
-                    // The server echoes our seq; anything else is a stale answer.
-                    if r.header.seq == self.seq {
-                        return Ok(r);
-                    }
-                }
-                Ok(None) => {}
-                Err(source) => {
-                    return Err(IpcError::Receive {
+            match self.requester.progress(monotonic_ns(), timeout_ns)? {
+                Some((_, Progress::Answered(r))) => return Ok(r),
+                Some((_, Progress::Waiting)) => std::thread::sleep(POLL_INTERVAL),
+                Some((_, Progress::ServerGone)) => return Err(IpcError::ServerGone { channel: CHANNEL }),
+                // Nothing in flight cannot happen after a successful send; a timeout
+                // is the honest answer either way.
+                Some((_, Progress::TimedOut)) | None => {
+                    return Err(IpcError::Timeout {
                         channel: CHANNEL,
-                        source,
+                        timeout,
                     })
                 }
             }
-            if !pending.is_connected() {
-                return Err(IpcError::ServerGone { channel: CHANNEL });
-            }
-            if start.elapsed() >= timeout {
-                return Err(IpcError::Timeout {
-                    channel: CHANNEL,
-                    timeout,
-                });
-            }
-            std::thread::sleep(POLL_INTERVAL);
         }
     }
 }
