@@ -31,7 +31,7 @@ use wbc_control::{Controller, Inputs};
 use wbc_dynamics::Model;
 use wbc_ipc::{
     Channel, ChannelNames, ControlMode, ControllerState, FtMeasure, ImuMeasure, IpcError, JointInfo,
-    JointState, ModePoll, RejectCounters, SafeReason, MAX_JOINTS,
+    JointState, ModePoll, ModeRejectReason, RejectCounters, SafeReason, MAX_JOINTS,
 };
 
 use crate::checks::{self, CheckFailure};
@@ -39,7 +39,7 @@ use crate::config::{ControllerConfig, LoopMode};
 use crate::error::DaemonError;
 use crate::intake::Intake;
 use crate::robot_map::RobotMap;
-use crate::text::{self, phase_name};
+use crate::text;
 
 /// What the ports read in one tick, as plain data.
 #[derive(Debug, Clone, Copy)]
@@ -378,7 +378,7 @@ impl Supervisor {
     }
 
     fn set_phase(&mut self, next: ControllerState, reason: &str) {
-        info!("{} → {}: {reason}", phase_name(self.phase), phase_name(next));
+        info!("{} → {}: {reason}", self.phase.name(), next.name());
         self.phase = next;
     }
 
@@ -386,7 +386,7 @@ impl Supervisor {
         if self.phase == ControllerState::Safe {
             return;
         }
-        let from = phase_name(self.phase);
+        let from = self.phase.name();
         if reason.is_fault() {
             error!(
                 "{from} → safe ({reason}): {detail}; {}, {} deadline misses",
@@ -457,13 +457,13 @@ impl Supervisor {
             }
             ModePoll::Answered(mode, r) => {
                 if r.is_accepted() {
-                    info!("the robot confirmed {} mode", text::mode_name(mode as u32));
+                    info!("the robot confirmed {} mode", mode.name());
                 } else {
                     warn!(
                         "the robot refused {} mode: {} (its mode is {})",
-                        text::mode_name(mode as u32),
-                        text::reject_reason_text(r.reason),
-                        text::mode_name(r.mode)
+                        mode.name(),
+                        ModeRejectReason::text_of(r.reason),
+                        ControlMode::name_of(r.mode)
                     );
                 }
             }
@@ -472,7 +472,7 @@ impl Supervisor {
             }
             ModePoll::TimedOut(mode) | ModePoll::ServerGone(mode) => warn!(
                 "the robot did not answer the {} mode request within {} s",
-                text::mode_name(mode as u32),
+                mode.name(),
                 self.cfg.loop_.mode_timeout_s
             ),
         }

@@ -2,43 +2,10 @@
 //! safe. Every text names the configuration key that sets the threshold, so that an
 //! operator reading the log knows what to change.
 
-use wbc_ipc::{ControlMode, ControllerState, ModeRejectReason, ModeResponse, RejectCounters};
+use wbc_ipc::{ControlMode, ModeRejectReason, ModeResponse, RejectCounters};
 
 use crate::checks::{CheckFailure, RobotProblem, Violation};
 use crate::config::{ControllerConfig, LoopMode};
-
-/// Name of a supervisor state, as in the logs ("balancing").
-pub fn phase_name(s: ControllerState) -> &'static str {
-    match s {
-        ControllerState::Waiting => "waiting",
-        ControllerState::Checking => "checking",
-        ControllerState::Blending => "blending",
-        ControllerState::Balancing => "balancing",
-        ControllerState::Safe => "safe",
-    }
-}
-
-/// Name of a `ControlMode` carried as `u32` ("invalid" for a value that is none).
-pub fn mode_name(m: u32) -> &'static str {
-    match ControlMode::try_from(m) {
-        Ok(ControlMode::Idle) => "idle",
-        Ok(ControlMode::Position) => "position",
-        Ok(ControlMode::Torque) => "torque",
-        Err(_) => "invalid",
-    }
-}
-
-/// Why the robot refused a mode, from `ModeResponse::reason`.
-pub fn reject_reason_text(code: u32) -> &'static str {
-    match ModeRejectReason::try_from(code) {
-        Ok(ModeRejectReason::None) => "no reason given",
-        Ok(ModeRejectReason::UnknownMode) => "unknown mode",
-        Ok(ModeRejectReason::FaultActive) => "a fault is active",
-        Ok(ModeRejectReason::NotReady) => "not ready",
-        Ok(ModeRejectReason::NotAllowed) => "transition not allowed",
-        Err(_) => "unrecognised reason",
-    }
-}
 
 /// `joints`: the law's joint names (the violation's index is into them).
 pub fn violation(cfg: &ControllerConfig, joints: &[String], v: &Violation) -> String {
@@ -109,7 +76,10 @@ pub fn robot_problem(p: &RobotProblem) -> String {
             format!("the robot reports faults {fault:#x} (1 watchdog, 2 bad command, 16 fell, 32 sensor)")
         }
         RobotProblem::LeftTorqueMode(mode) => {
-            format!("the robot switched to {} mode on its own", mode_name(mode))
+            format!(
+                "the robot switched to {} mode on its own",
+                ControlMode::name_of(mode)
+            )
         }
     }
 }
@@ -145,8 +115,8 @@ pub fn rejected_inputs(
 pub fn torque_refused(r: &ModeResponse) -> String {
     format!(
         "the robot refused torque mode ({}; its mode is {}, faults {:#x})",
-        reject_reason_text(r.reason),
-        mode_name(r.mode),
+        ModeRejectReason::text_of(r.reason),
+        ControlMode::name_of(r.mode),
         r.fault
     )
 }

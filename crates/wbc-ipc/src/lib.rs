@@ -71,6 +71,7 @@
 
 pub mod attributes;
 pub mod contract;
+pub mod display;
 pub mod error;
 pub mod fault;
 pub mod layout;

@@ -131,14 +131,6 @@ pub struct RunSummary {
     pub final_state: FinalState,
 }
 
-fn mode_name(m: ControlMode) -> &'static str {
-    match m {
-        ControlMode::Idle => "idle",
-        ControlMode::Position => "position",
-        ControlMode::Torque => "torque",
-    }
-}
-
 struct Ports {
     info_tx: Tx<JointInfo>,
     state_tx: Tx<JointState>,
@@ -261,14 +253,14 @@ impl Inputs {
             Ok(mode) => {
                 let answer = plant.request_mode(mode);
                 if answer.accepted {
-                    info!("mode {} at t = {:.3} s", mode_name(answer.mode), plant.sim_time());
+                    info!("mode {} at t = {:.3} s", answer.mode, plant.sim_time());
                     ModeResponse::accept(answer.mode, answer.fault)
                 } else {
                     self.refused_modes += 1;
                     let reason = match answer.refusal {
                         Some(ModeRefusal::Fallen) | None => ModeRejectReason::FaultActive,
                     };
-                    warn!("refused mode {}: the robot has fallen", mode_name(mode));
+                    warn!("refused mode {}: the robot has fallen", mode);
                     ModeResponse::reject(answer.mode, reason, answer.fault)
                 }
             }
@@ -594,7 +586,7 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<RunSummary, RunError>
         realtime_overruns: overruns,
         realtime_max_lateness_s: max_lateness_ns as f64 * 1e-9,
         final_state: FinalState {
-            mode: mode_name(plant.mode()),
+            mode: plant.mode().name(),
             fault: plant.fault(),
             fell: truth.fell,
             base_position: truth.base_position,

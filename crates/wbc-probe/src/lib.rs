@@ -83,14 +83,7 @@ impl Stop {
 /// Name of the `ControllerState` carried in `Telemetry::controller_state`, for tables and
 /// JSON; unknown values are shown as `state <n>`.
 pub fn controller_state_name(state: u32) -> String {
-    match wbc_ipc::ControllerState::try_from(state) {
-        Ok(wbc_ipc::ControllerState::Waiting) => "waiting".into(),
-        Ok(wbc_ipc::ControllerState::Checking) => "checking".into(),
-        Ok(wbc_ipc::ControllerState::Blending) => "blending".into(),
-        Ok(wbc_ipc::ControllerState::Balancing) => "balancing".into(),
-        Ok(wbc_ipc::ControllerState::Safe) => "safe".into(),
-        Err(_) => format!("state {state}"),
-    }
+    wbc_ipc::ControllerState::try_from(state).map_or_else(|_| format!("state {state}"), |s| s.name().into())
 }
 
 /// True for the controller states in which the controller drives the joints with its
