@@ -280,6 +280,7 @@ mod tests {
                 events: EVENT_TOUCHDOWN_LATE,
             },
             sole_positions: [v3(6.0), v3(7.0)],
+            swing_acceleration: nalgebra::Vector6::zeros(),
             time: 1.0,
         }
     }

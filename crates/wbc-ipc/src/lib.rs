@@ -14,7 +14,9 @@
 //!   `open_or_create` as minimum requirements and whoever comes first creates the
 //!   service; plus thin allocation-aware port wrappers ([`Tx`], [`Rx`], [`Notify`],
 //!   [`Wait`], [`FtInputs`]).
-//! * [`mode`]: control-mode changes as request–response ([`ModeClient`], [`ModeServer`]).
+//! * [`mode`]: control-mode changes as request–response ([`ModeRequester`], which never
+//!   blocks, the blocking [`ModeClient`] on top of it, [`ModeServer`]).
+//! * [`fault`]: [`SafeReason`], the meaning of `Telemetry::fault`.
 //! * [`validate`]: checks on receipt ([`validate_joint_state`], [`validate_ft`],
 //!   [`validate_imu`], [`validate_torque_command`]) with a precise, allocation-free [`Reject`] and
 //!   [`RejectCounters`].
@@ -69,7 +71,9 @@
 
 pub mod attributes;
 pub mod contract;
+pub mod display;
 pub mod error;
+pub mod fault;
 pub mod layout;
 pub mod mode;
 pub mod msg;
@@ -78,7 +82,11 @@ pub mod service;
 pub mod validate;
 
 pub use error::IpcError;
-pub use mode::{control_mode, ModeClient, ModeFactory, ModeServer, RpcSettings, MODE_RPC_SETTINGS};
+pub use fault::{SafeReason, NO_FAULT};
+pub use mode::{
+    control_mode, ModeClient, ModeFactory, ModePoll, ModeRequester, ModeServer, RpcSettings,
+    MODE_RPC_SETTINGS,
+};
 pub use msg::{
     check_joint_names, names_checksum, type_names, ControlMode, ControllerState, FtMeasure, GroundTruth,
     Header, ImuMeasure, InvalidEnumValue, JointInfo, JointInfoError, JointNamesMismatch, JointState, Message,
@@ -142,6 +150,28 @@ pub fn monotonic_ns() -> u64 {
         .saturating_add(ts.tv_nsec as u64)
 }
 
+/// Sleeps until `deadline_ns` on `CLOCK_MONOTONIC` ([`monotonic_ns`]'s clock), absolute,
+/// so that wake-up latencies do not accumulate into drift. Returns `false` when a signal
+/// interrupted the sleep before the deadline (the caller decides: look at a stop flag,
+/// or sleep on with `while !sleep_until(d) {}`), `true` otherwise. No allocation.
+pub fn sleep_until(deadline_ns: u64) -> bool {
+    let ts = libc::timespec {
+        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
+    };
+    // SAFETY: `ts` is a valid timespec; the remaining-time pointer may be null with
+    // TIMER_ABSTIME.
+    let rc = unsafe {
+        libc::clock_nanosleep(
+            libc::CLOCK_MONOTONIC,
+            libc::TIMER_ABSTIME,
+            &ts,
+            std::ptr::null_mut(),
+        )
+    };
+    rc != libc::EINTR
+}
+
 #[cfg(test)]
 mod tests {
     #[test]
@@ -150,5 +180,14 @@ mod tests {
         std::thread::sleep(std::time::Duration::from_millis(2));
         let b = super::monotonic_ns();
         assert!(a > 0 && b >= a + 1_000_000, "{a} {b}");
+    }
+
+    #[test]
+    fn sleep_until_wakes_at_or_after_its_deadline() {
+        let deadline = super::monotonic_ns() + 2_000_000;
+        assert!(super::sleep_until(deadline));
+        assert!(super::monotonic_ns() >= deadline);
+        // A deadline in the past returns at once.
+        assert!(super::sleep_until(deadline - 1_000_000));
     }
 }

@@ -763,7 +763,7 @@ pub struct Telemetry {
     pub ticks: u64,
     /// [`ControllerState`] as `u32`.
     pub controller_state: u32,
-    /// Controller fault bits (`FAULT_*` of the plant echoed, or the controller's own).
+    /// Why the controller is safe: a [`crate::SafeReason`] code, 0 while it is not.
     pub fault: u32,
     /// Blend factor from position to torque control, 0..1.
     pub blend: f64,

@@ -26,10 +26,10 @@ use serde::Serialize;
 use tracing::{info, warn};
 use wbc_ipc::{
     create_node, ft_measure, ground_truth, imu_measure, joint_info, joint_state, monotonic_ns,
-    names_checksum, push_request, state_event, torque_command, torque_event, validate_torque_command,
-    ChannelNames, ControlMode, FtMeasure, FtSensor, GroundTruth, Header, ImuMeasure, IpcError, JointInfo,
-    JointState, ModeRejectReason, ModeResponse, ModeServer, Notify, PushRequest, Reject, RejectCounters, Rx,
-    TorqueCommand, Tx, Wait, MAX_JOINTS, TORQUE_VALID,
+    names_checksum, push_request, sleep_until, state_event, torque_command, torque_event,
+    validate_torque_command, ChannelNames, ControlMode, FtMeasure, FtSensor, GroundTruth, Header, ImuMeasure,
+    IpcError, JointInfo, JointState, ModeRejectReason, ModeResponse, ModeServer, Notify, PushRequest, Reject,
+    RejectCounters, Rx, TorqueCommand, Tx, Wait, MAX_JOINTS, TORQUE_VALID,
 };
 
 use crate::config::TimeMode;
@@ -129,14 +129,6 @@ pub struct RunSummary {
     pub realtime_max_lateness_s: f64,
     #[serde(rename = "final")]
     pub final_state: FinalState,
-}
-
-fn mode_name(m: ControlMode) -> &'static str {
-    match m {
-        ControlMode::Idle => "idle",
-        ControlMode::Position => "position",
-        ControlMode::Torque => "torque",
-    }
 }
 
 struct Ports {
@@ -261,14 +253,14 @@ impl Inputs {
             Ok(mode) => {
                 let answer = plant.request_mode(mode);
                 if answer.accepted {
-                    info!("mode {} at t = {:.3} s", mode_name(answer.mode), plant.sim_time());
+                    info!("mode {} at t = {:.3} s", answer.mode, plant.sim_time());
                     ModeResponse::accept(answer.mode, answer.fault)
                 } else {
                     self.refused_modes += 1;
                     let reason = match answer.refusal {
                         Some(ModeRefusal::Fallen) | None => ModeRejectReason::FaultActive,
                     };
-                    warn!("refused mode {}: the robot has fallen", mode_name(mode));
+                    warn!("refused mode {}: the robot has fallen", mode);
                     ModeResponse::reject(answer.mode, reason, answer.fault)
                 }
             }
@@ -399,25 +391,6 @@ fn fill_truth(plant: &Plant, header: Header, out: &mut GroundTruth) {
     out.contact_points_active = t.contact_points_active;
     out.external_wrench = t.external_wrench;
     out.fell = u32::from(t.fell);
-}
-
-/// Absolute-time sleep on `CLOCK_MONOTONIC` (no drift from wake-up latencies). Returns
-/// early when a signal interrupts it.
-fn sleep_until(deadline_ns: u64) {
-    let ts = libc::timespec {
-        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
-        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
-    };
-    // SAFETY: `ts` is a valid timespec; the remaining-time pointer may be null with
-    // TIMER_ABSTIME.
-    unsafe {
-        libc::clock_nanosleep(
-            libc::CLOCK_MONOTONIC,
-            libc::TIMER_ABSTIME,
-            &ts,
-            std::ptr::null_mut(),
-        );
-    }
 }
 
 enum Answer {
@@ -613,7 +586,7 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<RunSummary, RunError>
         realtime_overruns: overruns,
         realtime_max_lateness_s: max_lateness_ns as f64 * 1e-9,
         final_state: FinalState {
-            mode: mode_name(plant.mode()),
+            mode: plant.mode().name(),
             fault: plant.fault(),
             fell: truth.fell,
             base_position: truth.base_position,
