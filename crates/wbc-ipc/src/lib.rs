@@ -17,6 +17,7 @@
 //! * [`mode`]: control-mode changes as request–response ([`ModeRequester`], which never
 //!   blocks, the blocking [`ModeClient`] on top of it, [`ModeServer`]).
 //! * [`fault`]: [`SafeReason`], the meaning of `Telemetry::fault`.
+//! * [`display`]: names and `Display` of the wire enumerations.
 //! * [`validate`]: checks on receipt ([`validate_joint_state`], [`validate_ft`],
 //!   [`validate_imu`], [`validate_torque_command`]) with a precise, allocation-free [`Reject`] and
 //!   [`RejectCounters`].
@@ -60,8 +61,8 @@
 //!
 //! ## Real-time notes
 //!
-//! Receiving, waiting on an event, notifying, validating and [`monotonic_ns`] do not
-//! allocate. Publishing makes one small heap allocation inside iceoryx2 0.10 per sample
+//! Receiving, waiting on an event, notifying, validating, [`monotonic_ns`] and
+//! [`sleep_until`] do not allocate. Publishing makes one small heap allocation inside iceoryx2 0.10 per sample
 //! (an `Rc` per loaned sample, no publisher setting avoids it); [`Tx::publish`] is the
 //! least-allocating path. Ports are `!Send`: create them on the thread that uses them.
 //! History (only `joint_info` has one) reaches a late subscriber when the *publisher*
