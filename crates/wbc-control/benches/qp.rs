@@ -41,13 +41,17 @@ fn bench(c: &mut Criterion) {
             black_box(dist.solve(&p.a, &p.soles, &p.hdot, &p.fg).unwrap().wrenches[0][2])
         })
     });
-    // One foot's CoP at its edge (the load mostly on it): feasible, rows active.
+    // The load mostly on the right foot, the left one's CoP on its edge and a yaw-friction
+    // row active: feasible, three rows in the warm set. (Up to December 2026 this case was
+    // a 30 N push with a 28 N·m roll moment, which is beyond the cones: stage 1 proved it
+    // infeasible and stage 2 ran, so it timed the infeasible path twice.)
     c.bench_function("distribution_qp_warm_edge", |b| {
         b.iter(|| {
             k = k.wrapping_add(1);
             let s = (k % 1000) as f64 * 1e-3;
-            let p = case(30.0, -28.0 - s);
+            let p = case(10.0, -20.0 - 2.0 * s);
             let st = dist.solve(&p.a, &p.soles, &p.hdot, &p.fg).unwrap();
+            assert!(!st.infeasible && st.cop_at_edge[0]);
             black_box(st.wrenches[0][2])
         })
     });
@@ -66,13 +70,13 @@ fn bench(c: &mut Criterion) {
     c.bench_function("distribution_qp_cold_edge", |b| {
         b.iter(|| {
             cold.reset();
-            let p = case(30.0, -28.0);
+            let p = case(10.0, -21.0);
             black_box(cold.solve(&p.a, &p.soles, &p.hdot, &p.fg).unwrap().wrenches[0][2])
         })
     });
     // Clarabel on the edge problem at its default tolerances (1e-8): set-up and solve,
     // as a tick would need.
-    let p = case(30.0, -28.0);
+    let p = case(10.0, -21.0);
     let bounds = [[cfg.min_normal_force, cfg.max_normal_force]; 2];
     let (stage1, _) = reference::dense_problems(&p, &cfg, bounds);
     c.bench_function("distribution_clarabel_edge", |b| {
