@@ -77,22 +77,38 @@ pub fn rows_at_center(mu: f64, half_x: f64, half_y: f64) -> [[f64; 6]; CWC_ROWS]
 }
 
 /// The same rows for the wrench at the sole origin in world axes (the law's convention),
-/// the sole placed at `sole` (rotation sole → world) and the rectangle around its origin.
-///
-/// With `o` the rectangle's centre in the sole frame, the wrench at the centre in the sole
-/// frame is `f_s = Rᵀf`, `τ_s = Rᵀτ − o × Rᵀf`; a row `(a_f, a_τ)` on it is the row
-/// `(R(a_f + o × a_τ), R a_τ)` on the world wrench.
+/// the sole placed at `sole` (rotation sole → world) and the rectangle around its origin:
+/// [`rows_to_world`] of [`rows_at_sole`].
 pub fn rows_world(sole: &Placement, rect: &SupportRectangle, mu: f64) -> [[f64; 6]; CWC_ROWS] {
+    rows_to_world(&rows_at_sole(rect, mu), &sole.rotation)
+}
+
+/// The rows for the wrench at the sole origin in the sole frame: constant for a sole, so
+/// a caller that places it every tick computes them once.
+///
+/// With `o` the rectangle's centre in the sole frame, the wrench at the centre is
+/// `f_c = f`, `τ_c = τ − o × f`; a row `(a_f, a_τ)` on it is the row `(a_f + o × a_τ, a_τ)`
+/// on the wrench at the origin.
+pub fn rows_at_sole(rect: &SupportRectangle, mu: f64) -> [[f64; 6]; CWC_ROWS] {
     let (hx, hy) = rect.half_lengths();
     let o = rect.center();
-    let r: &Matrix3<f64> = &sole.rotation;
     let mut out = rows_at_center(mu, hx, hy);
     for row in &mut out {
-        let af = Vector3::new(row[0], row[1], row[2]);
         let at = Vector3::new(row[3], row[4], row[5]);
-        let wf = r * (af + o.cross(&at));
-        let wt = r * at;
-        *row = [wf.x, wf.y, wf.z, wt.x, wt.y, wt.z];
+        let af = Vector3::new(row[0], row[1], row[2]) + o.cross(&at);
+        *row = [af.x, af.y, af.z, at.x, at.y, at.z];
+    }
+    out
+}
+
+/// Rows on a wrench in the sole frame → the same rows on that wrench in world axes
+/// (`f_s = Rᵀf`, `τ_s = Rᵀτ`, so `(a_f, a_τ)` becomes `(R a_f, R a_τ)`), `rotation` sole → world.
+pub fn rows_to_world(rows: &[[f64; 6]; CWC_ROWS], rotation: &Matrix3<f64>) -> [[f64; 6]; CWC_ROWS] {
+    let mut out = [[0.0; 6]; CWC_ROWS];
+    for (o, row) in out.iter_mut().zip(rows) {
+        let wf = rotation * Vector3::new(row[0], row[1], row[2]);
+        let wt = rotation * Vector3::new(row[3], row[4], row[5]);
+        *o = [wf.x, wf.y, wf.z, wt.x, wt.y, wt.z];
     }
     out
 }

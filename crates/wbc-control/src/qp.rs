@@ -15,7 +15,10 @@
 //! Sizes are fixed at construction: [`QpSolver::solve`] allocates nothing. A warm start
 //! takes the previous solve's active inequalities as equalities first; if that set is
 //! dependent or its multipliers are not all non-negative (not a dual-feasible start) the
-//! solve starts cold instead.
+//! solve starts cold instead. A solve that proves the problem infeasible keeps the active
+//! set it had reached (dual feasible, like any iterate) for the next warm start: a
+//! controller whose `Ḣ*` stays beyond the cones for a few ticks proves it again in a
+//! step or two instead of from scratch.
 
 /// Why a solve returned no point. A solve never returns a non-finite point.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
@@ -87,7 +90,9 @@ pub struct QpSolver {
     ineq_max: usize,
     max_iterations: usize,
     l: Vec<f64>,
-    j: Vec<f64>,
+    /// `J` by columns: `jt[c n + i] = J[i, c]`, so that the Givens rotations (on column
+    /// pairs) and `d = Jᵀn` run over contiguous memory.
+    jt: Vec<f64>,
     r: Vec<f64>,
     x0: Vec<f64>,
     x: Vec<f64>,
@@ -102,7 +107,6 @@ pub struct QpSolver {
     iq: usize,
     r_norm: f64,
     in_active: Vec<bool>,
-    row_norm: Vec<f64>,
     warm: Vec<usize>,
     warm_len: usize,
     multipliers: Vec<f64>,
@@ -128,7 +132,7 @@ impl QpSolver {
             ineq_max,
             max_iterations: 4 * (n_max + eq_max + ineq_max) + 20,
             l: vec![0.0; nn],
-            j: vec![0.0; nn],
+            jt: vec![0.0; nn],
             r: vec![0.0; nn],
             x0: vec![0.0; n_max],
             x: vec![0.0; n_max],
@@ -141,7 +145,6 @@ impl QpSolver {
             iq: 0,
             r_norm: 1.0,
             in_active: vec![false; ineq_max],
-            row_norm: vec![0.0; ineq_max],
             warm: vec![0; n_max],
             warm_len: 0,
             multipliers: vec![0.0; eq_max + ineq_max],
@@ -185,9 +188,6 @@ impl QpSolver {
         self.n = n;
         self.m = me + mi;
         self.factor(p)?;
-        for i in 0..mi {
-            self.row_norm[i] = norm(&p.ineq_matrix[i * n..(i + 1) * n]);
-        }
         let mut iterations = 0;
         let mut warm_started = false;
         if warm && self.warm_len > 0 && self.warm.iter().take(self.warm_len).all(|&k| k < mi) {
@@ -207,6 +207,9 @@ impl QpSolver {
         };
         if let Err(e) = result {
             self.warm_len = 0;
+            if matches!(e, QpError::Infeasible { .. }) {
+                self.keep_active_inequalities(me);
+            }
             return Err(e);
         }
         if let Some(index) = self.x[..n].iter().position(|v| !v.is_finite()) {
@@ -218,16 +221,12 @@ impl QpSolver {
         }
         // Keep the active inequalities for the next warm start, and the multipliers.
         self.multipliers[..me + mi].fill(0.0);
-        self.warm_len = 0;
         for pos in 0..self.iq {
             let k = self.active[pos];
             // Internally n_kᵀx ≥ b_k with n = C_e rows for equalities, −C_i rows else.
             self.multipliers[k] = if k < me { -self.u[pos] } else { self.u[pos] };
-            if k >= me {
-                self.warm[self.warm_len] = k - me;
-                self.warm_len += 1;
-            }
         }
+        self.keep_active_inequalities(me);
         let mut objective = 0.0;
         for i in 0..n {
             let hx: f64 = (0..n).map(|k| p.hessian[i * n + k] * self.x[k]).sum();
@@ -238,6 +237,18 @@ impl QpSolver {
             iterations,
             warm_started,
         })
+    }
+
+    /// The active inequalities become the next warm start.
+    fn keep_active_inequalities(&mut self, me: usize) {
+        self.warm_len = 0;
+        for pos in 0..self.iq {
+            let k = self.active[pos];
+            if k >= me {
+                self.warm[self.warm_len] = k - me;
+                self.warm_len += 1;
+            }
+        }
     }
 
     fn check(&self, p: &QpProblem) -> Result<(), QpError> {
@@ -264,7 +275,8 @@ impl QpSolver {
             if values.len() != len {
                 return Err(QpError::Dimensions(field));
             }
-            if let Some(index) = values.iter().position(|v| !v.is_finite()) {
+            if !all_finite(values) {
+                let index = values.iter().position(|v| !v.is_finite()).unwrap_or(0);
                 return Err(QpError::NonFinite { field, index });
             }
         }
@@ -312,13 +324,14 @@ impl QpSolver {
         let me = p.eq_rhs.len();
         self.x[..n].copy_from_slice(&self.x0[..n]);
         // J = L⁻ᵀ: upper triangular, column c solves Lᵀ y = e_c.
-        let (l, j) = (&self.l, &mut self.j);
-        j[..n * n].fill(0.0);
+        let (l, jt) = (&self.l, &mut self.jt);
+        jt[..n * n].fill(0.0);
         for c in 0..n {
-            j[c * n + c] = 1.0 / l[c * n + c];
+            let col = &mut jt[c * n..(c + 1) * n];
+            col[c] = 1.0 / l[c * n + c];
             for i in (0..c).rev() {
-                let s: f64 = (i + 1..=c).map(|k| l[k * n + i] * j[k * n + c]).sum();
-                j[i * n + c] = -s / l[i * n + i];
+                let s: f64 = (i + 1..=c).map(|k| l[k * n + i] * col[k]).sum();
+                col[i] = -s / l[i * n + i];
             }
         }
         self.iq = 0;
@@ -442,18 +455,21 @@ impl QpSolver {
     /// The inequality most violated (relative to its row norm) at `x`, if any.
     fn most_violated(&self, p: &QpProblem) -> Option<usize> {
         let n = p.n();
-        let xinf = self.x[..n].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let x = &self.x[..n];
+        let xinf = x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let mut best = None;
         let mut worst = 0.0;
-        for i in 0..p.ineq_rhs.len() {
-            if self.in_active[i] {
+        for (i, &d) in p.ineq_rhs.iter().enumerate() {
+            let row = &p.ineq_matrix[i * n..(i + 1) * n];
+            let s = d - dot(row, x);
+            // Most rows hold with a margin: their norms are never needed.
+            if s >= 0.0 || self.in_active[i] {
                 continue;
             }
-            let row = &p.ineq_matrix[i * n..(i + 1) * n];
-            let s = p.ineq_rhs[i] - dot(row, &self.x[..n]);
-            let tol = FEAS_TOL * (1.0 + self.row_norm[i] * xinf + p.ineq_rhs[i].abs());
+            let row_norm = norm(row);
+            let tol = FEAS_TOL * (1.0 + row_norm * xinf + d.abs());
             if s < -tol {
-                let rel = s / self.row_norm[i].max(f64::MIN_POSITIVE);
+                let rel = s / row_norm.max(f64::MIN_POSITIVE);
                 if rel < worst {
                     worst = rel;
                     best = Some(i);
@@ -488,12 +504,19 @@ impl QpSolver {
 
     /// `d = Jᵀn_p`, the primal step direction `z = J₂d₂` and the dual one `r = R⁻¹d₁`.
     fn directions(&mut self, n: usize) {
-        let (j, iq) = (&self.j, self.iq);
+        let (jt, iq) = (&self.jt, self.iq);
+        let np = &self.np[..n];
         for c in 0..n {
-            self.d[c] = (0..n).map(|k| j[k * n + c] * self.np[k]).sum();
+            self.d[c] = dot(&jt[c * n..(c + 1) * n], np);
         }
-        for i in 0..n {
-            self.z[i] = (iq..n).map(|c| j[i * n + c] * self.d[c]).sum();
+        // z = Σ_{c ≥ iq} d_c J[:, c], accumulated in the order of c as a sum per entry.
+        let z = &mut self.z[..n];
+        z.fill(0.0);
+        for c in iq..n {
+            let dc = self.d[c];
+            for (zi, jic) in z.iter_mut().zip(&jt[c * n..(c + 1) * n]) {
+                *zi += jic * dc;
+            }
         }
         for i in (0..iq).rev() {
             let s: f64 = (i + 1..iq).map(|c| self.r[i * n + c] * self.rv[c]).sum();
@@ -511,10 +534,10 @@ impl QpSolver {
     /// Appends the constraint whose `d = Jᵀn` is loaded: Givens rotations fold `d₂` into
     /// its first entry (updating `J`), and `d₁` becomes the new column of `R`.
     fn add_constraint(&mut self, n: usize) -> bool {
-        let (j, d) = (&mut self.j, &mut self.d);
+        let (jt, d) = (&mut self.jt, &mut self.d);
         for c in (self.iq + 1..n).rev() {
             let (mut cc, mut ss) = (d[c - 1], d[c]);
-            let h = cc.hypot(ss);
+            let h = hypot(cc, ss);
             if h == 0.0 {
                 continue;
             }
@@ -529,11 +552,12 @@ impl QpSolver {
                 d[c - 1] = h;
             }
             let xny = ss / (1.0 + cc);
-            for k in 0..n {
-                let (a, b) = (j[k * n + c - 1], j[k * n + c]);
+            let (left, right) = jt[(c - 1) * n..(c + 1) * n].split_at_mut(n);
+            for (ja, jb) in left.iter_mut().zip(right.iter_mut()) {
+                let (a, b) = (*ja, *jb);
                 let na = a * cc + b * ss;
-                j[k * n + c - 1] = na;
-                j[k * n + c] = xny * (a + na) - b;
+                *ja = na;
+                *jb = xny * (a + na) - b;
             }
         }
         self.iq += 1;
@@ -569,10 +593,10 @@ impl QpSolver {
         }
         self.iq -= 1;
         let iq = self.iq;
-        let (r, j) = (&mut self.r, &mut self.j);
+        let (r, jt) = (&mut self.r, &mut self.jt);
         for c in pos..iq {
             let (mut cc, mut ss) = (r[c * n + c], r[(c + 1) * n + c]);
-            let h = cc.hypot(ss);
+            let h = hypot(cc, ss);
             if h == 0.0 {
                 continue;
             }
@@ -593,11 +617,12 @@ impl QpSolver {
                 r[c * n + k] = na;
                 r[(c + 1) * n + k] = xny * (a + na) - b;
             }
-            for k in 0..n {
-                let (a, b) = (j[k * n + c], j[k * n + c + 1]);
+            let (left, right) = jt[c * n..(c + 2) * n].split_at_mut(n);
+            for (ja, jb) in left.iter_mut().zip(right.iter_mut()) {
+                let (a, b) = (*ja, *jb);
                 let na = a * cc + b * ss;
-                j[k * n + c] = na;
-                j[k * n + c + 1] = xny * (na + a) - b;
+                *ja = na;
+                *jb = xny * (na + a) - b;
             }
         }
     }
@@ -611,8 +636,49 @@ fn dependent(e: AddFailed) -> QpError {
     QpError::DependentEqualities { row: e.0 }
 }
 
+/// `√(a² + b²)` without libm's `hypot` (a fifth of a warm solve's instructions went to
+/// it): the squares cannot overflow or lose precision to underflow for the magnitudes in
+/// range; outside it, `hypot`.
+#[inline]
+fn hypot(a: f64, b: f64) -> f64 {
+    let s = a * a + b * b;
+    if (1e-290..1e290).contains(&s) {
+        s.sqrt()
+    } else {
+        a.hypot(b)
+    }
+}
+
+/// Whether no entry is infinite or NaN: `v · 0` is 0 for a finite `v` and NaN otherwise,
+/// summed in four independent lanes (a branch-free pass that vectorises, where
+/// `position(!is_finite)` tests and branches per entry).
+fn all_finite(values: &[f64]) -> bool {
+    let mut lanes = [0.0f64; 4];
+    let mut chunks = values.chunks_exact(4);
+    for c in &mut chunks {
+        for k in 0..4 {
+            lanes[k] += c[k] * 0.0;
+        }
+    }
+    let rest: f64 = chunks.remainder().iter().map(|v| v * 0.0).sum();
+    (lanes[0] + lanes[1] + lanes[2] + lanes[3] + rest) == 0.0
+}
+
+/// `aᵀb`, summed in order, two products per loop step (the rows here are 6 or 12 long:
+/// the loop's own instructions were half of it).
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut s = 0.0;
+    let mut pairs_a = a.chunks_exact(2);
+    for (pa, pb) in (&mut pairs_a).zip(b.chunks_exact(2)) {
+        s += pa[0] * pb[0];
+        s += pa[1] * pb[1];
+    }
+    if n % 2 == 1 {
+        s += a[n - 1] * b[n - 1];
+    }
+    s
 }
 
 fn norm(a: &[f64]) -> f64 {
