@@ -105,12 +105,17 @@ pub fn rows_at_sole(rect: &SupportRectangle, mu: f64) -> [[f64; 6]; CWC_ROWS] {
 /// (`f_s = Rᵀf`, `τ_s = Rᵀτ`, so `(a_f, a_τ)` becomes `(R a_f, R a_τ)`), `rotation` sole → world.
 pub fn rows_to_world(rows: &[[f64; 6]; CWC_ROWS], rotation: &Matrix3<f64>) -> [[f64; 6]; CWC_ROWS] {
     let mut out = [[0.0; 6]; CWC_ROWS];
+    rotate_rows(rows, rotation, &mut out);
+    out
+}
+
+/// [`rows_to_world`] into `out` (any number of rows).
+pub fn rotate_rows(rows: &[[f64; 6]], rotation: &Matrix3<f64>, out: &mut [[f64; 6]]) {
     for (o, row) in out.iter_mut().zip(rows) {
         let wf = rotation * Vector3::new(row[0], row[1], row[2]);
         let wt = rotation * Vector3::new(row[3], row[4], row[5]);
         *o = [wf.x, wf.y, wf.z, wt.x, wt.y, wt.z];
     }
-    out
 }
 
 /// The wrench at the rectangle's centre in the sole frame of a wrench at the sole origin

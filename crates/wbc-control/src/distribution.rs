@@ -290,7 +290,7 @@ impl ContactDistribution {
                 continue;
             }
             let rows = &mut self.rows[foot];
-            rows[..CWC_ROWS].copy_from_slice(&cwc::rows_to_world(&self.sole_rows, &soles[foot].rotation));
+            cwc::rotate_rows(&self.sole_rows, &soles[foot].rotation, &mut rows[..CWC_ROWS]);
             self.rhs[foot][..CWC_ROWS].fill(0.0);
             let n = soles[foot].rotation.column(2);
             rows[FLOOR_ROW] = [-n.x, -n.y, -n.z, 0.0, 0.0, 0.0];
@@ -429,10 +429,9 @@ impl ContactDistribution {
 /// `[[I, 0], [D, I]]`: what the elimination of stage 1 relies on (exact: the wrench map
 /// writes these entries as constants).
 fn is_wrench_map_block(x: &Matrix6<f64>) -> bool {
-    (0..3).all(|r| {
-        (0..3).all(|c| {
-            let one = if r == c { 1.0 } else { 0.0 };
-            x[(r, c)] == one && x[(r, 3 + c)] == 0.0 && x[(3 + r, 3 + c)] == one
-        })
-    }) && x.fixed_view::<3, 3>(3, 0).iter().all(|v| v.is_finite())
+    let i = Matrix3::identity();
+    x.fixed_view::<3, 3>(0, 0) == i
+        && x.fixed_view::<3, 3>(3, 3) == i
+        && x.fixed_view::<3, 3>(0, 3).iter().all(|v| *v == 0.0)
+        && x.fixed_view::<3, 3>(3, 0).iter().all(|v| v.is_finite())
 }
