@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use reference::{clarabel_solve, dense_problems, Case, Reference};
 use wbc_control::config::Distribution;
 use wbc_control::cwc::{self, SupportRectangle};
-use wbc_control::distribution::{ContactDistribution, REGULARISATION};
+use wbc_control::distribution::{ContactDistribution, DistributionError, REGULARISATION};
 use wbc_control::law;
 use wbc_dynamics::spatial::Placement;
 
@@ -170,5 +170,77 @@ fn the_distribution_agrees_with_clarabel_on_problems_of_the_real_kind() {
     assert!(
         feasible > 300 && infeasible > 300 && unloaded > 200,
         "{feasible} feasible, {infeasible} infeasible"
+    );
+}
+
+/// Slowly changing problems, as from tick to tick, crossing in and out of feasibility and
+/// unloading a foot: the warm-started distribution (stage 1's warm set kept even after it
+/// proved `Ḣ*` infeasible) gives what a cold one gives on every tick.
+#[test]
+fn warm_started_distributions_equal_cold_ones_over_a_sequence() {
+    let cfg = Distribution::default();
+    let mut warm = ContactDistribution::new(&cfg);
+    let mut cold = ContactDistribution::new(&cfg);
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let (mut infeasible, mut switches, mut last) = (0, 0, false);
+    for run in 0..40 {
+        let mut c = random_case(&mut rng, 1.0);
+        let unload = run % 5 == 4;
+        let step = Vector6::new(0.4, 0.4, 0.4, 0.05, 0.05, 0.01) * if run % 2 == 0 { 1.0 } else { -1.0 };
+        for tick in 0..50 {
+            c.hdot += step * rng.random_range(0.0..2.0);
+            let ceiling = if unload {
+                (200.0 - 5.0 * tick as f64).max(0.0)
+            } else {
+                cfg.max_normal_force
+            };
+            for d in [&mut warm, &mut cold] {
+                d.set_normal_force_bounds(1, cfg.min_normal_force, ceiling)
+                    .unwrap();
+            }
+            cold.reset();
+            let w = *warm.solve(&c.a, &c.soles, &c.hdot, &c.fg).unwrap();
+            let k = *cold.solve(&c.a, &c.soles, &c.hdot, &c.fg).unwrap();
+            assert_eq!(w.infeasible, k.infeasible, "run {run} tick {tick}");
+            // Both runs find the same active set; the points differ by the rounding of
+            // different factor updates, amplified by stage 2's conditioning (ε = 1e-9):
+            // seen up to 3e-13 N in stage 1 and 5e-10 N in stage 2.
+            let tol = if w.infeasible { 1e-7 } else { 1e-10 };
+            for foot in 0..2 {
+                let e = (w.wrenches[foot] - k.wrenches[foot]).amax();
+                assert!(
+                    e <= tol,
+                    "run {run} tick {tick} foot {foot}: warm and cold differ by {e:e}"
+                );
+            }
+            infeasible += usize::from(w.infeasible);
+            switches += usize::from(w.infeasible != last);
+            last = w.infeasible;
+        }
+    }
+    assert!(
+        infeasible > 100 && switches > 20,
+        "{infeasible} infeasible ticks, {switches} switches"
+    );
+}
+
+#[test]
+fn a_wrench_map_not_at_the_sole_origins_is_refused() {
+    let cfg = Distribution::default();
+    let mut dist = ContactDistribution::new(&cfg);
+    let mut rng = ChaCha8Rng::seed_from_u64(13);
+    let mut c = random_case(&mut rng, 0.3);
+    assert!(dist.solve(&c.a, &c.soles, &c.hdot, &c.fg).is_ok());
+    // A force that would produce a force: not the map of wrenches at the soles.
+    c.a[1][(0, 4)] = 0.1;
+    assert_eq!(
+        dist.solve(&c.a, &c.soles, &c.hdot, &c.fg).err(),
+        Some(DistributionError::WrenchMap { foot: 1 })
+    );
+    c.a[1][(0, 4)] = 0.0;
+    c.a[0][(4, 0)] = f64::NAN;
+    assert_eq!(
+        dist.solve(&c.a, &c.soles, &c.hdot, &c.fg).err(),
+        Some(DistributionError::WrenchMap { foot: 0 })
     );
 }
