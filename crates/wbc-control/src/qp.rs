@@ -184,24 +184,36 @@ impl QpSolver {
     /// Solves `p`, from the previous active set if `warm`.
     pub fn solve(&mut self, p: &QpProblem, warm: bool) -> Result<QpSummary, QpError> {
         self.check(p)?;
-        let (n, me, mi) = (p.n(), p.eq_rhs.len(), p.ineq_rhs.len());
+        // The contact distribution's sizes (6 variables in stage 1, 12 in stage 2) get
+        // copies of the method compiled for them: every loop then has a known length
+        // and is unrolled, which halves a solve's instructions at these sizes.
+        match p.n() {
+            6 => self.solve_sized::<6>(p, warm),
+            12 => self.solve_sized::<12>(p, warm),
+            _ => self.solve_sized::<0>(p, warm),
+        }
+    }
+
+    /// [`Self::solve`] after the checks, for `N` variables (`N = 0`: any number).
+    fn solve_sized<const N: usize>(&mut self, p: &QpProblem, warm: bool) -> Result<QpSummary, QpError> {
+        let (n, me, mi) = (dim::<N>(p), p.eq_rhs.len(), p.ineq_rhs.len());
         self.n = n;
         self.m = me + mi;
-        self.factor(p)?;
+        self.factor::<N>(p)?;
         let mut iterations = 0;
         let mut warm_started = false;
         if warm && self.warm_len > 0 && self.warm.iter().take(self.warm_len).all(|&k| k < mi) {
-            warm_started = self.run(p, true, &mut iterations).is_ok();
+            warm_started = self.run::<N>(p, true, &mut iterations).is_ok();
         }
         if !warm_started {
-            self.run(p, false, &mut iterations).map_err(dependent)?;
+            self.run::<N>(p, false, &mut iterations).map_err(dependent)?;
         }
-        let result = self.main_loop(p, &mut iterations);
+        let result = self.main_loop::<N>(p, &mut iterations);
         let result = match result {
             Err(QpError::MaxIterations(_) | QpError::Degenerate { .. }) if warm_started => {
                 warm_started = false;
-                self.run(p, false, &mut iterations).map_err(dependent)?;
-                self.main_loop(p, &mut iterations)
+                self.run::<N>(p, false, &mut iterations).map_err(dependent)?;
+                self.main_loop::<N>(p, &mut iterations)
             }
             other => other,
         };
@@ -284,8 +296,8 @@ impl QpSolver {
     }
 
     /// `H = LLᵀ`, the unconstrained minimum `x₀ = −H⁻¹g`.
-    fn factor(&mut self, p: &QpProblem) -> Result<(), QpError> {
-        let n = p.n();
+    fn factor<const N: usize>(&mut self, p: &QpProblem) -> Result<(), QpError> {
+        let n = dim::<N>(p);
         let (l, h) = (&mut self.l, p.hessian);
         let scale = (0..n).map(|i| h[i * n + i].abs()).fold(0.0, f64::max);
         for i in 0..n {
@@ -319,8 +331,13 @@ impl QpSolver {
 
     /// Resets to `x₀`, `J = L⁻ᵀ`, no active constraint, then adds the equalities and, if
     /// `warm`, the previous active inequalities, each by a full step.
-    fn run(&mut self, p: &QpProblem, warm: bool, iterations: &mut usize) -> Result<(), AddFailed> {
-        let n = p.n();
+    fn run<const N: usize>(
+        &mut self,
+        p: &QpProblem,
+        warm: bool,
+        iterations: &mut usize,
+    ) -> Result<(), AddFailed> {
+        let n = dim::<N>(p);
         let me = p.eq_rhs.len();
         self.x[..n].copy_from_slice(&self.x0[..n]);
         // J = L⁻ᵀ: upper triangular, column c solves Lᵀ y = e_c.
@@ -339,7 +356,7 @@ impl QpSolver {
         self.in_active[..p.ineq_rhs.len()].fill(false);
         for k in 0..me {
             *iterations += 1;
-            self.add_by_full_step(p, k)?;
+            self.add_by_full_step::<N>(p, k)?;
         }
         if warm {
             for w in 0..self.warm_len {
@@ -348,7 +365,7 @@ impl QpSolver {
                     return Err(AddFailed(k));
                 }
                 *iterations += 1;
-                self.add_by_full_step(p, k)?;
+                self.add_by_full_step::<N>(p, k)?;
                 self.in_active[k - me] = true;
             }
             if let Some(pos) = (me..self.iq).find(|&pos| self.u[pos] < 0.0) {
@@ -359,14 +376,14 @@ impl QpSolver {
     }
 
     /// Adds constraint `k` (as an equality) by the step that makes it active.
-    fn add_by_full_step(&mut self, p: &QpProblem, k: usize) -> Result<(), AddFailed> {
-        let n = p.n();
+    fn add_by_full_step<const N: usize>(&mut self, p: &QpProblem, k: usize) -> Result<(), AddFailed> {
+        let n = dim::<N>(p);
         if self.iq >= n {
             return Err(AddFailed(k));
         }
-        self.load_normal(p, k);
-        self.directions(n);
-        let (zn, dn) = self.split_norms(n);
+        self.load_normal::<N>(p, k);
+        self.directions::<N>(n);
+        let (zn, dn) = self.split_norms::<N>(n);
         if zn <= DEP_TOL * DEP_TOL * dn {
             return Err(AddFailed(k));
         }
@@ -378,7 +395,7 @@ impl QpSolver {
             self.u[pos] -= t * self.rv[pos];
         }
         self.u[self.iq] = t;
-        if !self.add_constraint(n) {
+        if !self.add_constraint::<N>(n) {
             return Err(AddFailed(k));
         }
         self.active[self.iq - 1] = k;
@@ -386,15 +403,15 @@ impl QpSolver {
     }
 
     /// The dual iterations from the current (dual-feasible) start.
-    fn main_loop(&mut self, p: &QpProblem, iterations: &mut usize) -> Result<(), QpError> {
-        let n = p.n();
+    fn main_loop<const N: usize>(&mut self, p: &QpProblem, iterations: &mut usize) -> Result<(), QpError> {
+        let n = dim::<N>(p);
         let me = p.eq_rhs.len();
         if me > 0 && self.iq < me {
             // Cannot happen: run() added every equality or failed.
             return Err(QpError::DependentEqualities { row: self.iq });
         }
         loop {
-            let Some(ip) = self.most_violated(p) else {
+            let Some(ip) = self.most_violated::<N>(p) else {
                 return Ok(());
             };
             let k = me + ip;
@@ -404,8 +421,8 @@ impl QpSolver {
                 if *iterations > self.max_iterations {
                     return Err(QpError::MaxIterations(self.max_iterations));
                 }
-                self.load_normal(p, k);
-                self.directions(n);
+                self.load_normal::<N>(p, k);
+                self.directions::<N>(n);
                 // Partial step: the largest dual step keeping the active multipliers ≥ 0.
                 let (mut t1, mut drop) = (f64::INFINITY, usize::MAX);
                 for pos in me..self.iq {
@@ -417,7 +434,7 @@ impl QpSolver {
                         }
                     }
                 }
-                let (zn, dn) = self.split_norms(n);
+                let (zn, dn) = self.split_norms::<N>(n);
                 let violation = dot(&self.np[..n], &self.x[..n]) - self.rhs(p, k);
                 let t2 = if zn > DEP_TOL * DEP_TOL * dn {
                     -violation / zn
@@ -438,7 +455,7 @@ impl QpSolver {
                 }
                 self.u[self.iq] += t;
                 if t2 <= t1 {
-                    if !self.add_constraint(n) {
+                    if !self.add_constraint::<N>(n) {
                         return Err(QpError::Degenerate { row: ip });
                     }
                     self.active[self.iq - 1] = k;
@@ -447,14 +464,14 @@ impl QpSolver {
                 }
                 let dropped = self.active[drop];
                 self.in_active[dropped - me] = false;
-                self.delete_constraint(n, drop);
+                self.delete_constraint::<N>(n, drop);
             }
         }
     }
 
     /// The inequality most violated (relative to its row norm) at `x`, if any.
-    fn most_violated(&self, p: &QpProblem) -> Option<usize> {
-        let n = p.n();
+    fn most_violated<const N: usize>(&self, p: &QpProblem) -> Option<usize> {
+        let n = dim::<N>(p);
         let x = &self.x[..n];
         let xinf = x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let mut best = None;
@@ -480,8 +497,8 @@ impl QpSolver {
     }
 
     /// `n_k` in the internal form `n_kᵀx ≥ b_k` (equalities: `n_kᵀx = b_k`).
-    fn load_normal(&mut self, p: &QpProblem, k: usize) {
-        let n = p.n();
+    fn load_normal<const N: usize>(&mut self, p: &QpProblem, k: usize) {
+        let n = dim::<N>(p);
         let me = p.eq_rhs.len();
         if k < me {
             self.np[..n].copy_from_slice(&p.eq_matrix[k * n..(k + 1) * n]);
@@ -503,7 +520,8 @@ impl QpSolver {
     }
 
     /// `d = Jᵀn_p`, the primal step direction `z = J₂d₂` and the dual one `r = R⁻¹d₁`.
-    fn directions(&mut self, n: usize) {
+    fn directions<const N: usize>(&mut self, n: usize) {
+        let n = if N > 0 { N } else { n };
         let (jt, iq) = (&self.jt, self.iq);
         let np = &self.np[..n];
         for c in 0..n {
@@ -525,7 +543,8 @@ impl QpSolver {
     }
 
     /// `(‖d₂‖², ‖d‖²)`: `‖d₂‖² = zᵀn_p`.
-    fn split_norms(&self, n: usize) -> (f64, f64) {
+    fn split_norms<const N: usize>(&self, n: usize) -> (f64, f64) {
+        let n = if N > 0 { N } else { n };
         let d2: f64 = self.d[self.iq..n].iter().map(|v| v * v).sum();
         let d1: f64 = self.d[..self.iq].iter().map(|v| v * v).sum();
         (d2, d1 + d2)
@@ -533,7 +552,8 @@ impl QpSolver {
 
     /// Appends the constraint whose `d = Jᵀn` is loaded: Givens rotations fold `d₂` into
     /// its first entry (updating `J`), and `d₁` becomes the new column of `R`.
-    fn add_constraint(&mut self, n: usize) -> bool {
+    fn add_constraint<const N: usize>(&mut self, n: usize) -> bool {
+        let n = if N > 0 { N } else { n };
         let (jt, d) = (&mut self.jt, &mut self.d);
         for c in (self.iq + 1..n).rev() {
             let (mut cc, mut ss) = (d[c - 1], d[c]);
@@ -576,7 +596,8 @@ impl QpSolver {
     }
 
     /// Removes the constraint at active position `pos` and restores `R`'s triangle.
-    fn delete_constraint(&mut self, n: usize, pos: usize) {
+    fn delete_constraint<const N: usize>(&mut self, n: usize, pos: usize) {
+        let n = if N > 0 { N } else { n };
         let iq = self.iq;
         for i in pos..iq - 1 {
             self.active[i] = self.active[i + 1];
@@ -636,6 +657,16 @@ fn dependent(e: AddFailed) -> QpError {
     QpError::DependentEqualities { row: e.0 }
 }
 
+/// The number of variables: `N` when the solve was compiled for it, else the problem's.
+#[inline(always)]
+fn dim<const N: usize>(p: &QpProblem) -> usize {
+    if N > 0 {
+        N
+    } else {
+        p.n()
+    }
+}
+
 /// `√(a² + b²)` without libm's `hypot` (a fifth of a warm solve's instructions went to
 /// it): the squares cannot overflow or lose precision to underflow for the magnitudes in
 /// range; outside it, `hypot`.
@@ -666,6 +697,7 @@ fn all_finite(values: &[f64]) -> bool {
 
 /// `aᵀb`, summed in order, two products per loop step (the rows here are 6 or 12 long:
 /// the loop's own instructions were half of it).
+#[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
