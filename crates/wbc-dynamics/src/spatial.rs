@@ -18,20 +18,6 @@ pub fn skew(a: &Vec3) -> Mat3 {
     Mat3::new(0.0, -a.z, a.y, a.z, 0.0, -a.x, -a.y, a.x, 0.0)
 }
 
-/// `a b` for 3 × 3 matrices, written out.
-///
-/// Why not nalgebra's `Mul`: in a release build with `codegen-units = 1` (the workspace's
-/// `release` profile), `Matrix3 * Matrix3` inside [`Placement::compose`] returned a wrong
-/// entry (0.0 in place of −0.149) in one calling context, reproducibly, while the same
-/// product with 16 codegen units, in debug, or written out like this was right
-/// (`tests/properties.rs`, `chain_kinematics_give_the_frames_of_full_kinematics`, caught it).
-/// The root cause (nalgebra's uninitialised-output product or the optimiser) is not known
-/// yet; the kinematics' rotation products go through this function until it is.
-#[inline]
-pub fn mat3_mul(a: &Mat3, b: &Mat3) -> Mat3 {
-    Mat3::from_fn(|r, c| a[(r, 0)] * b[(0, c)] + a[(r, 1)] * b[(1, c)] + a[(r, 2)] * b[(2, c)])
-}
-
 /// A rigid transform `(R, p)`: maps coordinates in the child frame to the parent frame,
 /// `x_parent = R x_child + p`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -64,10 +50,12 @@ impl Placement {
         Self::new(rpy_to_rotation(rpy), Vec3::new(xyz[0], xyz[1], xyz[2]))
     }
 
+    /// `self ∘ other`. (Its rotation product is checked against the written-out sum by
+    /// `tests/rotation_products.rs`; see docs/upstream-nalgebra.md.)
     #[inline]
     pub fn compose(&self, other: &Placement) -> Placement {
         Placement {
-            rotation: mat3_mul(&self.rotation, &other.rotation),
+            rotation: self.rotation * other.rotation,
             translation: self.rotation * other.translation + self.translation,
         }
     }
