@@ -53,8 +53,8 @@ const SMALL: &str = r#"<?xml version="1.0"?>
 </robot>"#;
 
 /// The models and, per model, the frames to place through the chain pass (the calling
-/// context of the 2026 observation: a sole). Under Miri only the small one (the iCub's
-/// URDF alone takes Miri many minutes to parse).
+/// context of the 2026 observation: a sole). Under Miri only the small one (a test on the
+/// iCub did not finish in 25 minutes there).
 fn models() -> Vec<(Model, Vec<&'static str>)> {
     let mut out = vec![(
         Model::from_urdf_str(SMALL, "small.urdf").expect("small model"),

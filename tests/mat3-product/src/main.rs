@@ -5,7 +5,7 @@
 //! `gemv` per column, an `axpy` per term), so they must agree bit for bit; any difference
 //! is a wrong product. Exit status 1 on the first one, with both matrices printed.
 //!
-//! The argument is the number of random chains (default 20 000; a few hundred under Miri).
+//! The argument is the number of random chains (default 20 000; under Miri 2, about 40 s each).
 
 use nalgebra::{Matrix3, Unit, Vector3};
 use std::hint::black_box;
