@@ -3,7 +3,7 @@
 
 use crate::data::Data;
 use crate::model::{FrameId, Model};
-use crate::spatial::{quaternion_xyzw_to_rotation, Motion, Placement, Vec3};
+use crate::spatial::{mat3_mul, quaternion_xyzw_to_rotation, Motion, Placement, Vec3};
 use crate::urdf::JointKind;
 
 /// World placement of the floating base from `q = (p, quat xyzw, s)`.
@@ -44,15 +44,16 @@ fn update_body_motion(model: &Model, data: &mut Data, i: usize, qi: f64) {
     let parent = data.omi[model.parents[i]];
     let (x, s) = match model.joint_kinds[i] {
         JointKind::Revolute { axis } => {
-            // tests/rotation_products.rs checks these products bit for bit against the
-            // written-out sums (docs/upstream-nalgebra.md: a product once seen wrong).
-            let r = parent.rotation * (xj.rotation * crate::spatial::axis_angle(&axis, qi));
+            let r = mat3_mul(
+                &parent.rotation,
+                &mat3_mul(&xj.rotation, &crate::spatial::axis_angle(&axis, qi)),
+            );
             let p = parent.transform_point(&xj.translation);
             let w = r * axis;
             (Placement::new(r, p), Motion::new(p.cross(&w), w))
         }
         JointKind::Prismatic { axis } => {
-            let r = parent.rotation * xj.rotation;
+            let r = mat3_mul(&parent.rotation, &xj.rotation);
             let p = parent.transform_point(&(xj.translation + xj.rotation * axis * qi));
             (Placement::new(r, p), Motion::new(r * axis, Vec3::zeros()))
         }

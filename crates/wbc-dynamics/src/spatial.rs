@@ -18,6 +18,21 @@ pub fn skew(a: &Vec3) -> Mat3 {
     Mat3::new(0.0, -a.z, a.y, a.z, 0.0, -a.x, -a.y, a.x, 0.0)
 }
 
+/// `a b` for 3 × 3 matrices, written out.
+///
+/// Why not nalgebra's `Mul`: with `Matrix3 * Matrix3` written inline in
+/// [`Placement::compose`] and the body update of the kinematics, the workspace's
+/// `release` profile (`codegen-units = 1`, thin LTO; rustc 1.95.0, nalgebra 0.35.0)
+/// returns one wrong entry — 0.0 in place of −0.1494 — in the sole's frame placement of
+/// `tests/properties.rs::chain_kinematics_give_the_frames_of_full_kinematics`,
+/// reproducibly, while the `ci` profile (16 codegen units) and Miri find nothing. The
+/// reproduction, what was tried and what is not known yet are in docs/upstream-nalgebra.md;
+/// CI runs the wbc-dynamics tests in `release` so that removing this function shows it.
+#[inline]
+pub fn mat3_mul(a: &Mat3, b: &Mat3) -> Mat3 {
+    Mat3::from_fn(|r, c| a[(r, 0)] * b[(0, c)] + a[(r, 1)] * b[(1, c)] + a[(r, 2)] * b[(2, c)])
+}
+
 /// A rigid transform `(R, p)`: maps coordinates in the child frame to the parent frame,
 /// `x_parent = R x_child + p`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,12 +65,11 @@ impl Placement {
         Self::new(rpy_to_rotation(rpy), Vec3::new(xyz[0], xyz[1], xyz[2]))
     }
 
-    /// `self ∘ other`. (Its rotation product is checked against the written-out sum by
-    /// `tests/rotation_products.rs`; see docs/upstream-nalgebra.md.)
+    /// `self ∘ other` (the rotation through [`mat3_mul`]: docs/upstream-nalgebra.md).
     #[inline]
     pub fn compose(&self, other: &Placement) -> Placement {
         Placement {
-            rotation: self.rotation * other.rotation,
+            rotation: mat3_mul(&self.rotation, &other.rotation),
             translation: self.rotation * other.translation + self.translation,
         }
     }

@@ -1,13 +1,14 @@
 //! Every rotation product of the kinematics against the same product written out, bit for
-//! bit, on the shipped iCub (full and reduced) at random states.
+//! bit, on the shipped iCub (full and reduced) and a small model, at random states.
 //!
 //! nalgebra's `Matrix3 * Matrix3` sums `a[r,0] b[0,c] + a[r,1] b[1,c] + a[r,2] b[2,c]` in
 //! this order (a `gemv` per column, an `axpy` per term), so a correct build gives equal
-//! bits. In December 2026 one build in the `release` profile (one codegen unit) was seen
-//! returning 0.0 for one entry of the product in `Placement::compose`; it has not been
-//! reproduced since (docs/upstream-nalgebra.md says what was tried). This test is the
-//! guard: it fails on any wrong entry, in whichever profile it runs, and CI runs the
-//! wbc-dynamics tests in `release` as well as in `ci` for it (.ci/run).
+//! bits, and so does `spatial::mat3_mul`, which the kinematics use because nalgebra's
+//! product written inline gives a wrong entry in the `release` profile
+//! (docs/upstream-nalgebra.md). That build passes this test (another inlining context);
+//! `tests/properties.rs::chain_kinematics_give_the_frames_of_full_kinematics` is the one
+//! that fails there, and CI runs both in `release` (.ci/run). This one checks every
+//! product, in every profile and under Miri.
 
 mod common;
 
