@@ -15,7 +15,10 @@
 //! Sizes are fixed at construction: [`QpSolver::solve`] allocates nothing. A warm start
 //! takes the previous solve's active inequalities as equalities first; if that set is
 //! dependent or its multipliers are not all non-negative (not a dual-feasible start) the
-//! solve starts cold instead.
+//! solve starts cold instead. A solve that proves the problem infeasible keeps the active
+//! set it had reached (dual feasible, like any iterate) for the next warm start: a
+//! controller whose `Ḣ*` stays beyond the cones for a few ticks proves it again in a
+//! step or two instead of from scratch.
 
 /// Why a solve returned no point. A solve never returns a non-finite point.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
@@ -87,7 +90,9 @@ pub struct QpSolver {
     ineq_max: usize,
     max_iterations: usize,
     l: Vec<f64>,
-    j: Vec<f64>,
+    /// `J` by columns: `jt[c n + i] = J[i, c]`, so that the Givens rotations (on column
+    /// pairs) and `d = Jᵀn` run over contiguous memory.
+    jt: Vec<f64>,
     r: Vec<f64>,
     x0: Vec<f64>,
     x: Vec<f64>,
@@ -102,7 +107,6 @@ pub struct QpSolver {
     iq: usize,
     r_norm: f64,
     in_active: Vec<bool>,
-    row_norm: Vec<f64>,
     warm: Vec<usize>,
     warm_len: usize,
     multipliers: Vec<f64>,
@@ -128,7 +132,7 @@ impl QpSolver {
             ineq_max,
             max_iterations: 4 * (n_max + eq_max + ineq_max) + 20,
             l: vec![0.0; nn],
-            j: vec![0.0; nn],
+            jt: vec![0.0; nn],
             r: vec![0.0; nn],
             x0: vec![0.0; n_max],
             x: vec![0.0; n_max],
@@ -141,7 +145,6 @@ impl QpSolver {
             iq: 0,
             r_norm: 1.0,
             in_active: vec![false; ineq_max],
-            row_norm: vec![0.0; ineq_max],
             warm: vec![0; n_max],
             warm_len: 0,
             multipliers: vec![0.0; eq_max + ineq_max],
@@ -181,32 +184,44 @@ impl QpSolver {
     /// Solves `p`, from the previous active set if `warm`.
     pub fn solve(&mut self, p: &QpProblem, warm: bool) -> Result<QpSummary, QpError> {
         self.check(p)?;
-        let (n, me, mi) = (p.n(), p.eq_rhs.len(), p.ineq_rhs.len());
+        // The contact distribution's sizes (6 variables in stage 1, 12 in stage 2) get
+        // copies of the method compiled for them: every loop then has a known length
+        // and is unrolled, which halves a solve's instructions at these sizes.
+        match p.n() {
+            6 => self.solve_sized::<6>(p, warm),
+            12 => self.solve_sized::<12>(p, warm),
+            _ => self.solve_sized::<0>(p, warm),
+        }
+    }
+
+    /// [`Self::solve`] after the checks, for `N` variables (`N = 0`: any number).
+    fn solve_sized<const N: usize>(&mut self, p: &QpProblem, warm: bool) -> Result<QpSummary, QpError> {
+        let (n, me, mi) = (dim::<N>(p), p.eq_rhs.len(), p.ineq_rhs.len());
         self.n = n;
         self.m = me + mi;
-        self.factor(p)?;
-        for i in 0..mi {
-            self.row_norm[i] = norm(&p.ineq_matrix[i * n..(i + 1) * n]);
-        }
+        self.factor::<N>(p)?;
         let mut iterations = 0;
         let mut warm_started = false;
         if warm && self.warm_len > 0 && self.warm.iter().take(self.warm_len).all(|&k| k < mi) {
-            warm_started = self.run(p, true, &mut iterations).is_ok();
+            warm_started = self.run::<N>(p, true, &mut iterations).is_ok();
         }
         if !warm_started {
-            self.run(p, false, &mut iterations).map_err(dependent)?;
+            self.run::<N>(p, false, &mut iterations).map_err(dependent)?;
         }
-        let result = self.main_loop(p, &mut iterations);
+        let result = self.main_loop::<N>(p, &mut iterations);
         let result = match result {
             Err(QpError::MaxIterations(_) | QpError::Degenerate { .. }) if warm_started => {
                 warm_started = false;
-                self.run(p, false, &mut iterations).map_err(dependent)?;
-                self.main_loop(p, &mut iterations)
+                self.run::<N>(p, false, &mut iterations).map_err(dependent)?;
+                self.main_loop::<N>(p, &mut iterations)
             }
             other => other,
         };
         if let Err(e) = result {
             self.warm_len = 0;
+            if matches!(e, QpError::Infeasible { .. }) {
+                self.keep_active_inequalities(me);
+            }
             return Err(e);
         }
         if let Some(index) = self.x[..n].iter().position(|v| !v.is_finite()) {
@@ -218,16 +233,12 @@ impl QpSolver {
         }
         // Keep the active inequalities for the next warm start, and the multipliers.
         self.multipliers[..me + mi].fill(0.0);
-        self.warm_len = 0;
         for pos in 0..self.iq {
             let k = self.active[pos];
             // Internally n_kᵀx ≥ b_k with n = C_e rows for equalities, −C_i rows else.
             self.multipliers[k] = if k < me { -self.u[pos] } else { self.u[pos] };
-            if k >= me {
-                self.warm[self.warm_len] = k - me;
-                self.warm_len += 1;
-            }
         }
+        self.keep_active_inequalities(me);
         let mut objective = 0.0;
         for i in 0..n {
             let hx: f64 = (0..n).map(|k| p.hessian[i * n + k] * self.x[k]).sum();
@@ -238,6 +249,18 @@ impl QpSolver {
             iterations,
             warm_started,
         })
+    }
+
+    /// The active inequalities become the next warm start.
+    fn keep_active_inequalities(&mut self, me: usize) {
+        self.warm_len = 0;
+        for pos in 0..self.iq {
+            let k = self.active[pos];
+            if k >= me {
+                self.warm[self.warm_len] = k - me;
+                self.warm_len += 1;
+            }
+        }
     }
 
     fn check(&self, p: &QpProblem) -> Result<(), QpError> {
@@ -264,7 +287,8 @@ impl QpSolver {
             if values.len() != len {
                 return Err(QpError::Dimensions(field));
             }
-            if let Some(index) = values.iter().position(|v| !v.is_finite()) {
+            if !all_finite(values) {
+                let index = values.iter().position(|v| !v.is_finite()).unwrap_or(0);
                 return Err(QpError::NonFinite { field, index });
             }
         }
@@ -272,8 +296,8 @@ impl QpSolver {
     }
 
     /// `H = LLᵀ`, the unconstrained minimum `x₀ = −H⁻¹g`.
-    fn factor(&mut self, p: &QpProblem) -> Result<(), QpError> {
-        let n = p.n();
+    fn factor<const N: usize>(&mut self, p: &QpProblem) -> Result<(), QpError> {
+        let n = dim::<N>(p);
         let (l, h) = (&mut self.l, p.hessian);
         let scale = (0..n).map(|i| h[i * n + i].abs()).fold(0.0, f64::max);
         for i in 0..n {
@@ -307,18 +331,24 @@ impl QpSolver {
 
     /// Resets to `x₀`, `J = L⁻ᵀ`, no active constraint, then adds the equalities and, if
     /// `warm`, the previous active inequalities, each by a full step.
-    fn run(&mut self, p: &QpProblem, warm: bool, iterations: &mut usize) -> Result<(), AddFailed> {
-        let n = p.n();
+    fn run<const N: usize>(
+        &mut self,
+        p: &QpProblem,
+        warm: bool,
+        iterations: &mut usize,
+    ) -> Result<(), AddFailed> {
+        let n = dim::<N>(p);
         let me = p.eq_rhs.len();
         self.x[..n].copy_from_slice(&self.x0[..n]);
         // J = L⁻ᵀ: upper triangular, column c solves Lᵀ y = e_c.
-        let (l, j) = (&self.l, &mut self.j);
-        j[..n * n].fill(0.0);
+        let (l, jt) = (&self.l, &mut self.jt);
+        jt[..n * n].fill(0.0);
         for c in 0..n {
-            j[c * n + c] = 1.0 / l[c * n + c];
+            let col = &mut jt[c * n..(c + 1) * n];
+            col[c] = 1.0 / l[c * n + c];
             for i in (0..c).rev() {
-                let s: f64 = (i + 1..=c).map(|k| l[k * n + i] * j[k * n + c]).sum();
-                j[i * n + c] = -s / l[i * n + i];
+                let s: f64 = (i + 1..=c).map(|k| l[k * n + i] * col[k]).sum();
+                col[i] = -s / l[i * n + i];
             }
         }
         self.iq = 0;
@@ -326,7 +356,7 @@ impl QpSolver {
         self.in_active[..p.ineq_rhs.len()].fill(false);
         for k in 0..me {
             *iterations += 1;
-            self.add_by_full_step(p, k)?;
+            self.add_by_full_step::<N>(p, k)?;
         }
         if warm {
             for w in 0..self.warm_len {
@@ -335,7 +365,7 @@ impl QpSolver {
                     return Err(AddFailed(k));
                 }
                 *iterations += 1;
-                self.add_by_full_step(p, k)?;
+                self.add_by_full_step::<N>(p, k)?;
                 self.in_active[k - me] = true;
             }
             if let Some(pos) = (me..self.iq).find(|&pos| self.u[pos] < 0.0) {
@@ -346,14 +376,14 @@ impl QpSolver {
     }
 
     /// Adds constraint `k` (as an equality) by the step that makes it active.
-    fn add_by_full_step(&mut self, p: &QpProblem, k: usize) -> Result<(), AddFailed> {
-        let n = p.n();
+    fn add_by_full_step<const N: usize>(&mut self, p: &QpProblem, k: usize) -> Result<(), AddFailed> {
+        let n = dim::<N>(p);
         if self.iq >= n {
             return Err(AddFailed(k));
         }
-        self.load_normal(p, k);
-        self.directions(n);
-        let (zn, dn) = self.split_norms(n);
+        self.load_normal::<N>(p, k);
+        self.directions::<N>(n);
+        let (zn, dn) = self.split_norms::<N>(n);
         if zn <= DEP_TOL * DEP_TOL * dn {
             return Err(AddFailed(k));
         }
@@ -365,7 +395,7 @@ impl QpSolver {
             self.u[pos] -= t * self.rv[pos];
         }
         self.u[self.iq] = t;
-        if !self.add_constraint(n) {
+        if !self.add_constraint::<N>(n) {
             return Err(AddFailed(k));
         }
         self.active[self.iq - 1] = k;
@@ -373,15 +403,15 @@ impl QpSolver {
     }
 
     /// The dual iterations from the current (dual-feasible) start.
-    fn main_loop(&mut self, p: &QpProblem, iterations: &mut usize) -> Result<(), QpError> {
-        let n = p.n();
+    fn main_loop<const N: usize>(&mut self, p: &QpProblem, iterations: &mut usize) -> Result<(), QpError> {
+        let n = dim::<N>(p);
         let me = p.eq_rhs.len();
         if me > 0 && self.iq < me {
             // Cannot happen: run() added every equality or failed.
             return Err(QpError::DependentEqualities { row: self.iq });
         }
         loop {
-            let Some(ip) = self.most_violated(p) else {
+            let Some(ip) = self.most_violated::<N>(p) else {
                 return Ok(());
             };
             let k = me + ip;
@@ -391,8 +421,8 @@ impl QpSolver {
                 if *iterations > self.max_iterations {
                     return Err(QpError::MaxIterations(self.max_iterations));
                 }
-                self.load_normal(p, k);
-                self.directions(n);
+                self.load_normal::<N>(p, k);
+                self.directions::<N>(n);
                 // Partial step: the largest dual step keeping the active multipliers ≥ 0.
                 let (mut t1, mut drop) = (f64::INFINITY, usize::MAX);
                 for pos in me..self.iq {
@@ -404,7 +434,7 @@ impl QpSolver {
                         }
                     }
                 }
-                let (zn, dn) = self.split_norms(n);
+                let (zn, dn) = self.split_norms::<N>(n);
                 let violation = dot(&self.np[..n], &self.x[..n]) - self.rhs(p, k);
                 let t2 = if zn > DEP_TOL * DEP_TOL * dn {
                     -violation / zn
@@ -425,7 +455,7 @@ impl QpSolver {
                 }
                 self.u[self.iq] += t;
                 if t2 <= t1 {
-                    if !self.add_constraint(n) {
+                    if !self.add_constraint::<N>(n) {
                         return Err(QpError::Degenerate { row: ip });
                     }
                     self.active[self.iq - 1] = k;
@@ -434,26 +464,29 @@ impl QpSolver {
                 }
                 let dropped = self.active[drop];
                 self.in_active[dropped - me] = false;
-                self.delete_constraint(n, drop);
+                self.delete_constraint::<N>(n, drop);
             }
         }
     }
 
     /// The inequality most violated (relative to its row norm) at `x`, if any.
-    fn most_violated(&self, p: &QpProblem) -> Option<usize> {
-        let n = p.n();
-        let xinf = self.x[..n].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    fn most_violated<const N: usize>(&self, p: &QpProblem) -> Option<usize> {
+        let n = dim::<N>(p);
+        let x = &self.x[..n];
+        let xinf = x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let mut best = None;
         let mut worst = 0.0;
-        for i in 0..p.ineq_rhs.len() {
-            if self.in_active[i] {
+        for (i, &d) in p.ineq_rhs.iter().enumerate() {
+            let row = &p.ineq_matrix[i * n..(i + 1) * n];
+            let s = d - dot(row, x);
+            // Most rows hold with a margin: their norms are never needed.
+            if s >= 0.0 || self.in_active[i] {
                 continue;
             }
-            let row = &p.ineq_matrix[i * n..(i + 1) * n];
-            let s = p.ineq_rhs[i] - dot(row, &self.x[..n]);
-            let tol = FEAS_TOL * (1.0 + self.row_norm[i] * xinf + p.ineq_rhs[i].abs());
+            let row_norm = norm(row);
+            let tol = FEAS_TOL * (1.0 + row_norm * xinf + d.abs());
             if s < -tol {
-                let rel = s / self.row_norm[i].max(f64::MIN_POSITIVE);
+                let rel = s / row_norm.max(f64::MIN_POSITIVE);
                 if rel < worst {
                     worst = rel;
                     best = Some(i);
@@ -464,8 +497,8 @@ impl QpSolver {
     }
 
     /// `n_k` in the internal form `n_kᵀx ≥ b_k` (equalities: `n_kᵀx = b_k`).
-    fn load_normal(&mut self, p: &QpProblem, k: usize) {
-        let n = p.n();
+    fn load_normal<const N: usize>(&mut self, p: &QpProblem, k: usize) {
+        let n = dim::<N>(p);
         let me = p.eq_rhs.len();
         if k < me {
             self.np[..n].copy_from_slice(&p.eq_matrix[k * n..(k + 1) * n]);
@@ -487,13 +520,21 @@ impl QpSolver {
     }
 
     /// `d = Jᵀn_p`, the primal step direction `z = J₂d₂` and the dual one `r = R⁻¹d₁`.
-    fn directions(&mut self, n: usize) {
-        let (j, iq) = (&self.j, self.iq);
+    fn directions<const N: usize>(&mut self, n: usize) {
+        let n = if N > 0 { N } else { n };
+        let (jt, iq) = (&self.jt, self.iq);
+        let np = &self.np[..n];
         for c in 0..n {
-            self.d[c] = (0..n).map(|k| j[k * n + c] * self.np[k]).sum();
+            self.d[c] = dot(&jt[c * n..(c + 1) * n], np);
         }
-        for i in 0..n {
-            self.z[i] = (iq..n).map(|c| j[i * n + c] * self.d[c]).sum();
+        // z = Σ_{c ≥ iq} d_c J[:, c], accumulated in the order of c as a sum per entry.
+        let z = &mut self.z[..n];
+        z.fill(0.0);
+        for c in iq..n {
+            let dc = self.d[c];
+            for (zi, jic) in z.iter_mut().zip(&jt[c * n..(c + 1) * n]) {
+                *zi += jic * dc;
+            }
         }
         for i in (0..iq).rev() {
             let s: f64 = (i + 1..iq).map(|c| self.r[i * n + c] * self.rv[c]).sum();
@@ -502,7 +543,8 @@ impl QpSolver {
     }
 
     /// `(‖d₂‖², ‖d‖²)`: `‖d₂‖² = zᵀn_p`.
-    fn split_norms(&self, n: usize) -> (f64, f64) {
+    fn split_norms<const N: usize>(&self, n: usize) -> (f64, f64) {
+        let n = if N > 0 { N } else { n };
         let d2: f64 = self.d[self.iq..n].iter().map(|v| v * v).sum();
         let d1: f64 = self.d[..self.iq].iter().map(|v| v * v).sum();
         (d2, d1 + d2)
@@ -510,11 +552,12 @@ impl QpSolver {
 
     /// Appends the constraint whose `d = Jᵀn` is loaded: Givens rotations fold `d₂` into
     /// its first entry (updating `J`), and `d₁` becomes the new column of `R`.
-    fn add_constraint(&mut self, n: usize) -> bool {
-        let (j, d) = (&mut self.j, &mut self.d);
+    fn add_constraint<const N: usize>(&mut self, n: usize) -> bool {
+        let n = if N > 0 { N } else { n };
+        let (jt, d) = (&mut self.jt, &mut self.d);
         for c in (self.iq + 1..n).rev() {
             let (mut cc, mut ss) = (d[c - 1], d[c]);
-            let h = cc.hypot(ss);
+            let h = hypot(cc, ss);
             if h == 0.0 {
                 continue;
             }
@@ -529,11 +572,12 @@ impl QpSolver {
                 d[c - 1] = h;
             }
             let xny = ss / (1.0 + cc);
-            for k in 0..n {
-                let (a, b) = (j[k * n + c - 1], j[k * n + c]);
+            let (left, right) = jt[(c - 1) * n..(c + 1) * n].split_at_mut(n);
+            for (ja, jb) in left.iter_mut().zip(right.iter_mut()) {
+                let (a, b) = (*ja, *jb);
                 let na = a * cc + b * ss;
-                j[k * n + c - 1] = na;
-                j[k * n + c] = xny * (a + na) - b;
+                *ja = na;
+                *jb = xny * (a + na) - b;
             }
         }
         self.iq += 1;
@@ -552,7 +596,8 @@ impl QpSolver {
     }
 
     /// Removes the constraint at active position `pos` and restores `R`'s triangle.
-    fn delete_constraint(&mut self, n: usize, pos: usize) {
+    fn delete_constraint<const N: usize>(&mut self, n: usize, pos: usize) {
+        let n = if N > 0 { N } else { n };
         let iq = self.iq;
         for i in pos..iq - 1 {
             self.active[i] = self.active[i + 1];
@@ -569,10 +614,10 @@ impl QpSolver {
         }
         self.iq -= 1;
         let iq = self.iq;
-        let (r, j) = (&mut self.r, &mut self.j);
+        let (r, jt) = (&mut self.r, &mut self.jt);
         for c in pos..iq {
             let (mut cc, mut ss) = (r[c * n + c], r[(c + 1) * n + c]);
-            let h = cc.hypot(ss);
+            let h = hypot(cc, ss);
             if h == 0.0 {
                 continue;
             }
@@ -593,11 +638,12 @@ impl QpSolver {
                 r[c * n + k] = na;
                 r[(c + 1) * n + k] = xny * (a + na) - b;
             }
-            for k in 0..n {
-                let (a, b) = (j[k * n + c], j[k * n + c + 1]);
+            let (left, right) = jt[c * n..(c + 2) * n].split_at_mut(n);
+            for (ja, jb) in left.iter_mut().zip(right.iter_mut()) {
+                let (a, b) = (*ja, *jb);
                 let na = a * cc + b * ss;
-                j[k * n + c] = na;
-                j[k * n + c + 1] = xny * (na + a) - b;
+                *ja = na;
+                *jb = xny * (na + a) - b;
             }
         }
     }
@@ -611,8 +657,60 @@ fn dependent(e: AddFailed) -> QpError {
     QpError::DependentEqualities { row: e.0 }
 }
 
+/// The number of variables: `N` when the solve was compiled for it, else the problem's.
+#[inline(always)]
+fn dim<const N: usize>(p: &QpProblem) -> usize {
+    if N > 0 {
+        N
+    } else {
+        p.n()
+    }
+}
+
+/// `√(a² + b²)` without libm's `hypot` (a fifth of a warm solve's instructions went to
+/// it): the squares cannot overflow or lose precision to underflow for the magnitudes in
+/// range; outside it, `hypot`.
+#[inline]
+fn hypot(a: f64, b: f64) -> f64 {
+    let s = a * a + b * b;
+    if (1e-290..1e290).contains(&s) {
+        s.sqrt()
+    } else {
+        a.hypot(b)
+    }
+}
+
+/// Whether no entry is infinite or NaN: `v · 0` is 0 for a finite `v` and NaN otherwise,
+/// summed in four independent lanes (a branch-free pass that vectorises, where
+/// `position(!is_finite)` tests and branches per entry).
+fn all_finite(values: &[f64]) -> bool {
+    let mut lanes = [0.0f64; 4];
+    let mut chunks = values.chunks_exact(4);
+    for c in &mut chunks {
+        for k in 0..4 {
+            lanes[k] += c[k] * 0.0;
+        }
+    }
+    let rest: f64 = chunks.remainder().iter().map(|v| v * 0.0).sum();
+    (lanes[0] + lanes[1] + lanes[2] + lanes[3] + rest) == 0.0
+}
+
+/// `aᵀb`, summed in order, two products per loop step (the rows here are 6 or 12 long:
+/// the loop's own instructions were half of it).
+#[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut s = 0.0;
+    let mut pairs_a = a.chunks_exact(2);
+    for (pa, pb) in (&mut pairs_a).zip(b.chunks_exact(2)) {
+        s += pa[0] * pb[0];
+        s += pa[1] * pb[1];
+    }
+    if n % 2 == 1 {
+        s += a[n - 1] * b[n - 1];
+    }
+    s
 }
 
 fn norm(a: &[f64]) -> f64 {

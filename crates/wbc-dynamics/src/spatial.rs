@@ -20,13 +20,14 @@ pub fn skew(a: &Vec3) -> Mat3 {
 
 /// `a b` for 3 × 3 matrices, written out.
 ///
-/// Why not nalgebra's `Mul`: in a release build with `codegen-units = 1` (the workspace's
-/// `release` profile), `Matrix3 * Matrix3` inside [`Placement::compose`] returned a wrong
-/// entry (0.0 in place of −0.149) in one calling context, reproducibly, while the same
-/// product with 16 codegen units, in debug, or written out like this was right
-/// (`tests/properties.rs`, `chain_kinematics_give_the_frames_of_full_kinematics`, caught it).
-/// The root cause (nalgebra's uninitialised-output product or the optimiser) is not known
-/// yet; the kinematics' rotation products go through this function until it is.
+/// Why not nalgebra's `Mul`: with `Matrix3 * Matrix3` written inline in
+/// [`Placement::compose`] and the body update of the kinematics, the workspace's
+/// `release` profile (`codegen-units = 1`, thin LTO; rustc 1.95.0, nalgebra 0.35.0)
+/// returns one wrong entry — 0.0 in place of −0.1494 — in the sole's frame placement of
+/// `tests/properties.rs::chain_kinematics_give_the_frames_of_full_kinematics`,
+/// reproducibly, while the `ci` profile (16 codegen units) and Miri find nothing. The
+/// reproduction, what was tried and what is not known yet are in docs/upstream-nalgebra.md;
+/// CI runs the wbc-dynamics tests in `release` so that removing this function shows it.
 #[inline]
 pub fn mat3_mul(a: &Mat3, b: &Mat3) -> Mat3 {
     Mat3::from_fn(|r, c| a[(r, 0)] * b[(0, c)] + a[(r, 1)] * b[(1, c)] + a[(r, 2)] * b[(2, c)])
@@ -64,6 +65,7 @@ impl Placement {
         Self::new(rpy_to_rotation(rpy), Vec3::new(xyz[0], xyz[1], xyz[2]))
     }
 
+    /// `self ∘ other` (the rotation through [`mat3_mul`]: docs/upstream-nalgebra.md).
     #[inline]
     pub fn compose(&self, other: &Placement) -> Placement {
         Placement {
