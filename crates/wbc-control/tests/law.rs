@@ -408,19 +408,21 @@ fn a_momentum_rate_beyond_the_soles_leaves_a_residual_no_larger_than_the_old_sat
 /// at once with zero-length shift and unloading, and which counts the right foot (its F/T
 /// reading zero: only the foot's own weight) as unloaded.
 fn one_foot() -> ControlConfig {
-    let mut cfg = ControlConfig::default();
-    cfg.sequence = wbc_control::SequenceConfig {
-        steps: vec![wbc_control::sequence::Step {
-            stance: Support::Left,
-            hold_s: 100.0,
-        }],
-        start_s: 0.0,
-        shift_s: 0.0,
-        unload_s: 0.0,
-        unloaded_force: 50.0,
-        touchdown_force: 1e4,
-        com_inset: 0.0,
-        ..Default::default()
+    let mut cfg = ControlConfig {
+        sequence: wbc_control::SequenceConfig {
+            steps: vec![wbc_control::sequence::Step {
+                stance: Support::Left,
+                hold_s: 100.0,
+            }],
+            start_s: 0.0,
+            shift_s: 0.0,
+            unload_s: 0.0,
+            unloaded_force: 50.0,
+            touchdown_force: 1e4,
+            com_inset: 0.0,
+            ..Default::default()
+        },
+        ..ControlConfig::default()
     };
     cfg.gains.posture_weights = [("torso_roll".to_string(), 10.0), ("l_knee".to_string(), 0.2)]
         .into_iter()
