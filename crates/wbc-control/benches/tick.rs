@@ -22,30 +22,38 @@ fn bench(c: &mut Criterion) {
         cfg.distribution.solver = solver;
         let mut ctrl = Controller::new(common::reduced_icub(), cfg).unwrap();
         let inputs = common::TimedInputs::new(ctrl.model());
-        let mut t = 0.0;
-        let mk = |time| inputs.at(time);
-        ctrl.start(&mk(0.0)).unwrap();
-        c.bench_function(name, |b| {
-            b.iter(|| {
-                t += 1e-3;
-                // The inputs are a frozen robot while the reference sways: after long
-                // enough the law (rightly) finds Ḣ* infeasible, or (pseudoinverse) the
-                // wrenches outside the soles. Restart every 10 s of law time, or then.
-                if t > 10.0 {
+        ctrl.start(&inputs.at(0.0)).unwrap();
+        bench_ticks(c, name, &mut ctrl, |time| inputs.at(time));
+    }
+}
+
+/// Times one tick after another of law time, 1 ms apart. The inputs are a frozen robot
+/// while the references move: after long enough the law (rightly) finds Ḣ* infeasible, or
+/// (pseudoinverse) the wrenches outside the soles. Restarts every 10 s of law time, or then.
+fn bench_ticks<'a>(
+    c: &mut Criterion,
+    name: &str,
+    ctrl: &mut Controller,
+    mk: impl Fn(f64) -> wbc_control::Inputs<'a>,
+) {
+    let mut t = 0.0;
+    c.bench_function(name, |b| {
+        b.iter(|| {
+            t += 1e-3;
+            if t > 10.0 {
+                t = 0.0;
+                ctrl.start(&mk(t)).unwrap();
+            }
+            match ctrl.update(&mk(t)) {
+                Ok(out) => out.tau[0],
+                Err(_) => {
                     t = 0.0;
                     ctrl.start(&mk(t)).unwrap();
+                    0.0
                 }
-                match ctrl.update(&mk(t)) {
-                    Ok(out) => out.tau[0],
-                    Err(_) => {
-                        t = 0.0;
-                        ctrl.start(&mk(t)).unwrap();
-                        0.0
-                    }
-                }
-            })
-        });
-    }
+            }
+        })
+    });
 }
 
 /// The same tick on one foot: the left sole in contact, the right one moved by the swing
@@ -77,30 +85,13 @@ fn bench_one_foot(c: &mut Criterion) {
         i.ft_right = [0.0; 6];
         i
     };
-    let mut t = 0.0;
     ctrl.start(&mk(0.0)).unwrap();
     ctrl.update(&mk(1e-3)).unwrap();
     assert!(
         ctrl.plan().state().phase.swinging(),
         "the bench is not on one foot"
     );
-    c.bench_function("controller_tick_23_joints_one_foot", |b| {
-        b.iter(|| {
-            t += 1e-3;
-            if t > 10.0 {
-                t = 0.0;
-                ctrl.start(&mk(t)).unwrap();
-            }
-            match ctrl.update(&mk(t)) {
-                Ok(out) => out.tau[0],
-                Err(_) => {
-                    t = 0.0;
-                    ctrl.start(&mk(t)).unwrap();
-                    0.0
-                }
-            }
-        })
-    });
+    bench_ticks(c, "controller_tick_23_joints_one_foot", &mut ctrl, mk);
 }
 
 criterion_group! {

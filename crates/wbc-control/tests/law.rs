@@ -36,18 +36,23 @@ fn random_joints(ctrl: &Controller, rng: &mut ChaCha8Rng, spread: f64) -> (Vec<f
     (s, ds)
 }
 
-fn run_tick(ctrl: &mut Controller, s: &[f64], ds: &[f64]) -> wbc_control::Outputs {
-    let n = s.len();
-    let zeros = vec![0.0; n];
-    let mk = |time| Inputs {
+/// The law's inputs at `time` for joints at `s`, `ds`, zero measured torques, the left
+/// foot's F/T reading `ft_left` and nothing on the right.
+fn inputs<'a>(time: f64, s: &'a [f64], ds: &'a [f64], zeros: &'a [f64], ft_left: [f64; 6]) -> Inputs<'a> {
+    Inputs {
         time,
         joint_positions: s,
         joint_velocities: ds,
-        joint_torques: &zeros,
-        ft_left: [0.0; 6],
+        joint_torques: zeros,
+        ft_left,
         ft_right: [0.0; 6],
         imu: None,
-    };
+    }
+}
+
+fn run_tick(ctrl: &mut Controller, s: &[f64], ds: &[f64]) -> wbc_control::Outputs {
+    let zeros = vec![0.0; s.len()];
+    let mk = |time| inputs(time, s, ds, &zeros, [0.0; 6]);
     ctrl.start(&mk(0.0)).unwrap();
     ctrl.update(&mk(0.001)).unwrap().clone()
 }
@@ -240,24 +245,16 @@ fn a_momentum_rate_that_needs_a_pull_is_met_as_closely_as_possible_then_is_a_fau
     let mut s = common::standing_posture(ctrl.model());
     let n = s.len();
     let zeros = vec![0.0; n];
-    fn inputs<'a>(s: &'a [f64], zeros: &'a [f64], time: f64) -> Inputs<'a> {
-        Inputs {
-            time,
-            joint_positions: s,
-            joint_velocities: zeros,
-            joint_torques: zeros,
-            ft_left: [0.0; 6],
-            ft_right: [0.0; 6],
-            imu: None,
-        }
-    }
-    ctrl.start(&inputs(&s, &zeros, 0.0)).unwrap();
+    ctrl.start(&inputs(0.0, &s, &zeros, &zeros, [0.0; 6])).unwrap();
     // Stretching the knees raises the CoM; with the huge stiffness pulling it back down
     // asks for f_z < 0.
     for name in ["l_knee", "r_knee"] {
         s[ctrl.model().joint_index(name).unwrap()] += 0.1;
     }
-    let out = ctrl.update(&inputs(&s, &zeros, 0.001)).unwrap().clone();
+    let out = ctrl
+        .update(&inputs(0.001, &s, &zeros, &zeros, [0.0; 6]))
+        .unwrap()
+        .clone();
     let floor = ctrl.config().distribution.min_normal_force;
     assert!(out.distribution.infeasible);
     // The least vertical force the feet can give: both at the floor.
@@ -275,7 +272,7 @@ fn a_momentum_rate_that_needs_a_pull_is_met_as_closely_as_possible_then_is_a_fau
     let max = ctrl.config().distribution.max_saturation_s;
     let mut k = 2;
     let err = loop {
-        match ctrl.update(&inputs(&s, &zeros, k as f64 * 1e-3)) {
+        match ctrl.update(&inputs(k as f64 * 1e-3, &s, &zeros, &zeros, [0.0; 6])) {
             Ok(o) => assert!(o.distribution.infeasible),
             Err(e) => break e,
         }
@@ -290,7 +287,9 @@ fn a_momentum_rate_that_needs_a_pull_is_met_as_closely_as_possible_then_is_a_fau
     // NaN input is rejected before any computation.
     let mut bad = s.clone();
     bad[3] = f64::NAN;
-    let err = ctrl.update(&inputs(&bad, &zeros, 0.002)).unwrap_err();
+    let err = ctrl
+        .update(&inputs(0.002, &bad, &zeros, &zeros, [0.0; 6]))
+        .unwrap_err();
     assert_eq!(
         err,
         wbc_control::ControlFault::NonFiniteInput {
@@ -433,17 +432,8 @@ fn one_foot() -> ControlConfig {
 /// Two ticks: the start, then one in single support on the left foot (with a swing
 /// reference the foot is already off, so that `a*` has a PD part).
 fn one_foot_tick(ctrl: &mut Controller, s: &[f64], ds: &[f64]) -> wbc_control::Outputs {
-    let n = s.len();
-    let zeros = vec![0.0; n];
-    let mk = |time| Inputs {
-        time,
-        joint_positions: s,
-        joint_velocities: ds,
-        joint_torques: &zeros,
-        ft_left: [0.0, 0.0, 300.0, 0.0, 0.0, 0.0],
-        ft_right: [0.0; 6],
-        imu: None,
-    };
+    let zeros = vec![0.0; s.len()];
+    let mk = |time| inputs(time, s, ds, &zeros, [0.0, 0.0, 300.0, 0.0, 0.0, 0.0]);
     ctrl.start(&mk(0.0)).unwrap();
     ctrl.update(&mk(0.001)).unwrap();
     ctrl.update(&mk(0.3)).unwrap().clone()

@@ -93,6 +93,15 @@ fn run(plan: &mut ContactPlan, robot: Robot, seconds: f64) -> Trace {
     trace
 }
 
+/// The time and state of the first tick that reports a touch-down.
+fn first_touchdown(trace: &Trace) -> &(f64, ContactState) {
+    trace
+        .states
+        .iter()
+        .find(|(_, s)| s.events & EVENT_TOUCHDOWN != 0)
+        .expect("a touch-down in the trace")
+}
+
 fn names(trace: &Trace) -> Vec<&'static str> {
     trace.phases.iter().map(|(p, _)| p.name()).collect()
 }
@@ -130,11 +139,7 @@ fn a_step_goes_through_every_phase_in_order_and_then_stands() {
     }
     // Touch-down on time: once the reference is 1 mm below the ground, within the planned
     // lowering (which ends 5 mm below), neither early nor late.
-    let touch = trace
-        .states
-        .iter()
-        .find(|(_, s)| s.events & EVENT_TOUCHDOWN != 0)
-        .unwrap();
+    let touch = first_touchdown(&trace);
     assert_eq!(touch.1.phase, Phase::Reload);
     assert!(touch.0 > 8.5 && touch.0 < 9.5, "touch-down at {}", touch.0);
     assert_eq!(touch.1.events & (EVENT_TOUCHDOWN_EARLY | EVENT_TOUCHDOWN_LATE), 0);
@@ -196,11 +201,7 @@ fn an_obstacle_under_the_swing_foot_is_an_early_touch_down_and_reloads_at_once()
     let mut plan = ContactPlan::new(&cfg, 1000.0, WEIGHT);
     let trace = run(&mut plan, Robot::Obstacle, 20.0);
     assert_eq!(names(&trace), ONE_STEP);
-    let touch = trace
-        .states
-        .iter()
-        .find(|(_, s)| s.events & EVENT_TOUCHDOWN != 0)
-        .unwrap();
+    let touch = first_touchdown(&trace);
     assert_ne!(touch.1.events & EVENT_TOUCHDOWN_EARLY, 0);
     // At 1 cm on the way down, before the reference is back at the ground.
     let lower = trace.phases.iter().find(|p| p.0 == Phase::Lower).unwrap().1;
@@ -229,11 +230,7 @@ fn a_force_on_the_foot_while_it_is_held_up_is_a_touch_down_too() {
         "double_support",
     ];
     assert_eq!(names(&trace), expect);
-    let touch = trace
-        .states
-        .iter()
-        .find(|(_, s)| s.events & EVENT_TOUCHDOWN != 0)
-        .unwrap();
+    let touch = first_touchdown(&trace);
     assert_ne!(touch.1.events & EVENT_TOUCHDOWN_EARLY, 0);
     assert_eq!(touch.1.in_contact, [true, true]);
     assert!(plan.finished());
