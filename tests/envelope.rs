@@ -17,16 +17,12 @@
 //! Each test runs its cases one after the other and reports them all in a table before it
 //! asserts, so that one failure shows the whole picture.
 //!
-//! **Not met yet** (the tests are `#[ignore]`d with the reason; `cargo nextest run -p
-//! wbc-e2e --test envelope --run-ignored all` runs them): at the phases where the push is
-//! outwards (towards the side the sway leans to) the unloaded foot keeps a few newtons and
-//! slips 4.5–4.9 mm at two phases each way (0.5 mm at two more); ±80 N: 6 of 8 survive.
-//! What holds today, and is asserted: every 60 N lateral push at every phase survived with
-//! the controller balancing and both feet loaded; the inward ones with slip < 1 mm and the
-//! CoM back within 2 mm; ±40 N forward and backward; the 5 cm sway at 0.5 Hz. (Before the
-//! QP's support rectangle was made the real sole less 5 mm, mirrored for the right foot —
-//! it had been 14 mm wider than the sole on its inner side — the outward pushes and the
-//! fast sway rolled the unloaded foot onto its inner edge and went safe.)
+//! **Not met yet** (the test is `#[ignore]`d with the reason; `cargo nextest run -p
+//! wbc-e2e --test envelope --run-ignored all` runs it): ±80 N survived at 6 of the 8 phases
+//! here (13 of 16 in the full grid). What holds, and is asserted: every 60 N lateral push
+//! at every phase either way with both feet loaded, slip < 1 mm and the CoM back within
+//! 2 mm (the 30 N normal-force floor of the QP: with 5 N the light foot slipped 4.5–4.9 mm
+//! at the outward phases); ±40 N forward and backward; the 5 cm sway at 0.5 Hz.
 
 use wbc_e2e::*;
 use wbc_ipc::ControllerState;
@@ -190,31 +186,19 @@ fn survival_floor(r: &Result) -> Option<String> {
     (!r.balanced()).then(|| format!("fell {} / left balancing at {:?}", r.fell, r.left_balancing_at))
 }
 
-/// What holds today: the 60 N lateral pushes that do not push the robot further towards
-/// the foot it already leans on (measured: +y at phases 1–4, −y at phases 0 and 5–7).
+/// The strict floor at every phase, either way: survived with the controller balancing,
+/// both feet loaded, slip < 1 mm, the CoM back within 2 mm 2 s after the push. (With a
+/// 5 N normal-force floor the light foot slipped 4.5–4.9 mm at the four outward phases;
+/// docs/control-law.md on the 30 N floor.)
 #[test]
-fn lateral_60_newton_pushes_away_from_the_loaded_foot_keep_both_feet_down() {
-    let mut cases: Vec<_> = (1..5).map(|k| ("left60", [0.0, 60.0], k)).collect();
-    cases.extend([0, 5, 6, 7].map(|k| ("right60", [0.0, -60.0], k)));
-    check("60 N lateral, inward phases", &cases, strict_floor);
+fn lateral_60_newton_pushes_at_every_phase_keep_both_feet_down_without_slipping() {
+    let mut cases: Vec<_> = (0..8).map(|k| ("left60", [0.0, 60.0], k)).collect();
+    cases.extend((0..8).map(|k| ("right60", [0.0, -60.0], k)));
+    check("±60 N lateral, every phase", &cases, strict_floor);
 }
 
 #[test]
-#[ignore = "floor not met yet: every case survives balancing, but the unloaded right foot slips 4.5-4.8 mm at phases 6-7 (0.5 mm at 0 and 5)"]
-fn lateral_60_newton_pushes_to_the_left_at_eight_phases_keep_both_feet_down() {
-    let cases: Vec<_> = (0..8).map(|k| ("left60", [0.0, 60.0], k)).collect();
-    check("+60 N lateral", &cases, strict_floor);
-}
-
-#[test]
-#[ignore = "floor not met yet: every case survives balancing, but the unloaded left foot slips 4.5-4.9 mm at phases 2-3 (0.5 mm at 1 and 4)"]
-fn lateral_60_newton_pushes_to_the_right_at_eight_phases_keep_both_feet_down() {
-    let cases: Vec<_> = (0..8).map(|k| ("right60", [0.0, -60.0], k)).collect();
-    check("−60 N lateral", &cases, strict_floor);
-}
-
-#[test]
-#[ignore = "floor not met yet: 6 of 8 survive; -80 N at phase 2 goes safe, +80 N at phase 6 falls"]
+#[ignore = "floor not met yet: 6 of 8 survive; -80 N at phase 2 and +80 N at phase 6 go safe (the light foot lifts and rolls, a leg joint passes its velocity or position limit)"]
 fn lateral_80_newton_pushes_are_survived_under_control() {
     let mut cases = Vec::new();
     for k in [0, 2, 4, 6] {
@@ -232,20 +216,6 @@ fn forward_and_backward_40_newton_pushes_are_survived_under_control() {
         cases.push(("back40", [-40.0, 0.0], k));
     }
     check("±40 N sagittal", &cases, survival_floor);
-}
-
-/// Every 60 N lateral push, at every phase, either way: the robot stays up with the
-/// controller balancing to the end and both feet keeping some load (what the strict
-/// floor above adds is the slip, not met at four phases).
-#[test]
-fn lateral_60_newton_pushes_at_every_phase_are_survived_under_control() {
-    let mut cases: Vec<_> = (0..8).map(|k| ("left60", [0.0, 60.0], k)).collect();
-    cases.extend((0..8).map(|k| ("right60", [0.0, -60.0], k)));
-    check("±60 N lateral, every phase", &cases, |r| {
-        survival_floor(r).or_else(|| {
-            (!r.both_feet_down()).then(|| format!("a foot unloaded (min f_z {:?} N)", r.min_normal_force))
-        })
-    });
 }
 
 #[test]

@@ -100,7 +100,7 @@ impl Default for Distribution {
         Self {
             solver: DistributionSolver::Qp,
             moment_weight: 2500.0,
-            min_normal_force: 5.0,
+            min_normal_force: 30.0,
             max_normal_force: 1000.0,
             sole_x: [-0.0485, 0.1015],
             sole_y: [-0.026, 0.036],

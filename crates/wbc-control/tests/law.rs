@@ -339,7 +339,7 @@ fn a_foot_the_pseudoinverse_would_pull_on_keeps_its_floor_and_the_rate_is_met() 
     let limits = ControlConfig::default().distribution;
     // A rate of angular momentum that the weighted minimum norm can only meet by pulling
     // on the left foot, but that the right foot can realise inside its cone.
-    let hdot = Vector6::new(0.0, 0.0, 0.0, -25.0, 0.0, 0.0);
+    let hdot = Vector6::new(0.0, 0.0, 0.0, -22.0, 0.0, 0.0);
     let f = law::distribute_wrenches(&a, limits.moment_weight, &hdot, &fg).unwrap();
     let (verdict, _) = law::check_contact_wrenches(&f, &soles, &limits);
     assert!(
