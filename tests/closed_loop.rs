@@ -173,13 +173,13 @@ fn the_watchdog_holds_the_robot_when_the_controller_dies_and_a_new_one_takes_ove
 }
 
 /// 60 N outwards at the chest for 0.1 s, just before the sway's right-hand extreme: the
-/// worst direction. The pseudoinverse distribution asks the left foot to pull; the law
-/// hands the load to the right foot and saturates its CoP on the sole's edge, and the robot
-/// recovers under control, the left foot lifting for an instant at most (before
-/// saturation the controller went safe here and the plant held position).
+/// worst direction, pushing the robot further over the already loaded right foot. The
+/// contact-wrench-cone distribution keeps the left foot at its normal-force floor, so the
+/// right foot carries the rest of the load (the telemetry's load-on-right flag) for a
+/// moment after the push and at no other time, and the robot recovers under control.
+/// (Before the cone, the pseudoinverse distribution asked the left foot to pull and the
+/// controller went safe here; with the QP and a 5 N floor the light left foot slipped.)
 #[test]
-#[ignore = "falls with the contact-wrench-cone QP distribution (issue 8): the lightly loaded left (odometry) foot \
-            loses its footing about 1 s after the push; the seed's load-shift heuristic survived it"]
 fn a_60_newton_outward_push_at_the_sway_extreme_is_survived() {
     // The law starts (blending) at LAW_START s of robot time in these runs; the
     // reference reaches its right-hand extreme 5 s later (0.15 Hz, sin = −1).

@@ -17,12 +17,10 @@
 //! Each test runs its cases one after the other and reports them all in a table before it
 //! asserts, so that one failure shows the whole picture.
 //!
-//! **Not met yet** (the test is `#[ignore]`d with the reason; `cargo nextest run -p
-//! wbc-e2e --test envelope --run-ignored all` runs it): ±80 N survived at 6 of the 8 phases
-//! here (13 of 16 in the full grid). What holds, and is asserted: every 60 N lateral push
-//! at every phase either way with both feet loaded, slip < 1 mm and the CoM back within
-//! 2 mm (the 30 N normal-force floor of the QP: with 5 N the light foot slipped 4.5–4.9 mm
-//! at the outward phases); ±40 N forward and backward; the 5 cm sway at 0.5 Hz.
+//! Every floor above holds and is asserted. What made the outward cases hold: the QP's
+//! 30 N normal-force floor (with 5 N the light foot slipped 4.5–4.9 mm under 60 N) and a
+//! small angular weight ρ = 0.001 when `Ḣ*` is infeasible (with 0.1, ±80 N went safe at 3 of
+//! 16 phases); docs/control-law.md explains both.
 
 use wbc_e2e::*;
 use wbc_ipc::ControllerState;
@@ -198,7 +196,6 @@ fn lateral_60_newton_pushes_at_every_phase_keep_both_feet_down_without_slipping(
 }
 
 #[test]
-#[ignore = "floor not met yet: 6 of 8 survive; -80 N at phase 2 and +80 N at phase 6 go safe (the light foot lifts and rolls, a leg joint passes its velocity or position limit)"]
 fn lateral_80_newton_pushes_are_survived_under_control() {
     let mut cases = Vec::new();
     for k in [0, 2, 4, 6] {

@@ -106,7 +106,7 @@ impl Default for Distribution {
             sole_y: [-0.026, 0.036],
             friction: 0.5,
             friction_margin: 0.1,
-            residual_angular_weight: 0.1,
+            residual_angular_weight: 0.001,
             max_saturation_s: 0.5,
         }
     }

@@ -60,10 +60,25 @@ fn residual_norm(c: &Case, f: &[f64], rho: f64) -> f64 {
 
 #[test]
 fn the_distribution_agrees_with_clarabel_on_problems_of_the_real_kind() {
-    let cfg = Distribution::default();
+    // The shipped angular weight of stage 2, and the earlier, better conditioned 0.1.
+    agrees_with_clarabel(Distribution::default().residual_angular_weight, 11);
+    agrees_with_clarabel(0.1, 12);
+}
+
+/// 2000 random problems of the real kind, feasible and not, some with a foot unloaded:
+/// stage 1 equals clarabel's optimum; stage 2's objective is never worse than clarabel's,
+/// every row holds. Stage 2 is ill-conditioned on purpose, and clarabel sometimes stops
+/// short of its optimum (seen at ρ = 0.1 and 0.001 alike, by 1–3e-6 relative): we then
+/// find a lower objective at a point whose rows are all checked, which proves the
+/// reference short. Such cases are counted and must stay rare (≤ 2 %).
+fn agrees_with_clarabel(rho: f64, seed: u64) {
+    let cfg = Distribution {
+        residual_angular_weight: rho,
+        ..Distribution::default()
+    };
     let mut dist = ContactDistribution::new(&cfg);
-    let mut rng = ChaCha8Rng::seed_from_u64(11);
-    let (mut feasible, mut infeasible, mut unloaded) = (0, 0, 0);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (mut feasible, mut infeasible, mut unloaded, mut reference_short) = (0, 0, 0, 0);
     for case in 0..2000 {
         let spread = if case % 2 == 0 { 0.3 } else { 3.0 };
         let c = random_case(&mut rng, spread);
@@ -120,9 +135,12 @@ fn the_distribution_agrees_with_clarabel_on_problems_of_the_real_kind() {
                 let ours = p2.objective(&f);
                 let scale = 1.0 + objective.abs();
                 assert!(
-                    ours <= objective + 1e-8 * scale && ours >= objective - 1e-6 * scale,
+                    ours <= objective + 1e-8 * scale,
                     "case {case}: stage 2 objective {ours} vs clarabel {objective}"
                 );
+                if ours < objective - 1e-6 * scale {
+                    reference_short += 1;
+                }
                 // The residual is the smallest the cones allow: against the unregularised
                 // least squares (only positive semidefinite, which clarabel takes).
                 let mut ls = p2.clone();
@@ -167,6 +185,11 @@ fn the_distribution_agrees_with_clarabel_on_problems_of_the_real_kind() {
     assert!(
         feasible > 300 && infeasible > 300 && unloaded > 200,
         "{feasible} feasible, {infeasible} infeasible"
+    );
+    eprintln!("rho {rho}: {feasible} feasible, {infeasible} infeasible, clarabel short of our stage-2 optimum in {reference_short}");
+    assert!(
+        reference_short * 50 <= infeasible,
+        "rho {rho}: clarabel short of our optimum in {reference_short} of {infeasible} stage-2 cases"
     );
 }
 
