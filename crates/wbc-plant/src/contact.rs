@@ -25,11 +25,9 @@ pub enum PointStatus {
     Released,
 }
 
-/// One corner of a sole.
+/// The state of one corner of a sole (its place on the sole is [`Foot::corners`]).
 #[derive(Debug, Clone)]
 pub struct ContactPoint {
-    /// Position in the sole frame (z = 0).
-    pub local: Vec3,
     /// World position at the start of the last step.
     pub position: Vec3,
     /// Floor point the tangential spring is attached to (world x, y); set where the point
@@ -46,7 +44,7 @@ pub struct ContactPoint {
     pub(crate) f0: Vec3,
 }
 
-/// A foot: its sole frame, the rectangle's corners, and the contact points.
+/// A foot: its sole frame and the rectangle's corners.
 #[derive(Debug, Clone)]
 pub struct Foot {
     pub sole_name: String,
@@ -64,6 +62,13 @@ pub struct Foot {
     /// Velocity coordinates the foot's Jacobian can be non-zero in: the base and the
     /// joints from the root to the foot.
     pub columns: Vec<usize>,
+    /// The contact points: the rectangle's corners in the sole frame (z = 0).
+    pub corners: [Vec3; 4],
+}
+
+/// The contact state of one sole, corner by corner ([`Foot::corners`] order).
+#[derive(Debug, Clone)]
+pub struct SoleContact {
     pub points: [ContactPoint; 4],
 }
 
@@ -161,22 +166,11 @@ impl Foot {
         }
         chain.reverse();
         columns.extend(chain);
-        let nc = columns.len();
-        let corner = |x: f64, y: f64| ContactPoint {
-            local: Vec3::new(x, y, 0.0),
-            position: Vec3::zeros(),
-            anchor: None,
-            status: PointStatus::Free,
-            force: Vec3::zeros(),
-            jac: DMatrix::zeros(3, nc),
-            slide_force: [0.0; 2],
-            f0: Vec3::zeros(),
-        };
-        let points = [
-            corner(rect[0], rect[2]),
-            corner(rect[1], rect[2]),
-            corner(rect[1], rect[3]),
-            corner(rect[0], rect[3]),
+        let corners = [
+            Vec3::new(rect[0], rect[2], 0.0),
+            Vec3::new(rect[1], rect[2], 0.0),
+            Vec3::new(rect[1], rect[3], 0.0),
+            Vec3::new(rect[0], rect[3], 0.0),
         ];
         Ok(Self {
             sole_name: sole.to_string(),
@@ -187,8 +181,27 @@ impl Foot {
             rect,
             box_bottom_offset: bottom,
             columns,
-            points,
+            corners,
         })
+    }
+}
+
+impl SoleContact {
+    /// Every corner of `foot` above the floor, without anchor.
+    pub fn new(foot: &Foot) -> Self {
+        let nc = foot.columns.len();
+        let point = || ContactPoint {
+            position: Vec3::zeros(),
+            anchor: None,
+            status: PointStatus::Free,
+            force: Vec3::zeros(),
+            jac: DMatrix::zeros(3, nc),
+            slide_force: [0.0; 2],
+            f0: Vec3::zeros(),
+        };
+        Self {
+            points: [point(), point(), point(), point()],
+        }
     }
 
     /// Number of points currently pressing on the floor.

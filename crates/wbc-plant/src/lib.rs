@@ -17,13 +17,16 @@
 
 pub mod config;
 pub mod contact;
+mod data;
 pub mod ft;
 pub mod imu;
 pub mod joints;
+mod model;
 pub mod noise;
 pub mod plant;
 pub mod posture;
 pub mod run;
+mod step;
 
 pub use config::{ImuConfig, LoadedConfig, PlantConfig, TimeMode};
 pub use ft::FT_SENSOR_NAMES;
