@@ -141,12 +141,31 @@ pub struct UrdfTree {
     pub warnings: Vec<String>,
 }
 
+/// What the structured parse does not keep about an element: its line, and which
+/// children it has (urdf-rs fills in defaults for missing ones).
 struct ElementInfo {
     line: u32,
     has_inertial: bool,
     has_limit: bool,
     has_mass: bool,
 }
+
+/// The index stage's result: every link and joint element by name, and the sensors.
+struct ElementIndex {
+    links: HashMap<String, ElementInfo>,
+    joints: HashMap<String, ElementInfo>,
+    sensors: Vec<SensorDesc>,
+}
+
+/// Locates an error: the source and a line.
+type Locate<'a> = &'a dyn Fn(Option<u32>) -> SourceLocation;
+
+/// The convert stage's links: descriptions, index by name, warnings.
+type Links = (Vec<LinkDesc>, HashMap<String, usize>, Vec<String>);
+
+/// The convert stage's joints: descriptions, each link's parent joint, each link's child
+/// joints.
+type Joints = (Vec<JointDesc>, Vec<Option<usize>>, Vec<Vec<usize>>);
 
 impl UrdfTree {
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ModelError> {
@@ -159,6 +178,10 @@ impl UrdfTree {
     }
 
     /// Parses URDF text; `source` names it in error messages.
+    ///
+    /// In four stages: *index* the elements (lines, duplicates, sensors) with roxmltree,
+    /// *strip* what wbc ignores and let urdf-rs parse the rest, *convert* links and joints
+    /// into wbc's descriptions, *check* the tree (one root, no cycle, sensors attached).
     pub fn from_str(text: &str, source: impl AsRef<Path>) -> Result<Self, ModelError> {
         let source = source.as_ref().to_path_buf();
         let at = |line: Option<u32>| SourceLocation {
@@ -169,276 +192,40 @@ impl UrdfTree {
             at: at(Some(xml_error_line(text, &e))),
             message: e.to_string(),
         })?;
-        let robot_el = doc.root_element();
-        if robot_el.tag_name().name() != "robot" {
-            return Err(ModelError::Urdf {
-                at: at(Some(doc.text_pos_at(robot_el.range().start).row)),
-                message: format!(
-                    "the root element is <{}>, not <robot>",
-                    robot_el.tag_name().name()
-                ),
-            });
-        }
-        let mut link_info: HashMap<String, ElementInfo> = HashMap::new();
-        let mut joint_info: HashMap<String, ElementInfo> = HashMap::new();
-        let mut sensors = Vec::new();
-        for el in robot_el.children().filter(|n| n.is_element()) {
-            let line = doc.text_pos_at(el.range().start).row;
-            let name = el.attribute("name").unwrap_or("").to_string();
-            let has = |tag: &str| el.children().any(|c| c.has_tag_name(tag));
-            match el.tag_name().name() {
-                "link" => {
-                    let has_mass = el
-                        .children()
-                        .find(|c| c.has_tag_name("inertial"))
-                        .is_some_and(|i| i.children().any(|c| c.has_tag_name("mass")));
-                    if link_info.contains_key(&name) {
-                        return Err(ModelError::Urdf {
-                            at: at(Some(line)),
-                            message: format!("link `{name}` is defined twice"),
-                        });
-                    }
-                    link_info.insert(
-                        name,
-                        ElementInfo {
-                            line,
-                            has_inertial: has("inertial"),
-                            has_limit: false,
-                            has_mass,
-                        },
-                    );
-                }
-                "joint" => {
-                    if joint_info.contains_key(&name) {
-                        return Err(ModelError::Urdf {
-                            at: at(Some(line)),
-                            message: format!("joint `{name}` is defined twice"),
-                        });
-                    }
-                    joint_info.insert(
-                        name,
-                        ElementInfo {
-                            line,
-                            has_inertial: false,
-                            has_limit: has("limit"),
-                            has_mass: false,
-                        },
-                    );
-                }
-                "sensor" => sensors.push(parse_sensor(&el, line, &at)?),
-                _ => {}
-            }
-        }
-
-        // urdf-rs sees the text without the elements wbc ignores: some official iCub models
-        // have `<texture/>` without a filename in their visuals, which urdf-rs rejects.
-        let mut cut: Vec<std::ops::Range<usize>> = doc
-            .descendants()
-            .filter(|n| {
-                n.has_tag_name("visual")
-                    || (n.parent() == Some(robot_el)
-                        && (n.has_tag_name("gazebo")
-                            || n.has_tag_name("transmission")
-                            || n.has_tag_name("sensor")))
-            })
-            .map(|n| n.range())
-            .collect();
-        cut.sort_by_key(|r| r.start);
-        let mut stripped = String::with_capacity(text.len());
-        let mut pos = 0;
-        for r in cut {
-            if r.start >= pos {
-                stripped.push_str(&text[pos..r.start]);
-                pos = r.end;
-            }
-        }
-        stripped.push_str(&text[pos..]);
-        let robot = urdf_rs::read_from_string(&stripped).map_err(|e| ModelError::Urdf {
+        let index = index_elements(&doc, &at)?;
+        let robot = urdf_rs::read_from_string(&strip_ignored(text, &doc)).map_err(|e| ModelError::Urdf {
             at: at(None),
             message: e.to_string(),
         })?;
+        let (links, link_index, warnings) = convert_links(&robot, &index.links, &at)?;
+        let (joints, parent_joint, children) = convert_joints(&robot, &index.joints, &link_index, &at)?;
+        let tree = UrdfTree {
+            root: 0,
+            source: source.clone(),
+            robot_name: robot.name,
+            links,
+            joints,
+            sensors: index.sensors,
+            children,
+            parent_joint,
+            warnings,
+        };
+        tree.checked(&link_index, &at)
+    }
 
-        let mut links = Vec::with_capacity(robot.links.len());
-        let mut warnings = Vec::new();
-        let mut link_index: HashMap<String, usize> = HashMap::new();
-        for l in &robot.links {
-            let info = link_info.get(&l.name);
-            let line = info.map(|i| i.line);
-            let bad = |message: String| ModelError::BadInertia {
-                at: at(line),
-                link: l.name.clone(),
-                message,
-            };
-            let inertia = if info.is_some_and(|i| i.has_inertial) {
-                if !info.is_some_and(|i| i.has_mass) {
-                    return Err(bad("<inertial> without <mass>".into()));
-                }
-                let (inertia, warning) = link_inertia(&l.inertial).map_err(bad)?;
-                if let Some(w) = warning {
-                    warnings.push(format!("{}: link `{}`: {w}", at(line), l.name));
-                }
-                inertia
-            } else {
-                Inertia::ZERO
-            };
-            let boxes = l
-                .collision
-                .iter()
-                .filter_map(|c| match &c.geometry {
-                    urdf_rs::Geometry::Box { size } => Some((pose(&c.origin), size.0)),
-                    _ => None,
-                })
-                .collect();
-            link_index.insert(l.name.clone(), links.len());
-            links.push(LinkDesc {
-                name: l.name.clone(),
-                inertia,
-                line,
-                boxes,
-            });
-        }
-
-        let mut joints = Vec::with_capacity(robot.joints.len());
-        let mut parent_joint: Vec<Option<usize>> = vec![None; links.len()];
-        let mut children: Vec<Vec<usize>> = vec![Vec::new(); links.len()];
-        for j in &robot.joints {
-            let info = joint_info.get(&j.name);
-            let line = info.map(|i| i.line);
-            let find = |role: &'static str, name: &str| {
-                link_index
-                    .get(name)
-                    .copied()
-                    .ok_or_else(|| ModelError::MissingLink {
-                        at: at(line),
-                        joint: j.name.clone(),
-                        role,
-                        link: name.to_string(),
-                    })
-            };
-            if !finite_pose(&j.origin) {
-                return Err(ModelError::BadJoint {
-                    at: at(line),
-                    joint: j.name.clone(),
-                    message: "non-finite <origin>".into(),
-                });
-            }
-            let parent = find("parent", &j.parent.link)?;
-            let child = find("child", &j.child.link)?;
-            if parent == child {
-                return Err(ModelError::Cycle {
-                    at: at(line),
-                    link: j.child.link.clone(),
-                });
-            }
-            let axis = || -> Result<Vec3, ModelError> {
-                let a = Vec3::from(j.axis.xyz.0);
-                let n = a.norm();
-                if !n.is_finite() || n < 1e-9 {
-                    return Err(ModelError::BadAxis {
-                        at: at(line),
-                        joint: j.name.clone(),
-                        axis: j.axis.xyz.0,
-                    });
-                }
-                Ok(a / n)
-            };
-            let kind = match j.joint_type {
-                urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
-                    JointKind::Revolute { axis: axis()? }
-                }
-                urdf_rs::JointType::Prismatic => JointKind::Prismatic { axis: axis()? },
-                urdf_rs::JointType::Fixed => JointKind::Fixed,
-                ref other => {
-                    return Err(ModelError::UnsupportedJoint {
-                        at: at(line),
-                        joint: j.name.clone(),
-                        kind: format!("{other:?}").to_lowercase(),
-                    })
-                }
-            };
-            let bounded = matches!(
-                j.joint_type,
-                urdf_rs::JointType::Revolute | urdf_rs::JointType::Prismatic
-            );
-            let has_limit = info.is_some_and(|i| i.has_limit);
-            if bounded && !has_limit {
-                return Err(ModelError::BadJoint {
-                    at: at(line),
-                    joint: j.name.clone(),
-                    message: format!("a {} joint needs a <limit> element", kind.name()),
-                });
-            }
-            let limits = if bounded {
-                let l = &j.limit;
-                if l.lower.is_nan()
-                    || l.upper.is_nan()
-                    || l.lower > l.upper
-                    || l.effort < 0.0
-                    || l.velocity < 0.0
-                {
-                    return Err(ModelError::BadJoint {
-                        at: at(line),
-                        joint: j.name.clone(),
-                        message: format!(
-                            "bad <limit>: lower {} upper {} effort {} velocity {}",
-                            l.lower, l.upper, l.effort, l.velocity
-                        ),
-                    });
-                }
-                JointLimits {
-                    lower: l.lower,
-                    upper: l.upper,
-                    velocity: if has_limit { l.velocity } else { f64::INFINITY },
-                    effort: if has_limit { l.effort } else { f64::INFINITY },
-                }
-            } else {
-                JointLimits {
-                    lower: f64::NEG_INFINITY,
-                    upper: f64::INFINITY,
-                    velocity: if has_limit {
-                        j.limit.velocity
-                    } else {
-                        f64::INFINITY
-                    },
-                    effort: if has_limit { j.limit.effort } else { f64::INFINITY },
-                }
-            };
-            let idx = joints.len();
-            if let Some(first) = parent_joint[child] {
-                let first: &JointDesc = &joints[first];
-                return Err(ModelError::TwoParents {
-                    at: at(line),
-                    link: j.child.link.clone(),
-                    first: first.name.clone(),
-                    second: j.name.clone(),
-                });
-            }
-            parent_joint[child] = Some(idx);
-            children[parent].push(idx);
-            let (damping, friction) = j
-                .dynamics
-                .as_ref()
-                .map_or((0.0, 0.0), |d| (d.damping, d.friction));
-            joints.push(JointDesc {
-                name: j.name.clone(),
-                kind,
-                parent,
-                child,
-                origin: pose(&j.origin),
-                limits,
-                damping,
-                friction,
-                line,
-            });
-        }
-
+    /// The check stage: the tree has links, exactly one root from which every link is
+    /// reached, and every sensor's parent exists. Sets the root.
+    fn checked(mut self, link_index: &HashMap<String, usize>, at: Locate) -> Result<Self, ModelError> {
+        let links = &self.links;
         if links.is_empty() {
             return Err(ModelError::Urdf {
                 at: at(None),
                 message: "the model has no <link>".into(),
             });
         }
-        let roots: Vec<usize> = (0..links.len()).filter(|&l| parent_joint[l].is_none()).collect();
+        let roots: Vec<usize> = (0..links.len())
+            .filter(|&l| self.parent_joint[l].is_none())
+            .collect();
         let root = match roots.as_slice() {
             [] => {
                 return Err(ModelError::Cycle {
@@ -465,7 +252,7 @@ impl UrdfTree {
         let mut stack = vec![root];
         while let Some(l) = stack.pop() {
             reached[l] = true;
-            stack.extend(children[l].iter().map(|&j| joints[j].child));
+            stack.extend(self.children[l].iter().map(|&j| self.joints[j].child));
         }
         if let Some(l) = (0..links.len()).find(|&l| !reached[l]) {
             return Err(ModelError::Cycle {
@@ -474,9 +261,9 @@ impl UrdfTree {
             });
         }
 
-        for s in &sensors {
+        for s in &self.sensors {
             let known = if s.parent_is_joint {
-                joints.iter().any(|j| j.name == s.parent)
+                self.joints.iter().any(|j| j.name == s.parent)
             } else {
                 link_index.contains_key(&s.parent)
             };
@@ -490,18 +277,8 @@ impl UrdfTree {
                 });
             }
         }
-
-        Ok(UrdfTree {
-            source,
-            robot_name: robot.name,
-            links,
-            joints,
-            sensors,
-            root,
-            children,
-            parent_joint,
-            warnings,
-        })
+        self.root = root;
+        Ok(self)
     }
 
     pub fn link_index(&self, name: &str) -> Option<usize> {
@@ -547,6 +324,303 @@ impl UrdfTree {
             line,
         }
     }
+}
+
+/// The index stage: the root element is `<robot>`; every link and joint element by name
+/// (defined once), with its line and the children urdf-rs would default; the top-level
+/// sensors, parsed.
+fn index_elements(doc: &roxmltree::Document, at: Locate) -> Result<ElementIndex, ModelError> {
+    let robot_el = doc.root_element();
+    if robot_el.tag_name().name() != "robot" {
+        return Err(ModelError::Urdf {
+            at: at(Some(doc.text_pos_at(robot_el.range().start).row)),
+            message: format!(
+                "the root element is <{}>, not <robot>",
+                robot_el.tag_name().name()
+            ),
+        });
+    }
+    let mut index = ElementIndex {
+        links: HashMap::new(),
+        joints: HashMap::new(),
+        sensors: Vec::new(),
+    };
+    for el in robot_el.children().filter(|n| n.is_element()) {
+        let line = doc.text_pos_at(el.range().start).row;
+        let name = el.attribute("name").unwrap_or("").to_string();
+        let has = |tag: &str| el.children().any(|c| c.has_tag_name(tag));
+        match el.tag_name().name() {
+            "link" => {
+                let has_mass = el
+                    .children()
+                    .find(|c| c.has_tag_name("inertial"))
+                    .is_some_and(|i| i.children().any(|c| c.has_tag_name("mass")));
+                if index.links.contains_key(&name) {
+                    return Err(ModelError::Urdf {
+                        at: at(Some(line)),
+                        message: format!("link `{name}` is defined twice"),
+                    });
+                }
+                index.links.insert(
+                    name,
+                    ElementInfo {
+                        line,
+                        has_inertial: has("inertial"),
+                        has_limit: false,
+                        has_mass,
+                    },
+                );
+            }
+            "joint" => {
+                if index.joints.contains_key(&name) {
+                    return Err(ModelError::Urdf {
+                        at: at(Some(line)),
+                        message: format!("joint `{name}` is defined twice"),
+                    });
+                }
+                index.joints.insert(
+                    name,
+                    ElementInfo {
+                        line,
+                        has_inertial: false,
+                        has_limit: has("limit"),
+                        has_mass: false,
+                    },
+                );
+            }
+            "sensor" => index.sensors.push(parse_sensor(&el, line, at)?),
+            _ => {}
+        }
+    }
+    Ok(index)
+}
+
+/// The strip stage: the text without the elements wbc ignores, for urdf-rs (some official
+/// iCub models have `<texture/>` without a filename in their visuals, which urdf-rs
+/// rejects).
+fn strip_ignored(text: &str, doc: &roxmltree::Document) -> String {
+    let robot_el = doc.root_element();
+    let mut cut: Vec<std::ops::Range<usize>> = doc
+        .descendants()
+        .filter(|n| {
+            n.has_tag_name("visual")
+                || (n.parent() == Some(robot_el)
+                    && (n.has_tag_name("gazebo")
+                        || n.has_tag_name("transmission")
+                        || n.has_tag_name("sensor")))
+        })
+        .map(|n| n.range())
+        .collect();
+    cut.sort_by_key(|r| r.start);
+    let mut stripped = String::with_capacity(text.len());
+    let mut pos = 0;
+    for r in cut {
+        if r.start >= pos {
+            stripped.push_str(&text[pos..r.start]);
+            pos = r.end;
+        }
+    }
+    stripped.push_str(&text[pos..]);
+    stripped
+}
+
+/// The convert stage for links: inertias (checked; non-physical ones warned about) and
+/// collision boxes.
+fn convert_links(
+    robot: &urdf_rs::Robot,
+    link_info: &HashMap<String, ElementInfo>,
+    at: Locate,
+) -> Result<Links, ModelError> {
+    let mut links = Vec::with_capacity(robot.links.len());
+    let mut warnings = Vec::new();
+    let mut link_index: HashMap<String, usize> = HashMap::new();
+    for l in &robot.links {
+        let info = link_info.get(&l.name);
+        let line = info.map(|i| i.line);
+        let bad = |message: String| ModelError::BadInertia {
+            at: at(line),
+            link: l.name.clone(),
+            message,
+        };
+        let inertia = if info.is_some_and(|i| i.has_inertial) {
+            if !info.is_some_and(|i| i.has_mass) {
+                return Err(bad("<inertial> without <mass>".into()));
+            }
+            let (inertia, warning) = link_inertia(&l.inertial).map_err(bad)?;
+            if let Some(w) = warning {
+                warnings.push(format!("{}: link `{}`: {w}", at(line), l.name));
+            }
+            inertia
+        } else {
+            Inertia::ZERO
+        };
+        let boxes = l
+            .collision
+            .iter()
+            .filter_map(|c| match &c.geometry {
+                urdf_rs::Geometry::Box { size } => Some((pose(&c.origin), size.0)),
+                _ => None,
+            })
+            .collect();
+        link_index.insert(l.name.clone(), links.len());
+        links.push(LinkDesc {
+            name: l.name.clone(),
+            inertia,
+            line,
+            boxes,
+        });
+    }
+    Ok((links, link_index, warnings))
+}
+
+/// The convert stage for joints: parent and child links found, origin, kind and axis,
+/// limits, dynamics; a link with two parent joints is refused here.
+fn convert_joints(
+    robot: &urdf_rs::Robot,
+    joint_info: &HashMap<String, ElementInfo>,
+    link_index: &HashMap<String, usize>,
+    at: Locate,
+) -> Result<Joints, ModelError> {
+    let nlinks = link_index.len();
+    let mut joints: Vec<JointDesc> = Vec::with_capacity(robot.joints.len());
+    let mut parent_joint: Vec<Option<usize>> = vec![None; nlinks];
+    let mut children: Vec<Vec<usize>> = vec![Vec::new(); nlinks];
+    for j in &robot.joints {
+        let info = joint_info.get(&j.name);
+        let line = info.map(|i| i.line);
+        let find = |role: &'static str, name: &str| {
+            link_index
+                .get(name)
+                .copied()
+                .ok_or_else(|| ModelError::MissingLink {
+                    at: at(line),
+                    joint: j.name.clone(),
+                    role,
+                    link: name.to_string(),
+                })
+        };
+        if !finite_pose(&j.origin) {
+            return Err(ModelError::BadJoint {
+                at: at(line),
+                joint: j.name.clone(),
+                message: "non-finite <origin>".into(),
+            });
+        }
+        let parent = find("parent", &j.parent.link)?;
+        let child = find("child", &j.child.link)?;
+        if parent == child {
+            return Err(ModelError::Cycle {
+                at: at(line),
+                link: j.child.link.clone(),
+            });
+        }
+        let kind = joint_kind(j, &|| at(line))?;
+        let limits = joint_limits(j, kind, info.is_some_and(|i| i.has_limit), &|| at(line))?;
+        let idx = joints.len();
+        if let Some(first) = parent_joint[child] {
+            return Err(ModelError::TwoParents {
+                at: at(line),
+                link: j.child.link.clone(),
+                first: joints[first].name.clone(),
+                second: j.name.clone(),
+            });
+        }
+        parent_joint[child] = Some(idx);
+        children[parent].push(idx);
+        let (damping, friction) = j
+            .dynamics
+            .as_ref()
+            .map_or((0.0, 0.0), |d| (d.damping, d.friction));
+        joints.push(JointDesc {
+            name: j.name.clone(),
+            kind,
+            parent,
+            child,
+            origin: pose(&j.origin),
+            limits,
+            damping,
+            friction,
+            line,
+        });
+    }
+    Ok((joints, parent_joint, children))
+}
+
+/// The kind of joint `j`, with its axis normalised; `here` locates `j`.
+fn joint_kind(j: &urdf_rs::Joint, here: &dyn Fn() -> SourceLocation) -> Result<JointKind, ModelError> {
+    let axis = || -> Result<Vec3, ModelError> {
+        let a = Vec3::from(j.axis.xyz.0);
+        let n = a.norm();
+        if !n.is_finite() || n < 1e-9 {
+            return Err(ModelError::BadAxis {
+                at: here(),
+                joint: j.name.clone(),
+                axis: j.axis.xyz.0,
+            });
+        }
+        Ok(a / n)
+    };
+    Ok(match j.joint_type {
+        urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
+            JointKind::Revolute { axis: axis()? }
+        }
+        urdf_rs::JointType::Prismatic => JointKind::Prismatic { axis: axis()? },
+        urdf_rs::JointType::Fixed => JointKind::Fixed,
+        ref other => {
+            return Err(ModelError::UnsupportedJoint {
+                at: here(),
+                joint: j.name.clone(),
+                kind: format!("{other:?}").to_lowercase(),
+            })
+        }
+    })
+}
+
+/// The limits of joint `j` of kind `kind`: revolute and prismatic joints need a `<limit>`
+/// (`has_limit`), checked; the others are unbounded in position. Velocity and effort are
+/// infinite without a `<limit>`.
+fn joint_limits(
+    j: &urdf_rs::Joint,
+    kind: JointKind,
+    has_limit: bool,
+    here: &dyn Fn() -> SourceLocation,
+) -> Result<JointLimits, ModelError> {
+    let bounded = matches!(
+        j.joint_type,
+        urdf_rs::JointType::Revolute | urdf_rs::JointType::Prismatic
+    );
+    if bounded && !has_limit {
+        return Err(ModelError::BadJoint {
+            at: here(),
+            joint: j.name.clone(),
+            message: format!("a {} joint needs a <limit> element", kind.name()),
+        });
+    }
+    let l = &j.limit;
+    if !bounded {
+        return Ok(JointLimits {
+            lower: f64::NEG_INFINITY,
+            upper: f64::INFINITY,
+            velocity: if has_limit { l.velocity } else { f64::INFINITY },
+            effort: if has_limit { l.effort } else { f64::INFINITY },
+        });
+    }
+    if l.lower.is_nan() || l.upper.is_nan() || l.lower > l.upper || l.effort < 0.0 || l.velocity < 0.0 {
+        return Err(ModelError::BadJoint {
+            at: here(),
+            joint: j.name.clone(),
+            message: format!(
+                "bad <limit>: lower {} upper {} effort {} velocity {}",
+                l.lower, l.upper, l.effort, l.velocity
+            ),
+        });
+    }
+    Ok(JointLimits {
+        lower: l.lower,
+        upper: l.upper,
+        velocity: l.velocity,
+        effort: l.effort,
+    })
 }
 
 /// The line of an XML error. roxmltree reports errors found at the end of the text (a
@@ -606,11 +680,7 @@ fn link_inertia(i: &urdf_rs::Inertial) -> Result<(Inertia, Option<String>), Stri
     Ok((Inertia::from_com(m, com, at_com), warning))
 }
 
-fn parse_sensor(
-    el: &roxmltree::Node,
-    line: u32,
-    at: &dyn Fn(Option<u32>) -> SourceLocation,
-) -> Result<SensorDesc, ModelError> {
+fn parse_sensor(el: &roxmltree::Node, line: u32, at: Locate) -> Result<SensorDesc, ModelError> {
     let name = el.attribute("name").unwrap_or("").to_string();
     let kind = match el.attribute("type").unwrap_or("") {
         "force_torque" => SensorKind::ForceTorque,
