@@ -35,6 +35,7 @@ pub mod ping;
 pub mod plot;
 pub mod push;
 pub mod record;
+pub mod record_columns;
 pub mod record_mcap;
 pub mod recording;
 pub mod scene;
@@ -42,6 +43,7 @@ pub mod schemas;
 pub mod serve;
 pub mod stats;
 pub mod summarize;
+pub mod summary_table;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;

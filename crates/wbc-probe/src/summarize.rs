@@ -24,6 +24,7 @@ use crate::recording::Recording;
 use crate::stats::Percentiles;
 use wbc_ipc::{SafeReason, LAW_COP_SATURATED, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT, LAW_TORQUE_SATURATED};
 
+pub use crate::summary_table::table;
 use crate::{controller_state_name, is_controlling, ProbeError};
 
 /// Which CoM axis the tracking figures use.
@@ -306,13 +307,7 @@ pub fn summarize(
     // After the robot's last state the controller keeps ticking on stale inputs until it
     // is stopped (and goes safe for that reason): those rows describe the shutdown, not
     // the run.
-    let end = match rec.get("state_seq") {
-        Some(seq) => (1..seq.len())
-            .rev()
-            .find(|&i| seq[i] > seq[i - 1])
-            .map_or(seq.len(), |i| i + 1),
-        None => rec.len(),
-    };
+    let end = rows_with_state(rec);
     let rows_after_last_state = (rec.len() - end) as u64;
     let rec = &rec.truncated(end);
     let t = rec.column("t_s")?;
@@ -329,36 +324,9 @@ pub fn summarize(
         _ => 0.0,
     };
 
-    let mut visited: Vec<String> = Vec::new();
-    let mut last_state: Option<u32> = None;
-    for &s in state {
-        if s.is_finite() && last_state != Some(s as u32) {
-            last_state = Some(s as u32);
-            visited.push(controller_state_name(s as u32));
-        }
-    }
-
-    let controller_fault = rec.get("fault").and_then(|codes| {
-        codes
-            .iter()
-            .filter(|c| c.is_finite())
-            .find_map(|&c| SafeReason::try_from(c as u32).ok().filter(|r| r.is_fault()))
-            .map(|r| r.name().to_string())
-    });
-
-    // Time under control: sum of the time steps between consecutive controlled rows.
-    let mut controlled_s = 0.0;
-    let mut prev: Option<f64> = None;
-    for i in 0..n {
-        if controlled[i] && t[i].is_finite() {
-            if let Some(p) = prev {
-                controlled_s += (t[i] - p).max(0.0);
-            }
-            prev = Some(t[i]);
-        } else {
-            prev = None;
-        }
-    }
+    let visited = visited_states(state);
+    let controller_fault = controller_fault(rec);
+    let controlled_s = controlled_time(t, &controlled);
 
     let estimate = com_tracking(rec, t, &controlled, axis, skip_s, None)?;
     let truth = match truth_offset(rec, &controlled)? {
@@ -391,16 +359,7 @@ pub fn summarize(
     let counter =
         |name: &str| -> Result<u64, ProbeError> { Ok(max_of(rec.column(name)?).unwrap_or(0.0) as u64) };
 
-    let saturation = rec.get("law_flags").map(|flags| {
-        let mut out = Saturation::default();
-        for i in (0..n).filter(|&i| controlled[i] && flags[i].is_finite()) {
-            let f = flags[i] as u32;
-            out.torque_ticks += u64::from(f & LAW_TORQUE_SATURATED != 0);
-            out.cop_ticks += u64::from(f & LAW_COP_SATURATED != 0);
-            out.one_foot_ticks += u64::from(f & (LAW_LOAD_ON_LEFT | LAW_LOAD_ON_RIGHT) != 0);
-        }
-        out
-    });
+    let saturation = saturation(rec, &controlled);
     let truth_fell = rec.get("gt_fell").is_some_and(|c| c.iter().any(|&v| v >= 1.0));
     let rows_with_ground_truth = rec
         .get("gt")
@@ -442,6 +401,73 @@ pub fn summarize(
             jitter_us: l.jitter_us,
             channels: l.channels.clone(),
         }),
+    })
+}
+
+/// The rows up to the last tick that got a new state from the robot (all of them for a
+/// recording without `state_seq`).
+fn rows_with_state(rec: &Recording) -> usize {
+    match rec.get("state_seq") {
+        Some(seq) => (1..seq.len())
+            .rev()
+            .find(|&i| seq[i] > seq[i - 1])
+            .map_or(seq.len(), |i| i + 1),
+        None => rec.len(),
+    }
+}
+
+/// The controller states in the order visited.
+fn visited_states(state: &[f64]) -> Vec<String> {
+    let mut visited: Vec<String> = Vec::new();
+    let mut last_state: Option<u32> = None;
+    for &s in state {
+        if s.is_finite() && last_state != Some(s as u32) {
+            last_state = Some(s as u32);
+            visited.push(controller_state_name(s as u32));
+        }
+    }
+    visited
+}
+
+/// The name of the first fault that sent the controller safe, if one did.
+fn controller_fault(rec: &Recording) -> Option<String> {
+    rec.get("fault").and_then(|codes| {
+        codes
+            .iter()
+            .filter(|c| c.is_finite())
+            .find_map(|&c| SafeReason::try_from(c as u32).ok().filter(|r| r.is_fault()))
+            .map(|r| r.name().to_string())
+    })
+}
+
+/// Time under control: sum of the time steps between consecutive controlled rows.
+fn controlled_time(t: &[f64], controlled: &[bool]) -> f64 {
+    let mut controlled_s = 0.0;
+    let mut prev: Option<f64> = None;
+    for i in 0..t.len() {
+        if controlled[i] && t[i].is_finite() {
+            if let Some(p) = prev {
+                controlled_s += (t[i] - p).max(0.0);
+            }
+            prev = Some(t[i]);
+        } else {
+            prev = None;
+        }
+    }
+    controlled_s
+}
+
+/// How often the law saturated in controlled rows; `None` without `law_flags`.
+fn saturation(rec: &Recording, controlled: &[bool]) -> Option<Saturation> {
+    rec.get("law_flags").map(|flags| {
+        let mut out = Saturation::default();
+        for i in (0..rec.len()).filter(|&i| controlled[i] && flags[i].is_finite()) {
+            let f = flags[i] as u32;
+            out.torque_ticks += u64::from(f & LAW_TORQUE_SATURATED != 0);
+            out.cop_ticks += u64::from(f & LAW_COP_SATURATED != 0);
+            out.one_foot_ticks += u64::from(f & (LAW_LOAD_ON_LEFT | LAW_LOAD_ON_RIGHT) != 0);
+        }
+        out
     })
 }
 
@@ -757,182 +783,4 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ProbeErro
         line: e.line(),
         message: e.to_string(),
     })
-}
-
-/// The short human-readable table of a summary.
-pub fn table(s: &Summary) -> String {
-    use std::fmt::Write as _;
-    let mm = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{:.3} mm", v * 1e3));
-    let newton = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{v:.1} N"));
-    let mut o = String::new();
-    let _ = writeln!(
-        o,
-        "run: {} mode, {:.1} s recorded, {:.1} s under control",
-        s.mode, s.duration_s, s.controlled_s
-    );
-    if s.requested_mode != s.mode || s.mode_reason.is_some() {
-        let _ = writeln!(
-            o,
-            "  {:<26}{}{}",
-            "mode",
-            if s.requested_mode != s.mode {
-                format!("{} requested, {} ran", s.requested_mode, s.mode)
-            } else {
-                s.mode.clone()
-            },
-            s.mode_reason.as_ref().map_or(String::new(), |r| format!(": {r}"))
-        );
-    }
-    if let Some(j) = &s.jitter {
-        let _ = writeln!(
-            o,
-            "  {:<26}{} Hz: wake-ups late p99.9 {:.1}   max {:.1} µs, {} a period late or more ({})",
-            "machine check",
-            j.rate_hz,
-            j.late_us.p999,
-            j.late_us.max,
-            j.late_over_period,
-            if j.verdict_ok { "ok" } else { "cannot hold" }
-        );
-    }
-    let _ = writeln!(o, "  {:<26}{}", "robot fell", if s.fell { "YES" } else { "no" });
-    for c in std::iter::once(&s.com_tracking).chain(&s.com_tracking_estimate) {
-        let who = if c.source == "ground_truth" {
-            "true"
-        } else {
-            "estimated"
-        };
-        let _ = writeln!(
-            o,
-            "  {:<26}rms {}   max {}   ({} samples from t = {})",
-            format!("CoM tracking ({}, {who})", c.axis),
-            mm(c.rms_m),
-            mm(c.max_m),
-            c.samples,
-            c.from_s.map_or("n/a".into(), |t| format!("{t:.2} s"))
-        );
-    }
-    if let Some(e) = &s.com_estimate_error {
-        let _ = writeln!(
-            o,
-            "  {:<26}rms {}   max {}{}",
-            "CoM estimate vs truth",
-            mm(e.rms_m),
-            mm(e.max_m),
-            e.max_at_s.map_or(String::new(), |t| format!(" at {t:.2} s"))
-        );
-    }
-    for p in &s.pushes {
-        let _ = writeln!(
-            o,
-            "  {:<26}{:.0} N at {:.2}–{:.2} s: peak CoM error {}, back under {:.0} mm {}",
-            "push",
-            p.force_n,
-            p.start_s,
-            p.end_s,
-            mm(p.peak_error_m),
-            RECOVERED_BELOW_M * 1e3,
-            p.recovered_after_s
-                .map_or("never".to_string(), |r| format!("{r:.2} s after it"))
-        );
-    }
-    let _ = writeln!(
-        o,
-        "  {:<26}max slip {}   min normal force {} ({})",
-        "feet",
-        mm(s.feet.max_slip_m),
-        newton(s.feet.min_normal_force_n),
-        s.feet.force_source
-    );
-    if let Some(ss) = s.single_support_s {
-        let steps = s.phases.iter().filter(|p| p.name == "single_support").count();
-        let _ = writeln!(
-            o,
-            "  {:<26}{ss:.2} s with one sole in contact ({}), {steps} holds, stance slip {}",
-            "single support",
-            s.single_support_source.as_deref().unwrap_or("?"),
-            s.stance_slip_mm
-                .map_or("n/a".to_string(), |v| format!("{v:.3} mm"))
-        );
-    }
-    for w in s.swing_tracking.iter().chain(&s.swing_tracking_estimate) {
-        let who = if w.source == "ground_truth" {
-            "true"
-        } else {
-            "estimated"
-        };
-        let phases: Vec<String> = w
-            .phases
-            .iter()
-            .map(|(k, v)| format!("{k} {}", mm(v.rms_m)))
-            .collect();
-        let _ = writeln!(
-            o,
-            "  {:<26}rms {}   max {}   ({})",
-            format!("swing foot ({who})"),
-            mm(w.all.rms_m),
-            mm(w.all.max_m),
-            phases.join(", ")
-        );
-    }
-    for td in &s.touchdowns {
-        let how = match (td.early, td.late) {
-            (true, _) => ", early",
-            (_, true) => ", late",
-            _ => "",
-        };
-        let _ = writeln!(
-            o,
-            "  {:<26}{} foot at {:.2} s (step {}{how})",
-            "touch-down", td.foot, td.time_s, td.step
-        );
-    }
-    let _ = writeln!(
-        o,
-        "  {:<26}p50 {:.1}   p99 {:.1}   p99.9 {:.1}   max {:.1} µs  ({} ticks)",
-        "sensor -> torque latency",
-        s.latency_us.p50,
-        s.latency_us.p99,
-        s.latency_us.p999,
-        s.latency_us.max,
-        s.latency_us.count
-    );
-    let _ = writeln!(
-        o,
-        "  {:<26}p50 {:.1}   p99 {:.1}   max {:.1} µs",
-        "compute", s.compute_us.p50, s.compute_us.p99, s.compute_us.max
-    );
-    if let Some(p) = &s.probe {
-        let _ = writeln!(
-            o,
-            "  {:<26}p50 {:.1}   p99 {:.1}   max {:.1} µs",
-            "sensor -> probe receipt",
-            p.sensor_to_probe_us.p50,
-            p.sensor_to_probe_us.p99,
-            p.sensor_to_probe_us.max
-        );
-    }
-    if let Some(sat) = &s.saturation {
-        let _ = writeln!(
-            o,
-            "  {:<26}torque {} ticks, CoP {} ticks, one foot carrying all {} ticks",
-            "law saturated", sat.torque_ticks, sat.cop_ticks, sat.one_foot_ticks
-        );
-    }
-    let _ = writeln!(
-        o,
-        "  {:<26}{} in {} ticks (rejected inputs {}, stale ticks {})",
-        "deadline misses", s.deadline_misses, s.ticks, s.rejected_inputs, s.stale_ticks
-    );
-    let fault = s
-        .controller_fault
-        .as_ref()
-        .map_or(String::new(), |f| format!(" ({f})"));
-    let _ = writeln!(
-        o,
-        "  {:<26}{}{fault}",
-        "controller states",
-        s.controller_states.join(" -> ")
-    );
-    o
 }
