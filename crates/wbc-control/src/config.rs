@@ -236,10 +236,10 @@ pub struct ControlConfig {
 impl Default for ControlConfig {
     fn default() -> Self {
         Self {
-            left_sole: "l_sole".into(),
-            right_sole: "r_sole".into(),
-            left_foot_ft: "l_foot_ft_sensor".into(),
-            right_foot_ft: "r_foot_ft_sensor".into(),
+            left_sole: wbc_icub::LEFT_SOLE.into(),
+            right_sole: wbc_icub::RIGHT_SOLE.into(),
+            left_foot_ft: wbc_icub::LEFT_FOOT_FT.into(),
+            right_foot_ft: wbc_icub::RIGHT_FOOT_FT.into(),
             support: Support::Left,
             gains: Gains::default(),
             distribution: Distribution::default(),

@@ -14,34 +14,8 @@ use wbc_control::config::ComReference;
 use wbc_control::ControlConfig;
 use wbc_dynamics::Model;
 
-/// The 23 joints the iCub balancing controllers use: torso, shoulders and elbows, legs.
-/// The neck and the wrists are locked (they carry little mass and their tiny inertias
-/// only make the posture task stiff).
-pub const DEFAULT_CONTROLLED_JOINTS: [&str; 23] = [
-    "torso_pitch",
-    "torso_roll",
-    "torso_yaw",
-    "l_shoulder_pitch",
-    "l_shoulder_roll",
-    "l_shoulder_yaw",
-    "l_elbow",
-    "r_shoulder_pitch",
-    "r_shoulder_roll",
-    "r_shoulder_yaw",
-    "r_elbow",
-    "l_hip_pitch",
-    "l_hip_roll",
-    "l_hip_yaw",
-    "l_knee",
-    "l_ankle_pitch",
-    "l_ankle_roll",
-    "r_hip_pitch",
-    "r_hip_roll",
-    "r_hip_yaw",
-    "r_knee",
-    "r_ankle_pitch",
-    "r_ankle_roll",
-];
+/// The 23 joints the iCub balancing controllers use (the robot description's list).
+pub use wbc_icub::CONTROLLED_JOINTS as DEFAULT_CONTROLLED_JOINTS;
 
 /// The shipped model, relative to the repository the configuration file lives in.
 pub const DEFAULT_MODEL_PATH: &str = "models/iCubGenova04/model.urdf";

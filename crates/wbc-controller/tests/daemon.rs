@@ -12,7 +12,7 @@ use wbc_ipc::{
 };
 
 fn controlled(name: &str) -> bool {
-    !name.starts_with("neck") && !name.contains("wrist")
+    wbc_icub::is_controlled(name)
 }
 
 #[test]

@@ -48,10 +48,10 @@ impl FtSensor {
     /// Name of the fixed joint carrying the sensor in the iCub URDF.
     pub const fn urdf_joint(self) -> &'static str {
         match self {
-            FtSensor::LeftFoot => "l_foot_ft_sensor",
-            FtSensor::RightFoot => "r_foot_ft_sensor",
-            FtSensor::LeftLeg => "l_leg_ft_sensor",
-            FtSensor::RightLeg => "r_leg_ft_sensor",
+            FtSensor::LeftFoot => wbc_icub::LEFT_FOOT_FT,
+            FtSensor::RightFoot => wbc_icub::RIGHT_FOOT_FT,
+            FtSensor::LeftLeg => wbc_icub::LEFT_LEG_FT,
+            FtSensor::RightLeg => wbc_icub::RIGHT_LEG_FT,
         }
     }
 

@@ -304,21 +304,8 @@ impl Default for TorqueControlConfig {
     }
 }
 
-/// The standing posture with both soles flat (left and right alike).
-pub const STANDING_POSTURE: [(&str, f64); 12] = [
-    ("l_hip_pitch", 0.3),
-    ("r_hip_pitch", 0.3),
-    ("l_knee", -0.6),
-    ("r_knee", -0.6),
-    ("l_ankle_pitch", -0.3),
-    ("r_ankle_pitch", -0.3),
-    ("l_shoulder_pitch", -0.35),
-    ("r_shoulder_pitch", -0.35),
-    ("l_shoulder_roll", 0.52),
-    ("r_shoulder_roll", 0.52),
-    ("l_elbow", 0.78),
-    ("r_elbow", 0.78),
-];
+/// The standing posture with both soles flat (the robot description's).
+pub use wbc_icub::STANDING_POSTURE;
 
 impl Default for PostureConfig {
     fn default() -> Self {

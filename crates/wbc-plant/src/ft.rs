@@ -20,9 +20,15 @@
 use wbc_dynamics::spatial::{Force, Inertia, Motion};
 use wbc_dynamics::urdf::SensorKind;
 use wbc_dynamics::{Data, FrameId, FrameKind, Model};
+use wbc_ipc::FtSensor;
 
 /// The four sensors the channels carry, in this order.
-pub const FT_SENSOR_NAMES: [&str; 4] = ["l_foot_ft", "r_foot_ft", "l_leg_ft", "r_leg_ft"];
+pub const FT_SENSOR_NAMES: [&str; 4] = [
+    FtSensor::LeftFoot.port_stem(),
+    FtSensor::RightFoot.port_stem(),
+    FtSensor::LeftLeg.port_stem(),
+    FtSensor::RightLeg.port_stem(),
+];
 
 /// Errors while setting up a sensor.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
