@@ -2,45 +2,14 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use wbc_control::config::{ComReference, ControlConfig};
 use wbc_control::qp::{QpProblem, QpSolver};
 use wbc_control::{Controller, Inputs};
+use wbc_testkit::alloc::allocations;
 
-struct Counting;
-
-// Per thread, so that tests running beside each other do not count each other's set-up.
-thread_local! {
-    static ALLOCS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn count() {
-    ALLOCS.with(|c| c.set(c.get() + 1));
-}
-
-/// Allocations made by this thread so far.
-fn allocations() -> usize {
-    ALLOCS.with(|c| c.get())
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        count();
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        count();
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+// Counted per thread, so that tests running beside each other do not count each other's
+// set-up.
+wbc_testkit::count_allocations!();
 
 #[test]
 fn update_does_not_allocate() {

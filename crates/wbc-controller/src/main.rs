@@ -2,15 +2,16 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::sync::Arc;
 
 use clap::Parser;
-use tracing::{error, info, warn};
+use tracing::{info, warn};
 use wbc_controller::run::run;
 use wbc_controller::systemd::{self, LoopHealth};
 use wbc_controller::{check_controller, Daemon, LoadedConfig, LoopMode, SafeReason};
 use wbc_ipc::ChannelNames;
+use wbc_rt::Failure;
 
 /// Whole-body balancing controller for the iCub: waits for the robot, checks it, asks for
 /// torque mode, blends in and balances at the loop rate; goes safe (asks for position
@@ -52,44 +53,11 @@ fn parse_mode(s: &str) -> Result<LoopMode, String> {
     s.parse()
 }
 
-/// Colour escapes only on a terminal, never into a log file or a pipe, and never when
-/// `NO_COLOR` is set to anything non-empty (<https://no-color.org>).
-fn log_colour() -> bool {
-    use std::io::IsTerminal;
-    std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty())
-}
-
 fn main() -> ExitCode {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     // The journal adds its own time stamps and does not render colours.
-    let under_systemd = systemd::enabled();
-    let builder = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_ansi(!under_systemd && log_colour());
-    if under_systemd {
-        builder.without_time().init();
-    } else {
-        builder.init();
-    }
+    wbc_rt::init_logging(systemd::enabled());
     let cli = Cli::parse();
-    match real_main(cli) {
-        Ok(code) => code,
-        Err(Failure::Usage(msg)) => {
-            error!("{msg}");
-            ExitCode::from(2)
-        }
-        Err(Failure::Runtime(msg)) => {
-            error!("{msg}");
-            ExitCode::from(1)
-        }
-    }
-}
-
-enum Failure {
-    Usage(String),
-    Runtime(String),
+    wbc_rt::exit_code!(real_main(cli))
 }
 
 fn real_main(cli: Cli) -> Result<ExitCode, Failure> {
@@ -175,11 +143,7 @@ fn real_main(cli: Cli) -> Result<ExitCode, Failure> {
         return Ok(ExitCode::SUCCESS);
     }
 
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
-        signal_hook::flag::register(sig, stop.clone())
-            .map_err(|e| Failure::Runtime(format!("cannot install the handler of signal {sig}: {e}")))?;
-    }
+    let stop = wbc_rt::stop_on_signals().map_err(|e| Failure::Runtime(e.to_string()))?;
     let health = Arc::new(LoopHealth::default());
     let mode = cfg.loop_.mode;
     let realtime = cfg.realtime.clone();

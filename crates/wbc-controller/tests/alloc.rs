@@ -5,49 +5,14 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicU64, Ordering};
-
 use common::*;
 use wbc_controller::config::LoopMode;
 use wbc_controller::Wake;
 use wbc_ipc::{monotonic_ns, ControllerState, TORQUE_VALID};
+use wbc_testkit::alloc;
 
-struct Counting;
-
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-}
-
-fn count() {
-    if COUNTING.with(|c| c.get()) {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-    }
-}
-
-// SAFETY: forwards to the system allocator; counting has no effect on the memory.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        count();
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+// Counted on the ticking thread only (the counters are per thread).
+wbc_testkit::count_allocations!();
 
 #[test]
 fn a_balancing_tick_allocates_only_for_its_two_publishes() {
@@ -75,12 +40,9 @@ fn a_balancing_tick_allocates_only_for_its_two_publishes() {
     let mut allocations = 0;
     for _ in 0..TICKS {
         robot.publish();
-        ALLOCATIONS.store(0, Ordering::Relaxed);
-        COUNTING.with(|c| c.set(true));
-        let result = d.tick(Wake::event(monotonic_ns()));
-        COUNTING.with(|c| c.set(false));
+        let (result, n) = alloc::count(|| d.tick(Wake::event(monotonic_ns())));
         result.unwrap();
-        allocations += ALLOCATIONS.load(Ordering::Relaxed);
+        allocations += n;
         let answers = robot.commands();
         assert_eq!(answers.len(), 1);
         assert_eq!(answers[0].flags, TORQUE_VALID);

@@ -2,37 +2,18 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use nalgebra::DMatrix;
 use wbc_dynamics::cholesky::{ltl_solve, ltl_solve_transposed, mass_matrix_ltl};
 use wbc_dynamics::*;
+use wbc_testkit::alloc::all_threads;
 
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+// Counted over every thread of the process.
+wbc_testkit::count_allocations!();
 
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn count<F: FnMut()>(mut f: F) -> usize {
-    let before = ALLOCS.load(Ordering::SeqCst);
+fn count<F: FnMut()>(mut f: F) -> u64 {
+    let before = all_threads();
     f();
-    ALLOCS.load(Ordering::SeqCst) - before
+    all_threads() - before
 }
 
 // One test function only: the counter is global and test threads would disturb it.
@@ -46,7 +27,7 @@ fn no_algorithm_allocates_after_data_new() {
         let mut jac = DMatrix::zeros(6, model.nv());
         let sole = model.frame_id("l_sole").unwrap();
         let mut q_out = vec![0.0; model.nq()];
-        let mut checks: Vec<(&str, usize)> = Vec::new();
+        let mut checks: Vec<(&str, u64)> = Vec::new();
         checks.push((
             "forward_kinematics",
             count(|| forward_kinematics(&model, &mut data, &q)),

@@ -3,58 +3,14 @@
 //! threads do not disturb the figures. Run with `--nocapture` to see the table that
 //! `docs/channels.md` quotes.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::sync::mpsc;
 use std::time::Duration;
 
 use wbc_ipc::*;
+use wbc_testkit::alloc::{allocations, bytes, frees, last_size, reset_last_size};
 
-struct Counting;
-
-thread_local! {
-    // `const` initialisation: reading these never allocates (no lazy init), so the
-    // allocator can use them without recursing.
-    static ALLOCS: Cell<u64> = const { Cell::new(0) };
-    static FREES: Cell<u64> = const { Cell::new(0) };
-    static BYTES: Cell<u64> = const { Cell::new(0) };
-    static LAST_SIZE: Cell<usize> = const { Cell::new(0) };
-}
-
-fn count_alloc(size: usize) {
-    // `try_with` because the allocator also runs while thread-locals are torn down.
-    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-    let _ = BYTES.try_with(|c| c.set(c.get() + size as u64));
-    let _ = LAST_SIZE.try_with(|c| c.set(size));
-}
-
-fn count_free() {
-    let _ = FREES.try_with(|c| c.set(c.get() + 1));
-}
-
-// SAFETY: forwards to the system allocator unchanged; only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count_alloc(layout.size());
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        count_alloc(layout.size());
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        count_free();
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count_alloc(new_size);
-        count_free();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+// Counted per thread (the test harness's threads do not disturb the figures).
+wbc_testkit::count_allocations!();
 
 #[derive(Debug, Clone, Copy)]
 struct Figures {
@@ -73,10 +29,10 @@ fn measure<F: FnMut()>(mut op: F) -> Figures {
     for _ in 0..WARMUP {
         op();
     }
-    let a0 = ALLOCS.with(Cell::get);
-    let f0 = FREES.with(Cell::get);
-    let b0 = BYTES.with(Cell::get);
-    LAST_SIZE.with(|c| c.set(0));
+    let a0 = allocations();
+    let f0 = frees();
+    let b0 = bytes();
+    reset_last_size();
     let t0 = std::time::Instant::now();
     for _ in 0..OPS {
         op();
@@ -84,10 +40,10 @@ fn measure<F: FnMut()>(mut op: F) -> Figures {
     let ns_per_op = t0.elapsed().as_nanos() as f64 / OPS as f64;
     let per = |x: u64| x as f64 / OPS as f64;
     Figures {
-        allocs_per_op: per(ALLOCS.with(Cell::get) - a0),
-        frees_per_op: per(FREES.with(Cell::get) - f0),
-        bytes_per_op: per(BYTES.with(Cell::get) - b0),
-        last_size: LAST_SIZE.with(Cell::get),
+        allocs_per_op: per(allocations() - a0),
+        frees_per_op: per(frees() - f0),
+        bytes_per_op: per(bytes() - b0),
+        last_size: last_size(),
         ns_per_op,
     }
 }
@@ -177,13 +133,13 @@ fn allocations_per_operation_in_steady_state() {
             state.header.seq = seq;
             tx.publish(&state).unwrap();
         }
-        let a0 = ALLOCS.with(Cell::get);
-        let f0 = FREES.with(Cell::get);
+        let a0 = allocations();
+        let f0 = frees();
         for _ in 0..4 {
             assert!(rx.receive().unwrap().is_some());
         }
-        receive.allocs_per_op += (ALLOCS.with(Cell::get) - a0) as f64 / 200.0;
-        receive.frees_per_op += (FREES.with(Cell::get) - f0) as f64 / 200.0;
+        receive.allocs_per_op += (allocations() - a0) as f64 / 200.0;
+        receive.frees_per_op += (frees() - f0) as f64 / 200.0;
     }
     rows.push(("Rx::receive, sample pending", receive));
 
@@ -317,7 +273,7 @@ fn allocations_per_operation_in_steady_state() {
         answered += n;
         match phase_rx.try_recv() {
             Ok(0) => {
-                a0 = ALLOCS.with(Cell::get);
+                a0 = allocations();
                 answered = 0;
             }
             Ok(_) => break,
@@ -326,10 +282,10 @@ fn allocations_per_operation_in_steady_state() {
     }
     client.join().unwrap();
     let answer = Figures {
-        allocs_per_op: (ALLOCS.with(Cell::get) - a0) as f64 / answered as f64,
+        allocs_per_op: (allocations() - a0) as f64 / answered as f64,
         frees_per_op: f64::NAN,
         bytes_per_op: f64::NAN,
-        last_size: LAST_SIZE.with(Cell::get),
+        last_size: last_size(),
         ns_per_op: f64::NAN,
     };
     rows.push(("ModeServer::poll answering one request (per answer)", answer));

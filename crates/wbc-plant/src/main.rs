@@ -2,14 +2,13 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::AtomicBool;
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use clap::Parser;
-use tracing::{error, info, warn};
+use tracing::{info, warn};
 use wbc_dynamics::Model;
 use wbc_ipc::ChannelNames;
+use wbc_rt::Failure;
 use wbc_plant::config::{ConfigError, KeyError};
 use wbc_plant::run::{run, RunOptions};
 use wbc_plant::{LoadedConfig, Plant, PlantError, TimeMode};
@@ -69,40 +68,10 @@ fn seconds(what: &str, s: f64) -> Result<Duration, String> {
     })
 }
 
-/// Colour escapes only on a terminal, never into a log file or a pipe, and never when
-/// `NO_COLOR` is set to anything non-empty (<https://no-color.org>).
-fn log_colour() -> bool {
-    use std::io::IsTerminal;
-    std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty())
-}
-
 fn main() -> ExitCode {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_ansi(log_colour())
-        .init();
+    wbc_rt::init_logging(false);
     let cli = Cli::parse();
-    match real_main(cli) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(Failure::Usage(msg)) => {
-            error!("{msg}");
-            ExitCode::from(2)
-        }
-        Err(Failure::Runtime(msg)) => {
-            error!("{msg}");
-            ExitCode::from(1)
-        }
-    }
-}
-
-enum Failure {
-    /// Bad command line or configuration.
-    Usage(String),
-    /// Something failed while running.
-    Runtime(String),
+    wbc_rt::exit_code!(real_main(cli).map(|()| ExitCode::SUCCESS))
 }
 
 fn real_main(cli: Cli) -> Result<(), Failure> {
@@ -153,11 +122,7 @@ fn real_main(cli: Cli) -> Result<(), Failure> {
     })?;
     log_setup(&plant, &model_path, t0.elapsed());
 
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&stop))
-            .map_err(|e| Failure::Runtime(format!("cannot install the handler of signal {sig}: {e}")))?;
-    }
+    let stop = wbc_rt::stop_on_signals().map_err(|e| Failure::Runtime(e.to_string()))?;
     let opts = RunOptions {
         mode,
         duration: cli.duration,

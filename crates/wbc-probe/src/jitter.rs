@@ -231,40 +231,24 @@ pub fn measure(hist: &mut DurationHistogram, rate_hz: f64, planned: u64) -> Coun
 
 /// Pins the calling thread to `cpu`; the warning says why it could not.
 fn pin(cpu: usize) -> Result<(), String> {
-    // SAFETY: `set` is a properly sized, zero-initialised cpu_set_t; CPU_SET writes inside
-    // it (cpu < CPU_SETSIZE was validated).
-    let rc = unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        libc::CPU_SET(cpu, &mut set);
-        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set)
-    };
-    if rc == 0 {
-        return Ok(());
-    }
-    let e = std::io::Error::last_os_error();
-    let online = std::thread::available_parallelism().map_or(0, |n| n.get());
-    Err(format!(
-        "cannot pin the measuring thread to CPU {cpu} ({e}); this process may use {online} CPUs: \
-         measuring unpinned"
-    ))
+    wbc_rt::thread::pin_to_cpu(cpu).map_err(|e| {
+        let online = std::thread::available_parallelism().map_or(0, |n| n.get());
+        format!(
+            "cannot pin the measuring thread to CPU {cpu} ({e}); this process may use {online} CPUs: \
+             measuring unpinned"
+        )
+    })
 }
 
 /// Switches the calling thread to `SCHED_FIFO` at `priority`; the warning names the limit.
 fn fifo(priority: u32) -> Result<(), String> {
-    let param = libc::sched_param {
-        sched_priority: priority as libc::c_int,
-    };
-    // SAFETY: `param` is valid; pid 0 is the calling thread on Linux.
-    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
-    if rc == 0 {
-        return Ok(());
-    }
-    let e = std::io::Error::last_os_error();
-    Err(format!(
-        "cannot switch the measuring thread to SCHED_FIFO priority {priority} ({e}): measuring at \
-         normal priority; raise the real-time priority limit (`ulimit -r {priority}`, or \
-         LimitRTPRIO= in a systemd unit)"
-    ))
+    wbc_rt::thread::set_fifo_priority(priority).map_err(|e| {
+        format!(
+            "cannot switch the measuring thread to SCHED_FIFO priority {priority} ({e}): measuring at \
+             normal priority; raise the real-time priority limit (`ulimit -r {priority}`, or \
+             LimitRTPRIO= in a systemd unit)"
+        )
+    })
 }
 
 /// Runs the measurement on a thread of its own (so the caller's scheduling is untouched).

@@ -62,12 +62,9 @@ impl Stop {
     /// A flag set by SIGINT and SIGTERM. The subcommands then finish cleanly (flush the
     /// recording, write the JSON summary) instead of dying mid-write.
     pub fn on_signals() -> Result<Self, ProbeError> {
-        let stop = Self::new();
-        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-            signal_hook::flag::register(sig, Arc::clone(&stop.0))
-                .map_err(|e| ProbeError::Other(format!("cannot install the handler of signal {sig}: {e}")))?;
-        }
-        Ok(stop)
+        wbc_rt::stop_on_signals()
+            .map(Self)
+            .map_err(|e| ProbeError::Other(e.to_string()))
     }
 
     /// Asks the subcommand to finish.

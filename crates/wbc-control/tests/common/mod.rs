@@ -8,37 +8,8 @@ use wbc_control::config::{ComReference, ControlConfig};
 use wbc_control::{Controller, Inputs};
 use wbc_dynamics::{crba, nonlinear_effects, Data, Model};
 
-pub fn reduced_icub() -> Model {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../models/iCubGenova04/model.urdf"
-    );
-    let full = Model::from_urdf_file(path).unwrap();
-    let keep: Vec<&str> = full
-        .joint_names()
-        .iter()
-        .map(|s| s.as_str())
-        .filter(|n| !n.starts_with("neck") && !n.contains("wrist"))
-        .collect();
-    full.reduced(&keep, &vec![0.0; full.njoints()]).unwrap()
-}
-
-/// Both feet flat, knees bent: hip pitch 0.3, knee −0.6, ankle pitch −0.3 rad.
-pub fn standing_posture(model: &Model) -> Vec<f64> {
-    model
-        .joint_names()
-        .iter()
-        .map(|n| match n.as_str() {
-            "l_hip_pitch" | "r_hip_pitch" => 0.3,
-            "l_knee" | "r_knee" => -0.6,
-            "l_ankle_pitch" | "r_ankle_pitch" => -0.3,
-            "l_shoulder_pitch" | "r_shoulder_pitch" => -0.35,
-            "l_shoulder_roll" | "r_shoulder_roll" => 0.52,
-            "l_elbow" | "r_elbow" => 0.78,
-            _ => 0.0,
-        })
-        .collect()
-}
+/// The reduced iCub and the standing posture are the test kit's (one copy for every crate).
+pub use wbc_testkit::model::{reduced_icub, standing_posture};
 
 /// The shipped law with the seed's sway (2 cm at 0.15 Hz), as the timed ticks run it.
 pub fn seed_sway() -> ControlConfig {

@@ -28,28 +28,17 @@ use wbc_ipc::{
 };
 
 pub fn model_path() -> PathBuf {
-    PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../models/iCubGenova04/model.urdf"
-    ))
+    wbc_testkit::model::icub_path()
 }
 
 pub fn full_model() -> Model {
-    Model::from_urdf_file(model_path()).expect("the shipped model loads")
+    wbc_testkit::model::icub()
 }
 
 /// The standing posture: hip pitch 0.3, knee −0.6, ankle pitch −0.3 rad (both soles flat
-/// and parallel to the base).
+/// and parallel to the base); the robot description's.
 pub fn standing_joint(name: &str) -> f64 {
-    match name {
-        "l_hip_pitch" | "r_hip_pitch" => 0.3,
-        "l_knee" | "r_knee" => -0.6,
-        "l_ankle_pitch" | "r_ankle_pitch" => -0.3,
-        "l_shoulder_pitch" | "r_shoulder_pitch" => -0.35,
-        "l_shoulder_roll" | "r_shoulder_roll" => 0.52,
-        "l_elbow" | "r_elbow" => 0.78,
-        _ => 0.0,
-    }
+    wbc_icub::standing_position(name)
 }
 
 /// A standing iCub at rest, in model joint order, with the base at the origin (upright).
@@ -77,8 +66,8 @@ pub fn standing(model: &Model) -> Standing {
     let weight = model.total_mass() * model.gravity().norm();
     let g = model.gravity();
     let soles = [
-        frame_placement(model, &data, model.frame_id("l_sole").unwrap()),
-        frame_placement(model, &data, model.frame_id("r_sole").unwrap()),
+        frame_placement(model, &data, model.frame_id(wbc_icub::LEFT_SOLE).unwrap()),
+        frame_placement(model, &data, model.frame_id(wbc_icub::RIGHT_SOLE).unwrap()),
     ];
     // Share the weight so that the resultant passes through the CoM laterally (world y);
     // each foot's centre of pressure sits at the CoM's x.
@@ -88,7 +77,7 @@ pub fn standing(model: &Model) -> Standing {
     let mut ft = [[0.0; 6]; 2];
     let mut gen_force = vec![0.0; model.nv()];
     let mut jac = DMatrix::zeros(6, model.nv());
-    for (foot, sensor) in ["l_foot_ft_sensor", "r_foot_ft_sensor"].iter().enumerate() {
+    for (foot, sensor) in [wbc_icub::LEFT_FOOT_FT, wbc_icub::RIGHT_FOOT_FT].iter().enumerate() {
         let sole = &soles[foot];
         let cop = Vector3::new(com.x, sole.translation.y, sole.translation.z);
         let f = Vector3::new(0.0, 0.0, normal_force[foot]);
@@ -107,9 +96,7 @@ pub fn standing(model: &Model) -> Standing {
         frame_jacobian(
             model,
             &data,
-            model
-                .frame_id(if foot == 0 { "l_sole" } else { "r_sole" })
-                .unwrap(),
+            model.frame_id(wbc_icub::SOLES[foot]).unwrap(),
             &mut jac,
         );
         let wrench = [f.x, f.y, f.z, m_sole.x, m_sole.y, m_sole.z];

@@ -1,37 +1,14 @@
 //! Shared helpers of the wbc-dynamics integration tests.
 #![allow(dead_code)]
 
-use std::path::PathBuf;
-
 use nalgebra::DMatrix;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use wbc_dynamics::Model;
 
-pub fn repo_root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-pub fn icub_path() -> PathBuf {
-    repo_root().join("models/iCubGenova04/model.urdf")
-}
-
-pub fn icub() -> Model {
-    Model::from_urdf_file(icub_path()).expect("shipped model loads")
-}
-
-/// The reduced 23-joint model of the balancing controllers, locked at the neutral posture.
-pub fn icub_reduced() -> Model {
-    let full = icub();
-    let keep: Vec<&str> = full
-        .joint_names()
-        .iter()
-        .map(|s| s.as_str())
-        .filter(|n| !n.starts_with("neck") && !n.contains("wrist"))
-        .collect();
-    let q = vec![0.0; full.njoints()];
-    full.reduced(&keep, &q).expect("reduction")
-}
+// The shipped and the reduced iCub are the test kit's (one copy for every crate).
+#[allow(unused_imports)]
+pub use wbc_testkit::model::{icub, icub_path, reduced_icub as icub_reduced, repo_root};
 
 /// Random state: base anywhere with any orientation, joints within limits.
 pub fn random_state(model: &Model, rng: &mut ChaCha8Rng) -> (Vec<f64>, Vec<f64>, Vec<f64>) {

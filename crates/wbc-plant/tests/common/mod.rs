@@ -8,11 +8,11 @@ use wbc_dynamics::Model;
 use wbc_plant::{Plant, PlantConfig};
 
 pub fn model_path() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/iCubGenova04/model.urdf")
+    wbc_testkit::model::icub_path()
 }
 
 pub fn model() -> Model {
-    Model::from_urdf_file(model_path()).expect("the shipped model loads")
+    wbc_testkit::model::icub()
 }
 
 /// A plant of the shipped model with the default configuration changed by `edit`.
