@@ -82,64 +82,7 @@ fn real_main(cli: Cli) -> Result<ExitCode, Failure> {
     let model = loaded.load_model().map_err(|e| Failure::Usage(e.to_string()))?;
 
     if cli.check_config {
-        let ctrl = check_controller(&cfg, &model)
-            .map_err(|e| Failure::Usage(format!("{}: {e}", cli.config.display())))?;
-        let locked: Vec<&str> = model
-            .joint_names()
-            .iter()
-            .filter(|n| !cfg.model.controlled_joints.contains(n))
-            .map(|s| s.as_str())
-            .collect();
-        println!("{}: OK", cli.config.display());
-        println!(
-            "model: {} ({} joints, {:.3} kg)",
-            loaded
-                .model_path()
-                .map(|p| p.display().to_string())
-                .unwrap_or_default(),
-            model.njoints(),
-            model.total_mass()
-        );
-        println!(
-            "controlled: {} joints; locked: {}",
-            ctrl.model().njoints(),
-            locked.join(", ")
-        );
-        let limits: Vec<String> = ctrl
-            .model()
-            .joint_names()
-            .iter()
-            .zip(ctrl.torque_limits())
-            .map(|(n, l)| format!("{n} {l}"))
-            .collect();
-        println!("torque limits (N·m): {}", limits.join(", "));
-        println!(
-            "loop: {} at {} Hz; channels {} / {}",
-            cfg.loop_.mode.name(),
-            cfg.loop_.rate_hz,
-            names.robot(),
-            names.controller()
-        );
-        let plan = &cfg.control.sequence;
-        let stances: Vec<&str> = plan
-            .steps
-            .iter()
-            .map(|s| match s.stance {
-                wbc_control::config::Support::Left => "left",
-                wbc_control::config::Support::Right => "right",
-            })
-            .collect();
-        // The last line is for scripts (scripts/demo sizes its run with it).
-        println!(
-            "contact plan: {} step(s) on {}",
-            stances.len(),
-            if stances.is_empty() {
-                "-".to_string()
-            } else {
-                stances.join(", ")
-            }
-        );
-        println!("plan_s {:.3}", plan.planned_duration());
+        print_check(&cli, &loaded, &cfg, &model, &names)?;
         return Ok(ExitCode::SUCCESS);
     }
 
@@ -199,4 +142,74 @@ fn real_main(cli: Cli) -> Result<ExitCode, Failure> {
             Err(Failure::Runtime(format!("{e} ({summary})")))
         }
     }
+}
+
+/// `--check-config`: builds the law from the configuration and the model and prints what
+/// it would run; touches no channel.
+fn print_check(
+    cli: &Cli,
+    loaded: &LoadedConfig,
+    cfg: &wbc_controller::config::ControllerConfig,
+    model: &wbc_dynamics::Model,
+    names: &ChannelNames,
+) -> Result<(), Failure> {
+    let ctrl = check_controller(cfg, model)
+        .map_err(|e| Failure::Usage(format!("{}: {e}", cli.config.display())))?;
+    let locked: Vec<&str> = model
+        .joint_names()
+        .iter()
+        .filter(|n| !cfg.model.controlled_joints.contains(n))
+        .map(|s| s.as_str())
+        .collect();
+    println!("{}: OK", cli.config.display());
+    println!(
+        "model: {} ({} joints, {:.3} kg)",
+        loaded
+            .model_path()
+            .map(|p| p.display().to_string())
+            .unwrap_or_default(),
+        model.njoints(),
+        model.total_mass()
+    );
+    println!(
+        "controlled: {} joints; locked: {}",
+        ctrl.model().njoints(),
+        locked.join(", ")
+    );
+    let limits: Vec<String> = ctrl
+        .model()
+        .joint_names()
+        .iter()
+        .zip(ctrl.torque_limits())
+        .map(|(n, l)| format!("{n} {l}"))
+        .collect();
+    println!("torque limits (N·m): {}", limits.join(", "));
+    println!(
+        "loop: {} at {} Hz; channels {} / {}",
+        cfg.loop_.mode.name(),
+        cfg.loop_.rate_hz,
+        names.robot(),
+        names.controller()
+    );
+    let plan = &cfg.control.sequence;
+    let stances: Vec<&str> = plan
+        .steps
+        .iter()
+        .map(|s| match s.stance {
+            wbc_control::config::Support::Left => "left",
+            wbc_control::config::Support::Right => "right",
+        })
+        .collect();
+    // The last line is for scripts (scripts/demo sizes its run with it).
+    println!(
+        "contact plan: {} step(s) on {}",
+        stances.len(),
+        if stances.is_empty() {
+            "-".to_string()
+        } else {
+            stances.join(", ")
+        }
+    );
+    println!("plan_s {:.3}", plan.planned_duration());
+    Ok(())
 }
