@@ -153,8 +153,8 @@ fn print_check(
     model: &wbc_dynamics::Model,
     names: &ChannelNames,
 ) -> Result<(), Failure> {
-    let ctrl = check_controller(cfg, model)
-        .map_err(|e| Failure::Usage(format!("{}: {e}", cli.config.display())))?;
+    let ctrl =
+        check_controller(cfg, model).map_err(|e| Failure::Usage(format!("{}: {e}", cli.config.display())))?;
     let locked: Vec<&str> = model
         .joint_names()
         .iter()

@@ -8,10 +8,10 @@ use clap::Parser;
 use tracing::{info, warn};
 use wbc_dynamics::Model;
 use wbc_ipc::ChannelNames;
-use wbc_rt::Failure;
 use wbc_plant::config::{ConfigError, KeyError};
 use wbc_plant::run::{run, RunOptions};
 use wbc_plant::{LoadedConfig, Plant, PlantError, TimeMode};
+use wbc_rt::Failure;
 
 /// The emulated iCub: a floating-base simulation of the whole robot standing on a flat
 /// floor, publishing encoders, joint torques and F/T sensors and taking torque commands,

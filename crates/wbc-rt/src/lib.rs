@@ -35,7 +35,11 @@ pub struct SignalError {
 
 impl fmt::Display for SignalError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "cannot install the handler of signal {}: {}", self.signal, self.source)
+        write!(
+            f,
+            "cannot install the handler of signal {}: {}",
+            self.signal, self.source
+        )
     }
 }
 
@@ -46,7 +50,8 @@ impl std::error::Error for SignalError {}
 pub fn stop_on_signals() -> Result<Arc<AtomicBool>, SignalError> {
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(signal, Arc::clone(&stop)).map_err(|source| SignalError { signal, source })?;
+        signal_hook::flag::register(signal, Arc::clone(&stop))
+            .map_err(|source| SignalError { signal, source })?;
     }
     Ok(stop)
 }

@@ -77,7 +77,10 @@ pub fn standing(model: &Model) -> Standing {
     let mut ft = [[0.0; 6]; 2];
     let mut gen_force = vec![0.0; model.nv()];
     let mut jac = DMatrix::zeros(6, model.nv());
-    for (foot, sensor) in [wbc_icub::LEFT_FOOT_FT, wbc_icub::RIGHT_FOOT_FT].iter().enumerate() {
+    for (foot, sensor) in [wbc_icub::LEFT_FOOT_FT, wbc_icub::RIGHT_FOOT_FT]
+        .iter()
+        .enumerate()
+    {
         let sole = &soles[foot];
         let cop = Vector3::new(com.x, sole.translation.y, sole.translation.z);
         let f = Vector3::new(0.0, 0.0, normal_force[foot]);

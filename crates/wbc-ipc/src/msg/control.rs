@@ -217,4 +217,3 @@ pub const LAW_FRICTION_ACTIVE: u32 = 16;
 pub const LAW_MOMENTUM_INFEASIBLE: u32 = 32;
 
 impl_message!(Telemetry, type_names::TELEMETRY);
-

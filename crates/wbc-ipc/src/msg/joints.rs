@@ -398,4 +398,3 @@ pub fn check_joint_names<S: AsRef<str>>(
         Err(m)
     }
 }
-

@@ -221,7 +221,6 @@ impl From<ControllerState> for u32 {
     }
 }
 
-
 mod control;
 mod joints;
 mod mode;

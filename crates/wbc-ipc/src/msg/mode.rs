@@ -107,4 +107,3 @@ impl ModeResponse {
     }
 }
 impl_message!(ModeResponse, type_names::MODE_RESPONSE);
-

@@ -40,4 +40,3 @@ pub struct ImuMeasure {
 }
 
 impl_message!(ImuMeasure, type_names::IMU_MEASURE);
-

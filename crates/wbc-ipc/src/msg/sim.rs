@@ -112,4 +112,3 @@ impl PushRequest {
     }
 }
 impl_message!(PushRequest, type_names::PUSH_REQUEST);
-
