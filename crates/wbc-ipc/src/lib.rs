@@ -6,14 +6,17 @@
 //!
 //! * [`msg`]: the `#[repr(C)]` payloads with versioned type names ([`JointState`],
 //!   [`JointInfo`], [`FtMeasure`], [`ImuMeasure`], [`TorqueCommand`], [`Telemetry`], [`GroundTruth`],
-//!   [`PushRequest`], [`ModeRequest`]/[`ModeResponse`]).
+//!   [`PushRequest`], [`ModeRequest`]/[`ModeResponse`]), `Pod` (no implicit padding,
+//!   checked when compiling), one message family a file.
 //! * [`names`]: [`ChannelNames`] builds every service name from a robot prefix
 //!   (default `/icub`) and a controller prefix (default `/wbc`).
 //! * [`service`]: exactly one builder function per service ([`joint_state`],
 //!   [`torque_command`], [`state_event`], …) because iceoryx2 takes the settings of
 //!   `open_or_create` as minimum requirements and whoever comes first creates the
 //!   service; plus thin allocation-aware port wrappers ([`Tx`], [`Rx`], [`Notify`],
-//!   [`Wait`], [`FtInputs`]).
+//!   [`Wait`]).
+//! * [`inputs`]: the reader's caches of the sensor samples, matched to the joint state
+//!   by sequence number ([`FtInputs`], [`ImuInputs`]).
 //! * [`mode`]: control-mode changes as request–response ([`ModeRequester`], which never
 //!   blocks, the blocking [`ModeClient`] on top of it, [`ModeServer`]).
 //! * [`fault`]: [`SafeReason`], the meaning of `Telemetry::fault`.
