@@ -2,15 +2,16 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::sync::Arc;
 
 use clap::Parser;
-use tracing::{error, info, warn};
+use tracing::{info, warn};
 use wbc_controller::run::run;
 use wbc_controller::systemd::{self, LoopHealth};
 use wbc_controller::{check_controller, Daemon, LoadedConfig, LoopMode, SafeReason};
 use wbc_ipc::ChannelNames;
+use wbc_rt::Failure;
 
 /// Whole-body balancing controller for the iCub: waits for the robot, checks it, asks for
 /// torque mode, blends in and balances at the loop rate; goes safe (asks for position
@@ -52,44 +53,11 @@ fn parse_mode(s: &str) -> Result<LoopMode, String> {
     s.parse()
 }
 
-/// Colour escapes only on a terminal, never into a log file or a pipe, and never when
-/// `NO_COLOR` is set to anything non-empty (<https://no-color.org>).
-fn log_colour() -> bool {
-    use std::io::IsTerminal;
-    std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty())
-}
-
 fn main() -> ExitCode {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     // The journal adds its own time stamps and does not render colours.
-    let under_systemd = systemd::enabled();
-    let builder = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_ansi(!under_systemd && log_colour());
-    if under_systemd {
-        builder.without_time().init();
-    } else {
-        builder.init();
-    }
+    wbc_rt::init_logging(systemd::enabled());
     let cli = Cli::parse();
-    match real_main(cli) {
-        Ok(code) => code,
-        Err(Failure::Usage(msg)) => {
-            error!("{msg}");
-            ExitCode::from(2)
-        }
-        Err(Failure::Runtime(msg)) => {
-            error!("{msg}");
-            ExitCode::from(1)
-        }
-    }
-}
-
-enum Failure {
-    Usage(String),
-    Runtime(String),
+    wbc_rt::exit_code!(real_main(cli))
 }
 
 fn real_main(cli: Cli) -> Result<ExitCode, Failure> {
@@ -114,72 +82,11 @@ fn real_main(cli: Cli) -> Result<ExitCode, Failure> {
     let model = loaded.load_model().map_err(|e| Failure::Usage(e.to_string()))?;
 
     if cli.check_config {
-        let ctrl = check_controller(&cfg, &model)
-            .map_err(|e| Failure::Usage(format!("{}: {e}", cli.config.display())))?;
-        let locked: Vec<&str> = model
-            .joint_names()
-            .iter()
-            .filter(|n| !cfg.model.controlled_joints.contains(n))
-            .map(|s| s.as_str())
-            .collect();
-        println!("{}: OK", cli.config.display());
-        println!(
-            "model: {} ({} joints, {:.3} kg)",
-            loaded
-                .model_path()
-                .map(|p| p.display().to_string())
-                .unwrap_or_default(),
-            model.njoints(),
-            model.total_mass()
-        );
-        println!(
-            "controlled: {} joints; locked: {}",
-            ctrl.model().njoints(),
-            locked.join(", ")
-        );
-        let limits: Vec<String> = ctrl
-            .model()
-            .joint_names()
-            .iter()
-            .zip(ctrl.torque_limits())
-            .map(|(n, l)| format!("{n} {l}"))
-            .collect();
-        println!("torque limits (N·m): {}", limits.join(", "));
-        println!(
-            "loop: {} at {} Hz; channels {} / {}",
-            cfg.loop_.mode.name(),
-            cfg.loop_.rate_hz,
-            names.robot(),
-            names.controller()
-        );
-        let plan = &cfg.control.sequence;
-        let stances: Vec<&str> = plan
-            .steps
-            .iter()
-            .map(|s| match s.stance {
-                wbc_control::config::Support::Left => "left",
-                wbc_control::config::Support::Right => "right",
-            })
-            .collect();
-        // The last line is for scripts (scripts/demo sizes its run with it).
-        println!(
-            "contact plan: {} step(s) on {}",
-            stances.len(),
-            if stances.is_empty() {
-                "-".to_string()
-            } else {
-                stances.join(", ")
-            }
-        );
-        println!("plan_s {:.3}", plan.planned_duration());
+        print_check(&cli, &loaded, &cfg, &model, &names)?;
         return Ok(ExitCode::SUCCESS);
     }
 
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
-        signal_hook::flag::register(sig, stop.clone())
-            .map_err(|e| Failure::Runtime(format!("cannot install the handler of signal {sig}: {e}")))?;
-    }
+    let stop = wbc_rt::stop_on_signals().map_err(|e| Failure::Runtime(e.to_string()))?;
     let health = Arc::new(LoopHealth::default());
     let mode = cfg.loop_.mode;
     let realtime = cfg.realtime.clone();
@@ -235,4 +142,74 @@ fn real_main(cli: Cli) -> Result<ExitCode, Failure> {
             Err(Failure::Runtime(format!("{e} ({summary})")))
         }
     }
+}
+
+/// `--check-config`: builds the law from the configuration and the model and prints what
+/// it would run; touches no channel.
+fn print_check(
+    cli: &Cli,
+    loaded: &LoadedConfig,
+    cfg: &wbc_controller::config::ControllerConfig,
+    model: &wbc_dynamics::Model,
+    names: &ChannelNames,
+) -> Result<(), Failure> {
+    let ctrl =
+        check_controller(cfg, model).map_err(|e| Failure::Usage(format!("{}: {e}", cli.config.display())))?;
+    let locked: Vec<&str> = model
+        .joint_names()
+        .iter()
+        .filter(|n| !cfg.model.controlled_joints.contains(n))
+        .map(|s| s.as_str())
+        .collect();
+    println!("{}: OK", cli.config.display());
+    println!(
+        "model: {} ({} joints, {:.3} kg)",
+        loaded
+            .model_path()
+            .map(|p| p.display().to_string())
+            .unwrap_or_default(),
+        model.njoints(),
+        model.total_mass()
+    );
+    println!(
+        "controlled: {} joints; locked: {}",
+        ctrl.model().njoints(),
+        locked.join(", ")
+    );
+    let limits: Vec<String> = ctrl
+        .model()
+        .joint_names()
+        .iter()
+        .zip(ctrl.torque_limits())
+        .map(|(n, l)| format!("{n} {l}"))
+        .collect();
+    println!("torque limits (N·m): {}", limits.join(", "));
+    println!(
+        "loop: {} at {} Hz; channels {} / {}",
+        cfg.loop_.mode.name(),
+        cfg.loop_.rate_hz,
+        names.robot(),
+        names.controller()
+    );
+    let plan = &cfg.control.sequence;
+    let stances: Vec<&str> = plan
+        .steps
+        .iter()
+        .map(|s| match s.stance {
+            wbc_control::config::Support::Left => "left",
+            wbc_control::config::Support::Right => "right",
+        })
+        .collect();
+    // The last line is for scripts (scripts/demo sizes its run with it).
+    println!(
+        "contact plan: {} step(s) on {}",
+        stances.len(),
+        if stances.is_empty() {
+            "-".to_string()
+        } else {
+            stances.join(", ")
+        }
+    );
+    println!("plan_s {:.3}", plan.planned_duration());
+    Ok(())
 }
