@@ -71,8 +71,9 @@ fn seed_experiment_sway_is_tracked() {
 fn a_lateral_push_at_the_chest_is_survived() {
     let run = Run::new("push");
     // Pushed 30 N to the left at the chest for 0.1 s, mid-run (the takeover is at about 2 s).
-    let cfg = run
-        .plant_config("[[push]]\nlink = \"chest\"\nforce = [0.0, 30.0, 0.0]\nstart = 12.0\nduration = 0.1\n");
+    let cfg = run.plant_config(
+        "[[push]]\nlink = \"chest\"\nforce = [0.0, 30.0, 0.0]\nstart_s = 12.0\nduration_s = 0.1\n",
+    );
     let (w, _) = run.to_the_end(&cfg, 18.0);
     let t0 = balancing_start(&w.seen);
     assert!(t0 < 12.0, "the controller took over only at {t0:.2} s");
@@ -187,7 +188,7 @@ fn a_60_newton_outward_push_at_the_sway_extreme_is_survived() {
     let push_at = LAW_START + 4.5;
     let run = Run::new("push60");
     let cfg = run.plant_config(&format!(
-        "[[push]]\nlink = \"chest\"\nforce = [0.0, -60.0, 0.0]\nstart = {push_at}\nduration = 0.1\n"
+        "[[push]]\nlink = \"chest\"\nforce = [0.0, -60.0, 0.0]\nstart_s = {push_at}\nduration_s = 0.1\n"
     ));
     let (w, _) = run.to_the_end(&cfg, push_at + 3.0);
     let t0 = balancing_start(&w.seen);

@@ -90,7 +90,7 @@ fn pushed_run(tag: &str, force: [f64; 2], k: u32) -> Result {
     let at = phase_time(k);
     let run = Run::new(tag);
     let cfg = run.plant_config(&format!(
-        "[[push]]\nlink = \"chest\"\nforce = [{}, {}, 0.0]\nstart = {at}\nduration = {PUSH_S}\n",
+        "[[push]]\nlink = \"chest\"\nforce = [{}, {}, 0.0]\nstart_s = {at}\nduration_s = {PUSH_S}\n",
         force[0], force[1]
     ));
     let (w, _) = run.to_the_end(&cfg, at + PUSH_S + AFTER);

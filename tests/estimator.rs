@@ -203,7 +203,7 @@ fn without_an_imu_the_legs_alone_follow_the_truth_through_the_seed_sway() {
 #[test]
 fn the_estimate_follows_the_truth_through_a_hard_push() {
     let run = Run::new("est-push");
-    let push = "[[push]]\nlink = \"chest\"\nforce = [0.0, -60.0, 0.0]\nstart = 12.0\nduration = 0.1\n";
+    let push = "[[push]]\nlink = \"chest\"\nforce = [0.0, -60.0, 0.0]\nstart_s = 12.0\nduration_s = 0.1\n";
     let seen = run.run(push, true, 15.0);
     let fell = fell_at(&seen);
     let (rms, max, at, n) = com_error(&seen, fell.unwrap_or(f64::INFINITY));

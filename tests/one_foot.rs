@@ -150,7 +150,7 @@ fn the_robot_stands_on_each_foot_for_10_seconds_and_comes_back_to_two() {
 fn pushed(tag: &str, fy: f64) {
     let run = Run::new(tag).with_controller_config_from("config/one-foot.toml", &[]);
     let push = |at: f64| {
-        format!("[[push]]\nlink = \"chest\"\nforce = [0.0, {fy}, 0.0]\nstart = {at}\nduration = 0.1\n")
+        format!("[[push]]\nlink = \"chest\"\nforce = [0.0, {fy}, 0.0]\nstart_s = {at}\nduration_s = 0.1\n")
     };
     let cfg = run.plant_config(&(push(10.0) + &push(29.0)));
     let (w, status) = run.to_the_end(&cfg, DURATION);

@@ -2,6 +2,7 @@
 //! part of `config/controller.toml`; every field's default is the shipped value (docs/control-law.md, Gains).
 
 use serde::Deserialize;
+use wbc_config::{at_most, each, non_negative, positive, sole_interval, KeyError};
 
 /// Gains of the momentum, CoM and posture tasks.
 #[derive(Debug, Clone, Deserialize, PartialEq)]
@@ -253,5 +254,196 @@ impl Default for ControlConfig {
             estimator: Default::default(),
             sequence: Default::default(),
         }
+    }
+}
+
+impl ControlConfig {
+    /// Checks every parameter of the law that can be checked without the model, as a
+    /// configuration file must have them: [`Self::validate_law`], then the signs of the
+    /// gains and plausible ranges — what no iCub (or any humanoid of its size) would use,
+    /// so that a typo of a few orders of magnitude is refused when the file is read, not
+    /// met as a diverging law. Keys are relative to the `[control]` table
+    /// (`gains.com_stiffness[1]`); the daemon names them `control.…` with the file and the
+    /// line.
+    pub fn validate(&self) -> Result<(), KeyError> {
+        self.validate_law()?;
+        self.gains.validate()?;
+        self.distribution.validate()?;
+        let r = &self.regularisation;
+        for (key, v, max) in [
+            ("regularisation.force_task", r.force_task, 1e3),
+            (
+                "regularisation.force_task_rank_tolerance",
+                r.force_task_rank_tolerance,
+                1.0,
+            ),
+            ("regularisation.posture_task", r.posture_task, 1e3),
+        ] {
+            non_negative(key, v)?;
+            at_most(key, v, max, "")?;
+        }
+        self.com_reference.validate()?;
+        for (name, limit) in &self.torque_limits {
+            let key = format!("torque_limits.{name}");
+            positive(&key, *limit)?;
+            at_most(&key, *limit, 1e4, "N·m")?;
+        }
+        positive("default_torque_limit", self.default_torque_limit)?;
+        at_most("default_torque_limit", self.default_torque_limit, 1e4, "N·m")?;
+        positive("torque_rate_limit", self.torque_rate_limit)?;
+        at_most("torque_rate_limit", self.torque_rate_limit, 1e7, "N·m/s")?;
+        non_negative("blend_s", self.blend_s)?;
+        at_most("blend_s", self.blend_s, 3600.0, "s")?;
+        let e = &self.estimator;
+        non_negative("estimator.anchor_hysteresis", e.anchor_hysteresis)?;
+        non_negative("estimator.contact_force", e.contact_force)?;
+        positive("estimator.max_foot_tilt", e.max_foot_tilt)?;
+        non_negative("estimator.cop_edge_margin", e.cop_edge_margin)?;
+        sole_interval("estimator.sole_x", e.sole_x)?;
+        sole_interval("estimator.sole_y", e.sole_y)
+    }
+
+    /// What the law needs to be well defined, and no more: [`crate::Controller::new`]
+    /// calls it, so that a configuration built in code may go where no file should (the
+    /// tests' unbounded soles and stiff gains) but never where the law breaks.
+    pub fn validate_law(&self) -> Result<(), KeyError> {
+        let d = &self.distribution;
+        positive("distribution.moment_weight", d.moment_weight)?;
+        if d.solver == DistributionSolver::Qp && !d.min_normal_force.is_finite() {
+            return Err(KeyError::new(
+                "distribution.min_normal_force",
+                "must be finite with the QP solver",
+            ));
+        }
+        for (key, r) in [
+            ("distribution.sole_x", d.sole_x),
+            ("distribution.sole_y", d.sole_y),
+        ] {
+            if !(r[0].is_finite() && r[1].is_finite() && r[0] < r[1]) {
+                return Err(KeyError::new(
+                    key,
+                    format!("must be a finite interval [lower, upper] with lower < upper, got {r:?}"),
+                ));
+            }
+        }
+        non_negative("distribution.max_normal_force", d.max_normal_force)?;
+        positive("distribution.friction", d.friction)?;
+        if !(0.0..1.0).contains(&d.friction_margin) {
+            return Err(KeyError::new(
+                "distribution.friction_margin",
+                format!("must be in [0, 1) (a fraction of μ), got {}", d.friction_margin),
+            ));
+        }
+        positive("distribution.residual_angular_weight", d.residual_angular_weight)?;
+        for (name, w) in &self.gains.posture_weights {
+            positive(&format!("gains.posture_weights.{name}"), *w)?;
+        }
+        let f = self.friction_compensation;
+        if !(f.is_finite() && (0.0..=2.0).contains(&f)) {
+            return Err(KeyError::new(
+                "friction_compensation",
+                format!("must be within [0, 2], got {}", wbc_config::num(f)),
+            ));
+        }
+        if let Err((key, why)) = self.sequence.check() {
+            return Err(KeyError::new(format!("sequence.{key}"), why));
+        }
+        if !self.sequence.steps.is_empty() && d.solver != DistributionSolver::Qp {
+            return Err(KeyError::new(
+                "sequence.steps",
+                "need control.distribution.solver = \"qp\" (the pseudoinverse cannot unload a foot)",
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl Gains {
+    /// Signs and plausible ranges (the posture weights are the law's own check).
+    fn validate(&self) -> Result<(), KeyError> {
+        for (key, v, max) in [
+            ("gains.com_stiffness", &self.com_stiffness, (1e5, "N/m")),
+            (
+                "gains.linear_momentum_damping",
+                &self.linear_momentum_damping,
+                (1e3, "s⁻¹"),
+            ),
+            (
+                "gains.angular_momentum_damping",
+                &self.angular_momentum_damping,
+                (1e3, "s⁻¹"),
+            ),
+        ] {
+            each(key, v, positive)?;
+            each(key, v, |k, x| at_most(k, x, max.0, max.1))?;
+        }
+        let integral = &self.angular_momentum_integral;
+        each("gains.angular_momentum_integral", integral, non_negative)?;
+        each("gains.angular_momentum_integral", integral, |k, x| {
+            at_most(k, x, 1e4, "s⁻²")
+        })?;
+        positive("gains.posture_stiffness", self.posture_stiffness)?;
+        at_most("gains.posture_stiffness", self.posture_stiffness, 1e5, "s⁻²")?;
+        positive("gains.posture_damping", self.posture_damping)?;
+        at_most("gains.posture_damping", self.posture_damping, 1e3, "s⁻¹")?;
+        Ok(())
+    }
+}
+
+impl Distribution {
+    /// Signs and plausible ranges beyond what the law needs (after [`ControlConfig::validate_law`]).
+    fn validate(&self) -> Result<(), KeyError> {
+        at_most("distribution.moment_weight", self.moment_weight, 1e9, "")?;
+        non_negative("distribution.min_normal_force", self.min_normal_force)?;
+        at_most("distribution.min_normal_force", self.min_normal_force, 1e4, "N")?;
+        for (key, v) in [
+            ("distribution.sole_x", self.sole_x),
+            ("distribution.sole_y", self.sole_y),
+        ] {
+            sole_interval(key, v)?;
+            each(key, &v, |k, x| at_most(k, x, 1.0, "m"))?;
+        }
+        non_negative("distribution.max_saturation_s", self.max_saturation_s)?;
+        at_most(
+            "distribution.max_saturation_s",
+            self.max_saturation_s,
+            3600.0,
+            "s",
+        )?;
+        Ok(())
+    }
+}
+
+impl ComReference {
+    fn validate(&self) -> Result<(), KeyError> {
+        let ComReference::Sinusoid {
+            amplitude,
+            frequency,
+            axis,
+            ramp_s,
+            start_s,
+        } = self
+        else {
+            return Ok(());
+        };
+        // The CoM of a standing iCub can move a few centimetres within its feet.
+        for (key, v, max, unit) in [
+            ("com_reference.amplitude", *amplitude, 0.2, "m"),
+            ("com_reference.ramp_s", *ramp_s, 3600.0, "s"),
+            ("com_reference.start_s", *start_s, 1e6, "s"),
+        ] {
+            non_negative(key, v)?;
+            at_most(key, v, max, unit)?;
+        }
+        positive("com_reference.frequency", *frequency)?;
+        at_most("com_reference.frequency", *frequency, 10.0, "Hz")?;
+        let norm = axis.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm.is_nan() || (norm - 1.0).abs() > 1e-6 {
+            return Err(KeyError::new(
+                "com_reference.axis",
+                format!("must be a unit vector (world axes), got {axis:?} of length {norm}"),
+            ));
+        }
+        Ok(())
     }
 }

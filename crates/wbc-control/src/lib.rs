@@ -255,18 +255,8 @@ impl Controller {
                 "the controlled model has {n} joints; two 6-D contacts need at least {C}"
             )));
         }
-        if cfg.distribution.moment_weight.is_nan() || cfg.distribution.moment_weight <= 0.0 {
-            return Err(SetupError::Invalid(
-                "distribution.moment_weight must be positive".into(),
-            ));
-        }
-        check_distribution(&cfg.distribution)?;
-        if !cfg.sequence.steps.is_empty() && cfg.distribution.solver != config::DistributionSolver::Qp {
-            return Err(SetupError::Invalid(
-                "sequence.steps need distribution.solver = \"qp\" (the pseudoinverse cannot unload a foot)"
-                    .into(),
-            ));
-        }
+        cfg.validate_law()
+            .map_err(|e| SetupError::Invalid(e.to_string()))?;
         let limits = (0..n)
             .map(|i| {
                 let name = &model.joint_names()[i];
@@ -281,22 +271,12 @@ impl Controller {
             })
             .collect();
         let friction_scale = cfg.friction_compensation;
-        if !(friction_scale.is_finite() && (0.0..=2.0).contains(&friction_scale)) {
-            return Err(SetupError::Invalid(format!(
-                "friction_compensation must be within [0, 2], got {friction_scale:e}"
-            )));
-        }
         let friction = (0..n).map(|i| friction_scale * model.joint_damping(i)).collect();
         let mut posture_sqrt_weights = vec![1.0; n];
         for (name, &w) in &cfg.gains.posture_weights {
             let i = model
                 .joint_index(name)
                 .ok_or_else(|| SetupError::UnknownJoint(name.clone()))?;
-            if !(w.is_finite() && w > 0.0) {
-                return Err(SetupError::Invalid(format!(
-                    "gains.posture_weights.{name} must be a positive number, got {w:e}"
-                )));
-            }
             posture_sqrt_weights[i] = w.sqrt();
         }
         let par = Par::Seq;
@@ -340,9 +320,6 @@ impl Controller {
             swing_acceleration: Vector6::zeros(),
             time: 0.0,
         };
-        if let Err((key, why)) = cfg.sequence.check() {
-            return Err(SetupError::Invalid(format!("sequence.{key} {why}")));
-        }
         let weight = model.total_mass() * model.gravity().norm();
         let plan = ContactPlan::new(&cfg.sequence, cfg.distribution.max_normal_force, weight);
         let support = match cfg.support {
@@ -687,32 +664,6 @@ impl Controller {
     pub fn force_task_matrix(&self) -> faer::MatRef<'_, f64> {
         rows_view(&self.ws.pq[6..], self.ws.rows)
     }
-}
-
-/// The distribution keys the QP relies on (the daemon checks the file's ranges too).
-fn check_distribution(d: &config::Distribution) -> Result<(), SetupError> {
-    let bad = |key: &str, why: &str| Err(SetupError::Invalid(format!("distribution.{key} {why}")));
-    if !(d.friction.is_finite() && d.friction > 0.0) {
-        return bad("friction", "must be a positive number");
-    }
-    if !(0.0..1.0).contains(&d.friction_margin) {
-        return bad("friction_margin", "must be in [0, 1)");
-    }
-    if !(d.max_normal_force.is_finite() && d.max_normal_force >= 0.0) {
-        return bad("max_normal_force", "must be a finite number ≥ 0");
-    }
-    if d.solver == config::DistributionSolver::Qp && !d.min_normal_force.is_finite() {
-        return bad("min_normal_force", "must be finite with the QP solver");
-    }
-    if !(d.residual_angular_weight.is_finite() && d.residual_angular_weight > 0.0) {
-        return bad("residual_angular_weight", "must be a positive number");
-    }
-    for (key, r) in [("sole_x", d.sole_x), ("sole_y", d.sole_y)] {
-        if !(r[0].is_finite() && r[1].is_finite() && r[0] < r[1]) {
-            return bad(key, "must be a finite interval [lower, upper] with lower < upper");
-        }
-    }
-    Ok(())
 }
 
 fn check_inputs(inputs: &Inputs, n: usize) -> Result<(), ControlFault> {

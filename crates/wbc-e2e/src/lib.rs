@@ -305,6 +305,9 @@ pub struct Run {
     pub dir: PathBuf,
     /// The controller's configuration (the shipped one unless replaced).
     pub controller_config: PathBuf,
+    /// The URDF both configurations written here name (the shipped model unless
+    /// replaced, [`Run::with_model`]).
+    pub model: PathBuf,
 }
 
 impl Run {
@@ -316,12 +319,23 @@ impl Run {
             names,
             dir,
             controller_config: repo().join("config/controller.toml"),
+            model: repo().join("models/iCubGenova04/model.urdf"),
         }
+    }
+
+    /// Runs another robot: `urdf` in both configurations (call it before
+    /// [`Run::with_controller_config`]; the shipped controller configuration names the
+    /// shipped model).
+    pub fn with_model(mut self, urdf: &Path) -> Run {
+        self.model = urdf.to_path_buf();
+        self
     }
 
     /// Runs the controller with the shipped configuration with `replace` applied: each
     /// `(key, line)` replaces the first line that starts with `key =` by `line`, and a key
-    /// that is not found fails the test. The model path is made absolute.
+    /// that is not found fails the test. The model path is [`Run::model`], absolute (the
+    /// file is written under `target/e2e/`, where the shipped relative path would not
+    /// lead).
     pub fn with_controller_config(self, replace: &[(&str, &str)]) -> Run {
         self.with_controller_config_from("config/controller.toml", replace)
     }
@@ -331,8 +345,7 @@ impl Run {
     pub fn with_controller_config_from(mut self, file: &str, replace: &[(&str, &str)]) -> Run {
         let text = std::fs::read_to_string(repo().join(file)).unwrap();
         let mut lines: Vec<String> = text.lines().map(String::from).collect();
-        let model = repo().join("models/iCubGenova04/model.urdf");
-        let mut all = vec![("path", format!("path = {:?}", model.display().to_string()))];
+        let mut all = vec![("path", format!("path = {:?}", self.model.display().to_string()))];
         all.extend(replace.iter().map(|(k, l)| (*k, l.to_string())));
         for (key, line) in all {
             let i = lines
@@ -347,15 +360,15 @@ impl Run {
         self
     }
 
-    /// The shipped plant configuration with an absolute model path and `extra` appended.
+    /// The shipped plant configuration with [`Run::model`] as an absolute path and
+    /// `extra` appended.
     pub fn plant_config(&self, extra: &str) -> PathBuf {
         let text = std::fs::read_to_string(repo().join("config/plant.toml")).unwrap();
-        let model = repo().join("models/iCubGenova04/model.urdf");
         let text: String = text
             .lines()
             .map(|l| {
                 if l.trim_start().starts_with("model =") {
-                    format!("model = {:?}", model.display().to_string())
+                    format!("model = {:?}", self.model.display().to_string())
                 } else {
                     l.to_string()
                 }

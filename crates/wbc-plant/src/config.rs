@@ -1,20 +1,23 @@
 //! `config/plant.toml`: every parameter of the emulated robot.
 //!
-//! Every table rejects unknown keys, and every error names the file, the line, the column
-//! and the key (`config/plant.toml:42:1: contact.friction: must be ≥ 0, got -0.5`).
+//! The rules of every wbc configuration file hold ([`wbc_config`]): every table rejects
+//! unknown keys, and every error names the file, the line, the column and the key
+//! (`config/plant.toml:42:1: contact.friction: must be a finite number ≥ 0, got -0.5`).
 //! Checks that need the model (joint names, links, patterns) happen in
-//! [`crate::Plant::new`], which reports the key path; [`ConfigSource::locate`] turns that
-//! path back into a line.
+//! [`crate::Plant::new`], which reports the key path; [`LoadedConfig::error`] turns that
+//! path back into a line. Durations end in `_s`; the names they had before are refused
+//! with the new one ([`RENAMED`]).
 //!
-//! Every key has a default, so an empty file (or no file at all) gives the robot that
-//! `docs/plant.md` describes.
+//! Every key but `model` has a default, so an empty file gives the robot that
+//! `docs/plant.md` describes; without a file at all the model is the shipped one, from
+//! the current directory (a checkout's root).
 
 use std::collections::BTreeMap;
-use std::fmt;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use toml::de::{DeTable, DeValue};
+pub use wbc_config::{num, ConfigError, KeyError};
+use wbc_config::{KeyStyle, Renamed, Source};
 
 /// How the plant paces its ticks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
@@ -43,10 +46,11 @@ impl TimeMode {
 #[derive(Debug, Clone, Default, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlantConfig {
-    /// URDF of the robot. Relative paths are resolved against the configuration file's
-    /// directory; without a configuration file, against the current directory.
-    /// `None`: the shipped `models/iCubGenova04/model.urdf`.
+    /// URDF of the robot, relative to the configuration file's directory. Required in a
+    /// file (no default could know where the file is put); without a file, the shipped
+    /// [`SHIPPED_MODEL`] in the current directory.
     pub model: Option<PathBuf>,
+    pub channels: ChannelsConfig,
     pub time: TimeConfig,
     pub joints: JointsConfig,
     pub position_control: PositionControlConfig,
@@ -82,11 +86,32 @@ impl Default for PushLimitsConfig {
     }
 }
 
+/// `[channels]`: the prefixes of the channel names (`{robot}/joints/state:o`, …);
+/// `--prefix` and `--controller-prefix` override them.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ChannelsConfig {
+    /// The robot's prefix: what the plant publishes under.
+    pub robot_prefix: String,
+    /// Where the torque commands come from (`{controller}/torques:o`).
+    pub controller_prefix: String,
+}
+
+impl Default for ChannelsConfig {
+    fn default() -> Self {
+        Self {
+            robot_prefix: wbc_ipc::DEFAULT_ROBOT_PREFIX.into(),
+            controller_prefix: wbc_ipc::DEFAULT_CONTROLLER_PREFIX.into(),
+        }
+    }
+}
+
 /// `[time]`
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TimeConfig {
     /// Period of the published state, s (the iCub's 1 kHz).
+    #[serde(rename = "publish_period_s")]
     pub publish_period: f64,
     /// Integration steps per publish period.
     pub substeps: u32,
@@ -94,10 +119,13 @@ pub struct TimeConfig {
     pub mode: TimeMode,
     /// Lock-step: wall-clock time without an answer after which the plant falls back to
     /// real-time pacing, s.
+    #[serde(rename = "lockstep_timeout_s")]
     pub lockstep_timeout: f64,
     /// Lock-step: how long to wait for the very first answer, s; 0 waits forever.
+    #[serde(rename = "lockstep_start_timeout_s")]
     pub lockstep_start_timeout: f64,
     /// Period of the republished joint description, s of simulated time.
+    #[serde(rename = "joint_info_period_s")]
     pub joint_info_period: f64,
 }
 
@@ -143,9 +171,11 @@ pub struct PositionControlConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct TorqueControlConfig {
     /// Time constant of a first-order lag between command and joint torque, s; 0: none.
+    #[serde(rename = "lag_s")]
     pub lag: f64,
     /// Watchdog: simulated time without a fresh valid command after which the joints go
     /// to position hold, s.
+    #[serde(rename = "command_timeout_s")]
     pub command_timeout: f64,
 }
 
@@ -158,6 +188,7 @@ pub struct PostureConfig {
     /// Adjust each ankle's pitch and roll so that its sole is exactly level.
     pub level_soles: bool,
     /// Simulated time spent settling in position mode before time 0, s.
+    #[serde(rename = "settle_time_s")]
     pub settle_time: f64,
 }
 
@@ -180,6 +211,14 @@ pub struct ContactConfig {
     pub tangential_damping: f64,
     /// Most re-solves per step while contact points lift off or start sliding.
     pub max_iterations: u32,
+    /// The sole rectangle of the left foot in its sole frame, m: x heel to toe, y inner to
+    /// outer edge, as the controller's `control.estimator.sole_x`/`sole_y` (the right foot
+    /// mirrors it, y negated). Both or neither; absent, each sole is its foot's collision
+    /// box. For a model whose feet have mesh collisions (`iCubGenova11`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sole_x: Option<[f64; 2]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sole_y: Option<[f64; 2]>,
 }
 
 /// `[sensors]`
@@ -250,8 +289,10 @@ pub struct PushConfig {
     #[serde(default)]
     pub torque: [f64; 3],
     /// Simulated start time, s.
+    #[serde(rename = "start_s")]
     pub start: f64,
     /// s
+    #[serde(rename = "duration_s")]
     pub duration: f64,
 }
 
@@ -344,6 +385,8 @@ impl Default for ContactConfig {
             tangential_stiffness: 2.0e6,
             tangential_damping: 4.0e3,
             max_iterations: 8,
+            sole_x: None,
+            sole_y: None,
         }
     }
 }
@@ -386,293 +429,83 @@ impl Default for FallConfig {
     }
 }
 
-/// A problem with a configuration value, found without the model or with it: the key
-/// path (`contact.friction`, `push[1].link`) and what is wrong.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct KeyError {
-    pub key: KeyPath,
-    pub message: String,
-}
+/// The shipped model, for the built-in defaults (no configuration file): relative to the
+/// current directory, so the plant run from a checkout's root finds it.
+pub const SHIPPED_MODEL: &str = "models/iCubGenova04/model.urdf";
 
-/// A dotted key path with array indices, as written in TOML.
-#[derive(Debug, Clone, PartialEq, Eq, Default)]
-pub struct KeyPath(pub Vec<KeySegment>);
-
-/// One element of a [`KeyPath`].
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum KeySegment {
-    Key(String),
-    Index(usize),
-}
-
-impl KeyPath {
-    /// Parses `a.b[2].c` (keys must not contain `.` or `[`; joint names do not).
-    pub fn parse(path: &str) -> Self {
-        let mut segs = Vec::new();
-        for part in path.split('.') {
-            let (name, mut rest) = match part.find('[') {
-                Some(i) => (&part[..i], &part[i..]),
-                None => (part, ""),
-            };
-            if !name.is_empty() {
-                segs.push(KeySegment::Key(name.to_string()));
-            }
-            while let Some(end) = rest.find(']') {
-                if let Ok(i) = rest[1..end].parse() {
-                    segs.push(KeySegment::Index(i));
-                }
-                rest = &rest[end + 1..];
-            }
-        }
-        Self(segs)
-    }
-
-    pub fn push_key(mut self, key: &str) -> Self {
-        self.0.push(KeySegment::Key(key.to_string()));
-        self
-    }
-}
-
-impl fmt::Display for KeyPath {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        for (i, s) in self.0.iter().enumerate() {
-            match s {
-                KeySegment::Key(k) if i == 0 => write!(f, "{k}")?,
-                KeySegment::Key(k) => write!(f, ".{k}")?,
-                KeySegment::Index(n) => write!(f, "[{n}]")?,
-            }
-        }
-        Ok(())
-    }
-}
-
-impl KeyError {
-    pub fn new(key: &str, message: impl Into<String>) -> Self {
-        Self {
-            key: KeyPath::parse(key),
-            message: message.into(),
-        }
-    }
-}
-
-impl fmt::Display for KeyError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: {}", self.key, self.message)
-    }
-}
-
-/// Why a configuration could not be used.
-#[derive(Debug, thiserror::Error)]
-pub enum ConfigError {
-    #[error("{path}: cannot read the configuration: {source}")]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
+/// Keys that were renamed: every duration ends in `_s`, as in `controller.toml`.
+pub const RENAMED: [Renamed; 9] = [
+    Renamed {
+        old: "time.publish_period",
+        new: "time.publish_period_s",
     },
-    /// Syntax, type, unknown key or bad value, located in the file.
-    #[error("{}", display_invalid(.path, *.line, *.column, .key, .message))]
-    Invalid {
-        path: PathBuf,
-        /// 1-based; 0 when unknown (a default value was wrong).
-        line: usize,
-        column: usize,
-        /// Empty when the error is not about one key (a syntax error).
-        key: String,
-        message: String,
+    Renamed {
+        old: "time.lockstep_timeout",
+        new: "time.lockstep_timeout_s",
     },
-}
-
-fn display_invalid(path: &Path, line: usize, column: usize, key: &str, message: &str) -> String {
-    let mut s = path.display().to_string();
-    if line > 0 {
-        s.push_str(&format!(":{line}:{column}"));
-    }
-    if !key.is_empty() {
-        s.push_str(&format!(": {key}"));
-    }
-    s.push_str(": ");
-    s.push_str(message);
-    s
-}
-
-/// The text a configuration was read from, to locate keys in it.
-#[derive(Debug, Clone)]
-pub struct ConfigSource {
-    pub path: PathBuf,
-    pub text: String,
-}
-
-impl ConfigSource {
-    /// 1-based line and column of the key at `path` (of its deepest part that exists in
-    /// the file: a missing key is reported where its table starts).
-    pub fn locate(&self, path: &KeyPath) -> Option<(usize, usize)> {
-        let doc = DeTable::parse(&self.text).ok()?;
-        let mut best: Option<usize> = None;
-        let mut table: &DeTable = doc.get_ref();
-        let mut value: Option<&DeValue> = None;
-        for seg in &path.0 {
-            match (seg, value) {
-                (KeySegment::Key(k), None) | (KeySegment::Key(k), Some(DeValue::Table(_))) => {
-                    if let Some(DeValue::Table(t)) = value {
-                        table = t;
-                    }
-                    let Some((key, v)) = table.iter().find(|(key, _)| key.get_ref() == k) else {
-                        break;
-                    };
-                    best = Some(key.span().start);
-                    value = Some(v.get_ref());
-                }
-                (KeySegment::Index(i), Some(DeValue::Array(a))) => {
-                    let Some(item) = a.get(*i) else { break };
-                    best = Some(item.span().start);
-                    value = Some(item.get_ref());
-                }
-                _ => break,
-            }
-        }
-        best.map(|offset| line_column(&self.text, offset))
-    }
-
-    /// The key path of whatever the byte `offset` lies in.
-    pub fn key_at(&self, offset: usize) -> KeyPath {
-        let mut path = KeyPath::default();
-        if let Ok(doc) = DeTable::parse(&self.text) {
-            key_at_table(doc.get_ref(), offset, &mut path);
-        }
-        path
-    }
-
-    /// A located [`ConfigError`] for a [`KeyError`].
-    pub fn error(&self, e: &KeyError) -> ConfigError {
-        let (line, column) = self.locate(&e.key).unwrap_or((0, 0));
-        ConfigError::Invalid {
-            path: self.path.clone(),
-            line,
-            column,
-            key: e.key.to_string(),
-            message: e.message.clone(),
-        }
-    }
-}
-
-fn key_at_table(table: &DeTable, offset: usize, path: &mut KeyPath) -> bool {
-    for (k, v) in table.iter() {
-        if k.span().contains(&offset) {
-            path.0.push(KeySegment::Key(k.get_ref().to_string()));
-            return true;
-        }
-        if v.span().contains(&offset) || span_of_value_contains(v.get_ref(), offset) {
-            path.0.push(KeySegment::Key(k.get_ref().to_string()));
-            key_at_value(v.get_ref(), offset, path);
-            return true;
-        }
-    }
-    false
-}
-
-fn key_at_value(value: &DeValue, offset: usize, path: &mut KeyPath) {
-    match value {
-        DeValue::Table(t) => {
-            key_at_table(t, offset, path);
-        }
-        DeValue::Array(a) => {
-            for (i, item) in a.iter().enumerate() {
-                if item.span().contains(&offset) || span_of_value_contains(item.get_ref(), offset) {
-                    path.0.push(KeySegment::Index(i));
-                    key_at_value(item.get_ref(), offset, path);
-                    return;
-                }
-            }
-        }
-        _ => {}
-    }
-}
-
-// A `[table]` or `[[array]]` header's value span does not always cover its keys, which
-// may sit many lines below; look inside.
-fn span_of_value_contains(value: &DeValue, offset: usize) -> bool {
-    match value {
-        DeValue::Table(t) => t.iter().any(|(k, v)| {
-            k.span().contains(&offset)
-                || span_of_value_contains(v.get_ref(), offset)
-                || v.span().contains(&offset)
-        }),
-        DeValue::Array(a) => a
-            .iter()
-            .any(|item| item.span().contains(&offset) || span_of_value_contains(item.get_ref(), offset)),
-        _ => false,
-    }
-}
-
-/// 1-based line and column (in characters) of byte `offset`.
-pub fn line_column(text: &str, offset: usize) -> (usize, usize) {
-    let offset = offset.min(text.len());
-    let before = &text.as_bytes()[..offset];
-    let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
-    let line_start = before.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
-    let column = String::from_utf8_lossy(&before[line_start..]).chars().count() + 1;
-    (line, column)
-}
+    Renamed {
+        old: "time.lockstep_start_timeout",
+        new: "time.lockstep_start_timeout_s",
+    },
+    Renamed {
+        old: "time.joint_info_period",
+        new: "time.joint_info_period_s",
+    },
+    Renamed {
+        old: "torque_control.lag",
+        new: "torque_control.lag_s",
+    },
+    Renamed {
+        old: "torque_control.command_timeout",
+        new: "torque_control.command_timeout_s",
+    },
+    Renamed {
+        old: "initial_posture.settle_time",
+        new: "initial_posture.settle_time_s",
+    },
+    Renamed {
+        old: "push.start",
+        new: "push.start_s",
+    },
+    Renamed {
+        old: "push.duration",
+        new: "push.duration_s",
+    },
+];
 
 /// A configuration and, when it came from a file, the text to locate errors in.
 #[derive(Debug, Clone)]
 pub struct LoadedConfig {
     pub config: PlantConfig,
-    pub source: Option<ConfigSource>,
+    pub source: Option<Source>,
 }
 
 impl LoadedConfig {
-    /// The built-in defaults.
+    /// The built-in defaults, with the shipped model from the current directory.
     pub fn defaults() -> Self {
         Self {
-            config: PlantConfig::default(),
+            config: PlantConfig {
+                model: Some(SHIPPED_MODEL.into()),
+                ..PlantConfig::default()
+            },
             source: None,
         }
     }
 
     /// Reads, parses and checks a configuration file.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::from_str(&text, path)
+        Self::from_source(Source::read(path, KeyStyle::Bare)?)
     }
 
     /// Parses and checks configuration text; `path` names it in errors and anchors the
     /// relative model path.
     pub fn from_str(text: &str, path: impl AsRef<Path>) -> Result<Self, ConfigError> {
-        let source = ConfigSource {
-            path: path.as_ref().to_path_buf(),
-            text: text.to_string(),
-        };
-        let config: PlantConfig = toml::from_str(text).map_err(|e| {
-            let (line, column, key) = match e.span() {
-                Some(span) => {
-                    let (l, c) = line_column(text, span.start);
-                    (l, c, source.key_at(span.start).to_string())
-                }
-                None => (0, 0, String::new()),
-            };
-            // A duplicate key makes the document unparsable for `key_at`; its span covers
-            // the key itself.
-            let key = match (key.is_empty(), e.span()) {
-                (true, Some(span)) => text.get(span).unwrap_or_default().trim().to_string(),
-                _ => key,
-            };
-            ConfigError::Invalid {
-                path: source.path.clone(),
-                line,
-                column,
-                key,
-                message: e.message().trim().to_string(),
-            }
-        })?;
-        if let Err(e) = config.check() {
-            return Err(source.error(&e));
-        }
+        Self::from_source(Source::new(text, path, KeyStyle::Bare))
+    }
+
+    fn from_source(source: Source) -> Result<Self, ConfigError> {
+        let config: PlantConfig = source.parse(&RENAMED)?;
+        config.check().map_err(|e| source.error(&e))?;
         Ok(Self {
             config,
             source: Some(source),
@@ -682,331 +515,29 @@ impl LoadedConfig {
     /// A [`ConfigError`] for a key problem found later (for example by the model
     /// checks of [`crate::Plant::new`]).
     pub fn error(&self, e: &KeyError) -> ConfigError {
-        match &self.source {
-            Some(s) => s.error(e),
-            None => ConfigError::Invalid {
-                path: PathBuf::from("<built-in defaults>"),
-                line: 0,
-                column: 0,
-                key: e.key.to_string(),
-                message: e.message.clone(),
-            },
-        }
+        self.source().error(e)
     }
 
-    /// The URDF to load: the configured path (relative to the configuration file), or
-    /// the shipped model.
-    pub fn model_path(&self) -> PathBuf {
-        match (&self.config.model, &self.source) {
-            (Some(p), Some(src)) if p.is_relative() => {
-                src.path.parent().map_or_else(|| p.clone(), |dir| dir.join(p))
-            }
-            (Some(p), _) => p.clone(),
-            (None, _) => default_model_path(),
-        }
+    fn source(&self) -> Source {
+        self.source
+            .clone()
+            .unwrap_or_else(|| Source::new("", "<built-in defaults>", KeyStyle::Bare))
     }
-}
 
-/// The shipped model: `models/iCubGenova04/model.urdf` under the current directory if it
-/// is there (a workspace checkout), else under the workspace this binary was built from.
-pub fn default_model_path() -> PathBuf {
-    let rel = Path::new("models/iCubGenova04/model.urdf");
-    if rel.exists() {
-        return rel.to_path_buf();
-    }
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(rel)
-}
-
-/// A number as a person reads it: scientific notation when huge or tiny (`1e300`, not
-/// 301 digits).
-pub fn num(v: f64) -> String {
-    if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
-        format!("{v:e}")
-    } else {
-        format!("{v}")
-    }
-}
-
-fn positive(key: &str, v: f64) -> Result<(), KeyError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(KeyError::new(
-            key,
-            format!("must be a finite number > 0, got {}", num(v)),
-        ))
-    }
-}
-
-fn non_negative(key: &str, v: f64) -> Result<(), KeyError> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(())
-    } else {
-        Err(KeyError::new(
-            key,
-            format!("must be a finite number ≥ 0, got {}", num(v)),
-        ))
-    }
-}
-
-/// Upper bound of a quantity already known to be finite and in sign: what no emulated
-/// iCub would use. A typo of a few orders of magnitude is caught when the file is read,
-/// with its line, instead of hanging the start-up (a settling time of 1e9 s) or making the
-/// simulation diverge.
-fn at_most(key: &str, v: f64, max: f64, unit: &str) -> Result<(), KeyError> {
-    if v.abs() <= max {
-        Ok(())
-    } else {
-        Err(KeyError::new(
-            key,
-            format!(
-                "{} {unit} is beyond the plausible range (at most {} {unit})",
-                num(v),
-                num(max)
-            ),
-        ))
+    /// The URDF to load: the configured path, relative to the configuration file's
+    /// directory (to the current directory for the built-in defaults).
+    pub fn model_path(&self) -> Result<PathBuf, ConfigError> {
+        let path = self.config.model.clone().unwrap_or_default();
+        // The built-in defaults' source has no directory: the current one.
+        self.source().resolve("model", &path)
     }
 }
 
 /// Longest wait the plant accepts for anything (lock-step timeouts), s.
 pub const MAX_WAIT_S: f64 = 86_400.0;
 
-impl PlantConfig {
-    /// Plausible ranges of every quantity (after the sign checks of [`Self::check`]).
-    fn check_ranges(&self) -> Result<(), KeyError> {
-        let t = &self.time;
-        at_most("time.lockstep_timeout", t.lockstep_timeout, MAX_WAIT_S, "s")?;
-        at_most(
-            "time.lockstep_start_timeout",
-            t.lockstep_start_timeout,
-            MAX_WAIT_S,
-            "s",
-        )?;
-        at_most("time.joint_info_period", t.joint_info_period, 3600.0, "s")?;
-        let j = &self.joints;
-        at_most("joints.hold_kp", j.hold_kp, 1e6, "N·m/rad")?;
-        at_most("joints.hold_kd", j.hold_kd, 1e4, "N·m·s/rad")?;
-        at_most("joints.damping_scale", j.damping_scale, 1e3, "")?;
-        for (name, v) in &j.effort_limits {
-            at_most(&format!("joints.effort_limits.{name}"), *v, 1e5, "N·m")?;
-        }
-        let pc = &self.position_control;
-        at_most("position_control.kp", pc.kp, 1e6, "N·m/rad")?;
-        at_most("position_control.kd", pc.kd, 1e4, "N·m·s/rad")?;
-        for (name, g) in &pc.gains {
-            at_most(&format!("position_control.gains.{name}.kp"), g.kp, 1e6, "N·m/rad")?;
-            at_most(
-                &format!("position_control.gains.{name}.kd"),
-                g.kd,
-                1e4,
-                "N·m·s/rad",
-            )?;
-        }
-        at_most("torque_control.lag", self.torque_control.lag, 10.0, "s")?;
-        at_most(
-            "torque_control.command_timeout",
-            self.torque_control.command_timeout,
-            10.0,
-            "s",
-        )?;
-        for (name, v) in &self.initial_posture.joints {
-            at_most(
-                &format!("initial_posture.joints.{name}"),
-                *v,
-                2.0 * std::f64::consts::PI,
-                "rad",
-            )?;
-        }
-        // Settling is simulated before the first state is published: 60 s take a few
-        // seconds of wall time, 1e9 s would hang the start-up.
-        at_most(
-            "initial_posture.settle_time",
-            self.initial_posture.settle_time,
-            60.0,
-            "s",
-        )?;
-        let c = &self.contact;
-        at_most("contact.friction", c.friction, 10.0, "")?;
-        at_most("contact.normal_stiffness", c.normal_stiffness, 1e9, "N/m")?;
-        at_most("contact.normal_damping", c.normal_damping, 1e7, "N·s/m")?;
-        at_most("contact.tangential_stiffness", c.tangential_stiffness, 1e9, "N/m")?;
-        at_most("contact.tangential_damping", c.tangential_damping, 1e7, "N·s/m")?;
-        if c.max_iterations > 1000 {
-            return Err(KeyError::new("contact.max_iterations", "must be at most 1000"));
-        }
-        let s = &self.sensors;
-        at_most("sensors.encoder_resolution", s.encoder_resolution, 0.1, "rad")?;
-        at_most("sensors.ft_force_noise", s.ft_force_noise, 1e3, "N")?;
-        at_most("sensors.ft_torque_noise", s.ft_torque_noise, 1e2, "N·m")?;
-        for (name, off) in &s.ft_offset {
-            for (i, x) in off.iter().enumerate() {
-                at_most(&format!("sensors.ft_offset.{name}[{i}]"), *x, 1e4, "N or N·m")?;
-            }
-        }
-        at_most("fall.base_height_min", self.fall.base_height_min, 10.0, "m")?;
-        at_most("fall.max_tilt", self.fall.max_tilt, std::f64::consts::PI, "rad")?;
-        let l = &self.push_limits;
-        at_most("push_limits.max_force", l.max_force, 1e5, "N")?;
-        at_most("push_limits.max_torque", l.max_torque, 1e4, "N·m")?;
-        for (i, p) in self.pushes.iter().enumerate() {
-            at_most(&format!("push[{i}].start"), p.start, 1e6, "s")?;
-            at_most(&format!("push[{i}].duration"), p.duration, 1e6, "s")?;
-        }
-        Ok(())
-    }
-}
-
-impl PlantConfig {
-    /// Checks every value that can be checked without the model.
-    pub fn check(&self) -> Result<(), KeyError> {
-        let t = &self.time;
-        positive("time.publish_period", t.publish_period)?;
-        if t.publish_period > 0.1 {
-            return Err(KeyError::new(
-                "time.publish_period",
-                format!("{} s is not a control period (at most 0.1 s)", t.publish_period),
-            ));
-        }
-        if t.substeps == 0 || t.substeps > 100 {
-            return Err(KeyError::new(
-                "time.substeps",
-                format!("must be between 1 and 100, got {}", t.substeps),
-            ));
-        }
-        let period_ns = t.publish_period * 1e9;
-        if (period_ns - period_ns.round()).abs() > 1e-6
-            || !(period_ns.round() as u64).is_multiple_of(u64::from(t.substeps))
-        {
-            return Err(KeyError::new(
-                "time.substeps",
-                format!(
-                    "the publish period ({period_ns} ns) must be a whole number of nanoseconds divisible by \
-                     the {} substeps",
-                    t.substeps
-                ),
-            ));
-        }
-        positive("time.lockstep_timeout", t.lockstep_timeout)?;
-        non_negative("time.lockstep_start_timeout", t.lockstep_start_timeout)?;
-        positive("time.joint_info_period", t.joint_info_period)?;
-
-        let j = &self.joints;
-        non_negative("joints.hold_kp", j.hold_kp)?;
-        non_negative("joints.hold_kd", j.hold_kd)?;
-        non_negative("joints.damping_scale", j.damping_scale)?;
-        for (name, v) in &j.effort_limits {
-            non_negative(&format!("joints.effort_limits.{name}"), *v)?;
-        }
-        for (i, p) in j.held.iter().enumerate() {
-            if p.is_empty() {
-                return Err(KeyError::new(&format!("joints.held[{i}]"), "empty joint name"));
-            }
-        }
-
-        let pc = &self.position_control;
-        non_negative("position_control.kp", pc.kp)?;
-        non_negative("position_control.kd", pc.kd)?;
-        for (name, g) in &pc.gains {
-            non_negative(&format!("position_control.gains.{name}.kp"), g.kp)?;
-            non_negative(&format!("position_control.gains.{name}.kd"), g.kd)?;
-        }
-
-        non_negative("torque_control.lag", self.torque_control.lag)?;
-        positive(
-            "torque_control.command_timeout",
-            self.torque_control.command_timeout,
-        )?;
-
-        for (name, v) in &self.initial_posture.joints {
-            if !v.is_finite() {
-                return Err(KeyError::new(
-                    &format!("initial_posture.joints.{name}"),
-                    format!("must be finite, got {v}"),
-                ));
-            }
-        }
-        non_negative("initial_posture.settle_time", self.initial_posture.settle_time)?;
-
-        let c = &self.contact;
-        non_negative("contact.friction", c.friction)?;
-        positive("contact.normal_stiffness", c.normal_stiffness)?;
-        non_negative("contact.normal_damping", c.normal_damping)?;
-        positive("contact.tangential_stiffness", c.tangential_stiffness)?;
-        non_negative("contact.tangential_damping", c.tangential_damping)?;
-        if c.max_iterations == 0 {
-            return Err(KeyError::new("contact.max_iterations", "must be at least 1"));
-        }
-        if c.left_sole == c.right_sole {
-            return Err(KeyError::new(
-                "contact.right_sole",
-                format!("is the same frame as contact.left_sole (`{}`)", c.left_sole),
-            ));
-        }
-
-        let s = &self.sensors;
-        non_negative("sensors.encoder_resolution", s.encoder_resolution)?;
-        non_negative("sensors.ft_force_noise", s.ft_force_noise)?;
-        non_negative("sensors.ft_torque_noise", s.ft_torque_noise)?;
-        for (name, off) in &s.ft_offset {
-            if off.iter().any(|x| !x.is_finite()) {
-                return Err(KeyError::new(
-                    &format!("sensors.ft_offset.{name}"),
-                    "every component must be finite",
-                ));
-            }
-        }
-
-        let imu = &self.imu;
-        if imu.frame.is_empty() {
-            return Err(KeyError::new("imu.frame", "empty frame name"));
-        }
-        non_negative("imu.orientation_noise", imu.orientation_noise)?;
-        non_negative("imu.gyro_noise", imu.gyro_noise)?;
-        non_negative("imu.accel_noise", imu.accel_noise)?;
-        for (key, v) in [
-            ("imu.yaw_offset", imu.yaw_offset),
-            ("imu.yaw_drift", imu.yaw_drift),
-        ] {
-            if !v.is_finite() {
-                return Err(KeyError::new(key, format!("must be finite, got {v}")));
-            }
-        }
-        for (key, b) in [
-            ("imu.gyro_bias", imu.gyro_bias),
-            ("imu.accel_bias", imu.accel_bias),
-        ] {
-            if b.iter().any(|x| !x.is_finite()) {
-                return Err(KeyError::new(key, "every component must be finite"));
-            }
-        }
-
-        if !self.fall.base_height_min.is_finite() {
-            return Err(KeyError::new("fall.base_height_min", "must be finite"));
-        }
-        positive("fall.max_tilt", self.fall.max_tilt)?;
-
-        let l = &self.push_limits;
-        positive("push_limits.max_force", l.max_force)?;
-        positive("push_limits.max_torque", l.max_torque)?;
-        for (i, p) in self.pushes.iter().enumerate() {
-            let key = |k: &str| format!("push[{i}].{k}");
-            if p.force.iter().chain(&p.torque).any(|x| !x.is_finite()) {
-                return Err(KeyError::new(&key("force"), "force and torque must be finite"));
-            }
-            if let Err(e) = check_push_size(p.force, p.torque, l) {
-                let k = if matches!(e, PushTooLarge::Force { .. }) {
-                    "force"
-                } else {
-                    "torque"
-                };
-                return Err(KeyError::new(&key(k), e.to_string()));
-            }
-            non_negative(&key("start"), p.start)?;
-            positive(&key("duration"), p.duration)?;
-        }
-        self.check_ranges()
-    }
-}
+// The checks of each table, [`PlantConfig::check`].
+mod checks;
 
 /// A push beyond [`PushLimitsConfig`].
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
@@ -1128,9 +659,9 @@ mod tests {
         let text = "[contact]\n\nfriction = -0.5\n";
         let e = LoadedConfig::from_str(text, "p.toml").unwrap_err().to_string();
         assert!(e.starts_with("p.toml:3:1: contact.friction: must be"), "{e}");
-        let text = "[[push]]\nlink = \"chest\"\nstart = 1.0\nduration = 0.1\n\n[[push]]\nlink = \"chest\"\nstart = 1.0\nduration = -1\n";
+        let text = "[[push]]\nlink = \"chest\"\nstart_s = 1.0\nduration_s = 0.1\n\n[[push]]\nlink = \"chest\"\nstart_s = 1.0\nduration_s = -1\n";
         let e = LoadedConfig::from_str(text, "p.toml").unwrap_err().to_string();
-        assert!(e.starts_with("p.toml:9:1: push[1].duration: must be"), "{e}");
+        assert!(e.starts_with("p.toml:9:1: push[1].duration_s: must be"), "{e}");
     }
 
     #[test]
@@ -1170,8 +701,32 @@ mod tests {
     }
 
     #[test]
-    fn key_path_round_trip() {
-        assert_eq!(KeyPath::parse("push[2].link").to_string(), "push[2].link");
-        assert_eq!(KeyPath::parse("a.b").to_string(), "a.b");
+    fn an_old_seconds_key_names_the_new_one() {
+        let e = LoadedConfig::from_str("[time]\nlockstep_timeout = 1.0\n", "p.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("p.toml:2:1: time.lockstep_timeout: is now `lockstep_timeout_s`"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_sole_needs_both_sides() {
+        let e = LoadedConfig::from_str("[contact]\nsole_x = [-0.05, 0.1]\n", "p.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("contact.sole_y: is needed with contact.sole_x"), "{e}");
+        let text = "[contact]\nsole_x = [-0.05, 0.1]\nsole_y = [-0.03, 0.04]\n";
+        let c = LoadedConfig::from_str(text, "p.toml").unwrap().config.contact;
+        assert_eq!(c.sole_rectangle(0), Some([-0.05, 0.1, -0.03, 0.04]));
+        assert_eq!(c.sole_rectangle(1), Some([-0.05, 0.1, -0.04, 0.03]));
+    }
+
+    #[test]
+    fn a_file_must_name_its_model() {
+        let loaded = LoadedConfig::from_str("", "some/dir/p.toml").unwrap();
+        let e = loaded.model_path().unwrap_err().to_string();
+        assert!(e.starts_with("some/dir/p.toml: model: names no file"), "{e}");
     }
 }

@@ -1,8 +1,9 @@
 //! Foot geometry and the state of the soft contact points.
 //!
 //! Each sole is the rectangle of its foot's collision box, projected onto the sole plane
-//! (the `l_sole`/`r_sole` frame, z up, is the contact surface the controllers use). Its
-//! four corners are contact points against the floor `z = 0`. The forces are computed by
+//! (the `l_sole`/`r_sole` frame, z up, is the contact surface the controllers use), or
+//! the rectangle `contact.sole_x`/`sole_y` of the configuration (a model whose feet have
+//! mesh collisions). Its four corners are contact points against the floor `z = 0`. The forces are computed by
 //! the implicit step in [`crate::plant`]; this module keeps the geometry, the Jacobian
 //! columns and, per point, the anchor of the tangential spring.
 
@@ -58,8 +59,10 @@ pub struct Foot {
     pub body: usize,
     /// Rectangle in the sole frame: x from, x to, y from, y to.
     pub rect: [f64; 4],
+    /// The rectangle is the configuration's, not the collision box's.
+    pub rect_from_config: bool,
     /// Height of the collision box's bottom face above the sole plane (the shipped iCub
-    /// model has it 10.5 mm *below* the sole), m; informative only.
+    /// model has it 10.5 mm *below* the sole), m; informative only (0 without a box).
     pub box_bottom_offset: f64,
     /// Velocity coordinates the foot's Jacobian can be non-zero in: the base and the
     /// joints from the root to the foot.
@@ -68,9 +71,10 @@ pub struct Foot {
 }
 
 impl Foot {
-    /// Builds the foot whose sole frame is `sole`. `key` names the configuration entry
-    /// for errors.
-    pub fn new(model: &Model, sole: &str, key: &str) -> Result<Self, KeyError> {
+    /// Builds the foot whose sole frame is `sole`, its rectangle `rect` (x from, x to,
+    /// y from, y to in the sole frame) or, when `None`, its foot's collision box. `key`
+    /// names the configuration entry for errors.
+    pub fn new(model: &Model, sole: &str, key: &str, rect: Option<[f64; 4]>) -> Result<Self, KeyError> {
         let tree = model.urdf();
         let sole_frame = model
             .frame_id(sole)
@@ -85,28 +89,6 @@ impl Foot {
             .ok_or_else(|| KeyError::new(key, format!("`{sole}` is the root link, not a sole")))?;
         let foot_link = tree.joints[parent_joint].parent;
         let link = &tree.links[foot_link];
-        let (box_placement, size) = match link.boxes.as_slice() {
-            [b] => *b,
-            [] => {
-                return Err(KeyError::new(
-                    key,
-                    format!(
-                        "link `{}` (parent of `{sole}`) has no collision box to take the sole size from",
-                        link.name
-                    ),
-                ))
-            }
-            _ => {
-                return Err(KeyError::new(
-                    key,
-                    format!(
-                        "link `{}` (parent of `{sole}`) has {} collision boxes; the sole needs exactly one",
-                        link.name,
-                        link.boxes.len()
-                    ),
-                ))
-            }
-        };
         let foot_frame = model
             .frames()
             .iter()
@@ -122,36 +104,11 @@ impl Foot {
                 ),
             ));
         }
-        // Box vertices → sole frame; the rectangle is their bounding box in the sole plane.
-        let x_sole_foot: Placement = model
-            .frame(sole_frame)
-            .placement
-            .inverse()
-            .compose(&model.frame(foot_frame).placement);
-        let x_sole_box = x_sole_foot.compose(&box_placement);
-        let mut rect = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
-        let mut bottom = f64::INFINITY;
-        for sx in [-0.5, 0.5] {
-            for sy in [-0.5, 0.5] {
-                for sz in [-0.5, 0.5] {
-                    let p = x_sole_box.transform_point(&Vec3::new(sx * size[0], sy * size[1], sz * size[2]));
-                    rect[0] = rect[0].min(p.x);
-                    rect[1] = rect[1].max(p.x);
-                    rect[2] = rect[2].min(p.y);
-                    rect[3] = rect[3].max(p.y);
-                    bottom = bottom.min(p.z);
-                }
-            }
-        }
-        if !(rect[1] - rect[0] > 1e-3 && rect[3] - rect[2] > 1e-3) {
-            return Err(KeyError::new(
-                key,
-                format!(
-                    "the collision box of `{}` projects onto the plane of `{sole}` as a degenerate rectangle",
-                    link.name
-                ),
-            ));
-        }
+        let rect_from_config = rect.is_some();
+        let (rect, bottom) = match rect {
+            Some(r) => (r, 0.0),
+            None => box_rectangle(model, sole_frame, foot_frame, link, sole, key)?,
+        };
         let mut columns: Vec<usize> = (0..6).collect();
         let mut b = body;
         let mut chain = Vec::new();
@@ -185,6 +142,7 @@ impl Foot {
             link: foot_link,
             body,
             rect,
+            rect_from_config,
             box_bottom_offset: bottom,
             columns,
             points,
@@ -198,4 +156,70 @@ impl Foot {
             .filter(|p| matches!(p.status, PointStatus::Stick | PointStatus::Slide))
             .count() as u32
     }
+}
+
+/// The rectangle of `link`'s one collision box projected onto the plane of `sole` (x
+/// from, x to, y from, y to) and the height of the box's bottom face above that plane.
+fn box_rectangle(
+    model: &Model,
+    sole_frame: FrameId,
+    foot_frame: usize,
+    link: &wbc_dynamics::urdf::LinkDesc,
+    sole: &str,
+    key: &str,
+) -> Result<([f64; 4], f64), KeyError> {
+    let (box_placement, size) = match link.boxes.as_slice() {
+        [b] => *b,
+        [] => {
+            return Err(KeyError::new(
+                key,
+                format!(
+                    "link `{}` (parent of `{sole}`) has no collision box to take the sole size from \
+                 (give it as contact.sole_x and contact.sole_y)",
+                    link.name
+                ),
+            ))
+        }
+        _ => {
+            return Err(KeyError::new(
+                key,
+                format!(
+                    "link `{}` (parent of `{sole}`) has {} collision boxes; the sole needs exactly one",
+                    link.name,
+                    link.boxes.len()
+                ),
+            ))
+        }
+    };
+    // Box vertices → sole frame; the rectangle is their bounding box in the sole plane.
+    let x_sole_foot: Placement = model
+        .frame(sole_frame)
+        .placement
+        .inverse()
+        .compose(&model.frame(foot_frame).placement);
+    let x_sole_box = x_sole_foot.compose(&box_placement);
+    let mut rect = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
+    let mut bottom = f64::INFINITY;
+    for sx in [-0.5, 0.5] {
+        for sy in [-0.5, 0.5] {
+            for sz in [-0.5, 0.5] {
+                let p = x_sole_box.transform_point(&Vec3::new(sx * size[0], sy * size[1], sz * size[2]));
+                rect[0] = rect[0].min(p.x);
+                rect[1] = rect[1].max(p.x);
+                rect[2] = rect[2].min(p.y);
+                rect[3] = rect[3].max(p.y);
+                bottom = bottom.min(p.z);
+            }
+        }
+    }
+    if !(rect[1] - rect[0] > 1e-3 && rect[3] - rect[2] > 1e-3) {
+        return Err(KeyError::new(
+            key,
+            format!(
+                "the collision box of `{}` projects onto the plane of `{sole}` as a degenerate rectangle",
+                link.name
+            ),
+        ));
+    }
+    Ok((rect, bottom))
 }

@@ -22,8 +22,9 @@ use wbc_plant::{LoadedConfig, Plant, PlantError, TimeMode};
 #[derive(Debug, Parser)]
 #[command(name = "wbc-plant", version)]
 struct Cli {
-    /// Configuration file (TOML); without it, the built-in defaults (those of
-    /// config/plant.toml).
+    /// Configuration file (TOML); its `model` is relative to its directory. Without it,
+    /// the built-in defaults (those of config/plant.toml) and the shipped model
+    /// models/iCubGenova04/model.urdf of the current directory.
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// Pacing: `realtime` (1 kHz wall clock), `lockstep` (wait for the controller's answer
@@ -36,14 +37,16 @@ struct Cli {
     /// Write a JSON summary of the run to FILE at the end.
     #[arg(long, value_name = "FILE.json")]
     summary: Option<PathBuf>,
-    /// Robot prefix of the channel names (`{prefix}/joints/state:o`, …).
-    #[arg(long, value_name = "PREFIX", default_value = wbc_ipc::DEFAULT_ROBOT_PREFIX)]
-    prefix: String,
-    /// Controller prefix (the torque commands come from `{controller-prefix}/torques:o`).
-    #[arg(long, value_name = "PREFIX", default_value = wbc_ipc::DEFAULT_CONTROLLER_PREFIX)]
-    controller_prefix: String,
+    /// Robot prefix of the channel names (`{prefix}/joints/state:o`, …); overrides
+    /// `channels.robot_prefix` (default /icub).
+    #[arg(long, value_name = "PREFIX")]
+    prefix: Option<String>,
+    /// Controller prefix (the torque commands come from `{controller-prefix}/torques:o`);
+    /// overrides `channels.controller_prefix` (default /wbc).
+    #[arg(long, value_name = "PREFIX")]
+    controller_prefix: Option<String>,
     /// Lock-step: give up if no controller answers the first state within S seconds
-    /// (default: wait forever; overrides `time.lockstep_start_timeout`).
+    /// (default: wait forever; overrides `time.lockstep_start_timeout_s`).
     #[arg(long, value_name = "S")]
     lockstep_start_timeout: Option<f64>,
     /// Print the effective configuration as TOML and exit.
@@ -123,7 +126,7 @@ fn real_main(cli: Cli) -> Result<(), Failure> {
         }
     }
     if let Some(t) = cli.lockstep_start_timeout {
-        // The same range as time.lockstep_start_timeout in the file: -1 or NaN would
+        // The same range as time.lockstep_start_timeout_s in the file: -1 or NaN would
         // otherwise mean "wait forever" without a word.
         if !(t.is_finite() && (0.0..=wbc_plant::config::MAX_WAIT_S).contains(&t)) {
             return Err(Failure::Usage(format!(
@@ -141,10 +144,14 @@ fn real_main(cli: Cli) -> Result<(), Failure> {
     } else {
         None
     };
-    let names =
-        ChannelNames::new(&cli.prefix, &cli.controller_prefix).map_err(|e| Failure::Usage(e.to_string()))?;
+    let robot = cli.prefix.as_deref().unwrap_or(&config.channels.robot_prefix);
+    let controller = cli
+        .controller_prefix
+        .as_deref()
+        .unwrap_or(&config.channels.controller_prefix);
+    let names = ChannelNames::new(robot, controller).map_err(|e| Failure::Usage(e.to_string()))?;
 
-    let model_path = loaded.model_path();
+    let model_path = loaded.model_path().map_err(|e| Failure::Usage(e.to_string()))?;
     let t0 = Instant::now();
     let model = Model::from_urdf_file(&model_path).map_err(|e| Failure::Usage(e.to_string()))?;
     let mut plant = Plant::new(model, config).map_err(|e| match e {
@@ -162,7 +169,7 @@ fn real_main(cli: Cli) -> Result<(), Failure> {
         mode,
         duration: cli.duration,
         names,
-        lockstep_timeout: seconds("time.lockstep_timeout", config.time.lockstep_timeout)
+        lockstep_timeout: seconds("time.lockstep_timeout_s", config.time.lockstep_timeout)
             .map_err(Failure::Usage)?,
         lockstep_start_timeout,
         joint_info_period: config.time.joint_info_period,
@@ -221,9 +228,14 @@ fn log_setup(plant: &Plant, model_path: &std::path::Path, took: Duration) {
         info!("leveling the soles moved {name} from {old:.4} to {new:.4} rad");
     }
     for f in plant.feet() {
+        let from = if f.rect_from_config {
+            "contact.sole_x, sole_y".to_string()
+        } else {
+            format!("collision box of {}", f.link_name)
+        };
         info!(
-            "sole {}: x ∈ [{:.4}, {:.4}] m, y ∈ [{:.4}, {:.4}] m (collision box of {})",
-            f.sole_name, f.rect[0], f.rect[1], f.rect[2], f.rect[3], f.link_name
+            "sole {}: x ∈ [{:.4}, {:.4}] m, y ∈ [{:.4}, {:.4}] m ({from})",
+            f.sole_name, f.rect[0], f.rect[1], f.rect[2], f.rect[3]
         );
     }
     let t = plant.truth();
@@ -240,9 +252,10 @@ fn log_setup(plant: &Plant, model_path: &std::path::Path, took: Duration) {
 fn print_config(loaded: &LoadedConfig) -> Result<(), Failure> {
     let text = toml::to_string(&loaded.config)
         .map_err(|e| Failure::Runtime(format!("cannot encode the configuration: {e}")))?;
-    println!(
-        "# effective configuration; model: {}\n{text}",
-        loaded.model_path().display()
-    );
+    let model = match loaded.model_path() {
+        Ok(p) => p.display().to_string(),
+        Err(e) => format!("none ({e})"),
+    };
+    println!("# effective configuration; model: {model}\n{text}");
     Ok(())
 }

@@ -20,7 +20,7 @@ fn the_shipped_configuration_is_the_default() {
     };
     assert_eq!(loaded.config, expected);
     assert_eq!(
-        loaded.model_path().canonicalize().unwrap(),
+        loaded.model_path().unwrap().canonicalize().unwrap(),
         common::model_path().canonicalize().unwrap()
     );
 }
@@ -37,7 +37,7 @@ fn model_error(text: &str) -> String {
 
 #[test]
 fn model_checks_name_line_and_key() {
-    let e = model_error("[initial_posture]\nsettle_time = 0.0\n\n[initial_posture.joints]\nl_kne = 0.3\n");
+    let e = model_error("[initial_posture]\nsettle_time_s = 0.0\n\n[initial_posture.joints]\nl_kne = 0.3\n");
     assert!(
         e.starts_with("test/plant.toml:5:1: initial_posture.joints.l_kne: the model has no joint `l_kne`"),
         "{e}"
@@ -52,7 +52,7 @@ fn model_checks_name_line_and_key() {
     assert!(e.contains("joints.held[1]: `tail_*` matches no joint"), "{e}");
     let e = model_error("[joints.effort_limits]\n\"*_knee\" = 30.0\n\"l_*\" = 20.0\n");
     assert!(e.contains("joint `l_knee` is matched by both"), "{e}");
-    let e = model_error("[[push]]\nlink = \"chest\"\nstart = 1.0\nduration = 0.1\n[[push]]\nlink = \"chset\"\nstart = 1.0\nduration = 0.1\n");
+    let e = model_error("[[push]]\nlink = \"chest\"\nstart_s = 1.0\nduration_s = 0.1\n[[push]]\nlink = \"chset\"\nstart_s = 1.0\nduration_s = 0.1\n");
     assert!(
         e.starts_with("test/plant.toml:6:1: push[1].link: the model has no link `chset`"),
         "{e}"

@@ -71,7 +71,7 @@ fn pushes_beyond_the_limits_are_refused() {
     assert!(!plant.truth().fell);
     assert_eq!(plant.truth().external_wrench, [0.0; 6]);
 
-    let text = "[push_limits]\nmax_force = 50.0\n\n[[push]]\nlink = \"chest\"\nforce = [0.0, 60.0, 0.0]\nstart = 1.0\nduration = 0.1\n";
+    let text = "[push_limits]\nmax_force = 50.0\n\n[[push]]\nlink = \"chest\"\nforce = [0.0, 60.0, 0.0]\nstart_s = 1.0\nduration_s = 0.1\n";
     let e = LoadedConfig::from_str(text, "p.toml").unwrap_err().to_string();
     assert!(
         e.starts_with("p.toml:6:1: push[0].force: force of 6.0000e1 N exceeds push_limits.max_force"),
@@ -141,12 +141,12 @@ fn config_error(text: &str) -> String {
 #[test]
 fn implausible_values_are_refused_with_their_line_and_key() {
     assert_eq!(
-        config_error("[initial_posture]\nsettle_time = 1e9\n"),
-        "p.toml:2:1: initial_posture.settle_time: 1e9 s is beyond the plausible range (at most 60 s)"
+        config_error("[initial_posture]\nsettle_time_s = 1e9\n"),
+        "p.toml:2:1: initial_posture.settle_time_s: 1e9 s is beyond the plausible range (at most 60 s)"
     );
     assert_eq!(
-        config_error("[time]\n\nlockstep_timeout = 1e300\n"),
-        "p.toml:3:1: time.lockstep_timeout: 1e300 s is beyond the plausible range (at most 86400 s)"
+        config_error("[time]\n\nlockstep_timeout_s = 1e300\n"),
+        "p.toml:3:1: time.lockstep_timeout_s: 1e300 s is beyond the plausible range (at most 86400 s)"
     );
     let e = config_error("[position_control]\nkp = 1e308\n");
     assert!(
@@ -207,8 +207,11 @@ fn a_plant_runs_in_a_private_dev_shm() {
          exec {plant:?} --mode fast --duration 0.05 --summary {summary_path:?} --prefix /private-shm",
         plant = env!("CARGO_BIN_EXE_wbc-plant"),
     );
+    // Without a configuration, the shipped model of the current directory: the
+    // repository's root.
     let out = std::process::Command::new("unshare")
         .args(["-rm", "sh", "-c", &script])
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."))
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr).to_string();

@@ -49,7 +49,7 @@ fn lockstep_scenario(tag: &str, duration: &str, switch: u64, push: u64) -> (Trac
     // real-time tick, which would make the run depend on timing.
     let mut plant = PlantProcess::spawn(
         tag,
-        "[time]\nlockstep_timeout = 30.0\n",
+        "[time]\nlockstep_timeout_s = 30.0\n",
         &["--mode", "lockstep", "--duration", duration],
     );
     let mut client = Client::connect(&plant.names);
@@ -261,7 +261,7 @@ fn watchdog_and_bad_commands_over_the_channels() {
 fn a_silent_controller_makes_lockstep_fall_back_to_real_time() {
     let mut plant = PlantProcess::spawn(
         "fallback",
-        "[time]\nlockstep_timeout = 0.5\n",
+        "[time]\nlockstep_timeout_s = 0.5\n",
         &["--mode", "lockstep", "--duration", "0.6"],
     );
     let mut client = Client::connect(&plant.names);

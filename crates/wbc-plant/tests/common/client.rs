@@ -42,7 +42,7 @@ impl PlantProcess {
         let config = if extra.contains("[initial_posture]") {
             config
         } else {
-            config + "[initial_posture]\nsettle_time = 0.3\n"
+            config + "[initial_posture]\nsettle_time_s = 0.3\n"
         };
         std::fs::File::create(dir.join("plant.toml"))
             .unwrap()
