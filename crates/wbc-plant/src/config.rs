@@ -391,6 +391,16 @@ impl Default for ContactConfig {
     }
 }
 
+impl ContactConfig {
+    /// The sole rectangle of foot `foot` (0 left, 1 right) from the configuration, as
+    /// x from, x to, y from, y to in its sole frame; `None`: take it from the model.
+    pub fn sole_rectangle(&self, foot: usize) -> Option<[f64; 4]> {
+        let (x, y) = (self.sole_x?, self.sole_y?);
+        let y = if foot == 0 { y } else { [-y[1], -y[0]] };
+        Some([x[0], x[1], y[0], y[1]])
+    }
+}
+
 impl Default for SensorsConfig {
     fn default() -> Self {
         Self {
@@ -644,7 +654,7 @@ mod tests {
 
     #[test]
     fn unknown_key_is_located() {
-        let text = "[time]\npublish_period = 0.001\n\n[contact]\nfriction = 0.5\nstifness = 3\n";
+        let text = "[time]\npublish_period_s = 0.001\n\n[contact]\nfriction = 0.5\nstifness = 3\n";
         let e = LoadedConfig::from_str(text, "x/plant.toml")
             .unwrap_err()
             .to_string();

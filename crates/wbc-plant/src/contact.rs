@@ -11,7 +11,7 @@ use nalgebra::DMatrix;
 use wbc_dynamics::spatial::{Placement, Vec3};
 use wbc_dynamics::{FrameId, FrameKind, Model};
 
-use crate::config::KeyError;
+use crate::config::{ContactConfig, KeyError};
 
 /// How a contact point took part in the last step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -71,10 +71,15 @@ pub struct Foot {
 }
 
 impl Foot {
-    /// Builds the foot whose sole frame is `sole`, its rectangle `rect` (x from, x to,
-    /// y from, y to in the sole frame) or, when `None`, its foot's collision box. `key`
-    /// names the configuration entry for errors.
-    pub fn new(model: &Model, sole: &str, key: &str, rect: Option<[f64; 4]>) -> Result<Self, KeyError> {
+    /// Builds foot `foot` (0 left, 1 right) of `contact`: its sole frame, and its
+    /// rectangle from `contact.sole_x`/`sole_y` or else its foot's collision box.
+    pub fn new(model: &Model, contact: &ContactConfig, foot: usize) -> Result<Self, KeyError> {
+        let (sole, key) = if foot == 0 {
+            (contact.left_sole.as_str(), "contact.left_sole")
+        } else {
+            (contact.right_sole.as_str(), "contact.right_sole")
+        };
+        let rect = contact.sole_rectangle(foot);
         let tree = model.urdf();
         let sole_frame = model
             .frame_id(sole)

@@ -256,18 +256,8 @@ impl Plant {
         config.check()?;
         let joints = JointTable::new(&model, config)?;
         let feet = [
-            Foot::new(
-                &model,
-                &config.contact.left_sole,
-                "contact.left_sole",
-                config.contact.sole_rectangle(0),
-            )?,
-            Foot::new(
-                &model,
-                &config.contact.right_sole,
-                "contact.right_sole",
-                config.contact.sole_rectangle(1),
-            )?,
+            Foot::new(&model, &config.contact, 0)?,
+            Foot::new(&model, &config.contact, 1)?,
         ];
         let ft = [
             FtSensorModel::new(&model, FT_SENSOR_NAMES[0])?,

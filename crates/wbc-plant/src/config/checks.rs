@@ -196,14 +196,6 @@ impl ContactConfig {
         }
         Ok(())
     }
-
-    /// The sole rectangle of foot `foot` (0 left, 1 right) from the configuration, as
-    /// x from, x to, y from, y to in its sole frame; `None`: take it from the model.
-    pub fn sole_rectangle(&self, foot: usize) -> Option<[f64; 4]> {
-        let (x, y) = (self.sole_x?, self.sole_y?);
-        let y = if foot == 0 { y } else { [-y[1], -y[0]] };
-        Some([x[0], x[1], y[0], y[1]])
-    }
 }
 
 impl SensorsConfig {
