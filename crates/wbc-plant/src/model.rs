@@ -101,8 +101,8 @@ impl PlantModel {
         config.check()?;
         let joints = JointTable::new(&multibody, config)?;
         let feet = [
-            Foot::new(&multibody, &config.contact.left_sole, "contact.left_sole")?,
-            Foot::new(&multibody, &config.contact.right_sole, "contact.right_sole")?,
+            Foot::new(&multibody, &config.contact, 0)?,
+            Foot::new(&multibody, &config.contact, 1)?,
         ];
         let ft = [
             FtSensorModel::new(&multibody, FT_SENSOR_NAMES[0])?,
