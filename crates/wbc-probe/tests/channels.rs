@@ -146,9 +146,16 @@ fn latency_counts_every_tick_of_a_fake_controller() {
         assert!(c.received > 0 && c.received + c.lost <= TICKS, "{ch}: {c:?}");
     }
     // A torque command taken before the first telemetry sample (controller state not
-    // known yet) does not count: at most the first tick's.
+    // known yet) does not count. The probe drains the telemetry, then the torques: a probe
+    // descheduled between the two on its first pass (a loaded machine) finds up to a
+    // whole torque queue (4) of commands before it has seen any telemetry; every later
+    // one counts.
     let torques = report.channels["torques"].received;
-    assert!(report.sensor_to_probe_us.count + 1 >= torques && report.sensor_to_probe_us.count <= torques);
+    let timed = report.sensor_to_probe_us.count;
+    assert!(
+        timed + 4 >= torques && timed <= torques,
+        "{timed} sensor-to-probe latencies for {torques} torque commands"
+    );
     assert!(report.channels["ground_truth"].received == 0);
     // The faulted state (k = 7) was seen if the probe got every state; a probe starved at
     // the start may have found its queue already overwritten past it.
