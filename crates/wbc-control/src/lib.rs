@@ -6,55 +6,42 @@
 //! acts in the null space of the force task. [`Controller::new`] allocates everything;
 //! [`Controller::update`] does one tick and allocates nothing (see `tests/alloc.rs`).
 //!
-//! The hierarchy never inverts the mass matrix, and densely factors only its 6 × 6 base
-//! block. With `M = LᵀL`
-//! Featherstone's tree-sparse factor (`wbc_dynamics::cholesky`: no fill-in, a quarter of a
-//! dense factor's work on the iCub), `M⁻¹ = L⁻¹L⁻ᵀ`; with `M_bb`, `M_bj`, `M_jj` the base,
-//! coupling and joint blocks of `M` and `G = SᵀM⁻¹S`, `G⁻¹ = M_jj − M_jb M_bb⁻¹ M_bj` (the
-//! Schur complement of the base block):
+//! The hierarchy never inverts the mass matrix: [`hierarchy`] explains how it works
+//! through Featherstone's tree-sparse factor of it and two 12 × 12 Gram matrices.
 //!
-//! * `Λᵀ = SᵀM⁻¹J_cᵀ = Sᵀ L⁻¹P` with `P = L⁻ᵀJ_cᵀ`: two tree-sparse solves with 12
-//!   right-hand sides; and `J_c M⁻¹ y = Pᵀ L⁻ᵀy` for any `y`;
-//! * force task: `Λ† = Λᵀ(ΛΛᵀ)⁻¹`;
-//! * posture task: `N_Λ B†r` with `B = G N_Λ` is the `τ'` that minimises `‖Gτ' − r‖` over
-//!   the null space `Λτ' = 0` (G is positive definite, so the minimiser is unique). With
-//!   `u = Gτ'` the constraint reads `C u = 0`, `C = ΛG⁻¹`. As `SᵀM⁻¹ = G [−M_jb M_bb⁻¹, I]`,
-//!   `Cᵀ = J_jᵀ − M_jb M_bb⁻¹ J_bᵀ`: the contact Jacobian's joint part with the base's
-//!   reaction eliminated, a 6 × 6 solve away. So `u = r − Cᵀ(CCᵀ)⁻¹C r` and
-//!   `τ' = G⁻¹u = M_jj u − M_jb M_bb⁻¹ M_bj u`. On the standing iCub cond(C) ≈ 40
-//!   (cond(Λ) ≈ 670), so this is as accurate as it is cheap: it needs no null-space basis
-//!   (a QR of Λᵀ costs more than the rest of the hierarchy in faer at this size).
-//!
-//! The 12 × 12 Gram matrices `ΛΛᵀ` and `CCᵀ`, their Cholesky factors and solves are faer's.
-//!
-//! Damping, where configured, is Tikhonov's, relative to the mean eigenvalue of the Gram
-//! matrix it is added to ([`config::Regularisation`]).
+//! One stage a file: [`estimator`] (the floating base), [`law`] (the references and the
+//! checks), [`distribution`] with [`cwc`] and [`qp`] (the contact wrenches), [`sequence`]
+//! (the contact plan), [`hierarchy`] (the torques); [`Controller::update`] runs them in
+//! that order.
 
 pub mod config;
 pub mod cwc;
 pub mod distribution;
 pub mod estimator;
+pub mod hierarchy;
 pub mod law;
 pub mod qp;
 pub mod sequence;
 
-use dyn_stack::{MemBuffer, MemStack, StackReq};
-use faer::linalg::cholesky::llt;
-use faer::linalg::matmul::triangular::{self, BlockStructure};
-use faer::{Accum, Mat, Par};
-use nalgebra::{DMatrix, SMatrix, Vector3, Vector6};
-use wbc_dynamics::cholesky::{ltl_solve, ltl_solve_transposed, mass_matrix_ltl};
+use faer::Mat;
+use nalgebra::{DMatrix, Vector3, Vector6};
 use wbc_dynamics::spatial::{Inertia, Placement};
 use wbc_dynamics::{
     ccrba, crba_from_kinematics, frame_classical_acceleration_bias, frame_jacobian, frame_placement,
     nonlinear_effects_from_kinematics, Data, FrameId, Model,
 };
 
+use hierarchy::{Hierarchy, Tasks, C};
+
 pub use config::ControlConfig;
 pub use distribution::{ContactDistribution, DistributionError, DistributionStatus};
 pub use estimator::{Estimator, EstimatorConfig, EstimatorFlags, ImuSample};
 pub use law::ContactViolation;
 pub use sequence::{ContactPlan, ContactState, Phase, SequenceConfig};
+
+/// The verdict on a solved `f*`: a fault that stops the tick (reported after the
+/// contact plan's outputs are written), or none.
+type Verdict = Result<(), ControlFault>;
 
 /// Why a tick produced no torques. The daemon goes safe on any of these.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
@@ -162,29 +149,34 @@ pub struct Outputs {
     pub time: f64,
 }
 
-/// Preallocated buffers of the hierarchy (nv = n + 6 DOF, c = 12 contact rows).
-struct Workspace {
-    /// Rows of `P = L⁻ᵀJ_cᵀ`, then of `Q = L⁻¹P`, one block of c per DOF; Q's blocks
-    /// 6.. are the columns of `Λ` (so `Λ` is a c × n column-major matrix from block 6).
-    pq: Vec<[f64; C]>,
-    /// Rows of `Cᵀ`, one block of c per joint: the columns of `C` (c × n).
-    ct: Vec<[f64; C]>,
-    /// `ΛΛᵀ (+ δI)` and its Cholesky factor (c × c, lower).
-    kk: Mat<f64>,
-    /// `CCᵀ (+ δI)` and its Cholesky factor (c × c, lower).
-    kc: Mat<f64>,
-    /// `w = L⁻ᵀ(h − J_cᵀf*)` (nv).
-    w: Vec<[f64; 1]>,
-    /// nv scratch.
-    x: Vec<[f64; 1]>,
-    /// c scratch.
-    vc: Vec<f64>,
-    /// `r`, then `u` (n).
-    r: Vec<f64>,
-    /// faer's scratch for the 12 × 12 factors and solves.
-    mem: MemBuffer,
-    /// Rows of the top task in the last tick (6 per foot in it).
-    rows: usize,
+impl Outputs {
+    /// Zeroed outputs for `n` joints (identity base orientation).
+    fn new(n: usize) -> Self {
+        Self {
+            tau: vec![0.0; n],
+            tau_law: vec![0.0; n],
+            com: Vector3::zeros(),
+            com_velocity: Vector3::zeros(),
+            com_ref: Vector3::zeros(),
+            momentum: Vector6::zeros(),
+            momentum_rate_ref: Vector6::zeros(),
+            wrench_ref: [Vector6::zeros(); 2],
+            wrench_meas: [Vector6::zeros(); 2],
+            cop_ref: [0.0; 4],
+            cop_meas: [0.0; 4],
+            base_position: Vector3::zeros(),
+            base_orientation_xyzw: [0.0, 0.0, 0.0, 1.0],
+            estimator: EstimatorFlags::default(),
+            blend: 0.0,
+            saturated: false,
+            momentum_rate_residual: Vector6::zeros(),
+            distribution: DistributionStatus::default(),
+            contact: ContactState::default(),
+            sole_positions: [Vector3::zeros(); 2],
+            swing_acceleration: Vector6::zeros(),
+            time: 0.0,
+        }
+    }
 }
 
 /// The balancing controller: model, law state and every buffer.
@@ -224,11 +216,9 @@ pub struct Controller {
     tau_start: Vec<f64>,
     tau_prev: Vec<f64>,
     started: bool,
-    ws: Workspace,
+    hierarchy: Hierarchy,
     out: Outputs,
 }
-
-const C: usize = 12;
 
 impl Controller {
     /// Builds the controller for `model` (the controlled, usually reduced, model). All
@@ -245,11 +235,7 @@ impl Controller {
             model.urdf().rigid_inertia_below(&cfg.left_foot_ft)?,
             model.urdf().rigid_inertia_below(&cfg.right_foot_ft)?,
         ];
-        for name in cfg.torque_limits.keys() {
-            if model.joint_index(name).is_none() {
-                return Err(SetupError::UnknownJoint(name.clone()));
-            }
-        }
+        let limits = torque_limits(&model, &cfg)?;
         if n < C {
             return Err(SetupError::Invalid(format!(
                 "the controlled model has {n} joints; two 6-D contacts need at least {C}"
@@ -257,69 +243,9 @@ impl Controller {
         }
         cfg.validate_law()
             .map_err(|e| SetupError::Invalid(e.to_string()))?;
-        let limits = (0..n)
-            .map(|i| {
-                let name = &model.joint_names()[i];
-                cfg.torque_limits.get(name).copied().unwrap_or_else(|| {
-                    let e = model.joint_limits(i).effort;
-                    if e.is_finite() && e > 0.0 && e < 1000.0 {
-                        e
-                    } else {
-                        cfg.default_torque_limit
-                    }
-                })
-            })
-            .collect();
         let friction_scale = cfg.friction_compensation;
         let friction = (0..n).map(|i| friction_scale * model.joint_damping(i)).collect();
-        let mut posture_sqrt_weights = vec![1.0; n];
-        for (name, &w) in &cfg.gains.posture_weights {
-            let i = model
-                .joint_index(name)
-                .ok_or_else(|| SetupError::UnknownJoint(name.clone()))?;
-            posture_sqrt_weights[i] = w.sqrt();
-        }
-        let par = Par::Seq;
-        let req = StackReq::any_of(&[
-            llt::factor::cholesky_in_place_scratch::<f64>(C, par, Default::default()),
-            llt::solve::solve_in_place_scratch::<f64>(C, 1, par),
-        ]);
-        let ws = Workspace {
-            pq: vec![[0.0; C]; nv],
-            ct: vec![[0.0; C]; n],
-            kk: Mat::zeros(C, C),
-            kc: Mat::zeros(C, C),
-            w: vec![[0.0]; nv],
-            x: vec![[0.0]; nv],
-            vc: vec![0.0; C],
-            r: vec![0.0; n],
-            mem: MemBuffer::new(req),
-            rows: C,
-        };
-        let out = Outputs {
-            tau: vec![0.0; n],
-            tau_law: vec![0.0; n],
-            com: Vector3::zeros(),
-            com_velocity: Vector3::zeros(),
-            com_ref: Vector3::zeros(),
-            momentum: Vector6::zeros(),
-            momentum_rate_ref: Vector6::zeros(),
-            wrench_ref: [Vector6::zeros(); 2],
-            wrench_meas: [Vector6::zeros(); 2],
-            cop_ref: [0.0; 4],
-            cop_meas: [0.0; 4],
-            base_position: Vector3::zeros(),
-            base_orientation_xyzw: [0.0, 0.0, 0.0, 1.0],
-            estimator: EstimatorFlags::default(),
-            blend: 0.0,
-            saturated: false,
-            momentum_rate_residual: Vector6::zeros(),
-            distribution: DistributionStatus::default(),
-            contact: ContactState::default(),
-            sole_positions: [Vector3::zeros(); 2],
-            swing_acceleration: Vector6::zeros(),
-            time: 0.0,
-        };
+        let posture_sqrt_weights = posture_sqrt_weights(&model, &cfg)?;
         let weight = model.total_mass() * model.gravity().norm();
         let plan = ContactPlan::new(&cfg.sequence, cfg.distribution.max_normal_force, weight);
         let support = match cfg.support {
@@ -360,8 +286,8 @@ impl Controller {
             friction,
             posture_sqrt_weights,
             n,
-            ws,
-            out,
+            hierarchy: Hierarchy::new(n, nv),
+            out: Outputs::new(n),
         })
     }
 
@@ -433,7 +359,9 @@ impl Controller {
         Ok(())
     }
 
-    /// One tick of the law. Allocation-free.
+    /// One tick of the law. Allocation-free. The stages: odometry (base and kinematics),
+    /// the measured wrenches, the contact plan, the momentum task and its distribution,
+    /// the feet's tasks, the torque hierarchy, the output stage.
     pub fn update(&mut self, inputs: &Inputs) -> Result<&Outputs, ControlFault> {
         if !self.started {
             return Err(ControlFault::NotStarted);
@@ -442,6 +370,28 @@ impl Controller {
         let dt = (inputs.time - self.last_time).max(0.0);
         self.last_time = inputs.time;
         let t = inputs.time - self.t0;
+        let soles = self.odometry(inputs);
+        let wrench_meas = self.measured_wrenches(inputs, &soles);
+        let (plan, com_ref) = self.plan_contacts(t, &soles, &wrench_meas)?;
+        self.estimator.set_anchor_candidates(plan.in_contact);
+        self.estimator.observe_contacts(&wrench_meas, &soles);
+        self.out.estimator = self.estimator.flags();
+        // A failed solve stops the tick here; a verdict on f* only after the plan's
+        // outputs are written, so the telemetry of a faulted tick shows where it was.
+        let (f_star, verdict) = self.momentum_task(dt, &soles, &wrench_meas, &com_ref)?;
+        self.out.contact = plan;
+        self.out.sole_positions = [soles[0].translation, soles[1].translation];
+        self.out.time = t;
+        verdict?;
+        let foot_tasks = self.foot_tasks(&plan, &soles);
+        self.torques(inputs, &foot_tasks, &f_star)?;
+        self.output_stage(inputs, t, dt)?;
+        Ok(&self.out)
+    }
+
+    /// The base estimate, then the kinematics of this tick's `q`, `ν` in `data` (ccrba:
+    /// CoM, centroidal momentum) and the soles' placements, Jacobians and `J̇ν`.
+    fn odometry(&mut self, inputs: &Inputs) -> [Placement; 2] {
         self.estimator.estimate(
             &self.model,
             &mut self.data,
@@ -451,23 +401,24 @@ impl Controller {
             &mut self.q,
             &mut self.v,
         );
-
         let model = &self.model;
-        let (q, v) = (&self.q, &self.v);
-        ccrba(model, &mut self.data, q, v);
-        let com = self.data.com;
-        let momentum = self.data.hg;
+        ccrba(model, &mut self.data, &self.q, &self.v);
         let mut soles = [Placement::IDENTITY; 2];
         for foot in 0..2 {
             soles[foot] = frame_placement(model, &self.data, self.soles[foot]);
             frame_jacobian(model, &self.data, self.soles[foot], &mut self.jac[foot]);
             self.jdv[foot] = frame_classical_acceleration_bias(model, &self.data, self.soles[foot]).to_vec6();
         }
-        // Measured contact wrenches, for telemetry and the checks of the daemon.
-        let g = model.gravity();
+        soles
+    }
+
+    /// The contact wrenches the F/T sensors measure, at the sole origins, world axes (for
+    /// the plan, the estimator, telemetry and the checks of the daemon).
+    fn measured_wrenches(&self, inputs: &Inputs, soles: &[Placement; 2]) -> [Vector6<f64>; 2] {
+        let g = self.model.gravity();
         let mut wrench_meas = [Vector6::zeros(); 2];
         for foot in 0..2 {
-            let x_ft = frame_placement(model, &self.data, self.fts[foot]);
+            let x_ft = frame_placement(&self.model, &self.data, self.fts[foot]);
             let below = &self.foot_below_ft[foot];
             let com_w = x_ft.transform_point(&below.com());
             let ft = if foot == 0 {
@@ -477,8 +428,17 @@ impl Controller {
             };
             wrench_meas[foot] = law::contact_wrench_from_ft(ft, &x_ft, &soles[foot], below.mass, &com_w, &g);
         }
+        wrench_meas
+    }
 
-        // The contact plan: which feet are in J_c, which one swings, the CoM offset.
+    /// The contact plan: which feet are in `J_c`, which one swings, the CoM reference with
+    /// the plan's offset; the QP's normal-force ceilings follow the plan.
+    fn plan_contacts(
+        &mut self,
+        t: f64,
+        soles: &[Placement; 2],
+        wrench_meas: &[Vector6<f64>; 2],
+    ) -> Result<(ContactState, [Vector3<f64>; 3]), ControlFault> {
         let mut com_ref = law::com_reference(&self.cfg.com_reference, &self.com0, t);
         let feet = [0, 1].map(|foot| sequence::FootObservation {
             sole: soles[foot],
@@ -495,12 +455,22 @@ impl Controller {
                     .set_normal_force_bounds(foot, floor, ceiling.min(plan.ceiling[foot]))?;
             }
         }
+        Ok((plan, com_ref))
+    }
 
-        self.estimator.set_anchor_candidates(plan.in_contact);
-        self.estimator.observe_contacts(&wrench_meas, &soles);
-        self.out.estimator = self.estimator.flags();
-
-        // Task 1: momentum rate (3) through the contact wrenches (4), (6).
+    /// Task 1: the momentum rate `Ḣ*` (3) and the contact wrenches `f*` that realise it
+    /// (4), (6), with the infeasibility clock; the momentum quantities go to the outputs.
+    /// Returns `f*` and the verdict on it (a fault that stops the tick, or none).
+    fn momentum_task(
+        &mut self,
+        dt: f64,
+        soles: &[Placement; 2],
+        wrench_meas: &[Vector6<f64>; 2],
+        com_ref: &[Vector3<f64>; 3],
+    ) -> Result<([Vector6<f64>; 2], Verdict), ControlFault> {
+        let model = &self.model;
+        let (com, momentum) = (self.data.com, self.data.hg);
+        let g = model.gravity();
         self.ang_integral += momentum.fixed_rows::<3>(3) * dt;
         let mass = model.total_mass();
         let hdot = law::momentum_rate_reference(
@@ -509,13 +479,13 @@ impl Controller {
             &com,
             &momentum,
             &self.ang_integral,
-            &com_ref,
+            com_ref,
         );
         let a = law::wrench_map(&soles[0].translation, &soles[1].translation, &com);
         let fg = law::gravity_wrench(mass, &g);
         let limits = &self.cfg.distribution;
         let status = match limits.solver {
-            config::DistributionSolver::Qp => *self.distribution.solve(&a, &soles, &hdot, &fg)?,
+            config::DistributionSolver::Qp => *self.distribution.solve(&a, soles, &hdot, &fg)?,
             config::DistributionSolver::Pseudoinverse => {
                 let f = law::distribute_wrenches(&a, limits.moment_weight, &hdot, &fg)
                     .ok_or(ControlFault::SingularDistribution)?;
@@ -527,13 +497,13 @@ impl Controller {
             }
         };
         let f_star = status.wrenches;
-        let (contact, cop_ref) = law::check_contact_wrenches(&f_star, &soles, limits);
+        let (contact, cop_ref) = law::check_contact_wrenches(&f_star, soles, limits);
         // The QP's f* is inside the cones by construction; the pseudoinverse's may not be.
         let mut verdict = match limits.solver {
             config::DistributionSolver::Qp => Ok(()),
             config::DistributionSolver::Pseudoinverse => contact.map_err(ControlFault::Infeasible),
         };
-        let (_, cop_meas) = law::check_contact_wrenches(&wrench_meas, &soles, limits);
+        let (_, cop_meas) = law::check_contact_wrenches(wrench_meas, soles, limits);
         if status.infeasible {
             self.saturated_s += dt;
             if self.saturated_s > limits.max_saturation_s {
@@ -544,33 +514,33 @@ impl Controller {
         } else {
             self.saturated_s = 0.0;
         }
-        self.out.momentum_rate_residual = status.residual;
-        self.out.distribution = status;
-        self.out.com = com;
-        self.out.com_velocity = self.data.vcom;
-        self.out.com_ref = com_ref[0];
-        self.out.momentum = momentum;
-        self.out.momentum_rate_ref = hdot;
-        self.out.wrench_ref = f_star;
-        self.out.wrench_meas = wrench_meas;
-        self.out.cop_ref = cop_ref;
-        self.out.cop_meas = cop_meas;
-        self.out.base_position = Vector3::new(q[0], q[1], q[2]);
-        self.out.base_orientation_xyzw = [q[3], q[4], q[5], q[6]];
-        self.out.contact = plan;
-        self.out.sole_positions = [soles[0].translation, soles[1].translation];
-        self.out.time = t;
-        verdict?;
+        let (q, out) = (&self.q, &mut self.out);
+        out.momentum_rate_residual = status.residual;
+        out.distribution = status;
+        out.com = com;
+        out.com_velocity = self.data.vcom;
+        out.com_ref = com_ref[0];
+        out.momentum = momentum;
+        out.momentum_rate_ref = hdot;
+        out.wrench_ref = f_star;
+        out.wrench_meas = *wrench_meas;
+        out.cop_ref = cop_ref;
+        out.cop_meas = cop_meas;
+        out.base_position = Vector3::new(q[0], q[1], q[2]);
+        out.base_orientation_xyzw = [q[3], q[4], q[5], q[6]];
+        Ok((f_star, verdict))
+    }
 
-        // The feet's rows of the top task: a foot in contact must not accelerate; the
-        // swing foot follows its reference (docs/control-law.md, (8)).
+    /// The feet's rows of the top task: a foot in contact must not accelerate; the swing
+    /// foot follows its reference (docs/control-law.md, (8)).
+    fn foot_tasks(&mut self, plan: &ContactState, soles: &[Placement; 2]) -> [Option<Vector6<f64>>; 2] {
         let mut foot_tasks = [None; 2];
         self.out.swing_acceleration = Vector6::zeros();
         for foot in 0..2 {
             if plan.in_contact[foot] {
                 foot_tasks[foot] = Some(Vector6::zeros());
             } else if plan.swing == Some(foot) {
-                let vel = jacobian_times(&self.jac[foot], v);
+                let vel = jacobian_times(&self.jac[foot], &self.v);
                 let a = sequence::swing_acceleration(
                     &self.cfg.sequence.swing_gains,
                     &plan.swing_ref,
@@ -581,11 +551,19 @@ impl Controller {
                 foot_tasks[foot] = Some(a);
             }
         }
+        foot_tasks
+    }
 
-        // Tasks 2 and 3: torques realising f* (2), posture in the null space (7).
-        // ccrba above left the kinematics of q in data, for both.
-        crba_from_kinematics(model, &mut self.data);
-        nonlinear_effects_from_kinematics(model, &mut self.data, v);
+    /// Tasks 2 and 3: torques realising `f*` (2), posture in the null space (7), into
+    /// `out.tau_law`. The odometry's ccrba left the kinematics of `q` in `data`, for both.
+    fn torques(
+        &mut self,
+        inputs: &Inputs,
+        foot_tasks: &[Option<Vector6<f64>>; 2],
+        f_star: &[Vector6<f64>; 2],
+    ) -> Result<(), ControlFault> {
+        crba_from_kinematics(&self.model, &mut self.data);
+        nonlinear_effects_from_kinematics(&self.model, &mut self.data, &self.v);
         law::posture_reference(
             &self.cfg.gains,
             inputs.joint_positions,
@@ -593,21 +571,26 @@ impl Controller {
             &self.posture_ref,
             &mut self.posture_acc,
         );
-        hierarchy(
-            &mut self.ws,
-            model,
+        let tasks = Tasks {
+            jac: &self.jac,
+            jdv: &self.jdv,
+            foot_tasks,
+            f_star,
+            posture_acc: &self.posture_acc,
+            sqrt_w: &self.posture_sqrt_weights,
+        };
+        self.hierarchy.solve(
+            &self.model,
             &mut self.data,
-            &self.jac,
-            &self.jdv,
-            &foot_tasks,
-            &f_star,
-            &self.posture_acc,
-            &self.posture_sqrt_weights,
+            &tasks,
             &self.cfg.regularisation,
             &mut self.out.tau_law,
-        )?;
+        )
+    }
 
-        // Output stage: blend in from the robot's own torques, then saturate.
+    /// The output stage: blend in from the robot's own torques, feed the joints' friction
+    /// forward, saturate (magnitude and rate).
+    fn output_stage(&mut self, inputs: &Inputs, t: f64, dt: f64) -> Result<(), ControlFault> {
         let blend = if self.cfg.blend_s > 0.0 {
             (t / self.cfg.blend_s).clamp(0.0, 1.0)
         } else {
@@ -633,7 +616,7 @@ impl Controller {
         }
         self.tau_prev.copy_from_slice(&self.out.tau);
         self.out.blend = blend;
-        Ok(&self.out)
+        Ok(())
     }
 
     /// The model state of the last tick: `q` (base from the estimator) and `ν` (body base
@@ -662,7 +645,7 @@ impl Controller {
     /// `Λ = J M⁻¹ S` of the last tick (c × n): the rows of the feet in the top task, those
     /// in contact and the swing foot, left first (12 rows with two feet, 6 with one).
     pub fn force_task_matrix(&self) -> faer::MatRef<'_, f64> {
-        rows_view(&self.ws.pq[6..], self.ws.rows)
+        self.hierarchy.force_task_matrix()
     }
 }
 
@@ -694,258 +677,6 @@ fn check_inputs(inputs: &Inputs, n: usize) -> Result<(), ControlFault> {
     Ok(())
 }
 
-/// Equations (2) and (7): `τ = Λ†(J_c M⁻¹(h − J_cᵀf*) − J̇_cν) + N_Λ τ₀` with
-/// `τ₀ = B†(s̈* − SᵀM⁻¹(Sτ_f + J_cᵀf* − h))`, `B = SᵀM⁻¹S N_Λ`, computed through the
-/// factorisations of the module documentation. `data` holds the mass matrix and `h` of
-/// this tick.
-#[allow(clippy::too_many_arguments)]
-fn hierarchy(
-    ws: &mut Workspace,
-    model: &Model,
-    data: &mut Data,
-    jac: &[DMatrix<f64>; 2],
-    jdv: &[Vector6<f64>; 2],
-    foot_tasks: &[Option<Vector6<f64>>; 2],
-    f_star: &[Vector6<f64>; 2],
-    posture_acc: &[f64],
-    sqrt_w: &[f64],
-    reg: &config::Regularisation,
-    tau: &mut [f64],
-) -> Result<(), ControlFault> {
-    let stack = MemStack::new(&mut ws.mem);
-    // The task's feet, packed: rows 6k..6k+6 of every C-block are the k-th of them; the
-    // entries past c stay zero and cost only the arithmetic on zeros.
-    let mut feet = [0usize; 2];
-    let mut nfeet = 0;
-    for (foot, task) in foot_tasks.iter().enumerate() {
-        if task.is_some() {
-            feet[nfeet] = foot;
-            nfeet += 1;
-        }
-    }
-    let feet = &feet[..nfeet];
-    let c = 6 * nfeet;
-    if c == 0 {
-        return Err(ControlFault::NoContact);
-    }
-    ws.rows = c;
-
-    mass_matrix_ltl(model, data).map_err(|_| ControlFault::NotPositiveDefinite("mass matrix"))?;
-    let (m, l, h) = (&data.mass_matrix, &data.mass_ltl, &data.nle);
-
-    // P = L⁻ᵀ J_cᵀ (row k of J_cᵀ is column k of the task feet's sole Jacobians).
-    for (k, row) in ws.pq.iter_mut().enumerate() {
-        row.fill(0.0);
-        for (slot, &foot) in feet.iter().enumerate() {
-            row[6 * slot..6 * slot + 6].copy_from_slice(jac[foot].fixed_view::<6, 1>(0, k).as_slice());
-        }
-    }
-    ltl_solve_transposed(l, &mut ws.pq);
-    // Force task right-hand side: J_c M⁻¹(h − J_cᵀ f*) − J̇ν = Pᵀw − J̇ν.
-    let w = ws.w.as_flattened_mut();
-    bias_minus_contact_forces(w, h, jac, f_star);
-    ltl_solve_transposed(l, &mut ws.w);
-    combine_rows(&ws.pq, ws.w.iter().map(|wk| wk[0]), &mut ws.vc);
-    // A foot in contact must not accelerate (its task is 0); the swing foot's is its
-    // reference's: J ν̇ + J̇ν = a*.
-    for (slot, &foot) in feet.iter().enumerate() {
-        let target = foot_tasks[foot].unwrap_or_default();
-        for r in 0..6 {
-            ws.vc[6 * slot + r] += target[r] - jdv[foot][r];
-        }
-    }
-    // Q = L⁻¹P, whose joint rows are Λᵀ.
-    ltl_solve(l, &mut ws.pq);
-    let lam = rows_view(&ws.pq[6..], c);
-
-    // K = ΛΛᵀ. Its Cholesky pivots are Λ's singular-value spread: a small one means a
-    // leg at a singularity.
-    factor_gram(&mut ws.kk, lam, reg.force_task, "force task matrix ΛΛᵀ", stack)?;
-    let (mut dmin, mut dmax) = (f64::INFINITY, 0.0f64);
-    for i in 0..c {
-        let d = ws.kk[(i, i)] * ws.kk[(i, i)];
-        dmin = dmin.min(d);
-        dmax = dmax.max(d);
-    }
-    if dmin.is_nan() || dmin < reg.force_task_rank_tolerance * dmax {
-        return Err(ControlFault::RankDeficient { ratio: dmin / dmax });
-    }
-    // τ_f = Λᵀ K⁻¹ rhs.
-    gram_solve(&ws.kk, &mut ws.vc[..c], stack);
-    for (t, row) in tau.iter_mut().zip(&ws.pq[6..]) {
-        *t = dot(row, &ws.vc);
-    }
-
-    // Posture: r = s̈* − SᵀM⁻¹(Sτ_f + J_cᵀf* − h) = s̈* − SᵀL⁻¹(L⁻ᵀSτ_f − w).
-    let x = ws.x.as_flattened_mut();
-    x[..6].fill(0.0);
-    x[6..].copy_from_slice(tau);
-    ltl_solve_transposed(l, &mut ws.x);
-    for (xi, wi) in ws.x.iter_mut().zip(&ws.w) {
-        xi[0] -= wi[0];
-    }
-    ltl_solve(l, &mut ws.x);
-    for ((ri, a), xi) in ws.r.iter_mut().zip(posture_acc).zip(&ws.x[6..]) {
-        *ri = a - xi[0];
-    }
-
-    // Cᵀ = J_jᵀ − M_jb M_bb⁻¹ J_bᵀ, through the base block's own 6 × 6 factor.
-    let base = m
-        .fixed_view::<6, 6>(0, 0)
-        .into_owned()
-        .cholesky()
-        .ok_or(ControlFault::NotPositiveDefinite("base block of the mass matrix"))?;
-    let mut jbt = SMatrix::<f64, 6, C>::zeros();
-    for (slot, &foot) in feet.iter().enumerate() {
-        for r in 0..6 {
-            for b in 0..6 {
-                jbt[(b, 6 * slot + r)] = jac[foot][(r, b)];
-            }
-        }
-    }
-    let xt = base.solve(&jbt).transpose();
-    for (j, row) in ws.ct.iter_mut().enumerate() {
-        // M is symmetric: row j of M_jb is the base part of column 6 + j.
-        let b_j: Vector6<f64> = m.fixed_view::<6, 1>(0, 6 + j).into_owned();
-        let v = xt * b_j;
-        row.fill(0.0);
-        // Weighted least squares: with Ĉ = C W^(−1/2) and r̂ = W^(1/2) r, the unweighted
-        // projection of r̂ gives W^(1/2) u.
-        let scale = 1.0 / sqrt_w[j];
-        for (slot, &foot) in feet.iter().enumerate() {
-            let jcol = jac[foot].fixed_view::<6, 1>(0, 6 + j);
-            for r in 0..6 {
-                row[6 * slot + r] = (jcol[r] - v[6 * slot + r]) * scale;
-            }
-        }
-    }
-    for (ri, w) in ws.r.iter_mut().zip(sqrt_w) {
-        *ri *= w;
-    }
-    let cmat = rows_view(&ws.ct, c);
-    factor_gram(
-        &mut ws.kc,
-        cmat,
-        reg.posture_task,
-        "posture constraint matrix CCᵀ",
-        stack,
-    )?;
-    // u = r − Cᵀ(CCᵀ)⁻¹C r.
-    combine_rows(&ws.ct, ws.r.iter().copied(), &mut ws.vc);
-    gram_solve(&ws.kc, &mut ws.vc[..c], stack);
-    for ((uj, row), w) in ws.r.iter_mut().zip(&ws.ct).zip(sqrt_w) {
-        *uj = (*uj - dot(row, &ws.vc)) / w;
-    }
-    // τ' = G⁻¹u = M_jj u − M_jb M_bb⁻¹(M_bj u).
-    let u = &ws.r;
-    let mut bu = Vector6::zeros();
-    for (i, ui) in u.iter().enumerate() {
-        let col = m.column(6 + i);
-        for b in 0..6 {
-            bu[b] += col[b] * ui;
-        }
-        axpy(*ui, &col.as_slice()[6..], tau);
-    }
-    let a_inv_bu = base.solve(&bu);
-    for (j, t) in tau.iter_mut().enumerate() {
-        let col_j = m.column(6 + j);
-        // Row j of M_jb, by symmetry the base part of column 6 + j.
-        let mut s = 0.0;
-        for b in 0..6 {
-            s += col_j[b] * a_inv_bu[b];
-        }
-        *t -= s;
-    }
-    Ok(())
-}
-
-/// `out = A Aᵀ (+ δI)` factored in place into its Cholesky factor (lower triangle), `δ`
-/// Tikhonov damping relative to the mean eigenvalue (`eps`, see [`damp`]).
-fn factor_gram(
-    out: &mut Mat<f64>,
-    a: faer::MatRef<'_, f64>,
-    eps: f64,
-    what: &'static str,
-    stack: &mut MemStack,
-) -> Result<(), ControlFault> {
-    use BlockStructure::{Rectangular, TriangularLower};
-    let c = a.nrows();
-    let mut out = out.as_mut().submatrix_mut(0, 0, c, c);
-    // Only the lower triangle: the factorisation reads nothing else.
-    triangular::matmul(
-        out.as_mut(),
-        TriangularLower,
-        Accum::Replace,
-        a,
-        Rectangular,
-        a.transpose(),
-        Rectangular,
-        1.0,
-        Par::Seq,
-    );
-    damp(out.as_mut(), eps);
-    llt::factor::cholesky_in_place(out, Default::default(), Par::Seq, stack, Default::default())
-        .map(|_| ())
-        .map_err(|_| ControlFault::NotPositiveDefinite(what))
-}
-
-/// Solves `L Lᵀ x = b` in place with a factor of [`factor_gram`] (its leading
-/// `x.len()` block).
-fn gram_solve(factor: &Mat<f64>, x: &mut [f64], stack: &mut MemStack) {
-    let c = x.len();
-    llt::solve::solve_in_place(
-        factor.as_ref().submatrix(0, 0, c, c),
-        faer::MatMut::from_column_major_slice_mut(x, c, 1),
-        Par::Seq,
-        stack,
-    );
-}
-
-/// `out = Σ_k c_k row_k`.
-fn combine_rows(rows: &[[f64; C]], coeffs: impl Iterator<Item = f64>, out: &mut [f64]) {
-    out.fill(0.0);
-    for (row, c) in rows.iter().zip(coeffs) {
-        axpy(c, row, out);
-    }
-}
-
-/// `y += α x`.
-#[inline]
-fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
-    for (yi, xi) in y.iter_mut().zip(x) {
-        *yi += alpha * xi;
-    }
-}
-
-/// `Σ a_i b_i`.
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
-/// `out = h − J_cᵀ f*` (nv).
-fn bias_minus_contact_forces(
-    out: &mut [f64],
-    h: &nalgebra::DVector<f64>,
-    jac: &[DMatrix<f64>; 2],
-    f: &[Vector6<f64>; 2],
-) {
-    for (c, (o, hc)) in out.iter_mut().zip(h.iter()).enumerate() {
-        let mut s = 0.0;
-        for foot in 0..2 {
-            for r in 0..6 {
-                s += jac[foot][(r, c)] * f[foot][r];
-            }
-        }
-        *o = hc - s;
-    }
-}
-
-/// The first `c` entries of each row block as a c × (rows) matrix: column k is block k.
-fn rows_view(rows: &[[f64; C]], c: usize) -> faer::MatRef<'_, f64> {
-    faer::MatRef::from_column_major_slice_with_stride(rows.as_flattened(), c, rows.len(), C)
-}
-
 /// `J ν` for a 6-row Jacobian, without allocating.
 fn jacobian_times(jac: &DMatrix<f64>, v: &[f64]) -> Vector6<f64> {
     let mut out = Vector6::zeros();
@@ -957,15 +688,37 @@ fn jacobian_times(jac: &DMatrix<f64>, v: &[f64]) -> Vector6<f64> {
     out
 }
 
-/// Adds `ε · mean(diag)` to the diagonal (Tikhonov damping relative to the matrix scale).
-fn damp(mut m: faer::MatMut<'_, f64>, eps: f64) {
-    if eps == 0.0 {
-        return;
+/// The torque limit of every joint, N·m, in model joint order: the configuration's, else
+/// the model's effort limit where it is plausible, else the configured default.
+fn torque_limits(model: &Model, cfg: &ControlConfig) -> Result<Vec<f64>, SetupError> {
+    for name in cfg.torque_limits.keys() {
+        if model.joint_index(name).is_none() {
+            return Err(SetupError::UnknownJoint(name.clone()));
+        }
     }
-    let k = m.nrows();
-    let mean = (0..k).map(|i| m[(i, i)]).sum::<f64>() / k as f64;
-    let d = eps * mean.max(f64::MIN_POSITIVE);
-    for i in 0..k {
-        m[(i, i)] += d;
+    Ok((0..model.njoints())
+        .map(|i| {
+            let name = &model.joint_names()[i];
+            cfg.torque_limits.get(name).copied().unwrap_or_else(|| {
+                let e = model.joint_limits(i).effort;
+                if e.is_finite() && e > 0.0 && e < 1000.0 {
+                    e
+                } else {
+                    cfg.default_torque_limit
+                }
+            })
+        })
+        .collect())
+}
+
+/// `√wᵢ` of the posture weights in model joint order (1 where none is configured).
+fn posture_sqrt_weights(model: &Model, cfg: &ControlConfig) -> Result<Vec<f64>, SetupError> {
+    let mut sqrt_w = vec![1.0; model.njoints()];
+    for (name, &w) in &cfg.gains.posture_weights {
+        let i = model
+            .joint_index(name)
+            .ok_or_else(|| SetupError::UnknownJoint(name.clone()))?;
+        sqrt_w[i] = w.sqrt();
     }
+    Ok(sqrt_w)
 }

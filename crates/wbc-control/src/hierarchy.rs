@@ -1,0 +1,422 @@
+//! The torque hierarchy of one tick, (2) and (7) of docs/control-law.md: the joint torques
+//! that realise the contact wrenches `f*` (and hold the feet: still in contact, following
+//! the swing reference otherwise), and the posture in the null space of that task.
+//!
+//! It never inverts the mass matrix, and densely factors only its 6 × 6 base block. With
+//! `M = LᵀL` Featherstone's tree-sparse factor (`wbc_dynamics::cholesky`: no fill-in, a
+//! quarter of a dense factor's work on the iCub), `M⁻¹ = L⁻¹L⁻ᵀ`; with `M_bb`, `M_bj`,
+//! `M_jj` the base, coupling and joint blocks of `M` and `G = SᵀM⁻¹S`,
+//! `G⁻¹ = M_jj − M_jb M_bb⁻¹ M_bj` (the Schur complement of the base block):
+//!
+//! * `Λᵀ = SᵀM⁻¹J_cᵀ = Sᵀ L⁻¹P` with `P = L⁻ᵀJ_cᵀ`: two tree-sparse solves with 12
+//!   right-hand sides; and `J_c M⁻¹ y = Pᵀ L⁻ᵀy` for any `y`;
+//! * force task: `Λ† = Λᵀ(ΛΛᵀ)⁻¹`;
+//! * posture task: `N_Λ B†r` with `B = G N_Λ` is the `τ'` that minimises `‖Gτ' − r‖` over
+//!   the null space `Λτ' = 0` (G is positive definite, so the minimiser is unique). With
+//!   `u = Gτ'` the constraint reads `C u = 0`, `C = ΛG⁻¹`. As `SᵀM⁻¹ = G [−M_jb M_bb⁻¹, I]`,
+//!   `Cᵀ = J_jᵀ − M_jb M_bb⁻¹ J_bᵀ`: the contact Jacobian's joint part with the base's
+//!   reaction eliminated, a 6 × 6 solve away. So `u = r − Cᵀ(CCᵀ)⁻¹C r` and
+//!   `τ' = G⁻¹u = M_jj u − M_jb M_bb⁻¹ M_bj u`. On the standing iCub cond(C) ≈ 40
+//!   (cond(Λ) ≈ 670), so this is as accurate as it is cheap: it needs no null-space basis
+//!   (a QR of Λᵀ costs more than the rest of the hierarchy in faer at this size).
+//!
+//! The 12 × 12 Gram matrices `ΛΛᵀ` and `CCᵀ`, their Cholesky factors and solves are
+//! faer's. Damping, where configured, is Tikhonov's, relative to the mean eigenvalue of the
+//! Gram matrix it is added to ([`crate::config::Regularisation`]).
+//!
+//! [`Hierarchy::new`] allocates every buffer; [`Hierarchy::solve`] allocates nothing.
+
+use dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt;
+use faer::linalg::matmul::triangular::{self, BlockStructure};
+use faer::{Accum, Mat, Par};
+use nalgebra::{Cholesky, Const, DMatrix, DVector, SMatrix, Vector6};
+use wbc_dynamics::cholesky::{ltl_solve, ltl_solve_transposed, mass_matrix_ltl, TreeCholesky};
+use wbc_dynamics::{Data, Model};
+
+use crate::config::Regularisation;
+use crate::ControlFault;
+
+/// Rows of the top task with both feet in it.
+pub(crate) const C: usize = 12;
+
+/// What the hierarchy realises this tick.
+pub(crate) struct Tasks<'a> {
+    /// Sole Jacobians (6 × nv, world axes) and `J̇ν`, left then right.
+    pub jac: &'a [DMatrix<f64>; 2],
+    pub jdv: &'a [Vector6<f64>; 2],
+    /// Per foot: `Some(a*)` if the foot is in the top task (0 for a foot in contact, the
+    /// swing reference's acceleration for the swing foot), `None` if it is left free.
+    pub foot_tasks: &'a [Option<Vector6<f64>>; 2],
+    /// `f*`, left then right, at the sole origins.
+    pub f_star: &'a [Vector6<f64>; 2],
+    /// The posture's desired joint accelerations `s̈*` (n).
+    pub posture_acc: &'a [f64],
+    /// `√wᵢ` of the posture weights (n).
+    pub sqrt_w: &'a [f64],
+}
+
+/// The hierarchy's preallocated buffers (nv = n + 6 DOF, c ≤ 12 contact rows).
+pub(crate) struct Hierarchy {
+    buf: Buffers,
+    /// faer's scratch for the 12 × 12 factors and solves.
+    mem: MemBuffer,
+}
+
+struct Buffers {
+    /// Rows of `P = L⁻ᵀJ_cᵀ`, then of `Q = L⁻¹P`, one block of c per DOF; Q's blocks
+    /// 6.. are the columns of `Λ` (so `Λ` is a c × n column-major matrix from block 6).
+    pq: Vec<[f64; C]>,
+    /// Rows of `Cᵀ`, one block of c per joint: the columns of `C` (c × n).
+    ct: Vec<[f64; C]>,
+    /// `ΛΛᵀ (+ δI)` and its Cholesky factor (c × c, lower).
+    kk: Mat<f64>,
+    /// `CCᵀ (+ δI)` and its Cholesky factor (c × c, lower).
+    kc: Mat<f64>,
+    /// `w = L⁻ᵀ(h − J_cᵀf*)` (nv).
+    w: Vec<[f64; 1]>,
+    /// nv scratch.
+    x: Vec<[f64; 1]>,
+    /// c scratch.
+    vc: Vec<f64>,
+    /// `r`, then `u` (n).
+    r: Vec<f64>,
+    /// Rows of the top task in the last tick (6 per foot in it).
+    rows: usize,
+}
+
+/// The dense 6 × 6 factor of the mass matrix's base block `M_bb`.
+type BaseFactor = Cholesky<f64, Const<6>>;
+
+impl Hierarchy {
+    /// Buffers for a floating-base model of `n` joints and `nv` velocity coordinates.
+    pub(crate) fn new(n: usize, nv: usize) -> Self {
+        let par = Par::Seq;
+        let req = StackReq::any_of(&[
+            llt::factor::cholesky_in_place_scratch::<f64>(C, par, Default::default()),
+            llt::solve::solve_in_place_scratch::<f64>(C, 1, par),
+        ]);
+        Self {
+            buf: Buffers {
+                pq: vec![[0.0; C]; nv],
+                ct: vec![[0.0; C]; n],
+                kk: Mat::zeros(C, C),
+                kc: Mat::zeros(C, C),
+                w: vec![[0.0]; nv],
+                x: vec![[0.0]; nv],
+                vc: vec![0.0; C],
+                r: vec![0.0; n],
+                rows: C,
+            },
+            mem: MemBuffer::new(req),
+        }
+    }
+
+    /// Equations (2) and (7): `τ = Λ†(J_c M⁻¹(h − J_cᵀf*) − J̇_cν + a*) + N_Λ τ₀` with
+    /// `τ₀ = B†(s̈* − SᵀM⁻¹(Sτ_f + J_cᵀf* − h))`, `B = SᵀM⁻¹S N_Λ`, computed through the
+    /// factorisations of the module documentation. `data` holds the mass matrix and `h`
+    /// of this tick; the torques go to `tau` (n).
+    pub(crate) fn solve(
+        &mut self,
+        model: &Model,
+        data: &mut Data,
+        tasks: &Tasks,
+        reg: &Regularisation,
+        tau: &mut [f64],
+    ) -> Result<(), ControlFault> {
+        // The task's feet, packed: rows 6k..6k+6 of every C-block are the k-th of them; the
+        // entries past c stay zero and cost only the arithmetic on zeros.
+        let mut feet = [0usize; 2];
+        let mut nfeet = 0;
+        for (foot, task) in tasks.foot_tasks.iter().enumerate() {
+            if task.is_some() {
+                feet[nfeet] = foot;
+                nfeet += 1;
+            }
+        }
+        let feet = &feet[..nfeet];
+        if feet.is_empty() {
+            return Err(ControlFault::NoContact);
+        }
+        let stack = MemStack::new(&mut self.mem);
+        let b = &mut self.buf;
+        b.rows = 6 * nfeet;
+
+        mass_matrix_ltl(model, data).map_err(|_| ControlFault::NotPositiveDefinite("mass matrix"))?;
+        let (m, l, h) = (&data.mass_matrix, &data.mass_ltl, &data.nle);
+        b.force_task(l, h, tasks, feet, reg, stack, tau)?;
+        b.posture_residual(l, tasks.posture_acc, tau);
+        let base = m
+            .fixed_view::<6, 6>(0, 0)
+            .into_owned()
+            .cholesky()
+            .ok_or(ControlFault::NotPositiveDefinite("base block of the mass matrix"))?;
+        b.posture_constraint(m, &base, tasks.jac, feet, tasks.sqrt_w);
+        b.posture_in_null_space(m, &base, tasks.sqrt_w, reg, stack, tau)
+    }
+
+    /// `Λ = J M⁻¹ S` of the last tick (c × n): the rows of the feet in the top task.
+    pub(crate) fn force_task_matrix(&self) -> faer::MatRef<'_, f64> {
+        rows_view(&self.buf.pq[6..], self.buf.rows)
+    }
+}
+
+impl Buffers {
+    /// The force task: `P`, `w`, `Q` (whose joint rows are `Λᵀ`), `ΛΛᵀ` factored with its
+    /// rank checked, and `τ_f = Λᵀ(ΛΛᵀ)⁻¹(Pᵀw − J̇ν + a*)` into `tau`.
+    #[allow(clippy::too_many_arguments)]
+    fn force_task(
+        &mut self,
+        l: &TreeCholesky,
+        h: &DVector<f64>,
+        tasks: &Tasks,
+        feet: &[usize],
+        reg: &Regularisation,
+        stack: &mut MemStack,
+        tau: &mut [f64],
+    ) -> Result<(), ControlFault> {
+        let (jac, c) = (tasks.jac, self.rows);
+        // P = L⁻ᵀ J_cᵀ (row k of J_cᵀ is column k of the task feet's sole Jacobians).
+        for (k, row) in self.pq.iter_mut().enumerate() {
+            row.fill(0.0);
+            for (slot, &foot) in feet.iter().enumerate() {
+                row[6 * slot..6 * slot + 6].copy_from_slice(jac[foot].fixed_view::<6, 1>(0, k).as_slice());
+            }
+        }
+        ltl_solve_transposed(l, &mut self.pq);
+        // Force task right-hand side: J_c M⁻¹(h − J_cᵀ f*) − J̇ν = Pᵀw − J̇ν.
+        let w = self.w.as_flattened_mut();
+        bias_minus_contact_forces(w, h, jac, tasks.f_star);
+        ltl_solve_transposed(l, &mut self.w);
+        combine_rows(&self.pq, self.w.iter().map(|wk| wk[0]), &mut self.vc);
+        // A foot in contact must not accelerate (its task is 0); the swing foot's is its
+        // reference's: J ν̇ + J̇ν = a*.
+        for (slot, &foot) in feet.iter().enumerate() {
+            let target = tasks.foot_tasks[foot].unwrap_or_default();
+            for r in 0..6 {
+                self.vc[6 * slot + r] += target[r] - tasks.jdv[foot][r];
+            }
+        }
+        // Q = L⁻¹P, whose joint rows are Λᵀ.
+        ltl_solve(l, &mut self.pq);
+        let lam = rows_view(&self.pq[6..], c);
+
+        // K = ΛΛᵀ. Its Cholesky pivots are Λ's singular-value spread: a small one means a
+        // leg at a singularity.
+        factor_gram(&mut self.kk, lam, reg.force_task, "force task matrix ΛΛᵀ", stack)?;
+        let (mut dmin, mut dmax) = (f64::INFINITY, 0.0f64);
+        for i in 0..c {
+            let d = self.kk[(i, i)] * self.kk[(i, i)];
+            dmin = dmin.min(d);
+            dmax = dmax.max(d);
+        }
+        if dmin.is_nan() || dmin < reg.force_task_rank_tolerance * dmax {
+            return Err(ControlFault::RankDeficient { ratio: dmin / dmax });
+        }
+        // τ_f = Λᵀ K⁻¹ rhs.
+        gram_solve(&self.kk, &mut self.vc[..c], stack);
+        for (t, row) in tau.iter_mut().zip(&self.pq[6..]) {
+            *t = dot(row, &self.vc);
+        }
+        Ok(())
+    }
+
+    /// The posture's residual `r = s̈* − SᵀM⁻¹(Sτ_f + J_cᵀf* − h) = s̈* − SᵀL⁻¹(L⁻ᵀSτ_f − w)`
+    /// into `self.r`, `tau` holding `τ_f`.
+    fn posture_residual(&mut self, l: &TreeCholesky, posture_acc: &[f64], tau: &[f64]) {
+        let x = self.x.as_flattened_mut();
+        x[..6].fill(0.0);
+        x[6..].copy_from_slice(tau);
+        ltl_solve_transposed(l, &mut self.x);
+        for (xi, wi) in self.x.iter_mut().zip(&self.w) {
+            xi[0] -= wi[0];
+        }
+        ltl_solve(l, &mut self.x);
+        for ((ri, a), xi) in self.r.iter_mut().zip(posture_acc).zip(&self.x[6..]) {
+            *ri = a - xi[0];
+        }
+    }
+
+    /// The weighted constraint `Ĉᵀ = (J_jᵀ − M_jb M_bb⁻¹ J_bᵀ) W^(−1/2)` into `self.ct`,
+    /// and `r̂ = W^(1/2) r`: with them the unweighted projection of `r̂` gives `W^(1/2) u`.
+    fn posture_constraint(
+        &mut self,
+        m: &DMatrix<f64>,
+        base: &BaseFactor,
+        jac: &[DMatrix<f64>; 2],
+        feet: &[usize],
+        sqrt_w: &[f64],
+    ) {
+        let mut jbt = SMatrix::<f64, 6, C>::zeros();
+        for (slot, &foot) in feet.iter().enumerate() {
+            for r in 0..6 {
+                for b in 0..6 {
+                    jbt[(b, 6 * slot + r)] = jac[foot][(r, b)];
+                }
+            }
+        }
+        let xt = base.solve(&jbt).transpose();
+        for (j, row) in self.ct.iter_mut().enumerate() {
+            // M is symmetric: row j of M_jb is the base part of column 6 + j.
+            let b_j: Vector6<f64> = m.fixed_view::<6, 1>(0, 6 + j).into_owned();
+            let v = xt * b_j;
+            row.fill(0.0);
+            let scale = 1.0 / sqrt_w[j];
+            for (slot, &foot) in feet.iter().enumerate() {
+                let jcol = jac[foot].fixed_view::<6, 1>(0, 6 + j);
+                for r in 0..6 {
+                    row[6 * slot + r] = (jcol[r] - v[6 * slot + r]) * scale;
+                }
+            }
+        }
+        for (ri, w) in self.r.iter_mut().zip(sqrt_w) {
+            *ri *= w;
+        }
+    }
+
+    /// `u = r − Cᵀ(CCᵀ)⁻¹C r` (weighted), then `τ += τ' = G⁻¹u = M_jj u − M_jb M_bb⁻¹(M_bj u)`.
+    fn posture_in_null_space(
+        &mut self,
+        m: &DMatrix<f64>,
+        base: &BaseFactor,
+        sqrt_w: &[f64],
+        reg: &Regularisation,
+        stack: &mut MemStack,
+        tau: &mut [f64],
+    ) -> Result<(), ControlFault> {
+        let c = self.rows;
+        let cmat = rows_view(&self.ct, c);
+        factor_gram(
+            &mut self.kc,
+            cmat,
+            reg.posture_task,
+            "posture constraint matrix CCᵀ",
+            stack,
+        )?;
+        combine_rows(&self.ct, self.r.iter().copied(), &mut self.vc);
+        gram_solve(&self.kc, &mut self.vc[..c], stack);
+        for ((uj, row), w) in self.r.iter_mut().zip(&self.ct).zip(sqrt_w) {
+            *uj = (*uj - dot(row, &self.vc)) / w;
+        }
+        let u = &self.r;
+        let mut bu = Vector6::zeros();
+        for (i, ui) in u.iter().enumerate() {
+            let col = m.column(6 + i);
+            for b in 0..6 {
+                bu[b] += col[b] * ui;
+            }
+            axpy(*ui, &col.as_slice()[6..], tau);
+        }
+        let a_inv_bu = base.solve(&bu);
+        for (j, t) in tau.iter_mut().enumerate() {
+            let col_j = m.column(6 + j);
+            // Row j of M_jb, by symmetry the base part of column 6 + j.
+            let mut s = 0.0;
+            for b in 0..6 {
+                s += col_j[b] * a_inv_bu[b];
+            }
+            *t -= s;
+        }
+        Ok(())
+    }
+}
+
+/// `out = A Aᵀ (+ δI)` factored in place into its Cholesky factor (lower triangle), `δ`
+/// Tikhonov damping relative to the mean eigenvalue (`eps`, see [`damp`]).
+fn factor_gram(
+    out: &mut Mat<f64>,
+    a: faer::MatRef<'_, f64>,
+    eps: f64,
+    what: &'static str,
+    stack: &mut MemStack,
+) -> Result<(), ControlFault> {
+    use BlockStructure::{Rectangular, TriangularLower};
+    let c = a.nrows();
+    let mut out = out.as_mut().submatrix_mut(0, 0, c, c);
+    // Only the lower triangle: the factorisation reads nothing else.
+    triangular::matmul(
+        out.as_mut(),
+        TriangularLower,
+        Accum::Replace,
+        a,
+        Rectangular,
+        a.transpose(),
+        Rectangular,
+        1.0,
+        Par::Seq,
+    );
+    damp(out.as_mut(), eps);
+    llt::factor::cholesky_in_place(out, Default::default(), Par::Seq, stack, Default::default())
+        .map(|_| ())
+        .map_err(|_| ControlFault::NotPositiveDefinite(what))
+}
+
+/// Solves `L Lᵀ x = b` in place with a factor of [`factor_gram`] (its leading
+/// `x.len()` block).
+fn gram_solve(factor: &Mat<f64>, x: &mut [f64], stack: &mut MemStack) {
+    let c = x.len();
+    llt::solve::solve_in_place(
+        factor.as_ref().submatrix(0, 0, c, c),
+        faer::MatMut::from_column_major_slice_mut(x, c, 1),
+        Par::Seq,
+        stack,
+    );
+}
+
+/// `out = Σ_k c_k row_k`.
+fn combine_rows(rows: &[[f64; C]], coeffs: impl Iterator<Item = f64>, out: &mut [f64]) {
+    out.fill(0.0);
+    for (row, c) in rows.iter().zip(coeffs) {
+        axpy(c, row, out);
+    }
+}
+
+/// `y += α x`.
+#[inline]
+fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += alpha * xi;
+    }
+}
+
+/// `Σ a_i b_i`.
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// `out = h − J_cᵀ f*` (nv).
+fn bias_minus_contact_forces(
+    out: &mut [f64],
+    h: &DVector<f64>,
+    jac: &[DMatrix<f64>; 2],
+    f: &[Vector6<f64>; 2],
+) {
+    for (c, (o, hc)) in out.iter_mut().zip(h.iter()).enumerate() {
+        let mut s = 0.0;
+        for foot in 0..2 {
+            for r in 0..6 {
+                s += jac[foot][(r, c)] * f[foot][r];
+            }
+        }
+        *o = hc - s;
+    }
+}
+
+/// The first `c` entries of each row block as a c × (rows) matrix: column k is block k.
+fn rows_view(rows: &[[f64; C]], c: usize) -> faer::MatRef<'_, f64> {
+    faer::MatRef::from_column_major_slice_with_stride(rows.as_flattened(), c, rows.len(), C)
+}
+
+/// Adds `ε · mean(diag)` to the diagonal (Tikhonov damping relative to the matrix scale).
+fn damp(mut m: faer::MatMut<'_, f64>, eps: f64) {
+    if eps == 0.0 {
+        return;
+    }
+    let k = m.nrows();
+    let mean = (0..k).map(|i| m[(i, i)]).sum::<f64>() / k as f64;
+    let d = eps * mean.max(f64::MIN_POSITIVE);
+    for i in 0..k {
+        m[(i, i)] += d;
+    }
+}
