@@ -35,6 +35,36 @@ struct Synthetic {
     truth: bool,
 }
 
+/// A run that stands throughout: no fall, one small slip early on, no stale tail, no truth.
+const STEADY: Synthetic = Synthetic {
+    fell_at: None,
+    slip_spike_at: 10,
+    trailing_stale: 0,
+    truth: false,
+};
+
+/// A fresh temporary folder `tag` holding `rec.csv`, the recording `s` describes.
+fn synthetic_recording(tag: &str, s: &Synthetic) -> (PathBuf, PathBuf) {
+    let dir = temp_dir(tag);
+    let csv = dir.join("rec.csv");
+    write_csv(&csv, s);
+    (dir, csv)
+}
+
+/// `summarize` on the recording at `csv`, in memory (no file written).
+fn summary_of(csv: &Path, axis: AxisChoice, mode: &str, facts: &PlantFacts) -> summarize::Summary {
+    let rec = Recording::load(csv).unwrap();
+    summarize::summarize(&rec, axis, 1.0, mode, None, facts).unwrap()
+}
+
+fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn probe() -> std::process::Command {
+    std::process::Command::new(env!("CARGO_BIN_EXE_wbc-probe"))
+}
+
 /// The simulator's world origin in the controller's: any constant will do.
 const TRUTH_OFFSET: [f64; 3] = [0.31, -0.12, 0.02];
 /// A 60 N lateral push from row 5000 to row 5099 (t = 5.0–5.099 s).
@@ -212,15 +242,12 @@ fn law_flags(i: usize) -> u32 {
 
 #[test]
 fn summarize_gives_the_tracking_slip_and_force_figures_of_the_formula() {
-    let dir = temp_dir("summarize");
-    let csv = dir.join("rec.csv");
-    write_csv(
-        &csv,
+    let (dir, csv) = synthetic_recording(
+        "summarize",
         &Synthetic {
-            fell_at: None,
             slip_spike_at: 4321,
             trailing_stale: 25,
-            truth: false,
+            ..STEADY
         },
     );
     let mut opts = SummarizeOptions::new(csv.clone());
@@ -292,8 +319,7 @@ fn summarize_gives_the_tracking_slip_and_force_figures_of_the_formula() {
     assert_eq!((s.rows, s.rows_after_last_state), (10_000, 25));
 
     // The file has the fields the issue asks for, under these names.
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let v = read_json(&dir.join("summary.json"));
     for key in [
         "/duration_s",
         "/mode",
@@ -320,34 +346,21 @@ fn summarize_gives_the_tracking_slip_and_force_figures_of_the_formula() {
 
 #[test]
 fn summarize_reports_a_fall_and_honours_a_fixed_axis() {
-    let dir = temp_dir("fell");
-    let csv = dir.join("rec.csv");
-    write_csv(
-        &csv,
+    let (dir, csv) = synthetic_recording(
+        "fell",
         &Synthetic {
             fell_at: Some(9000),
-            slip_spike_at: 10,
-            trailing_stale: 0,
-            truth: false,
+            ..STEADY
         },
     );
-    let rec = Recording::load(&csv).unwrap();
-    let s = summarize::summarize(
-        &rec,
-        AxisChoice::Fixed(0),
-        1.0,
-        "realtime",
-        None,
-        &PlantFacts::default(),
-    )
-    .unwrap();
+    let s = summary_of(&csv, AxisChoice::Fixed(0), "realtime", &PlantFacts::default());
     assert!(s.fell);
     // The plant's summary sees every step: its slip wins, its fall counts.
     let plant = PlantFacts {
         fell: true,
         max_foot_slip_m: Some(0.004),
     };
-    let s2 = summarize::summarize(&rec, AxisChoice::Auto, 1.0, "realtime", None, &plant).unwrap();
+    let s2 = summary_of(&csv, AxisChoice::Auto, "realtime", &plant);
     assert_eq!(
         (s2.feet.max_slip_m, s2.feet.slip_source.as_str()),
         (Some(0.004), "plant_summary")
@@ -360,20 +373,10 @@ fn summarize_reports_a_fall_and_honours_a_fixed_axis() {
 
 #[test]
 fn summarize_records_the_requested_mode_why_and_the_machine_check() {
-    let dir = temp_dir("mode");
-    let csv = dir.join("rec.csv");
-    write_csv(
-        &csv,
-        &Synthetic {
-            fell_at: None,
-            slip_spike_at: 10,
-            trailing_stale: 0,
-            truth: false,
-        },
-    );
+    let (dir, csv) = synthetic_recording("mode", &STEADY);
     // Without the new options: requested = what ran, no reason, no check.
     let out = dir.join("plain.json");
-    let st = std::process::Command::new(env!("CARGO_BIN_EXE_wbc-probe"))
+    let st = probe()
         .args(["summarize", "--quiet", "--mode", "realtime", "--recording"])
         .arg(&csv)
         .arg("--out")
@@ -381,7 +384,7 @@ fn summarize_records_the_requested_mode_why_and_the_machine_check() {
         .status()
         .unwrap();
     assert!(st.success());
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let v = read_json(&out);
     assert_eq!(
         (&v["mode"], &v["requested_mode"], &v["mode_reason"], &v["jitter"]),
         (
@@ -395,7 +398,7 @@ fn summarize_records_the_requested_mode_why_and_the_machine_check() {
 
     // The demo's fallback: a failed machine check, lockstep ran.
     let jitter = dir.join("jitter.json");
-    let st = std::process::Command::new(env!("CARGO_BIN_EXE_wbc-probe"))
+    let st = probe()
         .args(["jitter", "--duration", "0.05", "--max-late-us", "0.001", "--json"])
         .arg(&jitter)
         .stdout(std::process::Stdio::null())
@@ -403,7 +406,7 @@ fn summarize_records_the_requested_mode_why_and_the_machine_check() {
         .unwrap();
     assert!(st.success());
     let out = dir.join("fallback.json");
-    let res = std::process::Command::new(env!("CARGO_BIN_EXE_wbc-probe"))
+    let res = probe()
         .args([
             "summarize",
             "--mode",
@@ -422,7 +425,7 @@ fn summarize_records_the_requested_mode_why_and_the_machine_check() {
         .output()
         .unwrap();
     assert!(res.status.success(), "{}", String::from_utf8_lossy(&res.stderr));
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let v = read_json(&out);
     assert_eq!(v["mode"], "lockstep", "{v}");
     assert_eq!(v["requested_mode"], "realtime", "{v}");
     assert_eq!(
@@ -472,17 +475,7 @@ fn png_size(path: &Path) -> (u32, u32) {
 
 #[test]
 fn plot_writes_the_four_figures() {
-    let dir = temp_dir("plot");
-    let csv = dir.join("rec.csv");
-    write_csv(
-        &csv,
-        &Synthetic {
-            fell_at: None,
-            slip_spike_at: 10,
-            trailing_stale: 0,
-            truth: false,
-        },
-    );
+    let (dir, csv) = synthetic_recording("plot", &STEADY);
     let out = dir.join("plots");
     let paths = wbc_probe::plot::run(&csv, &out).unwrap();
     assert_eq!(paths.len(), 4);
@@ -513,27 +506,14 @@ fn docs_list_every_recording_column() {
 
 #[test]
 fn summarize_tracks_the_true_com_and_the_push_the_estimate_does_not_see() {
-    let dir = temp_dir("truth");
-    let csv = dir.join("rec.csv");
-    write_csv(
-        &csv,
+    let (dir, csv) = synthetic_recording(
+        "truth",
         &Synthetic {
-            fell_at: None,
-            slip_spike_at: 10,
-            trailing_stale: 0,
             truth: true,
+            ..STEADY
         },
     );
-    let rec = Recording::load(&csv).unwrap();
-    let s = summarize::summarize(
-        &rec,
-        AxisChoice::Auto,
-        1.0,
-        "lockstep",
-        None,
-        &PlantFacts::default(),
-    )
-    .unwrap();
+    let s = summary_of(&csv, AxisChoice::Auto, "lockstep", &PlantFacts::default());
 
     // The generating formulas evaluated directly, row by row, over the tracking rows
     // (t ≥ 3 s) and from the push's start.
@@ -635,26 +615,17 @@ fn with_fault(csv: &Path, from: usize, code: u32) {
 fn summarize_names_the_fault_that_sent_the_controller_safe() {
     let dir = temp_dir("fault");
     let csv = dir.join("rec.csv");
-    let synthetic = Synthetic {
-        fell_at: None,
-        slip_spike_at: 10,
-        trailing_stale: 0,
-        truth: false,
-    };
     let facts = PlantFacts::default();
-    let summary = |csv: &Path| {
-        let rec = Recording::load(csv).unwrap();
-        summarize::summarize(&rec, AxisChoice::Auto, 1.0, "lockstep", None, &facts).unwrap()
-    };
+    let summary = |csv: &Path| summary_of(csv, AxisChoice::Auto, "lockstep", &facts);
     // Code 3 of docs/controller.md's table.
-    write_csv(&csv, &synthetic);
+    write_csv(&csv, &STEADY);
     with_fault(&csv, 9000, 3);
     let s = summary(&csv);
     assert_eq!(s.controller_fault.as_deref(), Some("joint limits"));
     assert_eq!(s.controller_states, vec!["checking", "balancing", "safe"]);
     assert!(summarize::table(&s).contains("balancing -> safe (joint limits)"));
     // Code 10, a shutdown, is an ordered stop, not a fault.
-    write_csv(&csv, &synthetic);
+    write_csv(&csv, &STEADY);
     with_fault(&csv, 9000, 10);
     assert_eq!(summary(&csv).controller_fault, None);
     let _ = std::fs::remove_dir_all(&dir);
