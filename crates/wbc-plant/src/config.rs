@@ -596,7 +596,7 @@ pub fn resolve_by_joint<T: Copy>(
     for (key, _) in table.iter() {
         if !joints.iter().any(|j| glob_match(key, j)) {
             return Err(KeyError::new(
-                &format!("{table_key}.{key}"),
+                format!("{table_key}.{key}"),
                 "matches no joint of the model",
             ));
         }
@@ -611,7 +611,7 @@ pub fn resolve_by_joint<T: Copy>(
             if glob_match(key, joint) {
                 if let Some(prev) = found {
                     return Err(KeyError::new(
-                        &format!("{table_key}.{key}"),
+                        format!("{table_key}.{key}"),
                         format!("joint `{joint}` is matched by both `{prev}` and `{key}`"),
                     ));
                 }

@@ -42,7 +42,7 @@ impl JointTable {
         for (i, pattern) in config.joints.held.iter().enumerate() {
             if !names.iter().any(|n| glob_match(pattern, n)) {
                 return Err(KeyError::new(
-                    &format!("joints.held[{i}]"),
+                    format!("joints.held[{i}]"),
                     format!("`{pattern}` matches no joint of the model"),
                 ));
             }

@@ -119,7 +119,7 @@ impl PlantModel {
         for (name, off) in &config.sensors.ft_offset {
             let i = FT_SENSOR_NAMES.iter().position(|n| n == name).ok_or_else(|| {
                 KeyError::new(
-                    &format!("sensors.ft_offset.{name}"),
+                    format!("sensors.ft_offset.{name}"),
                     format!("no such F/T sensor; the plant has {}", FT_SENSOR_NAMES.join(", ")),
                 )
             })?;

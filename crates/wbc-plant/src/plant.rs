@@ -552,7 +552,7 @@ fn scripted_pushes(model: &PlantModel, config: &PlantConfig) -> Result<Vec<Sched
     for (i, p) in config.pushes.iter().enumerate() {
         let (frame, link) = model.find_link(&p.link).ok_or_else(|| {
             KeyError::new(
-                &format!("push[{i}].link"),
+                format!("push[{i}].link"),
                 format!("the model has no link `{}`", p.link),
             )
         })?;
