@@ -407,238 +407,287 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<ExitCode, ProbeError> {
     match cli.command {
-        Cmd::Latency(a) => {
-            let mut opts = LatencyOptions::new(a.prefixes.names()?);
-            opts.duration = opt_seconds("--duration", a.duration)?;
-            opts.json = a.json;
-            opts.all_states = a.all_states;
-            if !(a.nominal_period_us.is_finite() && a.nominal_period_us > 0.0) {
-                return Err(ProbeError::Usage(format!(
-                    "--nominal-period-us must be positive, got {}",
-                    a.nominal_period_us
-                )));
-            }
-            opts.nominal_period = Duration::from_secs_f64(a.nominal_period_us * 1e-6);
-            let tty = std::io::stdout().is_terminal();
-            opts.live = match a.display {
-                Display::Auto if tty => Live::Redraw,
-                Display::Auto | Display::Final => Live::Final,
-                Display::Live => Live::Redraw,
-                Display::None => Live::Quiet,
-            };
-            let stop = Stop::on_signals()?;
-            wbc_probe::latency::run(&opts, &stop, &mut std::io::stdout())?;
-        }
-        Cmd::List(a) => {
-            let report = wbc_probe::list::run(a.all, a.cleanup)?;
-            print!("{}", wbc_probe::list::table(&report));
-            if let Some(p) = &a.json {
-                wbc_probe::latency::write_json(p, &report)?;
-            }
-        }
-        Cmd::Record(a) => {
-            if a.columns {
-                print!("{}", wbc_probe::record::columns_markdown());
-                return Ok(ExitCode::SUCCESS);
-            }
-            let Some(out) = a.out else {
-                return Err(ProbeError::Usage("record needs --out FILE".into()));
-            };
-            let format = match a.format {
-                Some(FormatArg::Csv) => Format::Csv,
-                Some(FormatArg::Mcap) => Format::Mcap,
-                None => Format::from_path(&out),
-            };
-            if format == Format::Mcap && a.mcap.is_some() {
-                return Err(ProbeError::Usage(
-                    "--mcap FILE goes with a CSV --out; an MCAP --out is the MCAP recording".into(),
-                ));
-            }
-            let opts = RecordOptions {
-                names: a.prefixes.names()?,
-                out,
-                duration: opt_seconds("--duration", a.duration)?,
-                format,
-                mcap: a.mcap,
-                urdf: a.urdf,
-            };
-            if opts.mcap_path().is_none() && opts.urdf.is_some() {
-                return Err(ProbeError::Usage(
-                    "--urdf is attached to an MCAP recording only".into(),
-                ));
-            }
-            if let Some(u) = &opts.urdf {
-                if !u.is_file() {
-                    return Err(ProbeError::Usage(format!("--urdf {}: no such file", u.display())));
-                }
-            }
-            let stop = Stop::on_signals()?;
-            let r = wbc_probe::record::run(&opts, &stop)?;
-            if format == Format::Csv {
-                println!(
-                    "recorded {} rows ({} with ground truth, {} telemetry samples missed) to {}",
-                    r.rows,
-                    r.rows_with_ground_truth,
-                    r.telemetry_lost,
-                    opts.out.display()
-                );
-            }
-            if let (Some(path), Some(counts)) = (opts.mcap_path(), &r.mcap) {
-                let total: u64 = counts.messages.values().sum();
-                let lost: u64 = r.mcap_lost.values().sum();
-                println!(
-                    "recorded {total} messages on {} channels ({lost} samples missed) to {}",
-                    counts.messages.len(),
-                    path.display()
-                );
-            }
-        }
-        Cmd::Serve(a) => {
-            let opts = ServeOptions {
-                names: a.prefixes.names()?,
-                bind: a.bind,
-                urdf: a.urdf,
-                rate_hz: a.rate,
-                accept_push: a.accept_push,
-                duration: opt_seconds("--duration", a.duration)?,
-            };
-            let stop = Stop::on_signals()?;
-            let r = wbc_probe::serve::run(&opts, &stop, |port| {
-                use std::io::Write;
-                println!(
-                    "serving on ws://{}:{port} (Foxglove: Open connection, Foxglove WebSocket)",
-                    opts.bind.ip()
-                );
-                let _ = std::io::stdout().flush();
-            })?;
-            println!("sent {} messages, forwarded {} pushes", r.messages, r.pushes);
-        }
-        Cmd::Plot(a) => {
-            for p in wbc_probe::plot::run(&a.input, &a.out)? {
-                println!("wrote {}", p.display());
-            }
-        }
-        Cmd::Envelope(a) => {
-            let env = wbc_probe::envelope::run(&a.runs, &a.out)?;
-            print!("{}", wbc_probe::envelope::markdown(&env));
-        }
-        Cmd::Summarize(a) => {
-            let axis = match a.axis.as_str() {
-                "auto" => AxisChoice::Auto,
-                "x" => AxisChoice::Fixed(0),
-                "y" => AxisChoice::Fixed(1),
-                "z" => AxisChoice::Fixed(2),
-                other => {
-                    return Err(ProbeError::Usage(format!(
-                        "--axis `{other}`: expected auto, x, y or z"
-                    )))
-                }
-            };
-            if !(a.skip.is_finite() && a.skip >= 0.0) {
-                return Err(ProbeError::Usage(format!(
-                    "--skip must be ≥ 0 seconds, got {}",
-                    a.skip
-                )));
-            }
-            let opts = SummarizeOptions {
-                recording: a.recording,
-                latency: a.latency,
-                plant_summary: a.plant_summary,
-                out: a.out,
-                axis,
-                skip_s: a.skip,
-                mode: a.mode,
-                requested_mode: a.requested_mode,
-                mode_reason: a.mode_reason,
-                jitter: a.jitter,
-            };
-            let s = wbc_probe::summarize::run(&opts)?;
-            if !a.quiet {
-                print!("{}", wbc_probe::summarize::table(&s));
-            }
-        }
-        Cmd::Ping(a) => {
-            let wakes = match a.wake {
-                WakeArg::Busy => vec![Wake::Busy],
-                WakeArg::Event => vec![Wake::Event],
-                WakeArg::Both => vec![Wake::Busy, Wake::Event],
-            };
-            if a.count == 0 {
-                return Err(ProbeError::Usage("--count must be at least 1".into()));
-            }
-            let peer = if a.process {
-                Peer::Process(
-                    std::env::current_exe()
-                        .map_err(|e| ProbeError::Other(format!("cannot find my own executable: {e}")))?,
-                )
-            } else {
-                Peer::Thread
-            };
-            let opts = PingOptions {
-                count: a.count,
-                warmup: a.warmup,
-                payload: Payload::parse(&a.payload)?,
-                wakes,
-                peer,
-            };
-            let report = wbc_probe::ping::run(&opts)?;
-            print!("{}", wbc_probe::ping::table(&report));
-            if let Some(p) = &a.json {
-                wbc_probe::latency::write_json(p, &report)?;
-            }
-        }
-        Cmd::Jitter(a) => {
-            if !(a.duration.is_finite() && a.duration > 0.0) {
-                return Err(ProbeError::Usage(format!(
-                    "--duration must be a positive number of seconds, got {}",
-                    a.duration
-                )));
-            }
-            let opts = JitterOptions {
-                priority: a.priority,
-                cpu: a.cpu,
-                max_late_us: a.max_late_us,
-                ..JitterOptions::new(a.rate, seconds("--duration", a.duration)?)
-            };
-            let report = wbc_probe::jitter::run(&opts, &mut |w| eprintln!("wbc-probe: warning: {w}"))?;
-            print!("{}", wbc_probe::jitter::table(&report));
-            if let Some(p) = &a.json {
-                wbc_probe::latency::write_json(p, &report)?;
-            }
-            if a.require_ok && !report.verdict_ok {
-                return Ok(ExitCode::from(5));
-            }
-        }
-        Cmd::PingPeer(a) => {
-            let payload = Payload::parse(&a.payload)?;
-            let wake = Wake::parse(&a.wake)?;
-            wbc_probe::ping::run_peer(&a.root, payload, wake, || {
-                use std::io::Write;
-                println!("ready");
-                let _ = std::io::stdout().flush();
-            })?;
-        }
-        Cmd::Push(a) => {
-            let start = match (a.at, a.r#in) {
-                (Some(at), _) => Start::At(at),
-                (None, Some(d)) => Start::In(d),
-                (None, None) => return Err(ProbeError::Usage("give --at SIM_S or --in S".into())),
-            };
-            let opts = PushOptions {
-                names: a.prefixes.names()?,
-                link: a.link,
-                force: a.force,
-                torque: a.torque,
-                start,
-                duration_s: a.duration,
-                wait: seconds("--wait", a.wait)?,
-            };
-            let sent = wbc_probe::push::run(&opts)?;
-            println!(
-                "push on {}: force {:?} N, torque {:?} N·m, from simulated t = {:.3} s for {} s (plant at t = {:.3} s)",
-                opts.link, opts.force, opts.torque, sent.start_s, opts.duration_s, sent.sim_now_s
-            );
+        Cmd::Latency(a) => latency(a),
+        Cmd::List(a) => list(a),
+        Cmd::Record(a) => record(a),
+        Cmd::Serve(a) => serve(a),
+        Cmd::Plot(a) => plot(a),
+        Cmd::Envelope(a) => envelope(a),
+        Cmd::Summarize(a) => summarize(a),
+        Cmd::Ping(a) => ping(a),
+        Cmd::Jitter(a) => jitter(a),
+        Cmd::PingPeer(a) => ping_peer(a),
+        Cmd::Push(a) => push(a),
+    }
+}
+
+/// `latency`: the options from the flags (the display follows the terminal for `auto`), then
+/// the measurement until the duration or a signal.
+fn latency(a: LatencyArgs) -> Result<ExitCode, ProbeError> {
+    let mut opts = LatencyOptions::new(a.prefixes.names()?);
+    opts.duration = opt_seconds("--duration", a.duration)?;
+    opts.json = a.json;
+    opts.all_states = a.all_states;
+    if !(a.nominal_period_us.is_finite() && a.nominal_period_us > 0.0) {
+        return Err(ProbeError::Usage(format!(
+            "--nominal-period-us must be positive, got {}",
+            a.nominal_period_us
+        )));
+    }
+    opts.nominal_period = Duration::from_secs_f64(a.nominal_period_us * 1e-6);
+    let tty = std::io::stdout().is_terminal();
+    opts.live = match a.display {
+        Display::Auto if tty => Live::Redraw,
+        Display::Auto | Display::Final => Live::Final,
+        Display::Live => Live::Redraw,
+        Display::None => Live::Quiet,
+    };
+    let stop = Stop::on_signals()?;
+    wbc_probe::latency::run(&opts, &stop, &mut std::io::stdout())?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `list`: the services and nodes as a table, and as JSON with --json.
+fn list(a: ListArgs) -> Result<ExitCode, ProbeError> {
+    let report = wbc_probe::list::run(a.all, a.cleanup)?;
+    print!("{}", wbc_probe::list::table(&report));
+    if let Some(p) = &a.json {
+        wbc_probe::latency::write_json(p, &report)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `record`: checks the flags that only make sense together (an MCAP --out has no --mcap
+/// beside it, --urdf needs an MCAP recording and an existing file) before subscribing, then
+/// records and tells how much was written where.
+fn record(a: RecordArgs) -> Result<ExitCode, ProbeError> {
+    if a.columns {
+        print!("{}", wbc_probe::record::columns_markdown());
+        return Ok(ExitCode::SUCCESS);
+    }
+    let Some(out) = a.out else {
+        return Err(ProbeError::Usage("record needs --out FILE".into()));
+    };
+    let format = match a.format {
+        Some(FormatArg::Csv) => Format::Csv,
+        Some(FormatArg::Mcap) => Format::Mcap,
+        None => Format::from_path(&out),
+    };
+    if format == Format::Mcap && a.mcap.is_some() {
+        return Err(ProbeError::Usage(
+            "--mcap FILE goes with a CSV --out; an MCAP --out is the MCAP recording".into(),
+        ));
+    }
+    let opts = RecordOptions {
+        names: a.prefixes.names()?,
+        out,
+        duration: opt_seconds("--duration", a.duration)?,
+        format,
+        mcap: a.mcap,
+        urdf: a.urdf,
+    };
+    if opts.mcap_path().is_none() && opts.urdf.is_some() {
+        return Err(ProbeError::Usage(
+            "--urdf is attached to an MCAP recording only".into(),
+        ));
+    }
+    if let Some(u) = &opts.urdf {
+        if !u.is_file() {
+            return Err(ProbeError::Usage(format!("--urdf {}: no such file", u.display())));
         }
     }
+    let stop = Stop::on_signals()?;
+    let r = wbc_probe::record::run(&opts, &stop)?;
+    if format == Format::Csv {
+        println!(
+            "recorded {} rows ({} with ground truth, {} telemetry samples missed) to {}",
+            r.rows,
+            r.rows_with_ground_truth,
+            r.telemetry_lost,
+            opts.out.display()
+        );
+    }
+    if let (Some(path), Some(counts)) = (opts.mcap_path(), &r.mcap) {
+        let total: u64 = counts.messages.values().sum();
+        let lost: u64 = r.mcap_lost.values().sum();
+        println!(
+            "recorded {total} messages on {} channels ({lost} samples missed) to {}",
+            counts.messages.len(),
+            path.display()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `serve`: the Foxglove server; its address is printed (and flushed, for scripts waiting on
+/// it) once the port is bound.
+fn serve(a: ServeArgs) -> Result<ExitCode, ProbeError> {
+    let opts = ServeOptions {
+        names: a.prefixes.names()?,
+        bind: a.bind,
+        urdf: a.urdf,
+        rate_hz: a.rate,
+        accept_push: a.accept_push,
+        duration: opt_seconds("--duration", a.duration)?,
+    };
+    let stop = Stop::on_signals()?;
+    let r = wbc_probe::serve::run(&opts, &stop, |port| {
+        use std::io::Write;
+        println!(
+            "serving on ws://{}:{port} (Foxglove: Open connection, Foxglove WebSocket)",
+            opts.bind.ip()
+        );
+        let _ = std::io::stdout().flush();
+    })?;
+    println!("sent {} messages, forwarded {} pushes", r.messages, r.pushes);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `plot`: the PNG figures of a recording, one line per file written.
+fn plot(a: PlotArgs) -> Result<ExitCode, ProbeError> {
+    for p in wbc_probe::plot::run(&a.input, &a.out)? {
+        println!("wrote {}", p.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `envelope`: the table and plot of a grid of pushed runs, the table printed.
+fn envelope(a: EnvelopeArgs) -> Result<ExitCode, ProbeError> {
+    let env = wbc_probe::envelope::run(&a.runs, &a.out)?;
+    print!("{}", wbc_probe::envelope::markdown(&env));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `summarize`: the CoM axis and the skipped transient checked, then the run's figures.
+fn summarize(a: SummarizeArgs) -> Result<ExitCode, ProbeError> {
+    let axis = match a.axis.as_str() {
+        "auto" => AxisChoice::Auto,
+        "x" => AxisChoice::Fixed(0),
+        "y" => AxisChoice::Fixed(1),
+        "z" => AxisChoice::Fixed(2),
+        other => {
+            return Err(ProbeError::Usage(format!(
+                "--axis `{other}`: expected auto, x, y or z"
+            )))
+        }
+    };
+    if !(a.skip.is_finite() && a.skip >= 0.0) {
+        return Err(ProbeError::Usage(format!(
+            "--skip must be ≥ 0 seconds, got {}",
+            a.skip
+        )));
+    }
+    let opts = SummarizeOptions {
+        recording: a.recording,
+        latency: a.latency,
+        plant_summary: a.plant_summary,
+        out: a.out,
+        axis,
+        skip_s: a.skip,
+        mode: a.mode,
+        requested_mode: a.requested_mode,
+        mode_reason: a.mode_reason,
+        jitter: a.jitter,
+    };
+    let s = wbc_probe::summarize::run(&opts)?;
+    if !a.quiet {
+        print!("{}", wbc_probe::summarize::table(&s));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `ping`: the transport round trip, in a peer thread or a peer process of this executable.
+fn ping(a: PingArgs) -> Result<ExitCode, ProbeError> {
+    let wakes = match a.wake {
+        WakeArg::Busy => vec![Wake::Busy],
+        WakeArg::Event => vec![Wake::Event],
+        WakeArg::Both => vec![Wake::Busy, Wake::Event],
+    };
+    if a.count == 0 {
+        return Err(ProbeError::Usage("--count must be at least 1".into()));
+    }
+    let peer = if a.process {
+        Peer::Process(
+            std::env::current_exe()
+                .map_err(|e| ProbeError::Other(format!("cannot find my own executable: {e}")))?,
+        )
+    } else {
+        Peer::Thread
+    };
+    let opts = PingOptions {
+        count: a.count,
+        warmup: a.warmup,
+        payload: Payload::parse(&a.payload)?,
+        wakes,
+        peer,
+    };
+    let report = wbc_probe::ping::run(&opts)?;
+    print!("{}", wbc_probe::ping::table(&report));
+    if let Some(p) = &a.json {
+        wbc_probe::latency::write_json(p, &report)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `jitter`: the scheduling check; its verdict is the exit status only with --require-ok
+/// (status 5 when the machine cannot hold the rate).
+fn jitter(a: JitterArgs) -> Result<ExitCode, ProbeError> {
+    if !(a.duration.is_finite() && a.duration > 0.0) {
+        return Err(ProbeError::Usage(format!(
+            "--duration must be a positive number of seconds, got {}",
+            a.duration
+        )));
+    }
+    let opts = JitterOptions {
+        priority: a.priority,
+        cpu: a.cpu,
+        max_late_us: a.max_late_us,
+        ..JitterOptions::new(a.rate, seconds("--duration", a.duration)?)
+    };
+    let report = wbc_probe::jitter::run(&opts, &mut |w| eprintln!("wbc-probe: warning: {w}"))?;
+    print!("{}", wbc_probe::jitter::table(&report));
+    if let Some(p) = &a.json {
+        wbc_probe::latency::write_json(p, &report)?;
+    }
+    if a.require_ok && !report.verdict_ok {
+        return Ok(ExitCode::from(5));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `ping-peer`: the far end of `ping --process`; "ready" on stdout tells the parent it may
+/// start.
+fn ping_peer(a: PingPeerArgs) -> Result<ExitCode, ProbeError> {
+    let payload = Payload::parse(&a.payload)?;
+    let wake = Wake::parse(&a.wake)?;
+    wbc_probe::ping::run_peer(&a.root, payload, wake, || {
+        use std::io::Write;
+        println!("ready");
+        let _ = std::io::stdout().flush();
+    })?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `push`: one wrench on a link, from an absolute or a relative simulated time.
+fn push(a: PushArgs) -> Result<ExitCode, ProbeError> {
+    let start = match (a.at, a.r#in) {
+        (Some(at), _) => Start::At(at),
+        (None, Some(d)) => Start::In(d),
+        (None, None) => return Err(ProbeError::Usage("give --at SIM_S or --in S".into())),
+    };
+    let opts = PushOptions {
+        names: a.prefixes.names()?,
+        link: a.link,
+        force: a.force,
+        torque: a.torque,
+        start,
+        duration_s: a.duration,
+        wait: seconds("--wait", a.wait)?,
+    };
+    let sent = wbc_probe::push::run(&opts)?;
+    println!(
+        "push on {}: force {:?} N, torque {:?} N·m, from simulated t = {:.3} s for {} s (plant at t = {:.3} s)",
+        opts.link, opts.force, opts.torque, sent.start_s, opts.duration_s, sent.sim_now_s
+    );
     Ok(ExitCode::SUCCESS)
 }
