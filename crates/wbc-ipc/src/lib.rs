@@ -117,7 +117,7 @@ pub use service::{
     create_node, create_node_with_config, event_settings, ft_measure, ground_truth, imu_measure, joint_info,
     joint_state, pubsub_settings, push_request, remove_unfinished_shared_memory, state_event, telemetry,
     torque_command, torque_event, EventSettings, EventTopic, FtInputs, ImuInputs, IpcNode, IpcService,
-    Notify, PubSubSettings, Rx, Topic, Tx, Wait, FT_CACHE_DEPTH,
+    Notify, PubSubBuilder, PubSubSettings, Rx, Topic, Tx, Wait, FT_CACHE_DEPTH,
 };
 pub use validate::{
     validate_ft, validate_imu, validate_joint_state, validate_torque_command, Reject, RejectCounters,

@@ -37,6 +37,8 @@ pub type IpcNode = Node<IpcService>;
 pub type PubSubFactory<T> = publish_subscribe::PortFactory<IpcService, T, ()>;
 /// The iceoryx2 event port factory.
 pub type EventFactory = event_factory::PortFactory<IpcService>;
+/// The iceoryx2 publish–subscribe service builder of payload `T` (see [`PubSubSettings::configure`]).
+pub type PubSubBuilder<T> = iceoryx2::service::builder::publish_subscribe::Builder<T, (), IpcService>;
 
 /// Creates the process's iceoryx2 node with signal handling disabled (the binaries own
 /// SIGINT/SIGTERM) and iceoryx2's built-in default configuration.
@@ -140,6 +142,26 @@ pub struct PubSubSettings {
     /// When the queue is full the oldest sample is overwritten (readers see the newest)
     /// instead of blocking the publisher.
     pub safe_overflow: bool,
+}
+
+impl PubSubSettings {
+    /// `builder` with these settings: the one place where the table meets iceoryx2's
+    /// setters. Every wbc service is built through it, and a test builds through it the
+    /// service a contract-following foreign tool would create (struct update syntax for a
+    /// tool that deviates), so the two cannot drift apart.
+    pub fn configure<T: core::fmt::Debug + ZeroCopySend>(
+        &self,
+        builder: PubSubBuilder<T>,
+    ) -> PubSubBuilder<T> {
+        builder
+            .max_publishers(self.max_publishers)
+            .max_subscribers(self.max_subscribers)
+            .max_nodes(self.max_nodes)
+            .history_size(self.history_size)
+            .subscriber_max_buffer_size(self.subscriber_buffer)
+            .subscriber_max_borrowed_samples(self.subscriber_max_borrowed)
+            .enable_safe_overflow(self.safe_overflow)
+    }
 }
 
 /// The settings table of every publish–subscribe channel. Single publishers everywhere
@@ -315,17 +337,7 @@ fn open_pubsub<T: Message>(
     let s = pubsub_settings(channel);
     let name = service_name(&service)?;
     let attributes = attributes::specifier(&service, channel, Pattern::Data)?;
-    let builder = || {
-        node.service_builder(&name)
-            .publish_subscribe::<T>()
-            .max_publishers(s.max_publishers)
-            .max_subscribers(s.max_subscribers)
-            .max_nodes(s.max_nodes)
-            .history_size(s.history_size)
-            .subscriber_max_buffer_size(s.subscriber_buffer)
-            .subscriber_max_borrowed_samples(s.subscriber_max_borrowed)
-            .enable_safe_overflow(s.safe_overflow)
-    };
+    let builder = || s.configure(node.service_builder(&name).publish_subscribe::<T>());
     let factory = attributes::open_or_create_described(
         || builder().open(),
         |e| matches!(e, PublishSubscribeOpenError::DoesNotExist),

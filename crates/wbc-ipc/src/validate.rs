@@ -89,6 +89,12 @@ fn check_checksum(got: u64, expected: u64) -> Result<(), Reject> {
     Ok(())
 }
 
+/// The joint-vector messages' common head: count first, then the names checksum.
+fn check_joints(n: u32, checksum: u64, expected_n: usize, expected_checksum: u64) -> Result<(), Reject> {
+    check_count(n, expected_n)?;
+    check_checksum(checksum, expected_checksum)
+}
+
 fn check_seq(got: u64, last: Option<u64>) -> Result<(), Reject> {
     match last {
         Some(last) if got <= last => Err(Reject::StaleSeq { last, got }),
@@ -113,8 +119,7 @@ pub fn validate_joint_state(
     expected_checksum: u64,
     last_seq: Option<u64>,
 ) -> Result<(), Reject> {
-    check_count(msg.n, expected_n)?;
-    check_checksum(msg.names_checksum, expected_checksum)?;
+    check_joints(msg.n, msg.names_checksum, expected_n, expected_checksum)?;
     if ControlMode::try_from(msg.mode).is_err() {
         return Err(Reject::InvalidMode { got: msg.mode });
     }
@@ -158,8 +163,7 @@ pub fn validate_torque_command(
     expected_checksum: u64,
     last_seq: Option<u64>,
 ) -> Result<(), Reject> {
-    check_count(msg.n, expected_n)?;
-    check_checksum(msg.names_checksum, expected_checksum)?;
+    check_joints(msg.n, msg.names_checksum, expected_n, expected_checksum)?;
     check_seq(msg.header.seq, last_seq)?;
     check_finite("tau", &msg.tau[..expected_n])
 }

@@ -1,19 +1,13 @@
 //! Service attributes: a service created by another wbc process carries them, and a
 //! service created without them (a tool using plain iceoryx2 calls) still opens.
 
-use std::process::{Child, Command, Stdio};
+mod common;
+
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use wbc_ipc::iceoryx2::prelude::*;
 use wbc_ipc::{create_node, joint_state, pubsub_settings, Channel, ChannelNames, JointState, TorqueCommand};
-
-struct Peer(Child);
-impl Drop for Peer {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
 
 fn attribute(set: &AttributeSet, key: &str) -> Option<String> {
     set.iter().find(|a| a.key() == key).map(|a| a.value().to_string())
@@ -24,14 +18,7 @@ fn a_service_created_by_another_wbc_process_shows_its_attributes() {
     let names = ChannelNames::unique_for_test("attrs");
     // The echo creates the torque publisher and the joint-info subscriber at start, then
     // waits (here up to 20 s) for a joint description that never comes.
-    let _peer = Peer(
-        Command::new(env!("CARGO_BIN_EXE_wbc-ipc-echo"))
-            .args(["--robot", names.robot(), "--controller", names.controller()])
-            .args(["--count", "1", "--idle-ms", "20000"])
-            .stdout(Stdio::null())
-            .spawn()
-            .expect("spawn wbc-ipc-echo"),
-    );
+    let _peer = common::spawn_echo(&names, &["--count", "1", "--idle-ms", "20000"], Stdio::null());
     let node = create_node("test-attributes").unwrap();
     let torques = ServiceName::new(&names.service_name(Channel::Torques)).unwrap();
     let info = ServiceName::new(&names.service_name(Channel::JointInfo)).unwrap();
@@ -81,16 +68,8 @@ fn a_service_created_without_attributes_still_opens() {
     let s = pubsub_settings(Channel::JointState);
     let name = ServiceName::new(&names.service_name(Channel::JointState)).unwrap();
     // What a tool written from the documentation does: the contract's settings, no attributes.
-    let foreign = node
-        .service_builder(&name)
-        .publish_subscribe::<JointState>()
-        .max_publishers(s.max_publishers)
-        .max_subscribers(s.max_subscribers)
-        .max_nodes(s.max_nodes)
-        .history_size(s.history_size)
-        .subscriber_max_buffer_size(s.subscriber_buffer)
-        .subscriber_max_borrowed_samples(s.subscriber_max_borrowed)
-        .enable_safe_overflow(s.safe_overflow)
+    let foreign = s
+        .configure(node.service_builder(&name).publish_subscribe::<JointState>())
         .create()
         .unwrap();
     let topic = joint_state(&node, &names).expect("wbc opens a service without attributes");

@@ -209,16 +209,11 @@ fn another_message_version_is_refused_clearly() {
     let node = node("version");
     let service = names.service_name(Channel::JointState);
     let s = pubsub_settings(Channel::JointState);
-    let _old = node
-        .service_builder(&service.as_str().try_into().unwrap())
-        .publish_subscribe::<JointStateV0>()
-        .max_publishers(s.max_publishers)
-        .max_subscribers(s.max_subscribers)
-        .max_nodes(s.max_nodes)
-        .history_size(s.history_size)
-        .subscriber_max_buffer_size(s.subscriber_buffer)
-        .subscriber_max_borrowed_samples(s.subscriber_max_borrowed)
-        .enable_safe_overflow(s.safe_overflow)
+    let _old = s
+        .configure(
+            node.service_builder(&service.as_str().try_into().unwrap())
+                .publish_subscribe::<JointStateV0>(),
+        )
         .create()
         .unwrap();
     let err = joint_state(&node, &names).unwrap_err();
@@ -251,23 +246,21 @@ fn other_settings_are_refused_clearly() {
     let names = ChannelNames::unique_for_test("settings");
     let node = node("settings");
     // Created by a tool that did not go through wbc-ipc: same limits, no safe overflow.
-    let s = pubsub_settings(Channel::Telemetry);
-    let _foreign = node
-        .service_builder(
-            &names
-                .service_name(Channel::Telemetry)
-                .as_str()
-                .try_into()
-                .unwrap(),
+    let s = PubSubSettings {
+        safe_overflow: false,
+        ..pubsub_settings(Channel::Telemetry)
+    };
+    let _foreign = s
+        .configure(
+            node.service_builder(
+                &names
+                    .service_name(Channel::Telemetry)
+                    .as_str()
+                    .try_into()
+                    .unwrap(),
+            )
+            .publish_subscribe::<Telemetry>(),
         )
-        .publish_subscribe::<Telemetry>()
-        .max_publishers(s.max_publishers)
-        .max_subscribers(s.max_subscribers)
-        .max_nodes(s.max_nodes)
-        .history_size(s.history_size)
-        .subscriber_max_buffer_size(s.subscriber_buffer)
-        .subscriber_max_borrowed_samples(s.subscriber_max_borrowed)
-        .enable_safe_overflow(false)
         .create()
         .unwrap();
     match telemetry(&node, &names).unwrap_err() {

@@ -14,17 +14,15 @@ fn service_name(names: &ChannelNames, channel: Channel) -> ServiceName {
 fn a_torque_channel_created_with_four_publishers_is_refused() {
     let names = ChannelNames::unique_for_test("fourpub");
     let node = create_node("test-fourpub").unwrap();
-    let s = pubsub_settings(Channel::Torques);
-    let _foreign = node
-        .service_builder(&service_name(&names, Channel::Torques))
-        .publish_subscribe::<TorqueCommand>()
-        .max_publishers(4)
-        .max_subscribers(s.max_subscribers)
-        .max_nodes(s.max_nodes)
-        .history_size(s.history_size)
-        .subscriber_max_buffer_size(s.subscriber_buffer)
-        .subscriber_max_borrowed_samples(s.subscriber_max_borrowed)
-        .enable_safe_overflow(s.safe_overflow)
+    let s = PubSubSettings {
+        max_publishers: 4,
+        ..pubsub_settings(Channel::Torques)
+    };
+    let _foreign = s
+        .configure(
+            node.service_builder(&service_name(&names, Channel::Torques))
+                .publish_subscribe::<TorqueCommand>(),
+        )
         .create()
         .unwrap();
     let err = torque_command(&node, &names).unwrap_err();
@@ -60,25 +58,25 @@ fn larger_limits_and_a_history_are_refused_on_every_pubsub_channel() {
     ];
     for (k, (channel, setting)) in cases.into_iter().enumerate() {
         let names = ChannelNames::unique_for_test(&format!("larger{k}"));
-        let s = pubsub_settings(channel);
+        let c = pubsub_settings(channel);
         let b = node.service_builder(&service_name(&names, channel));
-        let (hist, subs, buf) = match setting {
-            "history_size" => (s.history_size + 1, s.max_subscribers, s.subscriber_buffer),
-            "max_subscribers" => (s.history_size, s.max_subscribers + 8, s.subscriber_buffer),
-            _ => (s.history_size, s.max_subscribers, s.subscriber_buffer * 2),
+        let s = match setting {
+            "history_size" => PubSubSettings {
+                history_size: c.history_size + 1,
+                ..c
+            },
+            "max_subscribers" => PubSubSettings {
+                max_subscribers: c.max_subscribers + 8,
+                ..c
+            },
+            _ => PubSubSettings {
+                subscriber_buffer: c.subscriber_buffer * 2,
+                ..c
+            },
         };
         macro_rules! create {
             ($t:ty) => {
-                b.publish_subscribe::<$t>()
-                    .max_publishers(s.max_publishers)
-                    .max_subscribers(subs)
-                    .max_nodes(s.max_nodes)
-                    .history_size(hist)
-                    .subscriber_max_buffer_size(buf)
-                    .subscriber_max_borrowed_samples(s.subscriber_max_borrowed)
-                    .enable_safe_overflow(s.safe_overflow)
-                    .create()
-                    .unwrap()
+                s.configure(b.publish_subscribe::<$t>()).create().unwrap()
             };
         }
         let err = match channel {

@@ -1,27 +1,16 @@
 //! Two processes over real iceoryx2 channels: this test plays the plant in lock step,
 //! the `wbc-ipc-echo` binary plays the controller.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
-use std::sync::mpsc;
+mod common;
+
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
+use common::{ready_line, spawn_echo, stdout_lines};
 use wbc_ipc::*;
 
 const JOINTS: usize = 32;
 const TICKS: u64 = 300;
-
-/// Kills the peer if the test fails before it exits by itself.
-struct Peer(Child);
-
-impl Drop for Peer {
-    fn drop(&mut self) {
-        if let Ok(None) = self.0.try_wait() {
-            let _ = self.0.kill();
-            let _ = self.0.wait();
-        }
-    }
-}
 
 /// Waits for the torque command that answers state `seq`, or `None` after `timeout`.
 fn wait_torque(wait: &Wait, rx: &Rx<TorqueCommand>, seq: u64, timeout: Duration) -> Option<TorqueCommand> {
@@ -59,35 +48,10 @@ fn lock_step_with_an_echo_process() {
     // Published before the peer exists: it must get it through the history.
     info_tx.publish(&info).unwrap();
 
-    let mut peer = Peer(
-        Command::new(env!("CARGO_BIN_EXE_wbc-ipc-echo"))
-            .args(["--robot", names.robot(), "--controller", names.controller()])
-            .args(["--count", &(TICKS + 1).to_string(), "--idle-ms", "10000"])
-            .stdout(Stdio::piped())
-            .spawn()
-            .expect("spawn wbc-ipc-echo"),
-    );
-    // Read the peer's stdout on a thread so that a silent peer cannot hang the test.
-    let (line_tx, line_rx) = mpsc::channel();
-    let stdout = peer.0.stdout.take().unwrap();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-            if line_tx.send(line).is_err() {
-                break;
-            }
-        }
-    });
-    // Like the plant's tick: keep updating the info publisher's connections, which is
-    // what hands the history (the joint info) to the peer once it subscribed.
-    let t0 = Instant::now();
-    let ready = loop {
-        info_tx.update_connections().unwrap();
-        match line_rx.recv_timeout(Duration::from_millis(1)) {
-            Ok(line) => break line,
-            Err(mpsc::RecvTimeoutError::Timeout) if t0.elapsed() < Duration::from_secs(20) => {}
-            Err(e) => panic!("no ready line from wbc-ipc-echo: {e}"),
-        }
-    };
+    let count = (TICKS + 1).to_string();
+    let mut peer = spawn_echo(&names, &["--count", &count, "--idle-ms", "10000"], Stdio::piped());
+    let line_rx = stdout_lines(&mut peer);
+    let ready = ready_line(&info_tx, &line_rx);
     assert_eq!(ready, format!("ready n={JOINTS} checksum={checksum:#018x}"));
 
     let state_at = |seq: u64| JointState {
@@ -168,35 +132,9 @@ fn killed_publisher_is_cleaned_up_by_the_next_node() {
     let info_tx = joint_info(&node, &names).unwrap().publisher().unwrap();
     info_tx.publish(&info).unwrap();
 
-    let mut peer = Peer(
-        Command::new(env!("CARGO_BIN_EXE_wbc-ipc-echo"))
-            .args(["--robot", names.robot(), "--controller", names.controller()])
-            .args(["--idle-ms", "20000"])
-            .stdout(Stdio::piped())
-            .spawn()
-            .expect("spawn wbc-ipc-echo"),
-    );
-    let (line_tx, line_rx) = mpsc::channel();
-    let stdout = peer.0.stdout.take().unwrap();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-            if line_tx.send(line).is_err() {
-                break;
-            }
-        }
-    });
-    let t0 = Instant::now();
-    loop {
-        info_tx.update_connections().unwrap();
-        match line_rx.recv_timeout(Duration::from_millis(1)) {
-            Ok(line) => {
-                assert!(line.starts_with("ready"), "{line}");
-                break;
-            }
-            Err(mpsc::RecvTimeoutError::Timeout) if t0.elapsed() < Duration::from_secs(20) => {}
-            Err(e) => panic!("no ready line from wbc-ipc-echo: {e}"),
-        }
-    }
+    let mut peer = spawn_echo(&names, &["--idle-ms", "20000"], Stdio::piped());
+    let line = ready_line(&info_tx, &stdout_lines(&mut peer));
+    assert!(line.starts_with("ready"), "{line}");
     // The peer holds the only torque publisher.
     let torques = torque_command(&node, &names).unwrap();
     assert!(matches!(torques.publisher(), Err(IpcError::TooManyPorts { .. })));
