@@ -73,6 +73,22 @@ pub struct Model {
 /// Standard gravity in world axes, z up.
 pub const GRAVITY: [f64; 3] = [0.0, 0.0, -9.81];
 
+/// One step of the depth-first walk that numbers the bodies (see `Model::add_bodies`).
+enum Visit {
+    /// A link, welded onto `body` at `x_body_link`.
+    Link {
+        link: usize,
+        body: usize,
+        x_body_link: Placement,
+    },
+    /// A moving joint, the start of a new body whose parent is `parent_body`.
+    MovingJoint {
+        joint: usize,
+        parent_body: usize,
+        x_parent_origin: Placement,
+    },
+}
+
 impl Model {
     /// Loads a URDF file with every joint free.
     pub fn from_urdf_file(path: impl AsRef<Path>) -> Result<Self, ModelError> {
@@ -145,21 +161,20 @@ impl Model {
             gravity: Vec3::from(GRAVITY),
             subtree_end: Vec::new(),
         };
-        // Depth-first walk with an explicit stack, so that a deep URDF cannot overflow the
-        // call stack. Bodies are numbered in visiting order, which makes parents precede
-        // children and every subtree a contiguous index range.
-        enum Visit {
-            Link {
-                link: usize,
-                body: usize,
-                x_body_link: Placement,
-            },
-            MovingJoint {
-                joint: usize,
-                parent_body: usize,
-                x_parent_origin: Placement,
-            },
-        }
+        m.add_bodies(&tree, locked);
+        m.add_sensor_frames(&tree)?;
+        m.index_frames();
+        m.fill_subtree_ends();
+        m.check_masses(&tree)?;
+        Ok(m)
+    }
+
+    /// Bodies, joints and link/joint frames, from a depth-first walk of the URDF.
+    ///
+    /// The walk uses an explicit stack, so that a deep URDF cannot overflow the call
+    /// stack. Bodies are numbered in visiting order, which makes parents precede children
+    /// and every subtree a contiguous index range.
+    fn add_bodies(&mut self, tree: &UrdfTree, locked: &HashMap<usize, f64>) {
         let mut stack = vec![Visit::Link {
             link: tree.root,
             body: 0,
@@ -171,84 +186,114 @@ impl Model {
                     link,
                     body,
                     x_body_link,
-                } => {
-                    let l = &tree.links[link];
-                    m.inertias[body].add_assign(&x_body_link.act_inertia(&l.inertia));
-                    m.frames.push(Frame {
-                        name: l.name.clone(),
-                        kind: FrameKind::Link,
-                        body,
-                        placement: x_body_link,
-                    });
-                    let mut kids: Vec<usize> = tree.children[link].clone();
-                    kids.sort_by(|a, b| tree.joints[*a].name.cmp(&tree.joints[*b].name));
-                    for &j in kids.iter().rev() {
-                        let jd = &tree.joints[j];
-                        let x_body_origin = x_body_link.compose(&jd.origin);
-                        let lock = locked.get(&j).copied();
-                        if jd.kind.is_fixed() || lock.is_some() {
-                            let x_body_child = x_body_origin.compose(&jd.kind.motion(lock.unwrap_or(0.0)));
-                            stack.push(Visit::Link {
-                                link: jd.child,
-                                body,
-                                x_body_link: x_body_child,
-                            });
-                        } else {
-                            stack.push(Visit::MovingJoint {
-                                joint: j,
-                                parent_body: body,
-                                x_parent_origin: x_body_origin,
-                            });
-                        }
-                    }
-                    // The frame of a fixed or locked joint is its child link's frame.
-                    if let Some(j) = tree.parent_joint[link] {
-                        let jd = &tree.joints[j];
-                        if let Some(q) = locked.get(&j) {
-                            m.locked.push((jd.name.clone(), *q));
-                        }
-                        if jd.kind.is_fixed() || locked.contains_key(&j) {
-                            m.frames.push(Frame {
-                                name: jd.name.clone(),
-                                kind: FrameKind::FixedJoint,
-                                body,
-                                placement: x_body_link,
-                            });
-                        }
-                    }
-                }
+                } => self.visit_link(tree, locked, link, body, x_body_link, &mut stack),
                 Visit::MovingJoint {
                     joint,
                     parent_body,
                     x_parent_origin,
-                } => {
-                    let jd = &tree.joints[joint];
-                    let nb = m.parents.len();
-                    m.parents.push(parent_body);
-                    m.joint_placements.push(x_parent_origin);
-                    m.joint_kinds.push(jd.kind);
-                    m.inertias.push(Inertia::ZERO);
-                    m.joint_names.push(jd.name.clone());
-                    m.limits.push(jd.limits);
-                    m.damping.push(jd.damping);
-                    m.frames.push(Frame {
-                        name: jd.name.clone(),
-                        kind: FrameKind::Joint,
-                        body: nb,
-                        placement: Placement::IDENTITY,
-                    });
-                    stack.push(Visit::Link {
-                        link: jd.child,
-                        body: nb,
-                        x_body_link: Placement::IDENTITY,
-                    });
-                }
+                } => self.visit_moving_joint(tree, joint, parent_body, x_parent_origin, &mut stack),
             }
         }
+    }
 
-        // Sensors become frames of their own.
+    /// A link welds onto `body`: its inertia and frame join the body, its child joints are
+    /// queued (fixed and locked ones carry their child link onto the same body, moving ones
+    /// start a new body), and the frame of the fixed or locked joint above it is recorded.
+    ///
+    /// Children are pushed in reverse byte order of their names so that they pop in byte
+    /// order, as urdfdom orders sibling joints.
+    fn visit_link(
+        &mut self,
+        tree: &UrdfTree,
+        locked: &HashMap<usize, f64>,
+        link: usize,
+        body: usize,
+        x_body_link: Placement,
+        stack: &mut Vec<Visit>,
+    ) {
+        let l = &tree.links[link];
+        self.inertias[body].add_assign(&x_body_link.act_inertia(&l.inertia));
+        self.frames.push(Frame {
+            name: l.name.clone(),
+            kind: FrameKind::Link,
+            body,
+            placement: x_body_link,
+        });
+        let mut kids: Vec<usize> = tree.children[link].clone();
+        kids.sort_by(|a, b| tree.joints[*a].name.cmp(&tree.joints[*b].name));
+        for &j in kids.iter().rev() {
+            let jd = &tree.joints[j];
+            let x_body_origin = x_body_link.compose(&jd.origin);
+            let lock = locked.get(&j).copied();
+            if jd.kind.is_fixed() || lock.is_some() {
+                let x_body_child = x_body_origin.compose(&jd.kind.motion(lock.unwrap_or(0.0)));
+                stack.push(Visit::Link {
+                    link: jd.child,
+                    body,
+                    x_body_link: x_body_child,
+                });
+            } else {
+                stack.push(Visit::MovingJoint {
+                    joint: j,
+                    parent_body: body,
+                    x_parent_origin: x_body_origin,
+                });
+            }
+        }
+        // The frame of a fixed or locked joint is its child link's frame.
+        if let Some(j) = tree.parent_joint[link] {
+            let jd = &tree.joints[j];
+            if let Some(q) = locked.get(&j) {
+                self.locked.push((jd.name.clone(), *q));
+            }
+            if jd.kind.is_fixed() || locked.contains_key(&j) {
+                self.frames.push(Frame {
+                    name: jd.name.clone(),
+                    kind: FrameKind::FixedJoint,
+                    body,
+                    placement: x_body_link,
+                });
+            }
+        }
+    }
+
+    /// A moving joint starts a new body, child of `parent_body`, placed at the joint's
+    /// origin; its child link is queued as that body's own frame.
+    fn visit_moving_joint(
+        &mut self,
+        tree: &UrdfTree,
+        joint: usize,
+        parent_body: usize,
+        x_parent_origin: Placement,
+        stack: &mut Vec<Visit>,
+    ) {
+        let jd = &tree.joints[joint];
+        let nb = self.parents.len();
+        self.parents.push(parent_body);
+        self.joint_placements.push(x_parent_origin);
+        self.joint_kinds.push(jd.kind);
+        self.inertias.push(Inertia::ZERO);
+        self.joint_names.push(jd.name.clone());
+        self.limits.push(jd.limits);
+        self.damping.push(jd.damping);
+        self.frames.push(Frame {
+            name: jd.name.clone(),
+            kind: FrameKind::Joint,
+            body: nb,
+            placement: Placement::IDENTITY,
+        });
+        stack.push(Visit::Link {
+            link: jd.child,
+            body: nb,
+            x_body_link: Placement::IDENTITY,
+        });
+    }
+
+    /// Sensors become frames of their own, on the body of the link or joint they are
+    /// declared on.
+    fn add_sensor_frames(&mut self, tree: &UrdfTree) -> Result<(), ModelError> {
         for s in &tree.sensors {
-            let parent_frame = m
+            let parent_frame = self
                 .frames
                 .iter()
                 .position(|f| {
@@ -260,7 +305,7 @@ impl Model {
                         }
                 })
                 .ok_or_else(|| ModelError::UnknownFrame(s.parent.clone()))?;
-            let pf = m.frames[parent_frame].clone();
+            let pf = self.frames[parent_frame].clone();
             // iDynTree's <frame>child</frame> / <frame>parent</frame>: the measurement is
             // expressed in that link's frame and <origin> does not apply.
             let placement = match (s.measurement_frame, s.parent_is_joint) {
@@ -268,59 +313,73 @@ impl Model {
                 (MeasurementFrame::Parent, true) => {
                     let j = &tree.joints[tree.joint_index(&s.parent).expect("sensor joint in tree")];
                     let parent_link = &tree.links[j.parent].name;
-                    m.frames
+                    self.frames
                         .iter()
                         .find(|f| f.kind == FrameKind::Link && &f.name == parent_link)
                         .map_or(pf.placement, |f| f.placement)
                 }
                 _ => pf.placement.compose(&s.origin),
             };
-            let id = m.frames.len();
-            m.frames.push(Frame {
+            let id = self.frames.len();
+            self.frames.push(Frame {
                 name: s.name.clone(),
                 kind: FrameKind::Sensor,
                 body: pf.body,
                 placement,
             });
-            m.sensors.push(Sensor {
+            self.sensors.push(Sensor {
                 name: s.name.clone(),
                 kind: s.kind.clone(),
                 frame: id,
             });
         }
-        // Lookup by name prefers links, then joints, then sensors (names may repeat across kinds).
+        Ok(())
+    }
+
+    /// The name → frame lookup. It prefers links, then joints, then sensors (names may
+    /// repeat across kinds), so each kind is indexed in its own pass.
+    fn index_frames(&mut self) {
         for pass in [
             FrameKind::Link,
             FrameKind::Joint,
             FrameKind::FixedJoint,
             FrameKind::Sensor,
         ] {
-            for (i, f) in m.frames.iter().enumerate() {
+            for (i, f) in self.frames.iter().enumerate() {
                 if f.kind == pass {
-                    m.frame_index.entry(f.name.clone()).or_insert(i);
+                    self.frame_index.entry(f.name.clone()).or_insert(i);
                 }
             }
         }
+    }
 
-        let nb = m.parents.len();
-        m.subtree_end = (0..nb).collect();
+    /// The last descendant of every body. Children have larger indices than their
+    /// parents, so one backward sweep carries each subtree's end up to its root.
+    fn fill_subtree_ends(&mut self) {
+        let nb = self.parents.len();
+        self.subtree_end = (0..nb).collect();
         for i in (1..nb).rev() {
-            let p = m.parents[i];
-            m.subtree_end[p] = m.subtree_end[p].max(m.subtree_end[i]);
+            let p = self.parents[i];
+            self.subtree_end[p] = self.subtree_end[p].max(self.subtree_end[i]);
         }
-        m.total_mass = m.inertias.iter().map(|y| y.mass).sum();
-        if m.total_mass <= 0.0 {
+    }
+
+    /// The total mass, and the refusal of models whose mass matrix would be singular:
+    /// no mass at all, or a moving body with no mass in its whole subtree.
+    fn check_masses(&mut self, tree: &UrdfTree) -> Result<(), ModelError> {
+        let nb = self.parents.len();
+        self.total_mass = self.inertias.iter().map(|y| y.mass).sum();
+        if self.total_mass <= 0.0 {
             return Err(ModelError::BadInertia {
                 at: tree.location(tree.links[tree.root].line),
                 link: tree.links[tree.root].name.clone(),
                 message: "the model has no mass at all".into(),
             });
         }
-        // A moving body with no mass in its whole subtree makes the mass matrix singular.
         for i in 1..nb {
-            let sub_mass: f64 = (i..=m.subtree_end[i]).map(|k| m.inertias[k].mass).sum();
+            let sub_mass: f64 = (i..=self.subtree_end[i]).map(|k| self.inertias[k].mass).sum();
             if sub_mass <= 0.0 {
-                let jd = &tree.joints[tree.joint_index(&m.joint_names[i - 1]).expect("joint in tree")];
+                let jd = &tree.joints[tree.joint_index(&self.joint_names[i - 1]).expect("joint in tree")];
                 let link = &tree.links[jd.child];
                 return Err(ModelError::BadInertia {
                     at: tree.location(link.line),
@@ -332,7 +391,7 @@ impl Model {
                 });
             }
         }
-        Ok(m)
+        Ok(())
     }
 
     pub fn name(&self) -> &str {
