@@ -8,6 +8,7 @@ after the wbc processes.
 """
 
 import ctypes
+import dataclasses
 import time
 from dataclasses import dataclass
 from typing import Optional
@@ -108,21 +109,31 @@ def create_node(name: str) -> "iox2.Node":
     )
 
 
+#: The builder setter of each settings field whose name is not the setter's own (the
+#: fields are named as in wbc-ipc, which ``tests/test_settings.py`` checks).
+_SETTER = {
+    "subscriber_buffer": "subscriber_max_buffer_size",
+    "subscriber_max_borrowed": "subscriber_max_borrowed_samples",
+    "safe_overflow": "enable_safe_overflow",
+    "safe_overflow_for_requests": "enable_safe_overflow_for_requests",
+    "safe_overflow_for_responses": "enable_safe_overflow_for_responses",
+    "fire_and_forget_requests": "enable_fire_and_forget_requests",
+}
+
+
+def _configure(builder, settings):
+    """``builder`` with every field of ``settings`` applied, in field order: the settings
+    tables above are the only list of what a service is opened with."""
+    for field in dataclasses.fields(settings):
+        builder = getattr(builder, _SETTER.get(field.name, field.name))(getattr(settings, field.name))
+    return builder
+
+
 def open_pubsub(node, names: ChannelNames, suffix: str):
     """Opens (or creates) the publish-subscribe service ``suffix`` with the contract settings."""
     payload, s = PUBSUB[suffix]
-    return (
-        node.service_builder(iox2.ServiceName.new(names.service(suffix)))
-        .publish_subscribe(payload)
-        .max_publishers(s.max_publishers)
-        .max_subscribers(s.max_subscribers)
-        .max_nodes(s.max_nodes)
-        .history_size(s.history_size)
-        .subscriber_max_buffer_size(s.subscriber_buffer)
-        .subscriber_max_borrowed_samples(s.subscriber_max_borrowed)
-        .enable_safe_overflow(s.safe_overflow)
-        .open_or_create()
-    )
+    builder = node.service_builder(iox2.ServiceName.new(names.service(suffix))).publish_subscribe(payload)
+    return _configure(builder, s).open_or_create()
 
 
 def joint_state(node, names=ChannelNames()):
@@ -168,14 +179,9 @@ def subscriber(factory, suffix: str):
 def open_event(node, names: ChannelNames, suffix: str):
     """The event service of the same name as the state (``/joints/state:o``) or torque
     (``/torques:o``) channel."""
-    s = EVENT
+    builder = node.service_builder(iox2.ServiceName.new(names.service(suffix))).event()
     return (
-        node.service_builder(iox2.ServiceName.new(names.service(suffix)))
-        .event()
-        .max_notifiers(s.max_notifiers)
-        .max_listeners(s.max_listeners)
-        .max_nodes(s.max_nodes)
-        .event_id_max_value(s.event_id_max_value)
+        _configure(builder, EVENT)
         .disable_deadline()
         .disable_notifier_created_event()
         .disable_notifier_dropped_event()
@@ -194,22 +200,9 @@ def torque_event(node, names=ChannelNames()):
 
 def control_mode(node, names=ChannelNames()):
     """The request-response service ``{robot}/joints/control_mode:rpc``."""
-    s = MODE_RPC
-    return (
-        node.service_builder(iox2.ServiceName.new(names.robot + "/joints/control_mode:rpc"))
-        .request_response(ModeRequest, ModeResponse)
-        .max_servers(s.max_servers)
-        .max_clients(s.max_clients)
-        .max_nodes(s.max_nodes)
-        .max_active_requests_per_client(s.max_active_requests_per_client)
-        .max_response_buffer_size(s.max_response_buffer_size)
-        .max_loaned_requests(s.max_loaned_requests)
-        .max_borrowed_responses_per_pending_response(s.max_borrowed_responses_per_pending_response)
-        .enable_safe_overflow_for_requests(s.safe_overflow_for_requests)
-        .enable_safe_overflow_for_responses(s.safe_overflow_for_responses)
-        .enable_fire_and_forget_requests(s.fire_and_forget_requests)
-        .open_or_create()
-    )
+    name = iox2.ServiceName.new(names.robot + "/joints/control_mode:rpc")
+    builder = node.service_builder(name).request_response(ModeRequest, ModeResponse)
+    return _configure(builder, MODE_RPC).open_or_create()
 
 
 def _copy_out(sample, cls):

@@ -51,18 +51,6 @@ PLAN_EVENT_TOUCHDOWN_EARLY = 2
 PLAN_EVENT_TOUCHDOWN_LATE = 4
 PLAN_EVENT_UNLOAD_TIMEOUT = 8
 
-# Telemetry.phase: the contact plan's phases, names indexed by code.
-PHASE_NAMES = (
-    "double_support",
-    "shift_com",
-    "unload",
-    "lift",
-    "single_support",
-    "lower",
-    "reload",
-    "shift_back",
-)
-
 _u8, _u32, _u64, _f64 = ctypes.c_uint8, ctypes.c_uint32, ctypes.c_uint64, ctypes.c_double
 _JOINTS = _f64 * MAX_JOINTS
 
@@ -92,6 +80,11 @@ class Phase(enum.IntEnum):
     LOWER = 5
     RELOAD = 6
     SHIFT_BACK = 7
+
+
+#: Telemetry.phase: the contact plan's phases, names indexed by code (the enum's, in snake
+#: case, so that the codes and the names cannot disagree).
+PHASE_NAMES = tuple(p.name.lower() for p in Phase)
 
 
 class ModeRejectReason(enum.IntEnum):
