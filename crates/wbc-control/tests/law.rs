@@ -95,6 +95,22 @@ fn null_space_projector_is_a_projector_orthogonal_to_the_force_task() {
     }
 }
 
+/// `N_Λ SᵀM⁻¹S` at the controller's last state: how a joint-acceleration error shows in
+/// the torque changes the null space of the force task allows. At the posture task's
+/// optimum it maps the (weighted) posture error to zero; the tests compare its image with
+/// its norm times the error's.
+fn null_space_reach(ctrl: &Controller, data: &mut Data) -> DMatrix<f64> {
+    let model = ctrl.model();
+    let n = model.njoints();
+    let (q, _) = ctrl.state();
+    wbc_dynamics::crba(model, data, q);
+    let m_inv = data.mass_matrix.clone().try_inverse().unwrap();
+    let g = m_inv.view((6, 6), (n, n)).into_owned();
+    let np = ctrl.null_space_projector();
+    let np = DMatrix::from_fn(n, n, |r, c| np[(r, c)]);
+    &np * &g
+}
+
 /// The posture task (7) is the best the null space allows: a torque change `N_Λ δ` leaves
 /// the contact wrenches alone and changes the joint accelerations by `SᵀM⁻¹S N_Λ δ`, so at
 /// the optimum the posture error `s̈ − s̈*` has no component the null space can reach:
@@ -117,14 +133,9 @@ fn the_posture_task_is_optimal_in_the_null_space() {
         law::posture_reference(&gains, &s, &ds, &s, &mut acc_ref);
         let (nu_dot, _) = common::constrained_dynamics(&ctrl, &mut data, &out.tau_law);
         let e = DVector::from_fn(n, |i, _| nu_dot[6 + i] - acc_ref[i]);
-        let (q, _) = ctrl.state();
-        wbc_dynamics::crba(ctrl.model(), &mut data, q);
-        let m_inv = data.mass_matrix.clone().try_inverse().unwrap();
-        let g = m_inv.view((6, 6), (n, n)).into_owned();
-        let np = ctrl.null_space_projector();
-        let np = DMatrix::from_fn(n, n, |r, c| np[(r, c)]);
-        let gradient = &np * &g * &e;
-        let scale = (&np * &g).norm() * e.norm();
+        let reach = null_space_reach(&ctrl, &mut data);
+        let gradient = &reach * &e;
+        let scale = reach.norm() * e.norm();
         assert!(
             gradient.norm() <= 1e-9 * scale,
             "posture gradient {:e} (scale {scale:e})",
@@ -494,14 +505,9 @@ fn on_one_foot_the_weighted_posture_task_is_optimal_in_the_null_space() {
         let (nu_dot, _) = common::constrained_dynamics_with(&ctrl, &mut data, &out.tau_law, [true, false]);
         // The weighted error's gradient along the null space of both feet's rows vanishes.
         let e = DVector::from_fn(n, |i, _| w[i] * (nu_dot[6 + i] - acc_ref[i]));
-        let (q, _) = ctrl.state();
-        wbc_dynamics::crba(&model, &mut data, q);
-        let m_inv = data.mass_matrix.clone().try_inverse().unwrap();
-        let g = m_inv.view((6, 6), (n, n)).into_owned();
-        let np = ctrl.null_space_projector();
-        let np = DMatrix::from_fn(n, n, |r, c| np[(r, c)]);
-        let gradient = &np * &g * &e;
-        let scale = (&np * &g).norm() * e.norm();
+        let reach = null_space_reach(&ctrl, &mut data);
+        let gradient = &reach * &e;
+        let scale = reach.norm() * e.norm();
         assert!(
             gradient.norm() <= 1e-9 * scale,
             "case {case}: gradient {:e} (scale {scale:e})",
@@ -510,6 +516,6 @@ fn on_one_foot_the_weighted_posture_task_is_optimal_in_the_null_space() {
         assert!(e.norm() > 1e-6);
         // Unweighted, the same torques would not be optimal: the weights matter.
         let e1 = DVector::from_fn(n, |i, _| nu_dot[6 + i] - acc_ref[i]);
-        assert!((&np * &g * &e1).norm() > 1e-6 * scale, "case {case}");
+        assert!((&reach * &e1).norm() > 1e-6 * scale, "case {case}");
     }
 }
