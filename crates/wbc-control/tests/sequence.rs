@@ -106,24 +106,22 @@ fn names(trace: &Trace) -> Vec<&'static str> {
     trace.phases.iter().map(|(p, _)| p.name()).collect()
 }
 
-const ONE_STEP: [&str; 9] = [
-    "double_support",
-    "shift_com",
-    "unload",
-    "lift",
-    "single_support",
-    "lower",
-    "reload",
-    "shift_back",
-    "double_support",
-];
+/// One step: every phase once, in code order (the codes are numbered along a step), then
+/// standing again.
+fn one_step() -> Vec<&'static str> {
+    Phase::ALL
+        .iter()
+        .chain([&Phase::DoubleSupport])
+        .map(|p| p.name())
+        .collect()
+}
 
 #[test]
 fn a_step_goes_through_every_phase_in_order_and_then_stands() {
     let cfg = config(&[(Support::Left, 3.0)]);
     let mut plan = ContactPlan::new(&cfg, 1000.0, WEIGHT);
     let trace = run(&mut plan, Robot::Obedient, 20.0);
-    assert_eq!(names(&trace), ONE_STEP);
+    assert_eq!(names(&trace), one_step());
     assert!(plan.finished());
     // The planned times: start, shift, unload (the foot is unloaded at the ramp's end),
     // lift, hold.
@@ -200,7 +198,7 @@ fn an_obstacle_under_the_swing_foot_is_an_early_touch_down_and_reloads_at_once()
     let cfg = config(&[(Support::Left, 3.0)]);
     let mut plan = ContactPlan::new(&cfg, 1000.0, WEIGHT);
     let trace = run(&mut plan, Robot::Obstacle, 20.0);
-    assert_eq!(names(&trace), ONE_STEP);
+    assert_eq!(names(&trace), one_step());
     let touch = first_touchdown(&trace);
     assert_ne!(touch.1.events & EVENT_TOUCHDOWN_EARLY, 0);
     // At 1 cm on the way down, before the reference is back at the ground.
@@ -241,7 +239,7 @@ fn a_foot_that_finds_no_ground_searches_below_and_stays_out_of_the_contact_set()
     let cfg = config(&[(Support::Left, 1.0)]);
     let mut plan = ContactPlan::new(&cfg, 1000.0, WEIGHT);
     let trace = run(&mut plan, Robot::Hole, 30.0);
-    assert_eq!(names(&trace), &ONE_STEP[..6]);
+    assert_eq!(names(&trace), &one_step()[..6]);
     let (_, last) = trace.states.last().unwrap();
     assert_eq!(last.phase, Phase::Lower);
     assert_ne!(last.events & EVENT_TOUCHDOWN_LATE, 0);
