@@ -1,9 +1,12 @@
 //! The probe against fake plants and controllers over real iceoryx2 channels, each test on
 //! its own channel prefixes.
 
-use std::thread;
-use std::time::{Duration, Instant};
+mod common;
 
+use std::thread;
+use std::time::Duration;
+
+use common::wait_for;
 use wbc_ipc::iceoryx2::prelude::PortFactory;
 use wbc_ipc::*;
 use wbc_probe::latency::{self, LatencyOptions, LatencyReport, Live};
@@ -18,18 +21,6 @@ fn temp_dir(tag: &str) -> std::path::PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-/// Waits until `cond` holds (the probe thread has subscribed), at most 10 s.
-fn wait_for(what: &str, mut cond: impl FnMut() -> bool) {
-    let start = Instant::now();
-    while !cond() {
-        assert!(
-            start.elapsed() < Duration::from_secs(10),
-            "timed out waiting for {what}"
-        );
-        thread::sleep(Duration::from_millis(2));
-    }
 }
 
 /// The telemetry of a balancing tick `k` whose state was stamped `stamp`: latency

@@ -3,10 +3,13 @@
 //! protobuf schema stored in the file (prost-reflect), not through wbc's types, then
 //! compared with what was published.
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::thread;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
+use common::wait_for;
 use prost_reflect::{DescriptorPool, DynamicMessage, Value};
 use wbc_ipc::iceoryx2::prelude::PortFactory;
 use wbc_ipc::*;
@@ -15,17 +18,6 @@ use wbc_probe::Stop;
 
 const TICKS: u64 = 300;
 const JOINTS: [&str; 3] = ["l_hip_pitch", "l_knee", "torso_yaw"];
-
-fn wait_for(what: &str, mut cond: impl FnMut() -> bool) {
-    let start = Instant::now();
-    while !cond() {
-        assert!(
-            start.elapsed() < Duration::from_secs(10),
-            "timed out waiting for {what}"
-        );
-        thread::sleep(Duration::from_millis(2));
-    }
-}
 
 /// Simulated time of tick k, ns: 1 ms steps from 2 s.
 fn sim_ns(k: u64) -> u64 {
