@@ -185,7 +185,20 @@ impl Info {
     /// `all_sensors` (a humanoid with skin and IMU boards has dozens of them).
     pub fn text(&self, all_sensors: bool) -> String {
         let mut s = String::new();
-        let base = |m: &Option<String>| m.clone().unwrap_or_else(|| "floating base".into());
+        self.write_overview(&mut s);
+        let w = self.joint_name_width();
+        self.write_joints(&mut s, w);
+        self.write_locked_joints(&mut s, w);
+        self.write_soles(&mut s);
+        let (ft, inertial): (Vec<&SensorInfo>, Vec<&SensorInfo>) =
+            self.sensors.iter().partition(|x| x.kind == "force_torque");
+        Self::write_ft_sensors(&mut s, &ft);
+        Self::write_other_sensors(&mut s, &inertial, all_sensors);
+        s
+    }
+
+    /// The model's identity and sizes: file, robot, root link, DoF, mass, gravity, bodies.
+    fn write_overview(&self, s: &mut String) {
         let _ = writeln!(s, "Model       {} (robot `{}`)", self.model, self.robot);
         let _ = writeln!(s, "Root link   {} (the floating base)", self.root_link);
         let _ = writeln!(
@@ -204,19 +217,27 @@ impl Info {
             "Bodies      {} (after merging fixed joints), {} frames",
             self.nbodies, self.nframes
         );
+    }
 
-        let _ = writeln!(
-            s,
-            "\nJoints, in model order (depth-first from the root, siblings by name):"
-        );
-        let w = self
-            .joints
+    /// Width of the joint-name column, shared by the free and the locked joints so that
+    /// both tables line up (at least the width of the "joint" heading).
+    fn joint_name_width(&self) -> usize {
+        self.joints
             .iter()
             .map(|j| j.name.len())
             .chain(self.locked_joints.iter().map(|l| l.name.len()))
             .max()
             .unwrap_or(0)
-            .max(5);
+            .max(5)
+    }
+
+    /// The free joints in model order with their limits ("none" where the URDF sets no
+    /// bound) and the units those limits are in.
+    fn write_joints(&self, s: &mut String, w: usize) {
+        let _ = writeln!(
+            s,
+            "\nJoints, in model order (depth-first from the root, siblings by name):"
+        );
         let _ = writeln!(
             s,
             "  {:>3}  {:<w$}  {:<9}  {:>9}  {:>9}  {:>10}  {:>10}  units",
@@ -242,7 +263,10 @@ impl Info {
                 units
             );
         }
+    }
 
+    /// The joints the model locked, with the position each is held at.
+    fn write_locked_joints(&self, s: &mut String, w: usize) {
         if self.locked_joints.is_empty() {
             let _ = writeln!(s, "\nLocked joints: none");
         } else {
@@ -255,8 +279,10 @@ impl Info {
                 let _ = writeln!(s, "  {:<w$}  at {:.6}", l.name, l.position);
             }
         }
+    }
 
-        let pos = |p: &[f64; 3]| format!("[{:+.4}, {:+.4}, {:+.4}]", p[0], p[1], p[2]);
+    /// The sole frames, where the contact rectangles are placed.
+    fn write_soles(&self, s: &mut String) {
         let _ = writeln!(s, "\nSoles (positions in the root link frame, joints at 0):");
         if self.soles.is_empty() {
             let _ = writeln!(s, "  none (no frame is named *_sole)");
@@ -266,39 +292,46 @@ impl Info {
                 s,
                 "  {:<16} at {} m, moves with {}",
                 f.name,
-                pos(&f.neutral_position),
-                base(&f.moves_with)
+                position_text(&f.neutral_position),
+                moves_with_text(&f.moves_with)
             );
         }
+    }
 
-        let (ft, inertial): (Vec<&SensorInfo>, Vec<&SensorInfo>) =
-            self.sensors.iter().partition(|x| x.kind == "force_torque");
+    /// The force/torque sensors, each with where it sits: the controller measures the
+    /// contact wrenches with them.
+    fn write_ft_sensors(s: &mut String, ft: &[&SensorInfo]) {
         let _ = writeln!(s, "\nForce/torque sensors:");
         if ft.is_empty() {
             let _ = writeln!(s, "  none");
         }
-        for x in &ft {
+        for x in ft {
             let _ = writeln!(
                 s,
                 "  {:<16} on {:<24} at {} m, moves with {}",
                 x.name,
                 x.attached_to,
-                pos(&x.neutral_position),
-                base(&x.moves_with)
+                position_text(&x.neutral_position),
+                moves_with_text(&x.moves_with)
             );
         }
+    }
+
+    /// The inertial sensors: each one with `all_sensors`, otherwise a count per link and
+    /// kind (a humanoid's skin and IMU boards would fill pages).
+    fn write_other_sensors(s: &mut String, inertial: &[&SensorInfo], all_sensors: bool) {
         let _ = writeln!(
             s,
             "\nOther sensors (IMUs, accelerometers, gyroscopes, …): {}",
             inertial.len()
         );
         if all_sensors {
-            for x in &inertial {
+            for x in inertial {
                 let _ = writeln!(s, "  {:<28} {:<14} on {}", x.name, x.kind, x.attached_to);
             }
         } else if !inertial.is_empty() {
             let mut per_parent: BTreeMap<&str, BTreeMap<&str, usize>> = BTreeMap::new();
-            for x in &inertial {
+            for x in inertial {
                 *per_parent
                     .entry(x.attached_to.as_str())
                     .or_default()
@@ -311,6 +344,15 @@ impl Info {
             }
             let _ = writeln!(s, "  (--all-sensors lists each one)");
         }
-        s
     }
+}
+
+/// "floating base" for a frame that no joint moves, else the joint that carries it.
+fn moves_with_text(m: &Option<String>) -> String {
+    m.clone().unwrap_or_else(|| "floating base".into())
+}
+
+/// A position in metres with its signs, four decimals (0.1 mm).
+fn position_text(p: &[f64; 3]) -> String {
+    format!("[{:+.4}, {:+.4}, {:+.4}]", p[0], p[1], p[2])
 }
