@@ -5,30 +5,6 @@ mod common;
 
 use nalgebra::DVector;
 use wbc_dynamics::{ccrba, crba, Data, Model};
-use wbc_ipc::ControlMode;
-use wbc_plant::Plant;
-
-/// A tumbling robot 10 m above the floor, every joint moving, all joints exposed so that
-/// nothing holds any joint.
-fn tumbling(substeps: u32) -> Plant {
-    let mut plant = common::plant_with(|c| {
-        c.joints.held.clear();
-        c.joints.damping_scale = 0.0;
-        c.initial_posture.settle_time = 0.0;
-        c.time.substeps = substeps;
-    });
-    assert!(plant.request_mode(ControlMode::Idle).accepted);
-    let mut q = plant.q().to_vec();
-    q[2] = 10.0;
-    let nv = plant.model().nv();
-    let mut v = vec![0.0; nv];
-    v[..6].copy_from_slice(&[0.3, -0.2, 1.0, 0.5, -0.8, 0.3]);
-    for (k, x) in v[6..].iter_mut().enumerate() {
-        *x = 0.8 * (1.7 * k as f64).sin();
-    }
-    plant.set_state(&q, &v);
-    plant
-}
 
 struct Invariants {
     linear: nalgebra::Vector3<f64>,
@@ -52,7 +28,7 @@ fn invariants(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) -> Invariant
 }
 
 fn fly(substeps: u32, seconds: f64) -> (Invariants, Invariants, f64, f64) {
-    let mut plant = tumbling(substeps);
+    let mut plant = common::tumbling(|c| c.time.substeps = substeps);
     let model = plant.model().clone();
     let mut data = Data::new(&model);
     let start = invariants(&model, &mut data, plant.q(), plant.v());

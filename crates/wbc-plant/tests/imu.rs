@@ -52,30 +52,9 @@ fn kinematic(plant: &Plant, data: &mut Data) -> Kinematic {
     }
 }
 
-/// A robot tumbling in free flight 10 m above the floor, every joint (the neck too)
-/// moving and unheld: a smooth motion, with the head turning at about a rad/s.
-fn tumbling_plant() -> Plant {
-    let mut plant = common::plant_with(|c| {
-        c.joints.held.clear();
-        c.joints.damping_scale = 0.0;
-        c.initial_posture.settle_time = 0.0;
-    });
-    assert!(plant.request_mode(ControlMode::Idle).accepted);
-    let mut q = plant.q().to_vec();
-    q[2] = 10.0;
-    let nv = plant.model().nv();
-    let mut v = vec![0.0; nv];
-    v[..6].copy_from_slice(&[0.3, -0.2, 1.0, 0.5, -0.8, 0.3]);
-    for (k, x) in v[6..].iter_mut().enumerate() {
-        *x = 0.8 * (1.7 * k as f64).sin();
-    }
-    plant.set_state(&q, &v);
-    plant
-}
-
 #[test]
 fn orientation_and_angular_velocity_are_those_of_the_kinematics() {
-    let mut plant = tumbling_plant();
+    let mut plant = common::tumbling(|_| {});
     let mut data = Data::new(plant.model());
     let dt = plant.dt() * 2.0;
     let (mut worst_r, mut worst_w, mut worst_fd, mut peak_w) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
@@ -134,7 +113,7 @@ fn at_rest_the_accelerometer_reads_gravity_in_the_sensor_frame() {
 
 #[test]
 fn the_accelerometer_follows_the_sensors_acceleration() {
-    let mut plant = tumbling_plant();
+    let mut plant = common::tumbling(|_| {});
     let mut data = Data::new(plant.model());
     let dt = 1e-3;
     let g = Vec3::new(0.0, 0.0, -9.81);
