@@ -31,14 +31,7 @@ fn sigterm_goes_safe_asks_for_position_hold_and_exits_0() {
     let node = wbc_ipc::create_node("test-telemetry").unwrap();
     let tele_rx = telemetry(&node, &names).unwrap().subscriber().unwrap();
 
-    let mut child = Command::new(BIN)
-        .args(["--config", config.to_str().unwrap(), "--mode", "lockstep"])
-        .args([
-            "--prefix",
-            names.robot(),
-            "--controller-prefix",
-            names.controller(),
-        ])
+    let mut child = lockstep_controller(&config, &names)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()

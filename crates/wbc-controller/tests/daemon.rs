@@ -319,18 +319,7 @@ fn an_infeasible_wrench_distribution_sends_it_safe() {
     let model = full_model();
     let st = standing(&model);
     let mut robot = FakeRobot::new(&names, &st.names, &model, &st);
-    let mut cfg = test_config(LoopMode::Lockstep);
-    // A CoM reference heading 30 cm to the side of a robot that does not move: the
-    // momentum task soon asks one foot to pull and the other to push beyond its sole's
-    // edge; the law saturates that, but not for longer than max_saturation_s (0.5 s).
-    cfg.control.com_reference = wbc_control::config::ComReference::Sinusoid {
-        amplitude: 0.3,
-        frequency: 0.25,
-        axis: [0.0, 1.0, 0.0],
-        ramp_s: 0.05,
-        start_s: 0.0,
-    };
-    let mut d = daemon(cfg, &names);
+    let mut d = daemon(infeasible_com_config(), &names);
     run_until(&mut robot, &mut d, ControllerState::Safe, 2000);
     assert_eq!(d.safe_reason(), Some(SafeReason::ControlFault));
 }

@@ -39,14 +39,7 @@ fn a_robot_that_never_publishes_a_state_is_reported() {
         format!("[model]\npath = \"{}\"\n", model_path().display()),
     )
     .unwrap();
-    let mut child = Command::new(BIN)
-        .args(["--config", config.to_str().unwrap(), "--mode", "lockstep"])
-        .args([
-            "--prefix",
-            names.robot(),
-            "--controller-prefix",
-            names.controller(),
-        ])
+    let mut child = lockstep_controller(&config, &names)
         .env("NO_COLOR", "1")
         .stdout(Stdio::null())
         .stderr(std::fs::File::create(&log).unwrap())

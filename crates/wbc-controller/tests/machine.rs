@@ -343,17 +343,7 @@ fn robot_faults_end_torque_control_but_clipping_does_not() {
 
 #[test]
 fn a_law_that_fails_is_a_control_fault() {
-    let mut cfg = test_config(LoopMode::Lockstep);
-    // A CoM reference heading 30 cm to the side of a robot that does not move: the
-    // wrenches it needs leave the contact cones for longer than max_saturation_s.
-    cfg.control.com_reference = wbc_control::config::ComReference::Sinusoid {
-        amplitude: 0.3,
-        frequency: 0.25,
-        axis: [0.0, 1.0, 0.0],
-        ramp_s: 0.05,
-        start_s: 0.0,
-    };
-    let mut b = Bench::new(cfg);
+    let mut b = Bench::new(infeasible_com_config());
     b.run_until(ControllerState::Safe, 2000);
     b.assert_safe(SafeReason::ControlFault);
     assert_eq!(b.requests.last(), Some(&ControlMode::Position));

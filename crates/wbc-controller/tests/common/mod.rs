@@ -11,7 +11,8 @@
 //! foot's own weight (static equilibrium of the part below the sensor), in the sensor
 //! frame; the joint torques are those of static equilibrium, `τ = g(q) − Jᵀf` (joint rows).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::process::Command;
 use std::sync::Arc;
 
 use nalgebra::{DMatrix, Vector3};
@@ -262,6 +263,22 @@ pub fn test_config(mode: LoopMode) -> ControllerConfig {
     cfg
 }
 
+/// The lock-step test configuration with a CoM reference heading 30 cm to the side of a
+/// robot that does not move: the momentum task soon asks one foot to pull and the other to
+/// push beyond its sole's edge, wrenches outside the contact cones that the law saturates,
+/// but not for longer than `max_saturation_s` (0.5 s): a law that fails, on purpose.
+pub fn infeasible_com_config() -> ControllerConfig {
+    let mut cfg = test_config(LoopMode::Lockstep);
+    cfg.control.com_reference = wbc_control::config::ComReference::Sinusoid {
+        amplitude: 0.3,
+        frequency: 0.25,
+        axis: [0.0, 1.0, 0.0],
+        ramp_s: 0.05,
+        start_s: 0.0,
+    };
+    cfg
+}
+
 pub fn daemon(cfg: ControllerConfig, names: &ChannelNames) -> Daemon {
     let mode = cfg.loop_.mode;
     Daemon::new(
@@ -272,6 +289,24 @@ pub fn daemon(cfg: ControllerConfig, names: &ChannelNames) -> Daemon {
         Arc::new(LoopHealth::default()),
     )
     .unwrap()
+}
+
+/// The `wbc-controller` binary of this build in lock step on `names`' prefixes, configured
+/// by the file `config`: the command line every test of the real process starts it with;
+/// the caller adds the standard streams and the environment.
+pub fn lockstep_controller(config: &Path, names: &ChannelNames) -> Command {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_wbc-controller"));
+    command.args([
+        "--config",
+        config.to_str().unwrap(),
+        "--mode",
+        "lockstep",
+        "--prefix",
+        names.robot(),
+        "--controller-prefix",
+        names.controller(),
+    ]);
+    command
 }
 
 /// One lock-step exchange: the robot publishes, the daemon ticks, the robot serves mode
