@@ -10,10 +10,9 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use common::*;
-use wbc_controller::config::{LoadedConfig, LoopMode};
+use wbc_controller::config::LoopMode;
 use wbc_controller::run::run;
-use wbc_controller::systemd::LoopHealth;
-use wbc_controller::{Daemon, SafeReason};
+use wbc_controller::SafeReason;
 use wbc_ipc::{ground_truth, telemetry, ChannelNames, ControllerState, GroundTruth, Telemetry};
 use wbc_plant::run::RunOptions;
 use wbc_plant::{Plant, PlantConfig, TimeMode};
@@ -56,19 +55,7 @@ fn closed_loop(tag: &str, duration: f64) -> Run {
 
     let ctrl_names = names.clone();
     let controller = std::thread::spawn(move || {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/controller.toml");
-        let loaded = LoadedConfig::from_file(path).unwrap();
-        let model = loaded.load_model().unwrap();
-        let mut cfg = loaded.config;
-        cfg.loop_.mode = LoopMode::Lockstep;
-        let mut d = Daemon::new(
-            cfg,
-            model,
-            LoopMode::Lockstep,
-            ctrl_names,
-            Arc::new(LoopHealth::default()),
-        )
-        .unwrap();
+        let mut d = daemon(shipped_config(LoopMode::Lockstep), &ctrl_names);
         let end = run(&mut d, &AtomicBool::new(false), Some(duration)).unwrap();
         (end, d.deadline_misses(), d.rejects().total())
     });
@@ -109,14 +96,8 @@ fn closed_loop(tag: &str, duration: f64) -> Run {
 #[test]
 #[cfg_attr(debug_assertions, ignore = "slow without optimisation: run with --release")]
 fn balances_the_emulated_icub_through_the_seeds_sway() {
-    let Run {
-        samples,
-        end,
-        misses,
-        rejects,
-        fell,
-        summary,
-    } = closed_loop("closedloop", DURATION_S);
+    let closed = closed_loop("closedloop", DURATION_S);
+    let samples = &closed.samples;
 
     // The telemetry stream is in order, and the test thread saw nearly all of it. Not
     // all: in lock step the loop runs several times faster than real time, and on a
@@ -132,12 +113,12 @@ fn balances_the_emulated_icub_through_the_seeds_sway() {
         lost * 20 <= span,
         "the test thread lost {lost} of {span} telemetry samples"
     );
-    assert_eq!(end.stopped_by, SafeReason::DurationElapsed);
-    assert_eq!(end.fault, None, "the controller went safe for a fault");
-    assert!(!fell, "the robot fell");
-    assert_eq!(rejects, 0);
-    assert_eq!(summary.watchdog_events, 0);
-    assert_eq!(summary.bad_commands, 0);
+    assert_eq!(closed.end.stopped_by, SafeReason::DurationElapsed);
+    assert_eq!(closed.end.fault, None, "the controller went safe for a fault");
+    assert!(!closed.fell, "the robot fell");
+    assert_eq!(closed.rejects, 0);
+    assert_eq!(closed.summary.watchdog_events, 0);
+    assert_eq!(closed.summary.bad_commands, 0);
 
     let first_blend = samples
         .iter()
@@ -188,12 +169,13 @@ fn balances_the_emulated_icub_through_the_seeds_sway() {
     println!(
         "closed loop: take-over at {take_over:.3} s; CoM error after the ramp RMS {:.3} mm, max {:.3} mm; \
          CoM y from {:+.2} to {:+.2} mm around its start; |τ| ≤ {tau_max:.1} N·m; foot normal force ≥ {fz_min:.1} N; \
-         compute {mean_us:.0} µs per tick on average; {misses} deadline misses (lock-step: not a fault); plant {:.1}× real time",
+         compute {mean_us:.0} µs per tick on average; {} deadline misses (lock-step: not a fault); plant {:.1}× real time",
         rms * 1e3,
         max * 1e3,
         (ymin - y0) * 1e3,
         (ymax - y0) * 1e3,
-        summary.real_time_factor
+        closed.misses,
+        closed.summary.real_time_factor
     );
     assert!(rms < 1e-3 && max < 3e-3, "CoM tracking: RMS {rms} m, max {max} m");
     // The sway reached close to both extremes of its 2 cm amplitude.

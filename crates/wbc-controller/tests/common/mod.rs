@@ -250,13 +250,20 @@ impl FakeRobot {
     }
 }
 
+/// The shipped configuration (`config/controller.toml`) as it is, in loop mode `mode`: what
+/// the closed loop runs.
+pub fn shipped_config(mode: LoopMode) -> ControllerConfig {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/controller.toml");
+    let mut cfg = LoadedConfig::from_file(path).unwrap().config;
+    cfg.loop_.mode = mode;
+    cfg
+}
+
 /// The shipped configuration with the changes a test asks for (a few TOML lines replacing
 /// the keys they name are simpler to read than struct surgery).
 pub fn test_config(mode: LoopMode) -> ControllerConfig {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/controller.toml");
-    let mut cfg = LoadedConfig::from_file(path).unwrap().config;
+    let mut cfg = shipped_config(mode);
     cfg.model.path = model_path();
-    cfg.loop_.mode = mode;
     cfg.loop_.checking_s = 0.02;
     cfg.control.blend_s = 0.05;
     cfg.control.com_reference = wbc_control::config::ComReference::Hold;
