@@ -406,6 +406,74 @@ const RESYNC_PERIODS: u64 = 50;
 pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<RunSummary, RunError> {
     let node = create_node(&opts.node_name)?;
     let ports = Ports::open(&node, &opts.names, plant.imu().is_some())?;
+    let mut info = announce_joints(plant, opts, &ports)?;
+    let checksum = info.names_checksum;
+    let nadv = info.len();
+
+    let period_ns = plant.publish_period_ns();
+    let info_every = ((opts.joint_info_period * 1e9) as u64 / period_ns).max(1);
+    let end_tick = opts
+        .duration
+        .map(|d| (d * 1e9 / period_ns as f64).round() as u64 + plant.tick());
+    let mut inputs = Inputs {
+        nadv,
+        checksum,
+        last_command_seq: None,
+        answered: None,
+        rejects: RejectCounters::default(),
+        rejected_pushes: 0,
+        refused_modes: 0,
+        commands_applied: 0,
+        no_torque_answers: 0,
+        push_ack: (0, wbc_ipc::PUSH_ACCEPTED),
+    };
+    let wall_start = Instant::now();
+    let mut pacing = Pacing::new(opts.mode, period_ns);
+
+    let mut msgs = Messages {
+        ft: [FtMeasure::zeroed(); 4],
+        imu: ImuMeasure::zeroed(),
+        state: JointState::zeroed(),
+        truth: GroundTruth::zeroed(),
+    };
+    msgs.fill(plant, checksum);
+    msgs.publish(&ports)?;
+
+    loop {
+        if opts.stop.load(Ordering::SeqCst) || end_tick.is_some_and(|e| plant.tick() >= e) {
+            break;
+        }
+        let awaited = plant.tick() + 1;
+        if pacing.wait_for_tick(plant, &ports, &mut inputs, &msgs, opts, awaited)? == Paced::Stopped {
+            break;
+        }
+
+        inputs.serve_modes(plant, &ports.mode_server)?;
+        inputs.drain_pushes(plant, &ports.push_rx)?;
+        inputs.drain_commands(plant, &ports.torque_rx)?;
+        pacing.resume_lockstep(opts.mode, &inputs, awaited);
+        plant.step()?;
+        if plant.tick().is_multiple_of(info_every) {
+            info.header = Header::now(info.header.seq + 1, plant.sim_time_ns());
+            ports.info_tx.publish(&info)?;
+        } else {
+            // Hands the joint description to subscribers that arrived since the last
+            // publication (iceoryx2 delivers history on the publisher's side).
+            ports.info_tx.update_connections()?;
+        }
+        msgs.fill(plant, checksum);
+        (msgs.truth.push_ack_seq, msgs.truth.push_status) = inputs.push_ack;
+        msgs.publish(&ports)?;
+    }
+
+    let wall = wall_start.elapsed().as_secs_f64();
+    Ok(summary(plant, opts, &inputs, &pacing, wall))
+}
+
+/// Publishes the joint description once before the first tick (so that a controller
+/// can match names before any state arrives) and logs what the plant serves. Returns the
+/// message, republished periodically by the loop.
+fn announce_joints(plant: &Plant, opts: &RunOptions, ports: &Ports) -> Result<JointInfo, RunError> {
     let mut info = joint_info_message(plant)?;
     let checksum = info.names_checksum;
     let nadv = info.len();
@@ -428,121 +496,140 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<RunSummary, RunError>
         None => info!("no IMU (imu.enabled = false)"),
     }
     debug_assert_eq!(names_checksum(&plant.advertised_joints()), checksum);
+    Ok(info)
+}
 
-    let period_ns = plant.publish_period_ns();
-    let info_every = ((opts.joint_info_period * 1e9) as u64 / period_ns).max(1);
-    let end_tick = opts
-        .duration
-        .map(|d| (d * 1e9 / period_ns as f64).round() as u64 + plant.tick());
-    let mut inputs = Inputs {
-        nadv,
-        checksum,
-        last_command_seq: None,
-        answered: None,
-        rejects: RejectCounters::default(),
-        rejected_pushes: 0,
-        refused_modes: 0,
-        commands_applied: 0,
-        no_torque_answers: 0,
-        push_ack: (0, wbc_ipc::PUSH_ACCEPTED),
-    };
-    let mut lockstep = opts.mode == TimeMode::Lockstep;
-    let mut fallbacks = 0u64;
-    let mut overruns = 0u64;
-    let mut max_lateness_ns = 0u64;
-    let wall_start = Instant::now();
-    let mut rt_origin_ns = monotonic_ns();
-    let mut rt_ticks = 0u64;
+/// Whether the run goes on after pacing a tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Paced {
+    Go,
+    Stopped,
+}
 
-    let mut msgs = Messages {
-        ft: [FtMeasure::zeroed(); 4],
-        imu: ImuMeasure::zeroed(),
-        state: JointState::zeroed(),
-        truth: GroundTruth::zeroed(),
-    };
-    msgs.fill(plant, checksum);
-    msgs.publish(&ports)?;
+/// Step 1 of a tick: when the next tick may run, and what the pacing counted on the way.
+struct Pacing {
+    /// Waiting for the controller's answer to each state: lock-step mode, and not fallen
+    /// back to real time.
+    lockstep: bool,
+    /// No answer yet: the first wait has its own timeout and republishes the first state.
+    first_answer: bool,
+    /// Lock-step waits that timed out into real-time pacing.
+    fallbacks: u64,
+    /// Real-time ticks run more than a period late.
+    overruns: u64,
+    max_lateness_ns: u64,
+    /// Real-time schedule: tick number `rt_ticks` is due at `rt_origin_ns + rt_ticks *
+    /// period_ns`, absolute, so that sleeps do not accumulate drift.
+    rt_origin_ns: u64,
+    rt_ticks: u64,
+    period_ns: u64,
+}
 
-    let mut first_answer = true;
-    loop {
-        if opts.stop.load(Ordering::SeqCst) || end_tick.is_some_and(|e| plant.tick() >= e) {
-            break;
+impl Pacing {
+    fn new(mode: TimeMode, period_ns: u64) -> Self {
+        Pacing {
+            lockstep: mode == TimeMode::Lockstep,
+            first_answer: true,
+            fallbacks: 0,
+            overruns: 0,
+            max_lateness_ns: 0,
+            rt_origin_ns: monotonic_ns(),
+            rt_ticks: 0,
+            period_ns,
         }
-        let awaited = plant.tick() + 1;
-        if lockstep {
-            let timeout = if first_answer {
-                opts.lockstep_start_timeout
-            } else {
-                Some(opts.lockstep_timeout)
-            };
-            let republish = if first_answer { Some(&msgs) } else { None };
-            match wait_answer(
-                plant,
-                &ports,
-                &mut inputs,
-                awaited,
-                timeout,
-                republish,
-                &opts.stop,
-            )? {
-                Answer::Got => first_answer = false,
-                Answer::Stopped => break,
-                Answer::TimedOut if first_answer => {
-                    return Err(RunError::NoController(timeout.unwrap_or_default()));
-                }
-                Answer::TimedOut => {
-                    warn!(
-                        "no answer to state {awaited} within {:?}: pacing in real time until answers resume",
-                        opts.lockstep_timeout
-                    );
-                    lockstep = false;
-                    fallbacks += 1;
-                    rt_origin_ns = monotonic_ns();
-                    rt_ticks = 0;
-                }
-            }
-        } else if opts.mode != TimeMode::Fast {
-            rt_ticks += 1;
-            let deadline = rt_origin_ns + rt_ticks * period_ns;
-            let now = monotonic_ns();
-            max_lateness_ns = max_lateness_ns.max(now.saturating_sub(deadline));
-            if now > deadline + RESYNC_PERIODS * period_ns {
-                // A stall (a debugger, a suspended VM): restart the schedule from now
-                // rather than running a burst of catch-up ticks.
-                overruns += 1;
-                rt_origin_ns = now;
-                rt_ticks = 0;
-            } else if now > deadline + period_ns {
-                // Late by more than a period: run at once and catch up over the next
-                // ticks, so that the average rate stays exact.
-                overruns += 1;
-            } else {
-                sleep_until(deadline);
-            }
-        }
-
-        inputs.serve_modes(plant, &ports.mode_server)?;
-        inputs.drain_pushes(plant, &ports.push_rx)?;
-        inputs.drain_commands(plant, &ports.torque_rx)?;
-        if opts.mode == TimeMode::Lockstep && !lockstep && inputs.answered.is_some_and(|a| a >= awaited) {
-            info!("answers resumed at state {awaited}: back to lock-step");
-            lockstep = true;
-        }
-        plant.step()?;
-        if plant.tick().is_multiple_of(info_every) {
-            info.header = Header::now(info.header.seq + 1, plant.sim_time_ns());
-            ports.info_tx.publish(&info)?;
-        } else {
-            // Hands the joint description to subscribers that arrived since the last
-            // publication (iceoryx2 delivers history on the publisher's side).
-            ports.info_tx.update_connections()?;
-        }
-        msgs.fill(plant, checksum);
-        (msgs.truth.push_ack_seq, msgs.truth.push_status) = inputs.push_ack;
-        msgs.publish(&ports)?;
     }
 
-    let wall = wall_start.elapsed().as_secs_f64();
+    /// Waits until tick `awaited − 1` may be stepped: for the controller's answer to state
+    /// `awaited` in lock-step, for the tick's deadline in real time, not at all in `fast`.
+    fn wait_for_tick(
+        &mut self,
+        plant: &mut Plant,
+        ports: &Ports,
+        inputs: &mut Inputs,
+        msgs: &Messages,
+        opts: &RunOptions,
+        awaited: u64,
+    ) -> Result<Paced, RunError> {
+        if self.lockstep {
+            return self.wait_lockstep(plant, ports, inputs, msgs, opts, awaited);
+        } else if opts.mode != TimeMode::Fast {
+            self.wait_realtime();
+        }
+        Ok(Paced::Go)
+    }
+
+    /// Lock-step wait. A controller missing at the start is an error; one that stops
+    /// answering later is paced around in real time (so that the watchdog can fire).
+    fn wait_lockstep(
+        &mut self,
+        plant: &mut Plant,
+        ports: &Ports,
+        inputs: &mut Inputs,
+        msgs: &Messages,
+        opts: &RunOptions,
+        awaited: u64,
+    ) -> Result<Paced, RunError> {
+        let timeout = if self.first_answer {
+            opts.lockstep_start_timeout
+        } else {
+            Some(opts.lockstep_timeout)
+        };
+        let republish = if self.first_answer { Some(msgs) } else { None };
+        match wait_answer(plant, ports, inputs, awaited, timeout, republish, &opts.stop)? {
+            Answer::Got => self.first_answer = false,
+            Answer::Stopped => return Ok(Paced::Stopped),
+            Answer::TimedOut if self.first_answer => {
+                return Err(RunError::NoController(timeout.unwrap_or_default()));
+            }
+            Answer::TimedOut => {
+                warn!(
+                    "no answer to state {awaited} within {:?}: pacing in real time until answers resume",
+                    opts.lockstep_timeout
+                );
+                self.lockstep = false;
+                self.fallbacks += 1;
+                self.rt_origin_ns = monotonic_ns();
+                self.rt_ticks = 0;
+            }
+        }
+        Ok(Paced::Go)
+    }
+
+    /// Real-time wait: sleep to the next absolute deadline, or run at once when late.
+    fn wait_realtime(&mut self) {
+        let period_ns = self.period_ns;
+        self.rt_ticks += 1;
+        let deadline = self.rt_origin_ns + self.rt_ticks * period_ns;
+        let now = monotonic_ns();
+        self.max_lateness_ns = self.max_lateness_ns.max(now.saturating_sub(deadline));
+        if now > deadline + RESYNC_PERIODS * period_ns {
+            // A stall (a debugger, a suspended VM): restart the schedule from now
+            // rather than running a burst of catch-up ticks.
+            self.overruns += 1;
+            self.rt_origin_ns = now;
+            self.rt_ticks = 0;
+        } else if now > deadline + period_ns {
+            // Late by more than a period: run at once and catch up over the next
+            // ticks, so that the average rate stays exact.
+            self.overruns += 1;
+        } else {
+            sleep_until(deadline);
+        }
+    }
+
+    /// Back to lock-step once the controller answers the state just awaited again
+    /// (after a fallback to real time).
+    fn resume_lockstep(&mut self, mode: TimeMode, inputs: &Inputs, awaited: u64) {
+        if mode == TimeMode::Lockstep && !self.lockstep && inputs.answered.is_some_and(|a| a >= awaited) {
+            info!("answers resumed at state {awaited}: back to lock-step");
+            self.lockstep = true;
+        }
+    }
+}
+
+/// The figures of a finished run: the simulation's statistics, the inputs' counters and
+/// the pacing's, and the final state of the robot.
+fn summary(plant: &Plant, opts: &RunOptions, inputs: &Inputs, pacing: &Pacing, wall: f64) -> RunSummary {
     let stats = plant.stats();
     let r = &inputs.rejects;
     let rejected = Rejected {
@@ -557,7 +644,7 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<RunSummary, RunError>
     };
     let mean = stats.mean_normal_force();
     let truth = plant.truth();
-    Ok(RunSummary {
+    RunSummary {
         time_mode: opts.mode.name(),
         ticks: stats.ticks,
         sim_time_s: plant.sim_time(),
@@ -582,16 +669,16 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<RunSummary, RunError>
         commands_applied: inputs.commands_applied,
         no_torque_answers: inputs.no_torque_answers,
         rejected_messages: rejected,
-        lockstep_fallbacks: fallbacks,
-        realtime_overruns: overruns,
-        realtime_max_lateness_s: max_lateness_ns as f64 * 1e-9,
+        lockstep_fallbacks: pacing.fallbacks,
+        realtime_overruns: pacing.overruns,
+        realtime_max_lateness_s: pacing.max_lateness_ns as f64 * 1e-9,
         final_state: FinalState {
             mode: plant.mode().name(),
             fault: plant.fault(),
             fell: truth.fell,
             base_position: truth.base_position,
         },
-    })
+    }
 }
 
 /// Lock-step wait for the answer to state `awaited`, serving mode requests meanwhile (a
