@@ -16,8 +16,9 @@
 //!   and print the value as a person reads it ([`num`]).
 //!
 //! Each binary keeps its schema (the serde structs) and its own checks; this crate has
-//! the machinery they share.
+//! the machinery they share, and the one table both files have ([`ChannelsConfig`]).
 
+mod channels;
 mod check;
 mod locate;
 
@@ -27,6 +28,7 @@ use std::path::{Path, PathBuf};
 use serde::de::DeserializeOwned;
 use toml::de::DeTable;
 
+pub use channels::ChannelsConfig;
 pub use check::{at_most, each, finite, non_negative, num, positive, sole_interval};
 pub use locate::line_column;
 

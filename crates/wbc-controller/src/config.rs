@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 use wbc_config::{at_most, non_negative, positive, KeyStyle, Source};
-pub use wbc_config::{line_column, num, ConfigError, KeyError};
+pub use wbc_config::{line_column, num, ChannelsConfig, ConfigError, KeyError};
 use wbc_control::ControlConfig;
 use wbc_dynamics::Model;
 
@@ -133,23 +133,6 @@ impl Default for LoopConfig {
             checking_s: 0.5,
             max_consecutive_rejects: 3,
             mode_timeout_s: 0.5,
-        }
-    }
-}
-
-/// `[channels]`
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ChannelsConfig {
-    pub robot_prefix: String,
-    pub controller_prefix: String,
-}
-
-impl Default for ChannelsConfig {
-    fn default() -> Self {
-        Self {
-            robot_prefix: wbc_ipc::DEFAULT_ROBOT_PREFIX.into(),
-            controller_prefix: wbc_ipc::DEFAULT_CONTROLLER_PREFIX.into(),
         }
     }
 }
@@ -397,20 +380,6 @@ impl LoopConfig {
         ] {
             at_most(key, v, 3600.0, "s")?;
         }
-        Ok(())
-    }
-}
-
-impl ChannelsConfig {
-    fn check(&self) -> Result<(), KeyError> {
-        wbc_ipc::ChannelNames::new(&self.robot_prefix, &self.controller_prefix).map_err(|e| {
-            let key = if wbc_ipc::ChannelNames::new(&self.robot_prefix, "/x").is_err() {
-                "channels.robot_prefix"
-            } else {
-                "channels.controller_prefix"
-            };
-            KeyError::new(key, e.to_string())
-        })?;
         Ok(())
     }
 }

@@ -16,7 +16,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-pub use wbc_config::{num, ConfigError, KeyError};
+pub use wbc_config::{num, ChannelsConfig, ConfigError, KeyError};
 use wbc_config::{KeyStyle, Renamed, Source};
 
 /// How the plant paces its ticks.
@@ -82,26 +82,6 @@ impl Default for PushLimitsConfig {
         Self {
             max_force: 1000.0,
             max_torque: 100.0,
-        }
-    }
-}
-
-/// `[channels]`: the prefixes of the channel names (`{robot}/joints/state:o`, …);
-/// `--prefix` and `--controller-prefix` override them.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ChannelsConfig {
-    /// The robot's prefix: what the plant publishes under.
-    pub robot_prefix: String,
-    /// Where the torque commands come from (`{controller}/torques:o`).
-    pub controller_prefix: String,
-}
-
-impl Default for ChannelsConfig {
-    fn default() -> Self {
-        Self {
-            robot_prefix: wbc_ipc::DEFAULT_ROBOT_PREFIX.into(),
-            controller_prefix: wbc_ipc::DEFAULT_CONTROLLER_PREFIX.into(),
         }
     }
 }

@@ -39,18 +39,6 @@ impl PlantConfig {
     }
 }
 
-impl ChannelsConfig {
-    fn check(&self) -> Result<(), KeyError> {
-        wbc_ipc::ChannelNames::new(&self.robot_prefix, &self.controller_prefix)
-            .map(|_| ())
-            .map_err(|e| {
-                let robot_bad = wbc_ipc::ChannelNames::new(&self.robot_prefix, "/x").is_err();
-                let key = ["channels.controller_prefix", "channels.robot_prefix"][usize::from(robot_bad)];
-                KeyError::new(key, e.to_string())
-            })
-    }
-}
-
 impl TimeConfig {
     fn check(&self) -> Result<(), KeyError> {
         positive("time.publish_period_s", self.publish_period)?;
