@@ -26,7 +26,7 @@ use std::path::{Path, PathBuf};
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::summarize::Summary;
+use crate::summarize::{read_json, Summary};
 use crate::ProbeError;
 
 /// Normal force a sole must keep to count as in contact, N.
@@ -104,16 +104,6 @@ pub fn collect(runs: &Path) -> Result<Vec<CaseResult>, ProbeError> {
         return Err(ProbeError::file(runs, "no run folder with a case.json in it"));
     }
     dirs.iter().map(|d| read_case(d)).collect()
-}
-
-fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ProbeError> {
-    let text =
-        std::fs::read_to_string(path).map_err(|e| ProbeError::file(path, format!("cannot read: {e}")))?;
-    serde_json::from_str(&text).map_err(|e| ProbeError::Parse {
-        path: path.to_path_buf(),
-        line: e.line(),
-        message: e.to_string(),
-    })
 }
 
 fn read_case(dir: &Path) -> Result<CaseResult, ProbeError> {

@@ -775,7 +775,10 @@ pub fn run(opts: &SummarizeOptions) -> Result<Summary, ProbeError> {
     Ok(summary)
 }
 
-fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ProbeError> {
+/// Reads a JSON file the probe wrote (a report, a case, a summary); an error names the file
+/// and, for a parse error, the line. The one reader of the probe's files, so that every
+/// command reports a bad file alike.
+pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ProbeError> {
     let text =
         std::fs::read_to_string(path).map_err(|e| ProbeError::file(path, format!("cannot read: {e}")))?;
     serde_json::from_str(&text).map_err(|e| ProbeError::Parse {
