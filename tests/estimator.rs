@@ -9,98 +9,31 @@
 //! Run with the workspace (`scripts/test`), which builds both binaries first.
 
 use std::collections::HashMap;
-use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use wbc_e2e::*;
-use wbc_ipc::{ChannelNames, ControllerState};
+use wbc_ipc::ControllerState;
 
-struct Run {
-    names: ChannelNames,
-    dir: PathBuf,
-}
-
-impl Run {
-    fn new(tag: &str) -> Run {
-        let names = ChannelNames::unique_for_test(tag);
-        let dir = repo().join("target/e2e").join(tag);
-        std::fs::create_dir_all(&dir).unwrap();
-        Run { names, dir }
-    }
-
-    fn log(&self, name: &str) -> String {
-        std::fs::read_to_string(self.dir.join(name)).unwrap_or_default()
-    }
-
-    /// Plant (shipped configuration with `extra` appended, `imu.enabled` as `imu` says)
-    /// and controller in lock step for `duration` s of robot time; what the channels
-    /// showed.
-    fn run(&self, extra: &str, imu: bool, duration: f64) -> Observed {
-        let text = std::fs::read_to_string(repo().join("config/plant.toml")).unwrap();
-        let model = repo().join("models/iCubGenova04/model.urdf");
-        let text: Vec<String> = text
-            .lines()
-            .map(|l| {
-                if l.trim_start().starts_with("model =") {
-                    format!("model = {:?}", model.display().to_string())
-                } else if l.starts_with("enabled = true") {
-                    format!("enabled = {imu}")
-                } else {
-                    l.to_string()
-                }
-            })
-            .collect();
-        let config = self.dir.join("plant.toml");
-        std::fs::write(&config, format!("{}\n{extra}\n", text.join("\n"))).unwrap();
-        let mut w = Watcher::new(&self.names);
-        let d = duration.to_string();
-        let mut plant = Proc::spawn(
-            "wbc-plant",
-            &[
-                "--config",
-                config.to_str().unwrap(),
-                "--mode",
-                "lockstep",
-                "--duration",
-                &d,
-                "--prefix",
-                self.names.robot(),
-                "--controller-prefix",
-                self.names.controller(),
-            ],
-            &self.dir.join("plant.log"),
-        );
-        let mut ctrl = Proc::spawn(
-            "wbc-controller",
-            &[
-                "--config",
-                repo().join("config/controller.toml").to_str().unwrap(),
-                "--mode",
-                "lockstep",
-                "--prefix",
-                self.names.robot(),
-                "--controller-prefix",
-                self.names.controller(),
-            ],
-            &self.dir.join("controller.log"),
-        );
-        let end = Instant::now() + Duration::from_secs(900);
-        while Instant::now() < end && plant.running() && ctrl.running() {
-            w.poll();
-            std::thread::sleep(Duration::from_micros(500));
-        }
-        w.poll();
-        let status = plant.wait(Duration::from_secs(30));
-        ctrl.signal(SIGTERM);
-        ctrl.wait(Duration::from_secs(10));
-        assert!(
-            status.is_some_and(|s| s.success()),
-            "plant: {status:?}\n{}\ncontroller:\n{}",
-            self.log("plant.log"),
-            self.log("controller.log")
-        );
-        w.seen
-    }
+/// Plant (shipped configuration with `extra` appended, `imu.enabled` as `imu` says) and
+/// controller in lock step for `duration` s of robot time; what the channels showed.
+fn observe(run: &Run, extra: &str, imu: bool, duration: f64) -> Observed {
+    // `imu.enabled` is the plant file's only `enabled` key.
+    let enabled = format!("enabled = {imu}");
+    let config = run.plant_config_with(&[("enabled", &enabled)], extra);
+    let mut w = Watcher::new(&run.names);
+    let mut plant = run.plant(&config, duration);
+    let mut ctrl = run.controller("controller.log");
+    watch(&mut w, &mut plant, Duration::from_secs(900), |_| !ctrl.running());
+    let status = plant.wait(Duration::from_secs(30));
+    ctrl.signal(SIGTERM);
+    ctrl.wait(Duration::from_secs(10));
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "plant: {status:?}\n{}\ncontroller:\n{}",
+        run.log("plant.log"),
+        run.log("controller.log")
+    );
+    w.seen
 }
 
 /// Estimate-vs-truth CoM error while the law runs, from take-over until `until` (s):
@@ -139,6 +72,16 @@ fn com_error(seen: &Observed, until: f64) -> (f64, f64, f64, usize) {
     ((sq / n.max(1) as f64).sqrt(), max, at, n)
 }
 
+/// The floor of every run: the estimated CoM never more than 5 mm off the true one (`max`,
+/// reached at `at` s).
+fn assert_within_5_mm(max: f64, at: f64) {
+    assert!(
+        max < 5e-3,
+        "CoM estimate {:.2} mm off the truth at {at:.3} s",
+        max * 1e3
+    );
+}
+
 /// The first time the plant judged the robot fallen, if it did.
 fn fell_at(seen: &Observed) -> Option<f64> {
     seen.truth.iter().find(|g| g.fell != 0).map(|g| g.t)
@@ -147,7 +90,7 @@ fn fell_at(seen: &Observed) -> Option<f64> {
 #[test]
 fn the_estimate_follows_the_truth_through_the_seed_sway() {
     let run = Run::new("est-seed");
-    let seen = run.run("", true, 12.0);
+    let seen = observe(&run, "", true, 12.0);
     let (rms, max, at, n) = com_error(&seen, f64::INFINITY);
     eprintln!(
         "seed sway with the IMU: CoM estimate vs truth over {n} ticks: rms {:.3} mm, max {:.3} mm at {at:.3} s",
@@ -164,17 +107,13 @@ fn the_estimate_follows_the_truth_through_the_seed_sway() {
         "the controller did not use the IMU:\n{}",
         run.log("controller.log")
     );
-    assert!(
-        max < 5e-3,
-        "CoM estimate {:.2} mm off the truth at {at:.3} s",
-        max * 1e3
-    );
+    assert_within_5_mm(max, at);
 }
 
 #[test]
 fn without_an_imu_the_legs_alone_follow_the_truth_through_the_seed_sway() {
     let run = Run::new("est-noimu");
-    let seen = run.run("", false, 12.0);
+    let seen = observe(&run, "", false, 12.0);
     let (rms, max, at, n) = com_error(&seen, f64::INFINITY);
     eprintln!(
         "seed sway without an IMU: CoM estimate vs truth over {n} ticks: rms {:.3} mm, max {:.3} mm at {at:.3} s",
@@ -190,11 +129,7 @@ fn without_an_imu_the_legs_alone_follow_the_truth_through_the_seed_sway() {
         "{}",
         run.log("controller.log")
     );
-    assert!(
-        max < 5e-3,
-        "CoM estimate {:.2} mm off the truth at {at:.3} s",
-        max * 1e3
-    );
+    assert_within_5_mm(max, at);
 }
 
 /// 60 N outwards at the chest for 0.1 s at 12 s (`wbc-probe push chest,0,-60,0,12,0.1`):
@@ -204,7 +139,7 @@ fn without_an_imu_the_legs_alone_follow_the_truth_through_the_seed_sway() {
 fn the_estimate_follows_the_truth_through_a_hard_push() {
     let run = Run::new("est-push");
     let push = "[[push]]\nlink = \"chest\"\nforce = [0.0, -60.0, 0.0]\nstart_s = 12.0\nduration_s = 0.1\n";
-    let seen = run.run(push, true, 15.0);
+    let seen = observe(&run, push, true, 15.0);
     let fell = fell_at(&seen);
     let (rms, max, at, n) = com_error(&seen, fell.unwrap_or(f64::INFINITY));
     let (_, max_push, at_push, _) = {
@@ -222,9 +157,5 @@ fn the_estimate_follows_the_truth_through_a_hard_push() {
         max * 1e3,
         max_push * 1e3
     );
-    assert!(
-        max < 5e-3,
-        "CoM estimate {:.2} mm off the truth at {at:.3} s",
-        max * 1e3
-    );
+    assert_within_5_mm(max, at);
 }

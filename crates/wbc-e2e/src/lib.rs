@@ -343,19 +343,10 @@ impl Run {
     /// [`Run::with_controller_config`] from another shipped configuration (`file`
     /// relative to the repository, e.g. `config/one-foot.toml`).
     pub fn with_controller_config_from(mut self, file: &str, replace: &[(&str, &str)]) -> Run {
-        let text = std::fs::read_to_string(repo().join(file)).unwrap();
-        let mut lines: Vec<String> = text.lines().map(String::from).collect();
-        let mut all = vec![("path", format!("path = {:?}", self.model.display().to_string()))];
-        all.extend(replace.iter().map(|(k, l)| (*k, l.to_string())));
-        for (key, line) in all {
-            let i = lines
-                .iter()
-                .position(|l| l.trim_start().starts_with(&format!("{key} =")))
-                .unwrap_or_else(|| panic!("{file} has no line `{key} = …`"));
-            lines[i] = line;
-        }
+        let model = ("path", format!("path = {:?}", self.model.display().to_string()));
+        let text = shipped_with(file, model, replace);
         let path = self.dir.join("controller.toml");
-        std::fs::write(&path, lines.join("\n") + "\n").unwrap();
+        std::fs::write(&path, text + "\n").unwrap();
         self.controller_config = path;
         self
     }
@@ -363,18 +354,15 @@ impl Run {
     /// The shipped plant configuration with [`Run::model`] as an absolute path and
     /// `extra` appended.
     pub fn plant_config(&self, extra: &str) -> PathBuf {
-        let text = std::fs::read_to_string(repo().join("config/plant.toml")).unwrap();
-        let text: String = text
-            .lines()
-            .map(|l| {
-                if l.trim_start().starts_with("model =") {
-                    format!("model = {:?}", self.model.display().to_string())
-                } else {
-                    l.to_string()
-                }
-            })
-            .collect::<Vec<_>>()
-            .join("\n");
+        self.plant_config_with(&[], extra)
+    }
+
+    /// [`Run::plant_config`] with `replace` applied first, as in
+    /// [`Run::with_controller_config`]: each `(key, line)` replaces the first line that
+    /// starts with `key =`, and a key that is not found fails the test.
+    pub fn plant_config_with(&self, replace: &[(&str, &str)], extra: &str) -> PathBuf {
+        let model = ("model", format!("model = {:?}", self.model.display().to_string()));
+        let text = shipped_with("config/plant.toml", model, replace);
         let path = self.dir.join("plant.toml");
         std::fs::write(&path, format!("{text}\n{extra}\n")).unwrap();
         path
@@ -449,6 +437,26 @@ impl Run {
     pub fn log(&self, name: &str) -> String {
         std::fs::read_to_string(self.dir.join(name)).unwrap_or_default()
     }
+}
+
+/// The shipped configuration `file` (relative to the repository) with its model line
+/// replaced by `model`, then each `(key, line)` of `replace` in place of the first line that
+/// starts with `key =`; a key that is not found fails the test. Both binaries' files take
+/// the same edits: the tests write them under `target/e2e/`, where the shipped relative
+/// model path would not lead.
+fn shipped_with(file: &str, model: (&str, String), replace: &[(&str, &str)]) -> String {
+    let text = std::fs::read_to_string(repo().join(file)).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let mut all = vec![model];
+    all.extend(replace.iter().map(|(k, l)| (*k, l.to_string())));
+    for (key, line) in all {
+        let i = lines
+            .iter()
+            .position(|l| l.trim_start().starts_with(&format!("{key} =")))
+            .unwrap_or_else(|| panic!("{file} has no line `{key} = …`"));
+        lines[i] = line;
+    }
+    lines.join("\n")
 }
 
 /// Polls the channels until `done` says so, the plant exits, or `limit` of wall time.
