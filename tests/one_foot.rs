@@ -62,19 +62,33 @@ fn left_balancing_at(seen: &Observed) -> Option<f64> {
         .map(|t| t.t)
 }
 
-#[test]
-fn the_robot_stands_on_each_foot_for_10_seconds_and_comes_back_to_two() {
-    let run = Run::new("one-foot").with_controller_config_from("config/one-foot.toml", &[]);
-    let cfg = run.plant_config("");
+/// The one-foot plan run to its end (`plant_extra` appended to the plant's configuration),
+/// with the floors every run shares asserted: the plant ran to its end, the controller
+/// balanced from take-over to the end and the robot stood throughout. Returns what was seen
+/// and the take-over time.
+fn stood_through_the_plan(tag: &str, plant_extra: &str) -> (Observed, f64) {
+    let run = Run::new(tag).with_controller_config_from("config/one-foot.toml", &[]);
+    let cfg = run.plant_config(plant_extra);
     let (w, status) = run.to_the_end(&cfg, DURATION);
     assert!(
         status.is_some_and(|s| s.success()),
         "the plant failed: {status:?}"
     );
-    let seen = &w.seen;
-    let t0 = balancing_start(seen);
-    assert_eq!(left_balancing_at(seen), None, "the controller stopped balancing");
-    check_upright(seen, t0, false);
+    let seen = w.seen;
+    let t0 = balancing_start(&seen);
+    assert_eq!(
+        left_balancing_at(&seen),
+        None,
+        "{tag}: the controller stopped balancing"
+    );
+    check_upright(&seen, t0, false);
+    (seen, t0)
+}
+
+#[test]
+fn the_robot_stands_on_each_foot_for_10_seconds_and_comes_back_to_two() {
+    let (observed, t0) = stood_through_the_plan("one-foot", "");
+    let seen = &observed;
 
     let spans = single_support(seen, t0);
     let total: f64 = spans.single.iter().map(|s| s.2 - s.1).sum();
@@ -148,24 +162,11 @@ fn the_robot_stands_on_each_foot_for_10_seconds_and_comes_back_to_two() {
 /// Pushes 20 N for 0.1 s sideways at the chest in the middle of each single support (10 s
 /// and 29 s of robot time: the holds run from about 5.5 to 15.5 s and 24 to 34 s).
 fn pushed(tag: &str, fy: f64) {
-    let run = Run::new(tag).with_controller_config_from("config/one-foot.toml", &[]);
     let push = |at: f64| {
         format!("[[push]]\nlink = \"chest\"\nforce = [0.0, {fy}, 0.0]\nstart_s = {at}\nduration_s = 0.1\n")
     };
-    let cfg = run.plant_config(&(push(10.0) + &push(29.0)));
-    let (w, status) = run.to_the_end(&cfg, DURATION);
-    assert!(
-        status.is_some_and(|s| s.success()),
-        "the plant failed: {status:?}"
-    );
-    let seen = &w.seen;
-    let t0 = balancing_start(seen);
-    assert_eq!(
-        left_balancing_at(seen),
-        None,
-        "{tag}: the controller stopped balancing"
-    );
-    check_upright(seen, t0, false);
+    let (observed, t0) = stood_through_the_plan(tag, &(push(10.0) + &push(29.0)));
+    let seen = &observed;
     let spans = single_support(seen, t0);
     for at in [10.0, 29.0] {
         assert!(
