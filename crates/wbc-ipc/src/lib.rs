@@ -83,6 +83,7 @@ pub mod layout;
 pub mod mode;
 pub mod msg;
 pub mod names;
+pub mod plant_summary;
 pub mod service;
 pub mod validate;
 

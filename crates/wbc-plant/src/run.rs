@@ -22,7 +22,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use serde::Serialize;
 use tracing::{info, warn};
 use wbc_ipc::{
     create_node, ft_measure, ground_truth, imu_measure, joint_info, joint_state, monotonic_ns,
@@ -65,71 +64,8 @@ pub enum RunError {
     NoController(Duration),
 }
 
-/// Per-foot pair, left then right, for the JSON summary.
-#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
-pub struct Feet {
-    pub left: f64,
-    pub right: f64,
-}
-
-#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
-pub struct Range {
-    pub min: f64,
-    pub max: f64,
-}
-
-/// Rejected inputs, by channel and reason.
-#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
-pub struct Rejected {
-    pub total: u64,
-    pub torque_non_finite: u64,
-    pub torque_wrong_joint_count: u64,
-    pub torque_wrong_names_checksum: u64,
-    pub torque_stale_seq: u64,
-    /// Commands answering a state not published yet.
-    pub torque_future_seq: u64,
-    pub push_requests: u64,
-    pub mode_requests: u64,
-}
-
-/// The state at the end of the run.
-#[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct FinalState {
-    pub mode: &'static str,
-    pub fault: u32,
-    pub fell: bool,
-    pub base_position: [f64; 3],
-}
-
-/// What `--summary FILE.json` contains.
-#[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct RunSummary {
-    pub time_mode: &'static str,
-    pub ticks: u64,
-    pub sim_time_s: f64,
-    pub wall_time_s: f64,
-    /// Simulated seconds per wall-clock second.
-    pub real_time_factor: f64,
-    pub mean_normal_force_n: Feet,
-    /// Largest horizontal displacement of each sole since it last touched down.
-    pub max_foot_slip_m: Feet,
-    pub base_height_m: Range,
-    pub max_penetration_m: f64,
-    pub watchdog_events: u64,
-    pub bad_commands: u64,
-    pub saturated_commands: u64,
-    pub commands_applied: u64,
-    pub no_torque_answers: u64,
-    pub rejected_messages: Rejected,
-    pub lockstep_fallbacks: u64,
-    /// Real-time ticks that started more than one period late (caught up; after a stall
-    /// of 50 periods the schedule restarts instead).
-    pub realtime_overruns: u64,
-    /// Largest delay of a real-time tick behind its schedule, s.
-    pub realtime_max_lateness_s: f64,
-    #[serde(rename = "final")]
-    pub final_state: FinalState,
-}
+/// What `--summary FILE.json` contains: the contract's type, which the probe reads back.
+pub use wbc_ipc::plant_summary::{Feet, FinalState, PlantRunSummary as RunSummary, Range, Rejected};
 
 struct Ports {
     info_tx: Tx<JointInfo>,
@@ -645,7 +581,7 @@ fn summary(plant: &Plant, opts: &RunOptions, inputs: &Inputs, pacing: &Pacing, w
     let mean = stats.mean_normal_force();
     let truth = plant.truth();
     RunSummary {
-        time_mode: opts.mode.name(),
+        time_mode: opts.mode.name().to_owned(),
         ticks: stats.ticks,
         sim_time_s: plant.sim_time(),
         wall_time_s: wall,
@@ -673,7 +609,7 @@ fn summary(plant: &Plant, opts: &RunOptions, inputs: &Inputs, pacing: &Pacing, w
         realtime_overruns: pacing.overruns,
         realtime_max_lateness_s: pacing.max_lateness_ns as f64 * 1e-9,
         final_state: FinalState {
-            mode: plant.mode().name(),
+            mode: plant.mode().name().to_owned(),
             fault: plant.fault(),
             fell: truth.fell,
             base_position: truth.base_position,

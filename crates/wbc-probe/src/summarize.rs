@@ -22,6 +22,7 @@ use crate::jitter::JitterReport;
 use crate::latency::{ChannelReport, LatencyReport};
 use crate::recording::Recording;
 use crate::stats::Percentiles;
+use wbc_ipc::plant_summary::PlantRunSummary;
 use wbc_ipc::{SafeReason, LAW_COP_SATURATED, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT, LAW_TORQUE_SATURATED};
 
 pub use crate::summary_table::table;
@@ -728,22 +729,12 @@ fn feet(rec: &Recording, controlled: &[bool]) -> Result<Feet, ProbeError> {
     Ok(out)
 }
 
-/// The facts the summary takes from a plant's `--summary` JSON: `final.fell`, and the
-/// larger of `max_foot_slip_m.left` and `.right` (the plant writes one figure per foot).
-pub fn plant_facts(v: &serde_json::Value) -> PlantFacts {
-    let slip = v.get("max_foot_slip_m").and_then(|s| {
-        let foot = |k: &str| s.get(k).and_then(serde_json::Value::as_f64);
-        match (foot("left"), foot("right")) {
-            (Some(l), Some(r)) => Some(l.max(r)),
-            (l, r) => l.or(r),
-        }
-    });
+/// The facts the summary takes from a plant's `--summary` file: `final.fell`, and the
+/// larger of the two feet's `max_foot_slip_m` (the plant writes one figure per foot).
+pub fn plant_facts(plant: &PlantRunSummary) -> PlantFacts {
     PlantFacts {
-        fell: v
-            .pointer("/final/fell")
-            .and_then(serde_json::Value::as_bool)
-            .unwrap_or(false),
-        max_foot_slip_m: slip,
+        fell: plant.final_state.fell,
+        max_foot_slip_m: Some(plant.max_foot_slip_m.max()),
     }
 }
 
@@ -755,10 +746,7 @@ pub fn run(opts: &SummarizeOptions) -> Result<Summary, ProbeError> {
         None => None,
     };
     let plant = match &opts.plant_summary {
-        Some(p) => {
-            let v: serde_json::Value = read_json(p)?;
-            plant_facts(&v)
-        }
+        Some(p) => plant_facts(&read_json::<PlantRunSummary>(p)?),
         None => PlantFacts::default(),
     };
     let mut summary = summarize(&rec, opts.axis, opts.skip_s, &opts.mode, latency.as_ref(), &plant)?;
