@@ -60,8 +60,8 @@ impl Default for ModelConfig {
     }
 }
 
-/// How the loop is paced.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+/// How the loop is paced (`loop.mode`, or `--mode`: the same names).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum LoopMode {
     /// Absolute-time sleeps at `rate_hz`; each wake reads the newest state.
@@ -80,18 +80,6 @@ impl LoopMode {
             LoopMode::Periodic => "periodic",
             LoopMode::Event => "event",
             LoopMode::Lockstep => "lockstep",
-        }
-    }
-}
-
-impl std::str::FromStr for LoopMode {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "periodic" => Ok(LoopMode::Periodic),
-            "event" => Ok(LoopMode::Event),
-            "lockstep" => Ok(LoopMode::Lockstep),
-            other => Err(format!("`{other}` is not one of periodic, event, lockstep")),
         }
     }
 }

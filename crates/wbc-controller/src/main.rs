@@ -31,7 +31,7 @@ struct Cli {
     /// Loop: `periodic` (absolute-time sleeps at loop.rate_hz), `event` (a tick per robot
     /// state), `lockstep` (answer every state; deterministic with `wbc-plant --mode
     /// lockstep`). Overrides loop.mode.
-    #[arg(long, value_name = "MODE", value_parser = parse_mode)]
+    #[arg(long, value_name = "MODE", value_enum)]
     mode: Option<LoopMode>,
     /// Stop after S seconds (robot time in lockstep, wall-clock time otherwise): go safe,
     /// ask for position hold, exit.
@@ -47,10 +47,6 @@ struct Cli {
     /// a summary and exit; touches no channel.
     #[arg(long)]
     check_config: bool,
-}
-
-fn parse_mode(s: &str) -> Result<LoopMode, String> {
-    s.parse()
 }
 
 fn main() -> ExitCode {

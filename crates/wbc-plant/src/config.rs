@@ -19,8 +19,8 @@ use serde::{Deserialize, Serialize};
 pub use wbc_config::{num, ChannelsConfig, ConfigError, KeyError};
 use wbc_config::{KeyStyle, Renamed, Source};
 
-/// How the plant paces its ticks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+/// How the plant paces its ticks (`time.mode`, or `--mode`: the same names).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum TimeMode {
     /// One tick per publish period of wall-clock time (absolute-time sleeps).
@@ -544,24 +544,19 @@ pub fn check_push_size(force: [f64; 3], torque: [f64; 3], l: &PushLimitsConfig) 
     Ok(())
 }
 
-/// Whether `name` matches `pattern`, where `*` stands for any run of characters.
+/// Whether `name` matches `pattern`, a shell-style glob (`glob::Pattern`): `*` stands for
+/// any run of characters, `?` for one, `[…]` for one of a set. A key that is not a valid
+/// pattern matches only itself, so it is then reported as matching no joint.
 pub fn glob_match(pattern: &str, name: &str) -> bool {
-    let parts: Vec<&str> = pattern.split('*').collect();
-    if parts.len() == 1 {
-        return pattern == name;
+    match glob::Pattern::new(pattern) {
+        Ok(p) => p.matches(name),
+        Err(_) => pattern == name,
     }
-    let (first, last) = (parts[0], parts[parts.len() - 1]);
-    if !name.starts_with(first) || name.len() < first.len() + last.len() || !name.ends_with(last) {
-        return false;
-    }
-    let mut rest = &name[first.len()..name.len() - last.len()];
-    for mid in &parts[1..parts.len() - 1] {
-        match rest.find(mid) {
-            Some(i) => rest = &rest[i + mid.len()..],
-            None => return false,
-        }
-    }
-    true
+}
+
+/// Whether a table key is a pattern rather than a joint name.
+fn is_pattern(key: &str) -> bool {
+    key.contains(['*', '?', '['])
 }
 
 /// Resolves a `name or pattern → value` table over the joints: an exact name wins over
@@ -587,7 +582,7 @@ pub fn resolve_by_joint<T: Copy>(
             continue;
         }
         let mut found: Option<&String> = None;
-        for (key, v) in table.iter().filter(|(k, _)| k.contains('*')) {
+        for (key, v) in table.iter().filter(|(k, _)| is_pattern(k)) {
             if glob_match(key, joint) {
                 if let Some(prev) = found {
                     return Err(KeyError::new(
@@ -617,6 +612,12 @@ mod tests {
         assert!(!glob_match("l_knee", "r_knee"));
         assert!(glob_match("*", "anything"));
         assert!(!glob_match("a*a", "a"));
+        assert!(glob_match("?_knee", "l_knee"));
+        assert!(glob_match("[lr]_ankle_roll", "r_ankle_roll"));
+        assert!(!glob_match("[lr]_ankle_roll", "x_ankle_roll"));
+        // Not a valid pattern: only the same text matches.
+        assert!(!glob_match("l_[knee", "l_knee"));
+        assert!(glob_match("l_[knee", "l_[knee"));
     }
 
     #[test]

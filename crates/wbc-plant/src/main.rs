@@ -28,7 +28,7 @@ struct Cli {
     config: Option<PathBuf>,
     /// Pacing: `realtime` (1 kHz wall clock), `lockstep` (wait for the controller's answer
     /// to every state), `fast` (as fast as possible). Overrides `time.mode`.
-    #[arg(long, value_name = "MODE", value_parser = parse_mode)]
+    #[arg(long, value_name = "MODE", value_enum)]
     mode: Option<TimeMode>,
     /// Simulated seconds to run; without it, run until SIGINT/SIGTERM.
     #[arg(long, value_name = "S")]
@@ -51,15 +51,6 @@ struct Cli {
     /// Print the effective configuration as TOML and exit.
     #[arg(long)]
     print_config: bool,
-}
-
-fn parse_mode(s: &str) -> Result<TimeMode, String> {
-    match s {
-        "realtime" => Ok(TimeMode::Realtime),
-        "lockstep" => Ok(TimeMode::Lockstep),
-        "fast" => Ok(TimeMode::Fast),
-        other => Err(format!("`{other}` is not one of realtime, lockstep, fast")),
-    }
 }
 
 fn seconds(what: &str, s: f64) -> Result<Duration, String> {

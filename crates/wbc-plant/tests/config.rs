@@ -92,5 +92,10 @@ fn the_binary_reports_a_bad_file_and_exits_with_status_2() {
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("`slow` is not one of realtime, lockstep, fast"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("invalid value 'slow' for '--mode <MODE>'"), "{err}");
+    assert!(
+        err.contains("[possible values: realtime, lockstep, fast]"),
+        "{err}"
+    );
 }
