@@ -59,10 +59,18 @@ fn bench_ticks<'a>(
 /// The same tick on one foot: the left sole in contact, the right one moved by the swing
 /// task (12 rows in the top task as with two feet, 6 of them the swing foot's), the QP with
 /// the right foot's wrench fixed to zero.
+///
+/// The frozen inputs are the two-foot standing robot, whose CoM is about 7 cm inside the
+/// left sole: on the real sole that stance cannot be held on one foot, and every tick
+/// would take the QP's infeasible path (a 30 N·m roll residual, then the saturation fault
+/// after 0.5 s), which is not what single support costs. The bench's support rectangle is
+/// therefore widened on the inner side so that the frozen CoM lies over it: the tick then
+/// solves the feasible one-foot problem, with the same sizes as on the robot.
 fn bench_one_foot(c: &mut Criterion) {
     use wbc_control::sequence::{SequenceConfig, Step};
     let mut cfg = common::seed_sway();
     cfg.com_reference = wbc_control::config::ComReference::Hold;
+    cfg.distribution.sole_y[0] = -0.12;
     cfg.sequence = SequenceConfig {
         steps: vec![Step {
             stance: wbc_control::config::Support::Left,
@@ -87,9 +95,14 @@ fn bench_one_foot(c: &mut Criterion) {
     };
     ctrl.start(&mk(0.0)).unwrap();
     ctrl.update(&mk(1e-3)).unwrap();
+    let infeasible = ctrl.update(&mk(2e-3)).unwrap().distribution.infeasible;
     assert!(
         ctrl.plan().state().phase.swinging(),
         "the bench is not on one foot"
+    );
+    assert!(
+        !infeasible,
+        "the bench's one-foot problem is infeasible: it would time the wrong path"
     );
     bench_ticks(c, "controller_tick_23_joints_one_foot", &mut ctrl, mk);
 }
