@@ -164,7 +164,6 @@ impl Hierarchy {
 impl Buffers {
     /// The force task: `P`, `w`, `Q` (whose joint rows are `Λᵀ`), `ΛΛᵀ` factored with its
     /// rank checked, and `τ_f = Λᵀ(ΛΛᵀ)⁻¹(Pᵀw − J̇ν + a*)` into `tau`.
-    #[allow(clippy::too_many_arguments)]
     fn force_task(
         &mut self,
         l: &TreeCholesky,

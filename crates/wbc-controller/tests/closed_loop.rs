@@ -27,7 +27,7 @@ struct Run {
     misses: u64,
     rejects: u64,
     fell: bool,
-    summary: wbc_plant::run::RunSummary,
+    summary: wbc_ipc::plant_summary::PlantRunSummary,
 }
 
 /// Plant and daemon in lock-step for `duration` s of robot time, the shipped configuration.

@@ -23,6 +23,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use tracing::{info, warn};
+use wbc_ipc::plant_summary::{Feet, FinalState, PlantRunSummary, Range, Rejected};
 use wbc_ipc::{
     create_node, ft_measure, ground_truth, imu_measure, joint_info, joint_state, monotonic_ns,
     names_checksum, push_request, sleep_until, state_event, torque_command, torque_event,
@@ -63,9 +64,6 @@ pub enum RunError {
     #[error("no controller answered the first state within {0:?} (lock-step start timeout)")]
     NoController(Duration),
 }
-
-/// What `--summary FILE.json` contains: the contract's type, which the probe reads back.
-pub use wbc_ipc::plant_summary::{Feet, FinalState, PlantRunSummary as RunSummary, Range, Rejected};
 
 struct Ports {
     info_tx: Tx<JointInfo>,
@@ -339,7 +337,7 @@ enum Answer {
 const RESYNC_PERIODS: u64 = 50;
 
 /// Runs the plant behind the channels until `duration` or a stop signal.
-pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<RunSummary, RunError> {
+pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<PlantRunSummary, RunError> {
     let node = create_node(&opts.node_name)?;
     let ports = Ports::open(&node, &opts.names, plant.imu().is_some())?;
     let mut info = announce_joints(plant, opts, &ports)?;
@@ -565,7 +563,7 @@ impl Pacing {
 
 /// The figures of a finished run: the simulation's statistics, the inputs' counters and
 /// the pacing's, and the final state of the robot.
-fn summary(plant: &Plant, opts: &RunOptions, inputs: &Inputs, pacing: &Pacing, wall: f64) -> RunSummary {
+fn summary(plant: &Plant, opts: &RunOptions, inputs: &Inputs, pacing: &Pacing, wall: f64) -> PlantRunSummary {
     let stats = plant.stats();
     let r = &inputs.rejects;
     let rejected = Rejected {
@@ -580,7 +578,7 @@ fn summary(plant: &Plant, opts: &RunOptions, inputs: &Inputs, pacing: &Pacing, w
     };
     let mean = stats.mean_normal_force();
     let truth = plant.truth();
-    RunSummary {
+    PlantRunSummary {
         time_mode: opts.mode.name().to_owned(),
         ticks: stats.ticks,
         sim_time_s: plant.sim_time(),
@@ -622,7 +620,6 @@ fn summary(plant: &Plant, opts: &RunOptions, inputs: &Inputs, pacing: &Pacing, w
 /// messages are sent again every 100 ms: the state channel keeps no history, so a
 /// controller that subscribes after the first state would otherwise never see a state to
 /// answer.
-#[allow(clippy::too_many_arguments)]
 fn wait_answer(
     plant: &mut Plant,
     ports: &Ports,
