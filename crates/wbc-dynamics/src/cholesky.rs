@@ -1,6 +1,6 @@
-//! Cholesky factorisations, allocation-free: Featherstone's tree-sparse `M = LᵀL` of the
-//! mass matrix (forward dynamics, the controller's hierarchy) and a dense `A = LLᵀ` for
-//! symmetric matrices without that structure (the tests' reference, the plant's step).
+//! Featherstone's tree-sparse Cholesky factor `M = LᵀL` of the mass matrix, allocation-free
+//! (forward dynamics, the controller's hierarchy). Matrices without the tree's structure
+//! (the plant's step matrix, the controller's task Gram matrices) use faer's dense factor.
 //!
 //! The tree-sparse factor ([`mass_matrix_ltl`], RBDA §6.5) runs from the leaves to the
 //! root. With degrees of freedom numbered parents first, `M[i][j]` is zero unless one of
@@ -9,7 +9,7 @@
 //! reduced iCub (29 DOF, depth ≤ 13) that is a quarter of the dense factor's work, and a
 //! solve with `L` or `Lᵀ` costs one multiply-add per (DOF, ancestor) pair.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 
 use crate::data::Data;
 use crate::model::Model;
@@ -20,58 +20,6 @@ use crate::model::Model;
 pub struct NotPositiveDefinite {
     pub pivot: usize,
     pub value: f64,
-}
-
-/// Overwrites the lower triangle of `a` with `L`, `a = L Lᵀ`. The strict upper
-/// triangle is left untouched.
-pub fn cholesky_in_place(a: &mut DMatrix<f64>) -> Result<(), NotPositiveDefinite> {
-    let n = a.nrows();
-    debug_assert_eq!(n, a.ncols());
-    for j in 0..n {
-        let mut d = a[(j, j)];
-        for k in 0..j {
-            d -= a[(j, k)] * a[(j, k)];
-        }
-        if d.is_nan() || d <= 0.0 {
-            return Err(NotPositiveDefinite { pivot: j, value: d });
-        }
-        let d = d.sqrt();
-        a[(j, j)] = d;
-        let inv = 1.0 / d;
-        // Column-oriented update: nalgebra stores by column, so walk rows innermost.
-        for k in 0..j {
-            let ljk = a[(j, k)];
-            if ljk != 0.0 {
-                for i in (j + 1)..n {
-                    let lik = a[(i, k)];
-                    a[(i, j)] -= lik * ljk;
-                }
-            }
-        }
-        for i in (j + 1)..n {
-            a[(i, j)] *= inv;
-        }
-    }
-    Ok(())
-}
-
-/// Solves `L Lᵀ x = b` in place, with `L` the lower triangle left by [`cholesky_in_place`].
-pub fn cholesky_solve_in_place(l: &DMatrix<f64>, b: &mut DVector<f64>) {
-    let n = l.nrows();
-    for j in 0..n {
-        let x = b[j] / l[(j, j)];
-        b[j] = x;
-        for i in (j + 1)..n {
-            b[i] -= l[(i, j)] * x;
-        }
-    }
-    for j in (0..n).rev() {
-        let mut x = b[j];
-        for i in (j + 1)..n {
-            x -= l[(i, j)] * b[i];
-        }
-        b[j] = x / l[(j, j)];
-    }
 }
 
 /// The DOF preceding `k` on its path to the root: the previous coordinate of the floating

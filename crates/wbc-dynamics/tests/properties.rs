@@ -4,9 +4,7 @@
 mod common;
 
 use nalgebra::{DMatrix, DVector};
-use wbc_dynamics::cholesky::{
-    cholesky_in_place, cholesky_solve_in_place, dof_parent, ltl_solve, ltl_solve_transposed, mass_matrix_ltl,
-};
+use wbc_dynamics::cholesky::{dof_parent, ltl_solve, ltl_solve_transposed, mass_matrix_ltl};
 use wbc_dynamics::configuration::*;
 use wbc_dynamics::spatial::{Force, Vec3};
 use wbc_dynamics::*;
@@ -27,10 +25,7 @@ fn mass_matrix_is_symmetric_positive_definite() {
             assert!((&m - m.transpose()).norm() <= 1e-14 * m.norm());
             let eig = m.clone().symmetric_eigen().eigenvalues;
             assert!(eig.min() > 0.0, "smallest eigenvalue {}", eig.min());
-            let mut l = m.clone();
-            cholesky_in_place(&mut l).expect("positive definite");
-            let lower = l.lower_triangle();
-            assert!((&lower * lower.transpose() - &m).norm() <= 1e-12 * m.norm());
+            assert!(m.clone().cholesky().is_some(), "nalgebra's Cholesky fails");
         }
     }
 }
@@ -73,12 +68,10 @@ fn tree_sparse_factor_reproduces_the_mass_matrix_and_solves_with_it() {
             let err = (l.transpose() * &l - m).norm() / m.norm();
             assert!(err < 1e-14, "‖LᵀL − M‖/‖M‖ = {err:e}");
 
-            // M⁻¹ b = L⁻¹ L⁻ᵀ b, against the dense factor.
+            // M⁻¹ b = L⁻¹ L⁻ᵀ b, against nalgebra's dense factor.
             let b = DVector::from_column_slice(&v);
-            let mut dense = m.clone();
-            cholesky_in_place(&mut dense).unwrap();
-            let mut reference = b.clone();
-            cholesky_solve_in_place(&dense, &mut reference);
+            let dense = m.clone().cholesky().expect("positive definite");
+            let reference = dense.solve(&b);
             let mut x: Vec<[f64; 1]> = v.iter().map(|&e| [e]).collect();
             ltl_solve_transposed(&data.mass_ltl, &mut x);
             let after_transposed = DVector::from_iterator(nv, x.iter().map(|e| e[0]));
@@ -98,12 +91,7 @@ fn tree_sparse_factor_reproduces_the_mass_matrix_and_solves_with_it() {
                 (0..nv).map(|r| std::array::from_fn(|c| rhs[(r, c)])).collect();
             ltl_solve_transposed(&data.mass_ltl, &mut blocks);
             ltl_solve(&data.mass_ltl, &mut blocks);
-            let mut expected = rhs.clone();
-            for c in 0..width {
-                let mut col = expected.column(c).into_owned();
-                cholesky_solve_in_place(&dense, &mut col);
-                expected.set_column(c, &col);
-            }
+            let expected = dense.solve(&rhs);
             for r in 0..nv {
                 for c in 0..width {
                     let (got, want) = (blocks[r][c], expected[(r, c)]);
@@ -140,11 +128,9 @@ fn tree_sparse_solves_of_a_jacobian_transpose_match_the_dense_factor() {
             let mut blocks: Vec<[f64; 6]> = (0..nv).map(|k| std::array::from_fn(|r| jac[(r, k)])).collect();
             ltl_solve_transposed(&data.mass_ltl, &mut blocks);
             ltl_solve(&data.mass_ltl, &mut blocks);
-            let mut dense = data.mass_matrix.clone();
-            cholesky_in_place(&mut dense).unwrap();
+            let dense = data.mass_matrix.clone().cholesky().unwrap();
             for r in 0..6 {
-                let mut col = DVector::from_iterator(nv, jac.row(r).iter().copied());
-                cholesky_solve_in_place(&dense, &mut col);
+                let col = dense.solve(&DVector::from_iterator(nv, jac.row(r).iter().copied()));
                 for k in 0..nv {
                     let (got, want) = (blocks[k][r], col[k]);
                     assert!(
@@ -420,23 +406,6 @@ fn velocity_conventions_round_trip_and_preserve_kinetic_energy() {
         let tm = &jac * &vmix;
         assert!((tb - tm).norm() <= 1e-12 * jac.norm());
     }
-}
-
-#[test]
-fn cholesky_solves() {
-    let mut rng = common::rng(8);
-    use rand::Rng;
-    let n = 12;
-    let a = DMatrix::from_fn(n, n, |_, _| rng.random_range(-1.0..1.0));
-    let spd = &a * a.transpose() + DMatrix::identity(n, n);
-    let b = DVector::from_fn(n, |_, _| rng.random_range(-1.0..1.0));
-    let mut l = spd.clone();
-    cholesky_in_place(&mut l).unwrap();
-    let mut x = b.clone();
-    cholesky_solve_in_place(&l, &mut x);
-    assert!((&spd * &x - &b).norm() < 1e-12);
-    let mut neg = -spd;
-    assert!(cholesky_in_place(&mut neg).is_err());
 }
 
 #[test]

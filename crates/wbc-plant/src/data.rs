@@ -3,6 +3,9 @@
 //! step's scratch (the "data" half of the project's Model/Data rule; what stays fixed is
 //! in [`crate::model`]). Sized once, from the model: a step allocates nothing.
 
+use dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt;
+use faer::{MatMut, MatRef, Par};
 use nalgebra::{DMatrix, DVector, Vector6};
 use wbc_dynamics::spatial::{Motion, Vec3};
 use wbc_dynamics::{Data, FrameId};
@@ -143,12 +146,74 @@ pub(crate) struct Drives {
     pub watchdog_from_ns: u64,
 }
 
+/// The step matrix's dense Cholesky factor `A = LLᵀ` (faer's, on the nalgebra matrix's
+/// column-major storage) and the work space faer asks for, sized once: the step allocates
+/// nothing.
+pub(crate) struct StepFactor {
+    /// `L` in the lower triangle; the strict upper triangle is not read.
+    pub l: DMatrix<f64>,
+    mem: MemBuffer,
+}
+
+impl StepFactor {
+    pub fn new(nv: usize) -> Self {
+        let req = StackReq::any_of(&[
+            llt::factor::cholesky_in_place_scratch::<f64>(nv, Par::Seq, Default::default()),
+            llt::solve::solve_in_place_scratch::<f64>(nv, 1, Par::Seq),
+        ]);
+        Self {
+            l: DMatrix::zeros(nv, nv),
+            mem: MemBuffer::new(req),
+        }
+    }
+
+    /// Factors `a` into `L`. Fails when `a` is not numerically positive definite.
+    pub fn factor(&mut self, a: &DMatrix<f64>) -> Result<(), llt::factor::LltError> {
+        self.l.copy_from(a);
+        let n = self.l.nrows();
+        let l = MatMut::from_column_major_slice_mut(self.l.as_mut_slice(), n, n);
+        llt::factor::cholesky_in_place(
+            l,
+            Default::default(),
+            Par::Seq,
+            MemStack::new(&mut self.mem),
+            Default::default(),
+        )
+        .map(|_| ())
+    }
+
+    /// Overwrites `b` with `A⁻¹ b`, `A` the matrix of the last successful [`Self::factor`].
+    pub fn solve_in_place(&mut self, b: &mut DVector<f64>) {
+        let n = self.l.nrows();
+        let l = MatRef::from_column_major_slice(self.l.as_slice(), n, n);
+        let x = MatMut::from_column_major_slice_mut(b.as_mut_slice(), n, 1);
+        llt::solve::solve_in_place(l, x, Par::Seq, MemStack::new(&mut self.mem));
+    }
+}
+
+impl std::fmt::Debug for StepFactor {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StepFactor")
+            .field("l", &self.l)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Clone for StepFactor {
+    /// The factor, with work space of its own.
+    fn clone(&self) -> Self {
+        let mut c = Self::new(self.l.nrows());
+        c.l.copy_from(&self.l);
+        c
+    }
+}
+
 /// Buffers of the integration step, sized once.
 #[derive(Debug, Clone)]
 pub(crate) struct Scratch {
     /// The step matrix and its Cholesky factor.
     pub a: DMatrix<f64>,
-    pub chol: DMatrix<f64>,
+    pub chol: StepFactor,
     pub rhs: DVector<f64>,
     /// The solved velocity `ν⁺`.
     pub vnext: DVector<f64>,
@@ -234,7 +299,7 @@ impl PlantData {
             imu,
             scratch: Scratch {
                 a: DMatrix::zeros(nv, nv),
-                chol: DMatrix::zeros(nv, nv),
+                chol: StepFactor::new(nv),
                 rhs: DVector::zeros(nv),
                 vnext: DVector::zeros(nv),
                 tau_push: DVector::zeros(nv),
@@ -256,5 +321,51 @@ impl PlantData {
             noise: Gaussian::new(seed),
             stats: Stats::default(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{DMatrix, DVector};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::StepFactor;
+
+    /// faer's factor and solve on the plant's storage agree with nalgebra's dense Cholesky
+    /// (an independent implementation) on random symmetric positive definite systems of
+    /// the plant's size, conditioned like a step matrix (mass-matrix scale plus a stiff
+    /// contact term), and refuse a matrix that is not positive definite.
+    #[test]
+    fn step_factor_solves_like_nalgebra() {
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let nv = 35;
+        let mut f = StepFactor::new(nv);
+        for case in 0..50 {
+            let g = DMatrix::from_fn(nv, nv, |_, _| rng.random_range(-1.0..1.0));
+            let j = DMatrix::from_fn(3, nv, |_, _| rng.random_range(-1.0..1.0));
+            let stiff = rng.random_range(1.0..1e4);
+            let a = &g * g.transpose() * 0.1 + j.transpose() * &j * stiff + DMatrix::identity(nv, nv) * 1e-3;
+            let b = DVector::from_fn(nv, |_, _| rng.random_range(-10.0..10.0));
+            f.factor(&a).expect("positive definite");
+            let mut x = b.clone();
+            f.solve_in_place(&mut x);
+            let want = a.clone().cholesky().expect("nalgebra factors it").solve(&b);
+            let err = (&x - &want).norm() / want.norm();
+            // Both are backward stable: they agree to the condition number times rounding.
+            let eig = a.clone().symmetric_eigen().eigenvalues;
+            let cond = eig.max() / eig.min();
+            assert!(
+                err <= 1e-15 * cond.max(1.0) * nv as f64,
+                "case {case}: {err:e} (κ {cond:e})"
+            );
+            let residual = (&a * &x - &b).norm() / (a.norm() * x.norm());
+            assert!(residual < 1e-14, "case {case}: residual {residual:e}");
+        }
+        let mut neg = DMatrix::identity(nv, nv);
+        neg[(20, 20)] = -1.0;
+        assert!(f.factor(&neg).is_err());
+        neg[(20, 20)] = f64::NAN;
+        assert!(f.factor(&neg).is_err());
     }
 }

@@ -15,7 +15,6 @@
 //! Every stage reads the fixed [`PlantModel`] and writes the [`PlantData`].
 
 use nalgebra::Matrix6;
-use wbc_dynamics::cholesky::{cholesky_in_place, cholesky_solve_in_place};
 use wbc_dynamics::configuration::integrate;
 use wbc_dynamics::kinematics::base_motion_columns;
 use wbc_dynamics::spatial::{Force, Motion, Vec3};
@@ -201,15 +200,14 @@ fn assemble(model: &PlantModel, data: &mut PlantData) {
 /// Solves the assembled system for `ν⁺` (`scratch.vnext`).
 fn solve(data: &mut PlantData, time: f64) -> Result<(), StepError> {
     let s = &mut data.scratch;
-    s.chol.copy_from(&s.a);
-    if cholesky_in_place(&mut s.chol).is_err() {
+    if s.chol.factor(&s.a).is_err() {
         return Err(StepError::Diverged {
             time,
             reason: "the step matrix is not positive definite",
         });
     }
     s.vnext.copy_from(&s.rhs);
-    cholesky_solve_in_place(&s.chol, &mut s.vnext);
+    s.chol.solve_in_place(&mut s.vnext);
     if s.vnext.iter().any(|x| !x.is_finite()) {
         return Err(StepError::Diverged {
             time,

@@ -1,0 +1,51 @@
+//! A plant tick allocates nothing after construction: every buffer (the step matrix, its
+//! Cholesky factor and faer's work space, the contact points, the sensor outputs) is sized
+//! once from the model. Checked with a counting global allocator around standing ticks,
+//! torque-mode ticks and ticks with a push under way (the pushes are queued before the
+//! counted span: queueing one is a command, not part of a tick).
+
+mod common;
+
+use wbc_ipc::ControlMode;
+use wbc_testkit::alloc::allocations;
+
+// Counted per thread, so that tests running beside each other do not count each other's
+// set-up.
+wbc_testkit::count_allocations!();
+
+#[test]
+fn ticks_do_not_allocate() {
+    let mut plant = common::plant_with(|_| {});
+    plant.step().expect("the first tick");
+
+    let before = allocations();
+    for _ in 0..300 {
+        plant.step().expect("a standing tick");
+    }
+    assert_eq!(allocations() - before, 0, "position-mode ticks allocated");
+
+    // Torque mode, holding the measured torques, with a push under way part of the time:
+    // the active set changes (corners lift and land), which the standing ticks do not show.
+    plant
+        .push("chest", [0.0, 150.0, 0.0], [0.0; 3], 50_000_000, 100_000_000)
+        .expect("push queued");
+    assert!(plant.request_mode(ControlMode::Torque).accepted);
+    let tau = plant.joint_torques().to_vec();
+    let before = allocations();
+    let mut lifted = false;
+    for _ in 0..300 {
+        plant.command_torques(&tau).expect("a valid command");
+        plant.step().expect("a torque-mode tick");
+        lifted |= plant.truth().contact_points_active.iter().any(|&n| n < 4);
+    }
+    assert_eq!(allocations() - before, 0, "torque-mode ticks allocated");
+    assert!(
+        lifted,
+        "the push changed no contact: the test does not reach the active-set update"
+    );
+
+    // The counter counts.
+    let before = allocations();
+    std::hint::black_box(vec![0u8; 8]);
+    assert_eq!(allocations() - before, 1);
+}
