@@ -245,7 +245,7 @@ fn mcap_recording_reads_back_with_schemas_counts_and_values() {
         let k = u64_at(&msg, "seq");
         seen.entry(t.clone()).or_default().push(k);
         if *t == topic(Channel::JointInfo) {
-            let n: Vec<String> = field(&msg, "name")
+            let n: Vec<String> = field(&msg, "names")
                 .as_list()
                 .unwrap()
                 .iter()
@@ -262,7 +262,7 @@ fn mcap_recording_reads_back_with_schemas_counts_and_values() {
             let s = state(k, stamp);
             assert_eq!(doubles(&msg, "position"), s.position[..3]);
             assert_eq!(doubles(&msg, "velocity"), s.velocity[..3]);
-            assert_eq!(doubles(&msg, "effort"), s.torque[..3]);
+            assert_eq!(doubles(&msg, "torque"), s.torque[..3]);
         } else if *t == topic(Channel::Torques) {
             let c = torques(k, u64_at(&msg, "state_stamp_ns"));
             assert_eq!(doubles(&msg, "tau"), c.tau[..3]);
@@ -286,7 +286,7 @@ fn mcap_recording_reads_back_with_schemas_counts_and_values() {
             assert_eq!(f64_at(&msg, "base_orientation.z"), g.base_orientation_xyzw[2]);
             assert_eq!(f64_at(&msg, "base_orientation.w"), g.base_orientation_xyzw[3]);
             assert_eq!(f64_at(&msg, "com.x"), g.com[0]);
-            assert_eq!(field(&msg, "contacts_right").as_u32(), Some(3));
+            assert_eq!(field(&msg, "contact_points_active_right").as_u32(), Some(3));
         } else {
             let sensor = FtSensor::ALL
                 .iter()
