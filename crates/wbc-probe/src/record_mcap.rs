@@ -94,8 +94,9 @@ pub struct McapMeta {
     pub lost: BTreeMap<String, u64>,
 }
 
-/// The format tag of the `wbc` metadata record.
-pub const MCAP_FORMAT: &str = "wbc-probe mcap v1";
+/// The format tag of the `wbc` metadata record. v2: the message schemas are generated from
+/// the wire layout (`wbc.Telemetry`, …), with the wire's field names.
+pub const MCAP_FORMAT: &str = "wbc-probe mcap v2";
 /// The MCAP profile: none of the well-known ones (ros1, ros2) fits.
 const PROFILE: &str = "";
 /// Target size of an uncompressed chunk: a few seconds of every channel, large enough for
