@@ -155,6 +155,19 @@ enum FormatArg {
     Mcap,
 }
 
+/// `summarize --axis`.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum AxisArg {
+    /// The axis the CoM reference moves along most (y when it does not move).
+    Auto,
+    /// World x.
+    X,
+    /// World y.
+    Y,
+    /// World z.
+    Z,
+}
+
 #[derive(Debug, Args)]
 struct RecordArgs {
     /// The file to write: CSV (its sidecar is FILE with extension .meta.json) or MCAP.
@@ -236,9 +249,9 @@ struct SummarizeArgs {
     /// Write summary.json here.
     #[arg(long, value_name = "FILE.json")]
     out: Option<PathBuf>,
-    /// CoM axis of the tracking figures: auto (the one the reference moves along most), x, y or z.
-    #[arg(long, default_value = "auto")]
-    axis: String,
+    /// CoM axis of the tracking figures.
+    #[arg(long, value_enum, default_value_t = AxisArg::Auto)]
+    axis: AxisArg,
     /// Seconds of control left out of the tracking figures (the take-over transient).
     #[arg(long, value_name = "S", default_value_t = 1.0)]
     skip: f64,
@@ -560,16 +573,11 @@ fn envelope(a: EnvelopeArgs) -> Result<ExitCode, ProbeError> {
 
 /// `summarize`: the CoM axis and the skipped transient checked, then the run's figures.
 fn summarize(a: SummarizeArgs) -> Result<ExitCode, ProbeError> {
-    let axis = match a.axis.as_str() {
-        "auto" => AxisChoice::Auto,
-        "x" => AxisChoice::Fixed(0),
-        "y" => AxisChoice::Fixed(1),
-        "z" => AxisChoice::Fixed(2),
-        other => {
-            return Err(ProbeError::Usage(format!(
-                "--axis `{other}`: expected auto, x, y or z"
-            )))
-        }
+    let axis = match a.axis {
+        AxisArg::Auto => AxisChoice::Auto,
+        AxisArg::X => AxisChoice::Fixed(0),
+        AxisArg::Y => AxisChoice::Fixed(1),
+        AxisArg::Z => AxisChoice::Fixed(2),
     };
     if !(a.skip.is_finite() && a.skip >= 0.0) {
         return Err(ProbeError::Usage(format!(

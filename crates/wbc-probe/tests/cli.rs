@@ -85,6 +85,17 @@ fn bad_arguments_exit_with_status_2_and_say_why() {
         .unwrap();
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/rec.csv"));
+    // An axis that is not one lists the ones that are.
+    let out = probe()
+        .args(["summarize", "--recording", "rec.csv", "--axis", "w"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("invalid value 'w' for '--axis <AXIS>'") && err.contains("auto, x, y, z"),
+        "{err}"
+    );
 }
 
 #[test]
