@@ -9,7 +9,7 @@
 //! push of 0.1 s in single support, on either foot and either way, survived.
 
 use wbc_e2e::*;
-use wbc_ipc::ControllerState;
+use wbc_ipc::{ControllerState, LAW_TORQUE_SATURATED};
 
 /// The plan's length after take-over (`wbc-controller --check-config` prints it) and a
 /// margin for the take-over and the return to two feet.
@@ -132,11 +132,28 @@ fn the_robot_stands_on_each_foot_for_10_seconds_and_comes_back_to_two() {
             .map(|g| g.normal_force[swing])
             .fold(0.0, f64::max);
         let slip = max_slip(seen, from - 0.1);
+        // The law's torques within their rate limits: before the gyroscope's complementary
+        // filter (docs/control-law.md, (10a)) the stance ankle alternated at its rate limit
+        // on 82 % of these ticks.
+        let ticks: Vec<u32> = seen
+            .telemetry
+            .iter()
+            .filter(|t| t.t >= from && t.t <= to)
+            .map(|t| t.law_flags)
+            .collect();
+        let saturated =
+            ticks.iter().filter(|&&f| f & LAW_TORQUE_SATURATED != 0).count() as f64 / ticks.len() as f64;
         eprintln!(
-            "stance {stance}: CoM error {:.3} mm RMS, swing height error {:.3} mm RMS, landing {landed:.1} N, slip {:.3} mm",
+            "stance {stance}: CoM error {:.3} mm RMS, swing height error {:.3} mm RMS, landing {landed:.1} N, slip {:.3} mm, torque-saturated ticks {:.2} %",
             rms * 1e3,
             swing_rms * 1e3,
-            slip * 1e3
+            slip * 1e3,
+            saturated * 100.0
+        );
+        assert!(
+            saturated < 0.01,
+            "stance {stance}: torques saturated on {:.1} % of the ticks",
+            saturated * 100.0
         );
         assert!(rms <= 2e-3, "stance {stance}: CoM error {:.3} mm RMS", rms * 1e3);
         assert!(

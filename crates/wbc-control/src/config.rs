@@ -299,6 +299,10 @@ impl ControlConfig {
         non_negative("estimator.contact_force", e.contact_force)?;
         positive("estimator.max_foot_tilt", e.max_foot_tilt)?;
         non_negative("estimator.cop_edge_margin", e.cop_edge_margin)?;
+        positive(
+            "estimator.gyro_filter_time_constant_s",
+            e.gyro_filter_time_constant_s,
+        )?;
         sole_interval("estimator.sole_x", e.sole_x)?;
         sole_interval("estimator.sole_y", e.sole_y)
     }

@@ -26,10 +26,20 @@
 //!   wrench), with a hysteresis of `anchor_hysteresis` newtons. On a switch, the new anchor
 //!   keeps the world placement the estimate gives it at that tick, so the estimate does
 //!   not jump; the other foot's placement is re-estimated every tick.
-//! * **Twist.** `ω_b` from the gyroscope (`X_bh.R ω_imu` minus the joints' share on the
-//!   way to the head) when the IMU is used, else from the anchored foot (no rotation).
+//! * **Twist.** `ω_b` from the gyroscope (`X_bh.R (ω_imu − b)` minus the joints' share on
+//!   the way to the head) when the IMU is used, else from the anchored foot (no rotation).
 //!   Then `v_b` from the pivot's zero velocity: `v_b + ω_b × r + J_r ṡ = 0`. The gyroscope
-//!   sees a foot that rolls; the legs alone cannot.
+//!   sees a foot that rolls; the legs alone cannot — not even a foot flat on the floor,
+//!   which rocks by micro-radians at the loop rate on the floor's stiffness when the
+//!   ankle's torque changes: read through the legs, that rocking is the whole robot
+//!   turning, and the momentum task answers it within a tick (before this filter, a
+//!   tick-to-tick alternation of the stance ankle's torque in single support). `b`
+//!   (sensor axes) is the slow part of the difference between the gyroscope and what the
+//!   legs predict it reads, low-passed with `gyro_filter_time_constant_s` (τ) while the
+//!   anchored foot is flat: a complementary filter, the legs below `1/(2π τ)` (8 Hz by
+//!   default), the gyroscope above. It takes the gyro's bias out, and the slow motions of
+//!   the held neck the model does not have (with τ = 1 s those cost the seed sway 2× its
+//!   CoM error).
 //! * **Flags.** A loaded foot is *not flat* when its orientation from the estimate tilts
 //!   beyond `max_foot_tilt` from the vertical (the floor is taken level; without the IMU
 //!   the anchored foot is flat by assumption, so only the CoP test applies to it) or its
@@ -74,6 +84,9 @@ pub struct EstimatorConfig {
     pub max_foot_tilt: f64,
     /// A loaded foot whose CoP is this close to an edge of its sole is not flat, m.
     pub cop_edge_margin: f64,
+    /// Time constant of the complementary filter of the base's angular velocity, s: the
+    /// legs give its changes slower than this, the gyroscope the faster ones.
+    pub gyro_filter_time_constant_s: f64,
     /// The sole, m: x from heel to toe, y of the **left** sole from its inner to its outer
     /// edge (the right sole mirrored), around the sole frame's origin.
     pub sole_x: [f64; 2],
@@ -89,6 +102,7 @@ impl Default for EstimatorConfig {
             contact_force: 20.0,
             max_foot_tilt: 0.05,
             cop_edge_margin: 0.005,
+            gyro_filter_time_constant_s: 0.02,
             // The collision boxes of the shipped iCub model's feet.
             sole_x: [-0.0535, 0.1065],
             sole_y: [-0.031, 0.041],
@@ -102,8 +116,9 @@ pub struct EstimatorFlags {
     /// An IMU sample was used this tick (to calibrate it against the legs, or for the
     /// tilt); false: no IMU, or its sample was unusable.
     pub imu_used: bool,
-    /// The tilt and the angular velocity came from the IMU (the anchored foot's CoP was on
-    /// an edge of its sole); else from the anchored foot's kinematics.
+    /// The tilt came from the IMU (the anchored foot's CoP was on an edge of its sole);
+    /// else from the anchored foot's kinematics. (The angular velocity comes from the
+    /// gyroscope whenever `imu_used`.)
     pub tilt_from_imu: bool,
     /// Foot the odometry is anchored to (0 left, 1 right), for this tick's estimate.
     pub anchor: usize,
@@ -138,6 +153,10 @@ pub struct Estimator {
     tilt: [f64; 2],
     /// The feet the anchor may move to: those in the law's contact set.
     candidates: [bool; 2],
+    /// The complementary filter's state: the slow difference between the gyroscope and
+    /// the legs (its bias, and what the model's locked neck does not have), sensor axes,
+    /// rad/s; `None` before the first sample taken while the anchored foot was flat.
+    gyro_bias: Option<Vector3<f64>>,
     flags: EstimatorFlags,
 }
 
@@ -179,6 +198,7 @@ impl Estimator {
             tilt: [0.0; 2],
             candidates: [true; 2],
             anchor_flat: true,
+            gyro_bias: None,
             flags: EstimatorFlags {
                 anchor: support,
                 ..Default::default()
@@ -228,6 +248,7 @@ impl Estimator {
         self.pivot = Vector3::zeros();
         self.pivot_world = Vector3::zeros();
         self.next_pivot = Vector3::zeros();
+        self.gyro_bias = None;
         self.flags = EstimatorFlags {
             anchor: support,
             ..Default::default()
@@ -240,8 +261,15 @@ impl Estimator {
         &self.imu_offset
     }
 
+    /// The slow gyroscope-minus-legs difference the twist is corrected by, sensor axes,
+    /// rad/s (`None` before the first IMU sample with the anchored foot flat).
+    pub fn gyro_bias(&self) -> Option<Vector3<f64>> {
+        self.gyro_bias
+    }
+
     /// The base pose into `q[..7]` and the base twist (body convention) into `v[..6]`;
-    /// the joints are copied from `s`, `ds`. `data` is scratch (base-frame kinematics).
+    /// the joints are copied from `s`, `ds`. `dt` is the time since the last estimate, s
+    /// (for the gyroscope's complementary filter). `data` is scratch (base-frame kinematics).
     pub fn estimate(
         &mut self,
         model: &Model,
@@ -249,6 +277,7 @@ impl Estimator {
         s: &[f64],
         ds: &[f64],
         imu: Option<&ImuSample>,
+        dt: f64,
         q: &mut [f64],
         v: &mut [f64],
     ) {
@@ -289,14 +318,27 @@ impl Estimator {
             self.tilt[i] = z.z.clamp(-1.0, 1.0).acos();
         }
 
-        // ω_b: the gyroscope less what the joints add on the way to the head, or the
-        // anchored foot's (none) less the joints on the way to it.
-        let w_base = match imu_tilt {
+        // ω_b: the gyroscope less its bias and less what the joints add on the way to the
+        // head, or the anchored foot's (none) less the joints on the way to it.
+        let w_legs = -chain_angular_velocity(model, data, self.soles[a], ds);
+        let w_base = match &sample {
             Some((h, _, m)) => {
-                let w = h.rotation * (self.imu_offset * Vector3::from(m.angular_velocity));
-                w - chain_angular_velocity(model, data, self.imu.expect("IMU frame"), ds)
+                let to_base = h.rotation * self.imu_offset;
+                let w_chain = chain_angular_velocity(model, data, self.imu.expect("IMU frame"), ds);
+                let gyro = Vector3::from(m.angular_velocity);
+                if imu_tilt.is_none() {
+                    // What the gyroscope reads if the legs are right, sensor axes; the
+                    // first flat sample starts the filter at its difference.
+                    let innovation = gyro - to_base.transpose() * (w_legs + w_chain);
+                    let tau = self.cfg.gyro_filter_time_constant_s;
+                    self.gyro_bias = Some(match self.gyro_bias {
+                        Some(b) => b + (dt / tau).clamp(0.0, 1.0) * (innovation - b),
+                        None => innovation,
+                    });
+                }
+                to_base * (gyro - self.gyro_bias.unwrap_or_default()) - w_chain
             }
-            None => -chain_angular_velocity(model, data, self.soles[a], ds),
+            None => w_legs,
         };
         let v_joints = chain_point_velocity(model, data, self.soles[a], &r_pivot, ds);
         let v_base = -(w_base.cross(&r_pivot) + v_joints);

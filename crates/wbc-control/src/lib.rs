@@ -344,7 +344,7 @@ impl Controller {
         self.estimator
             .start(model, data, self.support, s, imu, &mut self.q);
         self.estimator
-            .estimate(model, data, s, ds, imu, &mut self.q, &mut self.v);
+            .estimate(model, data, s, ds, imu, 0.0, &mut self.q, &mut self.v);
         ccrba(&self.model, &mut self.data, &self.q, &self.v);
         self.com0 = self.data.com;
         self.posture_ref.copy_from_slice(inputs.joint_positions);
@@ -370,7 +370,7 @@ impl Controller {
         let dt = (inputs.time - self.last_time).max(0.0);
         self.last_time = inputs.time;
         let t = inputs.time - self.t0;
-        let soles = self.odometry(inputs);
+        let soles = self.odometry(inputs, dt);
         let wrench_meas = self.measured_wrenches(inputs, &soles);
         let (plan, com_ref) = self.plan_contacts(t, &soles, &wrench_meas)?;
         self.estimator.set_anchor_candidates(plan.in_contact);
@@ -391,13 +391,14 @@ impl Controller {
 
     /// The base estimate, then the kinematics of this tick's `q`, `ν` in `data` (ccrba:
     /// CoM, centroidal momentum) and the soles' placements, Jacobians and `J̇ν`.
-    fn odometry(&mut self, inputs: &Inputs) -> [Placement; 2] {
+    fn odometry(&mut self, inputs: &Inputs, dt: f64) -> [Placement; 2] {
         self.estimator.estimate(
             &self.model,
             &mut self.data,
             inputs.joint_positions,
             inputs.joint_velocities,
             inputs.imu.as_ref(),
+            dt,
             &mut self.q,
             &mut self.v,
         );

@@ -96,7 +96,16 @@ struct Estimate {
 fn run(est: &mut Estimator, robot: &mut Robot, ds: &[f64], imu: Option<&ImuSample>) -> Estimate {
     let mut q = vec![0.0; robot.model.nq()];
     let mut v = vec![0.0; robot.model.nv()];
-    est.estimate(&robot.model, &mut robot.data, &robot.s, ds, imu, &mut q, &mut v);
+    est.estimate(
+        &robot.model,
+        &mut robot.data,
+        &robot.s,
+        ds,
+        imu,
+        1e-3,
+        &mut q,
+        &mut v,
+    );
     Estimate { q, v }
 }
 
@@ -302,4 +311,52 @@ fn yaw_comes_from_the_legs_and_the_twist_from_the_gyroscope() {
     assert!(yaw_alignment(&(tilt * r), &r).abs() < 1e-12);
     let turned = axis_angle(&Vector3::z(), -0.7) * r;
     assert!((yaw_alignment(&turned, &r) - 0.7).abs() < 1e-12);
+}
+
+/// A flat foot that rocks at the loop rate (its ankle turning it by ±0.01 rad/s tick to
+/// tick, the rest of the robot still) is not the robot turning: through the legs alone it
+/// is, with the gyroscope it is not. And a constant gyro bias is learned by the
+/// complementary filter rather than read as rotation.
+#[test]
+fn a_rocking_foot_does_not_turn_the_estimate_and_the_gyro_bias_is_learned() {
+    let mut robot = Robot::standing();
+    let n = robot.s.len();
+    let still = robot.placed(&Placement::IDENTITY);
+    let v0 = vec![0.0; robot.model.nv()];
+    let bias = Vector3::new(0.01, -0.02, 0.005);
+    let mut imu = robot.imu_sample(&still, &v0, 0.4);
+    // The head is still: the gyroscope reads its bias only.
+    imu.angular_velocity = bias.into();
+    let (mut with_imu, mut legs) = (estimator(&robot, true), estimator(&robot, false));
+    let mut q = vec![0.0; robot.model.nq()];
+    with_imu.start(&robot.model, &mut robot.data, 0, &robot.s, Some(&imu), &mut q);
+    legs.start(&robot.model, &mut robot.data, 0, &robot.s, None, &mut q);
+    let ankle = robot.model.joint_index("l_ankle_roll").unwrap();
+    let tau = EstimatorConfig::default().gyro_filter_time_constant_s;
+    let ticks = (20.0 * tau / 1e-3) as usize;
+    let (mut worst_imu, mut worst_legs) = (0.0f64, 0.0f64);
+    for tick in 0..ticks {
+        let mut ds = vec![0.0; n];
+        ds[ankle] = if tick % 2 == 0 { 0.01 } else { -0.01 };
+        let e = run(&mut with_imu, &mut robot, &ds, Some(&imu));
+        let l = run(&mut legs, &mut robot, &ds, None);
+        assert!(with_imu.flags().imu_used && !with_imu.flags().tilt_from_imu);
+        let w = |v: &[f64]| Vector3::new(v[3], v[4], v[5]).norm();
+        if tick >= ticks / 2 {
+            worst_imu = worst_imu.max(w(&e.v));
+            worst_legs = worst_legs.max(w(&l.v));
+        }
+    }
+    // The legs see the foot's ±0.01 rad/s as the body's; the filter keeps of it the ripple
+    // of a first-order low-pass at the loop's Nyquist frequency, dt/(2τ) of it.
+    assert!(worst_legs > 0.009, "legs: {worst_legs}");
+    assert!(worst_imu < 0.01 * 1e-3 / tau, "with the IMU: {worst_imu} rad/s");
+    // The bias is learned to within the same ripple (the legs' rocking is in the
+    // difference the filter averages).
+    let learned = with_imu.gyro_bias().expect("a flat foot starts the filter");
+    assert!(
+        (learned - bias).norm() < 0.01 * 1e-3 / tau,
+        "bias {learned:?}, true {bias:?}"
+    );
+    assert!((learned - bias).norm() < 0.03 * bias.norm());
 }
