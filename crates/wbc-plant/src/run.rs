@@ -378,7 +378,17 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<PlantRunSummary, RunE
             break;
         }
         let awaited = plant.tick() + 1;
-        if pacing.wait_for_tick(plant, &ports, &mut inputs, &msgs, opts, awaited)? == Paced::Stopped {
+        // Tick `awaited − 1` may be stepped: in lock-step when the controller has answered
+        // state `awaited`, in real time at the tick's deadline, in `fast` at once.
+        let paced = if pacing.lockstep {
+            pacing.wait_lockstep(plant, &ports, &mut inputs, &msgs, opts, awaited)?
+        } else {
+            if opts.mode != TimeMode::Fast {
+                pacing.wait_realtime();
+            }
+            Paced::Go
+        };
+        if paced == Paced::Stopped {
             break;
         }
 
@@ -471,25 +481,6 @@ impl Pacing {
             rt_ticks: 0,
             period_ns,
         }
-    }
-
-    /// Waits until tick `awaited − 1` may be stepped: for the controller's answer to state
-    /// `awaited` in lock-step, for the tick's deadline in real time, not at all in `fast`.
-    fn wait_for_tick(
-        &mut self,
-        plant: &mut Plant,
-        ports: &Ports,
-        inputs: &mut Inputs,
-        msgs: &Messages,
-        opts: &RunOptions,
-        awaited: u64,
-    ) -> Result<Paced, RunError> {
-        if self.lockstep {
-            return self.wait_lockstep(plant, ports, inputs, msgs, opts, awaited);
-        } else if opts.mode != TimeMode::Fast {
-            self.wait_realtime();
-        }
-        Ok(Paced::Go)
     }
 
     /// Lock-step wait. A controller missing at the start is an error; one that stops
