@@ -62,12 +62,13 @@ fn left_balancing_at(seen: &Observed) -> Option<f64> {
         .map(|t| t.t)
 }
 
-/// The one-foot plan run to its end (`plant_extra` appended to the plant's configuration),
+/// The one-foot plan run to its end (`replace` applied to its configuration as in
+/// [`Run::with_controller_config`], `plant_extra` appended to the plant's),
 /// with the floors every run shares asserted: the plant ran to its end, the controller
 /// balanced from take-over to the end and the robot stood throughout. Returns what was seen
 /// and the take-over time.
-fn stood_through_the_plan(tag: &str, plant_extra: &str) -> (Observed, f64) {
-    let run = Run::new(tag).with_controller_config_from("config/one-foot.toml", &[]);
+fn stood_through_the_plan(tag: &str, replace: &[(&str, &str)], plant_extra: &str) -> (Observed, f64) {
+    let run = Run::new(tag).with_controller_config_from("config/one-foot.toml", replace);
     let cfg = run.plant_config(plant_extra);
     let (w, status) = run.to_the_end(&cfg, DURATION);
     assert!(
@@ -87,7 +88,18 @@ fn stood_through_the_plan(tag: &str, plant_extra: &str) -> (Observed, f64) {
 
 #[test]
 fn the_robot_stands_on_each_foot_for_10_seconds_and_comes_back_to_two() {
-    let (observed, t0) = stood_through_the_plan("one-foot", "");
+    stands_on_each_foot("one-foot", &[]);
+}
+
+/// The same without the IMU: leg odometry alone, whose two-tick mean of the angular
+/// velocity keeps the stance ankle out of its rate limit (docs/control-law.md, (10a)).
+#[test]
+fn without_the_imu_the_robot_stands_on_each_foot_too() {
+    stands_on_each_foot("one-foot-legs", &[("use_imu", "use_imu = false")]);
+}
+
+fn stands_on_each_foot(tag: &str, replace: &[(&str, &str)]) {
+    let (observed, t0) = stood_through_the_plan(tag, replace, "");
     let seen = &observed;
 
     let spans = single_support(seen, t0);
@@ -182,7 +194,7 @@ fn pushed(tag: &str, fy: f64) {
     let push = |at: f64| {
         format!("[[push]]\nlink = \"chest\"\nforce = [0.0, {fy}, 0.0]\nstart_s = {at}\nduration_s = 0.1\n")
     };
-    let (observed, t0) = stood_through_the_plan(tag, &(push(10.0) + &push(29.0)));
+    let (observed, t0) = stood_through_the_plan(tag, &[], &(push(10.0) + &push(29.0)));
     let seen = &observed;
     let spans = single_support(seen, t0);
     for at in [10.0, 29.0] {

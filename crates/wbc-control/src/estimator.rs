@@ -27,7 +27,8 @@
 //!   keeps the world placement the estimate gives it at that tick, so the estimate does
 //!   not jump; the other foot's placement is re-estimated every tick.
 //! * **Twist.** `ω_b` from the gyroscope (`X_bh.R (ω_imu − b)` minus the joints' share on
-//!   the way to the head) when the IMU is used, else from the anchored foot (no rotation).
+//!   the way to the head) when the IMU is used, else from the anchored foot (no rotation),
+//!   averaged over two ticks.
 //!   Then `v_b` from the pivot's zero velocity: `v_b + ω_b × r + J_r ṡ = 0`. The gyroscope
 //!   sees a foot that rolls; the legs alone cannot — not even a foot flat on the floor,
 //!   which rocks by micro-radians at the loop rate on the floor's stiffness when the
@@ -157,6 +158,8 @@ pub struct Estimator {
     /// the legs (its bias, and what the model's locked neck does not have), sensor axes,
     /// rad/s; `None` before the first sample taken while the anchored foot was flat.
     gyro_bias: Option<Vector3<f64>>,
+    /// The legs' angular velocity of the last tick (the two-tick mean without the IMU).
+    w_legs_prev: Option<Vector3<f64>>,
     flags: EstimatorFlags,
 }
 
@@ -199,6 +202,7 @@ impl Estimator {
             candidates: [true; 2],
             anchor_flat: true,
             gyro_bias: None,
+            w_legs_prev: None,
             flags: EstimatorFlags {
                 anchor: support,
                 ..Default::default()
@@ -249,6 +253,7 @@ impl Estimator {
         self.pivot_world = Vector3::zeros();
         self.next_pivot = Vector3::zeros();
         self.gyro_bias = None;
+        self.w_legs_prev = None;
         self.flags = EstimatorFlags {
             anchor: support,
             ..Default::default()
@@ -338,8 +343,12 @@ impl Estimator {
                 }
                 to_base * (gyro - self.gyro_bias.unwrap_or_default()) - w_chain
             }
-            None => w_legs,
+            // Without the gyroscope nothing tells the body's rotation from the foot's; the
+            // mean of two ticks has a zero at the loop's Nyquist frequency, where the rocking
+            // foot's loop through the momentum task oscillated, for half a tick of delay.
+            None => 0.5 * (w_legs + self.w_legs_prev.unwrap_or(w_legs)),
         };
+        self.w_legs_prev = Some(w_legs);
         let v_joints = chain_point_velocity(model, data, self.soles[a], &r_pivot, ds);
         let v_base = -(w_base.cross(&r_pivot) + v_joints);
 

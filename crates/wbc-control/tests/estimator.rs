@@ -314,9 +314,11 @@ fn yaw_comes_from_the_legs_and_the_twist_from_the_gyroscope() {
 }
 
 /// A flat foot that rocks at the loop rate (its ankle turning it by ±0.01 rad/s tick to
-/// tick, the rest of the robot still) is not the robot turning: through the legs alone it
-/// is, with the gyroscope it is not. And a constant gyro bias is learned by the
-/// complementary filter rather than read as rotation.
+/// tick, the rest of the robot still) is not the robot turning: the gyroscope's
+/// complementary filter keeps only a small ripple of it, the legs alone (which read the
+/// ankle's velocity as the body's) cancel it by their two-tick mean. A steady ankle
+/// velocity, which the legs cannot tell from the robot turning, they do pass. And a
+/// constant gyro bias is learned by the filter rather than read as rotation.
 #[test]
 fn a_rocking_foot_does_not_turn_the_estimate_and_the_gyro_bias_is_learned() {
     let mut robot = Robot::standing();
@@ -347,10 +349,19 @@ fn a_rocking_foot_does_not_turn_the_estimate_and_the_gyro_bias_is_learned() {
             worst_legs = worst_legs.max(w(&l.v));
         }
     }
-    // The legs see the foot's ±0.01 rad/s as the body's; the filter keeps of it the ripple
-    // of a first-order low-pass at the loop's Nyquist frequency, dt/(2τ) of it.
-    assert!(worst_legs > 0.009, "legs: {worst_legs}");
+    // The filter keeps of the foot's ±0.01 rad/s the ripple of a first-order low-pass at
+    // the loop's Nyquist frequency, dt/(2τ) of it; the two-tick mean none.
     assert!(worst_imu < 0.01 * 1e-3 / tau, "with the IMU: {worst_imu} rad/s");
+    assert!(worst_legs < 1e-15, "legs: {worst_legs} rad/s");
+    let mut ds = vec![0.0; n];
+    ds[ankle] = 0.01;
+    run(&mut legs, &mut robot, &ds, None);
+    let l = run(&mut legs, &mut robot, &ds, None);
+    let w = Vector3::new(l.v[3], l.v[4], l.v[5]).norm();
+    assert!(
+        (w - 0.01).abs() < 1e-9,
+        "a steady ankle velocity through the legs: {w} rad/s"
+    );
     // The bias is learned to within the same ripple (the legs' rocking is in the
     // difference the filter averages).
     let learned = with_imu.gyro_bias().expect("a flat foot starts the filter");
