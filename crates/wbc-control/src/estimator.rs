@@ -188,6 +188,12 @@ impl Estimator {
                 cfg.sole_x, cfg.sole_y
             )));
         }
+        let tau = cfg.gyro_filter_time_constant_s;
+        if !(tau.is_finite() && tau > 0.0) {
+            return Err(SetupError::Invalid(format!(
+                "estimator.gyro_filter_time_constant_s = {tau}: must be a positive number of seconds"
+            )));
+        }
         Ok(Self {
             cfg: cfg.clone(),
             soles,
@@ -337,7 +343,9 @@ impl Estimator {
                     let innovation = gyro - to_base.transpose() * (w_legs + w_chain);
                     let tau = self.cfg.gyro_filter_time_constant_s;
                     self.gyro_bias = Some(match self.gyro_bias {
-                        Some(b) => b + (dt / tau).clamp(0.0, 1.0) * (innovation - b),
+                        // Forward Euler; no step for a repeated time stamp (dt = 0).
+                        Some(b) if dt > 0.0 => b + (dt / tau).min(1.0) * (innovation - b),
+                        Some(b) => b,
                         None => innovation,
                     });
                 }
@@ -346,7 +354,11 @@ impl Estimator {
             // Without the gyroscope nothing tells the body's rotation from the foot's; the
             // mean of two ticks has a zero at the loop's Nyquist frequency, where the rocking
             // foot's loop through the momentum task oscillated, for half a tick of delay.
-            None => 0.5 * (w_legs + self.w_legs_prev.unwrap_or(w_legs)),
+            // Not across an anchor switch: the last tick's came through the other leg.
+            None => {
+                let prev = self.w_legs_prev.filter(|_| self.flags.anchor == a);
+                0.5 * (w_legs + prev.unwrap_or(w_legs))
+            }
         };
         self.w_legs_prev = Some(w_legs);
         let v_joints = chain_point_velocity(model, data, self.soles[a], &r_pivot, ds);

@@ -371,3 +371,18 @@ fn a_rocking_foot_does_not_turn_the_estimate_and_the_gyro_bias_is_learned() {
     );
     assert!((learned - bias).norm() < 0.03 * bias.norm());
 }
+
+#[test]
+fn a_filter_time_constant_that_is_not_positive_is_refused_by_name() {
+    let robot = Robot::standing();
+    for tau in [0.0, -1.0, f64::NAN] {
+        let cfg = EstimatorConfig {
+            gyro_filter_time_constant_s: tau,
+            ..EstimatorConfig::default()
+        };
+        let err = Estimator::new(&robot.model, &cfg, robot.soles, 0)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("estimator.gyro_filter_time_constant_s"), "{err}");
+    }
+}

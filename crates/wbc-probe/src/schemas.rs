@@ -325,12 +325,18 @@ impl View {
             }
             match T::PRESENT.iter().find(|(name, _)| *name == f.name).map(|p| p.1) {
                 Some(Present::As(part)) => {
+                    assert!(
+                        part != Part::Scalar,
+                        "{}.{}: As(Scalar) is the field's own shape",
+                        T::NAME,
+                        f.name
+                    );
                     check_doubles(T::NAME, f, part.len());
                     let name = f.name.strip_suffix("_xyzw").unwrap_or(f.name);
                     push(name.to_string(), Source::Part(part, f.offset));
                 }
                 Some(Present::Split(suffixes, part)) => {
-                    check_split(T::NAME, f, suffixes.len() * part.len());
+                    check_split(T::NAME, f, part, suffixes.len() * part.len());
                     let step = f.size / suffixes.len();
                     for (k, suffix) in suffixes.iter().enumerate() {
                         let offset = f.offset + k * step;
@@ -454,9 +460,11 @@ fn check_doubles(message: &str, f: &FieldLayout, len: usize) {
     );
 }
 
-fn check_split(message: &str, f: &FieldLayout, len: usize) {
+fn check_split(message: &str, f: &FieldLayout, part: Part, len: usize) {
+    // Only scalars may be integers: the parts are messages of doubles.
+    let elem_ok = f.elem == "f64" || (part == Part::Scalar && matches!(f.elem, "u32" | "u64"));
     assert!(
-        matches!(f.elem, "f64" | "u32" | "u64") && f.shape == [len],
+        elem_ok && f.shape == [len],
         "{message}.{}: {} does not split into {len} numbers",
         f.name,
         f.type_string()

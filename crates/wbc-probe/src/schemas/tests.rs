@@ -244,3 +244,31 @@ fn schemas_are_named_after_the_wire_messages() {
         assert_eq!(f.number as usize, k + 1);
     }
 }
+
+/// What a peer may write that the contract forbids does not stop the recording: a joint
+/// count beyond `MAX_JOINTS` is clamped to it, names that are not UTF-8 are written with
+/// replacement characters, and the message still decodes.
+#[test]
+fn a_hostile_message_is_recorded_not_a_panic() {
+    let s = distinct::<JointState>(1000);
+    let m = decode(&s);
+    let position = m.get_field_by_name("position").unwrap();
+    assert_eq!(position.as_list().unwrap().len(), MAX_JOINTS);
+
+    let mut i = distinct::<JointInfo>(2);
+    let names = layout_of("JointInfo")
+        .fields
+        .into_iter()
+        .find(|f| f.name == "names")
+        .unwrap();
+    bytemuck::bytes_of_mut(&mut i)[names.offset..names.offset + 3].copy_from_slice(&[0xff, 0xfe, b'x']);
+    let m = decode(&i);
+    let got = m.get_field_by_name("names").unwrap();
+    let got: Vec<&str> = got
+        .as_list()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    assert_eq!(got, ["\u{fffd}\u{fffd}x", "j1"]);
+}
