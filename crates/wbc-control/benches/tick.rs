@@ -25,6 +25,22 @@ fn bench(c: &mut Criterion) {
         ctrl.start(&inputs.at(0.0)).unwrap();
         bench_ticks(c, name, &mut ctrl, |time| inputs.at(time));
     }
+    // The QP tick with the head IMU's sample: the estimator's gyroscope path (the
+    // complementary filter, the head chain's angular velocity) instead of the legs'.
+    let mut ctrl = Controller::new(common::reduced_icub(), common::seed_sway()).unwrap();
+    let inputs = common::TimedInputs::new(ctrl.model());
+    let imu = wbc_control::ImuSample {
+        orientation_xyzw: [0.0, 0.0, 0.0, 1.0],
+        angular_velocity: [0.01, -0.02, 0.005],
+        linear_acceleration: [0.0, 0.0, 9.81],
+    };
+    let mk = |time| wbc_control::Inputs {
+        imu: Some(imu),
+        ..inputs.at(time)
+    };
+    ctrl.start(&mk(0.0)).unwrap();
+    assert!(ctrl.update(&mk(1e-3)).unwrap().estimator.imu_used);
+    bench_ticks(c, "controller_tick_23_joints_imu", &mut ctrl, mk);
 }
 
 /// Times one tick after another of law time, 1 ms apart. The inputs are a frozen robot
