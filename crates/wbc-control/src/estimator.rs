@@ -188,12 +188,11 @@ impl Estimator {
                 cfg.sole_x, cfg.sole_y
             )));
         }
-        let tau = cfg.gyro_filter_time_constant_s;
-        if !(tau.is_finite() && tau > 0.0) {
-            return Err(SetupError::Invalid(format!(
-                "estimator.gyro_filter_time_constant_s = {tau}: must be a positive number of seconds"
-            )));
-        }
+        wbc_config::positive(
+            "estimator.gyro_filter_time_constant_s",
+            cfg.gyro_filter_time_constant_s,
+        )
+        .map_err(|e| SetupError::Invalid(e.to_string()))?;
         Ok(Self {
             cfg: cfg.clone(),
             soles,

@@ -121,6 +121,18 @@ fn descriptor<T: Presented>() -> MessageDescriptor {
         .unwrap_or_else(|| panic!("{} is not in its own schema", schema.name))
 }
 
+/// A repeated string field of a decoded message.
+fn strings(m: &DynamicMessage, name: &str) -> Vec<String> {
+    let v = m
+        .get_field_by_name(name)
+        .unwrap_or_else(|| panic!("no field {name}"));
+    v.as_list()
+        .unwrap_or_else(|| panic!("{name} is not repeated"))
+        .iter()
+        .map(|s| s.as_str().expect("a string").to_string())
+        .collect()
+}
+
 fn decode<T: Presented>(msg: &T) -> DynamicMessage {
     let mut buf = Vec::new();
     Proto(*msg).encode(&mut buf).unwrap();
@@ -218,14 +230,7 @@ fn paths_read_like_the_physics() {
 
     let i = JointInfo::new(&["l_hip_pitch", "r_hip_pitch"], &[-1.0; 2], &[1.0; 2], &[30.0; 2]).unwrap();
     let m = decode(&i);
-    let names = m.get_field_by_name("names").unwrap();
-    let names: Vec<&str> = names
-        .as_list()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_str().unwrap())
-        .collect();
-    assert_eq!(names, ["l_hip_pitch", "r_hip_pitch"]);
+    assert_eq!(strings(&m, "names"), ["l_hip_pitch", "r_hip_pitch"]);
 }
 
 /// Schema names are the layout's, in package `wbc`, with the shared parts beside them.
@@ -263,12 +268,5 @@ fn a_hostile_message_is_recorded_not_a_panic() {
         .unwrap();
     bytemuck::bytes_of_mut(&mut i)[names.offset..names.offset + 3].copy_from_slice(&[0xff, 0xfe, b'x']);
     let m = decode(&i);
-    let got = m.get_field_by_name("names").unwrap();
-    let got: Vec<&str> = got
-        .as_list()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_str().unwrap())
-        .collect();
-    assert_eq!(got, ["\u{fffd}\u{fffd}x", "j1"]);
+    assert_eq!(strings(&m, "names"), ["\u{fffd}\u{fffd}x", "j1"]);
 }
