@@ -17,6 +17,13 @@ const DURATION: f64 = 37.0 + 6.0;
 /// The shipped plan's lift height and touch-down force.
 const LIFT: f64 = 0.03;
 const TOUCHDOWN_N: f64 = 30.0;
+/// The ideal 1 kHz robot.
+const PLANT: &str = "config/plant.toml";
+/// The controller's loop at the iCub's rate, told of its command delay.
+const ICUB_RATE: &[(&str, &str)] = &[
+    ("rate_hz", "rate_hz = 100.0"),
+    ("expected_command_delay_s", "expected_command_delay_s = 0.005"),
+];
 
 struct Spans {
     /// Intervals with exactly one sole in contact: (stance foot, start, end).
@@ -63,13 +70,19 @@ fn left_balancing_at(seen: &Observed) -> Option<f64> {
 }
 
 /// The one-foot plan run to its end (`replace` applied to its configuration as in
-/// [`Run::with_controller_config`], `plant_extra` appended to the plant's),
+/// [`Run::with_controller_config`], the plant configured by the shipped file `plant` with
+/// `plant_extra` appended),
 /// with the floors every run shares asserted: the plant ran to its end, the controller
 /// balanced from take-over to the end and the robot stood throughout. Returns what was seen
 /// and the take-over time.
-fn stood_through_the_plan(tag: &str, replace: &[(&str, &str)], plant_extra: &str) -> (Observed, f64) {
+fn stood_through_the_plan(
+    tag: &str,
+    replace: &[(&str, &str)],
+    plant: &str,
+    plant_extra: &str,
+) -> (Observed, f64) {
     let run = Run::new(tag).with_controller_config_from("config/one-foot.toml", replace);
-    let cfg = run.plant_config(plant_extra);
+    let cfg = run.plant_config_from(plant, &[], plant_extra);
     let (w, status) = run.to_the_end(&cfg, DURATION);
     assert!(
         status.is_some_and(|s| s.success()),
@@ -88,18 +101,26 @@ fn stood_through_the_plan(tag: &str, replace: &[(&str, &str)], plant_extra: &str
 
 #[test]
 fn the_robot_stands_on_each_foot_for_10_seconds_and_comes_back_to_two() {
-    stands_on_each_foot("one-foot", &[]);
+    stands_on_each_foot("one-foot", &[], PLANT);
+}
+
+/// The plan at the iCub's own timing (`config/plant-icub.toml`: states every 10 ms, a
+/// 5 ms command delay, a 2 ms torque lag, F/T offsets and noise on every sensor) with the
+/// controller at 100 Hz told of the delay: the same floors as at 1 kHz.
+#[test]
+fn at_the_icubs_100_hz_the_robot_stands_on_each_foot_too() {
+    stands_on_each_foot("one-foot-icub", ICUB_RATE, "config/plant-icub.toml");
 }
 
 /// The same without the IMU: leg odometry alone, whose two-tick mean of the angular
 /// velocity keeps the stance ankle out of its rate limit (docs/control-law.md, (10a)).
 #[test]
 fn without_the_imu_the_robot_stands_on_each_foot_too() {
-    stands_on_each_foot("one-foot-legs", &[("use_imu", "use_imu = false")]);
+    stands_on_each_foot("one-foot-legs", &[("use_imu", "use_imu = false")], PLANT);
 }
 
-fn stands_on_each_foot(tag: &str, replace: &[(&str, &str)]) {
-    let (observed, t0) = stood_through_the_plan(tag, replace, "");
+fn stands_on_each_foot(tag: &str, replace: &[(&str, &str)], plant: &str) {
+    let (observed, t0) = stood_through_the_plan(tag, replace, plant, "");
     let seen = &observed;
 
     let spans = single_support(seen, t0);
@@ -194,7 +215,7 @@ fn pushed(tag: &str, fy: f64) {
     let push = |at: f64| {
         format!("[[push]]\nlink = \"chest\"\nforce = [0.0, {fy}, 0.0]\nstart_s = {at}\nduration_s = 0.1\n")
     };
-    let (observed, t0) = stood_through_the_plan(tag, &[], &(push(10.0) + &push(29.0)));
+    let (observed, t0) = stood_through_the_plan(tag, &[], PLANT, &(push(10.0) + &push(29.0)));
     let seen = &observed;
     let spans = single_support(seen, t0);
     for at in [10.0, 29.0] {

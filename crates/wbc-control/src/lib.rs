@@ -39,6 +39,9 @@ pub use estimator::{Estimator, EstimatorConfig, EstimatorFlags, ImuSample};
 pub use law::ContactViolation;
 pub use sequence::{ContactPlan, ContactState, Phase, SequenceConfig};
 
+/// A CoM reference: position, velocity, acceleration (world, m, m/s, m/s²).
+type ComTarget = [Vector3<f64>; 3];
+
 /// The verdict on a solved `f*`: a fault that stops the tick (reported after the
 /// contact plan's outputs are written), or none.
 type Verdict = Result<(), ControlFault>;
@@ -197,6 +200,8 @@ pub struct Controller {
     n: usize,
     q: Vec<f64>,
     v: Vec<f64>,
+    /// The estimated configuration, before the prediction moves `q` ahead.
+    q_estimate: Vec<f64>,
     jac: [DMatrix<f64>; 2],
     jdv: [Vector6<f64>; 2],
     estimator: Estimator,
@@ -208,6 +213,9 @@ pub struct Controller {
     last_time: f64,
     /// How long `Ḣ*` has been infeasible without a break, s.
     saturated_s: f64,
+    /// How long after its state a torque command takes effect, s (the transport; see
+    /// [`Controller::set_command_delay`]).
+    command_delay: f64,
     distribution: ContactDistribution,
     /// Normal-force bounds set through [`Controller::set_normal_force_bounds`]; the plan's
     /// ceilings apply below them.
@@ -256,6 +264,7 @@ impl Controller {
         Ok(Self {
             data: Data::new(&model),
             q: model.neutral(),
+            q_estimate: model.neutral(),
             v: vec![0.0; nv],
             jac: [DMatrix::zeros(6, nv), DMatrix::zeros(6, nv)],
             jdv: [Vector6::zeros(); 2],
@@ -267,6 +276,7 @@ impl Controller {
             t0: 0.0,
             last_time: 0.0,
             saturated_s: 0.0,
+            command_delay: 0.0,
             distribution: ContactDistribution::new(&cfg.distribution),
             user_bounds: [[
                 cfg.distribution.min_normal_force,
@@ -322,6 +332,20 @@ impl Controller {
         Ok(())
     }
 
+    /// How long after the state it answers a torque command takes effect on the robot, s
+    /// (`loop.expected_command_delay_s`: the transport to the joints). When it is not 0,
+    /// the tick computes its torques for the state predicted for the middle of the time
+    /// they act, `h = delay + dt/2` after the state it read (dt the measured period): the
+    /// configuration `q ⊕ h ν` at constant velocity, with the CoM reference of that time
+    /// (docs/control-law.md (18)). 0 (the default): the state as read.
+    pub fn set_command_delay(&mut self, seconds: f64) {
+        self.command_delay = if seconds.is_finite() {
+            seconds.max(0.0)
+        } else {
+            0.0
+        };
+    }
+
     /// The contact plan (its configuration and state).
     pub fn plan(&self) -> &ContactPlan {
         &self.plan
@@ -370,15 +394,24 @@ impl Controller {
         let dt = (inputs.time - self.last_time).max(0.0);
         self.last_time = inputs.time;
         let t = inputs.time - self.t0;
-        let soles = self.odometry(inputs, dt);
+        // The torques of this tick act from `command_delay` after the state for one period
+        // (the robot holds them until the next): with a known delay, the law aims at the
+        // middle of that time.
+        let horizon = if self.command_delay > 0.0 {
+            self.command_delay + 0.5 * dt
+        } else {
+            0.0
+        };
+        let soles = self.odometry(inputs, dt, horizon);
         let wrench_meas = self.measured_wrenches(inputs, &soles);
-        let (plan, com_ref) = self.plan_contacts(t, &soles, &wrench_meas)?;
+        let (plan, com_ref, com_ref_now) = self.plan_contacts(t, horizon, &soles, &wrench_meas)?;
         self.estimator.set_anchor_candidates(plan.in_contact);
         self.estimator.observe_contacts(&wrench_meas, &soles);
         self.out.estimator = self.estimator.flags();
         // A failed solve stops the tick here; a verdict on f* only after the plan's
         // outputs are written, so the telemetry of a faulted tick shows where it was.
-        let (f_star, verdict) = self.momentum_task(dt, &soles, &wrench_meas, &com_ref)?;
+        let (f_star, verdict) =
+            self.momentum_task(dt, horizon, &soles, &wrench_meas, &com_ref, com_ref_now)?;
         self.out.contact = plan;
         self.out.sole_positions = [soles[0].translation, soles[1].translation];
         self.out.time = t;
@@ -389,9 +422,10 @@ impl Controller {
         Ok(&self.out)
     }
 
-    /// The base estimate, then the kinematics of this tick's `q`, `ν` in `data` (ccrba:
-    /// CoM, centroidal momentum) and the soles' placements, Jacobians and `J̇ν`.
-    fn odometry(&mut self, inputs: &Inputs, dt: f64) -> [Placement; 2] {
+    /// The base estimate, moved `horizon` ahead at constant velocity, then the kinematics
+    /// of this tick's `q`, `ν` in `data` (ccrba: CoM, centroidal momentum) and the soles'
+    /// placements, Jacobians and `J̇ν`.
+    fn odometry(&mut self, inputs: &Inputs, dt: f64, horizon: f64) -> [Placement; 2] {
         self.estimator.estimate(
             &self.model,
             &mut self.data,
@@ -403,6 +437,10 @@ impl Controller {
             &mut self.v,
         );
         let model = &self.model;
+        if horizon > 0.0 {
+            self.q_estimate.copy_from_slice(&self.q);
+            wbc_dynamics::configuration::integrate(model, &self.q_estimate, &self.v, horizon, &mut self.q);
+        }
         ccrba(model, &mut self.data, &self.q, &self.v);
         let mut soles = [Placement::IDENTITY; 2];
         for foot in 0..2 {
@@ -434,13 +472,21 @@ impl Controller {
 
     /// The contact plan: which feet are in `J_c`, which one swings, the CoM reference with
     /// the plan's offset; the QP's normal-force ceilings follow the plan.
+    /// The CoM reference is that of `horizon` after `t`, the time the momentum task aims at;
+    /// the last value returned is its position at `t` (for the outputs, beside the CoM).
     fn plan_contacts(
         &mut self,
         t: f64,
+        horizon: f64,
         soles: &[Placement; 2],
         wrench_meas: &[Vector6<f64>; 2],
-    ) -> Result<(ContactState, [Vector3<f64>; 3]), ControlFault> {
-        let mut com_ref = law::com_reference(&self.cfg.com_reference, &self.com0, t);
+    ) -> Result<(ContactState, ComTarget, Vector3<f64>), ControlFault> {
+        let mut com_ref = law::com_reference(&self.cfg.com_reference, &self.com0, t + horizon);
+        let mut com_ref_now = if horizon > 0.0 {
+            law::com_reference(&self.cfg.com_reference, &self.com0, t)[0]
+        } else {
+            com_ref[0]
+        };
         let feet = [0, 1].map(|foot| sequence::FootObservation {
             sole: soles[foot],
             normal_force: law::center_of_pressure(&wrench_meas[foot], &soles[foot]).0,
@@ -449,6 +495,7 @@ impl Controller {
         for k in 0..3 {
             com_ref[k] += plan.com_offset[k];
         }
+        com_ref_now += plan.com_offset[0];
         if self.cfg.distribution.solver == config::DistributionSolver::Qp {
             for foot in 0..2 {
                 let [floor, ceiling] = self.user_bounds[foot];
@@ -456,7 +503,7 @@ impl Controller {
                     .set_normal_force_bounds(foot, floor, ceiling.min(plan.ceiling[foot]))?;
             }
         }
-        Ok((plan, com_ref))
+        Ok((plan, com_ref, com_ref_now))
     }
 
     /// Task 1: the momentum rate `Ḣ*` (3) and the contact wrenches `f*` that realise it
@@ -465,10 +512,14 @@ impl Controller {
     fn momentum_task(
         &mut self,
         dt: f64,
+        horizon: f64,
         soles: &[Placement; 2],
         wrench_meas: &[Vector6<f64>; 2],
         com_ref: &[Vector3<f64>; 3],
+        com_ref_now: Vector3<f64>,
     ) -> Result<([Vector6<f64>; 2], Verdict), ControlFault> {
+        // `data` holds the kinematics of the predicted state (`odometry`): `x`, `H` are
+        // those of `horizon` after the state read.
         let model = &self.model;
         let (com, momentum) = (self.data.com, self.data.hg);
         let g = model.gravity();
@@ -518,15 +569,18 @@ impl Controller {
         let (q, out) = (&self.q, &mut self.out);
         out.momentum_rate_residual = status.residual;
         out.distribution = status;
-        out.com = com;
+        // The estimate at the state's time (the prediction moved `q` by `h ν`, and the CoM
+        // with it by `h ẋ` to first order).
+        out.com = com - self.data.vcom * horizon;
         out.com_velocity = self.data.vcom;
-        out.com_ref = com_ref[0];
+        out.com_ref = com_ref_now;
         out.momentum = momentum;
         out.momentum_rate_ref = hdot;
         out.wrench_ref = f_star;
         out.wrench_meas = *wrench_meas;
         out.cop_ref = cop_ref;
         out.cop_meas = cop_meas;
+        let q = if horizon > 0.0 { &self.q_estimate } else { q };
         out.base_position = Vector3::new(q[0], q[1], q[2]);
         out.base_orientation_xyzw = [q[3], q[4], q[5], q[6]];
         Ok((f_star, verdict))
@@ -567,7 +621,7 @@ impl Controller {
         nonlinear_effects_from_kinematics(&self.model, &mut self.data, &self.v);
         law::posture_reference(
             &self.cfg.gains,
-            inputs.joint_positions,
+            &self.q[7..],
             inputs.joint_velocities,
             &self.posture_ref,
             &mut self.posture_acc,

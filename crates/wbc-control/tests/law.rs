@@ -519,3 +519,65 @@ fn on_one_foot_the_weighted_posture_task_is_optimal_in_the_null_space() {
         assert!((&reach * &e1).norm() > 1e-6 * scale, "case {case}");
     }
 }
+
+/// (18): the state predicted over the command delay. At rest nothing moves, so the
+/// prediction changes nothing; moving, the law's kinematics are those of `q ⊕ h ν` with
+/// `h = delay + dt/2`, while the outputs' CoM and reference stay at the state's time.
+#[test]
+fn the_prediction_over_the_command_delay_moves_the_state_not_the_outputs() {
+    let reduced = common::reduced_icub();
+    let s = common::standing_posture(&reduced);
+    let zeros = vec![0.0; s.len()];
+    let tick_with = |cfg: &ControlConfig, delay: f64, ds: &[f64], t: f64| {
+        let mut ctrl = Controller::new(common::reduced_icub(), cfg.clone()).unwrap();
+        ctrl.set_command_delay(delay);
+        ctrl.start(&inputs(0.0, &s, ds, &zeros, [0.0; 6])).unwrap();
+        let out = ctrl.update(&inputs(t, &s, ds, &zeros, [0.0; 6])).unwrap().clone();
+        (out, ctrl.state().0.to_vec(), ctrl.state().1.to_vec())
+    };
+    // At rest, with the CoM reference held: the same torques.
+    let rest = vec![0.0; s.len()];
+    let hold = ControlConfig::default();
+    let (a, _, _) = tick_with(&hold, 0.0, &rest, 0.01);
+    let (b, _, _) = tick_with(&hold, 0.005, &rest, 0.01);
+    let d = a
+        .tau_law
+        .iter()
+        .zip(&b.tau_law)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    assert!(d < 1e-9, "at rest the prediction changed a torque by {d:e} N·m");
+
+    // Moving: the configuration is advanced by h ν (joints exactly), and the CoM reported
+    // is the state's to O(h²).
+    let mut rng = ChaCha8Rng::seed_from_u64(18);
+    let ds: Vec<f64> = (0..s.len()).map(|_| rng.random_range(-0.3..0.3)).collect();
+    let sway = common::seed_sway();
+    let tick = |delay: f64, ds: &[f64], t: f64| tick_with(&sway, delay, ds, t);
+    let (dt, delay) = (0.01, 0.005);
+    let h = delay + 0.5 * dt;
+    let (plain, q0, _) = tick(0.0, &ds, dt);
+    let (pred, q1, v1) = tick(delay, &ds, dt);
+    for i in 0..s.len() {
+        let expected = q0[7 + i] + h * v1[6 + i];
+        assert!(
+            (q1[7 + i] - expected).abs() < 1e-12,
+            "joint {i}: {} against {expected}",
+            q1[7 + i]
+        );
+    }
+    let dx = (pred.com - plain.com).norm();
+    assert!(dx < 5e-5, "the reported CoM moved {dx:e} m with the prediction");
+    assert!(
+        (pred.com_ref - plain.com_ref).norm() < 1e-12,
+        "the reported reference moved"
+    );
+    // ... but the law acted on another state: its torques differ.
+    let d = plain
+        .tau_law
+        .iter()
+        .zip(&pred.tau_law)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    assert!(d > 1e-6, "the prediction changed nothing ({d:e} N·m)");
+}

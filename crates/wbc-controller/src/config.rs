@@ -107,6 +107,10 @@ pub struct LoopConfig {
     pub max_consecutive_rejects: u32,
     /// Wall-clock time the robot has to answer a mode request, s.
     pub mode_timeout_s: f64,
+    /// How long after the state it answers a torque command reaches the joints, s (the
+    /// transport to the boards; wbc-plant's `torque_control.command_delay_s`). The law
+    /// predicts the CoM and momentum that far ahead, plus half a period.
+    pub expected_command_delay_s: f64,
 }
 
 impl Default for LoopConfig {
@@ -121,6 +125,7 @@ impl Default for LoopConfig {
             checking_s: 0.5,
             max_consecutive_rejects: 3,
             mode_timeout_s: 0.5,
+            expected_command_delay_s: 0.0,
         }
     }
 }
@@ -360,6 +365,15 @@ impl LoopConfig {
         }
         non_negative("loop.checking_s", self.checking_s)?;
         positive("loop.mode_timeout_s", self.mode_timeout_s)?;
+        non_negative("loop.expected_command_delay_s", self.expected_command_delay_s)?;
+        // The prediction is a second-order extrapolation: good for a few periods of the
+        // CoM's motion, not for the tenth of a second a delay that long would need.
+        at_most(
+            "loop.expected_command_delay_s",
+            self.expected_command_delay_s,
+            0.05,
+            "s",
+        )?;
         for (key, v) in [
             ("loop.lockstep_timeout_s", self.lockstep_timeout_s),
             ("loop.deadline_window_s", self.deadline_window_s),

@@ -36,7 +36,10 @@ fn build_controller(
     let reduced = full
         .reduced(&cfg.model.controlled_joints, full_positions)
         .map_err(|e| DaemonError::Setup(e.to_string()))?;
-    Controller::new(reduced, cfg.control.clone()).map_err(|e| DaemonError::Setup(e.to_string()))
+    let mut law =
+        Controller::new(reduced, cfg.control.clone()).map_err(|e| DaemonError::Setup(e.to_string()))?;
+    law.set_command_delay(cfg.loop_.expected_command_delay_s);
+    Ok(law)
 }
 
 /// Lock position of a model joint that is neither controlled nor reported by the robot.

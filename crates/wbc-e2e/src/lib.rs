@@ -361,8 +361,14 @@ impl Run {
     /// [`Run::with_controller_config`]: each `(key, line)` replaces the first line that
     /// starts with `key =`, and a key that is not found fails the test.
     pub fn plant_config_with(&self, replace: &[(&str, &str)], extra: &str) -> PathBuf {
+        self.plant_config_from("config/plant.toml", replace, extra)
+    }
+
+    /// [`Run::plant_config_with`] from another shipped plant configuration (`file`
+    /// relative to the repository, e.g. `config/plant-icub.toml`).
+    pub fn plant_config_from(&self, file: &str, replace: &[(&str, &str)], extra: &str) -> PathBuf {
         let model = ("model", format!("model = {:?}", self.model.display().to_string()));
-        let text = shipped_with("config/plant.toml", model, replace);
+        let text = shipped_with(file, model, replace);
         let path = self.dir.join("plant.toml");
         std::fs::write(&path, format!("{text}\n{extra}\n")).unwrap();
         path

@@ -90,11 +90,14 @@ impl Default for PushLimitsConfig {
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TimeConfig {
-    /// Period of the published state, s (the iCub's 1 kHz).
+    /// Period of the published state, s (1 kHz by default; the iCub's YARP servers
+    /// publish every 10 ms). A whole number of integration steps.
     #[serde(rename = "publish_period_s")]
     pub publish_period: f64,
-    /// Integration steps per publish period.
-    pub substeps: u32,
+    /// Integration step of the physics, s, whatever the publish period: a robot's state
+    /// published less often does not make its physics coarser.
+    #[serde(rename = "step_s")]
+    pub step: f64,
     /// Pacing; `--mode` overrides it.
     pub mode: TimeMode,
     /// Lock-step: wall-clock time without an answer after which the plant falls back to
@@ -157,6 +160,11 @@ pub struct TorqueControlConfig {
     /// to position hold, s.
     #[serde(rename = "command_timeout_s")]
     pub command_timeout: f64,
+    /// Transport delay: a torque command takes effect this long after the plant received
+    /// it (simulated time, also in lock-step, where a command is received at the time of
+    /// the state it answers), s; 0: at once.
+    #[serde(rename = "command_delay_s")]
+    pub command_delay: f64,
 }
 
 /// `[initial_posture]`
@@ -209,6 +217,9 @@ pub struct SensorsConfig {
     pub seed: u64,
     /// Encoder resolution, rad; 0: exact positions.
     pub encoder_resolution: f64,
+    /// Standard deviation of the white noise on the joint velocities, rad/s (a robot's
+    /// boards estimate them from the encoders); 0: exact.
+    pub velocity_noise: f64,
     /// Standard deviation of the F/T force noise, N.
     pub ft_force_noise: f64,
     /// Standard deviation of the F/T torque noise, N·m.
@@ -280,7 +291,7 @@ impl Default for TimeConfig {
     fn default() -> Self {
         Self {
             publish_period: 0.001,
-            substeps: 2,
+            step: 0.0005,
             mode: TimeMode::Realtime,
             lockstep_timeout: 1.0,
             lockstep_start_timeout: 0.0,
@@ -321,6 +332,7 @@ impl Default for TorqueControlConfig {
         Self {
             lag: 0.0,
             command_timeout: 0.020,
+            command_delay: 0.0,
         }
     }
 }
@@ -373,6 +385,7 @@ impl Default for SensorsConfig {
         Self {
             seed: 1,
             encoder_resolution: 0.0,
+            velocity_noise: 0.0,
             ft_force_noise: 0.0,
             ft_torque_noise: 0.0,
             ft_offset: BTreeMap::new(),
@@ -411,7 +424,13 @@ impl Default for FallConfig {
 pub const SHIPPED_MODEL: &str = "models/iCubGenova04/model.urdf";
 
 /// Keys that were renamed: every duration ends in `_s`, as in `controller.toml`.
-pub const RENAMED: [Renamed; 9] = [
+pub const RENAMED: [Renamed; 10] = [
+    // Not a rename of the same quantity: the step used to be the publish period divided
+    // by `substeps`; it is now given in seconds, apart from the publish period.
+    Renamed {
+        old: "time.substeps",
+        new: "time.step_s",
+    },
     Renamed {
         old: "time.publish_period",
         new: "time.publish_period_s",
@@ -644,14 +663,38 @@ mod tests {
 
     #[test]
     fn wrong_type_is_located() {
-        let text = "[time]\nsubsteps = \"two\"\n";
+        let text = "[time]\nstep_s = \"two\"\n";
         let e = LoadedConfig::from_str(text, "p.toml").unwrap_err().to_string();
-        assert!(e.starts_with("p.toml:2:12: time.substeps:"), "{e}");
+        assert!(e.starts_with("p.toml:2:10: time.step_s:"), "{e}");
+    }
+
+    #[test]
+    fn time_step_and_delay_are_checked() {
+        let err = |text: &str| LoadedConfig::from_str(text, "p.toml").unwrap_err().to_string();
+        // The old key points at the new one.
+        let e = err("[time]\nsubsteps = 2\n");
+        assert!(e.starts_with("p.toml:2:1: time.substeps: is now `step_s`"), "{e}");
+        let e = err("[time]\npublish_period_s = 0.0102\n");
+        assert!(
+            e.starts_with("p.toml:2:1: time.publish_period_s: must be a whole number of integration steps"),
+            "{e}"
+        );
+        let e = err("[time]\nstep_s = 0.01\n");
+        assert!(e.starts_with("p.toml:2:1: time.step_s:"), "{e}");
+        let e = err("[torque_control]\ncommand_delay_s = 0.03\n");
+        assert!(
+            e.starts_with("p.toml:2:1: torque_control.command_delay_s: 0.03 s is not shorter than"),
+            "{e}"
+        );
+        let e = err("[sensors]\nvelocity_noise = -1\n");
+        assert!(e.starts_with("p.toml:2:1: sensors.velocity_noise:"), "{e}");
+        let ok = LoadedConfig::from_str("[time]\npublish_period_s = 0.01\nstep_s = 0.0005\n", "p.toml");
+        assert!(ok.is_ok(), "{:?}", ok.err());
     }
 
     #[test]
     fn syntax_error_is_located() {
-        let text = "[time]\nsubsteps = = 2\n";
+        let text = "[time]\nstep_s = = 2\n";
         let e = LoadedConfig::from_str(text, "p.toml").unwrap_err().to_string();
         assert!(e.starts_with("p.toml:2:"), "{e}");
     }

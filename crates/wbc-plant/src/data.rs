@@ -106,6 +106,9 @@ impl ScheduledPush {
     }
 }
 
+/// Mixed into `sensors.seed` for the joint velocities' noise stream.
+const VELOCITY_NOISE_STREAM: u64 = 0x9e37_79b9_7f4a_7c15;
+
 /// Most pushes queued or active at once.
 pub const MAX_PUSHES: usize = 64;
 
@@ -121,6 +124,8 @@ pub(crate) struct State {
     pub com: Vec3,
     pub sim_ns: u64,
     pub tick: u64,
+    /// Integration steps of the current tick already taken.
+    pub substep: u32,
 }
 
 /// The control boards: mode, faults, set points and torques, the watchdog.
@@ -141,9 +146,80 @@ pub(crate) struct Drives {
     pub tau_lagged: Vec<f64>,
     pub tau_actuator: Vec<f64>,
     pub tau_measured: Vec<f64>,
+    /// When the latest valid command took effect, ns of simulated time.
     pub last_command_ns: Option<u64>,
     /// The watchdog counts from here (the switch to torque mode) when no command is newer.
     pub watchdog_from_ns: u64,
+    /// Commands received but not yet in effect (`torque_control.command_delay_s`).
+    pub in_transit: InTransit,
+}
+
+/// The commands on their way to the joints, oldest first: a ring of fixed capacity, so
+/// that receiving one allocates nothing. Each is the clipped torque per advertised joint,
+/// whether clipping changed it, and when it takes effect.
+#[derive(Debug, Clone)]
+pub(crate) struct InTransit {
+    n: usize,
+    due_ns: Vec<u64>,
+    saturated: Vec<bool>,
+    tau: Vec<f64>,
+    head: usize,
+    len: usize,
+}
+
+impl InTransit {
+    /// More commands than this within one delay (a controller far faster than the
+    /// plant's state) drop the oldest, which a newer one would have replaced anyway.
+    pub const CAPACITY: usize = 64;
+
+    pub fn new(n: usize) -> Self {
+        Self {
+            n,
+            due_ns: vec![0; Self::CAPACITY],
+            saturated: vec![false; Self::CAPACITY],
+            tau: vec![0.0; Self::CAPACITY * n],
+            head: 0,
+            len: 0,
+        }
+    }
+
+    /// The slot of a new command taking effect at `due_ns`, to fill with its torques.
+    pub fn push(&mut self, due_ns: u64, saturated: bool) -> &mut [f64] {
+        if self.len == Self::CAPACITY {
+            self.head = (self.head + 1) % Self::CAPACITY;
+            self.len -= 1;
+        }
+        let slot = (self.head + self.len) % Self::CAPACITY;
+        self.len += 1;
+        self.due_ns[slot] = due_ns;
+        self.saturated[slot] = saturated;
+        &mut self.tau[slot * self.n..(slot + 1) * self.n]
+    }
+
+    /// The oldest command if it is due at `now_ns`, removed: when it was due, whether it
+    /// was clipped, its torques.
+    pub fn pop_due(&mut self, now_ns: u64) -> Option<(u64, bool, &[f64])> {
+        if self.len == 0 || self.due_ns[self.head] > now_ns {
+            return None;
+        }
+        let slot = self.head;
+        self.head = (self.head + 1) % Self::CAPACITY;
+        self.len -= 1;
+        Some((
+            self.due_ns[slot],
+            self.saturated[slot],
+            &self.tau[slot * self.n..(slot + 1) * self.n],
+        ))
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Forgets every command in transit (the joints left torque mode).
+    pub fn clear(&mut self) {
+        self.len = 0;
+    }
 }
 
 /// The step matrix's dense Cholesky factor `A = LLᵀ` (faer's, on the nalgebra matrix's
@@ -260,6 +336,9 @@ pub(crate) struct PlantData {
     pub outputs: Outputs,
     /// The F/T sensors' noise.
     pub noise: Gaussian,
+    /// The joint velocities' noise (a stream of its own, so that the F/T noise does not
+    /// change with it).
+    pub velocity_noise: Gaussian,
     pub stats: Stats,
 }
 
@@ -285,6 +364,7 @@ impl PlantData {
                 tau_measured: vec![0.0; n],
                 last_command_ns: None,
                 watchdog_from_ns: 0,
+                in_transit: InTransit::new(nadv),
             },
             state: State {
                 q,
@@ -293,6 +373,7 @@ impl PlantData {
                 com: Vec3::zeros(),
                 sim_ns: 0,
                 tick: 0,
+                substep: 0,
             },
             pushes,
             contacts: [SoleContact::new(&model.feet[0]), SoleContact::new(&model.feet[1])],
@@ -319,6 +400,7 @@ impl PlantData {
                 truth: Truth::default(),
             },
             noise: Gaussian::new(seed),
+            velocity_noise: Gaussian::new(seed ^ VELOCITY_NOISE_STREAM),
             stats: Stats::default(),
         }
     }

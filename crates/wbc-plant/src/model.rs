@@ -61,6 +61,8 @@ pub(crate) struct Actuation {
     /// Time constant of the first-order lag from commanded to applied torque, s.
     pub lag: f64,
     pub command_timeout_ns: u64,
+    /// A command takes effect this long after it was received, ns.
+    pub command_delay_ns: u64,
 }
 
 /// The sensors' imperfections that do not change: encoder quantisation, F/T noise levels
@@ -69,6 +71,8 @@ pub(crate) struct Actuation {
 pub(crate) struct SensorParams {
     /// Encoder quantum, rad (0: none).
     pub encoder_resolution: f64,
+    /// Standard deviation of the joint velocities' noise, rad/s (0: none).
+    pub velocity_noise: f64,
     /// Standard deviation of the F/T noise: force, torque.
     pub ft_noise: [f64; 2],
     /// Constant offset of every F/T sensor, [`FT_SENSOR_NAMES`] order.
@@ -130,9 +134,10 @@ impl PlantModel {
         let sink = weight / (CONTACT_POINTS * contact.kn);
         let initial = initial_configuration(&multibody, &config.initial_posture, &feet, sink)?;
 
-        let substeps = config.time.substeps;
         let period_ns = (config.time.publish_period * 1e9).round() as u64;
-        let dt_ns = period_ns / u64::from(substeps);
+        let dt_ns = (config.time.step * 1e9).round() as u64;
+        // Checked (`TimeConfig::check`): the period is a whole number of steps.
+        let substeps = (period_ns / dt_ns) as u32;
         let model = Self {
             multibody,
             joints,
@@ -148,10 +153,12 @@ impl PlantModel {
             actuation: Actuation {
                 lag: config.torque_control.lag,
                 command_timeout_ns: (config.torque_control.command_timeout * 1e9).round() as u64,
+                command_delay_ns: (config.torque_control.command_delay * 1e9).round() as u64,
             },
             fall: config.fall.clone(),
             sensors: SensorParams {
                 encoder_resolution: config.sensors.encoder_resolution,
+                velocity_noise: config.sensors.velocity_noise,
                 ft_noise: [config.sensors.ft_force_noise, config.sensors.ft_torque_noise],
                 ft_offset,
             },

@@ -203,6 +203,11 @@ impl Plant {
         self.model.time.dt
     }
 
+    /// Integration step, ns.
+    pub fn step_ns(&self) -> u64 {
+        self.model.time.dt_ns
+    }
+
     pub fn publish_period_ns(&self) -> u64 {
         self.model.time.dt_ns * u64::from(self.model.time.substeps)
     }
@@ -358,20 +363,53 @@ impl Plant {
             self.bad_command();
             return Err(e);
         }
+        let delay_ns = self.model.actuation.command_delay_ns;
+        let now = self.data.state.sim_ns;
         let d = &mut self.data.drives;
-        let mut saturated = false;
-        for (k, &j) in joints.advertised.iter().enumerate() {
-            let limit = joints.joints[j].effort;
-            let t = tau[k].clamp(-limit, limit);
-            saturated |= t != tau[k];
-            d.tau_cmd[j] = t;
-        }
+        let saturated = joints
+            .advertised
+            .iter()
+            .zip(tau)
+            .any(|(&j, t)| t.abs() > joints.joints[j].effort);
         if saturated {
             self.data.stats.saturated_commands += 1;
         }
-        d.command_saturated = saturated;
-        d.last_command_ns = Some(self.data.state.sim_ns);
+        if delay_ns == 0 {
+            for (k, &j) in joints.advertised.iter().enumerate() {
+                let limit = joints.joints[j].effort;
+                d.tau_cmd[j] = tau[k].clamp(-limit, limit);
+            }
+            d.command_saturated = saturated;
+            d.last_command_ns = Some(now);
+        } else {
+            // On its way to the boards: it takes effect, and feeds the watchdog, later.
+            let slot = d.in_transit.push(now + delay_ns, saturated);
+            for (k, &j) in joints.advertised.iter().enumerate() {
+                let limit = joints.joints[j].effort;
+                slot[k] = tau[k].clamp(-limit, limit);
+            }
+        }
         Ok(())
+    }
+
+    /// Puts the commands in transit whose time has come into effect (the newest due one
+    /// wins).
+    fn deliver_commands(&mut self) {
+        let now = self.data.state.sim_ns;
+        let joints = &self.model.joints;
+        let d = &mut self.data.drives;
+        while let Some((due, saturated, tau)) = d.in_transit.pop_due(now) {
+            for (k, &j) in joints.advertised.iter().enumerate() {
+                d.tau_cmd[j] = tau[k];
+            }
+            d.command_saturated = saturated;
+            d.last_command_ns = Some(due);
+        }
+    }
+
+    /// Commands received but not yet in effect.
+    pub fn commands_in_transit(&self) -> usize {
+        self.data.drives.in_transit.len()
     }
 
     /// A command that cannot be applied arrived (malformed, or for another joint set):
@@ -420,6 +458,8 @@ impl Plant {
 
     fn hold_current_position(&mut self) {
         let d = &mut self.data.drives;
+        // A command still on its way must not take effect once the joints hold.
+        d.in_transit.clear();
         for &j in &self.model.joints.advertised {
             d.setpoint[j] = self.data.state.q[7 + j];
         }
@@ -428,12 +468,26 @@ impl Plant {
 
     // ----- Time -----
 
-    /// Advances one publish period.
-    ///
-    /// The watchdog is checked first: in torque mode, when the latest valid command is
-    /// `command_timeout` old (or none came within `command_timeout` of the switch), the
-    /// joints go to position hold at their current position and [`FAULT_WATCHDOG`] is set.
+    /// Advances one publish period: [`Plant::step_substep`] until the tick is complete.
     pub fn step(&mut self) -> Result<(), StepError> {
+        while !self.step_substep()? {}
+        Ok(())
+    }
+
+    /// Integration steps per publish period.
+    pub fn substeps(&self) -> u32 {
+        self.model.time.substeps
+    }
+
+    /// Advances one integration step; `true` when it completed a tick, whose outputs
+    /// (encoders, F/T, IMU, ground truth) are then those of the new state.
+    ///
+    /// Before the step, the commands in transit that are due take effect, and the
+    /// watchdog is checked: in torque mode, when the latest valid command took effect
+    /// `command_timeout` ago (or none came within `command_timeout` of the switch), the
+    /// joints go to position hold at their current position and [`FAULT_WATCHDOG`] is set.
+    pub fn step_substep(&mut self) -> Result<bool, StepError> {
+        self.deliver_commands();
         let d = &mut self.data.drives;
         if d.mode == ControlMode::Torque {
             let since = d
@@ -446,16 +500,20 @@ impl Plant {
             }
         }
         let time = self.model.time;
-        for s in 0..time.substeps {
-            substep(&self.model, &mut self.data, s + 1 == time.substeps)?;
-            self.data.state.sim_ns += time.dt_ns;
+        let last = self.data.state.substep + 1 >= time.substeps;
+        substep(&self.model, &mut self.data, last)?;
+        self.data.state.sim_ns += time.dt_ns;
+        if !last {
+            self.data.state.substep += 1;
+            return Ok(false);
         }
+        self.data.state.substep = 0;
         let now = self.data.state.sim_ns;
         self.data.pushes.retain(|p| p.end_ns > now);
         self.data.state.tick += 1;
         self.update_outputs();
         self.data.stats.record(&self.data.outputs.truth);
-        Ok(())
+        Ok(true)
     }
 
     /// What the tick publishes: encoders, joint velocities and torques, the F/T readings,
@@ -481,13 +539,19 @@ impl Plant {
     fn measure_joints(&mut self) {
         let (m, d) = (&self.model, &mut self.data);
         let res = m.sensors.encoder_resolution;
+        let sigma_v = m.sensors.velocity_noise;
         let mut limit_fault = false;
         for (k, &j) in m.joints.advertised.iter().enumerate() {
             let q = d.state.q[7 + j];
             let jp = &m.joints.joints[j];
             limit_fault |= q < jp.lower || q > jp.upper;
             d.outputs.position[k] = if res > 0.0 { (q / res).round() * res } else { q };
-            d.outputs.velocity[k] = d.state.v[6 + j];
+            let noise = if sigma_v > 0.0 {
+                sigma_v * d.velocity_noise.sample()
+            } else {
+                0.0
+            };
+            d.outputs.velocity[k] = d.state.v[6 + j] + noise;
             d.outputs.torque[k] = d.drives.tau_measured[j];
         }
         let drives = &mut d.drives;

@@ -2,12 +2,13 @@
 //!
 //! Each tick `k` (sequence number `k + 1` on the wire, so that 0 never appears):
 //!
-//! 1. pace: sleep until the tick's absolute wall time (`realtime`), nothing (`fast`), or
-//!    wait for the command that answers the last state (`lockstep`, see below);
+//! 1. pace: wait for the command that answers the last state (`lockstep`, see below), or
+//!    nothing (`fast`);
 //! 2. read inputs: mode requests (answered at once), pushes, torque commands (each
 //!    validated; rejects are counted, malformed commands trigger the plant's bad-command
-//!    hold);
-//! 3. step the simulation by one publish period;
+//!    hold; a valid one takes effect `torque_control.command_delay_s` after it was read);
+//! 3. step the simulation by one publish period (`realtime`: one integration step at a
+//!    time, each at its absolute wall time, with steps 1–2 before each);
 //! 4. publish the four F/T samples and the IMU sample, then the joint state, then the
 //!    ground truth, all with the same `seq`, and notify the state event.
 //!
@@ -177,6 +178,13 @@ impl Inputs {
         Ok(())
     }
 
+    /// Step 2 of a tick: mode requests, pushes, then torque commands.
+    fn read(&mut self, plant: &mut Plant, ports: &Ports) -> Result<(), IpcError> {
+        self.serve_modes(plant, &ports.mode_server)?;
+        self.drain_pushes(plant, &ports.push_rx)?;
+        self.drain_commands(plant, &ports.torque_rx)
+    }
+
     fn serve_modes(&mut self, plant: &mut Plant, server: &ModeServer) -> Result<(), IpcError> {
         server.poll(|req| match ControlMode::try_from(req.mode) {
             Err(_) => {
@@ -333,8 +341,8 @@ enum Answer {
     Stopped,
 }
 
-/// A real-time tick this many periods late restarts the schedule instead of catching up.
-const RESYNC_PERIODS: u64 = 50;
+/// A real-time step this late (ns) restarts the schedule instead of catching up.
+const RESYNC_NS: u64 = 50_000_000;
 
 /// Runs the plant behind the channels until `duration` or a stop signal.
 pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<PlantRunSummary, RunError> {
@@ -362,7 +370,7 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<PlantRunSummary, RunE
         push_ack: (0, wbc_ipc::PUSH_ACCEPTED),
     };
     let wall_start = Instant::now();
-    let mut pacing = Pacing::new(opts.mode, period_ns);
+    let mut pacing = Pacing::new(opts.mode, plant.step_ns());
 
     let mut msgs = Messages {
         ft: [FtMeasure::zeroed(); 4],
@@ -380,23 +388,27 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<PlantRunSummary, RunE
         let awaited = plant.tick() + 1;
         // Tick `awaited − 1` may be stepped: in lock-step when the controller has answered
         // state `awaited`, in real time at the tick's deadline, in `fast` at once.
-        let paced = if pacing.lockstep {
-            pacing.wait_lockstep(plant, &ports, &mut inputs, &msgs, opts, awaited)?
-        } else {
-            if opts.mode != TimeMode::Fast {
-                pacing.wait_realtime();
+        if pacing.lockstep || opts.mode == TimeMode::Fast {
+            if pacing.lockstep
+                && pacing.wait_lockstep(plant, &ports, &mut inputs, &msgs, opts, awaited)? == Paced::Stopped
+            {
+                break;
             }
-            Paced::Go
-        };
-        if paced == Paced::Stopped {
-            break;
+            inputs.read(plant, &ports)?;
+            pacing.resume_lockstep(opts.mode, &inputs, awaited);
+            plant.step()?;
+        } else {
+            // Real time: one integration step per wake-up, the inputs read before each, as
+            // a robot's boards take commands between two published states.
+            loop {
+                pacing.wait_realtime();
+                inputs.read(plant, &ports)?;
+                pacing.resume_lockstep(opts.mode, &inputs, awaited);
+                if plant.step_substep()? {
+                    break;
+                }
+            }
         }
-
-        inputs.serve_modes(plant, &ports.mode_server)?;
-        inputs.drain_pushes(plant, &ports.push_rx)?;
-        inputs.drain_commands(plant, &ports.torque_rx)?;
-        pacing.resume_lockstep(opts.mode, &inputs, awaited);
-        plant.step()?;
         if plant.tick().is_multiple_of(info_every) {
             info.header = Header::now(info.header.seq + 1, plant.sim_time_ns());
             ports.info_tx.publish(&info)?;
@@ -459,11 +471,12 @@ struct Pacing {
     first_answer: bool,
     /// Lock-step waits that timed out into real-time pacing.
     fallbacks: u64,
-    /// Real-time ticks run more than a period late.
+    /// Real-time integration steps run more than a step late.
     overruns: u64,
     max_lateness_ns: u64,
-    /// Real-time schedule: tick number `rt_ticks` is due at `rt_origin_ns + rt_ticks *
-    /// period_ns`, absolute, so that sleeps do not accumulate drift.
+    /// Real-time schedule: integration step number `rt_ticks` is due at `rt_origin_ns +
+    /// rt_ticks * period_ns` (`period_ns` the integration step), absolute, so that sleeps
+    /// do not accumulate drift.
     rt_origin_ns: u64,
     rt_ticks: u64,
     period_ns: u64,
@@ -527,7 +540,7 @@ impl Pacing {
         let deadline = self.rt_origin_ns + self.rt_ticks * period_ns;
         let now = monotonic_ns();
         self.max_lateness_ns = self.max_lateness_ns.max(now.saturating_sub(deadline));
-        if now > deadline + RESYNC_PERIODS * period_ns {
+        if now > deadline + RESYNC_NS {
             // A stall (a debugger, a suspended VM): restart the schedule from now
             // rather than running a burst of catch-up ticks.
             self.overruns += 1;

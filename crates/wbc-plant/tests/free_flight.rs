@@ -28,7 +28,7 @@ fn invariants(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) -> Invariant
 }
 
 fn fly(substeps: u32, seconds: f64) -> (Invariants, Invariants, f64, f64) {
-    let mut plant = common::tumbling(|c| c.time.substeps = substeps);
+    let mut plant = common::tumbling(|c| c.time.step = 1e-3 / f64::from(substeps));
     let model = plant.model().clone();
     let mut data = Data::new(&model);
     let start = invariants(&model, &mut data, plant.q(), plant.v());

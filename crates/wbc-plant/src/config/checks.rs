@@ -17,6 +17,7 @@ impl PlantConfig {
         self.position_control.check()?;
         let tc = &self.torque_control;
         non_negative("torque_control.lag_s", tc.lag)?;
+        non_negative("torque_control.command_delay_s", tc.command_delay)?;
         positive("torque_control.command_timeout_s", tc.command_timeout)?;
         self.initial_posture.check()?;
         self.contact.check()?;
@@ -32,6 +33,18 @@ impl PlantConfig {
         }
         at_most("torque_control.lag_s", tc.lag, 10.0, "s")?;
         at_most("torque_control.command_timeout_s", tc.command_timeout, 10.0, "s")?;
+        // A command this late is no command: the watchdog would hold the joints first.
+        if tc.command_delay >= tc.command_timeout {
+            return Err(KeyError::new(
+                "torque_control.command_delay_s",
+                format!(
+                    "{} s is not shorter than torque_control.command_timeout_s ({} s): every command would arrive \
+                     after the watchdog fired",
+                    num(tc.command_delay),
+                    num(tc.command_timeout)
+                ),
+            ));
+        }
         at_most("fall.base_height_min", self.fall.base_height_min, 10.0, "m")?;
         at_most("fall.max_tilt", self.fall.max_tilt, std::f64::consts::PI, "rad")?;
         at_most("push_limits.max_force", l.max_force, 1e5, "N")?;
@@ -51,22 +64,17 @@ impl TimeConfig {
                 ),
             ));
         }
-        if self.substeps == 0 || self.substeps > 100 {
+        positive("time.step_s", self.step)?;
+        at_most("time.step_s", self.step, 0.002, "s")?;
+        let steps = self.publish_period / self.step;
+        let step_ns = self.step * 1e9;
+        if (step_ns - step_ns.round()).abs() > 1e-6 || (steps - steps.round()).abs() > 1e-9 * steps.max(1.0) {
             return Err(KeyError::new(
-                "time.substeps",
-                format!("must be between 1 and 100, got {}", self.substeps),
-            ));
-        }
-        let period_ns = self.publish_period * 1e9;
-        if (period_ns - period_ns.round()).abs() > 1e-6
-            || !(period_ns.round() as u64).is_multiple_of(u64::from(self.substeps))
-        {
-            return Err(KeyError::new(
-                "time.substeps",
+                "time.publish_period_s",
                 format!(
-                    "the publish period ({period_ns} ns) must be a whole number of nanoseconds divisible by \
-                     the {} substeps",
-                    self.substeps
+                    "must be a whole number of integration steps (time.step_s = {} s, a whole number of ns), got {} s",
+                    num(self.step),
+                    num(self.publish_period)
                 ),
             ));
         }
@@ -189,6 +197,8 @@ impl ContactConfig {
 impl SensorsConfig {
     fn check(&self) -> Result<(), KeyError> {
         non_negative("sensors.encoder_resolution", self.encoder_resolution)?;
+        non_negative("sensors.velocity_noise", self.velocity_noise)?;
+        at_most("sensors.velocity_noise", self.velocity_noise, 10.0, "rad/s")?;
         non_negative("sensors.ft_force_noise", self.ft_force_noise)?;
         non_negative("sensors.ft_torque_noise", self.ft_torque_noise)?;
         for (name, off) in &self.ft_offset {

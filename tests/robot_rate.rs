@@ -1,0 +1,130 @@
+//! Balance at the real robot's rate: the plant with the iCub's timing and sensors
+//! (`config/plant-icub.toml`: states every 10 ms while the physics steps every 0.5 ms, a
+//! torque command taking effect 5 ms after it was sent, a 2 ms torque lag, F/T offsets of
+//! up to 5 N and 0.5 N·m, noise on the encoders, velocities, F/T and IMU), the controller at
+//! 100 Hz told of the delay (`loop.expected_command_delay_s = 0.005`), plant and controller
+//! as processes in lockstep. Every figure is from the simulator's ground truth.
+//!
+//! Floors (issue "Balance at the real robot's rate"): the seed's sway ≤ 0.3 mm RMS and
+//! ≤ 1 mm max true CoM error; ±60 N lateral chest pushes of 0.1 s survived with both feet
+//! down and slip < 1 mm (here 4 phases × 2 directions; `scripts/envelope` runs all 8).
+//! The one-foot plan at this rate is in `tests/one_foot.rs`. What the prediction of the
+//! state over the delay buys is measured here too: without it the sway's error is larger.
+
+use wbc_e2e::*;
+use wbc_ipc::ControllerState;
+
+/// The controller's loop at the iCub's rate, told of its command delay.
+const ICUB_RATE: &[(&str, &str)] = &[
+    ("rate_hz", "rate_hz = 100.0"),
+    ("expected_command_delay_s", "expected_command_delay_s = 0.005"),
+];
+const ICUB_PLANT: &str = "config/plant-icub.toml";
+
+/// The seed's sway at 100 Hz; returns the true lateral CoM error (RMS, max) after the ramp
+/// and the largest slip, with the floors every run shares asserted (balanced to the end,
+/// upright with both feet down).
+fn sway(tag: &str, replace: &[(&str, &str)]) -> (f64, f64, f64) {
+    let run = Run::new(tag).with_controller_config(replace);
+    let cfg = run.plant_config_from(ICUB_PLANT, &[], "");
+    let (w, ctrl_status) = run.to_the_end(&cfg, 21.0);
+    assert!(
+        ctrl_status.is_some_and(|s| s.success()),
+        "controller: {ctrl_status:?}\n{}",
+        run.log("controller.log")
+    );
+    let seen = &w.seen;
+    let t0 = balancing_start(seen);
+    assert!(
+        seen.telemetry
+            .iter()
+            .filter(|t| t.t > t0 + 1.5)
+            .all(|t| t.state == ControllerState::Balancing as u32),
+        "{tag}: the controller stopped balancing"
+    );
+    check_stays_up(seen, t0);
+    let (rms, max, n) = true_tracking(seen, t0 + 1.0, t0 + 20.0);
+    // 100 states a second.
+    assert!(n > 1_800, "{tag}: only {n} samples with ground truth");
+    (rms, max, max_slip(seen, t0))
+}
+
+#[test]
+fn the_seed_sway_is_tracked_at_the_icubs_rate_and_delay() {
+    let (rms, max, slip) = sway("icub-seed", ICUB_RATE);
+    eprintln!(
+        "seed at 100 Hz, 5 ms delay, iCub sensors: true CoM lateral error {:.3} mm RMS, {:.3} mm max, slip {:.4} mm",
+        rms * 1e3,
+        max * 1e3,
+        slip * 1e3
+    );
+    assert!(rms <= 0.3e-3, "true CoM RMS error {:.3} mm", rms * 1e3);
+    assert!(max <= 1.0e-3, "true CoM max error {:.3} mm", max * 1e3);
+    assert!(slip < 1e-3, "a foot slid {:.3} mm", slip * 1e3);
+}
+
+/// The prediction over the command delay and half a period, against none: the same run
+/// with `expected_command_delay_s = 0` lags the reference (measured 0.57 mm RMS against
+/// 0.15 mm).
+#[test]
+fn predicting_the_state_over_the_delay_halves_the_sway_error() {
+    let (with, _, _) = sway("icub-seed-predicted", ICUB_RATE);
+    let (without, _, _) = sway(
+        "icub-seed-unpredicted",
+        &[
+            ("rate_hz", "rate_hz = 100.0"),
+            ("expected_command_delay_s", "expected_command_delay_s = 0.0"),
+        ],
+    );
+    eprintln!(
+        "seed at 100 Hz: {:.3} mm RMS with the prediction, {:.3} mm without",
+        with * 1e3,
+        without * 1e3
+    );
+    assert!(with < 0.5 * without, "{with} against {without}");
+}
+
+#[test]
+fn lateral_pushes_of_60_newtons_are_survived_at_the_icubs_rate() {
+    let period = 1.0 / 0.15;
+    let mut rows = Vec::new();
+    let mut failures = Vec::new();
+    for k in [1u32, 3, 5, 7] {
+        for fy in [60.0, -60.0] {
+            let at = 10.0 + period * f64::from(k) / 8.0;
+            let tag = format!("icub-push-{}-{k}", if fy > 0.0 { "left" } else { "right" });
+            let run = Run::new(&tag).with_controller_config(ICUB_RATE);
+            let cfg = run.plant_config_from(
+                ICUB_PLANT,
+                &[],
+                &format!("[[push]]\nlink = \"chest\"\nforce = [0.0, {fy}, 0.0]\nstart_s = {at}\nduration_s = 0.1\n"),
+            );
+            let (w, _) = run.to_the_end(&cfg, at + 3.0);
+            let seen = &w.seen;
+            let t0 = balancing_start(seen);
+            let balancing = seen
+                .telemetry
+                .iter()
+                .filter(|t| t.t > t0 + 1.5)
+                .all(|t| t.state == ControllerState::Balancing as u32);
+            let fell = seen.truth.iter().any(|g| g.fell != 0);
+            let min_force = seen
+                .truth
+                .iter()
+                .filter(|g| g.t >= t0)
+                .map(|g| g.min_normal_force)
+                .fold(f64::INFINITY, f64::min);
+            let slip = max_slip(seen, t0);
+            let row = format!(
+                "{fy:+.0} N at phase {k} ({at:.2} s): balancing {balancing}, fell {fell}, min f_z {min_force:.1} N, slip {:.3} mm",
+                slip * 1e3
+            );
+            if !balancing || fell || min_force < 1.0 || slip >= 1e-3 {
+                failures.push(row.clone());
+            }
+            rows.push(row);
+        }
+    }
+    eprintln!("{}", rows.join("\n"));
+    assert!(failures.is_empty(), "failed:\n{}", failures.join("\n"));
+}
