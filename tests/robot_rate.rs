@@ -2,8 +2,8 @@
 //! (`config/plant-icub.toml`: states every 10 ms while the physics steps every 0.5 ms, a
 //! torque command taking effect 5 ms after it was sent, a 2 ms torque lag, F/T offsets of
 //! up to 5 N and 0.5 N·m, noise on the encoders, velocities, F/T and IMU), the controller at
-//! 100 Hz told of the delay (`loop.expected_command_delay_s = 0.005`), plant and controller
-//! as processes in lockstep. Every figure is from the simulator's ground truth.
+//! 100 Hz told of the delay (`config/controller-icub.toml`:
+//! `loop.expected_command_delay_s = 0.005`), plant and controller as processes in lockstep. Every figure is from the simulator's ground truth.
 //!
 //! Floors (issue "Balance at the real robot's rate"): the seed's sway ≤ 0.3 mm RMS and
 //! ≤ 1 mm max true CoM error; ±60 N lateral chest pushes of 0.1 s survived with both feet
@@ -14,18 +14,16 @@
 use wbc_e2e::*;
 use wbc_ipc::ControllerState;
 
-/// The controller's loop at the iCub's rate, told of its command delay.
-const ICUB_RATE: &[(&str, &str)] = &[
-    ("rate_hz", "rate_hz = 100.0"),
-    ("expected_command_delay_s", "expected_command_delay_s = 0.005"),
-];
+/// The shipped configurations at the iCub's rate: the controller's loop at 100 Hz, told
+/// of its command delay, and the plant with the iCub's timing and sensors.
+const ICUB_CONTROLLER: &str = "config/controller-icub.toml";
 const ICUB_PLANT: &str = "config/plant-icub.toml";
 
 /// The seed's sway at 100 Hz; returns the true lateral CoM error (RMS, max) after the ramp
 /// and the largest slip, with the floors every run shares asserted (balanced to the end,
 /// upright with both feet down).
 fn sway(tag: &str, replace: &[(&str, &str)]) -> (f64, f64, f64) {
-    let run = Run::new(tag).with_controller_config(replace);
+    let run = Run::new(tag).with_controller_config_from(ICUB_CONTROLLER, replace);
     let cfg = run.plant_config_from(ICUB_PLANT, &[], "");
     let (w, ctrl_status) = run.to_the_end(&cfg, 21.0);
     assert!(
@@ -51,7 +49,7 @@ fn sway(tag: &str, replace: &[(&str, &str)]) -> (f64, f64, f64) {
 
 #[test]
 fn the_seed_sway_is_tracked_at_the_icubs_rate_and_delay() {
-    let (rms, max, slip) = sway("icub-seed", ICUB_RATE);
+    let (rms, max, slip) = sway("icub-seed", &[]);
     eprintln!(
         "seed at 100 Hz, 5 ms delay, iCub sensors: true CoM lateral error {:.3} mm RMS, {:.3} mm max, slip {:.4} mm",
         rms * 1e3,
@@ -68,13 +66,10 @@ fn the_seed_sway_is_tracked_at_the_icubs_rate_and_delay() {
 /// 0.15 mm).
 #[test]
 fn predicting_the_state_over_the_delay_halves_the_sway_error() {
-    let (with, _, _) = sway("icub-seed-predicted", ICUB_RATE);
+    let (with, _, _) = sway("icub-seed-predicted", &[]);
     let (without, _, _) = sway(
         "icub-seed-unpredicted",
-        &[
-            ("rate_hz", "rate_hz = 100.0"),
-            ("expected_command_delay_s", "expected_command_delay_s = 0.0"),
-        ],
+        &[("expected_command_delay_s", "expected_command_delay_s = 0.0")],
     );
     eprintln!(
         "seed at 100 Hz: {:.3} mm RMS with the prediction, {:.3} mm without",
@@ -93,7 +88,7 @@ fn lateral_pushes_of_60_newtons_are_survived_at_the_icubs_rate() {
         for fy in [60.0, -60.0] {
             let at = 10.0 + period * f64::from(k) / 8.0;
             let tag = format!("icub-push-{}-{k}", if fy > 0.0 { "left" } else { "right" });
-            let run = Run::new(&tag).with_controller_config(ICUB_RATE);
+            let run = Run::new(&tag).with_controller_config_from(ICUB_CONTROLLER, &[]);
             let cfg = run.plant_config_from(
                 ICUB_PLANT,
                 &[],
@@ -127,4 +122,27 @@ fn lateral_pushes_of_60_newtons_are_survived_at_the_icubs_rate() {
     }
     eprintln!("{}", rows.join("\n"));
     assert!(failures.is_empty(), "failed:\n{}", failures.join("\n"));
+}
+
+/// `config/controller-icub.toml` is `config/controller.toml` with `[loop]` at the robot's
+/// rate and nothing else changed (the header comment aside): the law is the same at
+/// every rate, and the two files cannot drift apart.
+#[test]
+fn the_icub_configuration_differs_from_the_shipped_one_only_in_its_loop() {
+    let read = |f: &str| std::fs::read_to_string(repo().join(f)).unwrap();
+    let code = |text: &str| -> Vec<String> {
+        text.lines()
+            .filter(|l| !l.starts_with('#'))
+            .map(|l| l.split('#').next().unwrap().trim_end().to_string())
+            .collect()
+    };
+    let (base, icub) = (code(&read("config/controller.toml")), code(&read(ICUB_CONTROLLER)));
+    assert_eq!(base.len(), icub.len(), "the two files have different lines");
+    let differ: Vec<&str> = base
+        .iter()
+        .zip(&icub)
+        .filter(|(a, b)| a != b)
+        .map(|(_, b)| b.split('=').next().unwrap().trim())
+        .collect();
+    assert_eq!(differ, ["rate_hz", "mode", "expected_command_delay_s"]);
 }
