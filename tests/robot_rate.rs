@@ -136,7 +136,10 @@ fn the_icub_configuration_differs_from_the_shipped_one_only_in_its_loop() {
             .map(|l| l.split('#').next().unwrap().trim_end().to_string())
             .collect()
     };
-    let (base, icub) = (code(&read("config/controller.toml")), code(&read(ICUB_CONTROLLER)));
+    let (base, icub) = (
+        code(&read("config/controller.toml")),
+        code(&read(ICUB_CONTROLLER)),
+    );
     assert_eq!(base.len(), icub.len(), "the two files have different lines");
     let differ: Vec<&str> = base
         .iter()
