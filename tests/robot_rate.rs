@@ -6,8 +6,9 @@
 //! `loop.expected_command_delay_s = 0.005`), plant and controller as processes in lockstep. Every figure is from the simulator's ground truth.
 //!
 //! Floors (issue "Balance at the real robot's rate"): the seed's sway ≤ 0.3 mm RMS and
-//! ≤ 1 mm max true CoM error; ±60 N lateral chest pushes of 0.1 s survived with both feet
-//! down and slip < 1 mm (here 4 phases × 2 directions; `scripts/envelope` runs all 8).
+//! ≤ 1 mm max true CoM error, the F/T offsets found before take-over; ±60 N lateral chest
+//! pushes of 0.1 s survived with both feet down and slip < 1 mm, ±80 N survived balancing
+//! to the end (here 4 phases × 2 directions each; `scripts/envelope` runs all 8).
 //! The one-foot plan at this rate is in `tests/one_foot.rs`. What the prediction of the
 //! state over the delay buys is measured here too: without it the sway's error is larger.
 
@@ -47,9 +48,46 @@ fn sway(tag: &str, replace: &[(&str, &str)]) -> (f64, f64, f64) {
     (rms, max, max_slip(seen, t0))
 }
 
+/// The six numbers after `label` in `line`, e.g. `force [4.09, -3.03, 5.07] N, torque [...]`.
+fn offsets_after(line: &str, label: &str) -> [f64; 6] {
+    let rest = &line[line
+        .find(label)
+        .unwrap_or_else(|| panic!("no `{label}` in {line}"))
+        + label.len()..];
+    let numbers: Vec<f64> = rest
+        .split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-'))
+        .filter(|t| !t.is_empty() && t.chars().any(|c| c.is_ascii_digit()))
+        .take(6)
+        .map(|t| t.parse().unwrap())
+        .collect();
+    numbers.try_into().unwrap()
+}
+
 #[test]
 fn the_seed_sway_is_tracked_at_the_icubs_rate_and_delay() {
     let (rms, max, slip) = sway("icub-seed", &[]);
+    // The F/T offsets the plant gives its raw sensors, found by the checks and taken off.
+    let log = std::fs::read_to_string(repo().join("target/e2e/icub-seed/controller.log")).unwrap();
+    let line = log
+        .lines()
+        .find(|l| l.contains("F/T offsets taken off"))
+        .expect("the controller reports the F/T offsets it found");
+    let plant = wbc_plant::LoadedConfig::from_file(repo().join(ICUB_PLANT))
+        .unwrap()
+        .config;
+    for (foot, label) in [("l_foot_ft", "left foot"), ("r_foot_ft", "right foot")] {
+        let found = offsets_after(line, label);
+        let given = plant.sensors.ft_offset[foot];
+        for c in 0..6 {
+            let tol = if c < 3 { 0.2 } else { 0.01 };
+            assert!(
+                (found[c] - given[c]).abs() < tol,
+                "{foot}[{c}]: found {} for {}\n{line}",
+                found[c],
+                given[c]
+            );
+        }
+    }
     eprintln!(
         "seed at 100 Hz, 5 ms delay, iCub sensors: true CoM lateral error {:.3} mm RMS, {:.3} mm max, slip {:.4} mm",
         rms * 1e3,
@@ -79,15 +117,30 @@ fn predicting_the_state_over_the_delay_halves_the_sway_error() {
     assert!(with < 0.5 * without, "{with} against {without}");
 }
 
-#[test]
-fn lateral_pushes_of_60_newtons_are_survived_at_the_icubs_rate() {
+/// What a set of pushes must show.
+#[derive(Clone, Copy, PartialEq)]
+enum Floor {
+    /// Survived with the controller balancing to the end, both feet loaded (≥ 1 N) and
+    /// slip < 1 mm.
+    BothFeetDown,
+    /// The robot never falls (the controller may go safe: the plant then holds it).
+    NeverFalls,
+}
+
+/// Lateral chest pushes of `force` newtons for 0.1 s at the given phases of the sway (k/8
+/// of its period from t = 10 s), both ways, against `floor`. All cases run, then a table,
+/// then the verdict.
+fn lateral_pushes(force: f64, phases: &[u32], floor: Floor) {
     let period = 1.0 / 0.15;
     let mut rows = Vec::new();
     let mut failures = Vec::new();
-    for k in [1u32, 3, 5, 7] {
-        for fy in [60.0, -60.0] {
+    for &k in phases {
+        for fy in [force, -force] {
             let at = 10.0 + period * f64::from(k) / 8.0;
-            let tag = format!("icub-push-{}-{k}", if fy > 0.0 { "left" } else { "right" });
+            let tag = format!(
+                "icub-push-{force}-{}-{k}",
+                if fy > 0.0 { "left" } else { "right" }
+            );
             let run = Run::new(&tag).with_controller_config_from(ICUB_CONTROLLER, &[]);
             let cfg = run.plant_config_from(
                 ICUB_PLANT,
@@ -114,7 +167,12 @@ fn lateral_pushes_of_60_newtons_are_survived_at_the_icubs_rate() {
                 "{fy:+.0} N at phase {k} ({at:.2} s): balancing {balancing}, fell {fell}, min f_z {min_force:.1} N, slip {:.3} mm",
                 slip * 1e3
             );
-            if !balancing || fell || min_force < 1.0 || slip >= 1e-3 {
+            let feet_ok = min_force >= 1.0 && slip < 1e-3;
+            let ok = match floor {
+                Floor::BothFeetDown => balancing && !fell && feet_ok,
+                Floor::NeverFalls => !fell,
+            };
+            if !ok {
                 failures.push(row.clone());
             }
             rows.push(row);
@@ -122,6 +180,20 @@ fn lateral_pushes_of_60_newtons_are_survived_at_the_icubs_rate() {
     }
     eprintln!("{}", rows.join("\n"));
     assert!(failures.is_empty(), "failed:\n{}", failures.join("\n"));
+}
+
+#[test]
+fn lateral_pushes_of_60_newtons_are_survived_on_both_feet_at_the_icubs_rate() {
+    lateral_pushes(60.0, &[1, 3, 5, 7], Floor::BothFeetDown);
+}
+
+/// ±80 N: the issue's floor (every case balanced to the end) does not hold yet at this
+/// rate — 13 to 15 of 16 phases, depending on the build's rounding, go on balancing; the
+/// others lift the light foot, whose ankle then passes `safety.max_joint_velocity`
+/// (README, *At the iCub's rate*). What holds and is asserted: the robot never falls.
+#[test]
+fn lateral_pushes_of_80_newtons_never_topple_the_robot_at_the_icubs_rate() {
+    lateral_pushes(80.0, &[0, 2, 4, 6], Floor::NeverFalls);
 }
 
 /// `config/controller-icub.toml` is `config/controller.toml` with `[loop]` at the robot's

@@ -182,6 +182,26 @@ pub fn contact_wrench_from_ft(
     Vector6::new(fc.x, fc.y, fc.z, nc.x, nc.y, nc.z)
 }
 
+/// The inverse of [`contact_wrench_from_ft`]: what the F/T sensor reads (sensor frame,
+/// child on parent) when the ground exerts `contact` (at the sole origin, world axes) on a
+/// static foot. The F/T calibration's expected reading (docs/control-law.md (19)).
+pub fn ft_reading_from_contact_wrench(
+    contact: &Vector6<f64>,
+    sensor: &Placement,
+    sole: &Placement,
+    foot_mass: f64,
+    foot_com_world: &Vector3<f64>,
+    gravity: &Vector3<f64>,
+) -> [f64; 6] {
+    let w = gravity * foot_mass;
+    let f = contact.fixed_rows::<3>(0) + w;
+    let n = contact.fixed_rows::<3>(3) + (foot_com_world - sole.translation).cross(&w);
+    let n_sensor = n - (sensor.translation - sole.translation).cross(&f);
+    let rt = sensor.rotation.transpose();
+    let (fm, nm) = (rt * f, rt * n_sensor);
+    [fm.x, fm.y, fm.z, nm.x, nm.y, nm.z]
+}
+
 /// Equation (7): posture reference accelerations `s̈* = −K_d ṡ − K_p (s − s_d)` (the seed's
 /// posture reference is constant).
 pub fn posture_reference(gains: &Gains, s: &[f64], ds: &[f64], s_d: &[f64], out: &mut [f64]) {

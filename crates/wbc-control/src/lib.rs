@@ -195,6 +195,14 @@ pub struct Controller {
     limits: Vec<f64>,
     /// `friction_compensation · b_i`, N·m·s/rad, in model joint order.
     friction: Vec<f64>,
+    /// The joints from the base to each sole (model joint order), when each leg has six:
+    /// the F/T calibration solves each leg's statics with them.
+    leg_joints: Option<[[usize; 6]; 2]>,
+    /// Constant offsets taken off each foot F/T reading (left, right; sensor frame, force
+    /// then torque), [`Controller::set_ft_offsets`].
+    ft_offsets: [[f64; 6]; 2],
+    /// Scratch: the generalised gravity of the calibration.
+    rest_gravity: Vec<f64>,
     /// `√wᵢ` of the posture weights, in model joint order.
     posture_sqrt_weights: Vec<f64>,
     n: usize,
@@ -261,7 +269,11 @@ impl Controller {
             config::Support::Right => 1,
         };
         let estimator = Estimator::new(&model, &cfg.estimator, soles, support)?;
+        let leg_joints = leg_joints(&model, soles);
         Ok(Self {
+            leg_joints,
+            ft_offsets: [[0.0; 6]; 2],
+            rest_gravity: vec![0.0; nv],
             data: Data::new(&model),
             q: model.neutral(),
             q_estimate: model.neutral(),
@@ -344,6 +356,71 @@ impl Controller {
         } else {
             0.0
         };
+    }
+
+    /// Constant offsets to take off the foot F/T readings from the next tick on (left,
+    /// right; the sensor's frame and units, force then torque), e.g. those of
+    /// [`Controller::ft_offsets_at_rest`] averaged over the checks before take-over.
+    pub fn set_ft_offsets(&mut self, offsets: [[f64; 6]; 2]) {
+        self.ft_offsets = offsets;
+    }
+
+    pub fn ft_offsets(&self) -> &[[f64; 6]; 2] {
+        &self.ft_offsets
+    }
+
+    /// The foot F/T sensors' offsets this reading implies, the robot at rest on both feet
+    /// (docs/control-law.md (19)): each leg's statics `g_leg − J_legᵀ f = τ_leg` (six joints,
+    /// six unknowns: the legs' joint torques tell what each foot carries, which the
+    /// robot's weight alone cannot split) give the contact wrench, the foot's weight turns
+    /// it into the reading a calibrated sensor would give, and the offset is what was read
+    /// beyond that. Uses the base estimate of the last [`Controller::start`] or
+    /// [`Controller::update`] on the same reading (velocities are taken as zero). `None`
+    /// when a leg does not have six joints, or its Jacobian is singular (a straight knee).
+    ///
+    /// The joint torques must not themselves come from these F/T sensors (the iCub's
+    /// `wholeBodyDynamics` estimates its joint torques from them: there, calibrate the
+    /// sensors with the robot's own tools).
+    pub fn ft_offsets_at_rest(&mut self, inputs: &Inputs) -> Option<[[f64; 6]; 2]> {
+        let legs = self.leg_joints?;
+        let (model, data) = (&self.model, &mut self.data);
+        let g = wbc_dynamics::generalized_gravity(model, data, &self.q);
+        self.rest_gravity.copy_from_slice(g.as_slice());
+        // Kinematics of q for the frames (the gravity pass left them, but not the
+        // Jacobians' subspaces in every case: recompute as the tick does).
+        let zero = &mut self.v;
+        zero.iter_mut().for_each(|x| *x = 0.0);
+        ccrba(model, data, &self.q, zero);
+        let grav = model.gravity();
+        let mut offsets = [[0.0; 6]; 2];
+        for foot in 0..2 {
+            frame_jacobian(model, data, self.soles[foot], &mut self.jac[foot]);
+            let mut a = nalgebra::Matrix6::zeros();
+            let mut rhs = Vector6::zeros();
+            for (k, &j) in legs[foot].iter().enumerate() {
+                for r in 0..6 {
+                    // Row k of J_legᵀ: joint j's column of the sole's Jacobian.
+                    a[(k, r)] = self.jac[foot][(r, 6 + j)];
+                }
+                rhs[k] = self.rest_gravity[6 + j] - inputs.joint_torques[j];
+            }
+            let contact = a.lu().solve(&rhs)?;
+            let sole = frame_placement(model, data, self.soles[foot]);
+            let x_ft = frame_placement(model, data, self.fts[foot]);
+            let below = &self.foot_below_ft[foot];
+            let com_w = x_ft.transform_point(&below.com());
+            let expected =
+                law::ft_reading_from_contact_wrench(&contact, &x_ft, &sole, below.mass, &com_w, &grav);
+            let read = if foot == 0 {
+                &inputs.ft_left
+            } else {
+                &inputs.ft_right
+            };
+            for c in 0..6 {
+                offsets[foot][c] = read[c] - expected[c];
+            }
+        }
+        offsets.iter().flatten().all(|x| x.is_finite()).then_some(offsets)
     }
 
     /// The contact plan (its configuration and state).
@@ -460,12 +537,14 @@ impl Controller {
             let x_ft = frame_placement(&self.model, &self.data, self.fts[foot]);
             let below = &self.foot_below_ft[foot];
             let com_w = x_ft.transform_point(&below.com());
-            let ft = if foot == 0 {
+            let raw = if foot == 0 {
                 &inputs.ft_left
             } else {
                 &inputs.ft_right
             };
-            wrench_meas[foot] = law::contact_wrench_from_ft(ft, &x_ft, &soles[foot], below.mass, &com_w, &g);
+            let off = &self.ft_offsets[foot];
+            let ft: [f64; 6] = std::array::from_fn(|c| raw[c] - off[c]);
+            wrench_meas[foot] = law::contact_wrench_from_ft(&ft, &x_ft, &soles[foot], below.mass, &com_w, &g);
         }
         wrench_meas
     }
@@ -764,6 +843,23 @@ fn torque_limits(model: &Model, cfg: &ControlConfig) -> Result<Vec<f64>, SetupEr
             })
         })
         .collect())
+}
+
+/// The joints from the base to each sole, base first (model joint order), when each leg
+/// has exactly six.
+fn leg_joints(model: &Model, soles: [FrameId; 2]) -> Option<[[usize; 6]; 2]> {
+    let mut legs = [[0; 6]; 2];
+    for (foot, &frame) in soles.iter().enumerate() {
+        let mut chain = Vec::new();
+        let mut b = model.frame(frame).body;
+        while b != 0 {
+            chain.push(b - 1);
+            b = model.parent(b);
+        }
+        chain.reverse();
+        legs[foot] = chain.try_into().ok()?;
+    }
+    Some(legs)
 }
 
 /// `√wᵢ` of the posture weights in model joint order (1 where none is configured).

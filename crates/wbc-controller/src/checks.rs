@@ -41,10 +41,25 @@ pub enum CheckFailure {
     RobotInTorqueMode,
     Limit(Violation),
     Law(ControlFault),
-    Weight { total: f64, expected: f64 },
-    FootLoad { foot: usize, force: f64, min: f64 },
+    Weight {
+        total: f64,
+        expected: f64,
+    },
+    FootLoad {
+        foot: usize,
+        force: f64,
+        min: f64,
+    },
     Rejected,
     Deadlines(u32),
+    /// A foot F/T offset the calibration cannot explain: larger than
+    /// `safety.max_ft_offset_force` or `max_ft_offset_torque` (sensor frame component).
+    FtOffset {
+        foot: usize,
+        component: usize,
+        value: f64,
+        max: f64,
+    },
 }
 
 impl CheckFailure {
@@ -120,6 +135,31 @@ pub fn robot_controlled(state: &JointState) -> Result<(), RobotProblem> {
     Ok(())
 }
 
+/// The foot F/T offsets of the calibration (left, right; force then torque, sensor frame)
+/// are within `safety.max_ft_offset_force` / `max_ft_offset_torque`: a larger one is a
+/// broken or unconnected sensor, a robot that is not standing still on both feet, or joint
+/// torques that do not match the model, and no subtraction makes such a sensor right.
+pub fn ft_offsets(safety: &SafetyConfig, offsets: &[[f64; 6]; 2]) -> Result<(), CheckFailure> {
+    for (foot, off) in offsets.iter().enumerate() {
+        for (component, &value) in off.iter().enumerate() {
+            let max = if component < 3 {
+                safety.max_ft_offset_force
+            } else {
+                safety.max_ft_offset_torque
+            };
+            if value.abs() > max || !value.is_finite() {
+                return Err(CheckFailure::FtOffset {
+                    foot,
+                    component,
+                    value,
+                    max,
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
 /// The feet's measured normal forces (N, left then right) carry the robot's `weight`
 /// within `safety.weight_tolerance`, each at least `safety.min_foot_load` of it.
 pub fn foot_loads(safety: &SafetyConfig, normal: [f64; 2], weight: f64) -> Result<(), CheckFailure> {
@@ -149,7 +189,38 @@ mod tests {
             max_joint_velocity: 6.0,
             weight_tolerance: 0.2,
             min_foot_load: 0.1,
+            ft_calibration: true,
+            max_ft_offset_force: 20.0,
+            max_ft_offset_torque: 2.0,
         }
+    }
+
+    #[test]
+    fn an_ft_offset_beyond_its_bound_is_named_by_foot_and_axis() {
+        let s = safety();
+        let mut off = [[0.0; 6]; 2];
+        off[0] = [19.9, -19.9, 0.0, 1.99, -1.99, 0.0];
+        assert!(ft_offsets(&s, &off).is_ok());
+        off[1][4] = -2.5;
+        assert_eq!(
+            ft_offsets(&s, &off),
+            Err(CheckFailure::FtOffset {
+                foot: 1,
+                component: 4,
+                value: -2.5,
+                max: 2.0
+            })
+        );
+        off[1][4] = 0.0;
+        off[1][2] = f64::NAN;
+        assert!(matches!(
+            ft_offsets(&s, &off),
+            Err(CheckFailure::FtOffset {
+                foot: 1,
+                component: 2,
+                ..
+            })
+        ));
     }
 
     #[test]

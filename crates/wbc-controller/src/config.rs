@@ -155,6 +155,13 @@ pub struct SafetyConfig {
     pub weight_tolerance: f64,
     /// Checking: each foot must carry at least this fraction of m·g.
     pub min_foot_load: f64,
+    /// Checking: estimate the foot F/T sensors' offsets from the legs' statics while the
+    /// robot stands still, and take them off at take-over (docs/control-law.md (19)).
+    pub ft_calibration: bool,
+    /// Checking: a larger offset on any force axis is a check failure, N.
+    pub max_ft_offset_force: f64,
+    /// Checking: a larger offset on any torque axis is a check failure, N·m.
+    pub max_ft_offset_torque: f64,
 }
 
 impl Default for SafetyConfig {
@@ -164,6 +171,9 @@ impl Default for SafetyConfig {
             max_joint_velocity: 6.0,
             weight_tolerance: 0.2,
             min_foot_load: 0.1,
+            ft_calibration: true,
+            max_ft_offset_force: 20.0,
+            max_ft_offset_torque: 2.0,
         }
     }
 }
@@ -423,6 +433,16 @@ impl SafetyConfig {
                 format!("must be a fraction in [0, 0.5], got {}", self.min_foot_load),
             ));
         }
+        positive("safety.max_ft_offset_force", self.max_ft_offset_force)?;
+        positive("safety.max_ft_offset_torque", self.max_ft_offset_torque)?;
+        // An offset as large as a foot's load is no offset: the sensor is broken.
+        at_most("safety.max_ft_offset_force", self.max_ft_offset_force, 200.0, "N")?;
+        at_most(
+            "safety.max_ft_offset_torque",
+            self.max_ft_offset_torque,
+            20.0,
+            "N·m",
+        )?;
         at_most(
             "safety.position_margin",
             self.position_margin,

@@ -139,6 +139,18 @@ struct TakeOver {
     granted: Option<u64>,
     /// Stamp of the grant: older states still show the old mode.
     since_stamp: u64,
+    /// Sum and count of the F/T offsets of the states checked since `checks_since`.
+    ft_offset_sum: [[f64; 6]; 2],
+    ft_offset_samples: u32,
+}
+
+impl TakeOver {
+    /// The checks start over: their timer and what they averaged.
+    fn restart_checks(&mut self) {
+        self.checks_since = None;
+        self.ft_offset_sum = [[0.0; 6]; 2];
+        self.ft_offset_samples = 0;
+    }
 }
 
 /// The supervisor: intake, robot map, law, checks and state.
@@ -438,7 +450,7 @@ impl Supervisor {
 
     fn restart_waiting(&mut self, reason: &str) {
         self.robot = None;
-        self.take_over.checks_since = None;
+        self.take_over.restart_checks();
         self.take_over.failure = None;
         self.last_answered_seq = None;
         self.intake.forget();
@@ -555,7 +567,7 @@ impl Supervisor {
             && self.phase == ControllerState::Checking
         {
             self.clock.base = TimeBase::Simulated;
-            self.take_over.checks_since = None;
+            self.take_over.restart_checks();
             self.clock.first = None;
             info!("the robot publishes simulated time: the law's time is the simulated time from now on");
         }
@@ -586,7 +598,7 @@ impl Supervisor {
             TimeBase::Stamp
         };
         self.robot = Some((map, ctrl));
-        self.take_over.checks_since = None;
+        self.take_over.restart_checks();
         self.take_over.failure = None;
         let clock = match self.clock.base {
             TimeBase::Simulated => "simulated time",
@@ -625,7 +637,7 @@ impl Supervisor {
     }
 
     fn check_failed(&mut self, f: CheckFailure) {
-        self.take_over.checks_since = None;
+        self.take_over.restart_checks();
         if !self.take_over.failure.is_some_and(|old| old.same_kind(&f)) {
             let i = &self.intake;
             let why = text::check_failure(
@@ -684,7 +696,22 @@ impl Supervisor {
         ctrl.start(&inputs).map_err(CheckFailure::Law)?;
         let out = ctrl.update(&inputs).map_err(CheckFailure::Law)?;
         let normal = [out.wrench_meas[0][2], out.wrench_meas[1][2]];
-        checks::foot_loads(&self.cfg.safety, normal, map.weight)
+        checks::foot_loads(&self.cfg.safety, normal, map.weight)?;
+        if self.cfg.safety.ft_calibration {
+            // A leg without six joints cannot be solved for its foot's wrench: no
+            // calibration (the log says so at take-over).
+            if let Some(offsets) = ctrl.ft_offsets_at_rest(&inputs) {
+                checks::ft_offsets(&self.cfg.safety, &offsets)?;
+                let t = &mut self.take_over;
+                for (sum, off) in t.ft_offset_sum.iter_mut().zip(&offsets) {
+                    for (s, o) in sum.iter_mut().zip(off) {
+                        *s += o;
+                    }
+                }
+                t.ft_offset_samples += 1;
+            }
+        }
+        Ok(())
     }
 
     fn take_over(&mut self, t: f64, state: &JointState, granted_stamp: u64) -> bool {
@@ -696,6 +723,16 @@ impl Supervisor {
             return false;
         }
         self.take_over.since_stamp = granted_stamp;
+        let n = self.take_over.ft_offset_samples;
+        if n > 0 {
+            let sum = &self.take_over.ft_offset_sum;
+            let mean: [[f64; 6]; 2] =
+                std::array::from_fn(|f| std::array::from_fn(|c| sum[f][c] / f64::from(n)));
+            ctrl.set_ft_offsets(mean);
+            info!("{}", text::ft_offsets(&mean, n));
+        } else if self.cfg.safety.ft_calibration {
+            warn!("F/T calibration: the controlled model's legs do not have six joints each; no offsets taken off");
+        }
         if self.intake.imu_sample.is_some() {
             info!(
                 "base estimate: tilt and angular velocity from the head IMU, yaw and position from the legs"

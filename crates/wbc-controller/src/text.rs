@@ -58,7 +58,41 @@ pub fn check_failure(
         CheckFailure::Rejected => {
             format!("{consecutive_rejects} robot messages rejected in a row; {rejects}")
         }
+        CheckFailure::FtOffset {
+            foot,
+            component,
+            value,
+            max,
+        } => {
+            let (what, unit, key) = if *component < 3 {
+                ("force", "N", "max_ft_offset_force")
+            } else {
+                ("torque", "N·m", "max_ft_offset_torque")
+            };
+            format!(
+                "the {} foot F/T sensor reads {value:.2} {unit} of {what} along its {} axis beyond what the \
+                 legs' joint torques say it carries: more than safety.{key} = {max} {unit} (a broken sensor, \
+                 a robot not standing still on both feet, or joint torques that do not match the model)",
+                if *foot == 0 { "left" } else { "right" },
+                ["x", "y", "z"][component % 3],
+            )
+        }
     }
+}
+
+/// The F/T offsets found at take-over, for the log.
+pub fn ft_offsets(offsets: &[[f64; 6]; 2], samples: u32) -> String {
+    let one = |o: &[f64; 6]| {
+        format!(
+            "force [{:.2}, {:.2}, {:.2}] N, torque [{:.3}, {:.3}, {:.3}] N·m",
+            o[0], o[1], o[2], o[3], o[4], o[5]
+        )
+    };
+    format!(
+        "F/T offsets taken off from now on (mean of {samples} checked states, sensor frames): left foot {}; right foot {}",
+        one(&offsets[0]),
+        one(&offsets[1])
+    )
 }
 
 /// Too many missed deadlines in the window.

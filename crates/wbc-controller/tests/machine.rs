@@ -511,3 +511,48 @@ fn a_state_without_its_ft_samples_is_not_answered_before_the_start() {
     assert_eq!(b.sup.phase(), ControllerState::Waiting);
     assert_eq!(b.sup.ft_missing(), 1);
 }
+
+/// The F/T calibration of the checks (docs/control-law.md (19)): offsets on the standing
+/// robot's foot sensors are found from the legs' joint torques and taken off at take-over;
+/// one beyond `safety.max_ft_offset_force` is a failed check, and the take-over waits.
+#[test]
+fn foot_ft_offsets_are_found_while_checking_and_taken_off_at_take_over() {
+    let offsets = [
+        [4.0, -3.0, 5.0, 0.3, -0.5, 0.2],
+        [-5.0, 2.5, -4.0, -0.4, 0.5, -0.3],
+    ];
+    let mut b = Bench::lockstep();
+    for (m, off) in b.ft.iter_mut().zip(&offsets) {
+        for (x, o) in m.wrench.iter_mut().zip(off) {
+            *x += o;
+        }
+    }
+    b.run_until(ControllerState::Blending, 1000);
+    let found = *b.sup.controller().expect("the law").ft_offsets();
+    for foot in 0..2 {
+        for c in 0..6 {
+            let e = (found[foot][c] - offsets[foot][c]).abs();
+            assert!(
+                e < 0.05,
+                "foot {foot}, component {c}: found {} for {}",
+                found[foot][c],
+                offsets[foot][c]
+            );
+        }
+    }
+
+    let mut b = Bench::lockstep();
+    b.ft[1].wrench[1] += 30.0;
+    for _ in 0..200 {
+        b.tick();
+    }
+    assert_eq!(b.sup.phase(), ControllerState::Checking);
+    assert!(b.requests.is_empty(), "no torque request with an offset of 30 N");
+    // Without the calibration the same robot is taken over (the weight check passes).
+    let mut cfg = test_config(LoopMode::Lockstep);
+    cfg.safety.ft_calibration = false;
+    let mut b = Bench::new(cfg);
+    b.ft[1].wrench[1] += 30.0;
+    b.run_until(ControllerState::Blending, 1000);
+    assert_eq!(b.sup.controller().unwrap().ft_offsets(), &[[0.0; 6]; 2]);
+}
