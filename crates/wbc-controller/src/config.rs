@@ -84,6 +84,10 @@ impl LoopMode {
     }
 }
 
+/// The most phase, rad, the sample-and-hold and the command delay may cost a feedback loop
+/// of the law at its crossover (about 30° of the 60–75° its gains leave it).
+pub const MAX_PHASE_LOSS: f64 = 0.5;
+
 /// `[loop]`
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -242,9 +246,77 @@ impl ControllerConfig {
         self.channels.check()?;
         self.realtime.check()?;
         self.safety.check()?;
+        self.check_gains_against_rate()?;
         for (name, q) in &self.model.locked_positions {
             let key = format!("model.locked_positions.{name}");
             at_most(&key, *q, 2.0 * std::f64::consts::PI, "rad")?;
+        }
+        Ok(())
+    }
+
+    /// The law's feedback loops against the loop's timing. A PD whose crossover is `ω_c`
+    /// (about its damping gain `K_d`, or `√K_p` when that is larger) loses `ω_c (T/2 + d)`
+    /// of phase to the sample-and-hold of the period `T` and the command delay `d`; more
+    /// than [`MAX_PHASE_LOSS`] of its margin and the loop rings or goes unstable. So each
+    /// gain must satisfy `ω_c ≤ MAX_PHASE_LOSS / (T/2 + d)`: at 1 kHz any gain below 1000
+    /// s⁻¹, at the iCub's 100 Hz with a 5 ms delay 50 s⁻¹ (the shipped gains are at most 40),
+    /// at 20 Hz 16 s⁻¹ (docs/controller.md, *At the robot's rate*).
+    fn check_gains_against_rate(&self) -> Result<(), KeyError> {
+        let lag = 0.5 / self.loop_.rate_hz + self.loop_.expected_command_delay_s;
+        let limit = MAX_PHASE_LOSS / lag;
+        let g = &self.control.gains;
+        let sw = &self.control.sequence.swing_gains;
+        let mut loops: Vec<(String, f64)> = vec![
+            ("control.gains.posture_damping".into(), g.posture_damping),
+            (
+                "control.gains.posture_stiffness".into(),
+                g.posture_stiffness.sqrt(),
+            ),
+            (
+                "control.sequence.swing_gains.position_damping".into(),
+                sw.position_damping,
+            ),
+            (
+                "control.sequence.swing_gains.position_stiffness".into(),
+                sw.position_stiffness.sqrt(),
+            ),
+            (
+                "control.sequence.swing_gains.orientation_damping".into(),
+                sw.orientation_damping,
+            ),
+            (
+                "control.sequence.swing_gains.orientation_stiffness".into(),
+                sw.orientation_stiffness.sqrt(),
+            ),
+        ];
+        for k in 0..3 {
+            loops.push((
+                format!("control.gains.linear_momentum_damping[{k}]"),
+                g.linear_momentum_damping[k],
+            ));
+            loops.push((
+                format!("control.gains.angular_momentum_damping[{k}]"),
+                g.angular_momentum_damping[k],
+            ));
+        }
+        for (key, crossover) in loops {
+            if crossover > limit {
+                return Err(KeyError::new(
+                    key,
+                    format!(
+                        "a loop crossing over at {} s⁻¹ is too fast for loop.rate_hz = {} with \
+                         loop.expected_command_delay_s = {} s: half a period and the delay ({} ms) cost it {} rad \
+                         of phase, more than {MAX_PHASE_LOSS}; at this rate at most {} s⁻¹ (a stiffness: its \
+                         square root)",
+                        num(crossover),
+                        num(self.loop_.rate_hz),
+                        num(self.loop_.expected_command_delay_s),
+                        num((lag * 1e3 * 100.0).round() / 100.0),
+                        num((crossover * lag * 100.0).round() / 100.0),
+                        num(limit.floor())
+                    ),
+                ));
+            }
         }
         Ok(())
     }

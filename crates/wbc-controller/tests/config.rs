@@ -141,3 +141,27 @@ fn a_syntax_error_is_located() {
     assert_eq!(line, 2);
     assert!(shown.starts_with("/etc/wbc/ctrl.toml:2:"), "{shown}");
 }
+
+/// A gain the loop's timing cannot hold is a configuration error naming the gain: the
+/// shipped gains hold at 1 kHz and at the iCub's 100 Hz with its 5 ms delay, the swing
+/// foot's damping (40 s⁻¹) not at 20 Hz.
+#[test]
+fn a_gain_too_fast_for_the_loop_rate_and_delay_is_named() {
+    let model = "[model]\npath = \"m.urdf\"\n";
+    for rate in [
+        "[loop]\nrate_hz = 1000.0\n",
+        "[loop]\nrate_hz = 100.0\nexpected_command_delay_s = 0.005\n",
+    ] {
+        let text = format!("{model}{rate}");
+        assert!(
+            LoadedConfig::from_str(&text, "/etc/wbc/ctrl.toml").is_ok(),
+            "{text}"
+        );
+    }
+    let (line, _, key, message, _) = invalid(&format!("{model}[loop]\nrate_hz = 20.0\n"));
+    assert_eq!(key, "control.sequence.swing_gains.position_damping");
+    assert_eq!(line, 0, "a default, not a line of the file");
+    assert!(message.contains("at most 20 s⁻¹"), "{message}");
+    let (line, _, key, _, _) = invalid(&format!("{model}[control.gains]\nposture_damping = 80.0\n[loop]\nrate_hz = 100.0\nexpected_command_delay_s = 0.005\n"));
+    assert_eq!((line, key.as_str()), (4, "control.gains.posture_damping"));
+}
