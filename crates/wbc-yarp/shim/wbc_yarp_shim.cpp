@@ -1,0 +1,486 @@
+// The C++ side of wbc-yarp: a plain `extern "C"` API over yarp::dev, for the Rust bridge.
+//
+// Why a shim: YARP's own C API is unmaintained and no Rust crate for YARP exists, so the
+// bridge talks to YARP through the few yarp::dev interfaces it needs, wrapped here in
+// functions that take and return plain arrays. Every function returns 1 on success and 0
+// on failure, and writes a message into `err` (NUL-terminated, truncated to `errlen`)
+// that names the port, board or joint involved; nothing here throws across the C
+// boundary (every entry point catches).
+//
+// Units are YARP's (deg, deg/s, N·m, seconds of yarp::os::Time); the Rust side converts.
+
+#include <yarp/dev/IAxisInfo.h>
+#include <yarp/dev/IControlLimits.h>
+#include <yarp/dev/IControlMode.h>
+#include <yarp/dev/IEncodersTimed.h>
+#include <yarp/dev/IPositionControl.h>
+#include <yarp/dev/ITorqueControl.h>
+#include <yarp/dev/MultipleAnalogSensorsInterfaces.h>
+#include <yarp/dev/PolyDriver.h>
+#include <yarp/os/Bottle.h>
+#include <yarp/os/Log.h>
+#include <yarp/os/Network.h>
+#include <yarp/os/Property.h>
+#include <yarp/os/Time.h>
+#include <yarp/os/Value.h>
+#include <yarp/sig/Vector.h>
+
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <limits>
+#include <string>
+#include <vector>
+
+namespace {
+
+void set_err(char* err, size_t errlen, const std::string& msg) {
+    if (err == nullptr || errlen == 0) {
+        return;
+    }
+    std::snprintf(err, errlen, "%s", msg.c_str());
+}
+
+// Runs `f`, turning a C++ exception into an error return: unwinding into Rust is
+// undefined behaviour.
+template <typename F>
+int guarded(char* err, size_t errlen, const char* what, F f) {
+    try {
+        return f() ? 1 : 0;
+    } catch (const std::exception& e) {
+        set_err(err, errlen, std::string(what) + ": C++ exception: " + e.what());
+    } catch (...) {
+        set_err(err, errlen, std::string(what) + ": unknown C++ exception");
+    }
+    return 0;
+}
+
+yarp::os::Network* g_network = nullptr;
+
+// `(a b c)` as the single Value YARP's device options expect for a list.
+yarp::os::Value string_list(const std::vector<std::string>& items) {
+    yarp::os::Bottle b;
+    yarp::os::Bottle& l = b.addList();
+    for (const auto& s : items) {
+        l.addString(s);
+    }
+    return b.get(0);
+}
+
+}  // namespace
+
+struct wbcy_board {
+    yarp::dev::PolyDriver driver;
+    std::vector<std::string> remotes;
+    int n = 0;
+    yarp::dev::IEncodersTimed* enc = nullptr;
+    yarp::dev::ITorqueControl* trq = nullptr;
+    yarp::dev::IControlMode* mode = nullptr;
+    yarp::dev::IPositionControl* pos = nullptr;
+    yarp::dev::IControlLimits* lim = nullptr;
+    std::vector<double> stamps;  // per joint, reused by every read
+    std::vector<int> modes;      // reused by set_mode
+};
+
+struct wbcy_sensors {
+    yarp::dev::PolyDriver driver;
+    std::string remote;
+    yarp::dev::ISixAxisForceTorqueSensors* ft = nullptr;
+    yarp::dev::IOrientationSensors* orient = nullptr;
+    yarp::dev::IThreeAxisGyroscopes* gyro = nullptr;
+    yarp::dev::IThreeAxisLinearAccelerometers* acc = nullptr;
+    yarp::sig::Vector buf;  // reused by every read
+};
+
+extern "C" {
+
+// Initialises YARP's network layer once and checks that a name server answers within
+// `timeout_s`. YARP's own log lines go to stderr (the bridge's log).
+int wbcy_network_init(double timeout_s, char* err, size_t errlen) {
+    return guarded(err, errlen, "YARP network", [&] {
+        if (g_network == nullptr) {
+            g_network = new yarp::os::Network();
+        }
+        if (!yarp::os::Network::checkNetwork(timeout_s)) {
+            auto contact = yarp::os::Network::getNameServerContact();
+            set_err(err, errlen,
+                    "no YARP name server answers at " + contact.getHost() + ":" +
+                        std::to_string(contact.getPort()) + " (name server " +
+                        yarp::os::Network::getNameServerName() +
+                        "): start `yarpserver`, or point YARP_CONFIG_HOME at the yarp.conf "
+                        "naming it (`yarp conf HOST PORT`)");
+            return false;
+        }
+        return true;
+    });
+}
+
+void wbcy_network_fini(void) {
+    try {
+        delete g_network;
+    } catch (...) {
+    }
+    g_network = nullptr;
+}
+
+// YARP's clock (seconds; the system clock unless a YARP clock port is configured), in
+// which every YARP time stamp is given.
+double wbcy_now(void) { return yarp::os::Time::now(); }
+
+// 1 when the port `name` is registered with the name server and answers.
+int wbcy_port_exists(const char* name) {
+    try {
+        return yarp::os::Network::exists(name, true) ? 1 : 0;
+    } catch (...) {
+        return 0;
+    }
+}
+
+// Opens one remote control board on its own, only to list its axis names: the bridge
+// checks its configured joints against them (by name) before opening the remapper, so
+// that a missing board or joint is reported by name. `names` receives the axis names,
+// each followed by NUL, `*count` their number.
+int wbcy_board_axes(const char* remote, const char* local, double timeout_s, char* names,
+                    size_t names_len, int* count, char* err, size_t errlen) {
+    return guarded(err, errlen, remote, [&] {
+        std::string r(remote);
+        if (!yarp::os::Network::exists(r + "/rpc:i", true)) {
+            set_err(err, errlen,
+                    "control board " + r + ": no port " + r +
+                        "/rpc:i on the name server (is the robot's yarprobotinterface or "
+                        "yarpdev running, and is the board name right?)");
+            return false;
+        }
+        yarp::os::Property opt;
+        opt.put("device", "remote_controlboard");
+        opt.put("remote", r);
+        opt.put("local", local);
+        opt.put("timeout", timeout_s);
+        yarp::dev::PolyDriver d(opt);
+        if (!d.isValid()) {
+            set_err(err, errlen, "control board " + r + ": cannot open a remote_controlboard on it");
+            return false;
+        }
+        yarp::dev::IAxisInfo* info = nullptr;
+        yarp::dev::IEncodersTimed* enc = nullptr;
+        int n = 0;
+        if (!d.view(info) || !d.view(enc) || !enc->getAxes(&n)) {
+            set_err(err, errlen, "control board " + r + ": no IAxisInfo/IEncoders or no axis count");
+            return false;
+        }
+        size_t used = 0;
+        for (int j = 0; j < n; j++) {
+            std::string name;
+            if (!info->getAxisName(j, name)) {
+                set_err(err, errlen, "control board " + r + ": cannot read the name of axis " + std::to_string(j));
+                return false;
+            }
+            if (used + name.size() + 1 > names_len) {
+                set_err(err, errlen, "control board " + r + ": axis names longer than the buffer");
+                return false;
+            }
+            std::memcpy(names + used, name.c_str(), name.size() + 1);
+            used += name.size() + 1;
+        }
+        *count = n;
+        d.close();
+        return true;
+    });
+}
+
+// Opens a remotecontrolboardremapper over `joints` (names, in wbc's order) spread over the
+// boards `remotes`; the joint order of every array below is `joints`'.
+wbcy_board* wbcy_board_open(const char* const* joints, int n, const char* const* remotes, int nremotes,
+                            const char* local_prefix, const char* carrier, double timeout_s, char* err,
+                            size_t errlen) {
+    wbcy_board* out = nullptr;
+    guarded(err, errlen, "remotecontrolboardremapper", [&] {
+        auto* b = new wbcy_board();
+        std::vector<std::string> names(joints, joints + n);
+        b->remotes.assign(remotes, remotes + nremotes);
+        yarp::os::Property opt;
+        opt.put("device", "remotecontrolboardremapper");
+        opt.put("axesNames", string_list(names));
+        opt.put("remoteControlBoards", string_list(b->remotes));
+        opt.put("localPortPrefix", local_prefix);
+        yarp::os::Property& rcb = opt.addGroup("REMOTE_CONTROLBOARD_OPTIONS");
+        rcb.put("carrier", carrier);
+        rcb.put("timeout", timeout_s);
+        if (!b->driver.open(opt)) {
+            std::string list;
+            for (const auto& r : b->remotes) {
+                list += (list.empty() ? "" : ", ") + r;
+            }
+            set_err(err, errlen, "cannot open a remotecontrolboardremapper over the boards " + list +
+                                     " (see YARP's messages above)");
+            delete b;
+            return false;
+        }
+        if (!b->driver.view(b->enc) || !b->driver.view(b->trq) || !b->driver.view(b->mode) ||
+            !b->driver.view(b->pos) || !b->driver.view(b->lim)) {
+            set_err(err, errlen, "the remapper lacks IEncodersTimed, ITorqueControl, IControlMode, "
+                                 "IPositionControl or IControlLimits");
+            delete b;
+            return false;
+        }
+        int axes = 0;
+        if (!b->enc->getAxes(&axes) || axes != n) {
+            set_err(err, errlen, "the remapper has " + std::to_string(axes) + " axes, " + std::to_string(n) +
+                                     " joints were asked for");
+            delete b;
+            return false;
+        }
+        b->n = n;
+        b->stamps.assign(n, 0.0);
+        b->modes.assign(n, 0);
+        out = b;
+        return true;
+    });
+    return out;
+}
+
+void wbcy_board_close(wbcy_board* b) {
+    try {
+        if (b != nullptr) {
+            b->driver.close();
+        }
+        delete b;
+    } catch (...) {
+    }
+}
+
+// The first remote board whose state port is gone from the name server, into `out`
+// (empty when all are there): after a failed read, it says which board was lost.
+void wbcy_board_missing(wbcy_board* b, char* out, size_t outlen) {
+    set_err(out, outlen, "");
+    try {
+        for (const auto& r : b->remotes) {
+            if (!yarp::os::Network::exists(r + "/rpc:i", true)) {
+                set_err(out, outlen, r);
+                return;
+            }
+        }
+    } catch (...) {
+    }
+}
+
+// Position limits (deg); a joint whose limits cannot be read gets NaN in both (the
+// fake boards have none), and `*missing` counts them.
+int wbcy_board_limits(wbcy_board* b, double* lower, double* upper, int* missing, char* err, size_t errlen) {
+    return guarded(err, errlen, "joint limits", [&] {
+        *missing = 0;
+        for (int j = 0; j < b->n; j++) {
+            if (!b->lim->getLimits(j, &lower[j], &upper[j])) {
+                lower[j] = upper[j] = std::numeric_limits<double>::quiet_NaN();
+                ++*missing;
+            }
+        }
+        return true;
+    });
+}
+
+// Encoders (deg), their speeds (deg/s) and the joint torques (N·m); `*stamp` is the
+// newest per-joint time stamp (YARP clock, s; 0 when the boards give none).
+int wbcy_board_read(wbcy_board* b, double* q, double* dq, double* tau, double* stamp, char* err,
+                    size_t errlen) {
+    return guarded(err, errlen, "read", [&] {
+        if (!b->enc->getEncodersTimed(q, b->stamps.data())) {
+            set_err(err, errlen, "getEncodersTimed failed (no recent state from the boards)");
+            return false;
+        }
+        if (!b->enc->getEncoderSpeeds(dq)) {
+            set_err(err, errlen, "getEncoderSpeeds failed");
+            return false;
+        }
+        if (!b->trq->getTorques(tau)) {
+            set_err(err, errlen, "getTorques failed");
+            return false;
+        }
+        double newest = 0.0;
+        for (double s : b->stamps) {
+            newest = s > newest ? s : newest;
+        }
+        *stamp = newest;
+        return true;
+    });
+}
+
+// The YARP control-mode vocabularies of the joints.
+int wbcy_board_get_modes(wbcy_board* b, int* modes, char* err, size_t errlen) {
+    return guarded(err, errlen, "getControlModes", [&] {
+        if (!b->mode->getControlModes(modes)) {
+            set_err(err, errlen, "getControlModes failed");
+            return false;
+        }
+        return true;
+    });
+}
+
+// Sets every joint to the YARP control mode `vocab` (VOCAB_CM_*).
+int wbcy_board_set_modes(wbcy_board* b, int vocab, char* err, size_t errlen) {
+    return guarded(err, errlen, "setControlModes", [&] {
+        for (auto& m : b->modes) {
+            m = vocab;
+        }
+        if (!b->mode->setControlModes(b->modes.data())) {
+            set_err(err, errlen, "setControlModes failed");
+            return false;
+        }
+        return true;
+    });
+}
+
+// Torque references (N·m) for every joint. On a remote board they are streamed (the
+// command port, no reply): success means sent, not applied.
+int wbcy_board_set_torques(wbcy_board* b, const double* tau, char* err, size_t errlen) {
+    return guarded(err, errlen, "setRefTorques", [&] {
+        if (!b->trq->setRefTorques(tau)) {
+            set_err(err, errlen, "setRefTorques failed");
+            return false;
+        }
+        return true;
+    });
+}
+
+// Position hold: every joint to position mode, then a position move to `q` (deg, the
+// positions just read), so the boards hold where the robot is instead of going back to
+// an old reference.
+int wbcy_board_hold(wbcy_board* b, const double* q, char* err, size_t errlen) {
+    return guarded(err, errlen, "position hold", [&] {
+        for (auto& m : b->modes) {
+            m = VOCAB_CM_POSITION;
+        }
+        if (!b->mode->setControlModes(b->modes.data())) {
+            set_err(err, errlen, "setControlModes(position) failed");
+            return false;
+        }
+        if (!b->pos->positionMove(q)) {
+            set_err(err, errlen, "positionMove to the current position failed");
+            return false;
+        }
+        return true;
+    });
+}
+
+// Opens a multipleanalogsensorsclient on the server `remote` (it reads
+// `remote/measures:o`).
+wbcy_sensors* wbcy_sensors_open(const char* remote, const char* local, double timeout_s, char* err,
+                                size_t errlen) {
+    wbcy_sensors* out = nullptr;
+    guarded(err, errlen, remote, [&] {
+        std::string r(remote);
+        if (!yarp::os::Network::exists(r + "/measures:o", true)) {
+            set_err(err, errlen, "sensor server " + r + ": no port " + r + "/measures:o on the name server");
+            return false;
+        }
+        auto* s = new wbcy_sensors();
+        s->remote = r;
+        yarp::os::Property opt;
+        opt.put("device", "multipleanalogsensorsclient");
+        opt.put("remote", r);
+        opt.put("local", local);
+        opt.put("timeout", timeout_s);
+        opt.put("carrier", "fast_tcp");
+        if (!s->driver.open(opt)) {
+            set_err(err, errlen, "sensor server " + r + ": cannot open a multipleanalogsensorsclient on it");
+            delete s;
+            return false;
+        }
+        s->driver.view(s->ft);
+        s->driver.view(s->orient);
+        s->driver.view(s->gyro);
+        s->driver.view(s->acc);
+        s->buf.resize(6);
+        out = s;
+        return true;
+    });
+    return out;
+}
+
+void wbcy_sensors_close(wbcy_sensors* s) {
+    try {
+        if (s != nullptr) {
+            s->driver.close();
+        }
+        delete s;
+    } catch (...) {
+    }
+}
+
+// Sensor kinds of the functions below.
+enum { WBCY_FT = 0, WBCY_ORIENTATION = 1, WBCY_GYRO = 2, WBCY_ACCELEROMETER = 3 };
+
+// The number of sensors of `kind` the server has (0 when it has no such interface).
+int wbcy_sensors_count(wbcy_sensors* s, int kind) {
+    try {
+        switch (kind) {
+        case WBCY_FT: return s->ft ? static_cast<int>(s->ft->getNrOfSixAxisForceTorqueSensors()) : 0;
+        case WBCY_ORIENTATION: return s->orient ? static_cast<int>(s->orient->getNrOfOrientationSensors()) : 0;
+        case WBCY_GYRO: return s->gyro ? static_cast<int>(s->gyro->getNrOfThreeAxisGyroscopes()) : 0;
+        case WBCY_ACCELEROMETER:
+            return s->acc ? static_cast<int>(s->acc->getNrOfThreeAxisLinearAccelerometers()) : 0;
+        default: return 0;
+        }
+    } catch (...) {
+        return 0;
+    }
+}
+
+int wbcy_sensors_name(wbcy_sensors* s, int kind, int index, char* out, size_t outlen) {
+    return guarded(out, outlen, "sensor name", [&] {
+        std::string name;
+        bool ok = false;
+        size_t i = static_cast<size_t>(index);
+        switch (kind) {
+        case WBCY_FT: ok = s->ft && s->ft->getSixAxisForceTorqueSensorName(i, name); break;
+        case WBCY_ORIENTATION: ok = s->orient && s->orient->getOrientationSensorName(i, name); break;
+        case WBCY_GYRO: ok = s->gyro && s->gyro->getThreeAxisGyroscopeName(i, name); break;
+        case WBCY_ACCELEROMETER: ok = s->acc && s->acc->getThreeAxisLinearAccelerometerName(i, name); break;
+        default: break;
+        }
+        set_err(out, outlen, ok ? name : std::string());
+        return ok;
+    });
+}
+
+// One measure: 6 values for F/T (N, N·m), roll-pitch-yaw (deg) for orientation, 3 for
+// gyroscopes (deg/s) and accelerometers (m/s²); `*stamp` in YARP's clock (s).
+int wbcy_sensors_read(wbcy_sensors* s, int kind, int index, double* out, double* stamp, char* err,
+                      size_t errlen) {
+    return guarded(err, errlen, s->remote.c_str(), [&] {
+        size_t i = static_cast<size_t>(index);
+        bool ok = false;
+        size_t len = 3;
+        switch (kind) {
+        case WBCY_FT:
+            s->buf.resize(6);
+            len = 6;
+            ok = s->ft && s->ft->getSixAxisForceTorqueSensorMeasure(i, s->buf, *stamp);
+            break;
+        case WBCY_ORIENTATION:
+            s->buf.resize(3);
+            ok = s->orient && s->orient->getOrientationSensorMeasureAsRollPitchYaw(i, s->buf, *stamp);
+            break;
+        case WBCY_GYRO:
+            s->buf.resize(3);
+            ok = s->gyro && s->gyro->getThreeAxisGyroscopeMeasure(i, s->buf, *stamp);
+            break;
+        case WBCY_ACCELEROMETER:
+            s->buf.resize(3);
+            ok = s->acc && s->acc->getThreeAxisLinearAccelerometerMeasure(i, s->buf, *stamp);
+            break;
+        default: break;
+        }
+        if (!ok || s->buf.size() < len) {
+            set_err(err, errlen, "sensor server " + s->remote + ": no recent measure of sensor " +
+                                     std::to_string(index));
+            return false;
+        }
+        for (size_t k = 0; k < len; k++) {
+            out[k] = s->buf[k];
+        }
+        return true;
+    });
+}
+
+}  // extern "C"

@@ -1,0 +1,640 @@
+//! The channel side of the bridge: the robot's joints and sensors out on the wbc channels,
+//! the controller's torques and mode requests in, with the plant's safety rules
+//! (docs/real-robot.md): commands validated, watchdog, position hold on anything wrong.
+//!
+//! Each poll (`loop.poll_period_s`, absolute schedule):
+//!
+//! 1. read the joints; a new sample (a new board time stamp, or without stamps every
+//!    `loop.state_period_s`) makes a state to publish;
+//! 2. answer mode requests, each once the boards confirm the mode (`getControlModes`);
+//! 3. take the pending torque commands (validated; the newest valid one is applied in
+//!    torque mode, saturated at the effort limits; a malformed one → position hold);
+//! 4. watchdog: in torque mode, no valid command for `loop.command_timeout_s` → hold;
+//! 5. for a new state: read the F/T sensors and the IMU, publish them, then the state,
+//!    all with the same `seq`, then notify the state event;
+//! 6. wait for the next poll, applying commands the moment their event arrives.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use tracing::{error, info, warn};
+use wbc_ipc::{
+    create_node, ft_measure, imu_measure, joint_info, joint_state, monotonic_ns, state_event, torque_command,
+    torque_event, validate_torque_command, ChannelNames, ControlMode, FtMeasure, Header, ImuMeasure,
+    IpcError, IpcNode, JointInfo, JointState, ModeRejectReason, ModeResponse, ModeServer, Notify, Reject,
+    RejectCounters, Rx, TorqueCommand, Tx, Wait, FAULT_BAD_COMMAND, FAULT_POSITION_LIMIT, FAULT_SENSOR,
+    FAULT_TORQUE_SATURATED, FAULT_WATCHDOG, MAX_JOINTS, TORQUE_VALID,
+};
+
+use crate::config::BridgeConfig;
+use crate::robot::{monotonic_stamp, ImuSample, JointMode, Robot, RobotError};
+
+/// How to run.
+#[derive(Debug, Clone)]
+pub struct BridgeOptions {
+    pub names: ChannelNames,
+    /// Set by the signal handlers: the joints go to position hold and the loop ends.
+    pub stop: Arc<AtomicBool>,
+    pub node_name: String,
+}
+
+/// Why the bridge stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum BridgeError {
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    #[error("the configured joints cannot be advertised: {0}")]
+    JointInfo(String),
+    #[error("lost the robot: {0}")]
+    RobotLost(String),
+}
+
+/// The figures of a run, logged at the end.
+#[derive(Debug, Clone, Default)]
+pub struct BridgeSummary {
+    pub states: u64,
+    pub commands_applied: u64,
+    pub no_torque_answers: u64,
+    pub rejected_commands: u64,
+    pub watchdog_events: u64,
+    pub bad_commands: u64,
+    pub refused_modes: u64,
+}
+
+struct Ports {
+    info_tx: Tx<JointInfo>,
+    state_tx: Tx<JointState>,
+    /// One publisher per configured F/T sensor, in `[[ft]]` order.
+    ft_tx: Vec<Tx<FtMeasure>>,
+    imu_tx: Option<Tx<ImuMeasure>>,
+    state_notify: Notify,
+    torque_rx: Rx<TorqueCommand>,
+    torque_wait: Wait,
+    mode_server: ModeServer,
+}
+
+impl Ports {
+    fn open(node: &IpcNode, names: &ChannelNames, cfg: &BridgeConfig) -> Result<Self, IpcError> {
+        let mut ft_tx = Vec::with_capacity(cfg.ft.len());
+        for i in 0..cfg.ft.len() {
+            // Checked when the configuration was read.
+            let Some(sensor) = cfg.ft_channel(i) else { continue };
+            ft_tx.push(ft_measure(node, names, sensor)?.publisher()?);
+        }
+        let imu_tx = match cfg.imu {
+            Some(_) => Some(imu_measure(node, names)?.publisher()?),
+            None => None,
+        };
+        Ok(Self {
+            info_tx: joint_info(node, names)?.publisher()?,
+            state_tx: joint_state(node, names)?.publisher()?,
+            ft_tx,
+            imu_tx,
+            state_notify: state_event(node, names)?.notifier()?,
+            torque_rx: torque_command(node, names)?.subscriber()?,
+            torque_wait: torque_event(node, names)?.listener()?,
+            mode_server: ModeServer::new(node, names)?,
+        })
+    }
+}
+
+/// The bridge's state between polls. Joint arrays have `n` entries, allocated once.
+struct Bridge {
+    names: Vec<String>,
+    n: usize,
+    checksum: u64,
+    effort: Vec<f64>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    /// The mode in force, as confirmed by the boards (or forced to position by a hold).
+    mode: ControlMode,
+    /// Latched fault bits (watchdog, bad command, saturation); the sensor and limit bits
+    /// are computed per state.
+    fault: u32,
+    q: Vec<f64>,
+    dq: Vec<f64>,
+    tau: Vec<f64>,
+    joint_modes: Vec<JointMode>,
+    tau_cmd: [f64; MAX_JOINTS],
+    /// `seq` of the last state published (0 before the first).
+    seq: u64,
+    last_command_seq: Option<u64>,
+    /// When the watchdog was last fed (a valid command, or entering torque mode).
+    last_valid_ns: u64,
+    command_timeout_ns: u64,
+    confirm_timeout: Duration,
+    rejects: RejectCounters,
+    summary: BridgeSummary,
+    /// Since when the joint reads fail (`None`: they work).
+    failing_since_ns: Option<u64>,
+}
+
+impl Bridge {
+    /// Position hold at the positions last read; the mode is position afterwards even if
+    /// the boards did not take it (the fault bits and the log say why).
+    fn hold<R: Robot>(&mut self, robot: &mut R, why: &str) {
+        if let Err(e) = robot.hold(&self.q) {
+            error!("position hold ({why}) failed: {e}");
+        }
+        self.mode = ControlMode::Position;
+    }
+
+    /// Waits up to the confirmation timeout for every joint to report `mode`; the error
+    /// lists the joints that do not, with the mode they are in.
+    fn confirm<R: Robot>(&mut self, robot: &mut R, mode: ControlMode) -> Result<(), String> {
+        let deadline = monotonic_ns() + self.confirm_timeout.as_nanos() as u64;
+        loop {
+            let read = robot.read_modes(&mut self.joint_modes);
+            if read.is_ok() && self.joint_modes.iter().all(|m| m.is(mode)) {
+                return Ok(());
+            }
+            if monotonic_ns() >= deadline {
+                return Err(match read {
+                    Err(e) => format!("cannot read the control modes: {e}"),
+                    Ok(()) => {
+                        let off: Vec<String> = self
+                            .names
+                            .iter()
+                            .zip(&self.joint_modes)
+                            .filter(|(_, m)| !m.is(mode))
+                            .map(|(j, m)| format!("{j} in {}", mode_text(*m)))
+                            .collect();
+                        format!(
+                            "not confirmed within {:?}: {}",
+                            self.confirm_timeout,
+                            off.join(", ")
+                        )
+                    }
+                });
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+
+    fn change_mode<R: Robot>(&mut self, robot: &mut R, mode: ControlMode) -> ModeResponse {
+        if mode == ControlMode::Torque && self.failing_since_ns.is_some() {
+            self.summary.refused_modes += 1;
+            warn!("refused torque mode: the joints cannot be read");
+            return ModeResponse::reject(
+                self.mode,
+                ModeRejectReason::FaultActive,
+                self.fault | FAULT_SENSOR,
+            );
+        }
+        let result = match mode {
+            ControlMode::Torque => {
+                // Bumpless: the boards start from the torques of the moment, which stay
+                // until the first valid command.
+                let tau = std::mem::take(&mut self.tau);
+                let r = robot
+                    .set_torques(&tau)
+                    .and_then(|()| robot.set_mode(ControlMode::Torque))
+                    .and_then(|()| robot.set_torques(&tau))
+                    .map_err(|e| e.to_string());
+                self.tau = tau;
+                r.and_then(|()| self.confirm(robot, mode))
+            }
+            ControlMode::Position => robot
+                .hold(&self.q)
+                .map_err(|e| e.to_string())
+                .and_then(|()| self.confirm(robot, mode)),
+            ControlMode::Idle => robot
+                .set_mode(ControlMode::Idle)
+                .map_err(|e| e.to_string())
+                .and_then(|()| self.confirm(robot, mode)),
+        };
+        match result {
+            Ok(()) => {
+                self.mode = mode;
+                if mode == ControlMode::Torque {
+                    self.fault &= !(FAULT_WATCHDOG | FAULT_BAD_COMMAND | FAULT_TORQUE_SATURATED);
+                    self.last_valid_ns = monotonic_ns();
+                }
+                info!("mode {mode}: confirmed by the boards");
+                ModeResponse::accept(mode, self.fault)
+            }
+            Err(e) => {
+                self.summary.refused_modes += 1;
+                warn!("refused mode {mode}: {e}");
+                if mode != ControlMode::Position {
+                    // Whatever the boards did with the request, leave them holding.
+                    self.hold(robot, "a mode change failed");
+                }
+                ModeResponse::reject(self.mode, ModeRejectReason::NotReady, self.fault)
+            }
+        }
+    }
+
+    fn serve_modes<R: Robot>(&mut self, robot: &mut R, server: &ModeServer) -> Result<(), IpcError> {
+        server.poll(|req| match ControlMode::try_from(req.mode) {
+            Err(_) => {
+                self.summary.refused_modes += 1;
+                warn!("refused mode request {}: not a control mode", req.mode);
+                ModeResponse::reject(self.mode, ModeRejectReason::UnknownMode, self.fault)
+            }
+            Ok(mode) => self.change_mode(robot, mode),
+        })?;
+        Ok(())
+    }
+
+    /// Takes every pending command; applies the newest valid one (torque mode only).
+    fn drain_commands<R: Robot>(&mut self, robot: &mut R, rx: &Rx<TorqueCommand>) -> Result<(), IpcError> {
+        let newest = self.seq;
+        let mut fresh = false;
+        let mut bad = false;
+        rx.for_each(|cmd| {
+            if cmd.state_seq > newest {
+                self.rejects.record(Reject::FutureSeq {
+                    newest,
+                    got: cmd.state_seq,
+                });
+                return;
+            }
+            // Freshness on `state_seq`, the echo of the bridge's own counter: a restarted
+            // controller numbers its own `seq` from 1 again.
+            if let Some(last) = self.last_command_seq.filter(|&last| cmd.state_seq <= last) {
+                self.rejects.record(Reject::StaleSeq {
+                    last,
+                    got: cmd.state_seq,
+                });
+                return;
+            }
+            self.last_command_seq = Some(cmd.state_seq);
+            if cmd.flags & TORQUE_VALID == 0 {
+                // "No torque": the controller is not in charge; not a command.
+                self.summary.no_torque_answers += 1;
+                return;
+            }
+            match validate_torque_command(cmd, self.n, self.checksum, None) {
+                Ok(()) => {
+                    self.tau_cmd[..self.n].copy_from_slice(&cmd.tau[..self.n]);
+                    fresh = true;
+                }
+                Err(r) => {
+                    self.rejects.record(r);
+                    bad = true;
+                }
+            }
+        })?;
+        if bad && self.mode == ControlMode::Torque {
+            self.summary.bad_commands += 1;
+            self.fault |= FAULT_BAD_COMMAND;
+            warn!(
+                "malformed torque command ({}): position hold",
+                self.rejects.last.map(|r| r.to_string()).unwrap_or_default()
+            );
+            self.hold(robot, "bad command");
+            return Ok(());
+        }
+        if fresh {
+            self.last_valid_ns = monotonic_ns();
+            if self.mode == ControlMode::Torque {
+                let mut saturated = false;
+                for i in 0..self.n {
+                    let limit = self.effort[i];
+                    let t = self.tau_cmd[i].clamp(-limit, limit);
+                    saturated |= t != self.tau_cmd[i];
+                    self.tau_cmd[i] = t;
+                }
+                if saturated {
+                    self.fault |= FAULT_TORQUE_SATURATED;
+                } else {
+                    self.fault &= !FAULT_TORQUE_SATURATED;
+                }
+                match robot.set_torques(&self.tau_cmd[..self.n]) {
+                    Ok(()) => self.summary.commands_applied += 1,
+                    Err(e) => {
+                        error!("cannot send the torques: {e}");
+                        self.hold(robot, "torques not sent");
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn watchdog<R: Robot>(&mut self, robot: &mut R, now_ns: u64) {
+        if self.mode == ControlMode::Torque
+            && now_ns.saturating_sub(self.last_valid_ns) > self.command_timeout_ns
+        {
+            self.summary.watchdog_events += 1;
+            self.fault |= FAULT_WATCHDOG;
+            warn!(
+                "watchdog: no valid torque command for {:.1} ms in torque mode: position hold",
+                now_ns.saturating_sub(self.last_valid_ns) as f64 * 1e-6
+            );
+            self.hold(robot, "watchdog");
+        }
+    }
+}
+
+fn mode_text(m: JointMode) -> String {
+    match m {
+        JointMode::Idle => "idle".into(),
+        JointMode::Position => "position".into(),
+        JointMode::Torque => "torque".into(),
+        #[cfg(wbc_yarp)]
+        JointMode::Other(v) => format!("mode `{}`", crate::yarp::vocab_text(v)),
+        #[cfg(not(wbc_yarp))]
+        JointMode::Other(v) => format!("mode {v:#x}"),
+    }
+}
+
+/// The messages of one state, filled in place.
+struct Messages {
+    ft: Vec<FtMeasure>,
+    ft_ok: Vec<bool>,
+    imu: ImuMeasure,
+    imu_ok: bool,
+    state: JointState,
+    wrench: [f64; 6],
+    imu_sample: ImuSample,
+}
+
+/// Runs the bridge until a stop signal or a lost robot. The joints are left in position
+/// hold either way.
+pub fn run<R: Robot>(
+    robot: &mut R,
+    lower: &[f64],
+    upper: &[f64],
+    cfg: &BridgeConfig,
+    opts: &BridgeOptions,
+) -> Result<BridgeSummary, BridgeError> {
+    let names: Vec<String> = cfg.joint_names().iter().map(|s| s.to_string()).collect();
+    let n = names.len();
+    let effort: Vec<f64> = names.iter().map(|j| cfg.effort_limit(j)).collect();
+    let mut info =
+        JointInfo::new(&names, lower, upper, &effort).map_err(|e| BridgeError::JointInfo(e.to_string()))?;
+    let node = create_node(&opts.node_name)?;
+    let ports = Ports::open(&node, &opts.names, cfg)?;
+    info.header = Header::now(1, 0);
+    ports.info_tx.publish(&info)?;
+    info!(
+        "publishing {n} joints under {} (torques from {}), {} F/T sensor(s), {}",
+        opts.names.robot(),
+        opts.names.controller(),
+        ports.ft_tx.len(),
+        if ports.imu_tx.is_some() {
+            "the IMU"
+        } else {
+            "no IMU"
+        }
+    );
+
+    let t = &cfg.timing;
+    let mut b = Bridge {
+        checksum: info.names_checksum,
+        names,
+        n,
+        effort,
+        lower: lower.to_vec(),
+        upper: upper.to_vec(),
+        mode: ControlMode::Position,
+        fault: 0,
+        q: vec![0.0; n],
+        dq: vec![0.0; n],
+        tau: vec![0.0; n],
+        joint_modes: vec![JointMode::Position; n],
+        tau_cmd: [0.0; MAX_JOINTS],
+        seq: 0,
+        last_command_seq: None,
+        last_valid_ns: 0,
+        command_timeout_ns: (t.command_timeout_s * 1e9) as u64,
+        confirm_timeout: Duration::from_secs_f64(t.mode_confirm_timeout_s),
+        rejects: RejectCounters::default(),
+        summary: BridgeSummary::default(),
+        failing_since_ns: None,
+    };
+    let mut msgs = Messages {
+        ft: vec![FtMeasure::zeroed(); ports.ft_tx.len()],
+        ft_ok: vec![false; ports.ft_tx.len()],
+        imu: ImuMeasure::zeroed(),
+        imu_ok: false,
+        state: JointState::zeroed(),
+        wrench: [0.0; 6],
+        imu_sample: ImuSample::default(),
+    };
+
+    // The robot starts as the plant does: position mode, holding where it stands.
+    robot
+        .read_joints(&mut b.q, &mut b.dq, &mut b.tau)
+        .map_err(|e| BridgeError::RobotLost(format!("first read of the joints: {e}")))?;
+    b.hold(robot, "start");
+
+    let result = run_loop(robot, &mut b, &mut msgs, &ports, &mut info, cfg, opts);
+    // Stopped or failed: the joints end in position mode (the boards hold them).
+    b.hold(robot, "exit");
+    b.summary.rejected_commands = b.rejects.total();
+    result.map(|()| b.summary.clone())
+}
+
+fn run_loop<R: Robot>(
+    robot: &mut R,
+    b: &mut Bridge,
+    msgs: &mut Messages,
+    ports: &Ports,
+    info: &mut JointInfo,
+    cfg: &BridgeConfig,
+    opts: &BridgeOptions,
+) -> Result<(), BridgeError> {
+    let t = &cfg.timing;
+    let poll_ns = (t.poll_period_s * 1e9) as u64;
+    let state_period_ns = (t.state_period_s * 1e9) as u64;
+    let info_period_ns = (t.joint_info_period_s * 1e9) as u64;
+    let lost_ns = (t.board_lost_timeout_s * 1e9) as u64;
+    let mut last_stamp: Option<f64> = None;
+    let mut next_unstamped_ns = monotonic_ns();
+    let mut next_info_ns = monotonic_ns() + info_period_ns;
+    let mut next_poll_ns = monotonic_ns();
+
+    while !opts.stop.load(Ordering::SeqCst) {
+        // 1. Joints.
+        let read_ns = monotonic_ns();
+        let robot_now = robot.now();
+        let mut new_state = false;
+        let mut joint_stamp_ns = read_ns;
+        match robot.read_joints(&mut b.q, &mut b.dq, &mut b.tau) {
+            Ok(stamp) => {
+                if b.failing_since_ns.take().is_some() {
+                    info!("joint reads work again");
+                }
+                joint_stamp_ns = monotonic_stamp(stamp, robot_now, read_ns);
+                match stamp {
+                    // A board stream with time stamps: a state per new sample.
+                    Some(s) => {
+                        new_state = last_stamp != Some(s);
+                        last_stamp = Some(s);
+                    }
+                    None => {
+                        if read_ns >= next_unstamped_ns {
+                            new_state = true;
+                            next_unstamped_ns =
+                                next_unstamped_ns.max(read_ns - state_period_ns) + state_period_ns;
+                        }
+                    }
+                }
+            }
+            Err(RobotError(e)) => {
+                let since = *b.failing_since_ns.get_or_insert_with(|| {
+                    error!("cannot read the joints: {e}");
+                    read_ns
+                });
+                if b.mode != ControlMode::Position {
+                    b.hold(robot, "joints unreadable");
+                }
+                if read_ns - since > lost_ns {
+                    let board = robot.lost_board();
+                    return Err(BridgeError::RobotLost(match board {
+                        Some(board) => format!(
+                            "control board {board} is gone (its ports left the name server); the joint reads failed for {:.2} s: {e}",
+                            t.board_lost_timeout_s
+                        ),
+                        None => format!("the joint reads failed for {:.2} s: {e}", t.board_lost_timeout_s),
+                    }));
+                }
+                // The controller keeps getting states, with FAULT_SENSOR, at the state period.
+                if read_ns >= next_unstamped_ns {
+                    new_state = true;
+                    next_unstamped_ns = read_ns + state_period_ns;
+                }
+            }
+        }
+
+        // 2–4. Modes, commands, watchdog.
+        b.serve_modes(robot, &ports.mode_server)?;
+        b.drain_commands(robot, &ports.torque_rx)?;
+        b.watchdog(robot, monotonic_ns());
+
+        // 5. Publish.
+        if new_state {
+            b.seq += 1;
+            publish_state(robot, b, msgs, ports, joint_stamp_ns)?;
+            b.summary.states += 1;
+        }
+        let now = monotonic_ns();
+        if now >= next_info_ns {
+            info.header = Header::now(info.header.seq + 1, 0);
+            ports.info_tx.publish(info)?;
+            next_info_ns = now + info_period_ns;
+        } else {
+            // Hands the joint description to late subscribers (history is delivered on
+            // the publisher's side).
+            ports.info_tx.update_connections()?;
+        }
+
+        // 6. Wait for the next poll; a command that arrives meanwhile is applied at once.
+        next_poll_ns += poll_ns;
+        let now = monotonic_ns();
+        if now > next_poll_ns + 50 * poll_ns {
+            // A stall (suspended process): restart the schedule rather than burst.
+            next_poll_ns = now;
+        }
+        loop {
+            let now = monotonic_ns();
+            if now >= next_poll_ns || opts.stop.load(Ordering::SeqCst) {
+                break;
+            }
+            match ports
+                .torque_wait
+                .wait_timeout(Duration::from_nanos(next_poll_ns - now))
+            {
+                Ok(true) => b.drain_commands(robot, &ports.torque_rx)?,
+                Ok(false) | Err(IpcError::Interrupted { .. }) => {}
+                Err(e) => return Err(e.into()),
+            }
+        }
+    }
+    info!("stop requested");
+    Ok(())
+}
+
+/// F/T and IMU samples, then the state, then the event: a reader woken by the event
+/// finds everything of the state. A sensor that cannot be read is not published (its
+/// channel misses this `seq`) and sets `FAULT_SENSOR` in the state.
+fn publish_state<R: Robot>(
+    robot: &mut R,
+    b: &mut Bridge,
+    msgs: &mut Messages,
+    ports: &Ports,
+    joint_stamp_ns: u64,
+) -> Result<(), IpcError> {
+    let mut fault = b.fault;
+    if b.failing_since_ns.is_some() {
+        fault |= FAULT_SENSOR;
+    }
+    for k in 0..msgs.ft.len() {
+        let mono = monotonic_ns();
+        let robot_now = robot.now();
+        match robot.read_ft(k, &mut msgs.wrench) {
+            Ok(stamp) => {
+                let m = &mut msgs.ft[k];
+                m.header = Header::new(b.seq, monotonic_stamp(stamp, robot_now, mono), 0);
+                m.wrench = msgs.wrench;
+                let finite = m.wrench.iter().all(|v| v.is_finite());
+                if finite && !msgs.ft_ok[k] {
+                    info!("F/T sensor {k}: measures arrive");
+                }
+                msgs.ft_ok[k] = finite;
+            }
+            Err(e) => {
+                if msgs.ft_ok[k] {
+                    warn!("F/T sensor {k}: {e}");
+                }
+                msgs.ft_ok[k] = false;
+            }
+        }
+        if !msgs.ft_ok[k] {
+            fault |= FAULT_SENSOR;
+        }
+    }
+    if ports.imu_tx.is_some() {
+        let mono = monotonic_ns();
+        let robot_now = robot.now();
+        match robot.read_imu(&mut msgs.imu_sample) {
+            Ok(stamp) => {
+                let s = &msgs.imu_sample;
+                msgs.imu.header = Header::new(b.seq, monotonic_stamp(stamp, robot_now, mono), 0);
+                msgs.imu.orientation_xyzw = s.orientation_xyzw;
+                msgs.imu.angular_velocity = s.angular_velocity;
+                msgs.imu.linear_acceleration = s.linear_acceleration;
+                if !msgs.imu_ok {
+                    info!("IMU: measures arrive");
+                }
+                msgs.imu_ok = true;
+            }
+            Err(e) => {
+                if msgs.imu_ok {
+                    warn!("IMU: {e}");
+                }
+                msgs.imu_ok = false;
+                fault |= FAULT_SENSOR;
+            }
+        }
+    }
+    let n = b.n;
+    if (0..n).any(|i| b.q[i] <= b.lower[i] || b.q[i] >= b.upper[i]) {
+        fault |= FAULT_POSITION_LIMIT;
+    }
+    let s = &mut msgs.state;
+    s.header = Header::new(b.seq, joint_stamp_ns, 0);
+    s.n = n as u32;
+    s.mode = b.mode as u32;
+    s.fault = fault;
+    s.names_checksum = b.checksum;
+    s.position[..n].copy_from_slice(&b.q);
+    s.velocity[..n].copy_from_slice(&b.dq);
+    s.torque[..n].copy_from_slice(&b.tau);
+
+    for ((tx, m), ok) in ports.ft_tx.iter().zip(&msgs.ft).zip(&msgs.ft_ok) {
+        if *ok {
+            tx.publish(m)?;
+        }
+    }
+    if let (Some(tx), true) = (&ports.imu_tx, msgs.imu_ok) {
+        tx.publish(&msgs.imu)?;
+    }
+    ports.state_tx.publish(&msgs.state)?;
+    ports.state_notify.notify()?;
+    Ok(())
+}

@@ -1,0 +1,100 @@
+//! The C ABI of `shim/wbc_yarp_shim.cpp` (compiled only with YARP, cfg `wbc_yarp`).
+//! Every `int` result is 1 on success, 0 on failure with a message in `err`.
+
+use std::ffi::{c_char, c_double, c_int};
+
+#[repr(C)]
+pub struct Board {
+    _opaque: [u8; 0],
+}
+
+#[repr(C)]
+pub struct Sensors {
+    _opaque: [u8; 0],
+}
+
+pub const FT: c_int = 0;
+pub const ORIENTATION: c_int = 1;
+pub const GYRO: c_int = 2;
+pub const ACCELEROMETER: c_int = 3;
+
+unsafe extern "C" {
+    pub fn wbcy_network_init(timeout_s: c_double, err: *mut c_char, errlen: usize) -> c_int;
+    pub fn wbcy_network_fini();
+    pub fn wbcy_now() -> c_double;
+    pub fn wbcy_port_exists(name: *const c_char) -> c_int;
+    pub fn wbcy_board_axes(
+        remote: *const c_char,
+        local: *const c_char,
+        timeout_s: c_double,
+        names: *mut c_char,
+        names_len: usize,
+        count: *mut c_int,
+        err: *mut c_char,
+        errlen: usize,
+    ) -> c_int;
+    pub fn wbcy_board_open(
+        joints: *const *const c_char,
+        n: c_int,
+        remotes: *const *const c_char,
+        nremotes: c_int,
+        local_prefix: *const c_char,
+        carrier: *const c_char,
+        timeout_s: c_double,
+        err: *mut c_char,
+        errlen: usize,
+    ) -> *mut Board;
+    pub fn wbcy_board_close(b: *mut Board);
+    pub fn wbcy_board_missing(b: *mut Board, out: *mut c_char, outlen: usize);
+    pub fn wbcy_board_limits(
+        b: *mut Board,
+        lower: *mut c_double,
+        upper: *mut c_double,
+        missing: *mut c_int,
+        err: *mut c_char,
+        errlen: usize,
+    ) -> c_int;
+    pub fn wbcy_board_read(
+        b: *mut Board,
+        q: *mut c_double,
+        dq: *mut c_double,
+        tau: *mut c_double,
+        stamp: *mut c_double,
+        err: *mut c_char,
+        errlen: usize,
+    ) -> c_int;
+    pub fn wbcy_board_get_modes(b: *mut Board, modes: *mut c_int, err: *mut c_char, errlen: usize) -> c_int;
+    pub fn wbcy_board_set_modes(b: *mut Board, vocab: c_int, err: *mut c_char, errlen: usize) -> c_int;
+    pub fn wbcy_board_set_torques(
+        b: *mut Board,
+        tau: *const c_double,
+        err: *mut c_char,
+        errlen: usize,
+    ) -> c_int;
+    pub fn wbcy_board_hold(b: *mut Board, q: *const c_double, err: *mut c_char, errlen: usize) -> c_int;
+    pub fn wbcy_sensors_open(
+        remote: *const c_char,
+        local: *const c_char,
+        timeout_s: c_double,
+        err: *mut c_char,
+        errlen: usize,
+    ) -> *mut Sensors;
+    pub fn wbcy_sensors_close(s: *mut Sensors);
+    pub fn wbcy_sensors_count(s: *mut Sensors, kind: c_int) -> c_int;
+    pub fn wbcy_sensors_name(
+        s: *mut Sensors,
+        kind: c_int,
+        index: c_int,
+        out: *mut c_char,
+        outlen: usize,
+    ) -> c_int;
+    pub fn wbcy_sensors_read(
+        s: *mut Sensors,
+        kind: c_int,
+        index: c_int,
+        out: *mut c_double,
+        stamp: *mut c_double,
+        err: *mut c_char,
+        errlen: usize,
+    ) -> c_int;
+}

@@ -1,0 +1,95 @@
+//! `wbc-yarp`: wbc's robot side for a YARP robot.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use wbc_rt::Failure;
+use wbc_yarp::config::Loaded;
+
+/// wbc's robot side for a YARP robot (the iCub). See docs/real-robot.md.
+#[derive(Debug, Parser)]
+#[command(name = "wbc-yarp", version)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Bridge the robot's YARP control boards and sensors to the wbc channels: publishes
+    /// joint states, F/T and IMU samples, applies torque commands and mode requests. Runs
+    /// until SIGINT/SIGTERM, which leave the joints in position mode.
+    Bridge {
+        /// Configuration file (TOML), e.g. config/yarp.toml.
+        #[arg(long, value_name = "FILE")]
+        config: PathBuf,
+        /// Check the configuration and exit (needs no YARP).
+        #[arg(long)]
+        check_config: bool,
+    },
+}
+
+fn main() -> ExitCode {
+    wbc_rt::init_logging(false);
+    let cli = Cli::parse();
+    wbc_rt::exit_code!(real_main(cli).map(|()| ExitCode::SUCCESS))
+}
+
+fn real_main(cli: Cli) -> Result<(), Failure> {
+    let Command::Bridge { config, check_config } = cli.command;
+    let loaded = Loaded::from_file(&config).map_err(|e| Failure::Usage(e.to_string()))?;
+    if check_config {
+        println!(
+            "{}: {} joints on {} board(s), {} F/T sensor(s), {}",
+            config.display(),
+            loaded.config.joint_names().len(),
+            loaded.config.boards.len(),
+            loaded.config.ft.len(),
+            if loaded.config.imu.is_some() {
+                "IMU"
+            } else {
+                "no IMU"
+            }
+        );
+        return Ok(());
+    }
+    bridge(&loaded)
+}
+
+#[cfg(not(wbc_yarp))]
+fn bridge(_loaded: &Loaded) -> Result<(), Failure> {
+    Err(Failure::Usage(wbc_yarp::BUILD_WITH_YARP.into()))
+}
+
+#[cfg(wbc_yarp)]
+fn bridge(loaded: &Loaded) -> Result<(), Failure> {
+    use tracing::info;
+    use wbc_ipc::ChannelNames;
+    use wbc_yarp::bridge::{run, BridgeOptions};
+    use wbc_yarp::yarp::{OpenError, YarpRobot};
+
+    let cfg = &loaded.config;
+    let names = ChannelNames::new(&cfg.channels.robot_prefix, &cfg.channels.controller_prefix)
+        .map_err(|e| Failure::Usage(e.to_string()))?;
+    let stop = wbc_rt::stop_on_signals().map_err(|e| Failure::Runtime(e.to_string()))?;
+    let mut robot = YarpRobot::open(cfg).map_err(|e| match e {
+        OpenError::Config(k) => Failure::Usage(loaded.error(&k).to_string()),
+        OpenError::Robot(m) => Failure::Runtime(m),
+    })?;
+    let (lower, upper) = {
+        let (l, u) = robot.limits();
+        (l.to_vec(), u.to_vec())
+    };
+    let opts = BridgeOptions {
+        names,
+        stop,
+        node_name: "wbc-yarp".into(),
+    };
+    let s = run(&mut robot, &lower, &upper, cfg, &opts).map_err(|e| Failure::Runtime(e.to_string()))?;
+    info!(
+        "{} states published, {} commands applied, {} \"no torque\" answers, {} rejected, {} watchdog events, {} bad commands, {} refused mode requests; joints left in position mode",
+        s.states, s.commands_applied, s.no_torque_answers, s.rejected_commands, s.watchdog_events, s.bad_commands, s.refused_modes
+    );
+    Ok(())
+}

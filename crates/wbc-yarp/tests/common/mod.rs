@@ -1,0 +1,499 @@
+//! A private YARP network per test (its own name server on its own port, its own
+//! yarp.conf), fake boards and IMU from the real YARP binaries, the bridge process, and a
+//! small controller over the wbc channels.
+#![allow(dead_code)]
+
+use std::io::Write;
+use std::net::TcpListener;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use wbc_ipc::{
+    create_node, imu_measure, joint_info, joint_state, state_event, torque_command, torque_event,
+    ChannelNames, Header, ImuMeasure, IpcNode, JointInfo, JointState, ModeClient, Notify, Rx, TorqueCommand,
+    Tx, Wait, TORQUE_VALID,
+};
+
+/// The YARP install the crate was built against, or `None` (with the reason printed) when
+/// it was built without YARP: the caller then skips.
+pub fn yarp_prefix() -> Option<PathBuf> {
+    match option_env!("WBC_YARP_BUILT_PREFIX") {
+        Some(p) => Some(PathBuf::from(p)),
+        None => {
+            eprintln!(
+                "SKIPPED: wbc-yarp was built without YARP (WBC_YARP_PREFIX unset at build time); \
+                 run `eval \"$(scripts/yarp --print-env)\"` and rebuild to run the YARP tests"
+            );
+            None
+        }
+    }
+}
+
+/// A free TCP port with room above it: YARP's name server hands its ports out upwards
+/// from its own. Below 32768, Linux's first ephemeral port: an outgoing connection of any
+/// process could otherwise take a port the name server hands out.
+fn free_base_port() -> u16 {
+    static N: AtomicU64 = AtomicU64::new(0);
+    let seed =
+        (std::process::id() as u64).wrapping_mul(2654435761) ^ N.fetch_add(1, Ordering::Relaxed) * 7919;
+    for k in 0..200u64 {
+        let base = 20000 + ((seed + k * 131) % 60) as u16 * 200;
+        if (0..40).all(|i| TcpListener::bind(("127.0.0.1", base + i)).is_ok()) {
+            return base;
+        }
+    }
+    panic!("no free port range for a YARP name server");
+}
+
+pub struct Yarp {
+    pub prefix: PathBuf,
+    pub dir: PathBuf,
+    pub port: u16,
+    server: Option<Child>,
+    devices: Vec<(String, Child)>,
+}
+
+impl Yarp {
+    /// A name server of its own; `None` when built without YARP.
+    pub fn start(tag: &str) -> Option<Self> {
+        let prefix = yarp_prefix()?;
+        static COUNT: AtomicU64 = AtomicU64::new(0);
+        let dir = std::env::temp_dir().join(format!(
+            "wbc-yarp-test-{}-{}-{tag}",
+            std::process::id(),
+            COUNT.fetch_add(1, Ordering::Relaxed)
+        ));
+        std::fs::create_dir_all(dir.join("conf")).unwrap();
+        std::fs::create_dir_all(dir.join("data")).unwrap();
+        let y = Yarp {
+            prefix,
+            dir,
+            port: free_base_port(),
+            server: None,
+            devices: Vec::new(),
+        };
+        let out = y
+            .cmd("yarp")
+            .args(["conf", "127.0.0.1", &y.port.to_string()])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "yarp conf: {out:?}");
+        Some(y)
+    }
+
+    /// Starts the name server and waits until it answers.
+    pub fn with_server(mut self) -> Self {
+        let log = std::fs::File::create(self.dir.join("yarpserver.log")).unwrap();
+        let child = self
+            .cmd("yarpserver")
+            // --read: the yarp.conf above; --socket: its port (else 10000). Never --write/--ip.
+            .args([
+                "--read",
+                "--portdb",
+                ":memory:",
+                "--subdb",
+                ":memory:",
+                "--socket",
+                &self.port.to_string(),
+            ])
+            .stdout(log.try_clone().unwrap())
+            .stderr(log)
+            .spawn()
+            .expect("yarpserver starts");
+        self.server = Some(child);
+        let deadline = Instant::now() + Duration::from_secs(20);
+        while !self
+            .cmd("yarp")
+            .args(["exists", "/root"])
+            .output()
+            .unwrap()
+            .status
+            .success()
+        {
+            assert!(
+                Instant::now() < deadline,
+                "yarpserver did not come up: {}",
+                self.file("yarpserver.log")
+            );
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        self
+    }
+
+    /// A command of the YARP install with this test's network.
+    pub fn cmd(&self, bin: &str) -> Command {
+        let mut c = Command::new(self.prefix.join("bin").join(bin));
+        c.env("YARP_CONFIG_HOME", self.dir.join("conf"))
+            .env("YARP_DATA_HOME", self.dir.join("data"))
+            .env("YARP_DATA_DIRS", self.prefix.join("share/yarp"))
+            .env("LD_LIBRARY_PATH", self.prefix.join("lib"))
+            .stdin(Stdio::null());
+        c
+    }
+
+    pub fn file(&self, name: &str) -> String {
+        std::fs::read_to_string(self.dir.join(name)).unwrap_or_default()
+    }
+
+    fn device(&mut self, key: &str, args: &[&str], wait_for: &str) {
+        let file = format!("{}.log", key.trim_start_matches('/').replace('/', "_"));
+        let log = std::fs::File::create(self.dir.join(file)).unwrap();
+        let child = self
+            .cmd("yarpdev")
+            .args(args)
+            .stdout(log.try_clone().unwrap())
+            .stderr(log)
+            .spawn()
+            .expect("yarpdev starts");
+        self.devices.push((key.to_string(), child));
+        self.wait_port(wait_for, Duration::from_secs(20));
+    }
+
+    /// A fakeMotionControl board `name` with these axes.
+    pub fn board(&mut self, name: &str, axes: &[&str]) {
+        let n = axes.len().to_string();
+        let mut args = vec![
+            "--device",
+            "controlBoard_nws_yarp",
+            "--subdevice",
+            "fakeMotionControl",
+            "--name",
+            name,
+            "--period",
+            "0.01",
+            "--GENERAL::Joints",
+            &n,
+            "--GENERAL::AxisName",
+        ];
+        args.extend_from_slice(axes);
+        let wait = format!("{name}/stateExt:o");
+        self.device(name, &args, &wait);
+    }
+
+    /// A fakeIMU behind a multipleanalogsensorsserver `name`.
+    pub fn imu(&mut self, name: &str) {
+        let wait = format!("{name}/measures:o");
+        self.device(
+            name,
+            &[
+                "--device",
+                "multipleanalogsensorsserver",
+                "--subdevice",
+                "fakeIMU",
+                "--name",
+                name,
+                "--period",
+                "10",
+            ],
+            &wait,
+        );
+    }
+
+    /// Kills the device `name` (SIGKILL: a board that dies).
+    pub fn kill(&mut self, name: &str) {
+        if let Some(k) = self.devices.iter().position(|(n, _)| n == name) {
+            let (_, mut c) = self.devices.remove(k);
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+
+    pub fn exists(&self, port: &str) -> bool {
+        self.cmd("yarp")
+            .args(["exists", port])
+            .output()
+            .map(|o| o.status.success())
+            .unwrap_or(false)
+    }
+
+    pub fn wait_port(&self, port: &str, timeout: Duration) {
+        let deadline = Instant::now() + timeout;
+        while !self.exists(port) {
+            assert!(Instant::now() < deadline, "port {port} did not appear");
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    /// One `yarp rpc PORT` exchange; the reply's text.
+    pub fn rpc(&self, port: &str, line: &str) -> String {
+        let mut child = self
+            .cmd("yarp")
+            .args(["rpc", port])
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        child
+            .stdin
+            .take()
+            .unwrap()
+            .write_all(format!("{line}\n").as_bytes())
+            .unwrap();
+        let out = child.wait_with_output().unwrap();
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    }
+
+    /// The YARP control mode of joint `j` of `board` as its vocabulary (`torq`, `pos`).
+    pub fn board_mode(&self, board: &str, j: usize) -> String {
+        let reply = self.rpc(&format!("{board}/rpc:i"), &format!("get icmd cmod {j}"));
+        // "Response: [is] [icmd] [cmod] 3 [torq] [ok]"-like: the vocabulary after the index.
+        reply
+            .split_whitespace()
+            .skip_while(|w| *w != j.to_string())
+            .nth(1)
+            .map(|w| w.trim_matches(|c| c == '[' || c == ']').to_string())
+            .unwrap_or_else(|| format!("<no mode in {reply:?}>"))
+    }
+
+    /// Every registered port name.
+    pub fn ports(&self) -> Vec<String> {
+        let out = self.cmd("yarp").args(["name", "list"]).output().unwrap();
+        String::from_utf8_lossy(&out.stdout)
+            .lines()
+            .filter_map(|l| {
+                l.strip_prefix("registration name ")
+                    .and_then(|r| r.split_whitespace().next())
+            })
+            .map(str::to_string)
+            .collect()
+    }
+
+    /// Writes `config` and starts `wbc-yarp bridge` on it.
+    pub fn bridge(&self, config: &str) -> Bridge {
+        let path = self.dir.join("bridge.toml");
+        std::fs::write(&path, config).unwrap();
+        let log = std::fs::File::create(self.dir.join("bridge.log")).unwrap();
+        let child = self
+            .cmd("yarp")
+            .get_envs()
+            .fold(Command::new(env!("CARGO_BIN_EXE_wbc-yarp")), |mut c, (k, v)| {
+                if let Some(v) = v {
+                    c.env(k, v);
+                }
+                c
+            })
+            .arg("bridge")
+            .arg("--config")
+            .arg(&path)
+            .stdout(Stdio::null())
+            .stderr(log)
+            .spawn()
+            .expect("wbc-yarp starts");
+        Bridge {
+            child,
+            log: self.dir.join("bridge.log"),
+        }
+    }
+}
+
+impl Drop for Yarp {
+    fn drop(&mut self) {
+        // Devices before the name server (they unregister); their exit status is not
+        // judged (fakeMotionControl sometimes crashes on the way out).
+        for (_, mut c) in self.devices.drain(..) {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        if let Some(mut s) = self.server.take() {
+            let _ = s.kill();
+            let _ = s.wait();
+        }
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        } else {
+            eprintln!("test files kept in {}", self.dir.display());
+        }
+    }
+}
+
+pub struct Bridge {
+    pub child: Child,
+    pub log: PathBuf,
+}
+
+impl Bridge {
+    pub fn log(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+
+    /// Waits for the exit (a hang guard); the status code.
+    pub fn wait(&mut self, timeout: Duration) -> Option<i32> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(s) = self.child.try_wait().unwrap() {
+                return s.code();
+            }
+            if Instant::now() > deadline {
+                let _ = self.child.kill();
+                panic!("wbc-yarp did not end; its log:\n{}", self.log());
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    pub fn terminate(&mut self) {
+        // SAFETY: a plain kill(2) on our own child.
+        unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
+    }
+}
+
+impl Drop for Bridge {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            self.terminate();
+            let deadline = Instant::now() + Duration::from_secs(5);
+            while Instant::now() < deadline {
+                if let Ok(Some(_)) = self.child.try_wait() {
+                    return;
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+/// The test's configuration of the fake robot: `tests/fake-robot.toml` with the channel
+/// prefixes of `names`.
+pub fn fake_config(names: &ChannelNames) -> String {
+    let text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fake-robot.toml")).unwrap();
+    text.replace(
+        "robot_prefix = \"/icubSim\"",
+        &format!("robot_prefix = {:?}", names.robot()),
+    )
+    .replace(
+        "controller_prefix = \"/wbc\"",
+        &format!("controller_prefix = {:?}", names.controller()),
+    )
+}
+
+/// The boards and IMU of `tests/fake-robot.toml`, started on `y`.
+pub fn start_fake_robot(y: &mut Yarp) {
+    y.board("/icubSim/torso", &["torso_yaw", "torso_roll", "torso_pitch"]);
+    y.board(
+        "/icubSim/left_leg",
+        &[
+            "l_hip_pitch",
+            "l_hip_roll",
+            "l_hip_yaw",
+            "l_knee",
+            "l_ankle_pitch",
+            "l_ankle_roll",
+        ],
+    );
+    y.board(
+        "/icubSim/right_leg",
+        &[
+            "r_hip_pitch",
+            "r_hip_roll",
+            "r_hip_yaw",
+            "r_knee",
+            "r_ankle_pitch",
+            "r_ankle_roll",
+        ],
+    );
+    y.imu("/icubSim/head/inertials");
+}
+
+/// The controller side of the wbc channels.
+pub struct Controller {
+    _node: IpcNode,
+    pub names: ChannelNames,
+    pub imu_rx: Rx<ImuMeasure>,
+    pub info_rx: Rx<JointInfo>,
+    pub state_rx: Rx<JointState>,
+    pub state_wait: Wait,
+    pub torque_tx: Tx<TorqueCommand>,
+    pub torque_notify: Notify,
+    pub modes: ModeClient,
+    seq: u64,
+}
+
+impl Controller {
+    pub fn new(names: &ChannelNames) -> Self {
+        let node = create_node("wbc-yarp-test").unwrap();
+        Self {
+            names: names.clone(),
+            imu_rx: imu_measure(&node, names).unwrap().subscriber().unwrap(),
+            info_rx: joint_info(&node, names).unwrap().subscriber().unwrap(),
+            state_rx: joint_state(&node, names).unwrap().subscriber().unwrap(),
+            state_wait: state_event(&node, names).unwrap().listener().unwrap(),
+            torque_tx: torque_command(&node, names).unwrap().publisher().unwrap(),
+            torque_notify: torque_event(&node, names).unwrap().notifier().unwrap(),
+            modes: ModeClient::new(&node, names).unwrap(),
+            _node: node,
+            seq: 0,
+        }
+    }
+
+    pub fn info(&self, timeout: Duration) -> JointInfo {
+        let deadline = Instant::now() + timeout;
+        let mut info = JointInfo::zeroed();
+        while self.info_rx.latest_into(&mut info).unwrap() == 0 {
+            assert!(Instant::now() < deadline, "no joint info within {timeout:?}");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        info
+    }
+
+    /// The next state (newest after a wake-up).
+    pub fn state(&self, timeout: Duration) -> Option<JointState> {
+        let deadline = Instant::now() + timeout;
+        let mut s = JointState::zeroed();
+        loop {
+            if self.state_rx.latest_into(&mut s).unwrap() > 0 {
+                return Some(s);
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return None;
+            }
+            let _ = self
+                .state_wait
+                .wait_timeout((deadline - now).min(Duration::from_millis(20)));
+        }
+    }
+
+    /// The first state within `timeout` for which `pred` holds.
+    pub fn state_where(&self, timeout: Duration, pred: impl Fn(&JointState) -> bool) -> Option<JointState> {
+        let deadline = Instant::now() + timeout;
+        while Instant::now() < deadline {
+            if let Some(s) = self.state(Duration::from_millis(100)) {
+                if pred(&s) {
+                    return Some(s);
+                }
+            }
+        }
+        None
+    }
+
+    /// Answers `state` with torques `tau` (advertised order).
+    pub fn command(&mut self, state: &JointState, tau: &[f64]) {
+        self.seq += 1;
+        let mut cmd = TorqueCommand {
+            header: Header::now(self.seq, 0),
+            state_seq: state.header.seq,
+            state_stamp_ns: state.header.stamp_ns,
+            n: state.n,
+            flags: TORQUE_VALID,
+            names_checksum: state.names_checksum,
+            ..TorqueCommand::zeroed()
+        };
+        cmd.tau[..tau.len()].copy_from_slice(tau);
+        self.torque_tx.publish(&cmd).unwrap();
+        self.torque_notify.notify().unwrap();
+    }
+}
+
+pub fn output_text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
