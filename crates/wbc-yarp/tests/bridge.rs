@@ -6,6 +6,8 @@ mod common;
 
 use std::io::{BufRead, BufReader};
 use std::process::Stdio;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 
 use common::{fake_config, start_fake_robot, Controller, Yarp};
@@ -41,7 +43,7 @@ fn setup(tag: &str) -> Option<Setup> {
     let mut y = Yarp::start(tag)?.with_server();
     start_fake_robot(&mut y);
     let names = ChannelNames::unique_for_test(tag);
-    let c = Controller::new(&names);
+    let c = Controller::new(&names, false);
     let bridge = y.bridge(&fake_config(&names));
     let mut s = Setup { y, bridge, c };
     let deadline = Instant::now() + Duration::from_secs(30);
@@ -102,7 +104,7 @@ fn advertises_the_configured_joints_and_positions_in_radians() {
 
 /// The streamed torques the bridge sends to `board`: a `yarp read` on the bridge's command
 /// output port of that board. Returns the lines it prints.
-fn read_command_port(y: &Yarp, board: &str) -> (std::process::Child, std::sync::mpsc::Receiver<String>) {
+fn read_command_port(y: &Yarp, board: &str) -> (std::process::Child, mpsc::Receiver<String>, String, String) {
     let ports = y.ports();
     let out = ports
         .iter()
@@ -118,7 +120,7 @@ fn read_command_port(y: &Yarp, board: &str) -> (std::process::Child, std::sync::
         .spawn()
         .unwrap();
     let stdout = child.stdout.take().unwrap();
-    let (tx, rx) = std::sync::mpsc::channel();
+    let (tx, rx) = mpsc::channel();
     std::thread::spawn(move || {
         for line in BufReader::new(stdout).lines().map_while(Result::ok) {
             if tx.send(line).is_err() {
@@ -126,52 +128,94 @@ fn read_command_port(y: &Yarp, board: &str) -> (std::process::Child, std::sync::
             }
         }
     });
-    (child, rx)
+    (child, rx, out, reader)
 }
+
+/// A controller on its own thread: asks for torque mode, then answers every state with
+/// `tau` until `stop`. Sends the mode answer back first; returns the commands sent.
+fn commanding(
+    names: ChannelNames,
+    tau: Vec<f64>,
+    stop: Arc<AtomicBool>,
+) -> (
+    std::thread::JoinHandle<u64>,
+    mpsc::Receiver<wbc_ipc::ModeResponse>,
+) {
+    let (tx, rx) = mpsc::channel();
+    let h = std::thread::spawn(move || {
+        let mut c = Controller::new(&names, true);
+        let reply = c
+            .modes
+            .request(ControlMode::Torque, Duration::from_secs(2))
+            .unwrap();
+        tx.send(reply).unwrap();
+        let mut sent = 0;
+        let mut last = 0;
+        while !stop.load(Ordering::SeqCst) {
+            if let Some(st) = c.state(Duration::from_millis(50)) {
+                if st.header.seq != last {
+                    last = st.header.seq;
+                    c.command(&st, &tau);
+                    sent += 1;
+                }
+            }
+        }
+        sent
+    });
+    (h, rx)
+}
+
+const BOARDS: [(&str, usize); 3] = [
+    ("/icubSim/torso", 3),
+    ("/icubSim/left_leg", 6),
+    ("/icubSim/right_leg", 6),
+];
 
 #[test]
 fn torque_mode_on_every_board_torques_on_the_wire_and_the_watchdog() {
-    let Some(mut s) = setup("torque") else { return };
-    let reply =
-        s.c.modes
-            .request(ControlMode::Torque, Duration::from_secs(2))
-            .unwrap();
+    let Some(s) = setup("torque") else { return };
+    // l_knee (advertised 6) gets 2.5 N·m, l_ankle_roll (8) −1.25; the rest 0.
+    let mut tau = vec![0.0; JOINTS.len()];
+    tau[6] = 2.5;
+    tau[8] = -1.25;
+    let stop = Arc::new(AtomicBool::new(false));
+    let (thread, replies) = commanding(s.c.names.clone(), tau, stop.clone());
+    let reply = replies.recv_timeout(Duration::from_secs(5)).unwrap();
     assert!(
         reply.is_accepted(),
         "torque refused: {reply:?}; log:\n{}",
         s.bridge.log()
     );
-    for (board, n) in [
-        ("/icubSim/torso", 3),
-        ("/icubSim/left_leg", 6),
-        ("/icubSim/right_leg", 6),
-    ] {
+    for (board, n) in BOARDS {
         for j in 0..n {
-            assert_eq!(s.y.board_mode(board, j), "torq", "{board} joint {j}");
+            assert_eq!(
+                s.y.board_mode(board, j),
+                "torq",
+                "{board} joint {j}; log:\n{}",
+                s.bridge.log()
+            );
         }
     }
     let st =
         s.c.state_where(Duration::from_secs(2), |st| st.mode == ControlMode::Torque as u32)
             .unwrap();
-    assert_eq!(st.fault, 0);
+    assert_eq!(st.fault, 0, "{st:?}");
 
-    let (mut reader, lines) = read_command_port(&s.y, "left_leg");
-    // l_knee (advertised 6) gets 2.5 N·m, l_ankle_roll (8) −1.25; the rest 0.
-    let mut tau = vec![0.0; JOINTS.len()];
-    tau[6] = 2.5;
-    tau[8] = -1.25;
+    let (mut reader, lines, out_port, reader_port) = read_command_port(&s.y, "left_leg");
     let deadline = Instant::now() + Duration::from_secs(5);
     let mut seen = None;
     while Instant::now() < deadline && seen.is_none() {
-        if let Some(st) = s.c.state(Duration::from_millis(100)) {
-            s.c.command(&st, &tau);
-        }
-        while let Ok(line) = lines.try_recv() {
+        if let Ok(line) = lines.recv_timeout(Duration::from_millis(100)) {
             if line.contains("2.5") {
                 seen = Some(line);
             }
         }
     }
+    // Disconnected before it goes: the bridge's port is not left writing to a dead peer.
+    let _ =
+        s.y.cmd("yarp")
+            .args(["disconnect", &out_port, &reader_port])
+            .output();
     let _ = reader.kill();
     let _ = reader.wait();
     let line = seen.unwrap_or_else(|| {
@@ -180,47 +224,64 @@ fn torque_mode_on_every_board_torques_on_the_wire_and_the_watchdog() {
             s.bridge.log()
         )
     });
-    // The left leg board's axes 3 and 5 (knee, ankle roll), in N·m.
+    eprintln!("command bottle on the wire: {line}");
+    // The bottle lists the board's joint indices, then their torques (N·m).
     let numbers: Vec<f64> = line
         .split(|c: char| c.is_whitespace() || c == '(' || c == ')')
         .filter_map(|w| w.parse().ok())
         .collect();
-    eprintln!("command bottle: {line}");
-    assert!(numbers.contains(&2.5) && numbers.contains(&-1.25), "{line}");
-    // The value of axis 3 is 2.5, of axis 5 −1.25: the bottle lists the joints then the values.
-    let n = numbers.len() / 2;
-    let (idx, vals) = numbers.split_at(numbers.len() - n);
-    let idx = &idx[idx.len() - n..];
-    let at = |axis: f64| idx.iter().position(|&i| i == axis).map(|k| vals[k]);
-    assert_eq!(at(3.0), Some(2.5), "{line}");
-    assert_eq!(at(5.0), Some(-1.25), "{line}");
+    assert!(numbers.len() >= 12, "{line}");
+    let values = &numbers[numbers.len() - 6..];
+    let indices = &numbers[numbers.len() - 12..numbers.len() - 6];
+    assert_eq!(indices, [0.0, 1.0, 2.0, 3.0, 4.0, 5.0], "{line}");
+    assert_eq!(
+        values,
+        [0.0, 0.0, 0.0, 2.5, 0.0, -1.25],
+        "axis 3 (l_knee) and 5 (l_ankle_roll): {line}"
+    );
 
     // Commands stop: the watchdog holds within its 20 ms (plus a poll and the boards' rpc).
+    stop.store(true, Ordering::SeqCst);
+    let sent = thread.join().unwrap();
     let stopped = Instant::now();
+    assert!(sent > 10, "{sent} commands");
     let st =
         s.c.state_where(Duration::from_secs(2), |st| st.fault & FAULT_WATCHDOG != 0)
             .unwrap_or_else(|| panic!("no watchdog; log:\n{}", s.bridge.log()));
     let took = stopped.elapsed();
     assert_eq!(st.mode, ControlMode::Position as u32);
-    assert!(took < Duration::from_millis(500), "watchdog after {took:?}");
-    for j in 0..6 {
-        assert_eq!(
-            s.y.board_mode("/icubSim/left_leg", j),
-            "pos",
-            "left leg joint {j} after the watchdog"
-        );
+    assert!(took < Duration::from_millis(300), "watchdog after {took:?}");
+    for (board, n) in BOARDS {
+        for j in 0..n {
+            assert_eq!(
+                s.y.board_mode(board, j),
+                "pos",
+                "{board} joint {j} after the watchdog"
+            );
+        }
     }
     assert!(s.bridge.log().contains("watchdog"), "{}", s.bridge.log());
 
-    // Torque mode again clears the fault.
-    let reply =
-        s.c.modes
-            .request(ControlMode::Torque, Duration::from_secs(2))
-            .unwrap();
+    // Torque mode again clears the fault (and the watchdog fires again: nobody commands).
+    let mut modes = Controller::new(&s.c.names, false);
+    let reply = modes
+        .modes
+        .request(ControlMode::Torque, Duration::from_secs(2))
+        .unwrap();
     assert!(reply.is_accepted());
     assert_eq!(reply.fault & FAULT_WATCHDOG, 0);
+}
 
-    // SIGTERM: the joints go back to position mode before the bridge exits.
+#[test]
+fn sigterm_leaves_the_joints_in_position_mode() {
+    let Some(mut s) = setup("sigterm") else { return };
+    let stop = Arc::new(AtomicBool::new(false));
+    let (thread, replies) = commanding(s.c.names.clone(), vec![0.0; JOINTS.len()], stop.clone());
+    assert!(replies
+        .recv_timeout(Duration::from_secs(5))
+        .unwrap()
+        .is_accepted());
+    assert_eq!(s.y.board_mode("/icubSim/right_leg", 2), "torq");
     s.bridge.terminate();
     assert_eq!(
         s.bridge.wait(Duration::from_secs(10)),
@@ -228,11 +289,9 @@ fn torque_mode_on_every_board_torques_on_the_wire_and_the_watchdog() {
         "{}",
         s.bridge.log()
     );
-    for (board, n) in [
-        ("/icubSim/torso", 3),
-        ("/icubSim/left_leg", 6),
-        ("/icubSim/right_leg", 6),
-    ] {
+    stop.store(true, Ordering::SeqCst);
+    thread.join().unwrap();
+    for (board, n) in BOARDS {
         for j in 0..n {
             assert_eq!(s.y.board_mode(board, j), "pos", "{board} joint {j} after SIGTERM");
         }
@@ -268,11 +327,14 @@ fn the_imu_is_published_as_a_unit_quaternion_in_si() {
 #[test]
 fn a_killed_board_is_a_sensor_fault_then_a_clear_error() {
     let Some(mut s) = setup("killed") else { return };
-    let reply =
-        s.c.modes
-            .request(ControlMode::Torque, Duration::from_secs(2))
-            .unwrap();
-    assert!(reply.is_accepted());
+    let stop = Arc::new(AtomicBool::new(false));
+    let (thread, replies) = commanding(s.c.names.clone(), vec![0.0; JOINTS.len()], stop.clone());
+    assert!(replies
+        .recv_timeout(Duration::from_secs(5))
+        .unwrap()
+        .is_accepted());
+    s.c.state_where(Duration::from_secs(2), |st| st.mode == ControlMode::Torque as u32)
+        .unwrap();
     s.y.kill("/icubSim/right_leg");
     let st =
         s.c.state_where(Duration::from_secs(3), |st| st.fault & FAULT_SENSOR != 0)
@@ -282,7 +344,11 @@ fn a_killed_board_is_a_sensor_fault_then_a_clear_error() {
         ControlMode::Position as u32,
         "a lost board leaves torque mode"
     );
-    let reply = s.c.modes.request(ControlMode::Torque, Duration::from_secs(2));
+    stop.store(true, Ordering::SeqCst);
+    thread.join().unwrap();
+    let reply = Controller::new(&s.c.names, false)
+        .modes
+        .request(ControlMode::Torque, Duration::from_secs(2));
     if let Ok(r) = reply {
         assert!(!r.is_accepted());
         assert_eq!(r.reject_reason(), Ok(ModeRejectReason::FaultActive));

@@ -408,23 +408,28 @@ pub struct Controller {
     pub info_rx: Rx<JointInfo>,
     pub state_rx: Rx<JointState>,
     pub state_wait: Wait,
-    pub torque_tx: Tx<TorqueCommand>,
-    pub torque_notify: Notify,
+    /// `None` for a controller that only watches (one torque publisher per channel).
+    pub torque_tx: Option<(Tx<TorqueCommand>, Notify)>,
     pub modes: ModeClient,
     seq: u64,
 }
 
 impl Controller {
-    pub fn new(names: &ChannelNames) -> Self {
+    pub fn new(names: &ChannelNames, with_torques: bool) -> Self {
         let node = create_node("wbc-yarp-test").unwrap();
+        let torque_tx = with_torques.then(|| {
+            (
+                torque_command(&node, names).unwrap().publisher().unwrap(),
+                torque_event(&node, names).unwrap().notifier().unwrap(),
+            )
+        });
         Self {
             names: names.clone(),
             imu_rx: imu_measure(&node, names).unwrap().subscriber().unwrap(),
             info_rx: joint_info(&node, names).unwrap().subscriber().unwrap(),
             state_rx: joint_state(&node, names).unwrap().subscriber().unwrap(),
             state_wait: state_event(&node, names).unwrap().listener().unwrap(),
-            torque_tx: torque_command(&node, names).unwrap().publisher().unwrap(),
-            torque_notify: torque_event(&node, names).unwrap().notifier().unwrap(),
+            torque_tx,
             modes: ModeClient::new(&node, names).unwrap(),
             _node: node,
             seq: 0,
@@ -485,8 +490,9 @@ impl Controller {
             ..TorqueCommand::zeroed()
         };
         cmd.tau[..tau.len()].copy_from_slice(tau);
-        self.torque_tx.publish(&cmd).unwrap();
-        self.torque_notify.notify().unwrap();
+        let (tx, notify) = self.torque_tx.as_ref().expect("a controller with torques");
+        tx.publish(&cmd).unwrap();
+        notify.notify().unwrap();
     }
 }
 
