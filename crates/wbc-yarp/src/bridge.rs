@@ -423,6 +423,10 @@ pub fn run<R: Robot>(
     b.hold(robot, "start");
 
     let result = run_loop(robot, &mut b, &mut msgs, &ports, &mut info, cfg, opts);
+    if let Err(e) = &result {
+        // Said before the last hold: a call to a board that died may take long.
+        error!("{e}; holding the joints that are left");
+    }
     // Stopped or failed: the joints end in position mode (the boards hold them).
     b.hold(robot, "exit");
     b.summary.rejected_commands = b.rejects.total();

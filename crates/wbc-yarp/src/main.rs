@@ -86,7 +86,15 @@ fn bridge(loaded: &Loaded) -> Result<(), Failure> {
         stop,
         node_name: "wbc-yarp".into(),
     };
-    let s = run(&mut robot, &lower, &upper, cfg, &opts).map_err(|e| Failure::Runtime(e.to_string()))?;
+    let s = match run(&mut robot, &lower, &upper, cfg, &opts) {
+        Ok(s) => s,
+        Err(e) => {
+            // Not closed: closing the YARP devices of a board that died can block, and
+            // the process ends anyway (the OS closes its sockets).
+            std::mem::forget(robot);
+            return Err(Failure::Runtime(e.to_string()));
+        }
+    };
     info!(
         "{} states published, {} commands applied, {} \"no torque\" answers, {} rejected, {} watchdog events, {} bad commands, {} refused mode requests; joints left in position mode",
         s.states, s.commands_applied, s.no_torque_answers, s.rejected_commands, s.watchdog_events, s.bad_commands, s.refused_modes

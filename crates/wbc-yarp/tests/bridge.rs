@@ -365,3 +365,64 @@ fn a_killed_board_is_a_sensor_fault_then_a_clear_error() {
         "the error names the board:\n{log}"
     );
 }
+
+#[test]
+fn startup_errors_are_clear_and_have_their_exit_status() {
+    let Some(y) = Yarp::start("startup") else { return };
+    let names = ChannelNames::unique_for_test("startup");
+    let fast = |c: String| {
+        c.replace("open_attempts = 3", "open_attempts = 2")
+            .replace("open_retry_delay_s = 0.5", "open_retry_delay_s = 0.1")
+    };
+
+    // No name server.
+    let mut b = y.bridge(&fast(fake_config(&names)));
+    assert_eq!(b.wait(Duration::from_secs(30)), Some(1), "{}", b.log());
+    assert!(b.log().contains("no YARP name server answers"), "{}", b.log());
+    drop(b);
+
+    // A board missing.
+    let mut y = y.with_server();
+    y.board("/icubSim/torso", &["torso_yaw", "torso_roll", "torso_pitch"]);
+    let mut b = y.bridge(&fast(fake_config(&names)));
+    assert_eq!(b.wait(Duration::from_secs(30)), Some(1), "{}", b.log());
+    assert!(
+        b.log()
+            .contains("control board /icubSim/left_leg: no port /icubSim/left_leg/rpc:i"),
+        "{}",
+        b.log()
+    );
+    drop(b);
+
+    // A joint the board does not have: a configuration error, located.
+    y.board(
+        "/icubSim/left_leg",
+        &[
+            "l_hip_pitch",
+            "l_hip_roll",
+            "l_hip_yaw",
+            "l_knee",
+            "l_ankle_pitch",
+            "l_ankle_roll",
+        ],
+    );
+    y.board(
+        "/icubSim/right_leg",
+        &[
+            "r_hip_pitch",
+            "r_hip_roll",
+            "r_hip_yaw",
+            "r_knee",
+            "r_ankle_pitch",
+            "r_foot",
+        ],
+    );
+    let mut b = y.bridge(&fast(fake_config(&names)));
+    assert_eq!(b.wait(Duration::from_secs(30)), Some(2), "{}", b.log());
+    let log = b.log();
+    assert!(
+        log.contains("boards[2].joints[5]")
+            && log.contains("joint `r_ankle_roll` is not an axis of board /icubSim/right_leg"),
+        "{log}"
+    );
+}

@@ -1,0 +1,48 @@
+//! What works whatever the build: the configuration check, and a clear exit without YARP.
+
+use std::process::Command;
+
+fn wbc_yarp(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_wbc-yarp"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn the_shipped_configurations_check() {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
+    for file in ["config/yarp.toml", "crates/wbc-yarp/tests/fake-robot.toml"] {
+        let out = wbc_yarp(&["bridge", "--config", &format!("{root}/{file}"), "--check-config"]);
+        assert!(out.status.success(), "{file}: {out:?}");
+    }
+}
+
+#[test]
+fn a_bad_configuration_is_exit_status_2_with_its_line() {
+    let dir = std::env::temp_dir().join(format!("wbc-yarp-badcfg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("bad.toml");
+    std::fs::write(&path, "[[boards]]\nremote = \"/r/leg\"\njoints = []\n").unwrap();
+    let out = wbc_yarp(&["bridge", "--config", path.to_str().unwrap()]);
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("bad.toml:3:") && err.contains("boards[0].joints"),
+        "{err}"
+    );
+}
+
+#[test]
+fn without_yarp_the_bridge_says_how_to_build_it() {
+    if wbc_yarp::HAS_YARP {
+        eprintln!("SKIPPED: this build has YARP");
+        return;
+    }
+    let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fake-robot.toml");
+    let out = wbc_yarp(&["bridge", "--config", cfg]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("scripts/yarp --print-env"), "{err}");
+}
