@@ -37,7 +37,7 @@ pub fn yarp_prefix() -> Option<PathBuf> {
 fn free_base_port() -> u16 {
     static N: AtomicU64 = AtomicU64::new(0);
     let seed =
-        (std::process::id() as u64).wrapping_mul(2654435761) ^ N.fetch_add(1, Ordering::Relaxed) * 7919;
+        (std::process::id() as u64).wrapping_mul(2654435761) ^ (N.fetch_add(1, Ordering::Relaxed) * 7919);
     for k in 0..200u64 {
         let base = 20000 + ((seed + k * 131) % 60) as u16 * 200;
         if (0..40).all(|i| TcpListener::bind(("127.0.0.1", base + i)).is_ok()) {
