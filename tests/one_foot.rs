@@ -19,10 +19,15 @@ const LIFT: f64 = 0.03;
 const TOUCHDOWN_N: f64 = 30.0;
 /// The ideal 1 kHz robot.
 const PLANT: &str = "config/plant.toml";
-/// The controller's loop at the iCub's rate, told of its command delay.
+/// The controller's loop at the iCub's rate, told of its command delay, with the momentum
+/// filter for raw sensors (as config/controller-icub.toml).
 const ICUB_RATE: &[(&str, &str)] = &[
     ("rate_hz", "rate_hz = 100.0"),
     ("expected_command_delay_s", "expected_command_delay_s = 0.005"),
+    (
+        "momentum_filter_time_constant_s",
+        "momentum_filter_time_constant_s = 0.005",
+    ),
 ];
 
 struct Spans {
@@ -71,7 +76,7 @@ fn left_balancing_at(seen: &Observed) -> Option<f64> {
 
 /// The one-foot plan run to its end (`replace` applied to its configuration as in
 /// [`Run::with_controller_config`], the plant configured by the shipped file `plant` with
-/// `plant_extra` appended),
+/// `plant_replace` applied and `plant_extra` appended),
 /// with the floors every run shares asserted: the plant ran to its end, the controller
 /// balanced from take-over to the end and the robot stood throughout. Returns what was seen
 /// and the take-over time.
@@ -79,10 +84,11 @@ fn stood_through_the_plan(
     tag: &str,
     replace: &[(&str, &str)],
     plant: &str,
+    plant_replace: &[(&str, &str)],
     plant_extra: &str,
 ) -> (Observed, f64) {
     let run = Run::new(tag).with_controller_config_from("config/one-foot.toml", replace);
-    let cfg = run.plant_config_from(plant, &[], plant_extra);
+    let cfg = run.plant_config_from(plant, plant_replace, plant_extra);
     let (w, status) = run.to_the_end(&cfg, DURATION);
     assert!(
         status.is_some_and(|s| s.success()),
@@ -101,7 +107,7 @@ fn stood_through_the_plan(
 
 #[test]
 fn the_robot_stands_on_each_foot_for_10_seconds_and_comes_back_to_two() {
-    stands_on_each_foot("one-foot", &[], PLANT);
+    stands_on_each_foot("one-foot", &[], PLANT, &[]);
 }
 
 /// The plan at the iCub's own timing (`config/plant-icub.toml`: states every 10 ms, a
@@ -109,18 +115,36 @@ fn the_robot_stands_on_each_foot_for_10_seconds_and_comes_back_to_two() {
 /// controller at 100 Hz told of the delay: the same floors as at 1 kHz.
 #[test]
 fn at_the_icubs_100_hz_the_robot_stands_on_each_foot_too() {
-    stands_on_each_foot("one-foot-icub", ICUB_RATE, "config/plant-icub.toml");
+    stands_on_each_foot("one-foot-icub", ICUB_RATE, "config/plant-icub.toml", &[]);
+}
+
+/// The same sensors and delay with states at 200 Hz and 500 Hz: the same floors (the
+/// torque-saturation floor is what the momentum filter is for: without it 1.9 % and 64 %).
+#[test]
+fn with_the_icubs_sensors_at_200_and_500_hz_the_robot_stands_on_each_foot_too() {
+    for (hz, period) in [(200.0, 0.005), (500.0, 0.002)] {
+        let rate = format!("rate_hz = {hz:.1}");
+        let mut replace = ICUB_RATE.to_vec();
+        replace[0] = ("rate_hz", &rate);
+        let publish = format!("publish_period_s = {period}");
+        stands_on_each_foot(
+            &format!("one-foot-icub-{hz}"),
+            &replace,
+            "config/plant-icub.toml",
+            &[("publish_period_s", &publish)],
+        );
+    }
 }
 
 /// The same without the IMU: leg odometry alone, whose two-tick mean of the angular
 /// velocity keeps the stance ankle out of its rate limit (docs/control-law.md, (10a)).
 #[test]
 fn without_the_imu_the_robot_stands_on_each_foot_too() {
-    stands_on_each_foot("one-foot-legs", &[("use_imu", "use_imu = false")], PLANT);
+    stands_on_each_foot("one-foot-legs", &[("use_imu", "use_imu = false")], PLANT, &[]);
 }
 
-fn stands_on_each_foot(tag: &str, replace: &[(&str, &str)], plant: &str) {
-    let (observed, t0) = stood_through_the_plan(tag, replace, plant, "");
+fn stands_on_each_foot(tag: &str, replace: &[(&str, &str)], plant: &str, plant_replace: &[(&str, &str)]) {
+    let (observed, t0) = stood_through_the_plan(tag, replace, plant, plant_replace, "");
     let seen = &observed;
 
     let spans = single_support(seen, t0);
@@ -164,7 +188,20 @@ fn stands_on_each_foot(tag: &str, replace: &[(&str, &str)], plant: &str) {
             .filter(|g| g.t >= to && g.t <= to + 0.5)
             .map(|g| g.normal_force[swing])
             .fold(0.0, f64::max);
-        let slip = max_slip(seen, from - 0.1);
+        // Stance slip: the stance sole's horizontal travel while it carries the robot alone.
+        // Landing: where the swing sole came down against where it lifted off (the plan
+        // puts it back; its horizontal tracking decides how close).
+        let xy = |g: &TruthSample, foot: usize| [g.soles[2 * foot], g.soles[2 * foot + 1]];
+        let dist = |a: [f64; 2], b: [f64; 2]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+        let at = |t: f64| seen.truth.iter().rfind(|g| g.t <= t).unwrap();
+        let stance_start = xy(at(from), stance);
+        let slip = seen
+            .truth
+            .iter()
+            .filter(|g| g.t >= from && g.t <= to)
+            .map(|g| dist(xy(g, stance), stance_start))
+            .fold(0.0, f64::max);
+        let landing_offset = dist(xy(at(to + 1.0), swing), xy(at(from - 0.5), swing));
         // The law's torques within their rate limits: before the gyroscope's complementary
         // filter (docs/control-law.md, (10a)) the stance ankle alternated at its rate limit
         // on 82 % of these ticks.
@@ -177,9 +214,10 @@ fn stands_on_each_foot(tag: &str, replace: &[(&str, &str)], plant: &str) {
         let saturated =
             ticks.iter().filter(|&&f| f & LAW_TORQUE_SATURATED != 0).count() as f64 / ticks.len() as f64;
         eprintln!(
-            "stance {stance}: CoM error {:.3} mm RMS, swing height error {:.3} mm RMS, landing {landed:.1} N, slip {:.3} mm, torque-saturated ticks {:.2} %",
+            "stance {stance}: CoM error {:.3} mm RMS, swing height error {:.3} mm RMS, landing {landed:.1} N, {:.2} mm from lift-off, stance slip {:.3} mm, torque-saturated ticks {:.2} %",
             rms * 1e3,
             swing_rms * 1e3,
+            landing_offset * 1e3,
             slip * 1e3,
             saturated * 100.0
         );
@@ -199,6 +237,11 @@ fn stands_on_each_foot(tag: &str, replace: &[(&str, &str)], plant: &str) {
             "stance {stance}: the landing reached {landed:.1} N"
         );
         assert!(slip < 1e-3, "stance {stance}: slip {:.3} mm", slip * 1e3);
+        assert!(
+            landing_offset < 1e-2,
+            "stance {stance}: the swing foot landed {:.1} mm from where it lifted off",
+            landing_offset * 1e3
+        );
     }
     // Back on two feet, each carrying a share.
     let last = seen.truth.last().unwrap();
@@ -215,7 +258,7 @@ fn pushed(tag: &str, fy: f64) {
     let push = |at: f64| {
         format!("[[push]]\nlink = \"chest\"\nforce = [0.0, {fy}, 0.0]\nstart_s = {at}\nduration_s = 0.1\n")
     };
-    let (observed, t0) = stood_through_the_plan(tag, &[], PLANT, &(push(10.0) + &push(29.0)));
+    let (observed, t0) = stood_through_the_plan(tag, &[], PLANT, &[], &(push(10.0) + &push(29.0)));
     let seen = &observed;
     let spans = single_support(seen, t0);
     for at in [10.0, 29.0] {

@@ -197,8 +197,8 @@ fn lateral_pushes_of_80_newtons_never_topple_the_robot_at_the_icubs_rate() {
 }
 
 /// `config/controller-icub.toml` is `config/controller.toml` with `[loop]` at the robot's
-/// rate and nothing else changed (the header comment aside): the law is the same at
-/// every rate, and the two files cannot drift apart.
+/// rate and the momentum filter for its raw sensors, nothing else changed (the header
+/// comment aside): the law is the same at every rate, and the two files cannot drift apart.
 #[test]
 fn the_icub_configuration_differs_from_the_shipped_one_only_in_its_loop() {
     let read = |f: &str| std::fs::read_to_string(repo().join(f)).unwrap();
@@ -219,5 +219,13 @@ fn the_icub_configuration_differs_from_the_shipped_one_only_in_its_loop() {
         .filter(|(a, b)| a != b)
         .map(|(_, b)| b.split('=').next().unwrap().trim())
         .collect();
-    assert_eq!(differ, ["rate_hz", "mode", "expected_command_delay_s"]);
+    assert_eq!(
+        differ,
+        [
+            "momentum_filter_time_constant_s",
+            "rate_hz",
+            "mode",
+            "expected_command_delay_s"
+        ]
+    );
 }

@@ -303,6 +303,18 @@ impl ControlConfig {
             "estimator.gyro_filter_time_constant_s",
             e.gyro_filter_time_constant_s,
         )?;
+        non_negative(
+            "estimator.momentum_filter_time_constant_s",
+            e.momentum_filter_time_constant_s,
+        )?;
+        // A lag longer than the momentum task's own time scale (its damping, 1/6 s) would
+        // be a slower loop, not a filter.
+        at_most(
+            "estimator.momentum_filter_time_constant_s",
+            e.momentum_filter_time_constant_s,
+            0.05,
+            "s",
+        )?;
         sole_interval("estimator.sole_x", e.sole_x)?;
         sole_interval("estimator.sole_y", e.sole_y)
     }

@@ -88,6 +88,12 @@ pub struct EstimatorConfig {
     /// Time constant of the complementary filter of the base's angular velocity, s: the
     /// legs give its changes slower than this, the gyroscope the faster ones.
     pub gyro_filter_time_constant_s: f64,
+    /// Time constant of a first-order low-pass of the centroidal momentum the momentum
+    /// task feeds back, s; 0: none. The noise of the joint velocities and the gyroscope
+    /// reaches the torques through the momentum damping at every tick, so at a high state
+    /// rate it keeps the torques at their per-tick rate limit; a fixed bandwidth averages
+    /// it there and costs next to nothing at 100 Hz (docs/control-law.md (20)).
+    pub momentum_filter_time_constant_s: f64,
     /// The sole, m: x from heel to toe, y of the **left** sole from its inner to its outer
     /// edge (the right sole mirrored), around the sole frame's origin.
     pub sole_x: [f64; 2],
@@ -104,6 +110,7 @@ impl Default for EstimatorConfig {
             max_foot_tilt: 0.05,
             cop_edge_margin: 0.005,
             gyro_filter_time_constant_s: 0.02,
+            momentum_filter_time_constant_s: 0.0,
             // The collision boxes of the shipped iCub model's feet.
             sole_x: [-0.0535, 0.1065],
             sole_y: [-0.031, 0.041],

@@ -232,6 +232,9 @@ pub struct Controller {
     tau_start: Vec<f64>,
     tau_prev: Vec<f64>,
     started: bool,
+    /// The momentum filter's state (`estimator.momentum_filter_time_constant_s`); `None`
+    /// until the first tick after a start.
+    momentum_filtered: Option<Vector6<f64>>,
     hierarchy: Hierarchy,
     out: Outputs,
 }
@@ -298,6 +301,7 @@ impl Controller {
             tau_start: vec![0.0; n],
             tau_prev: vec![0.0; n],
             started: false,
+            momentum_filtered: None,
             model,
             cfg,
             soles,
@@ -456,6 +460,7 @@ impl Controller {
         self.plan.reset();
         self.tau_start.copy_from_slice(inputs.joint_torques);
         self.tau_prev.copy_from_slice(inputs.joint_torques);
+        self.momentum_filtered = None;
         self.started = true;
         Ok(())
     }
@@ -599,8 +604,9 @@ impl Controller {
     ) -> Result<([Vector6<f64>; 2], Verdict), ControlFault> {
         // `data` holds the kinematics of the predicted state (`odometry`): `x`, `H` are
         // those of `horizon` after the state read.
+        let (com, measured) = (self.data.com, self.data.hg);
+        let momentum = self.filtered_momentum(&measured, dt);
         let model = &self.model;
-        let (com, momentum) = (self.data.com, self.data.hg);
         let g = model.gravity();
         self.ang_integral += momentum.fixed_rows::<3>(3) * dt;
         let mass = model.total_mass();
@@ -653,7 +659,8 @@ impl Controller {
         out.com = com - self.data.vcom * horizon;
         out.com_velocity = self.data.vcom;
         out.com_ref = com_ref_now;
-        out.momentum = momentum;
+        // The estimate, unfiltered (the law fed back the filtered one).
+        out.momentum = measured;
         out.momentum_rate_ref = hdot;
         out.wrench_ref = f_star;
         out.wrench_meas = *wrench_meas;
@@ -663,6 +670,22 @@ impl Controller {
         out.base_position = Vector3::new(q[0], q[1], q[2]);
         out.base_orientation_xyzw = [q[3], q[4], q[5], q[6]];
         Ok((f_star, verdict))
+    }
+
+    /// Equation (20): the momentum the momentum task feeds back, low-passed at a fixed
+    /// bandwidth (exact first-order discretisation over the measured `dt`), or as measured
+    /// when `estimator.momentum_filter_time_constant_s` is 0.
+    fn filtered_momentum(&mut self, measured: &Vector6<f64>, dt: f64) -> Vector6<f64> {
+        let tau = self.cfg.estimator.momentum_filter_time_constant_s;
+        if tau <= 0.0 {
+            return *measured;
+        }
+        let h = match self.momentum_filtered {
+            Some(h) => h + (measured - h) * (1.0 - (-dt / tau).exp()),
+            None => *measured,
+        };
+        self.momentum_filtered = Some(h);
+        h
     }
 
     /// The feet's rows of the top task: a foot in contact must not accelerate; the swing

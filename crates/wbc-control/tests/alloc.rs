@@ -34,6 +34,31 @@ fn update_does_not_allocate() {
 
 /// The infeasible distribution (`Ḣ*` outside the cones: stage 2 of the QP, CoPs on the
 /// sole edges) is a branch of the tick of its own: it must not allocate either.
+/// At the iCub's rate with its configuration: the state predicted over the command
+/// delay (18), the momentum filtered (20), F/T offsets taken off (19): still nothing.
+#[test]
+fn an_update_at_100_hz_with_prediction_filter_and_offsets_does_not_allocate() {
+    let mut cfg = common::seed_sway();
+    cfg.estimator.momentum_filter_time_constant_s = 0.005;
+    let mut ctrl = Controller::new(common::reduced_icub(), cfg).unwrap();
+    ctrl.set_command_delay(0.005);
+    ctrl.set_ft_offsets([
+        [1.0, -2.0, 3.0, 0.1, -0.2, 0.3],
+        [-1.0, 2.0, -3.0, -0.1, 0.2, -0.3],
+    ]);
+    let mut inputs = common::TimedInputs::new(ctrl.model());
+    inputs.torques.fill(0.5);
+    let mk = |time| inputs.at(time);
+    ctrl.start(&mk(0.0)).unwrap();
+    ctrl.update(&mk(0.01)).unwrap();
+    let before = allocations();
+    for k in 2..100 {
+        ctrl.update(&mk(k as f64 * 1e-2)).unwrap();
+    }
+    let n = allocations() - before;
+    assert_eq!(n, 0, "{n} allocations in 98 ticks");
+}
+
 #[test]
 fn a_saturated_update_does_not_allocate() {
     // A reference running 30 cm to the side of a robot whose inputs do not move.

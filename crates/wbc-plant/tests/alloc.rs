@@ -44,6 +44,23 @@ fn ticks_do_not_allocate() {
         "the push changed no contact: the test does not reach the active-set update"
     );
 
+    // The iCub's timing: 10 ms states of 20 steps, commands in transit for 5 ms, noisy
+    // velocities. Receiving a command fills a slot of the ring made at construction.
+    let mut plant = common::plant_with(|c| {
+        c.time.publish_period = 0.01;
+        c.torque_control.command_delay = 0.005;
+        c.sensors.velocity_noise = 0.005;
+    });
+    plant.step().expect("the first tick");
+    assert!(plant.request_mode(ControlMode::Torque).accepted);
+    let tau = plant.joint_torques().to_vec();
+    let before = allocations();
+    for _ in 0..100 {
+        plant.command_torques(&tau).expect("a valid command");
+        plant.step().expect("a delayed torque-mode tick");
+    }
+    assert_eq!(allocations() - before, 0, "ticks with delayed commands allocated");
+
     // The counter counts.
     let before = allocations();
     std::hint::black_box(vec![0u8; 8]);
