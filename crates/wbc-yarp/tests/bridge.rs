@@ -240,7 +240,8 @@ fn torque_mode_on_every_board_torques_on_the_wire_and_the_watchdog() {
         "axis 3 (l_knee) and 5 (l_ankle_roll): {line}"
     );
 
-    // Commands stop: the watchdog holds within its 20 ms (plus a poll and the boards' rpc).
+    // Commands stop: the watchdog holds within its 100 ms (tests/fake-robot.toml) plus a
+    // poll and the boards' rpc.
     stop.store(true, Ordering::SeqCst);
     let sent = thread.join().unwrap();
     let stopped = Instant::now();
@@ -250,7 +251,7 @@ fn torque_mode_on_every_board_torques_on_the_wire_and_the_watchdog() {
             .unwrap_or_else(|| panic!("no watchdog; log:\n{}", s.bridge.log()));
     let took = stopped.elapsed();
     assert_eq!(st.mode, ControlMode::Position as u32);
-    assert!(took < Duration::from_millis(300), "watchdog after {took:?}");
+    assert!(took < Duration::from_millis(400), "watchdog after {took:?}");
     for (board, n) in BOARDS {
         for j in 0..n {
             assert_eq!(
