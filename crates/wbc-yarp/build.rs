@@ -8,6 +8,7 @@ use std::path::PathBuf;
 fn main() {
     println!("cargo:rerun-if-env-changed=WBC_YARP_PREFIX");
     println!("cargo:rerun-if-changed=shim/wbc_yarp_shim.cpp");
+    println!("cargo:rerun-if-changed=shim/wbc_yarp_robot.cpp");
     println!("cargo:rustc-check-cfg=cfg(wbc_yarp)");
     let Some(prefix) = std::env::var_os("WBC_YARP_PREFIX").filter(|p| !p.is_empty()) else {
         return;
@@ -28,6 +29,8 @@ fn main() {
         .cpp(true)
         .std("c++17")
         .file("shim/wbc_yarp_shim.cpp")
+        // `wbc-yarp robot`: the plant served to YARP as an iCub.
+        .file("shim/wbc_yarp_robot.cpp")
         // -isystem: YARP's headers are not ours to warn about.
         .flag(format!("-isystem{}", include.display()))
         .warnings(true)

@@ -98,3 +98,64 @@ unsafe extern "C" {
         errlen: usize,
     ) -> c_int;
 }
+
+/// `shim/wbc_yarp_robot.cpp`: the plant served on YARP (`wbc-yarp robot`).
+#[repr(C)]
+pub struct EmulatedRobot {
+    _opaque: [u8; 0],
+}
+
+unsafe extern "C" {
+    pub fn wbcy_robot_new(mode_timeout_s: c_double) -> *mut EmulatedRobot;
+    pub fn wbcy_robot_add_part(
+        r: *mut EmulatedRobot,
+        name: *const c_char,
+        joints: *const *const c_char,
+        n: c_int,
+        lower: *const c_double,
+        upper: *const c_double,
+        period_s: c_double,
+        err: *mut c_char,
+        errlen: usize,
+    ) -> c_int;
+    pub fn wbcy_robot_add_sensors(
+        r: *mut EmulatedRobot,
+        name: *const c_char,
+        ft_names: *const *const c_char,
+        nft: c_int,
+        imu_name: *const c_char,
+        period_ms: c_int,
+        err: *mut c_char,
+        errlen: usize,
+    ) -> c_int;
+    pub fn wbcy_robot_close(r: *mut EmulatedRobot);
+    pub fn wbcy_robot_part_set_state(
+        r: *mut EmulatedRobot,
+        k: c_int,
+        q: *const c_double,
+        dq: *const c_double,
+        tau: *const c_double,
+        stamp: c_double,
+        mode: c_int,
+    );
+    pub fn wbcy_robot_part_torques(
+        r: *mut EmulatedRobot,
+        k: c_int,
+        tau: *mut c_double,
+        when: *mut c_double,
+        count: *mut u64,
+    );
+    pub fn wbcy_robot_sensors_set(
+        r: *mut EmulatedRobot,
+        k: c_int,
+        ft: *const c_double,
+        nft: c_int,
+        rpy: *const c_double,
+        gyro: *const c_double,
+        acc: *const c_double,
+        stamp: c_double,
+    );
+    pub fn wbcy_robot_mode_take(id: *mut u64, vocab: *mut c_int) -> c_int;
+    pub fn wbcy_robot_mode_answer(id: u64, accepted: c_int);
+}
+

@@ -15,12 +15,15 @@
 
 pub mod bridge;
 pub mod config;
+pub mod emulated_config;
 pub mod robot;
 
 #[cfg(wbc_yarp)]
 mod ffi;
 #[cfg(wbc_yarp)]
 pub mod yarp;
+#[cfg(wbc_yarp)]
+pub mod emulated;
 
 /// Whether this build has the YARP bridge (YARP was found when it was compiled).
 pub const HAS_YARP: bool = cfg!(wbc_yarp);

@@ -28,6 +28,17 @@ enum Command {
         #[arg(long)]
         check_config: bool,
     },
+    /// Serve wbc's plant (wbc-plant, running in real time on the wbc channels) on YARP as
+    /// an iCub: its control boards (controlBoard_nws_yarp), F/T and IMU servers
+    /// (multipleanalogsensorsserver). Runs until SIGINT/SIGTERM.
+    Robot {
+        /// Configuration file (TOML), e.g. config/yarp-robot.toml.
+        #[arg(long, value_name = "FILE")]
+        config: PathBuf,
+        /// Check the configuration and exit (needs no YARP).
+        #[arg(long)]
+        check_config: bool,
+    },
 }
 
 fn main() -> ExitCode {
@@ -37,7 +48,10 @@ fn main() -> ExitCode {
 }
 
 fn real_main(cli: Cli) -> Result<(), Failure> {
-    let Command::Bridge { config, check_config } = cli.command;
+    let (config, check_config) = match cli.command {
+        Command::Bridge { config, check_config } => (config, check_config),
+        Command::Robot { config, check_config } => return robot_main(&config, check_config),
+    };
     let loaded = Loaded::from_file(&config).map_err(|e| Failure::Usage(e.to_string()))?;
     if check_config {
         println!(
@@ -55,6 +69,43 @@ fn real_main(cli: Cli) -> Result<(), Failure> {
         return Ok(());
     }
     bridge(&loaded)
+}
+
+fn robot_main(config: &std::path::Path, check_config: bool) -> Result<(), Failure> {
+    let loaded = wbc_yarp::emulated_config::LoadedRobot::from_file(config).map_err(|e| Failure::Usage(e.to_string()))?;
+    if check_config {
+        let c = &loaded.config;
+        println!(
+            "{}: YARP robot {}, {} part(s) with {} joints, {} F/T server(s), {}",
+            config.display(),
+            c.yarp.robot,
+            c.parts.len(),
+            c.parts.iter().map(|p| p.joints.len()).sum::<usize>(),
+            c.ft_servers.len(),
+            if c.imu.is_some() { "IMU" } else { "no IMU" }
+        );
+        return Ok(());
+    }
+    robot(&loaded)
+}
+
+#[cfg(not(wbc_yarp))]
+fn robot(_loaded: &wbc_yarp::emulated_config::LoadedRobot) -> Result<(), Failure> {
+    Err(Failure::Usage(wbc_yarp::BUILD_WITH_YARP.into()))
+}
+
+#[cfg(wbc_yarp)]
+fn robot(loaded: &wbc_yarp::emulated_config::LoadedRobot) -> Result<(), Failure> {
+    use wbc_ipc::ChannelNames;
+    let c = &loaded.config.channels;
+    let names = ChannelNames::new(&c.robot_prefix, &c.controller_prefix).map_err(|e| Failure::Usage(e.to_string()))?;
+    let stop = wbc_rt::stop_on_signals().map_err(|e| Failure::Runtime(e.to_string()))?;
+    let s = wbc_yarp::emulated::run(loaded, &names, stop)?;
+    tracing::info!(
+        "{} plant states served, {} torque commands sent, {} mode requests ({} refused), {} torque timeouts",
+        s.states, s.commands, s.mode_requests, s.refused_modes, s.torque_timeouts
+    );
+    Ok(())
 }
 
 #[cfg(not(wbc_yarp))]

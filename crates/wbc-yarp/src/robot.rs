@@ -87,6 +87,17 @@ pub fn rpy_to_quaternion(roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
     ]
 }
 
+/// Roll, pitch, yaw (rad) of the unit quaternion (x, y, z, w): the inverse of
+/// [`rpy_to_quaternion`] (`Rz(yaw) Ry(pitch) Rx(roll)`), what `wbc-yarp robot` serves as
+/// the IMU's orientation. Pitch is clamped to ±90° against round-off.
+pub fn quaternion_to_rpy(q: [f64; 4]) -> (f64, f64, f64) {
+    let [x, y, z, w] = q;
+    let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
+    let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
+    let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+    (roll, pitch, yaw)
+}
+
 /// The `CLOCK_MONOTONIC` time (ns) of a sample stamped `stamp` in the robot's clock,
 /// given both clocks' now: the sample's age is carried over to the monotonic clock. A
 /// missing stamp, or one in the future or older than a second (another machine's clock,
@@ -142,6 +153,14 @@ mod tests {
         let expected = [-p.sin(), p.cos() * r.sin(), p.cos() * r.cos()];
         for i in 0..3 {
             assert!((z[i] - expected[i]).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn quaternion_to_rpy_inverts_rpy_to_quaternion() {
+        for (r, p, y) in [(0.3, -0.4, 1.1), (-2.9, 1.2, -3.0), (0.0, 0.0, 0.0), (0.01, -0.02, 0.7)] {
+            let (r2, p2, y2) = quaternion_to_rpy(rpy_to_quaternion(r, p, y));
+            assert!((r - r2).abs() < 1e-12 && (p - p2).abs() < 1e-12 && (y - y2).abs() < 1e-12, "{r2} {p2} {y2}");
         }
     }
 

@@ -57,11 +57,11 @@ const fn vocab(s: &[u8]) -> i32 {
     }
     v as i32
 }
-const CM_IDLE: i32 = vocab(b"idl");
-const CM_FORCE_IDLE: i32 = vocab(b"fidl");
-const CM_TORQUE: i32 = vocab(b"torq");
-const CM_POSITION: i32 = vocab(b"pos");
-const CM_POSITION_DIRECT: i32 = vocab(b"posd");
+pub(crate) const CM_IDLE: i32 = vocab(b"idl");
+pub(crate) const CM_FORCE_IDLE: i32 = vocab(b"fidl");
+pub(crate) const CM_TORQUE: i32 = vocab(b"torq");
+pub(crate) const CM_POSITION: i32 = vocab(b"pos");
+pub(crate) const CM_POSITION_DIRECT: i32 = vocab(b"posd");
 const CM_MIXED: i32 = vocab(b"mix");
 
 /// A vocabulary as its letters (`hwfa`), for messages.

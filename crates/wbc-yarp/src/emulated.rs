@@ -1,0 +1,484 @@
+//! `wbc-yarp robot`: the plant (`wbc-plant`, on the wbc channels) served on YARP as an
+//! iCub. The reverse of the bridge: this side subscribes to the plant as a controller
+//! would, writes every new plant state into the YARP devices of
+//! `shim/wbc_yarp_robot.cpp` (served by YARP's own `controlBoard_nws_yarp` and
+//! `multipleanalogsensorsserver`), and turns what YARP clients set into wbc messages:
+//! torque references into `TorqueCommand`s, mode changes into mode requests.
+//!
+//! The plant runs in real time here: YARP carries no sequence numbers to lock-step on.
+//! Torques are sent once when they arrive from YARP and again with every new plant state
+//! while they keep coming (`state_seq` = the newest state seen), so the plant's watchdog
+//! sees fresh commands exactly as long as a YARP controller streams them; when they stop
+//! for `loop.torque_timeout_s` of robot time the robot side asks for position hold itself,
+//! like a board's torque timeout.
+
+use std::ffi::{c_char, c_int, CString};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use tracing::{info, warn};
+use wbc_ipc::{
+    create_node, joint_info, joint_state, monotonic_ns, state_event, torque_command, torque_event,
+    ChannelNames, ControlMode, FtInputs, Header, ImuInputs, JointInfo, JointState, ModePoll, ModeRequester,
+    TorqueCommand, TORQUE_VALID,
+};
+use wbc_rt::Failure;
+
+use crate::config::ft_sensor;
+use crate::emulated_config::LoadedRobot;
+use crate::ffi;
+use crate::robot::{quaternion_to_rpy, DEG};
+use crate::yarp::{vocab_text, CM_FORCE_IDLE, CM_IDLE, CM_POSITION, CM_POSITION_DIRECT, CM_TORQUE};
+
+const ERR_LEN: usize = 1024;
+
+/// What a run did.
+#[derive(Debug, Clone, Default)]
+pub struct RobotStats {
+    pub states: u64,
+    pub commands: u64,
+    pub mode_requests: u64,
+    pub refused_modes: u64,
+    pub torque_timeouts: u64,
+}
+
+/// The C++ devices; closed on drop (their ports leave the name server).
+struct Devices(*mut ffi::EmulatedRobot);
+
+impl Drop for Devices {
+    fn drop(&mut self) {
+        // SAFETY: the pointer came from wbcy_robot_new and is closed once.
+        unsafe { ffi::wbcy_robot_close(self.0) };
+    }
+}
+
+fn err_text(buf: &[c_char]) -> String {
+    let bytes: Vec<u8> = buf.iter().take_while(|&&c| c != 0).map(|&c| c as u8).collect();
+    String::from_utf8_lossy(&bytes).into_owned()
+}
+
+fn cstr(what: &str, s: &str) -> Result<CString, Failure> {
+    CString::new(s).map_err(|_| Failure::Usage(format!("{what} `{s}` contains a NUL byte")))
+}
+
+/// One part: its YARP index and, per axis, the plant joint index.
+struct Part {
+    index: c_int,
+    map: Vec<usize>,
+    q: Vec<f64>,
+    dq: Vec<f64>,
+    tau: Vec<f64>,
+}
+
+/// One sensor server: its YARP index, its F/T channels in index order, IMU or not.
+struct Server {
+    index: c_int,
+    ft: Vec<wbc_ipc::FtSensor>,
+    imu: bool,
+    buf: Vec<f64>,
+}
+
+fn wbc_mode_of(vocab: c_int) -> Option<ControlMode> {
+    match vocab {
+        CM_POSITION | CM_POSITION_DIRECT => Some(ControlMode::Position),
+        CM_TORQUE => Some(ControlMode::Torque),
+        CM_IDLE | CM_FORCE_IDLE => Some(ControlMode::Idle),
+        _ => None,
+    }
+}
+
+fn vocab_of(mode: u32) -> c_int {
+    match ControlMode::try_from(mode) {
+        Ok(ControlMode::Torque) => CM_TORQUE,
+        Ok(ControlMode::Position) => CM_POSITION,
+        _ => CM_IDLE,
+    }
+}
+
+/// The plant's robot time of a state: its simulated time, else (hardware) its stamp.
+fn robot_time_ns(s: &JointState) -> u64 {
+    if s.header.sim_time_ns > 0 {
+        s.header.sim_time_ns
+    } else {
+        s.header.stamp_ns
+    }
+}
+
+/// The YARP-clock time of a `CLOCK_MONOTONIC` stamp (YARP stamps in its own clock, the
+/// system clock): the sample's age carried over.
+fn yarp_stamp(stamp_ns: u64, yarp_now: f64, mono_now: u64) -> f64 {
+    yarp_now - mono_now.saturating_sub(stamp_ns) as f64 * 1e-9
+}
+
+/// Waits for the plant's joint description.
+fn wait_info(rx: &wbc_ipc::Rx<JointInfo>, names: &ChannelNames, timeout: Duration) -> Result<JointInfo, Failure> {
+    let deadline = Instant::now() + timeout;
+    let mut info = JointInfo::zeroed();
+    loop {
+        if rx.latest_into(&mut info).map_err(|e| Failure::Runtime(e.to_string()))? > 0 {
+            return Ok(info);
+        }
+        if Instant::now() > deadline {
+            return Err(Failure::Runtime(format!(
+                "no joint description from the plant on {}/joints/info:o within {:.1} s: is wbc-plant running \
+                 with --prefix {} (channels.robot_prefix)?",
+                names.robot(),
+                timeout.as_secs_f64(),
+                names.robot()
+            )));
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Runs until `stop` or a failure.
+pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) -> Result<RobotStats, Failure> {
+    let cfg = &loaded.config;
+    let rt = |e: wbc_ipc::IpcError| Failure::Runtime(e.to_string());
+    let mut err = [0 as c_char; ERR_LEN];
+
+    // SAFETY: plain C calls with a buffer of the given length.
+    if unsafe { ffi::wbcy_network_init(cfg.yarp.name_server_timeout_s, err.as_mut_ptr(), ERR_LEN) } == 0 {
+        return Err(Failure::Runtime(err_text(&err)));
+    }
+
+    let node = create_node("wbc-yarp-robot").map_err(rt)?;
+    let info_rx = joint_info(&node, names).map_err(rt)?.subscriber().map_err(rt)?;
+    let state_rx = joint_state(&node, names).map_err(rt)?.subscriber().map_err(rt)?;
+    let state_wait = state_event(&node, names).map_err(rt)?.listener().map_err(rt)?;
+    let mut ft_in = FtInputs::new(&node, names).map_err(rt)?;
+    let mut imu_in = match cfg.imu {
+        Some(_) => Some(ImuInputs::new(&node, names).map_err(rt)?),
+        None => None,
+    };
+    let info = wait_info(&info_rx, names, Duration::from_secs_f64(cfg.timing.plant_timeout_s))?;
+    let plant_names: Vec<&str> = info.names().collect();
+    let n = plant_names.len();
+
+    // SAFETY: returns a new robot or null.
+    let dev = Devices(unsafe { ffi::wbcy_robot_new(cfg.yarp.mode_answer_timeout_s) });
+    if dev.0.is_null() {
+        return Err(Failure::Runtime("cannot create the YARP devices".into()));
+    }
+
+    let mut parts = Vec::new();
+    let mut served = vec![false; n];
+    for (i, p) in cfg.parts.iter().enumerate() {
+        let mut map = Vec::with_capacity(p.joints.len());
+        for (k, j) in p.joints.iter().enumerate() {
+            let Some(idx) = plant_names.iter().position(|x| x == j) else {
+                let e = wbc_config::KeyError::new(
+                    format!("parts[{i}].joints[{k}]"),
+                    format!(
+                        "part {}: the plant on {} advertises no joint `{j}` (it advertises: {})",
+                        p.name,
+                        names.robot(),
+                        plant_names.join(", ")
+                    ),
+                );
+                return Err(Failure::Usage(loaded.error(&e).to_string()));
+            };
+            served[idx] = true;
+            map.push(idx);
+        }
+        let port = cfg.port(&p.name);
+        let cport = cstr("part", &port)?;
+        let cj: Vec<CString> = p.joints.iter().map(|j| cstr("joint", j)).collect::<Result<_, _>>()?;
+        let ptrs: Vec<*const c_char> = cj.iter().map(|c| c.as_ptr()).collect();
+        let lower: Vec<f64> = map.iter().map(|&j| info.position_lower[j] / DEG).collect();
+        let upper: Vec<f64> = map.iter().map(|&j| info.position_upper[j] / DEG).collect();
+        // SAFETY: the arrays hold `p.joints.len()` entries and outlive the call.
+        let index = unsafe {
+            ffi::wbcy_robot_add_part(
+                dev.0,
+                cport.as_ptr(),
+                ptrs.as_ptr(),
+                ptrs.len() as c_int,
+                lower.as_ptr(),
+                upper.as_ptr(),
+                cfg.yarp.board_period_s,
+                err.as_mut_ptr(),
+                ERR_LEN,
+            )
+        };
+        if index < 0 {
+            return Err(Failure::Runtime(err_text(&err)));
+        }
+        let m = map.len();
+        parts.push(Part {
+            index,
+            map,
+            q: vec![0.0; m],
+            dq: vec![0.0; m],
+            tau: vec![0.0; m],
+        });
+    }
+    for (j, s) in served.iter().enumerate() {
+        if !s {
+            warn!(
+                "plant joint {} is on no [[parts]] board: YARP cannot see it, and it gets 0 N·m in torque mode",
+                plant_names[j]
+            );
+        }
+    }
+
+    let mut servers = Vec::new();
+    let imu_name = cfg.imu.as_ref().map(|i| (i.name.clone(), i.sensor.clone()));
+    let mut entries: Vec<(String, Vec<String>, Option<String>)> = cfg
+        .ft_servers
+        .iter()
+        .map(|s| (s.name.clone(), s.sensors.clone(), None))
+        .collect();
+    if let Some((name, sensor)) = imu_name {
+        entries.push((name, Vec::new(), Some(sensor)));
+    }
+    for (name, sensors, imu) in &entries {
+        let port = cfg.port(name);
+        let cport = cstr("server", &port)?;
+        let cs: Vec<CString> = sensors.iter().map(|s| cstr("sensor", s)).collect::<Result<_, _>>()?;
+        let ptrs: Vec<*const c_char> = cs.iter().map(|c| c.as_ptr()).collect();
+        let cimu = imu.as_deref().map(|s| cstr("sensor", s)).transpose()?;
+        // SAFETY: as above; a null IMU name means none.
+        let index = unsafe {
+            ffi::wbcy_robot_add_sensors(
+                dev.0,
+                cport.as_ptr(),
+                ptrs.as_ptr(),
+                ptrs.len() as c_int,
+                cimu.as_ref().map_or(std::ptr::null(), |c| c.as_ptr()),
+                cfg.yarp.sensors_period_ms as c_int,
+                err.as_mut_ptr(),
+                ERR_LEN,
+            )
+        };
+        if index < 0 {
+            return Err(Failure::Runtime(err_text(&err)));
+        }
+        servers.push(Server {
+            index,
+            // Checked by the configuration.
+            ft: sensors.iter().filter_map(|s| ft_sensor(s)).collect(),
+            imu: imu.is_some(),
+            buf: vec![0.0; 6 * sensors.len().max(1)],
+        });
+    }
+
+    let torque_tx = torque_command(&node, names).map_err(rt)?.publisher().map_err(rt)?;
+    let torque_notify = torque_event(&node, names).map_err(rt)?.notifier().map_err(rt)?;
+    let mut modes = ModeRequester::new(&node, names).map_err(rt)?;
+    info!(
+        "serving the plant on {} as YARP robot {}: {} part(s), {} sensor server(s)",
+        names.robot(),
+        cfg.yarp.robot,
+        parts.len(),
+        servers.len()
+    );
+
+    let mut stats = RobotStats::default();
+    let mut state = JointState::zeroed();
+    let mut have_state = false;
+    let mut last_state_at = Instant::now();
+    let mut cmd = TorqueCommand::zeroed();
+    let mut part_tau = vec![0.0; MAX_PART];
+    let mut torque_count = 0u64;
+    // Robot time of the latest YARP torque reference; `None` until one came in torque mode.
+    let mut torques_at: Option<u64> = None;
+    let mut pending_mode: Option<(u64, Option<ControlMode>)> = None;
+    let mut hold_requested = false;
+    let mut checksum_warned = false;
+    let lost = Duration::from_secs_f64(cfg.timing.plant_lost_timeout_s);
+    let timeout_ns = (cfg.timing.torque_timeout_s * 1e9) as u64;
+    let mode_timeout_ns = (cfg.yarp.mode_answer_timeout_s * 1e9) as u64;
+
+    while !stop.load(Ordering::Relaxed) {
+        let _ = state_wait.wait_timeout(Duration::from_millis(1));
+        ft_in.poll().map_err(rt)?;
+        if let Some(imu) = imu_in.as_mut() {
+            imu.poll().map_err(rt)?;
+        }
+        let mono_now = monotonic_ns();
+        // SAFETY: a plain C call.
+        let yarp_now = unsafe { ffi::wbcy_now() };
+
+        let new_state = state_rx.latest_into(&mut state).map_err(rt)? > 0;
+        if new_state {
+            if state.n as usize != n || state.names_checksum != info.names_checksum {
+                if !checksum_warned {
+                    warn!(
+                        "a plant state with {} joints / names checksum {:#x} differs from the joint description ({n}, {:#x}): ignored",
+                        state.n, state.names_checksum, info.names_checksum
+                    );
+                    checksum_warned = true;
+                }
+                continue;
+            }
+            have_state = true;
+            last_state_at = Instant::now();
+            stats.states += 1;
+            let stamp = yarp_stamp(state.header.stamp_ns, yarp_now, mono_now);
+            let vocab = vocab_of(state.mode);
+            for p in &mut parts {
+                for (k, &j) in p.map.iter().enumerate() {
+                    p.q[k] = state.position[j] / DEG;
+                    p.dq[k] = state.velocity[j] / DEG;
+                    p.tau[k] = state.torque[j];
+                }
+                // SAFETY: the arrays hold the part's joint count.
+                unsafe {
+                    ffi::wbcy_robot_part_set_state(dev.0, p.index, p.q.as_ptr(), p.dq.as_ptr(), p.tau.as_ptr(), stamp, vocab)
+                };
+            }
+            publish_sensors(&dev, &mut servers, &ft_in, imu_in.as_ref(), &state, stamp);
+        } else if have_state && last_state_at.elapsed() > lost {
+            return Err(Failure::Runtime(format!(
+                "no state from the plant on {}/joints/state:o for {:.1} s: the plant stopped",
+                names.robot(),
+                lost.as_secs_f64()
+            )));
+        }
+        if !have_state {
+            continue;
+        }
+
+        // Mode requests from YARP: one in flight at a time.
+        if pending_mode.is_none() {
+            let (mut id, mut vocab) = (0u64, 0 as c_int);
+            // SAFETY: plain out-parameters.
+            if unsafe { ffi::wbcy_robot_mode_take(&mut id, &mut vocab) } == 1 {
+                stats.mode_requests += 1;
+                match wbc_mode_of(vocab) {
+                    Some(m) => {
+                        info!("YARP asks for {} mode: requesting {m:?} from the plant", vocab_text(vocab));
+                        modes.send(m, mono_now).map_err(rt)?;
+                        pending_mode = Some((id, Some(m)));
+                    }
+                    None => {
+                        // SAFETY: plain call.
+                        unsafe { ffi::wbcy_robot_mode_answer(id, 0) };
+                    }
+                }
+            }
+        }
+        if let Some((id, _)) = pending_mode {
+            match modes.poll(mono_now, mode_timeout_ns).map_err(rt)? {
+                ModePoll::Waiting | ModePoll::Idle => {}
+                ModePoll::Answered(m, r) => {
+                    if !r.is_accepted() {
+                        stats.refused_modes += 1;
+                        warn!("the plant refused {m:?} mode (reason {})", r.reason);
+                    }
+                    // SAFETY: plain call.
+                    unsafe { ffi::wbcy_robot_mode_answer(id, r.is_accepted() as c_int) };
+                    pending_mode = None;
+                    hold_requested = false;
+                }
+                ModePoll::TimedOut(m) | ModePoll::ServerGone(m) => {
+                    stats.refused_modes += 1;
+                    warn!("no answer from the plant to a {m:?} mode request");
+                    // SAFETY: plain call.
+                    unsafe { ffi::wbcy_robot_mode_answer(id, 0) };
+                    pending_mode = None;
+                }
+            }
+        }
+
+        // Torques: gather every part's references in the plant's order.
+        let mut count = 0u64;
+        cmd.tau = [0.0; wbc_ipc::MAX_JOINTS];
+        for p in &parts {
+            let (mut when, mut c) = (0.0, 0u64);
+            // SAFETY: `part_tau` holds at least the part's joint count (MAX_PART).
+            unsafe { ffi::wbcy_robot_part_torques(dev.0, p.index, part_tau.as_mut_ptr(), &mut when, &mut c) };
+            count += c;
+            for (k, &j) in p.map.iter().enumerate() {
+                cmd.tau[j] = part_tau[k];
+            }
+        }
+        let torque_mode = state.mode == ControlMode::Torque as u32;
+        let now_robot = robot_time_ns(&state);
+        let arrived = count != torque_count;
+        torque_count = count;
+        if !torque_mode {
+            torques_at = None;
+            continue;
+        }
+        if arrived {
+            torques_at = Some(now_robot);
+        }
+        let Some(at) = torques_at else { continue };
+        if now_robot.saturating_sub(at) > timeout_ns {
+            // The YARP controller stopped streaming: hold, as a board would.
+            if !hold_requested && pending_mode.is_none() {
+                stats.torque_timeouts += 1;
+                warn!(
+                    "no torque reference from YARP for {:.0} ms of robot time in torque mode: asking the plant for position hold",
+                    now_robot.saturating_sub(at) as f64 * 1e-6
+                );
+                modes.send(ControlMode::Position, mono_now).map_err(rt)?;
+                pending_mode = Some((0, Some(ControlMode::Position)));
+                hold_requested = true;
+            }
+            continue;
+        }
+        if !(arrived || new_state) {
+            continue;
+        }
+        stats.commands += 1;
+        cmd.header = Header::now(stats.commands, 0);
+        cmd.state_seq = state.header.seq;
+        cmd.state_stamp_ns = state.header.stamp_ns;
+        cmd.n = state.n;
+        cmd.flags = TORQUE_VALID;
+        cmd.names_checksum = state.names_checksum;
+        torque_tx.publish(&cmd).map_err(rt)?;
+        torque_notify.notify().map_err(rt)?;
+    }
+    Ok(stats)
+}
+
+/// The largest part a board may have (the channels' joint count).
+const MAX_PART: usize = wbc_ipc::MAX_JOINTS;
+
+/// Writes the F/T and IMU samples of `state`'s tick (the newest when that tick's is
+/// missing) into the sensor servers.
+fn publish_sensors(
+    dev: &Devices,
+    servers: &mut [Server],
+    ft_in: &FtInputs,
+    imu_in: Option<&ImuInputs>,
+    state: &JointState,
+    stamp: f64,
+) {
+    let seq = state.header.seq;
+    for s in servers.iter_mut() {
+        for (i, &f) in s.ft.iter().enumerate() {
+            if let Some(m) = ft_in.get(f, seq).or_else(|| ft_in.latest(f)) {
+                s.buf[6 * i..6 * i + 6].copy_from_slice(&m.wrench);
+            }
+        }
+        let mut imu = None;
+        if s.imu {
+            if let Some(m) = imu_in.and_then(|i| i.get(seq)) {
+                let q = m.orientation_xyzw;
+                let (r, p, y) = quaternion_to_rpy(q);
+                imu = Some((
+                    [r / DEG, p / DEG, y / DEG],
+                    m.angular_velocity.map(|w| w / DEG),
+                    m.linear_acceleration,
+                ));
+            }
+        }
+        let (rpy, gyro, acc) = match &imu {
+            Some((r, g, a)) => (r.as_ptr(), g.as_ptr(), a.as_ptr()),
+            None => (std::ptr::null(), std::ptr::null(), std::ptr::null()),
+        };
+        if s.ft.is_empty() && imu.is_none() {
+            continue;
+        }
+        // SAFETY: `buf` holds 6 per sensor; the IMU arrays 3 each or null.
+        unsafe {
+            ffi::wbcy_robot_sensors_set(dev.0, s.index, s.buf.as_ptr(), s.ft.len() as c_int, rpy, gyro, acc, stamp)
+        };
+    }
+}
