@@ -45,6 +45,7 @@ fn closed_loop(tag: &str, duration: f64) -> Run {
         lockstep_timeout: Duration::from_secs(5),
         lockstep_start_timeout: Some(Duration::from_secs(60)),
         joint_info_period: 1.0,
+        real_time_factor: 1.0,
         stop: plant_stop,
         node_name: "test-plant".into(),
     };

@@ -110,6 +110,9 @@ pub struct TimeConfig {
     /// Period of the republished joint description, s of simulated time.
     #[serde(rename = "joint_info_period_s")]
     pub joint_info_period: f64,
+    /// Real-time mode: simulated seconds per wall-clock second (0.5 = half speed), for a
+    /// machine that cannot hold real time with everything else it runs.
+    pub real_time_factor: f64,
 }
 
 /// `[joints]`
@@ -296,6 +299,7 @@ impl Default for TimeConfig {
             lockstep_timeout: 1.0,
             lockstep_start_timeout: 0.0,
             joint_info_period: 1.0,
+            real_time_factor: 1.0,
         }
     }
 }
@@ -681,6 +685,10 @@ mod tests {
         );
         let e = err("[time]\nstep_s = 0.01\n");
         assert!(e.starts_with("p.toml:2:1: time.step_s:"), "{e}");
+        let e = err("[time]\nreal_time_factor = 0\n");
+        assert!(e.starts_with("p.toml:2:1: time.real_time_factor:"), "{e}");
+        let ok = LoadedConfig::from_str("[time]\nreal_time_factor = 0.5\n", "p.toml");
+        assert_eq!(ok.unwrap().config.time.real_time_factor, 0.5);
         let e = err("[torque_control]\ncommand_delay_s = 0.03\n");
         assert!(
             e.starts_with("p.toml:2:1: torque_control.command_delay_s: 0.03 s is not shorter than"),

@@ -129,6 +129,7 @@ fn real_main(cli: Cli) -> Result<(), Failure> {
             .map_err(Failure::Usage)?,
         lockstep_start_timeout,
         joint_info_period: config.time.joint_info_period,
+        real_time_factor: config.time.real_time_factor,
         stop,
         node_name: "wbc-plant".into(),
     };

@@ -48,6 +48,8 @@ pub struct RunOptions {
     pub lockstep_start_timeout: Option<Duration>,
     /// Simulated seconds between republications of the joint description.
     pub joint_info_period: f64,
+    /// Real-time pacing: simulated seconds per wall-clock second (`time.real_time_factor`).
+    pub real_time_factor: f64,
     /// Set by the signal handlers; the loop ends at the next tick.
     pub stop: Arc<AtomicBool>,
     pub node_name: String,
@@ -370,7 +372,10 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<PlantRunSummary, RunE
         push_ack: (0, wbc_ipc::PUSH_ACCEPTED),
     };
     let wall_start = Instant::now();
-    let mut pacing = Pacing::new(opts.mode, plant.step_ns());
+    // The wall-clock period of an integration step: the step itself at real time, longer
+    // below (a slowed-down real time for a loaded machine).
+    let wall_step_ns = (plant.step_ns() as f64 / opts.real_time_factor).round().max(1.0) as u64;
+    let mut pacing = Pacing::new(opts.mode, wall_step_ns);
 
     let mut msgs = Messages {
         ft: [FtMeasure::zeroed(); 4],

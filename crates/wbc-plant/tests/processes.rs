@@ -371,3 +371,20 @@ fn a_plant_restarted_after_a_crash_gets_its_channels_back() {
     let status = second.wait();
     assert!(status.success(), "the restarted plant failed: {}", second.log());
 }
+
+#[test]
+fn a_real_time_factor_slows_the_real_time_pacing() {
+    // 0.5 s of robot time at half speed: about 1 s of wall time (the start-up is not in
+    // the summary's wall time).
+    let mut plant = PlantProcess::spawn(
+        "rtf",
+        "[time]\nreal_time_factor = 0.5\npublish_period_s = 0.01\n",
+        &["--mode", "realtime", "--duration", "0.5"],
+    );
+    let status = plant.wait();
+    assert!(status.success(), "{status}; {}", plant.log());
+    let s = plant.summary();
+    let (sim, wall) = (s["sim_time_s"].as_f64().unwrap(), s["wall_time_s"].as_f64().unwrap());
+    assert!((sim - 0.5).abs() < 0.011, "{sim}");
+    assert!(wall > 0.95 && wall < 1.5, "0.5 s at half speed took {wall} s of wall time");
+}

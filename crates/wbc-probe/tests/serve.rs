@@ -108,6 +108,7 @@ fn serve_shows_a_lockstep_run_to_a_websocket_client() {
         lockstep_timeout: Duration::from_secs(5),
         lockstep_start_timeout: Some(Duration::from_secs(60)),
         joint_info_period: 1.0,
+        real_time_factor: 1.0,
         stop: Arc::clone(&plant_stop),
         node_name: "serve-test-plant".into(),
     };

@@ -111,7 +111,7 @@ struct Sensors {
     std::string imu_name;  // empty: no IMU on this server
     std::array<double, 3> rpy{}, gyro{}, acc{};
     double stamp = 0.0;
-    bool has_data = false;
+    bool has_data = false;  // a plant sample was written (for debugging; reads give zeros before)
 };
 
 // Devices find their shared state by index (the `wbc_part`/`wbc_sensors` option), since
@@ -388,10 +388,12 @@ class SensorsDevice : public yarp::dev::DeviceDriver,
     using Lock = std::lock_guard<std::mutex>;
 
     size_t imu_count() const { return s->imu_name.empty() ? 0 : 1; }
+    // Always OK, zeros before the plant's first sample (the Rust side writes it at the
+    // first plant state, within one period): YARP 3.5's multipleanalogsensorsserver,
+    // on a sensor that is not OK, logs the name of the gyroscope of the same index and
+    // crashes on a server without gyroscopes (our F/T servers).
     yarp::dev::MAS_status status(bool exists) const {
-        if (!exists) return yarp::dev::MAS_UNKNOWN;
-        Lock l(s->m);
-        return s->has_data ? yarp::dev::MAS_OK : yarp::dev::MAS_WAITING_FOR_FIRST_READ;
+        return exists ? yarp::dev::MAS_OK : yarp::dev::MAS_UNKNOWN;
     }
     bool imu_name(size_t i, std::string& name) const {
         if (i >= imu_count()) return false;
@@ -401,7 +403,6 @@ class SensorsDevice : public yarp::dev::DeviceDriver,
     bool imu_measure(size_t i, const std::array<double, 3>& v, yarp::sig::Vector& out, double& t) const {
         if (i >= imu_count()) return false;
         Lock l(s->m);
-        if (!s->has_data) return false;
         out.resize(3);
         for (size_t k = 0; k < 3; k++) out[k] = v[k];
         t = s->stamp;
@@ -436,7 +437,6 @@ public:
     bool getSixAxisForceTorqueSensorMeasure(size_t i, yarp::sig::Vector& out, double& t) const override {
         if (i >= s->ft_names.size()) return false;
         Lock l(s->m);
-        if (!s->has_data) return false;
         out.resize(6);
         for (size_t k = 0; k < 6; k++) out[k] = s->ft[i][k];
         t = s->stamp;

@@ -79,6 +79,8 @@ impl TimeConfig {
             ));
         }
         positive("time.lockstep_timeout_s", self.lockstep_timeout)?;
+        positive("time.real_time_factor", self.real_time_factor)?;
+        at_most("time.real_time_factor", self.real_time_factor, 100.0, "")?;
         non_negative("time.lockstep_start_timeout_s", self.lockstep_start_timeout)?;
         positive("time.joint_info_period_s", self.joint_info_period)?;
         at_most("time.lockstep_timeout_s", self.lockstep_timeout, MAX_WAIT_S, "s")?;

@@ -503,3 +503,131 @@ pub fn output_text(o: &Output) -> String {
         String::from_utf8_lossy(&o.stderr)
     )
 }
+
+/// The repository root.
+pub fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
+}
+
+/// A binary of another workspace package (`wbc-plant`, `wbc-controller`), next to this
+/// test's (`target/<profile>/`); built with the same profile when missing, since
+/// `cargo test -p wbc-yarp` builds only this package's binaries.
+pub fn workspace_bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let dir = exe.parent().and_then(Path::parent).unwrap().to_path_buf();
+    let path = dir.join(name);
+    if !path.exists() {
+        let profile = match dir.file_name().and_then(|n| n.to_str()) {
+            Some("debug") => "dev".to_string(),
+            Some(p) => p.to_string(),
+            None => "dev".to_string(),
+        };
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let status = Command::new(cargo)
+            .args(["build", "--profile", &profile, "-p", name, "--bin", name])
+            .current_dir(repo())
+            .status()
+            .unwrap();
+        assert!(status.success(), "cannot build {name}");
+    }
+    path
+}
+
+/// A process of the test (plant, robot side, controller), killed when dropped; its
+/// output in `log`.
+pub struct Proc {
+    pub child: Child,
+    pub log: PathBuf,
+}
+
+impl Proc {
+    pub fn spawn(mut cmd: Command, log: PathBuf) -> Proc {
+        let f = std::fs::File::create(&log).unwrap();
+        let child = cmd
+            .stdout(f.try_clone().unwrap())
+            .stderr(f)
+            .stdin(Stdio::null())
+            .spawn()
+            .expect("process starts");
+        Proc { child, log }
+    }
+
+    pub fn log(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+
+    pub fn running(&mut self) -> bool {
+        matches!(self.child.try_wait(), Ok(None))
+    }
+
+    pub fn signal(&self, sig: i32) {
+        // SAFETY: a plain kill(2) on our own child.
+        unsafe { libc::kill(self.child.id() as i32, sig) };
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if self.running() {
+            self.signal(libc::SIGTERM);
+            let deadline = Instant::now() + Duration::from_secs(5);
+            while Instant::now() < deadline && self.running() {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+impl Yarp {
+    /// A command of the YARP install, environment included, running `program`.
+    pub fn with_env(&self, program: &Path) -> Command {
+        self.cmd("yarp")
+            .get_envs()
+            .fold(Command::new(program), |mut c, (k, v)| {
+                if let Some(v) = v {
+                    c.env(k, v);
+                }
+                c
+            })
+    }
+
+    /// `wbc-plant` in real time on `names` with config/plant-icub.toml plus `extra`.
+    pub fn plant(&self, names: &ChannelNames, extra: &str) -> Proc {
+        let text = std::fs::read_to_string(repo().join("config/plant-icub.toml")).unwrap();
+        let model = repo().join("models/iCubGenova04/model.urdf");
+        let text = text.replace(
+            "model = \"../models/iCubGenova04/model.urdf\"",
+            &format!("model = {:?}", model.display().to_string()),
+        );
+        let path = self.dir.join("plant.toml");
+        std::fs::write(&path, format!("{text}\n{extra}\n")).unwrap();
+        let mut c = Command::new(workspace_bin("wbc-plant"));
+        c.arg("--config")
+            .arg(&path)
+            .args(["--mode", "realtime", "--prefix", names.robot()])
+            .args(["--controller-prefix", names.controller()])
+            .env("RUST_LOG", "info");
+        Proc::spawn(c, self.dir.join("plant.log"))
+    }
+
+    /// `wbc-yarp robot` on config/yarp-robot.toml with the plant's channels `names`.
+    pub fn robot(&self, names: &ChannelNames) -> Proc {
+        let text = std::fs::read_to_string(repo().join("config/yarp-robot.toml")).unwrap();
+        let text = text
+            .replace(
+                "robot_prefix = \"/icub\"",
+                &format!("robot_prefix = {:?}", names.robot()),
+            )
+            .replace(
+                "controller_prefix = \"/wbc\"",
+                &format!("controller_prefix = {:?}", names.controller()),
+            );
+        let path = self.dir.join("yarp-robot.toml");
+        std::fs::write(&path, text).unwrap();
+        let mut c = self.with_env(Path::new(env!("CARGO_BIN_EXE_wbc-yarp")));
+        c.arg("robot").arg("--config").arg(&path).env("RUST_LOG", "info");
+        Proc::spawn(c, self.dir.join("robot.log"))
+    }
+}
