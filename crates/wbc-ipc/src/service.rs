@@ -678,6 +678,16 @@ impl Wait {
     /// pending notifications. Does not allocate.
     pub fn wait_timeout(&self, timeout: Duration) -> Result<bool, IpcError> {
         let mut woke = false;
+        // Below a microsecond iceoryx2 0.10's socket-based wait sets a zero receive
+        // timeout, which the kernel reads as "no timeout": the call would block until the
+        // next notification (found as a bridge hanging on a 0.5 µs remainder of its poll
+        // period). Such a wait is a poll.
+        if timeout < Duration::from_micros(1) {
+            self.port
+                .try_wait(|_| woke = true)
+                .map_err(|e| self.map(e))?;
+            return Ok(woke);
+        }
         self.port
             .timed_wait(|_| woke = true, timeout)
             .map_err(|e| self.map(e))?;

@@ -503,3 +503,20 @@ fn invalid_prefixes_and_node_names_are_errors() {
         Err(IpcError::InvalidNodeName { .. })
     ));
 }
+
+#[test]
+fn a_sub_microsecond_wait_returns_at_once() {
+    // iceoryx2's socket wait would turn it into "no timeout" and block until notified.
+    let names = ChannelNames::unique_for_test("short-wait");
+    let node = node("short-wait");
+    let ev = state_event(&node, &names).unwrap();
+    let wait = ev.listener().unwrap();
+    let t = Instant::now();
+    for ns in [0, 1, 500, 999] {
+        assert!(!wait.wait_timeout(Duration::from_nanos(ns)).unwrap());
+    }
+    assert!(!wait.wait_timeout(Duration::from_micros(2)).unwrap());
+    assert!(t.elapsed() < Duration::from_secs(1), "{:?}", t.elapsed());
+    ev.notifier().unwrap().notify().unwrap();
+    assert!(wait.wait_timeout(Duration::from_nanos(500)).unwrap());
+}

@@ -43,7 +43,7 @@ struct Setup {
 fn setup(tag: &str) -> Option<Setup> {
     let y = Yarp::start(tag)?.with_server();
     let names = ChannelNames::unique_for_test(tag);
-    let plant = y.plant(&names, "");
+    let plant = y.plant(&names, 1.0, "");
     let robot = y.robot(&names);
     let mut s = Setup { y, plant, robot, names };
     let deadline = Instant::now() + Duration::from_secs(60);
@@ -191,7 +191,7 @@ fn the_controller_balances_the_plant_through_yarp() {
     let rtf = rtf();
     let plant_names = ChannelNames::unique_for_test("rl-plant");
     let ctrl_names = ChannelNames::unique_for_test("rl-ctrl");
-    let mut plant = y.plant(&plant_names, &format!("[time]\nreal_time_factor = {rtf}\n"));
+    let mut plant = y.plant(&plant_names, rtf, "");
     let mut robot = y.robot(&plant_names);
     let deadline = Instant::now() + Duration::from_secs(60);
     while !y.exists("/icub/head/inertials/measures:o") {

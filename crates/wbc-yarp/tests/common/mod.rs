@@ -593,14 +593,16 @@ impl Yarp {
             })
     }
 
-    /// `wbc-plant` in real time on `names` with config/plant-icub.toml plus `extra`.
-    pub fn plant(&self, names: &ChannelNames, extra: &str) -> Proc {
+    /// `wbc-plant` in real time (slowed down by `real_time_factor`) on `names` with
+    /// config/plant-icub.toml plus `extra`.
+    pub fn plant(&self, names: &ChannelNames, real_time_factor: f64, extra: &str) -> Proc {
         let text = std::fs::read_to_string(repo().join("config/plant-icub.toml")).unwrap();
         let model = repo().join("models/iCubGenova04/model.urdf");
         let text = text.replace(
             "model = \"../models/iCubGenova04/model.urdf\"",
             &format!("model = {:?}", model.display().to_string()),
         );
+        let text = text.replacen("[time]\n", &format!("[time]\nreal_time_factor = {real_time_factor}\n"), 1);
         let path = self.dir.join("plant.toml");
         std::fs::write(&path, format!("{text}\n{extra}\n")).unwrap();
         let mut c = Command::new(workspace_bin("wbc-plant"));
