@@ -683,9 +683,7 @@ impl Wait {
         // next notification (found as a bridge hanging on a 0.5 µs remainder of its poll
         // period). Such a wait is a poll.
         if timeout < Duration::from_micros(1) {
-            self.port
-                .try_wait(|_| woke = true)
-                .map_err(|e| self.map(e))?;
+            self.port.try_wait(|_| woke = true).map_err(|e| self.map(e))?;
             return Ok(woke);
         }
         self.port

@@ -384,7 +384,13 @@ fn a_real_time_factor_slows_the_real_time_pacing() {
     let status = plant.wait();
     assert!(status.success(), "{status}; {}", plant.log());
     let s = plant.summary();
-    let (sim, wall) = (s["sim_time_s"].as_f64().unwrap(), s["wall_time_s"].as_f64().unwrap());
+    let (sim, wall) = (
+        s["sim_time_s"].as_f64().unwrap(),
+        s["wall_time_s"].as_f64().unwrap(),
+    );
     assert!((sim - 0.5).abs() < 0.011, "{sim}");
-    assert!(wall > 0.95 && wall < 1.5, "0.5 s at half speed took {wall} s of wall time");
+    assert!(
+        wall > 0.95 && wall < 1.5,
+        "0.5 s at half speed took {wall} s of wall time"
+    );
 }

@@ -112,11 +112,19 @@ fn yarp_stamp(stamp_ns: u64, yarp_now: f64, mono_now: u64) -> f64 {
 }
 
 /// Waits for the plant's joint description.
-fn wait_info(rx: &wbc_ipc::Rx<JointInfo>, names: &ChannelNames, timeout: Duration) -> Result<JointInfo, Failure> {
+fn wait_info(
+    rx: &wbc_ipc::Rx<JointInfo>,
+    names: &ChannelNames,
+    timeout: Duration,
+) -> Result<JointInfo, Failure> {
     let deadline = Instant::now() + timeout;
     let mut info = JointInfo::zeroed();
     loop {
-        if rx.latest_into(&mut info).map_err(|e| Failure::Runtime(e.to_string()))? > 0 {
+        if rx
+            .latest_into(&mut info)
+            .map_err(|e| Failure::Runtime(e.to_string()))?
+            > 0
+        {
             return Ok(info);
         }
         if Instant::now() > deadline {
@@ -152,7 +160,11 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
         Some(_) => Some(ImuInputs::new(&node, names).map_err(rt)?),
         None => None,
     };
-    let info = wait_info(&info_rx, names, Duration::from_secs_f64(cfg.timing.plant_timeout_s))?;
+    let info = wait_info(
+        &info_rx,
+        names,
+        Duration::from_secs_f64(cfg.timing.plant_timeout_s),
+    )?;
     let plant_names: Vec<&str> = info.names().collect();
     let n = plant_names.len();
 
@@ -184,7 +196,11 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
         }
         let port = cfg.port(&p.name);
         let cport = cstr("part", &port)?;
-        let cj: Vec<CString> = p.joints.iter().map(|j| cstr("joint", j)).collect::<Result<_, _>>()?;
+        let cj: Vec<CString> = p
+            .joints
+            .iter()
+            .map(|j| cstr("joint", j))
+            .collect::<Result<_, _>>()?;
         let ptrs: Vec<*const c_char> = cj.iter().map(|c| c.as_ptr()).collect();
         let lower: Vec<f64> = map.iter().map(|&j| info.position_lower[j] / DEG).collect();
         let upper: Vec<f64> = map.iter().map(|&j| info.position_upper[j] / DEG).collect();
@@ -236,7 +252,10 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
     for (name, sensors, imu) in &entries {
         let port = cfg.port(name);
         let cport = cstr("server", &port)?;
-        let cs: Vec<CString> = sensors.iter().map(|s| cstr("sensor", s)).collect::<Result<_, _>>()?;
+        let cs: Vec<CString> = sensors
+            .iter()
+            .map(|s| cstr("sensor", s))
+            .collect::<Result<_, _>>()?;
         let ptrs: Vec<*const c_char> = cs.iter().map(|c| c.as_ptr()).collect();
         let cimu = imu.as_deref().map(|s| cstr("sensor", s)).transpose()?;
         // SAFETY: as above; a null IMU name means none.
@@ -264,7 +283,10 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
         });
     }
 
-    let torque_tx = torque_command(&node, names).map_err(rt)?.publisher().map_err(rt)?;
+    let torque_tx = torque_command(&node, names)
+        .map_err(rt)?
+        .publisher()
+        .map_err(rt)?;
     let torque_notify = torque_event(&node, names).map_err(rt)?.notifier().map_err(rt)?;
     let mut modes = ModeRequester::new(&node, names).map_err(rt)?;
     info!(
@@ -326,7 +348,15 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
                 }
                 // SAFETY: the arrays hold the part's joint count.
                 unsafe {
-                    ffi::wbcy_robot_part_set_state(dev.0, p.index, p.q.as_ptr(), p.dq.as_ptr(), p.tau.as_ptr(), stamp, vocab)
+                    ffi::wbcy_robot_part_set_state(
+                        dev.0,
+                        p.index,
+                        p.q.as_ptr(),
+                        p.dq.as_ptr(),
+                        p.tau.as_ptr(),
+                        stamp,
+                        vocab,
+                    )
                 };
             }
             publish_sensors(&dev, &mut servers, &ft_in, imu_in.as_ref(), &state, stamp);
@@ -349,7 +379,10 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
                 stats.mode_requests += 1;
                 match wbc_mode_of(vocab) {
                     Some(m) => {
-                        info!("YARP asks for {} mode: requesting {m:?} from the plant", vocab_text(vocab));
+                        info!(
+                            "YARP asks for {} mode: requesting {m:?} from the plant",
+                            vocab_text(vocab)
+                        );
                         modes.send(m, mono_now).map_err(rt)?;
                         pending_mode = Some((id, Some(m)));
                     }
@@ -478,7 +511,16 @@ fn publish_sensors(
         }
         // SAFETY: `buf` holds 6 per sensor; the IMU arrays 3 each or null.
         unsafe {
-            ffi::wbcy_robot_sensors_set(dev.0, s.index, s.buf.as_ptr(), s.ft.len() as c_int, rpy, gyro, acc, stamp)
+            ffi::wbcy_robot_sensors_set(
+                dev.0,
+                s.index,
+                s.buf.as_ptr(),
+                s.ft.len() as c_int,
+                rpy,
+                gyro,
+                acc,
+                stamp,
+            )
         };
     }
 }

@@ -52,8 +52,8 @@ impl Default for RobotYarpConfig {
         Self {
             robot: "/icub".into(),
             name_server_timeout_s: 2.0,
-            board_period_s: 0.01,
-            sensors_period_ms: 10,
+            board_period_s: 0.001,
+            sensors_period_ms: 1,
             mode_answer_timeout_s: 1.0,
         }
     }
@@ -186,7 +186,11 @@ impl RobotConfig {
             ("yarp.mode_answer_timeout_s", y.mode_answer_timeout_s, 10.0),
             ("loop.torque_timeout_s", self.timing.torque_timeout_s, 1.0),
             ("loop.plant_timeout_s", self.timing.plant_timeout_s, 600.0),
-            ("loop.plant_lost_timeout_s", self.timing.plant_lost_timeout_s, 60.0),
+            (
+                "loop.plant_lost_timeout_s",
+                self.timing.plant_lost_timeout_s,
+                60.0,
+            ),
         ] {
             positive(key, v)?;
             at_most(key, v, max, "s")?;
@@ -198,7 +202,10 @@ impl RobotConfig {
             ));
         }
         if self.parts.is_empty() {
-            return Err(KeyError::new("parts", "lists no part: give at least one [[parts]]"));
+            return Err(KeyError::new(
+                "parts",
+                "lists no part: give at least one [[parts]]",
+            ));
         }
         let mut names = HashSet::new();
         let mut joints = HashSet::new();
@@ -244,7 +251,10 @@ impl RobotConfig {
                 ));
             }
             if s.sensors.is_empty() {
-                return Err(KeyError::new(format!("ft_servers[{i}].sensors"), "lists no sensor"));
+                return Err(KeyError::new(
+                    format!("ft_servers[{i}].sensors"),
+                    "lists no sensor",
+                ));
             }
             for (k, c) in s.sensors.iter().enumerate() {
                 let key = format!("ft_servers[{i}].sensors[{k}]");
@@ -262,10 +272,16 @@ impl RobotConfig {
         if let Some(imu) = &self.imu {
             name_part("imu.name", &imu.name)?;
             if !names.insert(imu.name.as_str()) {
-                return Err(KeyError::new("imu.name", format!("{} is already a part or server", imu.name)));
+                return Err(KeyError::new(
+                    "imu.name",
+                    format!("{} is already a part or server", imu.name),
+                ));
             }
             if imu.sensor.is_empty() || imu.sensor.contains(' ') {
-                return Err(KeyError::new("imu.sensor", "is not a sensor name (non-empty, no spaces)"));
+                return Err(KeyError::new(
+                    "imu.sensor",
+                    "is not a sensor name (non-empty, no spaces)",
+                ));
             }
         }
         Ok(())
@@ -299,17 +315,26 @@ mod tests {
     #[test]
     fn errors_name_file_line_and_key() {
         let base = "[[parts]]\nname = \"left_leg\"\njoints = [\"l_knee\"]\n";
-        let e = LoadedRobot::from_text(&format!("{base}[[parts]]\nname = \"torso\"\njoints = [\"l_knee\"]\n"), "t.toml")
-            .unwrap_err()
-            .to_string();
-        assert!(e.starts_with("t.toml:6:") && e.contains("parts[1].joints[0]"), "{e}");
+        let e = LoadedRobot::from_text(
+            &format!("{base}[[parts]]\nname = \"torso\"\njoints = [\"l_knee\"]\n"),
+            "t.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.starts_with("t.toml:6:") && e.contains("parts[1].joints[0]"),
+            "{e}"
+        );
         let e = LoadedRobot::from_text(
             &format!("{base}[[ft_servers]]\nname = \"left_leg/FT\"\nsensors = [\"l_hand_ft\"]\n"),
             "t.toml",
         )
         .unwrap_err()
         .to_string();
-        assert!(e.contains("ft_servers[0].sensors[0]") && e.contains("l_hand_ft"), "{e}");
+        assert!(
+            e.contains("ft_servers[0].sensors[0]") && e.contains("l_hand_ft"),
+            "{e}"
+        );
         let e = LoadedRobot::from_text(&format!("[yarp]\nrobot = \"icub\"\n{base}"), "t.toml")
             .unwrap_err()
             .to_string();

@@ -158,4 +158,3 @@ unsafe extern "C" {
     pub fn wbcy_robot_mode_take(id: *mut u64, vocab: *mut c_int) -> c_int;
     pub fn wbcy_robot_mode_answer(id: u64, accepted: c_int);
 }
-

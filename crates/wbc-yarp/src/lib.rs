@@ -19,11 +19,11 @@ pub mod emulated_config;
 pub mod robot;
 
 #[cfg(wbc_yarp)]
+pub mod emulated;
+#[cfg(wbc_yarp)]
 mod ffi;
 #[cfg(wbc_yarp)]
 pub mod yarp;
-#[cfg(wbc_yarp)]
-pub mod emulated;
 
 /// Whether this build has the YARP bridge (YARP was found when it was compiled).
 pub const HAS_YARP: bool = cfg!(wbc_yarp);

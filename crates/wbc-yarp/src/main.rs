@@ -72,7 +72,8 @@ fn real_main(cli: Cli) -> Result<(), Failure> {
 }
 
 fn robot_main(config: &std::path::Path, check_config: bool) -> Result<(), Failure> {
-    let loaded = wbc_yarp::emulated_config::LoadedRobot::from_file(config).map_err(|e| Failure::Usage(e.to_string()))?;
+    let loaded = wbc_yarp::emulated_config::LoadedRobot::from_file(config)
+        .map_err(|e| Failure::Usage(e.to_string()))?;
     if check_config {
         let c = &loaded.config;
         println!(
@@ -98,12 +99,17 @@ fn robot(_loaded: &wbc_yarp::emulated_config::LoadedRobot) -> Result<(), Failure
 fn robot(loaded: &wbc_yarp::emulated_config::LoadedRobot) -> Result<(), Failure> {
     use wbc_ipc::ChannelNames;
     let c = &loaded.config.channels;
-    let names = ChannelNames::new(&c.robot_prefix, &c.controller_prefix).map_err(|e| Failure::Usage(e.to_string()))?;
+    let names = ChannelNames::new(&c.robot_prefix, &c.controller_prefix)
+        .map_err(|e| Failure::Usage(e.to_string()))?;
     let stop = wbc_rt::stop_on_signals().map_err(|e| Failure::Runtime(e.to_string()))?;
     let s = wbc_yarp::emulated::run(loaded, &names, stop)?;
     tracing::info!(
         "{} plant states served, {} torque commands sent, {} mode requests ({} refused), {} torque timeouts",
-        s.states, s.commands, s.mode_requests, s.refused_modes, s.torque_timeouts
+        s.states,
+        s.commands,
+        s.mode_requests,
+        s.refused_modes,
+        s.torque_timeouts
     );
     Ok(())
 }

@@ -158,9 +158,17 @@ mod tests {
 
     #[test]
     fn quaternion_to_rpy_inverts_rpy_to_quaternion() {
-        for (r, p, y) in [(0.3, -0.4, 1.1), (-2.9, 1.2, -3.0), (0.0, 0.0, 0.0), (0.01, -0.02, 0.7)] {
+        for (r, p, y) in [
+            (0.3, -0.4, 1.1),
+            (-2.9, 1.2, -3.0),
+            (0.0, 0.0, 0.0),
+            (0.01, -0.02, 0.7),
+        ] {
             let (r2, p2, y2) = quaternion_to_rpy(rpy_to_quaternion(r, p, y));
-            assert!((r - r2).abs() < 1e-12 && (p - p2).abs() < 1e-12 && (y - y2).abs() < 1e-12, "{r2} {p2} {y2}");
+            assert!(
+                (r - r2).abs() < 1e-12 && (p - p2).abs() < 1e-12 && (y - y2).abs() < 1e-12,
+                "{r2} {p2} {y2}"
+            );
         }
     }
 

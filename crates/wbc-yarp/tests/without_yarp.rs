@@ -46,3 +46,40 @@ fn without_yarp_the_bridge_says_how_to_build_it() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("scripts/yarp --print-env"), "{err}");
 }
+
+#[test]
+fn the_robot_configuration_checks_and_a_bad_one_is_located() {
+    let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/yarp-robot.toml");
+    let out = wbc_yarp(&["robot", "--config", cfg, "--check-config"]);
+    assert!(out.status.success(), "{out:?}");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("5 part(s) with 23 joints, 2 F/T server(s), IMU"),
+        "{text}"
+    );
+
+    let dir = std::env::temp_dir().join(format!("wbc-yarp-badrobot-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("bad.toml");
+    std::fs::write(&path, "[[parts]]\nname = \"/left_leg\"\njoints = [\"l_knee\"]\n").unwrap();
+    let out = wbc_yarp(&["robot", "--config", path.to_str().unwrap()]);
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("bad.toml:2:") && err.contains("parts[0].name"),
+        "{err}"
+    );
+}
+
+#[test]
+fn without_yarp_the_robot_says_how_to_build_it() {
+    if wbc_yarp::HAS_YARP {
+        eprintln!("SKIPPED: this build has YARP");
+        return;
+    }
+    let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/yarp-robot.toml");
+    let out = wbc_yarp(&["robot", "--config", cfg]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("scripts/yarp --print-env"));
+}

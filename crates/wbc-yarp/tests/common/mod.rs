@@ -506,7 +506,10 @@ pub fn output_text(o: &Output) -> String {
 
 /// The repository root.
 pub fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .canonicalize()
+        .unwrap()
 }
 
 /// A binary of another workspace package (`wbc-plant`, `wbc-controller`), next to this
@@ -602,7 +605,11 @@ impl Yarp {
             "model = \"../models/iCubGenova04/model.urdf\"",
             &format!("model = {:?}", model.display().to_string()),
         );
-        let text = text.replacen("[time]\n", &format!("[time]\nreal_time_factor = {real_time_factor}\n"), 1);
+        let text = text.replacen(
+            "[time]\n",
+            &format!("[time]\nreal_time_factor = {real_time_factor}\n"),
+            1,
+        );
         let path = self.dir.join("plant.toml");
         std::fs::write(&path, format!("{text}\n{extra}\n")).unwrap();
         let mut c = Command::new(workspace_bin("wbc-plant"));
@@ -626,6 +633,12 @@ impl Yarp {
                 "controller_prefix = \"/wbc\"",
                 &format!("controller_prefix = {:?}", names.controller()),
             );
+        // `WBC_YARP_ROBOT_TIMEOUT_S`: a longer torque timeout for a loaded machine, where
+        // a controller's commands come more than 20 ms apart now and then.
+        let text = match std::env::var("WBC_YARP_ROBOT_TIMEOUT_S") {
+            Ok(s) => text.replacen("torque_timeout_s = 0.02", &format!("torque_timeout_s = {s}"), 1),
+            Err(_) => text,
+        };
         let path = self.dir.join("yarp-robot.toml");
         std::fs::write(&path, text).unwrap();
         let mut c = self.with_env(Path::new(env!("CARGO_BIN_EXE_wbc-yarp")));
