@@ -172,9 +172,11 @@ impl RobotConfig {
         self.channels.check()?;
         let y = &self.yarp;
         let r = &y.robot;
-        if !(r.starts_with('/') && r.len() > 1 && !r.ends_with('/'))
-            || !r.chars().all(|c| c.is_ascii_graphic() && c != '@' && c != '"')
-        {
+        let valid = r.starts_with('/')
+            && r.len() > 1
+            && !r.ends_with('/')
+            && r.chars().all(|c| c.is_ascii_graphic() && c != '@' && c != '"');
+        if !valid {
             return Err(KeyError::new(
                 "yarp.robot",
                 format!("`{r}` is not a YARP port prefix (starts with `/`, no trailing `/`, no spaces)"),
