@@ -6,9 +6,10 @@
 //! torque references into `TorqueCommand`s, mode changes into mode requests.
 //!
 //! The plant runs in real time here: YARP carries no sequence numbers to lock-step on.
-//! Torques are sent once when they arrive from YARP and again with every new plant state
-//! while they keep coming (`state_seq` = the newest state seen), so the plant's watchdog
-//! sees fresh commands exactly as long as a YARP controller streams them; when they stop
+//! Torques are sent when they arrive from YARP, one command per plant state (`state_seq` =
+//! the newest state seen; the plant refuses a second one for the same state), and again at
+//! a new state when the previous one got none, so the plant's watchdog sees fresh commands
+//! exactly as long as a YARP controller streams them; when they stop
 //! for `loop.torque_timeout_s` of robot time the robot side asks for position hold itself,
 //! like a board's torque timeout.
 
@@ -308,6 +309,12 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
     let mut torques_at: Option<u64> = None;
     let mut pending_mode: Option<(u64, Option<ControlMode>)> = None;
     let mut hold_requested = false;
+    // One command per plant state: the plant takes the first command of a state and
+    // refuses later ones as stale (`state_seq` not newer), so a reference from YARP that
+    // arrives once the state's command is out waits (`pending`) for the next state.
+    let mut pending = false;
+    let mut sent_for: Option<u64> = None;
+    let (mut prev_seq, mut cur_seq): (Option<u64>, Option<u64>) = (None, None);
     let mut checksum_warned = false;
     let lost = Duration::from_secs_f64(cfg.timing.plant_lost_timeout_s);
     let timeout_ns = (cfg.timing.torque_timeout_s * 1e9) as u64;
@@ -336,6 +343,8 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
                 continue;
             }
             have_state = true;
+            prev_seq = cur_seq;
+            cur_seq = Some(state.header.seq);
             last_state_at = Instant::now();
             stats.states += 1;
             let stamp = yarp_stamp(state.header.stamp_ns, yarp_now, mono_now);
@@ -434,6 +443,7 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
         torque_count = count;
         if !torque_mode {
             torques_at = None;
+            pending = false;
             continue;
         }
         if arrived {
@@ -454,9 +464,17 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
             }
             continue;
         }
-        if !(arrived || new_state) {
+        pending |= arrived;
+        let seq = state.header.seq;
+        // Fresh references as soon as they come; otherwise, on a new state, the latest
+        // ones again when the previous state got none (the plant's watchdog stays fed
+        // while YARP streams, if slower than the plant).
+        let keep_alive = new_state && sent_for != prev_seq;
+        if sent_for == Some(seq) || !(pending || keep_alive) {
             continue;
         }
+        pending = false;
+        sent_for = Some(seq);
         stats.commands += 1;
         cmd.header = Header::now(stats.commands, 0);
         cmd.state_seq = state.header.seq;

@@ -47,7 +47,7 @@ struct Setup {
 fn setup(tag: &str) -> Option<Setup> {
     let y = Yarp::start(tag)?.with_server();
     let names = ChannelNames::unique_for_test(tag);
-    let plant = y.plant(&names, 1.0, "");
+    let plant = y.plant(&names, 1.0, &[]);
     let robot = y.robot(&names);
     let mut s = Setup {
         y,
@@ -329,7 +329,13 @@ fn the_controller_balances_the_plant_through_yarp() {
     let rtf = rtf();
     let plant_names = ChannelNames::unique_for_test("rl-plant");
     let ctrl_names = ChannelNames::unique_for_test("rl-ctrl");
-    let mut plant = y.plant(&plant_names, rtf, "");
+    // The plant's emulated transport delay (5 ms, the iCub's YARP hop) is off: here the
+    // commands take the real YARP hop.
+    let mut plant = y.plant(
+        &plant_names,
+        rtf,
+        &[("command_delay_s = 0.005", "command_delay_s = 0.0")],
+    );
     let mut robot = y.robot(&plant_names);
     let deadline = Instant::now() + Duration::from_secs(60);
     while !y.exists("/icub/head/inertials/measures:o") {

@@ -597,8 +597,8 @@ impl Yarp {
     }
 
     /// `wbc-plant` in real time (slowed down by `real_time_factor`) on `names` with
-    /// config/plant-icub.toml plus `extra`.
-    pub fn plant(&self, names: &ChannelNames, real_time_factor: f64, extra: &str) -> Proc {
+    /// config/plant-icub.toml, each `(from, to)` of `replace` applied to its text.
+    pub fn plant(&self, names: &ChannelNames, real_time_factor: f64, replace: &[(&str, &str)]) -> Proc {
         let text = std::fs::read_to_string(repo().join("config/plant-icub.toml")).unwrap();
         let model = repo().join("models/iCubGenova04/model.urdf");
         let text = text.replace(
@@ -610,8 +610,12 @@ impl Yarp {
             &format!("[time]\nreal_time_factor = {real_time_factor}\n"),
             1,
         );
+        let text = replace.iter().fold(text, |t, (from, to)| {
+            assert!(t.contains(from), "config/plant-icub.toml has no `{from}`");
+            t.replacen(from, to, 1)
+        });
         let path = self.dir.join("plant.toml");
-        std::fs::write(&path, format!("{text}\n{extra}\n")).unwrap();
+        std::fs::write(&path, text).unwrap();
         let mut c = Command::new(workspace_bin("wbc-plant"));
         c.arg("--config")
             .arg(&path)
