@@ -15,8 +15,11 @@
 
 pub mod bridge;
 pub mod config;
+pub mod emulated_config;
 pub mod robot;
 
+#[cfg(wbc_yarp)]
+pub mod emulated;
 #[cfg(wbc_yarp)]
 mod ffi;
 #[cfg(wbc_yarp)]

@@ -1,0 +1,516 @@
+//! `wbc-yarp robot` against real YARP: `wbc-plant` in real time on the wbc channels, the
+//! robot side serving it on a private YARP network, and YARP's own tools (`yarp rpc`,
+//! `yarp read`) as the clients. Skipped, with the reason printed, when the crate was
+//! built without YARP.
+
+mod common;
+
+use std::io::Read;
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+use common::{Proc, Yarp};
+use wbc_ipc::{create_node, joint_state, ChannelNames, ControlMode, JointState};
+
+const DEG: f64 = std::f64::consts::PI / 180.0;
+const LEFT_LEG: [&str; 6] = [
+    "l_hip_pitch",
+    "l_hip_roll",
+    "l_hip_yaw",
+    "l_knee",
+    "l_ankle_pitch",
+    "l_ankle_roll",
+];
+
+/// The numbers of the first parenthesised list in a `yarp rpc` reply.
+fn numbers_in(reply: &str) -> Vec<f64> {
+    let Some(open) = reply.find('(') else {
+        return Vec::new();
+    };
+    let Some(close) = reply[open..].find(')') else {
+        return Vec::new();
+    };
+    reply[open + 1..open + close]
+        .split_whitespace()
+        .filter_map(|w| w.parse().ok())
+        .collect()
+}
+
+/// Plant and robot side up, the robot's left leg on the name server.
+struct Setup {
+    y: Yarp,
+    plant: Proc,
+    robot: Proc,
+    names: ChannelNames,
+}
+
+fn setup(tag: &str) -> Option<Setup> {
+    let y = Yarp::start(tag)?.with_server();
+    let names = ChannelNames::unique_for_test(tag);
+    let plant = y.plant(&names, 1.0, &[]);
+    let robot = y.robot(&names);
+    let mut s = Setup {
+        y,
+        plant,
+        robot,
+        names,
+    };
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !s.y.exists("/icub/head/inertials/measures:o") {
+        if !s.robot.running() || !s.plant.running() || Instant::now() > deadline {
+            panic!(
+                "the robot side did not come up; its log:\n{}\nplant log:\n{}",
+                s.robot.log(),
+                s.plant.log()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    Some(s)
+}
+
+#[test]
+fn yarp_tools_read_the_plant_and_switch_it_to_torque_mode() {
+    let Some(mut s) = setup("robot-tools") else { return };
+    let node = create_node("wbc-yarp-robot-test").unwrap();
+    let rx = joint_state(&node, &s.names).unwrap().subscriber().unwrap();
+    let mut st = JointState::zeroed();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while rx.latest_into(&mut st).unwrap() == 0 {
+        assert!(Instant::now() < deadline, "no plant state");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let info = {
+        let rx = wbc_ipc::joint_info(&node, &s.names)
+            .unwrap()
+            .subscriber()
+            .unwrap();
+        let mut i = wbc_ipc::JointInfo::zeroed();
+        while rx.latest_into(&mut i).unwrap() == 0 {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        i
+    };
+    let plant_names: Vec<String> = info.names().map(str::to_string).collect();
+
+    // get encs: the plant's positions, in degrees, in the board's axis order.
+    let reply = s.y.rpc("/icub/left_leg/rpc:i", "get encs");
+    let encs = numbers_in(&reply);
+    rx.latest_into(&mut st).unwrap();
+    assert_eq!(encs.len(), 6, "get encs: {reply:?}");
+    for (k, name) in LEFT_LEG.iter().enumerate() {
+        let j = plant_names.iter().position(|n| n == name).unwrap();
+        let expected = st.position[j] / DEG;
+        // The robot stands still in position mode: the reply and the newest state agree
+        // to the settling motion of a few ms.
+        assert!(
+            (encs[k] - expected).abs() < 0.05,
+            "{name}: YARP {} deg, plant {expected} deg ({reply:?})",
+            encs[k]
+        );
+    }
+    assert!(
+        encs.iter().any(|e| e.abs() > 1.0),
+        "the initial posture bends the leg: {encs:?}"
+    );
+    let names_reply = s.y.rpc("/icub/left_leg/rpc:i", "get name 3");
+    assert!(
+        names_reply.contains("l_knee"),
+        "axis 3 of left_leg: {names_reply:?}"
+    );
+
+    // yarp read on state:o: six encoders per bottle.
+    let mut reader =
+        s.y.cmd("yarp")
+            .args(["read", "/test/reader", "/icub/left_leg/state:o"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+    std::thread::sleep(Duration::from_secs(2));
+    let _ = reader.kill();
+    let mut out = String::new();
+    reader.stdout.take().unwrap().read_to_string(&mut out).unwrap();
+    let _ = reader.wait();
+    let lines: Vec<Vec<f64>> = out
+        .lines()
+        .map(|l| {
+            l.split_whitespace()
+                .filter_map(|w| w.parse().ok())
+                .collect::<Vec<f64>>()
+        })
+        .filter(|v| v.len() == 6)
+        .collect();
+    assert!(
+        lines.len() >= 20,
+        "state:o at 100 Hz, got {} lines:\n{out}",
+        lines.len()
+    );
+    assert!((lines[0][3] - encs[3]).abs() < 0.5, "{:?} vs {encs:?}", lines[0]);
+
+    // Torque mode through YARP reaches the plant. No torques follow, so the plant's
+    // watchdog puts it back in position mode 20 ms later: look at every state.
+    let reply = s.y.rpc("/icub/left_leg/rpc:i", "set icmd cmod 3 torq");
+    assert!(reply.contains("ok"), "set icmd cmod: {reply:?}");
+    let deadline = Instant::now() + Duration::from_secs(3);
+    let mut seen_torque = false;
+    while Instant::now() < deadline && !seen_torque {
+        while let Some(m) = rx.receive().unwrap() {
+            seen_torque |= m.mode == ControlMode::Torque as u32;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    assert!(
+        seen_torque,
+        "the plant never reported torque mode; robot log:\n{}",
+        s.robot.log()
+    );
+    assert!(s.robot.log().contains("requesting Torque"), "{}", s.robot.log());
+
+    // A mode the plant does not have is refused by name.
+    let reply = s.y.rpc("/icub/left_leg/rpc:i", "set icmd cmod 3 vel");
+    assert!(reply.contains("fail"), "velocity mode: {reply:?}");
+    assert!(s.plant.running() && s.robot.running());
+}
+
+/// The real-time factor of the closed-loop test's plant: `WBC_YARP_ROBOT_RTF` (for a
+/// machine that cannot hold real time), else 1.
+fn rtf() -> f64 {
+    std::env::var("WBC_YARP_ROBOT_RTF")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .filter(|v: &f64| *v > 0.0 && *v <= 1.0)
+        .unwrap_or(1.0)
+}
+
+/// `text` with the first line starting with `key =` replaced by `line`.
+fn replace_line(text: &str, key: &str, line: &str) -> String {
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let i = lines
+        .iter()
+        .position(|l| l.trim_start().starts_with(&format!("{key} =")))
+        .unwrap_or_else(|| panic!("no line `{key} = …`"));
+    lines[i] = line.to_string();
+    lines.join("\n") + "\n"
+}
+
+/// What the closed-loop test sees: the controller's telemetry (on its prefix), the
+/// plant's ground truth and states (on the plant's). The bridge's states carry no
+/// simulated time (a robot's do not), so telemetry is joined to the ground truth by the
+/// state's `CLOCK_MONOTONIC` stamp, which the plant set and YARP carried (to a few µs).
+struct Seen {
+    _node: wbc_ipc::IpcNode,
+    tele_rx: wbc_ipc::Rx<wbc_ipc::Telemetry>,
+    truth_rx: wbc_ipc::Rx<wbc_ipc::GroundTruth>,
+    state_rx: wbc_ipc::Rx<JointState>,
+    /// (state stamp ns, controller state, com, com_ref)
+    tele: Vec<(u64, u32, [f64; 3], [f64; 3])>,
+    /// (stamp ns, sim time s, com, fell)
+    truth: Vec<(u64, f64, [f64; 3], u32)>,
+    /// (sim time s, mode)
+    states: Vec<(f64, u32)>,
+}
+
+impl Seen {
+    fn new(plant: &ChannelNames, ctrl: &ChannelNames) -> Seen {
+        let node = create_node("wbc-yarp-robot-watch").unwrap();
+        Seen {
+            tele_rx: wbc_ipc::telemetry(&node, ctrl).unwrap().subscriber().unwrap(),
+            truth_rx: wbc_ipc::ground_truth(&node, plant).unwrap().subscriber().unwrap(),
+            state_rx: joint_state(&node, plant).unwrap().subscriber().unwrap(),
+            _node: node,
+            tele: Vec::new(),
+            truth: Vec::new(),
+            states: Vec::new(),
+        }
+    }
+
+    fn poll(&mut self) {
+        while let Ok(Some(m)) = self.tele_rx.receive() {
+            self.tele
+                .push((m.state_stamp_ns, m.controller_state, m.com, m.com_ref));
+        }
+        while let Ok(Some(g)) = self.truth_rx.receive() {
+            self.truth.push((
+                g.header.stamp_ns,
+                g.header.sim_time_ns as f64 * 1e-9,
+                g.com,
+                g.fell,
+            ));
+        }
+        while let Ok(Some(s)) = self.state_rx.receive() {
+            self.states.push((s.header.sim_time_ns as f64 * 1e-9, s.mode));
+        }
+    }
+
+    fn robot_time(&self) -> f64 {
+        self.truth.last().map_or(0.0, |g| g.1)
+    }
+
+    /// The ground-truth sample of a state stamp (within 0.5 ms).
+    fn truth_at(&self, stamp: u64) -> Option<&(u64, f64, [f64; 3], u32)> {
+        let i = self.truth.partition_point(|g| g.0 < stamp);
+        [i.checked_sub(1), Some(i)]
+            .into_iter()
+            .flatten()
+            .filter_map(|k| self.truth.get(k))
+            .min_by_key(|g| g.0.abs_diff(stamp))
+            .filter(|g| g.0.abs_diff(stamp) < 500_000)
+    }
+
+    /// Robot time at which the controller first balanced.
+    fn balancing_from(&self) -> Option<f64> {
+        use wbc_ipc::ControllerState;
+        self.tele
+            .iter()
+            .filter(|t| t.1 == ControllerState::Balancing as u32)
+            .find_map(|t| self.truth_at(t.0).map(|g| g.1))
+    }
+
+    /// Robot time of the first telemetry sample in state Safe after `from`.
+    fn safe_after(&self, from: f64) -> Option<f64> {
+        self.tele
+            .iter()
+            .filter(|t| t.1 == wbc_ipc::ControllerState::Safe as u32)
+            .filter_map(|t| self.truth_at(t.0).map(|g| g.1))
+            .find(|&s| s > from)
+    }
+
+    /// True lateral CoM error (RMS, max, samples) while balancing in `[from, to)` of robot
+    /// time: the ground truth's CoM in the controller's world (offset at the first
+    /// controlled sample, as wbc_e2e::true_errors) against the reference.
+    fn true_lateral(&self, from: f64, to: f64) -> (f64, f64, usize) {
+        use wbc_ipc::ControllerState;
+        let controlled =
+            |s: u32| s == ControllerState::Balancing as u32 || s == ControllerState::Blending as u32;
+        let joined: Vec<_> = self
+            .tele
+            .iter()
+            .filter_map(|t| self.truth_at(t.0).map(|g| (t, g)))
+            .collect();
+        let Some((t0, g0)) = joined.iter().find(|(t, _)| controlled(t.1)) else {
+            return (0.0, 0.0, 0);
+        };
+        let off_y = g0.2[1] - t0.2[1];
+        let errs: Vec<f64> = joined
+            .iter()
+            .filter(|(t, g)| g.1 >= from && g.1 < to && t.1 == ControllerState::Balancing as u32)
+            .map(|(t, g)| g.2[1] - off_y - t.3[1])
+            .collect();
+        let n = errs.len();
+        let rms = (errs.iter().map(|e| e * e).sum::<f64>() / n.max(1) as f64).sqrt();
+        (rms, errs.iter().fold(0.0f64, |m, e| m.max(e.abs())), n)
+    }
+}
+
+/// Polls `w` for `wall` of wall time or until `done`.
+fn watch_for(w: &mut Seen, wall: Duration, procs: &mut [&mut Proc], done: impl Fn(&Seen) -> bool) {
+    let end = Instant::now() + wall;
+    while Instant::now() < end && !done(w) {
+        w.poll();
+        for p in procs.iter_mut() {
+            assert!(p.running(), "{} exited:\n{}", p.log.display(), p.log());
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    w.poll();
+}
+
+/// plant ⇄ wbc-yarp robot ⇄ YARP ⇄ wbc-yarp bridge ⇄ wbc-controller: the seed's sway
+/// balanced through YARP, two ±60 N lateral pushes, then the bridge killed.
+#[test]
+#[ignore = "needs a machine that holds the YARP hops within the controller's deadline; run with --ignored (docs/real-robot.md)"]
+fn the_controller_balances_the_plant_through_yarp() {
+    use wbc_ipc::{push_request, PushRequest};
+    let Some(y) = Yarp::start("robot-loop") else {
+        return;
+    };
+    let mut y = y.with_server();
+    let rtf = rtf();
+    let plant_names = ChannelNames::unique_for_test("rl-plant");
+    let ctrl_names = ChannelNames::unique_for_test("rl-ctrl");
+    // The plant's emulated transport delay (5 ms, the iCub's YARP hop) is off: here the
+    // commands take the real YARP hop.
+    let mut plant = y.plant(
+        &plant_names,
+        rtf,
+        &[("command_delay_s = 0.005", "command_delay_s = 0.0")],
+    );
+    let mut robot = y.robot(&plant_names);
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !y.exists("/icub/head/inertials/measures:o") {
+        assert!(
+            robot.running() && Instant::now() < deadline,
+            "robot side:\n{}",
+            robot.log()
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+
+    // The bridge on the robot's YARP ports, publishing for the controller on its own
+    // prefixes. Its watchdog is in wall time: at a real-time factor below 1 the
+    // controller's commands come that much less often.
+    let bridge_cfg = std::fs::read_to_string(common::repo().join("config/yarp.toml")).unwrap();
+    let bridge_cfg = replace_line(
+        &bridge_cfg,
+        "robot_prefix",
+        &format!("robot_prefix = {:?}", ctrl_names.robot()),
+    );
+    let bridge_cfg = replace_line(
+        &bridge_cfg,
+        "controller_prefix",
+        &format!("controller_prefix = {:?}", ctrl_names.controller()),
+    );
+    let bridge_cfg = replace_line(
+        &bridge_cfg,
+        "command_timeout_s",
+        &format!(
+            "command_timeout_s = {}",
+            std::env::var("WBC_YARP_ROBOT_TIMEOUT_S")
+                .ok()
+                .and_then(|s| s.parse::<f64>().ok())
+                .unwrap_or(0.02)
+                / rtf
+        ),
+    );
+    let mut bridge = y.bridge(&bridge_cfg);
+
+    let ctrl_cfg = std::fs::read_to_string(common::repo().join("config/controller-icub.toml")).unwrap();
+    let model = common::repo().join("models/iCubGenova04/model.urdf");
+    let ctrl_cfg = replace_line(
+        &ctrl_cfg,
+        "path",
+        &format!("path = {:?}", model.display().to_string()),
+    );
+    // `WBC_YARP_ROBOT_DEADLINE_MISSES`: on a loaded shared machine the YARP hops (robot
+    // side, 1 ms servers, the bridge's 1 ms poll) make ticks end more than a period after
+    // the state's stamp often enough to trip the shipped deadline rule (10 per second).
+    let ctrl_cfg = match std::env::var("WBC_YARP_ROBOT_DEADLINE_MISSES") {
+        Ok(n) => replace_line(
+            &ctrl_cfg,
+            "max_deadline_misses",
+            &format!("max_deadline_misses = {n}"),
+        ),
+        Err(_) => ctrl_cfg,
+    };
+    let ctrl_path = y.dir.join("controller.toml");
+    std::fs::write(&ctrl_path, ctrl_cfg).unwrap();
+    let mut c = std::process::Command::new(common::workspace_bin("wbc-controller"));
+    c.arg("--config")
+        .arg(&ctrl_path)
+        .args(["--mode", "event", "--prefix", ctrl_names.robot()])
+        .args(["--controller-prefix", ctrl_names.controller()])
+        .env("RUST_LOG", "info");
+    let mut ctrl = Proc::spawn(c, y.dir.join("controller.log"));
+
+    let mut w = Seen::new(&plant_names, &ctrl_names);
+    watch_for(
+        &mut w,
+        Duration::from_secs(90),
+        &mut [&mut plant, &mut robot, &mut ctrl],
+        |w| w.balancing_from().is_some(),
+    );
+    let Some(t0) = w.balancing_from() else {
+        panic!(
+            "the controller never balanced; controller log:\n{}\nbridge log:\n{}\nrobot log:\n{}",
+            ctrl.log(),
+            bridge.log(),
+            robot.log()
+        );
+    };
+    let sway_s = 8.0;
+    let until = |t: f64| move |w: &Seen| w.robot_time() >= t;
+    watch_for(
+        &mut w,
+        Duration::from_secs_f64(3.0 * sway_s / rtf + 10.0),
+        &mut [&mut plant, &mut robot, &mut ctrl],
+        until(t0 + 1.0 + sway_s),
+    );
+    let (rms, max, n) = w.true_lateral(t0 + 1.0, t0 + 1.0 + sway_s);
+    eprintln!(
+        "through YARP at real-time factor {rtf}: seed sway, {n} samples, true lateral CoM error rms {:.3} mm, max {:.3} mm; safe at {:?}",
+        rms * 1e3,
+        max * 1e3,
+        w.safe_after(t0)
+    );
+    assert_eq!(
+        w.safe_after(t0),
+        None,
+        "the controller went safe; its log:\n{}",
+        ctrl.log()
+    );
+    assert!(
+        n as f64 > 0.5 * 100.0 * sway_s,
+        "only {n} samples joined to the ground truth"
+    );
+    assert!(w.truth.iter().all(|g| g.3 == 0), "the robot fell");
+
+    // ±60 N at the chest for 0.1 s, 3 s apart.
+    let node = wbc_ipc::create_node("wbc-yarp-robot-push").unwrap();
+    let push_tx = push_request(&node, &plant_names).unwrap().publisher().unwrap();
+    let mut survived = Vec::new();
+    for (k, fy) in [60.0, -60.0].into_iter().enumerate() {
+        let mut p = PushRequest::new("chest", [0.0, fy, 0.0], [0.0; 3], 100_000_000, 0).unwrap();
+        p.header = wbc_ipc::Header::now(k as u64 + 1, 0);
+        let at = w.robot_time();
+        push_tx.publish(&p).unwrap();
+        watch_for(
+            &mut w,
+            Duration::from_secs_f64(3.0 * 3.0 / rtf + 5.0),
+            &mut [&mut plant, &mut robot, &mut ctrl],
+            until(at + 3.0),
+        );
+        let fell = w.truth.iter().any(|g| g.1 >= at && g.3 != 0);
+        let safe = w.safe_after(at);
+        let (_, peak, _) = w.true_lateral(at, at + 3.0);
+        eprintln!(
+            "push {fy:+} N at robot time {at:.2} s: fell {fell}, safe at {safe:?}, peak true lateral CoM error {:.2} mm",
+            peak * 1e3
+        );
+        survived.push(!fell && safe.is_none());
+    }
+
+    // The bridge dies: its torques stop, the robot side holds position.
+    let before = w.robot_time();
+    // SAFETY: a plain kill(2) on our own child.
+    unsafe { libc::kill(bridge.child.id() as i32, libc::SIGKILL) };
+    let _ = bridge.child.wait();
+    let killed_at = {
+        w.poll();
+        w.states.last().map_or(before, |s| s.0)
+    };
+    let hold = |w: &Seen| {
+        w.states
+            .iter()
+            .find(|s| s.0 > killed_at && s.1 == ControlMode::Position as u32)
+            .map(|s| s.0)
+    };
+    watch_for(
+        &mut w,
+        Duration::from_secs(5),
+        &mut [&mut plant, &mut robot],
+        |w| hold(w).is_some(),
+    );
+    let held = hold(&w);
+    eprintln!(
+        "bridge SIGKILLed at robot time {killed_at:.3} s: position hold at {held:?} ({:?} ms of robot time later); robot side: {}",
+        held.map(|h| ((h - killed_at) * 1e3).round()),
+        robot.log().lines().filter(|l| l.contains("torque reference")).collect::<Vec<_>>().join(" | ")
+    );
+    let held = held.expect("the robot side never held position after the bridge died");
+    assert!(
+        survived.iter().all(|s| *s),
+        "a ±60 N push was not survived: {survived:?}"
+    );
+    assert!(
+        held - killed_at <= 0.040,
+        "position hold {:.0} ms of robot time after the bridge died",
+        (held - killed_at) * 1e3
+    );
+    assert!(
+        rms <= 0.5e-3,
+        "seed sway through YARP: true CoM error rms {:.3} mm > 0.5 mm",
+        rms * 1e3
+    );
+    let _ = &mut y;
+}
