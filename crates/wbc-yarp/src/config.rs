@@ -155,14 +155,29 @@ pub struct ImuConfig {
     pub accelerometer_index: u32,
 }
 
-/// A checked configuration and the text it came from.
+/// A configuration file's schema with its own checks (the bridge's and the robot side's).
+pub trait Checked: serde::de::DeserializeOwned {
+    fn check(&self) -> Result<(), KeyError>;
+}
+
+impl Checked for BridgeConfig {
+    fn check(&self) -> Result<(), KeyError> {
+        BridgeConfig::check(self)
+    }
+}
+
+/// A checked configuration and the text it came from (to locate later problems: a joint
+/// the board or the plant lacks).
 #[derive(Debug, Clone)]
-pub struct Loaded {
-    pub config: BridgeConfig,
+pub struct LoadedFile<C> {
+    pub config: C,
     pub source: Source,
 }
 
-impl Loaded {
+/// The bridge's configuration, loaded.
+pub type Loaded = LoadedFile<BridgeConfig>;
+
+impl<C: Checked> LoadedFile<C> {
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
         Self::from_source(Source::read(path, KeyStyle::Bare)?)
     }
@@ -172,12 +187,12 @@ impl Loaded {
     }
 
     fn from_source(source: Source) -> Result<Self, ConfigError> {
-        let config: BridgeConfig = source.parse(&[])?;
+        let config: C = source.parse(&[])?;
         config.check().map_err(|e| source.error(&e))?;
         Ok(Self { config, source })
     }
 
-    /// A problem found later (a joint the board lacks), located at its key.
+    /// A problem found later, located at its key.
     pub fn error(&self, e: &KeyError) -> ConfigError {
         self.source.error(e)
     }

@@ -3,10 +3,9 @@
 //! servers and the IMU. Read with wbc-config's rules, like `config/yarp.toml`.
 
 use std::collections::HashSet;
-use std::path::Path;
 
 use serde::Deserialize;
-use wbc_config::{at_most, positive, ChannelsConfig, ConfigError, KeyError, KeyStyle, Source};
+use wbc_config::{at_most, positive, ChannelsConfig, KeyError};
 use wbc_ipc::{JOINT_NAME_LEN, MAX_JOINTS};
 
 use crate::config::ft_sensor;
@@ -118,33 +117,14 @@ fn default_imu_sensor() -> String {
     "head_imu_0".into()
 }
 
-/// A checked configuration and the text it came from.
-#[derive(Debug, Clone)]
-pub struct LoadedRobot {
-    pub config: RobotConfig,
-    pub source: Source,
-}
-
-impl LoadedRobot {
-    pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
-        Self::from_source(Source::read(path, KeyStyle::Bare)?)
-    }
-
-    pub fn from_text(text: &str, path: impl AsRef<Path>) -> Result<Self, ConfigError> {
-        Self::from_source(Source::new(text, path, KeyStyle::Bare))
-    }
-
-    fn from_source(source: Source) -> Result<Self, ConfigError> {
-        let config: RobotConfig = source.parse(&[])?;
-        config.check().map_err(|e| source.error(&e))?;
-        Ok(Self { config, source })
-    }
-
-    /// A problem found later (a joint the plant lacks), located at its key.
-    pub fn error(&self, e: &KeyError) -> ConfigError {
-        self.source.error(e)
+impl crate::config::Checked for RobotConfig {
+    fn check(&self) -> Result<(), KeyError> {
+        RobotConfig::check(self)
     }
 }
+
+/// A checked robot-side configuration and the text it came from.
+pub type LoadedRobot = crate::config::LoadedFile<RobotConfig>;
 
 /// A YARP name component: no spaces, no leading or trailing `/`.
 fn name_part(key: &str, name: &str) -> Result<(), KeyError> {
