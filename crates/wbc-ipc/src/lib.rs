@@ -90,8 +90,8 @@ pub mod validate;
 pub use error::IpcError;
 pub use fault::{SafeReason, NO_FAULT};
 pub use mode::{
-    control_mode, ModeClient, ModeFactory, ModePoll, ModeRequester, ModeServer, RpcSettings,
-    MODE_RPC_SETTINGS,
+    control_mode, ModeClient, ModeFactory, ModePoll, ModeRequester, ModeServer, PendingModeRequest,
+    RpcSettings, MODE_RPC_SETTINGS,
 };
 pub use msg::{
     check_joint_names, names_checksum, type_names, ControlMode, ControllerState, FtMeasure, GroundTruth,

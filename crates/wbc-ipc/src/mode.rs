@@ -5,6 +5,7 @@
 use core::mem::size_of;
 use core::time::Duration;
 
+use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::pending_response::PendingResponse;
 use iceoryx2::port::client::Client;
 use iceoryx2::port::server::Server;
@@ -348,7 +349,6 @@ impl ModeServer {
     /// two small ones per request answered (an `Arc` loan counter in `Server::receive`, an
     /// `Rc` for the response sample), which is acceptable for a rare event.
     pub fn poll<F: FnMut(&ModeRequest) -> ModeResponse>(&self, mut decide: F) -> Result<usize, IpcError> {
-        const CHANNEL: Channel = Channel::ControlMode;
         let mut answered = 0;
         loop {
             let active = match self.server.receive() {
@@ -356,22 +356,68 @@ impl ModeServer {
                 Ok(None) => return Ok(answered),
                 Err(source) => {
                     return Err(IpcError::Receive {
-                        channel: CHANNEL,
+                        channel: Channel::ControlMode,
                         source,
                     })
                 }
             };
             let request = *active.payload();
-            let mut response = decide(&request);
-            response.header.seq = request.header.seq;
-            if response.header.stamp_ns == 0 {
-                response.header.stamp_ns = monotonic_ns();
-            }
-            active.send_copy(response).map_err(|source| IpcError::Send {
-                channel: CHANNEL,
-                source,
-            })?;
+            let response = decide(&request);
+            PendingModeRequest { active, request }.answer(response)?;
             answered += 1;
         }
+    }
+
+    /// The next pending request, to be answered later with [`PendingModeRequest::answer`]: a
+    /// robot whose mode changes take a while (boards confirming over a network) keeps
+    /// its loop running meanwhile. Requests after it wait in the service's buffer.
+    pub fn receive(&self) -> Result<Option<PendingModeRequest>, IpcError> {
+        match self.server.receive() {
+            Ok(Some(active)) => {
+                let request = *active.payload();
+                Ok(Some(PendingModeRequest { active, request }))
+            }
+            Ok(None) => Ok(None),
+            Err(source) => Err(IpcError::Receive {
+                channel: Channel::ControlMode,
+                source,
+            }),
+        }
+    }
+}
+
+/// A mode request received and not answered yet ([`ModeServer::receive`]). Dropped
+/// without an answer, the client sees no response (and times out).
+pub struct PendingModeRequest {
+    active: ActiveRequest<IpcService, ModeRequest, (), ModeResponse, ()>,
+    request: ModeRequest,
+}
+
+impl std::fmt::Debug for PendingModeRequest {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PendingModeRequest")
+            .field("request", &self.request)
+            .finish()
+    }
+}
+
+impl PendingModeRequest {
+    /// What was asked.
+    pub fn request(&self) -> &ModeRequest {
+        &self.request
+    }
+
+    /// Sends `response`, its `header.seq` set to the request's (so the client can match
+    /// it) and `header.stamp_ns` to now if left 0.
+    pub fn answer(self, mut response: ModeResponse) -> Result<(), IpcError> {
+        response.header.seq = self.request.header.seq;
+        if response.header.stamp_ns == 0 {
+            response.header.stamp_ns = monotonic_ns();
+        }
+        self.active.send_copy(response).map_err(|source| IpcError::Send {
+            channel: Channel::ControlMode,
+            source,
+        })?;
+        Ok(())
     }
 }

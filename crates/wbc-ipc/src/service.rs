@@ -675,21 +675,53 @@ impl Wait {
     }
 
     /// Blocks until notified or `timeout` elapsed; `Ok(true)` when notified. Consumes all
-    /// pending notifications. Does not allocate.
+    /// pending notifications. Does not allocate. Wakes within tens of µs of either.
     pub fn wait_timeout(&self, timeout: Duration) -> Result<bool, IpcError> {
         let mut woke = false;
-        // Below a microsecond iceoryx2 0.10's socket-based wait sets a zero receive
-        // timeout, which the kernel reads as "no timeout": the call would block until the
-        // next notification (found as a bridge hanging on a 0.5 µs remainder of its poll
-        // period). Such a wait is a poll.
-        if timeout < Duration::from_micros(1) {
-            self.port.try_wait(|_| woke = true).map_err(|e| self.map(e))?;
+        self.port.try_wait(|_| woke = true).map_err(|e| self.map(e))?;
+        if woke || timeout.is_zero() {
             return Ok(woke);
         }
-        self.port
-            .timed_wait(|_| woke = true, timeout)
-            .map_err(|e| self.map(e))?;
+        // Not iceoryx2's own timed wait: it sets SO_RCVTIMEO on the listener's socket,
+        // which Linux counts in scheduler ticks, so that every timeout from 100 µs to
+        // 2 ms slept 8 ms on this machine kind (a bridge polling at 1 ms woke every 8 ms;
+        // `tests::a_short_timed_wait_is_short`). ppoll(2) sleeps on a high-resolution
+        // timer; the notification itself is then taken without blocking.
+        let mut pfd = libc::pollfd {
+            fd: self.raw_fd(),
+            events: libc::POLLIN,
+            revents: 0,
+        };
+        let ts = libc::timespec {
+            tv_sec: timeout.as_secs().min(i32::MAX as u64) as libc::time_t,
+            tv_nsec: timeout.subsec_nanos() as libc::c_long,
+        };
+        // SAFETY: one valid pollfd, a valid timespec, no signal mask change.
+        let r = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
+        if r < 0 {
+            let e = std::io::Error::last_os_error();
+            return Err(if e.raw_os_error() == Some(libc::EINTR) {
+                IpcError::Interrupted {
+                    channel: self.channel,
+                }
+            } else {
+                IpcError::Wait {
+                    channel: self.channel,
+                    source: ListenerWaitError::InternalFailure,
+                }
+            });
+        }
+        self.port.try_wait(|_| woke = true).map_err(|e| self.map(e))?;
         Ok(woke)
+    }
+
+    /// The listener's file descriptor, readable when a notification is pending: to wait
+    /// on it together with other descriptors (poll(2)), then take the notifications with
+    /// [`Wait::drain`].
+    pub fn raw_fd(&self) -> std::os::fd::RawFd {
+        // SAFETY: the descriptor stays the listener's for its lifetime; the caller only
+        // polls it.
+        unsafe { self.port.file_descriptor().native_handle() }
     }
 
     /// Blocks until notified. Does not allocate.

@@ -520,3 +520,58 @@ fn a_sub_microsecond_wait_returns_at_once() {
     ev.notifier().unwrap().notify().unwrap();
     assert!(wait.wait_timeout(Duration::from_nanos(500)).unwrap());
 }
+
+#[test]
+fn a_short_timed_wait_is_short() {
+    // iceoryx2's timed wait (SO_RCVTIMEO) slept 8 ms for any timeout from 100 µs to
+    // 2 ms here. Not a speed target: a wait of 250 µs that sleeps for whole scheduler
+    // ticks is a wrong wait. Median of 21, so that a loaded machine's odd late wake-up
+    // does not decide it; 4 ms is half of what the broken wait slept.
+    let names = ChannelNames::unique_for_test("timed-wait");
+    let node = node("timed-wait");
+    let ev = state_event(&node, &names).unwrap();
+    let wait = ev.listener().unwrap();
+    let mut slept: Vec<Duration> = (0..21)
+        .map(|_| {
+            let t = Instant::now();
+            assert!(!wait.wait_timeout(Duration::from_micros(250)).unwrap());
+            t.elapsed()
+        })
+        .collect();
+    slept.sort();
+    assert!(
+        slept[0] >= Duration::from_micros(250),
+        "woke early: {:?}",
+        slept[0]
+    );
+    assert!(
+        slept[10] < Duration::from_millis(4),
+        "a 250 µs wait slept {:?} (median)",
+        slept[10]
+    );
+    // A notification still wakes it, and is consumed.
+    ev.notifier().unwrap().notify().unwrap();
+    assert!(wait.wait_timeout(Duration::from_secs(5)).unwrap());
+    assert!(!wait.wait_timeout(Duration::from_micros(250)).unwrap());
+}
+
+#[test]
+fn tmp_probe_after_notify() {
+    let names = ChannelNames::unique_for_test("timed-wait2");
+    let node = node("timed-wait2");
+    let ev = state_event(&node, &names).unwrap();
+    let wait = ev.listener().unwrap();
+    let n = ev.notifier().unwrap();
+    for k in 0..5 {
+        n.notify().unwrap();
+        if k % 2 == 0 {
+            n.notify().unwrap();
+        }
+        let t = Instant::now();
+        let a = wait.wait_timeout(Duration::from_millis(10)).unwrap();
+        let t1 = t.elapsed();
+        let t = Instant::now();
+        let b = wait.wait_timeout(Duration::from_millis(10)).unwrap();
+        eprintln!("woke {a} in {t1:?}; then {b} in {:?}", t.elapsed());
+    }
+}

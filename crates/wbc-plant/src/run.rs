@@ -114,8 +114,9 @@ impl Ports {
 struct Inputs {
     nadv: usize,
     checksum: u64,
-    /// `state_seq` of the last command taken (see `drain_commands`).
+    /// `state_seq` and `header.seq` of the last command taken (see `drain_commands`).
     last_command_seq: Option<u64>,
+    last_header_seq: u64,
     /// Highest `state_seq` answered so far (valid, malformed or "no torque").
     answered: Option<u64>,
     rejects: RejectCounters,
@@ -143,14 +144,20 @@ impl Inputs {
             }
             // Freshness is judged on `state_seq`, the echo of the plant's own counter, not
             // on the controller's `seq`: a controller restarted after a crash starts its own
-            // numbering again, and its commands must not all be taken for stale ones.
-            if self.last_command_seq.is_some_and(|last| cmd.state_seq <= last) {
+            // numbering again, and its commands must not all be taken for stale ones. A
+            // second command for the same state with a newer `seq` replaces the first (a
+            // bridge whose robot delivers references in parts, or late, forwards each);
+            // the same `seq` again is a duplicate.
+            let replaces =
+                self.last_command_seq == Some(cmd.state_seq) && cmd.header.seq > self.last_header_seq;
+            if !replaces && self.last_command_seq.is_some_and(|last| cmd.state_seq <= last) {
                 self.rejects.record(Reject::StaleSeq {
                     last: self.last_command_seq.unwrap_or(0),
                     got: cmd.state_seq,
                 });
                 return;
             }
+            self.last_header_seq = cmd.header.seq;
             // Without TORQUE_VALID the message only answers a state (lock-step "no
             // torque"): it lets the plant step but is not a command.
             if cmd.flags & TORQUE_VALID == 0 {
@@ -363,6 +370,7 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<PlantRunSummary, RunE
         nadv,
         checksum,
         last_command_seq: None,
+        last_header_seq: 0,
         answered: None,
         rejects: RejectCounters::default(),
         rejected_pushes: 0,

@@ -325,6 +325,39 @@ fn send_signal(plant: &PlantProcess, signal: i32) {
     assert_eq!(rc, 0);
 }
 
+/// A second command for the state last answered, with a newer `header.seq`, replaces
+/// the first (docs/channels.md); the same `header.seq` again, or an older state, is stale.
+#[test]
+fn a_newer_command_for_the_same_state_replaces_the_first() {
+    let mut plant = PlantProcess::spawn("replace", "", &["--mode", "lockstep", "--duration", "0.004"]);
+    let mut client = Client::connect(&plant.names);
+    client.wait_info(&mut plant);
+    let first = client.next_state(&mut plant).expect("state 1");
+    client.answer(&first, None);
+    let second = client.next_state(&mut plant).expect("state 2");
+    client.answer(&second, None);
+    // Replacements of the answer to state 2 (taken), then a duplicate of the last one,
+    // then one for state 1 (both stale).
+    client.answer(&second, None);
+    client.answer(&second, None);
+    client.answer_as(3, &second, None);
+    client.answer(&first, None);
+    while let Some(s) = client.next_state(&mut plant) {
+        client.answer(&s, None);
+    }
+    let status = plant.wait();
+    assert!(status.success(), "{status}; {}", plant.log());
+    let s = plant.summary();
+    assert_eq!(s["rejected_messages"]["torque_stale_seq"], 2, "{s}");
+    let answered = s["no_torque_answers"].as_u64().unwrap();
+    let ticks = s["ticks"].as_u64().unwrap();
+    assert_eq!(
+        answered,
+        ticks + 2,
+        "every tick's answer and the two replacements: {s}"
+    );
+}
+
 #[test]
 fn sigterm_stops_cleanly_and_leaves_no_channels_behind() {
     let mut plant = PlantProcess::spawn("sigterm", "", &["--mode", "realtime"]);

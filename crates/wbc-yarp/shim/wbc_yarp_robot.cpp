@@ -22,8 +22,12 @@
 #include <yarp/os/Time.h>
 #include <yarp/sig/Vector.h>
 
+#include <unistd.h>
+
 #include <array>
+#include <atomic>
 #include <chrono>
+#include <cstdint>
 #include <condition_variable>
 #include <cstdio>
 #include <cstring>
@@ -118,6 +122,9 @@ struct Sensors {
 // YARP creates them itself inside the network wrappers.
 std::mutex g_registry_m;
 std::vector<Part*> g_parts;
+// An eventfd the Rust loop waits on (with the plant's state event): written on every
+// torque reference, so that it is forwarded at once without polling. -1: none.
+std::atomic<int> g_wake_fd{-1};
 std::vector<Sensors*> g_sensors;
 
 // The part device. Methods on a bad joint index return false (YARP replies [fail]).
@@ -184,6 +191,12 @@ class PartDevice : public yarp::dev::DeviceDriver,
         (void)t;
         p->ref_tau_time = yarp::os::Time::now();
         p->ref_tau_count++;
+        int fd = g_wake_fd.load();
+        if (fd >= 0) {
+            uint64_t one = 1;
+            ssize_t w = write(fd, &one, sizeof one);
+            (void)w;  // a full counter already wakes the reader
+        }
         return true;
     }
 
@@ -490,6 +503,9 @@ struct wbcy_robot {
 };
 
 extern "C" {
+
+// Every torque reference from YARP writes 1 to the eventfd `fd` (-1: none).
+void wbcy_robot_set_wake_fd(int fd) { g_wake_fd.store(fd); }
 
 wbcy_robot* wbcy_robot_new(double mode_timeout_s) {
     try {

@@ -79,6 +79,7 @@ struct wbcy_board {
     yarp::dev::IPositionControl* pos = nullptr;
     yarp::dev::IControlLimits* lim = nullptr;
     std::vector<double> stamps;  // per joint, reused by every read
+    std::vector<double> q_again, stamps_again;  // the consistency re-read of the encoders
     std::vector<int> modes;      // reused by set_mode
 };
 
@@ -232,6 +233,8 @@ wbcy_board* wbcy_board_open(const char* const* joints, int n, const char* const*
         }
         b->n = n;
         b->stamps.assign(n, 0.0);
+        b->q_again.assign(n, 0.0);
+        b->stamps_again.assign(n, 0.0);
         b->modes.assign(n, 0);
         out = b;
         return true;
@@ -280,27 +283,48 @@ int wbcy_board_limits(wbcy_board* b, double* lower, double* upper, int* missing,
 }
 
 // Encoders (deg), their speeds (deg/s) and the joint torques (N·m); `*stamp` is the
-// newest per-joint time stamp (YARP clock, s; 0 when the boards give none).
+// oldest per-joint time stamp (YARP clock, s; 0 when a board gives none).
+//
+// The remote boards answer each call from the latest message they hold, so a message
+// that arrives between the calls would mix two samples (positions of one, speeds of the
+// next). The encoders are read again after the rest: unchanged, the three come from the
+// same messages; changed, the read starts over (a message comes every board period, so
+// a second attempt almost always holds).
 int wbcy_board_read(wbcy_board* b, double* q, double* dq, double* tau, double* stamp, char* err,
                     size_t errlen) {
     return guarded(err, errlen, "read", [&] {
-        if (!b->enc->getEncodersTimed(q, b->stamps.data())) {
-            set_err(err, errlen, "getEncodersTimed failed (no recent state from the boards)");
-            return false;
+        for (int attempt = 0;; attempt++) {
+            if (!b->enc->getEncodersTimed(q, b->stamps.data())) {
+                set_err(err, errlen, "getEncodersTimed failed (no recent state from the boards)");
+                return false;
+            }
+            if (!b->enc->getEncoderSpeeds(dq)) {
+                set_err(err, errlen, "getEncoderSpeeds failed");
+                return false;
+            }
+            if (!b->trq->getTorques(tau)) {
+                set_err(err, errlen, "getTorques failed");
+                return false;
+            }
+            if (!b->enc->getEncodersTimed(b->q_again.data(), b->stamps_again.data())) {
+                set_err(err, errlen, "getEncodersTimed failed (no recent state from the boards)");
+                return false;
+            }
+            bool same = b->stamps == b->stamps_again;
+            for (int j = 0; same && j < b->n; j++) {
+                same = q[j] == b->q_again[j];
+            }
+            if (same || attempt == 3) {
+                break;
+            }
         }
-        if (!b->enc->getEncoderSpeeds(dq)) {
-            set_err(err, errlen, "getEncoderSpeeds failed");
-            return false;
-        }
-        if (!b->trq->getTorques(tau)) {
-            set_err(err, errlen, "getTorques failed");
-            return false;
-        }
-        double newest = 0.0;
+        // The oldest: a new state once every board has delivered a new sample, so that
+        // a state never joins one board's new sample to another's previous one.
+        double oldest = b->stamps.empty() ? 0.0 : b->stamps[0];
         for (double s : b->stamps) {
-            newest = s > newest ? s : newest;
+            oldest = s < oldest ? s : oldest;
         }
-        *stamp = newest;
+        *stamp = oldest;
         return true;
     });
 }

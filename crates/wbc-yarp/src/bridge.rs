@@ -4,12 +4,14 @@
 //!
 //! Each poll (`loop.poll_period_s`, absolute schedule):
 //!
-//! 1. read the joints; a new sample (a new board time stamp, or without stamps every
-//!    `loop.state_period_s`) makes a state to publish;
-//! 2. answer mode requests, each once the boards confirm the mode (`getControlModes`);
+//! 1. read the joints; a new sample (every board's time stamp newer, or without stamps
+//!    every `loop.state_period_s`) makes a state to publish;
+//! 2. mode requests: start one, answer it once the boards confirm the mode
+//!    (`getControlModes`) on a later poll — states keep going out meanwhile;
 //! 3. take the pending torque commands (validated; the newest valid one is applied in
 //!    torque mode, saturated at the effort limits; a malformed one → position hold);
-//! 4. watchdog: in torque mode, no valid command for `loop.command_timeout_s` → hold;
+//! 4. watchdog: in torque mode, a published state unanswered by a valid command for
+//!    `loop.command_timeout_s` → hold;
 //! 5. for a new state: read the F/T sensors and the IMU, publish them, then the state,
 //!    all with the same `seq`, then notify the state event;
 //! 6. wait for the next poll, applying commands the moment their event arrives.
@@ -22,9 +24,9 @@ use tracing::{error, info, warn};
 use wbc_ipc::{
     create_node, ft_measure, imu_measure, joint_info, joint_state, monotonic_ns, state_event, torque_command,
     torque_event, validate_torque_command, ChannelNames, ControlMode, FtMeasure, Header, ImuMeasure,
-    IpcError, IpcNode, JointInfo, JointState, ModeRejectReason, ModeResponse, ModeServer, Notify, Reject,
-    RejectCounters, Rx, TorqueCommand, Tx, Wait, FAULT_BAD_COMMAND, FAULT_POSITION_LIMIT, FAULT_SENSOR,
-    FAULT_TORQUE_SATURATED, FAULT_WATCHDOG, MAX_JOINTS, TORQUE_VALID,
+    IpcError, IpcNode, JointInfo, JointState, ModeRejectReason, ModeResponse, ModeServer, Notify,
+    PendingModeRequest, Reject, RejectCounters, Rx, TorqueCommand, Tx, Wait, FAULT_BAD_COMMAND,
+    FAULT_POSITION_LIMIT, FAULT_SENSOR, FAULT_TORQUE_SATURATED, FAULT_WATCHDOG, MAX_JOINTS, TORQUE_VALID,
 };
 
 use crate::config::BridgeConfig;
@@ -53,6 +55,8 @@ pub enum BridgeError {
 /// The figures of a run, logged at the end.
 #[derive(Debug, Clone, Default)]
 pub struct BridgeSummary {
+    /// The bridge's own time on each path (see [`Overhead`]).
+    pub overhead: Overhead,
     pub states: u64,
     pub commands_applied: u64,
     pub no_torque_answers: u64,
@@ -60,6 +64,55 @@ pub struct BridgeSummary {
     pub watchdog_events: u64,
     pub bad_commands: u64,
     pub refused_modes: u64,
+}
+
+/// What the bridge itself adds on each path, in ns, allocation-free to record:
+///
+/// * `state`: from the joint read that found a new sample to the state event notified
+///   (the F/T and IMU reads, the conversions, the publications). The sample's arrival in
+///   YARP's client device is not visible through its interfaces: before this, a sample
+///   waits for the next poll (`loop.poll_period_s`) at most.
+/// * `command`: from the controller's publication of a command (its `header.stamp_ns`)
+///   to `setRefTorques` returned (the wake-up, validation, saturation, the YARP write).
+#[derive(Debug, Clone)]
+pub struct Overhead {
+    pub state: hdrhistogram::Histogram<u64>,
+    pub command: hdrhistogram::Histogram<u64>,
+}
+
+impl Default for Overhead {
+    fn default() -> Self {
+        // 1 ns … 10 s at 3 significant digits: constant, valid bounds.
+        let h = || hdrhistogram::Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("constant bounds");
+        Overhead {
+            state: h(),
+            command: h(),
+        }
+    }
+}
+
+impl Overhead {
+    /// `p50 / p99 / max` of both paths in µs, for the log.
+    pub fn text(&self) -> String {
+        let q = |h: &hdrhistogram::Histogram<u64>| {
+            if h.is_empty() {
+                "no samples".to_string()
+            } else {
+                format!(
+                    "p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs ({} samples)",
+                    h.value_at_quantile(0.5) as f64 * 1e-3,
+                    h.value_at_quantile(0.99) as f64 * 1e-3,
+                    h.max() as f64 * 1e-3,
+                    h.len()
+                )
+            }
+        };
+        format!(
+            "bridge overhead: state {}; command {}",
+            q(&self.state),
+            q(&self.command)
+        )
+    }
 }
 
 struct Ports {
@@ -99,6 +152,15 @@ impl Ports {
     }
 }
 
+/// A mode change asked of the boards and not confirmed yet.
+struct ModeChange {
+    request: PendingModeRequest,
+    mode: ControlMode,
+    started_ns: u64,
+    /// Set when a position hold overtook the change (it is then refused).
+    overtaken: Option<String>,
+}
+
 /// The bridge's state between polls. Joint arrays have `n` entries, allocated once.
 struct Bridge {
     names: Vec<String>,
@@ -116,12 +178,21 @@ struct Bridge {
     dq: Vec<f64>,
     tau: Vec<f64>,
     joint_modes: Vec<JointMode>,
+    /// The mode change in flight, answered once the boards confirm it.
+    changing: Option<ModeChange>,
     tau_cmd: [f64; MAX_JOINTS],
     /// `seq` of the last state published (0 before the first).
     seq: u64,
     last_command_seq: Option<u64>,
-    /// When the watchdog was last fed (a valid command, or entering torque mode).
-    last_valid_ns: u64,
+    last_header_seq: u64,
+    /// Since when a published state has gone unanswered by a valid command (`None`:
+    /// every state published so far is answered, or torque mode was just entered). The
+    /// watchdog counts from here, not from the last command: a robot whose state stream
+    /// stalls gives the controller nothing to answer, and that is no dead controller
+    /// (the boards' own timeouts cover a stalled robot).
+    unanswered_since_ns: Option<u64>,
+    /// When the latest state was published.
+    last_publish_ns: u64,
     command_timeout_ns: u64,
     confirm_timeout: Duration,
     rejects: RejectCounters,
@@ -138,51 +209,59 @@ impl Bridge {
             error!("position hold ({why}) failed: {e}");
         }
         self.mode = ControlMode::Position;
-    }
-
-    /// Waits up to the confirmation timeout for every joint to report `mode`; the error
-    /// lists the joints that do not, with the mode they are in.
-    fn confirm<R: Robot>(&mut self, robot: &mut R, mode: ControlMode) -> Result<(), String> {
-        let deadline = monotonic_ns() + self.confirm_timeout.as_nanos() as u64;
-        loop {
-            let read = robot.read_modes(&mut self.joint_modes);
-            if read.is_ok() && self.joint_modes.iter().all(|m| m.is(mode)) {
-                return Ok(());
-            }
-            if monotonic_ns() >= deadline {
-                return Err(match read {
-                    Err(e) => format!("cannot read the control modes: {e}"),
-                    Ok(()) => {
-                        let off: Vec<String> = self
-                            .names
-                            .iter()
-                            .zip(&self.joint_modes)
-                            .filter(|(_, m)| !m.is(mode))
-                            .map(|(j, m)| format!("{j} in {}", mode_text(*m)))
-                            .collect();
-                        format!(
-                            "not confirmed within {:?}: {}",
-                            self.confirm_timeout,
-                            off.join(", ")
-                        )
-                    }
-                });
-            }
-            std::thread::sleep(Duration::from_millis(2));
+        if let Some(c) = self.changing.as_mut().filter(|c| c.mode != ControlMode::Position) {
+            c.overtaken = Some(format!("overtaken by a position hold ({why})"));
         }
     }
 
-    fn change_mode<R: Robot>(&mut self, robot: &mut R, mode: ControlMode) -> ModeResponse {
+    /// Whether every joint reports `mode`: `Ok(true)` yes, `Ok(false)` not yet, `Err`
+    /// once the confirmation timeout has passed since `started_ns` (the joints that do
+    /// not, with the mode they are in).
+    fn confirmed<R: Robot>(
+        &mut self,
+        robot: &mut R,
+        mode: ControlMode,
+        started_ns: u64,
+    ) -> Result<bool, String> {
+        let read = robot.read_modes(&mut self.joint_modes);
+        if read.is_ok() && self.joint_modes.iter().all(|m| m.is(mode)) {
+            return Ok(true);
+        }
+        if monotonic_ns().saturating_sub(started_ns) < self.confirm_timeout.as_nanos() as u64 {
+            return Ok(false);
+        }
+        Err(match read {
+            Err(e) => format!("cannot read the control modes: {e}"),
+            Ok(()) => {
+                let off: Vec<String> = self
+                    .names
+                    .iter()
+                    .zip(&self.joint_modes)
+                    .filter(|(_, m)| !m.is(mode))
+                    .map(|(j, m)| format!("{j} in {}", mode_text(*m)))
+                    .collect();
+                format!(
+                    "not confirmed within {:?}: {}",
+                    self.confirm_timeout,
+                    off.join(", ")
+                )
+            }
+        })
+    }
+
+    /// Asks the boards for `mode` (without waiting for them); `Err` is the answer to
+    /// give at once.
+    fn start_change<R: Robot>(&mut self, robot: &mut R, mode: ControlMode) -> Result<(), ModeResponse> {
         if mode == ControlMode::Torque && self.failing_since_ns.is_some() {
             self.summary.refused_modes += 1;
             warn!("refused torque mode: the joints cannot be read");
-            return ModeResponse::reject(
+            return Err(ModeResponse::reject(
                 self.mode,
                 ModeRejectReason::FaultActive,
                 self.fault | FAULT_SENSOR,
-            );
+            ));
         }
-        let result = match mode {
+        let asked = match mode {
             ControlMode::Torque => {
                 // Bumpless: the boards start from the torques of the moment, which stay
                 // until the first valid command.
@@ -190,26 +269,29 @@ impl Bridge {
                 let r = robot
                     .set_torques(&tau)
                     .and_then(|()| robot.set_mode(ControlMode::Torque))
-                    .and_then(|()| robot.set_torques(&tau))
-                    .map_err(|e| e.to_string());
+                    .and_then(|()| robot.set_torques(&tau));
                 self.tau = tau;
-                r.and_then(|()| self.confirm(robot, mode))
+                r
             }
-            ControlMode::Position => robot
-                .hold(&self.q)
-                .map_err(|e| e.to_string())
-                .and_then(|()| self.confirm(robot, mode)),
-            ControlMode::Idle => robot
-                .set_mode(ControlMode::Idle)
-                .map_err(|e| e.to_string())
-                .and_then(|()| self.confirm(robot, mode)),
+            ControlMode::Position => robot.hold(&self.q),
+            ControlMode::Idle => robot.set_mode(ControlMode::Idle),
         };
+        asked.map_err(|e| self.finish_change(robot, mode, Err(e.to_string())))
+    }
+
+    /// The answer to a mode change that the boards confirmed (`Ok`) or did not.
+    fn finish_change<R: Robot>(
+        &mut self,
+        robot: &mut R,
+        mode: ControlMode,
+        result: Result<(), String>,
+    ) -> ModeResponse {
         match result {
             Ok(()) => {
                 self.mode = mode;
                 if mode == ControlMode::Torque {
                     self.fault &= !(FAULT_WATCHDOG | FAULT_BAD_COMMAND | FAULT_TORQUE_SATURATED);
-                    self.last_valid_ns = monotonic_ns();
+                    self.unanswered_since_ns = None;
                 }
                 info!("mode {mode}: confirmed by the boards");
                 ModeResponse::accept(mode, self.fault)
@@ -226,22 +308,64 @@ impl Bridge {
         }
     }
 
+    /// Mode requests, one at a time and without blocking the loop: a request starts a
+    /// change, later calls answer it once every board confirms it (or the confirmation
+    /// timeout passes). States keep going out meanwhile — a controller that sees none
+    /// for a few periods takes the robot for lost.
     fn serve_modes<R: Robot>(&mut self, robot: &mut R, server: &ModeServer) -> Result<(), IpcError> {
-        server.poll(|req| match ControlMode::try_from(req.mode) {
+        if let Some(mut c) = self.changing.take() {
+            let confirmed = match c.overtaken.take() {
+                Some(why) => Err(why),
+                None => self.confirmed(robot, c.mode, c.started_ns),
+            };
+            let result = match confirmed {
+                Ok(false) => {
+                    self.changing = Some(c);
+                    return Ok(());
+                }
+                Ok(true) => Ok(()),
+                Err(e) => Err(e),
+            };
+            let response = self.finish_change(robot, c.mode, result);
+            c.request.answer(response)?;
+        }
+        let Some(request) = server.receive()? else {
+            return Ok(());
+        };
+        match ControlMode::try_from(request.request().mode) {
             Err(_) => {
                 self.summary.refused_modes += 1;
-                warn!("refused mode request {}: not a control mode", req.mode);
-                ModeResponse::reject(self.mode, ModeRejectReason::UnknownMode, self.fault)
+                warn!(
+                    "refused mode request {}: not a control mode",
+                    request.request().mode
+                );
+                request.answer(ModeResponse::reject(
+                    self.mode,
+                    ModeRejectReason::UnknownMode,
+                    self.fault,
+                ))
             }
-            Ok(mode) => self.change_mode(robot, mode),
-        })?;
-        Ok(())
+            Ok(mode) => match self.start_change(robot, mode) {
+                Err(response) => request.answer(response),
+                Ok(()) => {
+                    self.changing = Some(ModeChange {
+                        request,
+                        mode,
+                        started_ns: monotonic_ns(),
+                        overtaken: None,
+                    });
+                    Ok(())
+                }
+            },
+        }
     }
 
     /// Takes every pending command; applies the newest valid one (torque mode only).
     fn drain_commands<R: Robot>(&mut self, robot: &mut R, rx: &Rx<TorqueCommand>) -> Result<(), IpcError> {
         let newest = self.seq;
         let mut fresh = false;
+        let mut answered = 0;
+        let mut sent_ns = 0;
         let mut bad = false;
         rx.for_each(|cmd| {
             if cmd.state_seq > newest {
@@ -252,8 +376,14 @@ impl Bridge {
                 return;
             }
             // Freshness on `state_seq`, the echo of the bridge's own counter: a restarted
-            // controller numbers its own `seq` from 1 again.
-            if let Some(last) = self.last_command_seq.filter(|&last| cmd.state_seq <= last) {
+            // controller numbers its own `seq` from 1 again. As the plant does, a newer
+            // `seq` for the same state replaces the command before it.
+            let replaces =
+                self.last_command_seq == Some(cmd.state_seq) && cmd.header.seq > self.last_header_seq;
+            if let Some(last) = self
+                .last_command_seq
+                .filter(|&last| !replaces && cmd.state_seq <= last)
+            {
                 self.rejects.record(Reject::StaleSeq {
                     last,
                     got: cmd.state_seq,
@@ -261,6 +391,7 @@ impl Bridge {
                 return;
             }
             self.last_command_seq = Some(cmd.state_seq);
+            self.last_header_seq = cmd.header.seq;
             if cmd.flags & TORQUE_VALID == 0 {
                 // "No torque": the controller is not in charge; not a command.
                 self.summary.no_torque_answers += 1;
@@ -270,6 +401,8 @@ impl Bridge {
                 Ok(()) => {
                     self.tau_cmd[..self.n].copy_from_slice(&cmd.tau[..self.n]);
                     fresh = true;
+                    answered = cmd.state_seq;
+                    sent_ns = cmd.header.stamp_ns;
                 }
                 Err(r) => {
                     self.rejects.record(r);
@@ -288,7 +421,14 @@ impl Bridge {
             return Ok(());
         }
         if fresh {
-            self.last_valid_ns = monotonic_ns();
+            // Answering the latest state, every state is answered; an older one, the
+            // latest is not (it counts from its publication, a little late for the
+            // ones between: lenient by at most a period).
+            self.unanswered_since_ns = if answered >= self.seq {
+                None
+            } else {
+                Some(self.last_publish_ns)
+            };
             if self.mode == ControlMode::Torque {
                 let mut saturated = false;
                 for i in 0..self.n {
@@ -303,7 +443,11 @@ impl Bridge {
                     self.fault &= !FAULT_TORQUE_SATURATED;
                 }
                 match robot.set_torques(&self.tau_cmd[..self.n]) {
-                    Ok(()) => self.summary.commands_applied += 1,
+                    Ok(()) => {
+                        self.summary.commands_applied += 1;
+                        let took = monotonic_ns().saturating_sub(sent_ns);
+                        let _ = self.summary.overhead.command.record(took.max(1));
+                    }
                     Err(e) => {
                         error!("cannot send the torques: {e}");
                         self.hold(robot, "torques not sent");
@@ -315,14 +459,16 @@ impl Bridge {
     }
 
     fn watchdog<R: Robot>(&mut self, robot: &mut R, now_ns: u64) {
-        if self.mode == ControlMode::Torque
-            && now_ns.saturating_sub(self.last_valid_ns) > self.command_timeout_ns
-        {
+        let Some(since) = self.unanswered_since_ns else {
+            return;
+        };
+        let waited = now_ns.saturating_sub(since);
+        if self.mode == ControlMode::Torque && waited > self.command_timeout_ns {
             self.summary.watchdog_events += 1;
             self.fault |= FAULT_WATCHDOG;
             warn!(
-                "watchdog: no valid torque command for {:.1} ms in torque mode: position hold",
-                now_ns.saturating_sub(self.last_valid_ns) as f64 * 1e-6
+                "watchdog: no valid torque command for {:.1} ms after a state was published, in torque mode: position hold",
+                waited as f64 * 1e-6
             );
             self.hold(robot, "watchdog");
         }
@@ -396,10 +542,13 @@ pub fn run<R: Robot>(
         dq: vec![0.0; n],
         tau: vec![0.0; n],
         joint_modes: vec![JointMode::Position; n],
+        changing: None,
         tau_cmd: [0.0; MAX_JOINTS],
         seq: 0,
         last_command_seq: None,
-        last_valid_ns: 0,
+        unanswered_since_ns: None,
+        last_header_seq: 0,
+        last_publish_ns: 0,
         command_timeout_ns: (t.command_timeout_s * 1e9) as u64,
         confirm_timeout: Duration::from_secs_f64(t.mode_confirm_timeout_s),
         rejects: RejectCounters::default(),
@@ -458,7 +607,9 @@ fn run_loop<R: Robot>(
         let robot_now = robot.now();
         let mut new_state = false;
         let mut joint_stamp_ns = read_ns;
-        match robot.read_joints(&mut b.q, &mut b.dq, &mut b.tau) {
+        let read = robot.read_joints(&mut b.q, &mut b.dq, &mut b.tau);
+        let read_done_ns = monotonic_ns();
+        match read {
             Ok(stamp) => {
                 if b.failing_since_ns.take().is_some() {
                     info!("joint reads work again");
@@ -515,6 +666,15 @@ fn run_loop<R: Robot>(
             b.seq += 1;
             publish_state(robot, b, msgs, ports, joint_stamp_ns)?;
             b.summary.states += 1;
+            b.last_publish_ns = monotonic_ns();
+            // The mode and command steps in between are the bridge's too: a command
+            // applied here delays the state as much.
+            let _ = b
+                .summary
+                .overhead
+                .state
+                .record(b.last_publish_ns.saturating_sub(read_done_ns).max(1));
+            b.unanswered_since_ns.get_or_insert(b.last_publish_ns);
         }
         let now = monotonic_ns();
         if now >= next_info_ns {

@@ -6,10 +6,14 @@
 //! torque references into `TorqueCommand`s, mode changes into mode requests.
 //!
 //! The plant runs in real time here: YARP carries no sequence numbers to lock-step on.
-//! Torques are sent when they arrive from YARP, one command per plant state (`state_seq` =
-//! the newest state seen; the plant refuses a second one for the same state), and again at
-//! a new state when the previous one got none, so the plant's watchdog sees fresh commands
-//! exactly as long as a YARP controller streams them; when they stop
+//! A YARP controller's `setRefTorques` reaches each board's `command:i` separately, and
+//! the plant takes one command for all joints. So the parts' references are gathered:
+//! once every part has a fresh one (or `loop.torque_gather_s` after the first) they go
+//! out as one command for the newest plant state, or as its replacement when that state
+//! was answered already (the plant takes a newer command for the same state). Without
+//! fresh references for 1.2 state intervals the latest go out again, so that the plant's
+//! watchdog sees commands exactly as long as a YARP controller streams them; when they
+//! stop
 //! for `loop.torque_timeout_s` of robot time the robot side asks for position hold itself,
 //! like a board's torque timeout.
 
@@ -42,6 +46,11 @@ pub struct RobotStats {
     pub mode_requests: u64,
     pub refused_modes: u64,
     pub torque_timeouts: u64,
+    /// Sets of torque references sent for a plant state already answered (answers that
+    /// came after the next state), replacing the earlier command.
+    pub replacements: u64,
+    /// Commands that repeated the latest references (no fresh set for 1.2 state intervals).
+    pub keep_alives: u64,
 }
 
 /// The C++ devices; closed on drop (their ports leave the name server).
@@ -51,6 +60,68 @@ impl Drop for Devices {
     fn drop(&mut self) {
         // SAFETY: the pointer came from wbcy_robot_new and is closed once.
         unsafe { ffi::wbcy_robot_close(self.0) };
+    }
+}
+
+/// An eventfd the devices write on each torque reference from YARP: the loop waits on
+/// it beside the plant's state event, and forwards references the moment they come
+/// (a poll fast enough for that kept a core busy). Unset from the devices before it
+/// closes.
+struct Wake(std::os::fd::OwnedFd);
+
+impl Wake {
+    fn new() -> std::io::Result<Wake> {
+        use std::os::fd::FromRawFd;
+        // SAFETY: a plain syscall; the descriptor is owned from here on.
+        let fd = unsafe { libc::eventfd(0, libc::EFD_NONBLOCK | libc::EFD_CLOEXEC) };
+        if fd < 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+        // SAFETY: `fd` is a fresh descriptor nobody else owns.
+        let w = Wake(unsafe { std::os::fd::OwnedFd::from_raw_fd(fd) });
+        // SAFETY: a plain C call; the devices only write to the descriptor.
+        unsafe { ffi::wbcy_robot_set_wake_fd(w.raw()) };
+        Ok(w)
+    }
+
+    fn raw(&self) -> c_int {
+        use std::os::fd::AsRawFd;
+        self.0.as_raw_fd()
+    }
+
+    /// Sleeps until a torque reference, a plant state (`state`) or `timeout`; takes the
+    /// wake-ups of both.
+    fn wait(&self, state: &wbc_ipc::Wait, timeout: Duration) {
+        let mut fds = [
+            libc::pollfd {
+                fd: state.raw_fd(),
+                events: libc::POLLIN,
+                revents: 0,
+            },
+            libc::pollfd {
+                fd: self.raw(),
+                events: libc::POLLIN,
+                revents: 0,
+            },
+        ];
+        let ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: timeout.subsec_nanos() as libc::c_long,
+        };
+        // SAFETY: two valid pollfds, a valid timespec, no signal mask change. An EINTR
+        // (SIGTERM) returns early, which the loop's stop flag handles.
+        unsafe { libc::ppoll(fds.as_mut_ptr(), 2, &ts, std::ptr::null()) };
+        let mut n = 0u64;
+        // SAFETY: reads the 8-byte counter into `n`; EAGAIN when nothing was written.
+        let _ = unsafe { libc::read(self.raw(), (&mut n as *mut u64).cast(), 8) };
+        let _ = state.drain();
+    }
+}
+
+impl Drop for Wake {
+    fn drop(&mut self) {
+        // SAFETY: a plain C call.
+        unsafe { ffi::wbcy_robot_set_wake_fd(-1) };
     }
 }
 
@@ -70,6 +141,10 @@ struct Part {
     q: Vec<f64>,
     dq: Vec<f64>,
     tau: Vec<f64>,
+    /// Torque references YARP has delivered to this part, now and when the last command
+    /// went to the plant: they differ while the part has a fresh one.
+    torque_count: u64,
+    sent_count: u64,
 }
 
 /// One sensor server: its YARP index, its F/T channels in index order, IMU or not.
@@ -156,6 +231,7 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
     let info_rx = joint_info(&node, names).map_err(rt)?.subscriber().map_err(rt)?;
     let state_rx = joint_state(&node, names).map_err(rt)?.subscriber().map_err(rt)?;
     let state_wait = state_event(&node, names).map_err(rt)?.listener().map_err(rt)?;
+    let wake = Wake::new().map_err(|e| Failure::Runtime(format!("cannot create an eventfd: {e}")))?;
     let mut ft_in = FtInputs::new(&node, names).map_err(rt)?;
     let mut imu_in = match cfg.imu {
         Some(_) => Some(ImuInputs::new(&node, names).map_err(rt)?),
@@ -229,6 +305,8 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
             q: vec![0.0; m],
             dq: vec![0.0; m],
             tau: vec![0.0; m],
+            torque_count: 0,
+            sent_count: 0,
         });
     }
     for (j, s) in served.iter().enumerate() {
@@ -309,19 +387,24 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
     let mut torques_at: Option<u64> = None;
     let mut pending_mode: Option<(u64, Option<ControlMode>)> = None;
     let mut hold_requested = false;
-    // One command per plant state: the plant takes the first command of a state and
-    // refuses later ones as stale (`state_seq` not newer), so a reference from YARP that
-    // arrives once the state's command is out waits (`pending`) for the next state.
-    let mut pending = false;
+    // The parts' references are gathered into one command (`loop.torque_gather_s`) and
+    // sent as soon as complete, for the newest plant state: a set that completes after
+    // that state's command is out replaces it (a newer `header.seq`, same `state_seq`).
     let mut sent_for: Option<u64> = None;
-    let (mut prev_seq, mut cur_seq): (Option<u64>, Option<u64>) = (None, None);
+    // When the first fresh part came since the last command or dropped set.
+    let mut fresh_since: Option<u64> = None;
+    // When the last command went out, and the interval of the plant's states (stamps).
+    let mut sent_at_ns: Option<u64> = None;
+    let mut state_interval_ns = 0u64;
+    let mut last_stamp_ns: Option<u64> = None;
+    let gather_ns = (cfg.timing.torque_gather_s * 1e9) as u64;
     let mut checksum_warned = false;
     let lost = Duration::from_secs_f64(cfg.timing.plant_lost_timeout_s);
     let timeout_ns = (cfg.timing.torque_timeout_s * 1e9) as u64;
     let mode_timeout_ns = (cfg.yarp.mode_answer_timeout_s * 1e9) as u64;
 
     while !stop.load(Ordering::Relaxed) {
-        let _ = state_wait.wait_timeout(Duration::from_millis(1));
+        wake.wait(&state_wait, Duration::from_millis(1));
         ft_in.poll().map_err(rt)?;
         if let Some(imu) = imu_in.as_mut() {
             imu.poll().map_err(rt)?;
@@ -343,8 +426,10 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
                 continue;
             }
             have_state = true;
-            prev_seq = cur_seq;
-            cur_seq = Some(state.header.seq);
+            if let Some(t) = last_stamp_ns {
+                state_interval_ns = state.header.stamp_ns.saturating_sub(t);
+            }
+            last_stamp_ns = Some(state.header.stamp_ns);
             last_state_at = Instant::now();
             stats.states += 1;
             let stamp = yarp_stamp(state.header.stamp_ns, yarp_now, mono_now);
@@ -427,12 +512,15 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
 
         // Torques: gather every part's references in the plant's order.
         let mut count = 0u64;
+        let mut fresh_parts = 0usize;
         cmd.tau = [0.0; wbc_ipc::MAX_JOINTS];
-        for p in &parts {
+        for p in &mut parts {
             let (mut when, mut c) = (0.0, 0u64);
             // SAFETY: `part_tau` holds at least the part's joint count (MAX_PART).
             unsafe { ffi::wbcy_robot_part_torques(dev.0, p.index, part_tau.as_mut_ptr(), &mut when, &mut c) };
             count += c;
+            p.torque_count = c;
+            fresh_parts += usize::from(c != p.sent_count);
             for (k, &j) in p.map.iter().enumerate() {
                 cmd.tau[j] = part_tau[k];
             }
@@ -443,10 +531,15 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
         torque_count = count;
         if !torque_mode {
             torques_at = None;
-            pending = false;
+            fresh_since = None;
+            sent_at_ns = None;
             continue;
         }
-        if arrived {
+        // The timeout counts from the latest reference, or from the switch to torque
+        // mode when none came since: the plant may enter torque mode at the first
+        // board's request, tens of ms before the YARP controller has seen every board
+        // switch and sends its first torques.
+        if arrived || torques_at.is_none() {
             torques_at = Some(now_robot);
         }
         let Some(at) = torques_at else { continue };
@@ -464,17 +557,34 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
             }
             continue;
         }
-        pending |= arrived;
+        if fresh_parts > 0 && fresh_since.is_none() {
+            fresh_since = Some(mono_now);
+        }
+        // A complete set of fresh references goes out as soon as its last part arrives;
+        // a partial one (a controller that streams to some boards only) once the gather
+        // window has passed.
+        let gathered = fresh_parts == parts.len()
+            || fresh_since.is_some_and(|t| mono_now.saturating_sub(t) >= gather_ns);
         let seq = state.header.seq;
-        // Fresh references as soon as they come; otherwise, on a new state, the latest
-        // ones again when the previous state got none (the plant's watchdog stays fed
-        // while YARP streams, if slower than the plant).
-        let keep_alive = new_state && sent_for != prev_seq;
-        if sent_for == Some(seq) || !(pending || keep_alive) {
+        // A set for a state already answered replaces that answer (the plant takes a
+        // newer command for the same state).
+        stats.replacements += u64::from(gathered && sent_for == Some(seq));
+        // Without fresh references, the latest ones again once 1.2 state intervals have
+        // passed since the last command: the plant's watchdog stays fed while YARP
+        // streams slower than the plant, or after a late set was dropped. A controller
+        // that answers every state in time never meets this.
+        let keep_alive =
+            !gathered && sent_at_ns.is_some_and(|t| mono_now.saturating_sub(t) >= state_interval_ns * 6 / 5);
+        if !(gathered || (keep_alive && sent_for != Some(seq))) {
             continue;
         }
-        pending = false;
+        for p in &mut parts {
+            p.sent_count = p.torque_count;
+        }
+        fresh_since = None;
         sent_for = Some(seq);
+        sent_at_ns = Some(mono_now);
+        stats.keep_alives += u64::from(keep_alive);
         stats.commands += 1;
         cmd.header = Header::now(stats.commands, 0);
         cmd.state_seq = state.header.seq;

@@ -66,6 +66,14 @@ pub struct RobotLoopConfig {
     /// YARP at which, still in torque mode, the robot side asks the plant for position
     /// hold — a board's own torque timeout, for a controller (or bridge) that died.
     pub torque_timeout_s: f64,
+    /// How long the robot side waits, after the first part's fresh torque reference, for
+    /// the other parts' before it hands the plant one command. A YARP controller's
+    /// `setRefTorques` over a remapper reaches each board's `command:i` port separately;
+    /// the plant takes one command per state for all joints, so a command sent at the
+    /// first board's reference would carry the other boards' previous ones and block
+    /// their fresh ones until the next state (a period late). All parts fresh: sent at
+    /// once, without waiting.
+    pub torque_gather_s: f64,
     /// How long to wait at start for the plant's joint description.
     pub plant_timeout_s: f64,
     /// How long the plant may publish no state before the robot side gives up.
@@ -76,6 +84,7 @@ impl Default for RobotLoopConfig {
     fn default() -> Self {
         Self {
             torque_timeout_s: 0.02,
+            torque_gather_s: 0.002,
             plant_timeout_s: 10.0,
             plant_lost_timeout_s: 2.0,
         }
@@ -167,6 +176,7 @@ impl RobotConfig {
             ("yarp.board_period_s", y.board_period_s, 1.0),
             ("yarp.mode_answer_timeout_s", y.mode_answer_timeout_s, 10.0),
             ("loop.torque_timeout_s", self.timing.torque_timeout_s, 1.0),
+            ("loop.torque_gather_s", self.timing.torque_gather_s, 0.1),
             ("loop.plant_timeout_s", self.timing.plant_timeout_s, 600.0),
             (
                 "loop.plant_lost_timeout_s",

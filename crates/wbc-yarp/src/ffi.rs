@@ -107,6 +107,7 @@ pub struct EmulatedRobot {
 
 unsafe extern "C" {
     pub fn wbcy_robot_new(mode_timeout_s: c_double) -> *mut EmulatedRobot;
+    pub fn wbcy_robot_set_wake_fd(fd: c_int);
     pub fn wbcy_robot_add_part(
         r: *mut EmulatedRobot,
         name: *const c_char,

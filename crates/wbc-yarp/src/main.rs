@@ -104,9 +104,11 @@ fn robot(loaded: &wbc_yarp::emulated_config::LoadedRobot) -> Result<(), Failure>
     let stop = wbc_rt::stop_on_signals().map_err(|e| Failure::Runtime(e.to_string()))?;
     let s = wbc_yarp::emulated::run(loaded, &names, stop)?;
     tracing::info!(
-        "{} plant states served, {} torque commands sent, {} mode requests ({} refused), {} torque timeouts",
+        "{} plant states served, {} torque commands sent, {} replaced an earlier one, {} repeated, {} mode requests ({} refused), {} torque timeouts",
         s.states,
         s.commands,
+        s.replacements,
+        s.keep_alives,
         s.mode_requests,
         s.refused_modes,
         s.torque_timeouts
@@ -156,5 +158,6 @@ fn bridge(loaded: &Loaded) -> Result<(), Failure> {
         "{} states published, {} commands applied, {} \"no torque\" answers, {} rejected, {} watchdog events, {} bad commands, {} refused mode requests; joints left in position mode",
         s.states, s.commands_applied, s.no_torque_answers, s.rejected_commands, s.watchdog_events, s.bad_commands, s.refused_modes
     );
+    info!("{}", s.overhead.text());
     Ok(())
 }

@@ -194,6 +194,35 @@ fn replace_line(text: &str, key: &str, line: &str) -> String {
     lines.join("\n") + "\n"
 }
 
+/// config/yarp.toml for a bridge on the robot side's YARP ports that publishes for the
+/// controller on `ctrl`'s prefixes. Its watchdog is in wall time: at a real-time factor
+/// `rtf` below 1 the controller's commands come that much less often.
+fn bridge_config(ctrl_names: &ChannelNames, rtf: f64) -> String {
+    let bridge_cfg = std::fs::read_to_string(common::repo().join("config/yarp.toml")).unwrap();
+    let bridge_cfg = replace_line(
+        &bridge_cfg,
+        "robot_prefix",
+        &format!("robot_prefix = {:?}", ctrl_names.robot()),
+    );
+    let bridge_cfg = replace_line(
+        &bridge_cfg,
+        "controller_prefix",
+        &format!("controller_prefix = {:?}", ctrl_names.controller()),
+    );
+    replace_line(
+        &bridge_cfg,
+        "command_timeout_s",
+        &format!(
+            "command_timeout_s = {}",
+            std::env::var("WBC_YARP_ROBOT_TIMEOUT_S")
+                .ok()
+                .and_then(|s| s.parse::<f64>().ok())
+                .unwrap_or(0.02)
+                / rtf
+        ),
+    )
+}
+
 /// What the closed-loop test sees: the controller's telemetry (on its prefix), the
 /// plant's ground truth and states (on the plant's). The bridge's states carry no
 /// simulated time (a robot's do not), so telemetry is joined to the ground truth by the
@@ -308,6 +337,7 @@ fn watch_for(w: &mut Seen, wall: Duration, procs: &mut [&mut Proc], done: impl F
     let end = Instant::now() + wall;
     while Instant::now() < end && !done(w) {
         w.poll();
+
         for p in procs.iter_mut() {
             assert!(p.running(), "{} exited:\n{}", p.log.display(), p.log());
         }
@@ -319,7 +349,7 @@ fn watch_for(w: &mut Seen, wall: Duration, procs: &mut [&mut Proc], done: impl F
 /// plant ⇄ wbc-yarp robot ⇄ YARP ⇄ wbc-yarp bridge ⇄ wbc-controller: the seed's sway
 /// balanced through YARP, two ±60 N lateral pushes, then the bridge killed.
 #[test]
-#[ignore = "needs a machine that holds the YARP hops within the controller's deadline; run with --ignored (docs/real-robot.md)"]
+#[ignore = "passes in about two runs of three on a 2-core machine; the others go safe in the blend (torso_pitch past its limit, cause not found yet): run with --ignored (docs/real-robot.md)"]
 fn the_controller_balances_the_plant_through_yarp() {
     use wbc_ipc::{push_request, PushRequest};
     let Some(y) = Yarp::start("robot-loop") else {
@@ -347,32 +377,7 @@ fn the_controller_balances_the_plant_through_yarp() {
         std::thread::sleep(Duration::from_millis(100));
     }
 
-    // The bridge on the robot's YARP ports, publishing for the controller on its own
-    // prefixes. Its watchdog is in wall time: at a real-time factor below 1 the
-    // controller's commands come that much less often.
-    let bridge_cfg = std::fs::read_to_string(common::repo().join("config/yarp.toml")).unwrap();
-    let bridge_cfg = replace_line(
-        &bridge_cfg,
-        "robot_prefix",
-        &format!("robot_prefix = {:?}", ctrl_names.robot()),
-    );
-    let bridge_cfg = replace_line(
-        &bridge_cfg,
-        "controller_prefix",
-        &format!("controller_prefix = {:?}", ctrl_names.controller()),
-    );
-    let bridge_cfg = replace_line(
-        &bridge_cfg,
-        "command_timeout_s",
-        &format!(
-            "command_timeout_s = {}",
-            std::env::var("WBC_YARP_ROBOT_TIMEOUT_S")
-                .ok()
-                .and_then(|s| s.parse::<f64>().ok())
-                .unwrap_or(0.02)
-                / rtf
-        ),
-    );
+    let bridge_cfg = bridge_config(&ctrl_names, rtf);
     let mut bridge = y.bridge(&bridge_cfg);
 
     let ctrl_cfg = std::fs::read_to_string(common::repo().join("config/controller-icub.toml")).unwrap();
@@ -502,8 +507,12 @@ fn the_controller_balances_the_plant_through_yarp() {
         survived.iter().all(|s| *s),
         "a ±60 N push was not survived: {survived:?}"
     );
+    // `killed_at` is the last state seen before the kill and `held` the first state in
+    // position mode: both are states, 10 ms apart, so the time between is known to a
+    // state period. Measured 10 and 20 ms (the plant's watchdog, 20 ms after the last
+    // command took effect, or the robot side's torque timeout).
     assert!(
-        held - killed_at <= 0.040,
+        held - killed_at <= 0.030 + 1e-9,
         "position hold {:.0} ms of robot time after the bridge died",
         (held - killed_at) * 1e3
     );
@@ -513,4 +522,189 @@ fn the_controller_balances_the_plant_through_yarp() {
         rms * 1e3
     );
     let _ = &mut y;
+}
+
+/// Samples of one wbc channel, kept by their `CLOCK_MONOTONIC` stamp.
+fn drain<T: wbc_ipc::Message>(rx: &wbc_ipc::Rx<T>, stamp: impl Fn(&T) -> u64, into: &mut Vec<(u64, T)>) {
+    while let Ok(Some(m)) = rx.receive() {
+        into.push((stamp(&m), m));
+    }
+}
+
+/// plant ⇄ wbc-yarp robot ⇄ YARP ⇄ wbc-yarp bridge: what the bridge publishes is what
+/// the plant published, joint by joint by name (positions, velocities, torques), F/T and
+/// IMU, with the plant's stamps: every hop converts units and order and back again, and
+/// a slip in any of them is seen here and not as a controller that cannot balance.
+#[test]
+fn the_bridge_republishes_the_plants_state_through_yarp() {
+    use wbc_ipc::{ft_measure, imu_measure, joint_info, FtMeasure, FtSensor, ImuMeasure, JointInfo};
+    let Some(mut s) = setup("robot-echo") else {
+        return;
+    };
+    let ctrl_names = ChannelNames::unique_for_test("echo-ctrl");
+    let mut bridge = s.y.bridge(&bridge_config(&ctrl_names, 1.0));
+    let node = create_node("wbc-yarp-echo").unwrap();
+    let sides = [&s.names, &ctrl_names];
+    let info = |n: &ChannelNames| -> JointInfo {
+        let rx = joint_info(&node, n).unwrap().subscriber().unwrap();
+        let end = Instant::now() + Duration::from_secs(60);
+        loop {
+            if let Ok(Some(m)) = rx.receive() {
+                return m;
+            }
+            assert!(Instant::now() < end, "no joint description on {}", n.robot());
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    };
+    let infos = sides.map(info);
+    let state_rx = sides.map(|n| joint_state(&node, n).unwrap().subscriber().unwrap());
+    let ft_rx = sides.map(|n| {
+        ft_measure(&node, n, FtSensor::LeftFoot)
+            .unwrap()
+            .subscriber()
+            .unwrap()
+    });
+    let leg_rx = sides.map(|n| {
+        ft_measure(&node, n, FtSensor::RightLeg)
+            .unwrap()
+            .subscriber()
+            .unwrap()
+    });
+    let imu_rx = sides.map(|n| imu_measure(&node, n).unwrap().subscriber().unwrap());
+    let mut states: [Vec<(u64, JointState)>; 2] = Default::default();
+    let mut fts: [Vec<(u64, FtMeasure)>; 2] = Default::default();
+    let mut legs: [Vec<(u64, FtMeasure)>; 2] = Default::default();
+    let mut imus: [Vec<(u64, ImuMeasure)>; 2] = Default::default();
+    let end = Instant::now() + Duration::from_secs(3);
+    while Instant::now() < end {
+        for k in 0..2 {
+            drain(&state_rx[k], |m| m.header.stamp_ns, &mut states[k]);
+            drain(&ft_rx[k], |m| m.header.stamp_ns, &mut fts[k]);
+            drain(&leg_rx[k], |m| m.header.stamp_ns, &mut legs[k]);
+            drain(&imu_rx[k], |m| m.header.stamp_ns, &mut imus[k]);
+        }
+        assert!(
+            bridge.child.try_wait().unwrap().is_none(),
+            "bridge exited:\n{}",
+            bridge.log()
+        );
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    // The same sample on both sides: the stamp YARP carried, to a few µs.
+    fn pairs<'a, T>(a: &'a [(u64, T)], b: &'a [(u64, T)]) -> Vec<(&'a T, &'a T)> {
+        b.iter()
+            .filter_map(|(t, m)| {
+                a.iter()
+                    .min_by_key(|(u, _)| u.abs_diff(*t))
+                    .filter(|(u, _)| u.abs_diff(*t) < 50_000)
+                    .map(|(_, p)| (p, m))
+            })
+            .collect()
+    }
+    let (plant_info, bridge_info) = (&infos[0], &infos[1]);
+    // Matched by name. YARP 3.5's controlBoard_nws_yarp stamps each message with the
+    // time stamps of its previous read of the device (its `run()` averages `times`
+    // before `getEncodersTimed` refreshes them), so a board's message can carry the next
+    // sample's values under this sample's stamp: each bridge value is the plant's of its
+    // stamp or of the sample after, and most are of their stamp.
+    let map: Vec<usize> = (0..bridge_info.len())
+        .map(|j| {
+            let name = bridge_info.name(j);
+            plant_info
+                .names()
+                .position(|n| n == name)
+                .unwrap_or_else(|| panic!("the bridge advertises {name}, the plant does not"))
+        })
+        .collect();
+    let same = |p: &JointState, b: &JointState, i: usize, j: usize| {
+        // YARP carries doubles in degrees: a round trip through ×180/π and back.
+        (p.position[i] - b.position[j]).abs() < 1e-9
+            && (p.velocity[i] - b.velocity[j]).abs() < 1e-9
+            && (p.torque[i] - b.torque[j]).abs() < 1e-9
+    };
+    let (mut exact, mut next) = (0usize, 0usize);
+    for (t, b) in &states[1] {
+        let Some(k) = states[0].iter().position(|(u, _)| u.abs_diff(*t) < 50_000) else {
+            continue;
+        };
+        for (j, &i) in map.iter().enumerate() {
+            let p = &states[0][k].1;
+            if same(p, b, i, j) {
+                exact += 1;
+            } else if states[0].get(k + 1).is_some_and(|(_, p1)| same(p1, b, i, j)) {
+                next += 1;
+            } else {
+                panic!(
+                    "{}: bridge q {} v {} τ {} at stamp {t} is neither the plant's state of that stamp (q {} v {} τ {}) nor the next",
+                    bridge_info.name(j),
+                    b.position[j],
+                    b.velocity[j],
+                    b.torque[j],
+                    p.position[i],
+                    p.velocity[i],
+                    p.torque[i]
+                );
+            }
+        }
+    }
+    let total = exact + next;
+    assert!(
+        total > 100 * map.len(),
+        "only {total} joint values matched a plant state by stamp ({} bridge states)",
+        states[1].len()
+    );
+    assert!(
+        exact as f64 >= 0.8 * total as f64,
+        "only {exact} of {total} joint values are the plant's of their own stamp"
+    );
+    for (what, a, b) in [
+        ("l_foot F/T", &fts[0], &fts[1]),
+        ("r_leg F/T", &legs[0], &legs[1]),
+    ] {
+        let p = pairs(a, b);
+        assert!(p.len() > 100, "{what}: only {} samples matched", p.len());
+        for (a, b) in p {
+            for k in 0..6 {
+                assert!(
+                    (a.wrench[k] - b.wrench[k]).abs() < 1e-9,
+                    "{what}: plant {:?}, bridge {:?}",
+                    a.wrench,
+                    b.wrench
+                );
+            }
+        }
+    }
+    let p = pairs(&imus[0], &imus[1]);
+    assert!(p.len() > 100, "IMU: only {} samples matched", p.len());
+    for (a, b) in p {
+        let dot: f64 = (0..4)
+            .map(|k| a.orientation_xyzw[k] * b.orientation_xyzw[k])
+            .sum();
+        assert!(
+            1.0 - dot.abs() < 1e-12,
+            "IMU orientation: plant {:?}, bridge {:?}",
+            a.orientation_xyzw,
+            b.orientation_xyzw
+        );
+        for k in 0..3 {
+            assert!(
+                (a.angular_velocity[k] - b.angular_velocity[k]).abs() < 1e-9,
+                "IMU gyro: plant {:?}, bridge {:?}",
+                a.angular_velocity,
+                b.angular_velocity
+            );
+            assert!(
+                (a.linear_acceleration[k] - b.linear_acceleration[k]).abs() < 1e-9,
+                "IMU accelerometer: plant {:?}, bridge {:?}",
+                a.linear_acceleration,
+                b.linear_acceleration
+            );
+        }
+    }
+    eprintln!(
+        "{} bridge states: {exact} joint values of their own stamp, {next} of the next sample (YARP's stamp lag)",
+        states[1].len()
+    );
+    bridge.terminate();
+    let _ = (&mut s.plant, &mut s.robot);
 }

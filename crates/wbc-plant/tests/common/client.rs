@@ -203,8 +203,13 @@ impl Client {
     /// Answers `state` with torques, or with the "no torque" answer (no `TORQUE_VALID`).
     pub fn answer(&mut self, state: &JointState, tau: Option<&[f64]>) {
         self.seq += 1;
+        self.answer_as(self.seq, state, tau);
+    }
+
+    /// [`Client::answer`] with the command's own `header.seq` given (a duplicate).
+    pub fn answer_as(&mut self, seq: u64, state: &JointState, tau: Option<&[f64]>) {
         let mut cmd = TorqueCommand {
-            header: Header::now(self.seq, 0),
+            header: Header::now(seq, 0),
             state_seq: state.header.seq,
             state_stamp_ns: state.header.stamp_ns,
             names_checksum: self.info.names_checksum,
