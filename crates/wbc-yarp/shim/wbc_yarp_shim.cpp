@@ -79,7 +79,7 @@ struct wbcy_board {
     yarp::dev::IPositionControl* pos = nullptr;
     yarp::dev::IControlLimits* lim = nullptr;
     std::vector<double> stamps;  // per joint, reused by every read
-    std::vector<double> q_again, stamps_again;  // the consistency re-read of the encoders
+    std::vector<double> q_again, dq_again, stamps_again;  // the consistency re-read
     std::vector<int> modes;      // reused by set_mode
 };
 
@@ -234,6 +234,7 @@ wbcy_board* wbcy_board_open(const char* const* joints, int n, const char* const*
         b->n = n;
         b->stamps.assign(n, 0.0);
         b->q_again.assign(n, 0.0);
+        b->dq_again.assign(n, 0.0);
         b->stamps_again.assign(n, 0.0);
         b->modes.assign(n, 0);
         out = b;
@@ -287,9 +288,9 @@ int wbcy_board_limits(wbcy_board* b, double* lower, double* upper, int* missing,
 //
 // The remote boards answer each call from the latest message they hold, so a message
 // that arrives between the calls would mix two samples (positions of one, speeds of the
-// next). The encoders are read again after the rest: unchanged, the three come from the
-// same messages; changed, the read starts over (a message comes every board period, so
-// a second attempt almost always holds).
+// next). The encoders and speeds are read again after the torques: unchanged, the three
+// come from the same messages; changed, the read starts over (a message comes every
+// board period, so a second attempt almost always holds).
 int wbcy_board_read(wbcy_board* b, double* q, double* dq, double* tau, double* stamp, char* err,
                     size_t errlen) {
     return guarded(err, errlen, "read", [&] {
@@ -306,13 +307,17 @@ int wbcy_board_read(wbcy_board* b, double* q, double* dq, double* tau, double* s
                 set_err(err, errlen, "getTorques failed");
                 return false;
             }
-            if (!b->enc->getEncodersTimed(b->q_again.data(), b->stamps_again.data())) {
+            if (!b->enc->getEncodersTimed(b->q_again.data(), b->stamps_again.data()) ||
+                !b->enc->getEncoderSpeeds(b->dq_again.data())) {
                 set_err(err, errlen, "getEncodersTimed failed (no recent state from the boards)");
                 return false;
             }
+            // Positions alone do not tell: an encoder's resolution makes consecutive
+            // samples' positions equal when the robot is still, and YARP 3.5's stamp lag
+            // gives two consecutive messages the same stamp.
             bool same = b->stamps == b->stamps_again;
             for (int j = 0; same && j < b->n; j++) {
-                same = q[j] == b->q_again[j];
+                same = q[j] == b->q_again[j] && dq[j] == b->dq_again[j];
             }
             if (same || attempt == 3) {
                 break;
