@@ -498,7 +498,11 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
                     // SAFETY: plain call.
                     unsafe { ffi::wbcy_robot_mode_answer(id, r.is_accepted() as c_int) };
                     pending_mode = None;
-                    hold_requested = false;
+                    // `hold_requested` stays until a state shows the plant out of torque
+                    // mode: until then the timeout still holds and would ask again.
+                    if !r.is_accepted() {
+                        hold_requested = false;
+                    }
                 }
                 ModePoll::TimedOut(m) | ModePoll::ServerGone(m) => {
                     stats.refused_modes += 1;
@@ -530,6 +534,7 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
         let arrived = count != torque_count;
         torque_count = count;
         if !torque_mode {
+            hold_requested = false;
             torques_at = None;
             fresh_since = None;
             sent_at_ns = None;
