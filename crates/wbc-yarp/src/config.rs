@@ -199,7 +199,7 @@ impl<C: Checked> LoadedFile<C> {
 }
 
 /// A YARP port name as YARP accepts it and as the bridge composes from it.
-fn port_name(key: &str, name: &str) -> Result<(), KeyError> {
+pub(crate) fn port_name(key: &str, name: &str) -> Result<(), KeyError> {
     let ok = name.starts_with('/')
         && name.len() > 1
         && !name.ends_with('/')
@@ -212,6 +212,31 @@ fn port_name(key: &str, name: &str) -> Result<(), KeyError> {
             format!("`{name}` is not a YARP port prefix (starts with `/`, no trailing `/`, no spaces)"),
         ))
     }
+}
+
+/// The joints of one board or part at `key`: at least one, each a joint name the
+/// channels carry, none in `seen` (the joints of the boards before) — added to it.
+pub(crate) fn joint_list<'a>(
+    key: &str,
+    joints: &'a [String],
+    seen: &mut HashSet<&'a str>,
+) -> Result<(), KeyError> {
+    if joints.is_empty() {
+        return Err(KeyError::new(key, "lists no joint"));
+    }
+    for (k, j) in joints.iter().enumerate() {
+        let key = format!("{key}[{k}]");
+        if j.is_empty() || j.len() > JOINT_NAME_LEN || j.contains('\0') || j.contains(' ') {
+            return Err(KeyError::new(
+                key,
+                format!("`{j}` is not a joint name (1 to {JOINT_NAME_LEN} bytes, no spaces)"),
+            ));
+        }
+        if !seen.insert(j.as_str()) {
+            return Err(KeyError::new(key, format!("joint `{j}` is listed twice")));
+        }
+    }
+    Ok(())
 }
 
 impl BridgeConfig {
@@ -313,21 +338,7 @@ impl BridgeConfig {
                     format!("board {} is listed twice", b.remote),
                 ));
             }
-            if b.joints.is_empty() {
-                return Err(KeyError::new(format!("boards[{i}].joints"), "lists no joint"));
-            }
-            for (k, j) in b.joints.iter().enumerate() {
-                let key = format!("boards[{i}].joints[{k}]");
-                if j.is_empty() || j.len() > JOINT_NAME_LEN || j.contains('\0') || j.contains(' ') {
-                    return Err(KeyError::new(
-                        key,
-                        format!("`{j}` is not a joint name (1 to {JOINT_NAME_LEN} bytes, no spaces)"),
-                    ));
-                }
-                if !seen.insert(j.as_str()) {
-                    return Err(KeyError::new(key, format!("joint `{j}` is listed twice")));
-                }
-            }
+            joint_list(&format!("boards[{i}].joints"), &b.joints, &mut seen)?;
         }
         if names.len() > MAX_JOINTS {
             return Err(KeyError::new(

@@ -6,9 +6,9 @@ use std::collections::HashSet;
 
 use serde::Deserialize;
 use wbc_config::{at_most, positive, ChannelsConfig, KeyError};
-use wbc_ipc::{JOINT_NAME_LEN, MAX_JOINTS};
+use wbc_ipc::MAX_JOINTS;
 
-use crate::config::ft_sensor;
+use crate::config::{ft_sensor, joint_list, port_name};
 
 /// The whole file.
 #[derive(Debug, Clone, Deserialize)]
@@ -160,17 +160,7 @@ impl RobotConfig {
     pub fn check(&self) -> Result<(), KeyError> {
         self.channels.check()?;
         let y = &self.yarp;
-        let r = &y.robot;
-        let valid = r.starts_with('/')
-            && r.len() > 1
-            && !r.ends_with('/')
-            && r.chars().all(|c| c.is_ascii_graphic() && c != '@' && c != '"');
-        if !valid {
-            return Err(KeyError::new(
-                "yarp.robot",
-                format!("`{r}` is not a YARP port prefix (starts with `/`, no trailing `/`, no spaces)"),
-            ));
-        }
+        port_name("yarp.robot", &y.robot)?;
         for (key, v, max) in [
             ("yarp.name_server_timeout_s", y.name_server_timeout_s, 60.0),
             ("yarp.board_period_s", y.board_period_s, 1.0),
@@ -210,21 +200,7 @@ impl RobotConfig {
                     format!("part {} is listed twice", p.name),
                 ));
             }
-            if p.joints.is_empty() {
-                return Err(KeyError::new(format!("parts[{i}].joints"), "lists no joint"));
-            }
-            for (k, j) in p.joints.iter().enumerate() {
-                let key = format!("parts[{i}].joints[{k}]");
-                if j.is_empty() || j.len() > JOINT_NAME_LEN || j.contains('\0') || j.contains(' ') {
-                    return Err(KeyError::new(
-                        key,
-                        format!("`{j}` is not a joint name (1 to {JOINT_NAME_LEN} bytes, no spaces)"),
-                    ));
-                }
-                if !joints.insert(j.as_str()) {
-                    return Err(KeyError::new(key, format!("joint `{j}` is listed twice")));
-                }
-            }
+            joint_list(&format!("parts[{i}].joints"), &p.joints, &mut joints)?;
             total += p.joints.len();
         }
         if total > MAX_JOINTS {
