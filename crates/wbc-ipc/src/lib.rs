@@ -121,8 +121,8 @@ pub use service::{
     Notify, PubSubBuilder, PubSubSettings, Rx, Topic, Tx, Wait, FT_CACHE_DEPTH,
 };
 pub use validate::{
-    validate_ft, validate_imu, validate_joint_state, validate_torque_command, Reject, RejectCounters,
-    UNIT_QUATERNION_TOLERANCE,
+    validate_ft, validate_imu, validate_joint_state, validate_torque_command, CommandFreshness, Reject,
+    RejectCounters, UNIT_QUATERNION_TOLERANCE,
 };
 
 /// The iceoryx2 crate this contract is built on, for code that needs its types.

@@ -168,6 +168,37 @@ pub fn validate_torque_command(
     check_finite("tau", &msg.tau[..expected_n])
 }
 
+/// A robot side's freshness rule for torque commands (docs/channels.md, the "no torque"
+/// answer, rule 1), the same for the plant and a bridge. Judged on `state_seq`, the echo
+/// of the robot side's own counter, not on the controller's `header.seq`: a controller
+/// restarted after a crash numbers its own `seq` from 1 again, and its commands must not
+/// all be taken for stale ones. A second command for the same state with a newer `seq`
+/// replaces the first (a bridge whose robot delivers references in parts, or late,
+/// forwards each); the same `seq` again is a duplicate.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct CommandFreshness {
+    /// `state_seq` and `header.seq` of the last command taken.
+    last: Option<(u64, u64)>,
+}
+
+impl CommandFreshness {
+    /// Takes `cmd` as the latest (whatever it then turns out to be: "no torque", valid
+    /// or malformed), or refuses it as [`Reject::StaleSeq`].
+    pub fn take(&mut self, cmd: &TorqueCommand) -> Result<(), Reject> {
+        if let Some((state_seq, seq)) = self.last {
+            let replaces = cmd.state_seq == state_seq && cmd.header.seq > seq;
+            if cmd.state_seq <= state_seq && !replaces {
+                return Err(Reject::StaleSeq {
+                    last: state_seq,
+                    got: cmd.state_seq,
+                });
+            }
+        }
+        self.last = Some((cmd.state_seq, cmd.header.seq));
+        Ok(())
+    }
+}
+
 /// Counts rejections per reason, for telemetry and logs.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct RejectCounters {
@@ -428,5 +459,26 @@ mod tests {
         // Rounding of an f32 filter's output passes.
         bad.orientation_xyzw = [0.0, 0.0, 0.6, 0.8 + 1e-6];
         assert_eq!(validate_imu(&bad, None), Ok(()));
+    }
+
+    #[test]
+    fn freshness_is_judged_on_state_seq_and_a_newer_seq_replaces() {
+        let cmd = |state_seq, seq| {
+            let mut c = TorqueCommand::zeroed();
+            c.state_seq = state_seq;
+            c.header.seq = seq;
+            c
+        };
+        let mut f = CommandFreshness::default();
+        assert_eq!(f.take(&cmd(5, 10)), Ok(()));
+        // The same state with a newer seq replaces; with the same or an older one it is stale.
+        assert_eq!(f.take(&cmd(5, 11)), Ok(()));
+        assert_eq!(f.take(&cmd(5, 11)), Err(Reject::StaleSeq { last: 5, got: 5 }));
+        assert_eq!(f.take(&cmd(5, 3)), Err(Reject::StaleSeq { last: 5, got: 5 }));
+        // An older state is stale whatever its seq; a newer one is taken even with seq 1
+        // (a restarted controller).
+        assert_eq!(f.take(&cmd(4, 99)), Err(Reject::StaleSeq { last: 5, got: 4 }));
+        assert_eq!(f.take(&cmd(6, 1)), Ok(()));
+        assert_eq!(f.take(&cmd(6, 1)), Err(Reject::StaleSeq { last: 6, got: 6 }));
     }
 }

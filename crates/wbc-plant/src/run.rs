@@ -28,9 +28,9 @@ use wbc_ipc::plant_summary::{Feet, FinalState, PlantRunSummary, Range, Rejected}
 use wbc_ipc::{
     create_node, ft_measure, ground_truth, imu_measure, joint_info, joint_state, monotonic_ns,
     names_checksum, push_request, sleep_until, state_event, torque_command, torque_event,
-    validate_torque_command, ChannelNames, ControlMode, FtMeasure, FtSensor, GroundTruth, Header, ImuMeasure,
-    IpcError, JointInfo, JointState, ModeRejectReason, ModeResponse, ModeServer, Notify, PushRequest, Reject,
-    RejectCounters, Rx, TorqueCommand, Tx, Wait, MAX_JOINTS, TORQUE_VALID,
+    validate_torque_command, ChannelNames, CommandFreshness, ControlMode, FtMeasure, FtSensor, GroundTruth,
+    Header, ImuMeasure, IpcError, JointInfo, JointState, ModeRejectReason, ModeResponse, ModeServer, Notify,
+    PushRequest, Reject, RejectCounters, Rx, TorqueCommand, Tx, Wait, MAX_JOINTS, TORQUE_VALID,
 };
 
 use crate::config::TimeMode;
@@ -114,9 +114,8 @@ impl Ports {
 struct Inputs {
     nadv: usize,
     checksum: u64,
-    /// `state_seq` and `header.seq` of the last command taken (see `drain_commands`).
-    last_command_seq: Option<u64>,
-    last_header_seq: u64,
+    /// Which commands are fresh (`state_seq`, replacements).
+    freshness: CommandFreshness,
     /// Highest `state_seq` answered so far (valid, malformed or "no torque").
     answered: Option<u64>,
     rejects: RejectCounters,
@@ -142,33 +141,21 @@ impl Inputs {
                 });
                 return;
             }
-            // Freshness is judged on `state_seq`, the echo of the plant's own counter, not
-            // on the controller's `seq`: a controller restarted after a crash starts its own
-            // numbering again, and its commands must not all be taken for stale ones. A
-            // second command for the same state with a newer `seq` replaces the first (a
-            // bridge whose robot delivers references in parts, or late, forwards each);
-            // the same `seq` again is a duplicate.
-            let replaces =
-                self.last_command_seq == Some(cmd.state_seq) && cmd.header.seq > self.last_header_seq;
-            if !replaces && self.last_command_seq.is_some_and(|last| cmd.state_seq <= last) {
-                self.rejects.record(Reject::StaleSeq {
-                    last: self.last_command_seq.unwrap_or(0),
-                    got: cmd.state_seq,
-                });
+            // Stale on `state_seq`; a newer `seq` for the same state replaces
+            // (wbc_ipc::CommandFreshness, the bridge's rule too).
+            if let Err(r) = self.freshness.take(cmd) {
+                self.rejects.record(r);
                 return;
             }
-            self.last_header_seq = cmd.header.seq;
             // Without TORQUE_VALID the message only answers a state (lock-step "no
             // torque"): it lets the plant step but is not a command.
             if cmd.flags & TORQUE_VALID == 0 {
-                self.last_command_seq = Some(cmd.state_seq);
                 self.answered = self.answered.max(Some(cmd.state_seq));
                 self.no_torque_answers += 1;
                 return;
             }
             match validate_torque_command(cmd, self.nadv, self.checksum, None) {
                 Ok(()) => {
-                    self.last_command_seq = Some(cmd.state_seq);
                     self.answered = self.answered.max(Some(cmd.state_seq));
                     // Validated above: the plant accepts it.
                     let _ = plant.command_torques(&cmd.tau[..self.nadv]);
@@ -178,7 +165,6 @@ impl Inputs {
                     // Malformed, or meant for another joint set: never applied, and in
                     // torque mode the joints go to position hold.
                     self.rejects.record(r);
-                    self.last_command_seq = Some(cmd.state_seq);
                     self.answered = self.answered.max(Some(cmd.state_seq));
                     plant.bad_command();
                 }
@@ -369,8 +355,7 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<PlantRunSummary, RunE
     let mut inputs = Inputs {
         nadv,
         checksum,
-        last_command_seq: None,
-        last_header_seq: 0,
+        freshness: CommandFreshness::default(),
         answered: None,
         rejects: RejectCounters::default(),
         rejected_pushes: 0,

@@ -23,8 +23,8 @@ use std::time::Duration;
 use tracing::{error, info, warn};
 use wbc_ipc::{
     create_node, ft_measure, imu_measure, joint_info, joint_state, monotonic_ns, state_event, torque_command,
-    torque_event, validate_torque_command, ChannelNames, ControlMode, FtMeasure, Header, ImuMeasure,
-    IpcError, IpcNode, JointInfo, JointState, ModeRejectReason, ModeResponse, ModeServer, Notify,
+    torque_event, validate_torque_command, ChannelNames, CommandFreshness, ControlMode, FtMeasure, Header,
+    ImuMeasure, IpcError, IpcNode, JointInfo, JointState, ModeRejectReason, ModeResponse, ModeServer, Notify,
     PendingModeRequest, Reject, RejectCounters, Rx, TorqueCommand, Tx, Wait, FAULT_BAD_COMMAND,
     FAULT_POSITION_LIMIT, FAULT_SENSOR, FAULT_TORQUE_SATURATED, FAULT_WATCHDOG, MAX_JOINTS, TORQUE_VALID,
 };
@@ -183,8 +183,8 @@ struct Bridge {
     tau_cmd: [f64; MAX_JOINTS],
     /// `seq` of the last state published (0 before the first).
     seq: u64,
-    last_command_seq: Option<u64>,
-    last_header_seq: u64,
+    /// Which commands are fresh (`state_seq`, replacements), as at the plant.
+    freshness: CommandFreshness,
     /// Since when a published state has gone unanswered by a valid command (`None`:
     /// every state published so far is answered, or torque mode was just entered). The
     /// watchdog counts from here, not from the last command: a robot whose state stream
@@ -375,23 +375,11 @@ impl Bridge {
                 });
                 return;
             }
-            // Freshness on `state_seq`, the echo of the bridge's own counter: a restarted
-            // controller numbers its own `seq` from 1 again. As the plant does, a newer
-            // `seq` for the same state replaces the command before it.
-            let replaces =
-                self.last_command_seq == Some(cmd.state_seq) && cmd.header.seq > self.last_header_seq;
-            if let Some(last) = self
-                .last_command_seq
-                .filter(|&last| !replaces && cmd.state_seq <= last)
-            {
-                self.rejects.record(Reject::StaleSeq {
-                    last,
-                    got: cmd.state_seq,
-                });
+            // As at the plant (wbc_ipc::CommandFreshness).
+            if let Err(r) = self.freshness.take(cmd) {
+                self.rejects.record(r);
                 return;
             }
-            self.last_command_seq = Some(cmd.state_seq);
-            self.last_header_seq = cmd.header.seq;
             if cmd.flags & TORQUE_VALID == 0 {
                 // "No torque": the controller is not in charge; not a command.
                 self.summary.no_torque_answers += 1;
@@ -545,9 +533,8 @@ pub fn run<R: Robot>(
         changing: None,
         tau_cmd: [0.0; MAX_JOINTS],
         seq: 0,
-        last_command_seq: None,
+        freshness: CommandFreshness::default(),
         unanswered_since_ns: None,
-        last_header_seq: 0,
         last_publish_ns: 0,
         command_timeout_ns: (t.command_timeout_s * 1e9) as u64,
         confirm_timeout: Duration::from_secs_f64(t.mode_confirm_timeout_s),
