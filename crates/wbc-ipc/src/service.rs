@@ -677,6 +677,16 @@ impl Wait {
     /// Blocks until notified or `timeout` elapsed; `Ok(true)` when notified. Consumes all
     /// pending notifications. Does not allocate. Wakes within tens of µs of either.
     pub fn wait_timeout(&self, timeout: Duration) -> Result<bool, IpcError> {
+        self.wait_timeout_or(None, timeout)
+    }
+
+    /// [`Wait::wait_timeout`] that also returns when the descriptor `other` becomes
+    /// readable (an eventfd, a socket; the caller reads it). `Ok(true)` when notified.
+    pub fn wait_timeout_or(
+        &self,
+        other: Option<std::os::fd::RawFd>,
+        timeout: Duration,
+    ) -> Result<bool, IpcError> {
         let mut woke = false;
         self.port.try_wait(|_| woke = true).map_err(|e| self.map(e))?;
         if woke || timeout.is_zero() {
@@ -687,17 +697,26 @@ impl Wait {
         // 2 ms slept 8 ms on this machine kind (a bridge polling at 1 ms woke every 8 ms;
         // `tests::a_short_timed_wait_is_short`). ppoll(2) sleeps on a high-resolution
         // timer; the notification itself is then taken without blocking.
-        let mut pfd = libc::pollfd {
-            fd: self.raw_fd(),
+        let pfd = |fd| libc::pollfd {
+            fd,
             events: libc::POLLIN,
             revents: 0,
         };
+        let mut fds = [pfd(self.raw_fd()), pfd(other.unwrap_or(-1))];
         let ts = libc::timespec {
             tv_sec: timeout.as_secs().min(i32::MAX as u64) as libc::time_t,
             tv_nsec: timeout.subsec_nanos() as libc::c_long,
         };
-        // SAFETY: one valid pollfd, a valid timespec, no signal mask change.
-        let r = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
+        // SAFETY: valid pollfds (a negative fd is ignored by ppoll), a valid timespec, no
+        // signal mask change.
+        let r = unsafe {
+            libc::ppoll(
+                fds.as_mut_ptr(),
+                1 + other.is_some() as libc::nfds_t,
+                &ts,
+                std::ptr::null(),
+            )
+        };
         if r < 0 {
             let e = std::io::Error::last_os_error();
             return Err(if e.raw_os_error() == Some(libc::EINTR) {
@@ -715,9 +734,8 @@ impl Wait {
         Ok(woke)
     }
 
-    /// The listener's file descriptor, readable when a notification is pending: to wait
-    /// on it together with other descriptors (poll(2)), then take the notifications with
-    /// [`Wait::drain`].
+    /// The listener's file descriptor, readable when a notification is pending (see
+    /// [`Wait::wait_timeout_or`] to wait on it beside another descriptor).
     pub fn raw_fd(&self) -> std::os::fd::RawFd {
         // SAFETY: the descriptor stays the listener's for its lifetime; the caller only
         // polls it.

@@ -556,22 +556,27 @@ fn a_short_timed_wait_is_short() {
 }
 
 #[test]
-fn tmp_probe_after_notify() {
-    let names = ChannelNames::unique_for_test("timed-wait2");
-    let node = node("timed-wait2");
+fn a_timed_wait_also_returns_for_another_descriptor() {
+    let names = ChannelNames::unique_for_test("timed-wait-or");
+    let node = node("timed-wait-or");
     let ev = state_event(&node, &names).unwrap();
     let wait = ev.listener().unwrap();
-    let n = ev.notifier().unwrap();
-    for k in 0..5 {
-        n.notify().unwrap();
-        if k % 2 == 0 {
-            n.notify().unwrap();
-        }
-        let t = Instant::now();
-        let a = wait.wait_timeout(Duration::from_millis(10)).unwrap();
-        let t1 = t.elapsed();
-        let t = Instant::now();
-        let b = wait.wait_timeout(Duration::from_millis(10)).unwrap();
-        eprintln!("woke {a} in {t1:?}; then {b} in {:?}", t.elapsed());
-    }
+    // SAFETY: plain syscalls on a descriptor this test owns and closes.
+    let fd = unsafe { libc::eventfd(0, libc::EFD_NONBLOCK) };
+    assert!(fd >= 0);
+    let t = Instant::now();
+    assert!(!wait.wait_timeout_or(Some(fd), Duration::from_millis(20)).unwrap());
+    assert!(t.elapsed() >= Duration::from_millis(20), "{:?}", t.elapsed());
+    let one = 1u64;
+    // SAFETY: writes the 8-byte counter.
+    assert_eq!(unsafe { libc::write(fd, (&one as *const u64).cast(), 8) }, 8);
+    let t = Instant::now();
+    // Readable: it returns long before the timeout, not notified.
+    assert!(!wait.wait_timeout_or(Some(fd), Duration::from_secs(5)).unwrap());
+    assert!(t.elapsed() < Duration::from_secs(4), "{:?}", t.elapsed());
+    // A notification still counts, with the descriptor readable or not.
+    ev.notifier().unwrap().notify().unwrap();
+    assert!(wait.wait_timeout_or(Some(fd), Duration::from_secs(5)).unwrap());
+    // SAFETY: closes the descriptor opened above.
+    unsafe { libc::close(fd) };
 }

@@ -92,29 +92,12 @@ impl Wake {
     /// Sleeps until a torque reference, a plant state (`state`) or `timeout`; takes the
     /// wake-ups of both.
     fn wait(&self, state: &wbc_ipc::Wait, timeout: Duration) {
-        let mut fds = [
-            libc::pollfd {
-                fd: state.raw_fd(),
-                events: libc::POLLIN,
-                revents: 0,
-            },
-            libc::pollfd {
-                fd: self.raw(),
-                events: libc::POLLIN,
-                revents: 0,
-            },
-        ];
-        let ts = libc::timespec {
-            tv_sec: 0,
-            tv_nsec: timeout.subsec_nanos() as libc::c_long,
-        };
-        // SAFETY: two valid pollfds, a valid timespec, no signal mask change. An EINTR
-        // (SIGTERM) returns early, which the loop's stop flag handles.
-        unsafe { libc::ppoll(fds.as_mut_ptr(), 2, &ts, std::ptr::null()) };
+        // An error is a signal (the loop's stop flag handles it) or a gone listener (the
+        // plant-lost timeout does).
+        let _ = state.wait_timeout_or(Some(self.raw()), timeout);
         let mut n = 0u64;
         // SAFETY: reads the 8-byte counter into `n`; EAGAIN when nothing was written.
         let _ = unsafe { libc::read(self.raw(), (&mut n as *mut u64).cast(), 8) };
-        let _ = state.drain();
     }
 }
 
