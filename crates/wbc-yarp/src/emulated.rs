@@ -365,7 +365,6 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
     let mut last_state_at = Instant::now();
     let mut cmd = TorqueCommand::zeroed();
     let mut part_tau = vec![0.0; MAX_PART];
-    let mut torque_count = 0u64;
     // Robot time of the latest YARP torque reference; `None` until one came in torque mode.
     let mut torques_at: Option<u64> = None;
     let mut pending_mode: Option<(u64, Option<ControlMode>)> = None;
@@ -498,14 +497,14 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
         }
 
         // Torques: gather every part's references in the plant's order.
-        let mut count = 0u64;
+        let mut arrived = false;
         let mut fresh_parts = 0usize;
         cmd.tau = [0.0; wbc_ipc::MAX_JOINTS];
         for p in &mut parts {
             let (mut when, mut c) = (0.0, 0u64);
             // SAFETY: `part_tau` holds at least the part's joint count (MAX_PART).
             unsafe { ffi::wbcy_robot_part_torques(dev.0, p.index, part_tau.as_mut_ptr(), &mut when, &mut c) };
-            count += c;
+            arrived |= c != p.torque_count;
             p.torque_count = c;
             fresh_parts += usize::from(c != p.sent_count);
             for (k, &j) in p.map.iter().enumerate() {
@@ -514,8 +513,6 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
         }
         let torque_mode = state.mode == ControlMode::Torque as u32;
         let now_robot = robot_time_ns(&state);
-        let arrived = count != torque_count;
-        torque_count = count;
         if !torque_mode {
             hold_requested = false;
             torques_at = None;

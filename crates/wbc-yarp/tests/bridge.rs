@@ -10,10 +10,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 
-use common::{fake_config, start_fake_robot, Controller, Yarp};
+use common::{fake_config, start_fake_robot, Controller, Yarp, DEG};
 use wbc_ipc::{ChannelNames, ControlMode, ModeRejectReason, FAULT_SENSOR, FAULT_WATCHDOG};
 
-const DEG: f64 = std::f64::consts::PI / 180.0;
 const JOINTS: [&str; 15] = [
     "torso_pitch",
     "torso_roll",

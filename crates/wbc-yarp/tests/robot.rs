@@ -9,18 +9,8 @@ use std::io::Read;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use common::{Proc, Yarp};
+use common::{Proc, Yarp, DEG, LEFT_LEG};
 use wbc_ipc::{create_node, joint_state, ChannelNames, ControlMode, JointState};
-
-const DEG: f64 = std::f64::consts::PI / 180.0;
-const LEFT_LEG: [&str; 6] = [
-    "l_hip_pitch",
-    "l_hip_roll",
-    "l_hip_yaw",
-    "l_knee",
-    "l_ankle_pitch",
-    "l_ankle_roll",
-];
 
 /// The numbers of the first parenthesised list in a `yarp rpc` reply.
 fn numbers_in(reply: &str) -> Vec<f64> {

@@ -16,6 +16,26 @@ use wbc_ipc::{
     Tx, Wait, TORQUE_VALID,
 };
 
+/// YARP gives degrees, wbc radians.
+pub const DEG: f64 = std::f64::consts::PI / 180.0;
+/// The iCub's leg boards, in their axis order.
+pub const LEFT_LEG: [&str; 6] = [
+    "l_hip_pitch",
+    "l_hip_roll",
+    "l_hip_yaw",
+    "l_knee",
+    "l_ankle_pitch",
+    "l_ankle_roll",
+];
+pub const RIGHT_LEG: [&str; 6] = [
+    "r_hip_pitch",
+    "r_hip_roll",
+    "r_hip_yaw",
+    "r_knee",
+    "r_ankle_pitch",
+    "r_ankle_roll",
+];
+
 /// The YARP install the crate was built against, or `None` (with the reason printed) when
 /// it was built without YARP: the caller then skips.
 pub fn yarp_prefix() -> Option<PathBuf> {
@@ -375,28 +395,8 @@ pub fn fake_config(names: &ChannelNames) -> String {
 /// The boards and IMU of `tests/fake-robot.toml`, started on `y`.
 pub fn start_fake_robot(y: &mut Yarp) {
     y.board("/icubSim/torso", &["torso_yaw", "torso_roll", "torso_pitch"]);
-    y.board(
-        "/icubSim/left_leg",
-        &[
-            "l_hip_pitch",
-            "l_hip_roll",
-            "l_hip_yaw",
-            "l_knee",
-            "l_ankle_pitch",
-            "l_ankle_roll",
-        ],
-    );
-    y.board(
-        "/icubSim/right_leg",
-        &[
-            "r_hip_pitch",
-            "r_hip_roll",
-            "r_hip_yaw",
-            "r_knee",
-            "r_ankle_pitch",
-            "r_ankle_roll",
-        ],
-    );
+    y.board("/icubSim/left_leg", &LEFT_LEG);
+    y.board("/icubSim/right_leg", &RIGHT_LEG);
     y.imu("/icubSim/head/inertials");
 }
 
