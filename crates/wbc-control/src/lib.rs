@@ -230,6 +230,10 @@ pub struct Controller {
     user_bounds: [[f64; 2]; 2],
     plan: ContactPlan,
     tau_start: Vec<f64>,
+    /// The blend's offset (13): the measured torques at start minus the law's torques of
+    /// the first tick after it; valid once `offset_set`.
+    blend_offset: Vec<f64>,
+    offset_set: bool,
     tau_prev: Vec<f64>,
     started: bool,
     /// The momentum filter's state (`estimator.momentum_filter_time_constant_s`); `None`
@@ -299,6 +303,8 @@ impl Controller {
             ]; 2],
             plan,
             tau_start: vec![0.0; n],
+            blend_offset: vec![0.0; n],
+            offset_set: false,
             tau_prev: vec![0.0; n],
             started: false,
             momentum_filtered: None,
@@ -459,6 +465,7 @@ impl Controller {
         self.saturated_s = 0.0;
         self.plan.reset();
         self.tau_start.copy_from_slice(inputs.joint_torques);
+        self.offset_set = false;
         self.tau_prev.copy_from_slice(inputs.joint_torques);
         self.momentum_filtered = None;
         self.started = true;
@@ -755,11 +762,24 @@ impl Controller {
         };
         // Smoothstep: the blend's rate is zero at both ends, so the switch does not jolt.
         let beta = blend * blend * (3.0 - 2.0 * blend);
+        // The law acts at full gain from the first tick; what fades out is the difference
+        // between the measured torques at start and the law's first torques. Mixing the
+        // two torques instead ((1 − β) τ_m + β τ_law) scales every feedback gain by β,
+        // and a posture mode (base pitching, torso folding, CoM still) grew through the
+        // window: over YARP it took half the take-overs past the torso's limit
+        // (docs/control-law.md, *Output stage*).
+        if !self.offset_set {
+            for i in 0..self.n {
+                let target = self.out.tau_law[i] + self.friction[i] * inputs.joint_velocities[i];
+                self.blend_offset[i] = self.tau_start[i] - target;
+            }
+            self.offset_set = true;
+        }
         for i in 0..self.n {
             // The joint's viscous friction, fed forward: what the joint must produce for the
             // law's torque to reach the links.
             let target = self.out.tau_law[i] + self.friction[i] * inputs.joint_velocities[i];
-            self.out.tau[i] = (1.0 - beta) * self.tau_start[i] + beta * target;
+            self.out.tau[i] = target + (1.0 - beta) * self.blend_offset[i];
         }
         self.out.saturated = law::saturate(
             &mut self.out.tau,

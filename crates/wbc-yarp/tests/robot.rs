@@ -263,10 +263,7 @@ impl Seen {
         let mut out = String::from(
             "t s | state blend | com est x y z | com true x y z | base pitch est, true (rad) | fz ref L R | fz meas L R | law_flags | tau[0..3]\n",
         );
-        let pitch = |q: &[f64; 4]| {
-            let (x, y, z, w) = (q[0], q[1], q[2], q[3]);
-            (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin()
-        };
+        let pitch = pitch_of;
         for t in self.tele_all[first..].iter().step_by(5) {
             let dt = (t.state_stamp_ns.saturating_sub(t0)) as f64 * 1e-9;
             if dt > seconds {
@@ -300,6 +297,26 @@ impl Seen {
             );
         }
         out
+    }
+
+    /// The largest change of the base's true pitch from the take-over (the first blending
+    /// tick) over the next `seconds` of robot time, rad: the posture mode a take-over can
+    /// excite (the base pitching while the torso folds, the CoM still).
+    fn takeover_pitch_excursion(&self, seconds: f64) -> Option<f64> {
+        let first = self
+            .tele_all
+            .iter()
+            .find(|t| t.controller_state == wbc_ipc::ControllerState::Blending as u32)?;
+        let t0 = first.state_stamp_ns;
+        let t1 = t0 + (seconds * 1e9) as u64;
+        let pitches: Vec<f64> = self
+            .truth_all
+            .iter()
+            .filter(|g| g.header.stamp_ns >= t0 && g.header.stamp_ns <= t1)
+            .map(|g| pitch_of(&g.base_orientation_xyzw))
+            .collect();
+        let p0 = *pitches.first()?;
+        Some(pitches.iter().fold(0.0f64, |m, p| m.max((p - p0).abs())))
     }
 
     fn poll(&mut self) {
@@ -382,6 +399,12 @@ impl Seen {
     }
 }
 
+/// The pitch of an orientation `[x, y, z, w]`, rad (about the world's y axis).
+fn pitch_of(q: &[f64; 4]) -> f64 {
+    let (x, y, z, w) = (q[0], q[1], q[2], q[3]);
+    (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin()
+}
+
 /// Polls `w` for `wall` of wall time or until `done`.
 fn watch_for(w: &mut Seen, wall: Duration, procs: &mut [&mut Proc], done: impl Fn(&Seen) -> bool) {
     let end = Instant::now() + wall;
@@ -399,7 +422,7 @@ fn watch_for(w: &mut Seen, wall: Duration, procs: &mut [&mut Proc], done: impl F
 /// plant ⇄ wbc-yarp robot ⇄ YARP ⇄ wbc-yarp bridge ⇄ wbc-controller: the seed's sway
 /// balanced through YARP, two ±60 N lateral pushes, then the bridge killed.
 #[test]
-#[ignore = "real time through seven processes: scripts/test runs it alone after the rest, retried (about half the runs go safe in the blend, docs/real-robot.md)"]
+#[ignore = "real time through seven processes: scripts/test runs it alone after the rest"]
 fn the_controller_balances_the_plant_through_yarp() {
     use wbc_ipc::{push_request, PushRequest};
     let Some(y) = Yarp::start("robot-loop") else {
@@ -485,8 +508,10 @@ fn the_controller_balances_the_plant_through_yarp() {
         until(t0 + 1.0 + sway_s),
     );
     let (rms, max, n) = w.true_lateral(t0 + 1.0, t0 + 1.0 + sway_s);
+    let excursion = w.takeover_pitch_excursion(2.0).unwrap_or(f64::NAN);
     eprintln!(
-        "through YARP at real-time factor {rtf}: seed sway, {n} samples, true lateral CoM error rms {:.3} mm, max {:.3} mm; safe at {:?}",
+        "through YARP at real-time factor {rtf}: take-over, true base pitch within {:.4} rad of its start for 2 s; seed sway, {n} samples, true lateral CoM error rms {:.3} mm, max {:.3} mm; safe at {:?}",
+        excursion,
         rms * 1e3,
         max * 1e3,
         w.safe_after(t0)
@@ -496,6 +521,14 @@ fn the_controller_balances_the_plant_through_yarp() {
         None,
         "the controller went safe; its log:\n{}",
         ctrl.log()
+    );
+    // The take-over is bumpless: 2–5 mrad measured. A blend that mixed the measured and
+    // the law's torques let the base pitch 0.35 rad (the torso past its limit) in half
+    // the runs, and 0.05 rad in the others.
+    assert!(
+        excursion <= 0.02,
+        "the take-over moved the base's pitch by {excursion:.4} rad (floor 0.02); the blend:\n{}",
+        w.blend_trace(2.0)
     );
     assert!(
         n as f64 > 0.5 * 100.0 * sway_s,
