@@ -123,8 +123,8 @@ enum Floor {
     /// Survived with the controller balancing to the end, both feet loaded (≥ 1 N) and
     /// slip < 1 mm.
     BothFeetDown,
-    /// The robot never falls (the controller may go safe: the plant then holds it).
-    NeverFalls,
+    /// Survived with the controller balancing to the end (a foot may lift or slip).
+    Balances,
 }
 
 /// Lateral chest pushes of `force` newtons for 0.1 s at the given phases of the sway (k/8
@@ -170,7 +170,7 @@ fn lateral_pushes(force: f64, phases: &[u32], floor: Floor) {
             let feet_ok = min_force >= 1.0 && slip < 1e-3;
             let ok = match floor {
                 Floor::BothFeetDown => balancing && !fell && feet_ok,
-                Floor::NeverFalls => !fell,
+                Floor::Balances => balancing && !fell,
             };
             if !ok {
                 failures.push(row.clone());
@@ -187,13 +187,12 @@ fn lateral_pushes_of_60_newtons_are_survived_on_both_feet_at_the_icubs_rate() {
     lateral_pushes(60.0, &[1, 3, 5, 7], Floor::BothFeetDown);
 }
 
-/// ±80 N: the floor (every case balanced to the end) does not hold yet at this
-/// rate — 13 to 15 of 16 phases, depending on the build's rounding, go on balancing; the
-/// others lift the light foot, whose ankle then passes `safety.max_joint_velocity`
-/// (README, *At the iCub's rate*). What holds and is asserted: the robot never falls.
+/// ±80 N, balanced to the end. −80 N at phase 2 unloads the left foot below
+/// `release_force`: the plan releases it and lowers it back (docs/control-law.md, *A foot
+/// that unloads on its own*); before, its ankle spun past `safety.max_joint_velocity`.
 #[test]
-fn lateral_pushes_of_80_newtons_never_topple_the_robot_at_the_icubs_rate() {
-    lateral_pushes(80.0, &[0, 2, 4, 6], Floor::NeverFalls);
+fn lateral_pushes_of_80_newtons_are_balanced_to_the_end_at_the_icubs_rate() {
+    lateral_pushes(80.0, &[0, 2, 4, 6], Floor::Balances);
 }
 
 /// `config/controller-icub.toml` is `config/controller.toml` with `[loop]` at the robot's

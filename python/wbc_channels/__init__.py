@@ -55,6 +55,7 @@ __all__ = list(_channels_all) + [
     "PLAN_EVENT_TOUCHDOWN_EARLY",
     "PLAN_EVENT_TOUCHDOWN_LATE",
     "PLAN_EVENT_UNLOAD_TIMEOUT",
+    "PLAN_EVENT_RELEASED",
     "PHASE_NAMES",
     "Phase",
 ]

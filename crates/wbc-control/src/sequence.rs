@@ -104,6 +104,10 @@ pub const EVENT_TOUCHDOWN_EARLY: u32 = 2;
 pub const EVENT_TOUCHDOWN_LATE: u32 = 4;
 /// The current step was abandoned: the swing foot did not unload in time.
 pub const EVENT_UNLOAD_TIMEOUT: u32 = 8;
+/// A foot left the contact set unplanned: it unloaded below `release_force` while the
+/// robot stood on two feet (a push tipping the robot onto the other foot). The swing task
+/// lowers it back to where it last carried weight; it rejoins by force.
+pub const EVENT_RELEASED: u32 = 16;
 
 /// One step of the plan: stand on `stance` for `hold_s`.
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq)]
@@ -178,6 +182,17 @@ pub struct SequenceConfig {
     pub unload_timeout_s: f64,
     /// The touch-down is confirmed above this measured normal force, N.
     pub touchdown_force: f64,
+    /// A foot of the contact set whose measured normal force falls below this while the
+    /// robot stands on two feet leaves the contact set, N (0: never). The law keeps a
+    /// foot it believes fixed at its force floor; one that has lifted or tips on its edge
+    /// turns those wrenches into the foot spinning about its ankle. Released, the swing
+    /// task holds it flat and lowers it back where it last carried weight.
+    pub release_force: f64,
+    /// A released foot rejoins the contact set above this measured normal force, N
+    /// (between `release_force` and `touchdown_force`): it comes back to the ground it
+    /// left while the robot still leans on the other foot, and waiting for
+    /// `touchdown_force` there left the robot on one foot until its torso reached a limit.
+    pub rejoin_force: f64,
     /// How far below its lift-off height the planned lowering ends, m: the foot must
     /// press into the ground to load its sensor past `touchdown_force`.
     pub touchdown_depth: f64,
@@ -205,6 +220,8 @@ impl Default for SequenceConfig {
             unloaded_force: 10.0,
             unload_timeout_s: 1.0,
             touchdown_force: 30.0,
+            release_force: 5.0,
+            rejoin_force: 15.0,
             touchdown_depth: 0.005,
             search_depth: 0.02,
             search_speed: 0.01,
@@ -278,6 +295,18 @@ impl SequenceConfig {
         }
         if self.unloaded_force >= self.touchdown_force {
             return Err(("unloaded_force", "must be below touchdown_force"));
+        }
+        if !(self.release_force.is_finite() && self.release_force >= 0.0) {
+            return Err(("release_force", "must be a finite number ≥ 0"));
+        }
+        if self.release_force >= self.touchdown_force {
+            return Err(("release_force", "must be below touchdown_force"));
+        }
+        if !(self.rejoin_force > self.release_force && self.rejoin_force <= self.touchdown_force) {
+            return Err((
+                "rejoin_force",
+                "must be above release_force and at most touchdown_force",
+            ));
         }
         if !self.com_offset.iter().all(|x| x.is_finite()) {
             return Err(("com_offset", "must be finite"));
@@ -374,8 +403,21 @@ pub struct ContactPlan {
     lift_off: Placement,
     /// The swing reference's height above `lift_off` when the lowering started, m.
     lower_from: f64,
+    /// A released foot's sole when it was released.
+    release_from: Placement,
+    /// How long the lowering's quintic lasts, s: `lower_s` after a planned hold; for a
+    /// released foot the same speed over its shorter way down.
+    lower_duration: f64,
     /// The CoM reference the offset adds to, this tick.
     home: Vector3<f64>,
+    /// Each sole's placement the last tick it carried at least `touchdown_force`: where a
+    /// released foot goes back to.
+    loaded_sole: [Placement; 2],
+    /// The swing foot's normal-force ceiling when its reload starts, N: 0 after a planned
+    /// step (the ramp starts from nothing), the measured force after a released foot
+    /// touched down (the robot is falling onto it: a ceiling below its force would pull
+    /// it off again).
+    reload_from: f64,
 }
 
 impl ContactPlan {
@@ -396,7 +438,11 @@ impl ContactPlan {
             unload_from: 0.0,
             lift_off: Placement::IDENTITY,
             lower_from: 0.0,
+            lower_duration: 0.0,
+            release_from: Placement::IDENTITY,
             home: Vector3::zeros(),
+            loaded_sole: [Placement::IDENTITY; 2],
+            reload_from: 0.0,
         };
         plan.reset();
         plan
@@ -435,6 +481,11 @@ impl ContactPlan {
     pub fn update(&mut self, t: f64, feet: &[FootObservation; 2], com_home: &Vector3<f64>) -> &ContactState {
         self.home = *com_home;
         self.state.events &= !EVENT_TOUCHDOWN;
+        for foot in 0..2 {
+            if self.state.in_contact[foot] && feet[foot].normal_force >= self.cfg.touchdown_force {
+                self.loaded_sole[foot] = feet[foot].sole;
+            }
+        }
         // Transitions first (a chain of them in one tick is possible: a zero duration),
         // then the references of the phase we are in.
         for _ in 0..Phase::ALL.len() {
@@ -458,6 +509,27 @@ impl ContactPlan {
         }
     }
 
+    /// The measured force that confirms the swing foot's touch-down: `rejoin_force` for a
+    /// released foot, `touchdown_force` for a planned one.
+    fn touchdown_threshold(&self) -> f64 {
+        if self.state.events & EVENT_RELEASED != 0 {
+            self.cfg.rejoin_force
+        } else {
+            self.cfg.touchdown_force
+        }
+    }
+
+    /// The one foot whose measured force is below `release_force` (not both: a robot
+    /// lifting off both feet is not caught by a swing task).
+    fn unloaded_foot(&self, feet: &[FootObservation; 2]) -> Option<usize> {
+        let low = feet.map(|f| f.normal_force < self.cfg.release_force);
+        match low {
+            [true, false] => Some(0),
+            [false, true] => Some(1),
+            _ => None,
+        }
+    }
+
     /// Takes at most one transition; true if it did.
     fn transition(&mut self, t: f64, feet: &[FootObservation; 2]) -> bool {
         let c = &self.cfg;
@@ -465,6 +537,30 @@ impl ContactPlan {
         let phase = self.state.phase;
         let swing = self.state.swing.unwrap_or(0);
         let swing_force = feet[swing].normal_force;
+        if matches!(phase, Phase::DoubleSupport | Phase::ShiftBack) && self.state.in_contact == [true; 2] {
+            if let Some(foot) = self.unloaded_foot(feet) {
+                // Lowered from where it is to where it last carried weight (the planned
+                // lowering's quintic and search), then reloaded like a planned foot.
+                self.state.swing = Some(foot);
+                self.state.in_contact[foot] = false;
+                self.state.events |= EVENT_RELEASED;
+                self.lift_off = self.loaded_sole[foot];
+                self.release_from = feet[foot].sole;
+                self.lower_from = (feet[foot].sole.translation.z - self.lift_off.translation.z).max(0.0);
+                let c = &self.cfg;
+                // The planned lowering's pace over this shorter way: its height against the
+                // lift's, its tilt against one radian.
+                let height = (self.lower_from + c.touchdown_depth) / (c.lift_height + c.touchdown_depth);
+                let tilt = Rotation3::from_matrix_unchecked(
+                    self.lift_off.rotation * feet[foot].sole.rotation.transpose(),
+                )
+                .angle();
+                self.lower_duration = c.lower_s * height.max(tilt).min(1.0);
+                self.com_from = self.state.com_offset[0];
+                self.enter(Phase::Lower, t);
+                return true;
+            }
+        }
         match phase {
             Phase::DoubleSupport => {
                 let wait = if self.next_step == 0 { c.start_s } else { c.pause_s };
@@ -519,16 +615,18 @@ impl ContactPlan {
                     false
                 }
             }
-            Phase::Lift | Phase::SingleSupport | Phase::Lower if swing_force > c.touchdown_force => {
+            Phase::Lift | Phase::SingleSupport | Phase::Lower if swing_force > self.touchdown_threshold() => {
                 // Touched: early while the reference is still above the height the foot
                 // left (something is in the way), late once the planned lowering is over
                 // (the flag was set then), on time in between.
                 let above = self.state.swing_ref.position.z > self.lift_off.translation.z;
-                if phase != Phase::Lower || above {
+                let released = self.state.events & EVENT_RELEASED != 0;
+                if !released && (phase != Phase::Lower || above) {
                     self.state.events |= EVENT_TOUCHDOWN_EARLY;
                 }
                 self.state.events |= EVENT_TOUCHDOWN;
                 self.state.in_contact[swing] = true;
+                self.reload_from = if released { swing_force } else { 0.0 };
                 self.enter(Phase::Reload, t);
                 true
             }
@@ -539,6 +637,7 @@ impl ContactPlan {
             }
             Phase::SingleSupport if tau >= c.steps[self.step].hold_s => {
                 self.lower_from = self.state.swing_ref.position.z - self.lift_off.translation.z;
+                self.lower_duration = c.lower_s;
                 self.enter(Phase::Lower, t);
                 true
             }
@@ -590,7 +689,7 @@ impl ContactPlan {
                 st.ceiling[swing] = if tau >= c.reload_s {
                     self.max_normal_force
                 } else {
-                    self.weight * s
+                    self.reload_from + (self.weight - self.reload_from).max(0.0) * s
                 };
             }
             _ => {}
@@ -603,15 +702,15 @@ impl ContactPlan {
                 (c.lift_height * s, c.lift_height * ds, c.lift_height * dds)
             }
             Phase::SingleSupport => (c.lift_height, 0.0, 0.0),
-            Phase::Lower if tau < c.lower_s => {
+            Phase::Lower if tau < self.lower_duration => {
                 // From the hold height to touchdown_depth below the lift-off height.
-                let (s, ds, dds) = quintic(tau, c.lower_s);
+                let (s, ds, dds) = quintic(tau, self.lower_duration);
                 let h = self.lower_from + c.touchdown_depth;
                 (self.lower_from - h * s, -h * ds, -h * dds)
             }
             Phase::Lower => {
                 st.events |= EVENT_TOUCHDOWN_LATE;
-                let depth = c.touchdown_depth + c.search_speed * (tau - c.lower_s);
+                let depth = c.touchdown_depth + c.search_speed * (tau - self.lower_duration);
                 if depth < c.search_depth {
                     (-depth, -c.search_speed, 0.0)
                 } else {
@@ -620,7 +719,25 @@ impl ContactPlan {
             }
             _ => (0.0, 0.0, 0.0),
         };
-        if st.phase.swinging() {
+        let released = st.events & EVENT_RELEASED != 0;
+        if st.phase == Phase::Lower && released && tau < self.lower_duration {
+            // From the pose it was released in (lifted, perhaps tipped on an edge) to the
+            // lowering's end over where it last carried weight, position and orientation
+            // together: a reference that jumped to the flat pose would snap the light foot
+            // round its ankle.
+            let (s, ds, dds) = quintic(tau, self.lower_duration);
+            let from = &self.release_from;
+            let to = base.translation - Vector3::z() * c.touchdown_depth;
+            let d = to - from.translation;
+            let turn =
+                Rotation3::from_matrix_unchecked(base.rotation * from.rotation.transpose()).scaled_axis();
+            st.swing_ref = SwingReference {
+                position: from.translation + d * s,
+                velocity: d * ds,
+                acceleration: d * dds,
+                rotation: *Rotation3::from_scaled_axis(turn * s).matrix() * from.rotation,
+            };
+        } else if st.phase.swinging() {
             let up = Vector3::z();
             st.swing_ref = SwingReference {
                 position: base.translation + up * z,

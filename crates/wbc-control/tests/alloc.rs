@@ -239,3 +239,37 @@ fn a_step_on_one_foot_does_not_allocate() {
         ctrl.plan().state().phase
     );
 }
+
+/// A foot that unloads on two feet is released, lowered back and rejoins (the release of
+/// the contact plan): none of it allocates.
+#[test]
+fn a_released_foot_and_its_return_do_not_allocate() {
+    use wbc_control::sequence::{SequenceConfig, EVENT_RELEASED, EVENT_TOUCHDOWN};
+    let mut cfg = common::seed_sway();
+    cfg.sequence = SequenceConfig {
+        reload_s: 0.02,
+        shift_s: 0.02,
+        ..SequenceConfig::default()
+    };
+    let mut ctrl = Controller::new(common::reduced_icub(), cfg).unwrap();
+    let inputs = common::TimedInputs::new(ctrl.model());
+    ctrl.start(&inputs.at(0.0)).unwrap();
+    ctrl.update(&inputs.at(0.001)).unwrap();
+    let (mut released, mut rejoined) = (false, false);
+    let before = allocations();
+    for k in 2..300 {
+        let mut i = inputs.at(k as f64 * 1e-3);
+        // Loaded (the sensors' z points down), except the left foot from tick 50 to 150.
+        i.ft_left = [0.0, 0.0, -150.0, 0.0, 0.0, 0.0];
+        i.ft_right = i.ft_left;
+        if (50..150).contains(&k) {
+            i.ft_left = [0.0; 6];
+        }
+        let out = ctrl.update(&i).unwrap();
+        released |= out.contact.events & EVENT_RELEASED != 0 && out.contact.in_contact == [false, true];
+        rejoined |= released && out.contact.events & EVENT_TOUCHDOWN != 0;
+    }
+    let n = allocations() - before;
+    assert_eq!(n, 0, "update() allocated {n} times around a released foot");
+    assert!(released && rejoined, "released {released}, rejoined {rejoined}");
+}

@@ -392,3 +392,164 @@ fn the_swing_acceleration_is_the_pd_of_the_pose_error_plus_the_feed_forward() {
     // The rotation error turns back about −z.
     assert!((a[5] + 400.0 * 0.01).abs() < 1e-9, "{}", a[5]);
 }
+
+/// A pushed robot, tick by tick: both feet loaded, then from `lift_at` the left foot
+/// carries `air_force` (lifted 3 mm and tipped 0.1 rad about x while it does), from
+/// `back_at` it carries `back_force`.
+fn pushed(
+    cfg: &SequenceConfig,
+    lift_at: f64,
+    air_force: [f64; 2],
+    back_at: f64,
+    back_force: f64,
+    seconds: f64,
+) -> Vec<(f64, ContactState)> {
+    let mut plan = ContactPlan::new(cfg, 1000.0, WEIGHT);
+    let home = Vector3::new(0.0, -0.07, 0.53);
+    let tipped = Placement::new(
+        *nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), 0.1).matrix(),
+        Vector3::new(0.002, 0.001, 0.003),
+    );
+    let mut out = Vec::new();
+    for k in 0..(seconds / DT).round() as usize {
+        let t = k as f64 * DT;
+        let mut feet = soles().map(|sole| FootObservation {
+            sole,
+            normal_force: WEIGHT / 2.0,
+        });
+        if t >= lift_at && t < back_at {
+            feet[0].sole = tipped;
+            feet[0].normal_force = air_force[0];
+            feet[1].normal_force = air_force[1];
+        } else if t >= back_at {
+            feet[0].normal_force = back_force;
+            feet[1].normal_force = WEIGHT - back_force;
+        }
+        out.push((t, *plan.update(t, &feet, &home)));
+    }
+    out
+}
+
+#[test]
+fn a_foot_that_unloads_on_two_feet_is_released_lowered_from_where_it_is_and_rejoins_by_force() {
+    let cfg = SequenceConfig::default();
+    let trace = pushed(&cfg, 1.0, [0.0, WEIGHT], 1.5, 20.0, 5.0);
+    let (k, (t_rel, rel)) = trace
+        .iter()
+        .enumerate()
+        .find(|(_, (_, s))| s.events & EVENT_RELEASED != 0)
+        .expect("the unloaded foot is released");
+    assert!(
+        (t_rel - 1.0).abs() < 1e-9,
+        "released at the first tick below release_force: {t_rel}"
+    );
+    assert_eq!(rel.phase, Phase::Lower);
+    assert_eq!(rel.in_contact, [false, true]);
+    assert_eq!(rel.swing, Some(0));
+    assert_eq!(rel.ceiling[0], 0.0, "a released foot carries nothing in the QP");
+    assert_eq!(rel.step, 0, "no step of the plan began");
+    assert!(!trace[..k].iter().any(|(_, s)| s.events & EVENT_RELEASED != 0));
+    // The lowering starts at the pose the foot is in (no jump of the reference)...
+    let tipped = nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), 0.1);
+    assert!((rel.swing_ref.position - Vector3::new(0.002, 0.001, 0.003)).norm() < 1e-12);
+    assert!((rel.swing_ref.rotation - tipped.matrix()).norm() < 1e-12);
+    // ... and ends flat, `touchdown_depth` below where the foot last carried weight, at
+    // the planned lowering's pace over the larger of its height (8 of 35 mm) and its tilt
+    // (0.1 of 1 rad): 0.229 s.
+    let duration = cfg.lower_s * ((0.003 + cfg.touchdown_depth) / (cfg.lift_height + cfg.touchdown_depth));
+    let at = |dt: f64| &trace.iter().find(|(t, _)| *t >= t_rel + dt - 1e-9).unwrap().1;
+    let mid = at(0.5 * duration);
+    assert!(mid.swing_ref.position.z > -cfg.touchdown_depth && mid.swing_ref.position.z < 0.003);
+    let end = at(duration + 0.002);
+    assert!((end.swing_ref.position - Vector3::new(0.0, 0.0, -cfg.touchdown_depth)).norm() < 1e-4);
+    assert!((end.swing_ref.rotation - Matrix3::identity()).norm() < 1e-12);
+    // 10 N would not confirm a planned touch-down (30 N); a released foot rejoins above
+    // `rejoin_force` (15 N), and its reload starts from the force it measures.
+    let (t_td, td) = trace
+        .iter()
+        .find(|(_, s)| s.events & EVENT_TOUCHDOWN != 0)
+        .expect("the foot rejoins");
+    assert!((t_td - 1.5).abs() < 1e-9, "rejoined at {t_td}");
+    assert_eq!(td.phase, Phase::Reload);
+    assert_eq!(td.in_contact, [true, true]);
+    assert!(
+        (td.ceiling[0] - 20.0).abs() < 1e-9,
+        "reload from 20 N, not from 0: {}",
+        td.ceiling[0]
+    );
+    assert_eq!(td.events & EVENT_TOUCHDOWN_EARLY, 0);
+    let last = &trace.last().unwrap().1;
+    assert_eq!(last.phase, Phase::DoubleSupport);
+    assert_eq!(last.swing, None);
+    assert_eq!(last.ceiling, [1000.0; 2]);
+}
+
+#[test]
+fn a_released_foot_below_rejoin_force_stays_out() {
+    let trace = pushed(&SequenceConfig::default(), 1.0, [0.0, WEIGHT], 1.5, 10.0, 3.0);
+    assert!(trace.iter().any(|(_, s)| s.events & EVENT_RELEASED != 0));
+    assert!(!trace.iter().any(|(_, s)| s.events & EVENT_TOUCHDOWN != 0));
+    assert_eq!(trace.last().unwrap().1.in_contact, [false, true]);
+}
+
+#[test]
+fn nothing_is_released_when_both_feet_unload_or_the_release_is_off_or_a_step_is_planned() {
+    let released = |trace: &[(f64, ContactState)]| trace.iter().any(|(_, s)| s.events & EVENT_RELEASED != 0);
+    // Both feet light (the robot in the air, or a sensor fault): no swing task catches that.
+    assert!(!released(&pushed(
+        &SequenceConfig::default(),
+        1.0,
+        [0.0, 2.0],
+        1.5,
+        160.0,
+        3.0
+    )));
+    // 0 switches it off.
+    let off = SequenceConfig {
+        release_force: 0.0,
+        ..SequenceConfig::default()
+    };
+    assert!(!released(&pushed(&off, 1.0, [0.0, WEIGHT], 1.5, 160.0, 3.0)));
+    // A planned step unloads its swing foot to nothing by design.
+    let mut plan = ContactPlan::new(&config(&[(Support::Left, 1.0)]), 1000.0, WEIGHT);
+    let trace = run(&mut plan, Robot::Obedient, 15.0);
+    assert_eq!(names(&trace), one_step());
+    assert!(!released(&trace.states));
+}
+
+#[test]
+fn release_and_rejoin_forces_are_checked() {
+    let bad = [
+        (
+            SequenceConfig {
+                release_force: 30.0,
+                ..Default::default()
+            },
+            "release_force",
+        ),
+        (
+            SequenceConfig {
+                release_force: f64::NAN,
+                ..Default::default()
+            },
+            "release_force",
+        ),
+        (
+            SequenceConfig {
+                rejoin_force: 5.0,
+                ..Default::default()
+            },
+            "rejoin_force",
+        ),
+        (
+            SequenceConfig {
+                rejoin_force: 31.0,
+                ..Default::default()
+            },
+            "rejoin_force",
+        ),
+    ];
+    for (cfg, key) in bad {
+        assert_eq!(cfg.check().map_err(|e| e.0), Err(key));
+    }
+}

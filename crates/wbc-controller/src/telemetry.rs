@@ -10,15 +10,16 @@ use core::fmt;
 
 use tracing::{info, warn};
 use wbc_control::sequence::{
-    EVENT_TOUCHDOWN, EVENT_TOUCHDOWN_EARLY, EVENT_TOUCHDOWN_LATE, EVENT_UNLOAD_TIMEOUT,
+    EVENT_RELEASED, EVENT_TOUCHDOWN, EVENT_TOUCHDOWN_EARLY, EVENT_TOUCHDOWN_LATE, EVENT_UNLOAD_TIMEOUT,
 };
 use wbc_control::{ContactState, EstimatorFlags, Outputs, Phase};
 use wbc_ipc::{
     Telemetry, CONTACT_LEFT, CONTACT_RIGHT, ESTIMATOR_ANCHOR_RIGHT, ESTIMATOR_CONTACT_LEFT,
     ESTIMATOR_CONTACT_RIGHT, ESTIMATOR_IMU_USED, ESTIMATOR_NOT_FLAT_LEFT, ESTIMATOR_NOT_FLAT_RIGHT,
     ESTIMATOR_TILT_FROM_IMU, LAW_COP_SATURATED, LAW_FRICTION_ACTIVE, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT,
-    LAW_MOMENTUM_INFEASIBLE, LAW_TORQUE_SATURATED, PLAN_EVENT_TOUCHDOWN, PLAN_EVENT_TOUCHDOWN_EARLY,
-    PLAN_EVENT_TOUCHDOWN_LATE, PLAN_EVENT_UNLOAD_TIMEOUT, SWING_LEFT, SWING_RIGHT,
+    LAW_MOMENTUM_INFEASIBLE, LAW_TORQUE_SATURATED, PLAN_EVENT_RELEASED, PLAN_EVENT_TOUCHDOWN,
+    PLAN_EVENT_TOUCHDOWN_EARLY, PLAN_EVENT_TOUCHDOWN_LATE, PLAN_EVENT_UNLOAD_TIMEOUT, SWING_LEFT,
+    SWING_RIGHT,
 };
 
 /// Fills the fields of `t` that come from the law: the CoM, momentum and wrenches, the CoP,
@@ -112,6 +113,7 @@ pub fn plan_events(events: u32) -> u32 {
         (EVENT_TOUCHDOWN_EARLY, PLAN_EVENT_TOUCHDOWN_EARLY),
         (EVENT_TOUCHDOWN_LATE, PLAN_EVENT_TOUCHDOWN_LATE),
         (EVENT_UNLOAD_TIMEOUT, PLAN_EVENT_UNLOAD_TIMEOUT),
+        (EVENT_RELEASED, PLAN_EVENT_RELEASED),
     ] {
         if events & law != 0 {
             f |= wire;
@@ -203,6 +205,13 @@ impl PlanLog {
             warn!(
                 "plan: the {swing} foot has not touched down when the planned lowering ended; \
                  it keeps descending to find the ground ({})",
+                StepText(c)
+            );
+        }
+        if e & EVENT_RELEASED != 0 {
+            warn!(
+                "plan: the {swing} foot unloaded below release_force while standing on two feet; \
+                 released from the contact set and lowered back ({})",
                 StepText(c)
             );
         }
@@ -370,6 +379,7 @@ mod tests {
         assert_eq!(EVENT_TOUCHDOWN_EARLY, PLAN_EVENT_TOUCHDOWN_EARLY);
         assert_eq!(EVENT_TOUCHDOWN_LATE, PLAN_EVENT_TOUCHDOWN_LATE);
         assert_eq!(EVENT_UNLOAD_TIMEOUT, PLAN_EVENT_UNLOAD_TIMEOUT);
+        assert_eq!(EVENT_RELEASED, PLAN_EVENT_RELEASED);
         assert_eq!(plan_events(EVENT_TOUCHDOWN | EVENT_UNLOAD_TIMEOUT), 9);
     }
 

@@ -283,6 +283,7 @@ pub fn constants() -> Vec<(&'static str, u32)> {
         PLAN_EVENT_TOUCHDOWN_EARLY,
         PLAN_EVENT_TOUCHDOWN_LATE,
         PLAN_EVENT_UNLOAD_TIMEOUT,
+        PLAN_EVENT_RELEASED,
     ]
 }
 

@@ -158,6 +158,9 @@ pub const PLAN_EVENT_TOUCHDOWN_EARLY: u32 = 2;
 pub const PLAN_EVENT_TOUCHDOWN_LATE: u32 = 4;
 /// `Telemetry::plan_events`: the step was abandoned, its swing foot did not unload in time.
 pub const PLAN_EVENT_UNLOAD_TIMEOUT: u32 = 8;
+/// `Telemetry::plan_events`: a foot left the contact set unplanned (its measured force
+/// fell below `release_force` on two feet); the swing task lowers it back.
+pub const PLAN_EVENT_RELEASED: u32 = 16;
 
 /// `Telemetry::phase`: both feet in contact, the CoM at its reference.
 pub const PHASE_DOUBLE_SUPPORT: u32 = 0;
