@@ -193,6 +193,10 @@ pub struct SequenceConfig {
     /// left while the robot still leans on the other foot, and waiting for
     /// `touchdown_force` there left the robot on one foot until its torso reached a limit.
     pub rejoin_force: f64,
+    /// ... and only once its sole is within this angle of its pose when it last carried
+    /// weight, rad: a foot still on its edge that bounced past `rejoin_force` (at 500 Hz,
+    /// a tick after its release) would be held as if flat, and spun about its ankle.
+    pub rejoin_tilt: f64,
     /// How far below its lift-off height the planned lowering ends, m: the foot must
     /// press into the ground to load its sensor past `touchdown_force`.
     pub touchdown_depth: f64,
@@ -222,6 +226,7 @@ impl Default for SequenceConfig {
             touchdown_force: 30.0,
             release_force: 5.0,
             rejoin_force: 15.0,
+            rejoin_tilt: 0.05,
             touchdown_depth: 0.005,
             search_depth: 0.02,
             search_speed: 0.01,
@@ -307,6 +312,9 @@ impl SequenceConfig {
                 "rejoin_force",
                 "must be above release_force and at most touchdown_force",
             ));
+        }
+        if !(self.rejoin_tilt.is_finite() && self.rejoin_tilt > 0.0) {
+            return Err(("rejoin_tilt", "must be a positive angle in radians"));
         }
         if !self.com_offset.iter().all(|x| x.is_finite()) {
             return Err(("com_offset", "must be finite"));
@@ -509,14 +517,16 @@ impl ContactPlan {
         }
     }
 
-    /// The measured force that confirms the swing foot's touch-down: `rejoin_force` for a
-    /// released foot, `touchdown_force` for a planned one.
-    fn touchdown_threshold(&self) -> f64 {
-        if self.state.events & EVENT_RELEASED != 0 {
-            self.cfg.rejoin_force
-        } else {
-            self.cfg.touchdown_force
+    /// Whether the swing foot's touch-down is confirmed: above `touchdown_force` for a
+    /// planned foot; for a released one above `rejoin_force` and back within `rejoin_tilt`
+    /// of its loaded pose.
+    fn touched_down(&self, foot: &FootObservation) -> bool {
+        if self.state.events & EVENT_RELEASED == 0 {
+            return foot.normal_force > self.cfg.touchdown_force;
         }
+        let tilt =
+            Rotation3::from_matrix_unchecked(self.lift_off.rotation * foot.sole.rotation.transpose()).angle();
+        foot.normal_force > self.cfg.rejoin_force && tilt <= self.cfg.rejoin_tilt
     }
 
     /// The one foot whose measured force is below `release_force` (not both: a robot
@@ -615,7 +625,7 @@ impl ContactPlan {
                     false
                 }
             }
-            Phase::Lift | Phase::SingleSupport | Phase::Lower if swing_force > self.touchdown_threshold() => {
+            Phase::Lift | Phase::SingleSupport | Phase::Lower if self.touched_down(&feet[swing]) => {
                 // Touched: early while the reference is still above the height the foot
                 // left (something is in the way), late once the planned lowering is over
                 // (the flag was set then), on time in between.

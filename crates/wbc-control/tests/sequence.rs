@@ -548,8 +548,61 @@ fn release_and_rejoin_forces_are_checked() {
             },
             "rejoin_force",
         ),
+        (
+            SequenceConfig {
+                rejoin_tilt: 0.0,
+                ..Default::default()
+            },
+            "rejoin_tilt",
+        ),
     ];
     for (cfg, key) in bad {
         assert_eq!(cfg.check().map_err(|e| e.0), Err(key));
     }
+}
+
+/// A released foot that bounces onto its edge measures `rejoin_force` while still tipped:
+/// it rejoins only once it is back within `rejoin_tilt` of flat.
+#[test]
+fn a_released_foot_rejoins_only_once_it_is_flat_again() {
+    let cfg = SequenceConfig::default();
+    let mut plan = ContactPlan::new(&cfg, 1000.0, WEIGHT);
+    let home = Vector3::new(0.0, -0.07, 0.53);
+    let tipped = |angle: f64| {
+        Placement::new(
+            *nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), angle).matrix(),
+            Vector3::zeros(),
+        )
+    };
+    let mut touchdown = None;
+    for k in 0..2000 {
+        let t = k as f64 * DT;
+        let mut feet = soles().map(|sole| FootObservation {
+            sole,
+            normal_force: WEIGHT / 2.0,
+        });
+        // Loaded until 1 s; released (0 N, 0.2 rad); 40 N on its edge from 1.01 s; the
+        // tilt back to 0.06 rad at 1.3 s, 0.04 rad at 1.6 s.
+        if t >= 1.0 {
+            let angle = if t < 1.3 {
+                0.2
+            } else if t < 1.6 {
+                0.06
+            } else {
+                0.04
+            };
+            feet[0].sole = tipped(angle);
+            feet[0].normal_force = if t < 1.01 { 0.0 } else { 40.0 };
+        }
+        let st = *plan.update(t, &feet, &home);
+        if st.events & EVENT_TOUCHDOWN != 0 && touchdown.is_none() {
+            touchdown = Some(t);
+        }
+    }
+    assert!(plan.state().events & EVENT_RELEASED != 0);
+    let t = touchdown.expect("the foot rejoins once flat");
+    assert!(
+        (t - 1.6).abs() < 1e-9,
+        "rejoined at {t} s, not when back within 0.05 rad (1.6 s)"
+    );
 }
