@@ -45,7 +45,7 @@ pub const fn describe(channel: Channel, pattern: Pattern) -> ServiceDescription 
     const STATE_EVENT: ServiceDescription = ServiceDescription {
         summary: "event: the plant published the four F/T samples and the joint state of one tick",
         sender: "wbc-plant or the robot bridge (1 notifier)",
-        rate: "1 kHz, once per tick; wake-ups coalesce, so drain the data channel after each",
+        rate: "once per state (1 kHz emulated, the robot's rate through a bridge: 100 Hz on the iCub); wake-ups coalesce, so drain the data channel after each",
         units: "none (event id 0)",
         frames: "none",
         doc: "docs/channels.md#events",
@@ -62,7 +62,7 @@ pub const fn describe(channel: Channel, pattern: Pattern) -> ServiceDescription 
             summary: "measured joint state: positions, velocities, torques of the advertised joints, \
                       control mode, fault bits",
             sender: "wbc-plant or the robot bridge (1 publisher)",
-            rate: "1 kHz, one per tick, after the tick's four F/T samples (same header.seq)",
+            rate: "one per tick of the robot's state rate (1 kHz emulated, 100 Hz on the iCub), after the tick's F/T samples (same header.seq)",
             units: "position rad, velocity rad/s, torque Nm; stamp_ns CLOCK_MONOTONIC ns",
             frames: "joint space, in the order of {robot}/joints/info:o (names_checksum)",
             doc: "docs/channels.md#jointstate",
@@ -78,7 +78,7 @@ pub const fn describe(channel: Channel, pattern: Pattern) -> ServiceDescription 
         (Channel::Ft(_), _) => ServiceDescription {
             summary: "six-axis force/torque sensor: wrench the child link exerts on the parent",
             sender: "wbc-plant or the robot bridge (1 publisher)",
-            rate: "1 kHz, before the joint state of the same tick (same header.seq)",
+            rate: "one per state tick, before the joint state of the same tick (same header.seq)",
             units: "force N then torque Nm",
             frames: "sensor frame (URDF fixed joint *_ft_sensor), torque about the sensor origin",
             doc: "docs/channels.md#ftmeasure",
@@ -86,7 +86,7 @@ pub const fn describe(channel: Channel, pattern: Pattern) -> ServiceDescription 
         (Channel::Imu, _) => ServiceDescription {
             summary: "head IMU head_imu_0: orientation, angular velocity, specific force",
             sender: "wbc-plant or the robot bridge (1 publisher); absent on a robot without one",
-            rate: "1 kHz, after the F/T samples and before the joint state (same header.seq)",
+            rate: "one per state tick, after the F/T samples and before the joint state (same header.seq)",
             units: "quaternion x y z w, rad/s, m/s2 (+9.81 up at rest)",
             frames: "sensor frame; orientation in a gravity-aligned world with arbitrary, drifting yaw",
             doc: "docs/channels.md#imumeasure",
@@ -94,7 +94,7 @@ pub const fn describe(channel: Channel, pattern: Pattern) -> ServiceDescription 
         (Channel::Torques, _) => ServiceDescription {
             summary: "joint torque command answering one joint state (flags & 1: apply tau; flags 0, n 0: no torque)",
             sender: "wbc-controller (1 publisher)",
-            rate: "one per joint state in lock-step and event mode; 1 kHz periodic",
+            rate: "one per joint state in lock-step and event mode; loop.rate_hz periodic",
             units: "tau Nm; state_stamp_ns CLOCK_MONOTONIC ns",
             frames: "joint space, in the plant's advertised order (names_checksum)",
             doc: "docs/channels.md#torquecommand",
@@ -102,7 +102,7 @@ pub const fn describe(channel: Channel, pattern: Pattern) -> ServiceDescription 
         (Channel::Telemetry, _) => ServiceDescription {
             summary: "controller internals per tick: timing, counters, state, CoM, momentum, wrenches, CoP, torques",
             sender: "wbc-controller (1 publisher)",
-            rate: "every controller tick (1 kHz)",
+            rate: "every controller tick (loop.rate_hz, or one per state)",
             units: "m, m/s, N, Nm, N s, Nm s; times CLOCK_MONOTONIC ns",
             frames: "world = support sole at take-over (z up); wrenches at the sole origins, world axes",
             doc: "docs/channels.md#telemetry",
@@ -110,7 +110,7 @@ pub const fn describe(channel: Channel, pattern: Pattern) -> ServiceDescription 
         (Channel::GroundTruth, _) => ServiceDescription {
             summary: "simulator ground truth: base pose and twist, CoM, true contact wrenches, push, fall",
             sender: "wbc-plant (simulator only, 1 publisher)",
-            rate: "one per simulator tick (1 kHz)",
+            rate: "one per published state tick (time.publish_period_s)",
             units: "m, m/s, rad/s, N, Nm; quaternion x y z w",
             frames: "simulator world (floor z = 0, z up); wrenches at the sole origins, world axes",
             doc: "docs/channels.md#groundtruth",
@@ -126,7 +126,7 @@ pub const fn describe(channel: Channel, pattern: Pattern) -> ServiceDescription 
         (Channel::ControlMode, _) => ServiceDescription {
             summary: "request-response: ask the plant for a control mode (0 idle, 1 position, 2 torque)",
             sender: "clients: controller, tools (at most 8); server: the plant (1)",
-            rate: "on demand; the plant answers within its next tick",
+            rate: "on demand; the plant answers within its next tick, a bridge once the robot confirmed the mode",
             units: "mode, accepted, reason: enumerations",
             frames: "none",
             doc: "docs/channels.md#moderequest",
