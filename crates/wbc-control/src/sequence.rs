@@ -419,8 +419,8 @@ pub struct ContactPlan {
     /// The CoM reference the offset adds to, this tick.
     home: Vector3<f64>,
     /// Each sole's placement the last tick it carried at least `touchdown_force`: where a
-    /// released foot goes back to.
-    loaded_sole: [Placement; 2],
+    /// released foot goes back to; `None` until it has (such a foot is never released).
+    loaded_sole: [Option<Placement>; 2],
     /// The swing foot's normal-force ceiling when its reload starts, N: 0 after a planned
     /// step (the ramp starts from nothing), the measured force after a released foot
     /// touched down (the robot is falling onto it: a ceiling below its force would pull
@@ -449,7 +449,7 @@ impl ContactPlan {
             lower_duration: 0.0,
             release_from: Placement::IDENTITY,
             home: Vector3::zeros(),
-            loaded_sole: [Placement::IDENTITY; 2],
+            loaded_sole: [None; 2],
             reload_from: 0.0,
         };
         plan.reset();
@@ -476,6 +476,7 @@ impl ContactPlan {
         self.step = 0;
         self.com_from = Vector3::zeros();
         self.com_to = Vector3::zeros();
+        self.loaded_sole = [None; 2];
     }
 
     /// Whether every step is done and the plan stays in double support.
@@ -491,7 +492,7 @@ impl ContactPlan {
         self.state.events &= !EVENT_TOUCHDOWN;
         for foot in 0..2 {
             if self.state.in_contact[foot] && feet[foot].normal_force >= self.cfg.touchdown_force {
-                self.loaded_sole[foot] = feet[foot].sole;
+                self.loaded_sole[foot] = Some(feet[foot].sole);
             }
         }
         // Transitions first (a chain of them in one tick is possible: a zero duration),
@@ -530,14 +531,17 @@ impl ContactPlan {
     }
 
     /// The one foot whose measured force is below `release_force` (not both: a robot
-    /// lifting off both feet is not caught by a swing task).
-    fn unloaded_foot(&self, feet: &[FootObservation; 2]) -> Option<usize> {
+    /// lifting off both feet is not caught by a swing task), and the pose it last carried
+    /// weight in (a foot that never carried `touchdown_force` has no ground to go back
+    /// to, and is not released).
+    fn unloaded_foot(&self, feet: &[FootObservation; 2]) -> Option<(usize, Placement)> {
         let low = feet.map(|f| f.normal_force < self.cfg.release_force);
-        match low {
-            [true, false] => Some(0),
-            [false, true] => Some(1),
-            _ => None,
-        }
+        let foot = match low {
+            [true, false] => 0,
+            [false, true] => 1,
+            _ => return None,
+        };
+        self.loaded_sole[foot].map(|sole| (foot, sole))
     }
 
     /// Takes at most one transition; true if it did.
@@ -548,13 +552,13 @@ impl ContactPlan {
         let swing = self.state.swing.unwrap_or(0);
         let swing_force = feet[swing].normal_force;
         if matches!(phase, Phase::DoubleSupport | Phase::ShiftBack) && self.state.in_contact == [true; 2] {
-            if let Some(foot) = self.unloaded_foot(feet) {
+            if let Some((foot, loaded)) = self.unloaded_foot(feet) {
                 // Lowered from where it is to where it last carried weight (the planned
                 // lowering's quintic and search), then reloaded like a planned foot.
                 self.state.swing = Some(foot);
                 self.state.in_contact[foot] = false;
                 self.state.events |= EVENT_RELEASED;
-                self.lift_off = self.loaded_sole[foot];
+                self.lift_off = loaded;
                 self.release_from = feet[foot].sole;
                 self.lower_from = (feet[foot].sole.translation.z - self.lift_off.translation.z).max(0.0);
                 let c = &self.cfg;

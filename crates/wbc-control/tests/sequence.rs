@@ -606,3 +606,21 @@ fn a_released_foot_rejoins_only_once_it_is_flat_again() {
         "rejoined at {t} s, not when back within 0.05 rad (1.6 s)"
     );
 }
+
+/// A foot that never carried `touchdown_force` since the start has no pose to go back to:
+/// light from the start, it stays in the contact set.
+#[test]
+fn a_foot_that_never_carried_weight_is_not_released() {
+    let mut plan = ContactPlan::new(&SequenceConfig::default(), 1000.0, WEIGHT);
+    let home = Vector3::new(0.0, -0.07, 0.53);
+    for k in 0..1000 {
+        let mut feet = soles().map(|sole| FootObservation {
+            sole,
+            normal_force: WEIGHT,
+        });
+        feet[0].normal_force = 2.0;
+        let st = *plan.update(k as f64 * DT, &feet, &home);
+        assert_eq!(st.events & EVENT_RELEASED, 0, "released at tick {k}");
+        assert_eq!(st.in_contact, [true, true]);
+    }
+}
