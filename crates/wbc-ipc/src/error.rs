@@ -102,8 +102,8 @@ pub enum IpcError {
     IncompatibleSettings {
         /// The full service name.
         service: String,
-        /// Which setting differs.
-        detail: &'static str,
+        /// Which setting differs, and the contract's value where it has one.
+        detail: String,
     },
     /// Any other failure to open or create a publish–subscribe service.
     #[error("cannot open or create publish-subscribe channel {service}: {source}")]
@@ -298,10 +298,14 @@ pub(crate) fn pubsub_error(
     service: &str,
     expected: &'static str,
     size: usize,
+    settings: &crate::service::PubSubSettings,
     e: PublishSubscribeOpenOrCreateError,
 ) -> IpcError {
     use PublishSubscribeOpenError as O;
     let service = service.to_owned();
+    let s = settings;
+    // What differs, and what the contract asks (docs/channels.md, service settings): a
+    // peer that created the service by hand learns which value to use.
     let detail = match e {
         PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(o) => match o {
             O::IncompatibleTypes => {
@@ -312,16 +316,34 @@ pub(crate) fn pubsub_error(
                 }
             }
             O::IncompatibleMessagingPattern => {
-                "the name is used by another messaging pattern with the same name"
+                "the name is used by another messaging pattern with the same name".to_string()
             }
-            O::IncompatibleOverflowBehavior => "enable_safe_overflow differs",
-            O::DoesNotSupportRequestedMinBufferSize => "subscriber buffer size too small",
-            O::DoesNotSupportRequestedMinHistorySize => "history size too small",
-            O::DoesNotSupportRequestedMinSubscriberBorrowedSamples => "subscriber borrowed samples too few",
-            O::DoesNotSupportRequestedAmountOfPublishers => "max publishers too small",
-            O::DoesNotSupportRequestedAmountOfSubscribers => "max subscribers too small",
-            O::DoesNotSupportRequestedAmountOfNodes => "max nodes too small",
-            O::IncompatibleAttributes => "attributes differ",
+            O::IncompatibleOverflowBehavior => {
+                format!("enable_safe_overflow differs (the contract: {})", s.safe_overflow)
+            }
+            O::DoesNotSupportRequestedMinBufferSize => {
+                format!(
+                    "subscriber buffer size too small (the contract: {})",
+                    s.subscriber_buffer
+                )
+            }
+            O::DoesNotSupportRequestedMinHistorySize => {
+                format!("history size too small (the contract: {})", s.history_size)
+            }
+            O::DoesNotSupportRequestedMinSubscriberBorrowedSamples => format!(
+                "subscriber borrowed samples too few (the contract: {})",
+                s.subscriber_max_borrowed
+            ),
+            O::DoesNotSupportRequestedAmountOfPublishers => {
+                format!("max publishers too small (the contract: {})", s.max_publishers)
+            }
+            O::DoesNotSupportRequestedAmountOfSubscribers => {
+                format!("max subscribers too small (the contract: {})", s.max_subscribers)
+            }
+            O::DoesNotSupportRequestedAmountOfNodes => {
+                format!("max nodes too small (the contract: {})", s.max_nodes)
+            }
+            O::IncompatibleAttributes => "attributes differ".to_string(),
             _ => return IpcError::PubSubService { service, source: e },
         },
         _ => return IpcError::PubSubService { service, source: e },
@@ -330,21 +352,39 @@ pub(crate) fn pubsub_error(
 }
 
 /// Maps an event open/create failure to the precise error.
-pub(crate) fn event_error(service: &str, e: EventOpenOrCreateError) -> IpcError {
+pub(crate) fn event_error(
+    service: &str,
+    settings: &crate::service::EventSettings,
+    e: EventOpenOrCreateError,
+) -> IpcError {
     use EventOpenError as O;
     let service = service.to_owned();
+    let s = settings;
+    let text = |t: &str| t.to_string();
     let detail = match e {
         EventOpenOrCreateError::EventOpenError(o) => match o {
-            O::IncompatibleMessagingPattern => "the name is used by another messaging pattern",
-            O::IncompatibleAttributes => "attributes differ",
-            O::IncompatibleDeadline => "deadline differs",
-            O::IncompatibleNotifierCreatedEvent => "notifier-created event differs",
-            O::IncompatibleNotifierDroppedEvent => "notifier-dropped event differs",
-            O::IncompatibleNotifierDeadEvent => "notifier-dead event differs",
-            O::DoesNotSupportRequestedAmountOfNotifiers => "max notifiers too small",
-            O::DoesNotSupportRequestedAmountOfListeners => "max listeners too small",
-            O::DoesNotSupportRequestedMaxEventId => "max event id too small",
-            O::DoesNotSupportRequestedAmountOfNodes => "max nodes too small",
+            O::IncompatibleMessagingPattern => text("the name is used by another messaging pattern"),
+            O::IncompatibleAttributes => text("attributes differ"),
+            O::IncompatibleDeadline => text("deadline differs (the contract: none)"),
+            O::IncompatibleNotifierCreatedEvent => {
+                text("notifier-created event differs (the contract: none)")
+            }
+            O::IncompatibleNotifierDroppedEvent => {
+                text("notifier-dropped event differs (the contract: none)")
+            }
+            O::IncompatibleNotifierDeadEvent => text("notifier-dead event differs (the contract: none)"),
+            O::DoesNotSupportRequestedAmountOfNotifiers => {
+                format!("max notifiers too small (the contract: {})", s.max_notifiers)
+            }
+            O::DoesNotSupportRequestedAmountOfListeners => {
+                format!("max listeners too small (the contract: {})", s.max_listeners)
+            }
+            O::DoesNotSupportRequestedMaxEventId => {
+                format!("max event id too small (the contract: {})", s.event_id_max_value)
+            }
+            O::DoesNotSupportRequestedAmountOfNodes => {
+                format!("max nodes too small (the contract: {})", s.max_nodes)
+            }
             _ => return IpcError::EventService { service, source: e },
         },
         _ => return IpcError::EventService { service, source: e },
@@ -370,19 +410,21 @@ pub(crate) fn rpc_error(
                     size,
                 }
             }
-            O::IncompatibleMessagingPattern => "the name is used by another messaging pattern",
-            O::IncompatibleAttributes => "attributes differ",
-            O::IncompatibleOverflowBehaviorForRequests => "request overflow behaviour differs",
-            O::IncompatibleOverflowBehaviorForResponses => "response overflow behaviour differs",
-            O::IncompatibleBehaviorForFireAndForgetRequests => "fire-and-forget setting differs",
-            O::DoesNotSupportRequestedAmountOfClientRequestLoans => "request loans too few",
-            O::DoesNotSupportRequestedAmountOfActiveRequestsPerClient => "active requests per client too few",
-            O::DoesNotSupportRequestedResponseBufferSize => "response buffer too small",
-            O::DoesNotSupportRequestedAmountOfServers => "max servers too small",
-            O::DoesNotSupportRequestedAmountOfClients => "max clients too small",
-            O::DoesNotSupportRequestedAmountOfNodes => "max nodes too small",
+            O::IncompatibleMessagingPattern => "the name is used by another messaging pattern".to_string(),
+            O::IncompatibleAttributes => "attributes differ".to_string(),
+            O::IncompatibleOverflowBehaviorForRequests => "request overflow behaviour differs".to_string(),
+            O::IncompatibleOverflowBehaviorForResponses => "response overflow behaviour differs".to_string(),
+            O::IncompatibleBehaviorForFireAndForgetRequests => "fire-and-forget setting differs".to_string(),
+            O::DoesNotSupportRequestedAmountOfClientRequestLoans => "request loans too few".to_string(),
+            O::DoesNotSupportRequestedAmountOfActiveRequestsPerClient => {
+                "active requests per client too few".to_string()
+            }
+            O::DoesNotSupportRequestedResponseBufferSize => "response buffer too small".to_string(),
+            O::DoesNotSupportRequestedAmountOfServers => "max servers too small".to_string(),
+            O::DoesNotSupportRequestedAmountOfClients => "max clients too small".to_string(),
+            O::DoesNotSupportRequestedAmountOfNodes => "max nodes too small".to_string(),
             O::DoesNotSupportRequestedAmountOfBorrowedResponsesPerPendingResponse => {
-                "borrowed responses per request too few"
+                "borrowed responses per request too few".to_string()
             }
             _ => return IpcError::RpcService { service, source: e },
         },

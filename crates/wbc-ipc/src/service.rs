@@ -344,7 +344,7 @@ fn open_pubsub<T: Message>(
         || builder().create_with_attributes(&attributes),
         || builder().open_or_create(),
     )
-    .map_err(|e| pubsub_error(&service, T::TYPE_NAME, size_of::<T>(), e))?;
+    .map_err(|e| pubsub_error(&service, T::TYPE_NAME, size_of::<T>(), &s, e))?;
     crate::contract::check_pubsub(&service, &s, factory.static_config())?;
     Ok(Topic {
         factory,
@@ -559,7 +559,7 @@ fn open_event(node: &IpcNode, names: &ChannelNames, channel: Channel) -> Result<
         || builder().create_with_attributes(&attributes),
         || builder().open_or_create(),
     )
-    .map_err(|e| event_error(&service, e))?;
+    .map_err(|e| event_error(&service, &s, e))?;
     crate::contract::check_event(&service, &s, factory.static_config())?;
     Ok(EventTopic {
         factory,

@@ -265,7 +265,7 @@ fn other_settings_are_refused_clearly() {
         .unwrap();
     match telemetry(&node, &names).unwrap_err() {
         IpcError::IncompatibleSettings { detail, .. } => {
-            assert_eq!(detail, "enable_safe_overflow differs")
+            assert_eq!(detail, "enable_safe_overflow differs (the contract: true)")
         }
         e => panic!("unexpected {e:?}"),
     }
@@ -284,7 +284,8 @@ fn other_settings_are_refused_clearly() {
         .unwrap();
     let err = telemetry(&node, &names).unwrap_err();
     assert!(
-        err.to_string().contains("subscriber buffer size too small"),
+        err.to_string()
+            .contains("subscriber buffer size too small (the contract: 256)"),
         "{err}"
     );
 }
