@@ -435,7 +435,7 @@ fn plan_columns(sink: &mut dyn Sink, t: &Telemetry) {
         "plan_events",
         "1",
         "contact plan events: 1 touch-down this tick, 2 the step's touch-down early, 4 late, \
-         8 the step abandoned (no unload in time)",
+         8 the step abandoned (no unload in time), 16 a foot released unplanned (it unloaded on two feet)",
         Value::U(u64::from(t.plan_events)),
     );
     sink.field(
