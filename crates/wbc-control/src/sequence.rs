@@ -26,6 +26,12 @@
 //!   off ([`EVENT_TOUCHDOWN_LATE`]), and is held there, balanced on the stance foot, until
 //!   the force confirms: the plan never puts a foot that has not touched into the
 //!   contact set.
+//! * **A foot that unloads on its own** while the robot stands on two feet (double
+//!   support, or shifting back; below `release_force`, a push tipping the robot onto the
+//!   other foot) is released ([`EVENT_RELEASED`]): out of the contact set, lowered by the
+//!   swing task from the pose it is in to where it last carried `touchdown_force`, back in
+//!   above `rejoin_force` once within `rejoin_tilt` of flat, reloaded from the force it
+//!   measures, then the plan shifts back (a zero move) to double support.
 //!
 //! [`ContactPlan::update`] allocates nothing.
 
