@@ -531,8 +531,7 @@ impl ContactPlan {
         if self.state.events & EVENT_RELEASED == 0 {
             return foot.normal_force > self.cfg.touchdown_force;
         }
-        let tilt =
-            Rotation3::from_matrix_unchecked(self.lift_off.rotation * foot.sole.rotation.transpose()).angle();
+        let tilt = rotation_between(&foot.sole.rotation, &self.lift_off.rotation).angle();
         foot.normal_force > self.cfg.rejoin_force && tilt <= self.cfg.rejoin_tilt
     }
 
@@ -571,10 +570,7 @@ impl ContactPlan {
                 // The planned lowering's pace over this shorter way: its height against the
                 // lift's, its tilt against one radian.
                 let height = (self.lower_from + c.touchdown_depth) / (c.lift_height + c.touchdown_depth);
-                let tilt = Rotation3::from_matrix_unchecked(
-                    self.lift_off.rotation * feet[foot].sole.rotation.transpose(),
-                )
-                .angle();
+                let tilt = rotation_between(&feet[foot].sole.rotation, &self.lift_off.rotation).angle();
                 self.lower_duration = c.lower_s * height.max(tilt).min(1.0);
                 self.com_from = self.state.com_offset[0];
                 self.enter(Phase::Lower, t);
@@ -749,8 +745,7 @@ impl ContactPlan {
             let from = &self.release_from;
             let to = base.translation - Vector3::z() * c.touchdown_depth;
             let d = to - from.translation;
-            let turn =
-                Rotation3::from_matrix_unchecked(base.rotation * from.rotation.transpose()).scaled_axis();
+            let turn = rotation_between(&from.rotation, &base.rotation).scaled_axis();
             st.swing_ref = SwingReference {
                 position: from.translation + d * s,
                 velocity: d * ds,
@@ -775,6 +770,11 @@ impl ContactPlan {
     }
 }
 
+/// The rotation from `from` to `to`, world axes: `to fromᵀ`.
+fn rotation_between(from: &Matrix3<f64>, to: &Matrix3<f64>) -> Rotation3<f64> {
+    Rotation3::from_matrix_unchecked(to * from.transpose())
+}
+
 /// The swing task's desired sole acceleration (linear, angular; world axes):
 /// PD on the pose error plus the reference's acceleration. `velocity` is the sole's
 /// (linear velocity of its origin, angular velocity), world axes.
@@ -790,7 +790,7 @@ pub fn swing_acceleration(
         + gains.position_stiffness * (reference.position - sole.translation)
         + gains.position_damping * (reference.velocity - v);
     // The rotation error as a world-axes rotation vector: R_ref Rᵀ = exp([e]).
-    let err = Rotation3::from_matrix_unchecked(reference.rotation * sole.rotation.transpose()).scaled_axis();
+    let err = rotation_between(&sole.rotation, &reference.rotation).scaled_axis();
     let ang = gains.orientation_stiffness * err - gains.orientation_damping * w;
     let mut out = nalgebra::Vector6::zeros();
     out.fixed_rows_mut::<3>(0).copy_from(&lin);
