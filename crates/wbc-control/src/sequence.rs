@@ -319,8 +319,9 @@ impl SequenceConfig {
                 "must be above release_force and at most touchdown_force",
             ));
         }
-        if !(self.rejoin_tilt.is_finite() && self.rejoin_tilt > 0.0) {
-            return Err(("rejoin_tilt", "must be a positive angle in radians"));
+        // A sole tilted by more than about 30° is on its edge, not back on the ground.
+        if !(self.rejoin_tilt > 0.0 && self.rejoin_tilt <= 0.5) {
+            return Err(("rejoin_tilt", "must be an angle in (0, 0.5] rad"));
         }
         if !self.com_offset.iter().all(|x| x.is_finite()) {
             return Err(("com_offset", "must be finite"));

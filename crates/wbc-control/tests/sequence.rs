@@ -555,6 +555,20 @@ fn release_and_rejoin_forces_are_checked() {
             },
             "rejoin_tilt",
         ),
+        (
+            SequenceConfig {
+                rejoin_tilt: 1e300,
+                ..Default::default()
+            },
+            "rejoin_tilt",
+        ),
+        (
+            SequenceConfig {
+                rejoin_tilt: f64::NAN,
+                ..Default::default()
+            },
+            "rejoin_tilt",
+        ),
     ];
     for (cfg, key) in bad {
         assert_eq!(cfg.check().map_err(|e| e.0), Err(key));
