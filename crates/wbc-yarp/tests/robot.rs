@@ -372,6 +372,31 @@ impl Seen {
             .find(|&s| s > from)
     }
 
+    /// The controller's own lateral CoM error (RMS, max) while balancing in `[from, to)` of
+    /// robot time, and the offset `true_lateral` takes between the truth and the
+    /// controller's world: a true error far from this one is the join's, not the robot's.
+    fn estimated_lateral(&self, from: f64, to: f64) -> (f64, f64, f64) {
+        use wbc_ipc::ControllerState;
+        let controlled =
+            |s: u32| s == ControllerState::Balancing as u32 || s == ControllerState::Blending as u32;
+        let joined: Vec<_> = self
+            .tele
+            .iter()
+            .filter_map(|t| self.truth_at(t.0).map(|g| (t, g)))
+            .collect();
+        let offset = joined
+            .iter()
+            .find(|(t, _)| controlled(t.1))
+            .map_or(f64::NAN, |(t, g)| g.2[1] - t.2[1]);
+        let errs: Vec<f64> = joined
+            .iter()
+            .filter(|(t, g)| g.1 >= from && g.1 < to && t.1 == ControllerState::Balancing as u32)
+            .map(|(t, _)| t.2[1] - t.3[1])
+            .collect();
+        let rms = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len().max(1) as f64).sqrt();
+        (rms, errs.iter().fold(0.0f64, |m, e| m.max(e.abs())), offset)
+    }
+
     /// True lateral CoM error (RMS, max, samples) while balancing in `[from, to)` of robot
     /// time: the ground truth's CoM in the controller's world (offset at the first
     /// controlled sample, as wbc_e2e::true_errors) against the reference.
@@ -508,12 +533,14 @@ fn the_controller_balances_the_plant_through_yarp() {
         until(t0 + 1.0 + sway_s),
     );
     let (rms, max, n) = w.true_lateral(t0 + 1.0, t0 + 1.0 + sway_s);
+    let (est_rms, est_max, truth_offset) = w.estimated_lateral(t0 + 1.0, t0 + 1.0 + sway_s);
     let excursion = w.takeover_pitch_excursion(2.0).unwrap_or(f64::NAN);
     eprintln!(
-        "through YARP at real-time factor {rtf}: take-over, true base pitch within {:.4} rad of its start for 2 s; seed sway, {n} samples, true lateral CoM error rms {:.3} mm, max {:.3} mm; safe at {:?}",
+        "through YARP at real-time factor {rtf}: take-over, true base pitch within {:.4} rad of its start for 2 s; seed sway, {n} samples, true lateral CoM error rms {:.3} mm, max {:.3} mm (estimate: {:.3} mm rms); safe at {:?}",
         excursion,
         rms * 1e3,
         max * 1e3,
+        est_rms * 1e3,
         w.safe_after(t0)
     );
     assert_eq!(
@@ -604,8 +631,11 @@ fn the_controller_balances_the_plant_through_yarp() {
     );
     assert!(
         rms <= 0.5e-3,
-        "seed sway through YARP: true CoM error rms {:.3} mm > 0.5 mm",
-        rms * 1e3
+        "seed sway through YARP: true CoM error rms {:.3} mm > 0.5 mm (the controller's own estimate: {:.3} mm rms, {:.3} mm max; the truth's offset to the controller's world, taken at the first controlled sample: {:.3} mm)",
+        rms * 1e3,
+        est_rms * 1e3,
+        est_max * 1e3,
+        truth_offset * 1e3
     );
     let _ = &mut y;
 }
