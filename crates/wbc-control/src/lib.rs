@@ -768,19 +768,17 @@ impl Controller {
         // and a posture mode (base pitching, torso folding, CoM still) grew through the
         // window: over YARP it took half the take-overs past the torso's limit
         // (docs/control-law.md, *Output stage*).
-        if !self.offset_set {
-            for i in 0..self.n {
-                let target = self.out.tau_law[i] + self.friction[i] * inputs.joint_velocities[i];
-                self.blend_offset[i] = self.tau_start[i] - target;
-            }
-            self.offset_set = true;
-        }
+        let first = !self.offset_set;
         for i in 0..self.n {
             // The joint's viscous friction, fed forward: what the joint must produce for the
             // law's torque to reach the links.
             let target = self.out.tau_law[i] + self.friction[i] * inputs.joint_velocities[i];
+            if first {
+                self.blend_offset[i] = self.tau_start[i] - target;
+            }
             self.out.tau[i] = target + (1.0 - beta) * self.blend_offset[i];
         }
+        self.offset_set = true;
         self.out.saturated = law::saturate(
             &mut self.out.tau,
             &self.tau_prev,

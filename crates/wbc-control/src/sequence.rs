@@ -573,7 +573,6 @@ impl ContactPlan {
                 let height = (self.lower_from + c.touchdown_depth) / (c.lift_height + c.touchdown_depth);
                 let tilt = rotation_between(&feet[foot].sole.rotation, &self.lift_off.rotation).angle();
                 self.lower_duration = c.lower_s * height.max(tilt).min(1.0);
-                self.com_from = self.state.com_offset[0];
                 self.enter(Phase::Lower, t);
                 return true;
             }

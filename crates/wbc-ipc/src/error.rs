@@ -293,6 +293,12 @@ pub enum IpcError {
     },
 }
 
+/// `what` and the contract's value of the setting (docs/channels.md, service settings): a
+/// peer that created the service by hand learns which value to use.
+fn contract(what: &str, value: impl std::fmt::Display) -> String {
+    format!("{what} (the contract: {value})")
+}
+
 /// Maps a publish–subscribe open/create failure to the precise error.
 pub(crate) fn pubsub_error(
     service: &str,
@@ -304,8 +310,6 @@ pub(crate) fn pubsub_error(
     use PublishSubscribeOpenError as O;
     let service = service.to_owned();
     let s = settings;
-    // What differs, and what the contract asks (docs/channels.md, service settings): a
-    // peer that created the service by hand learns which value to use.
     let detail = match e {
         PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(o) => match o {
             O::IncompatibleTypes => {
@@ -318,31 +322,21 @@ pub(crate) fn pubsub_error(
             O::IncompatibleMessagingPattern => {
                 "the name is used by another messaging pattern with the same name".to_string()
             }
-            O::IncompatibleOverflowBehavior => {
-                format!("enable_safe_overflow differs (the contract: {})", s.safe_overflow)
-            }
+            O::IncompatibleOverflowBehavior => contract("enable_safe_overflow differs", s.safe_overflow),
             O::DoesNotSupportRequestedMinBufferSize => {
-                format!(
-                    "subscriber buffer size too small (the contract: {})",
-                    s.subscriber_buffer
-                )
+                contract("subscriber buffer size too small", s.subscriber_buffer)
             }
-            O::DoesNotSupportRequestedMinHistorySize => {
-                format!("history size too small (the contract: {})", s.history_size)
+            O::DoesNotSupportRequestedMinHistorySize => contract("history size too small", s.history_size),
+            O::DoesNotSupportRequestedMinSubscriberBorrowedSamples => {
+                contract("subscriber borrowed samples too few", s.subscriber_max_borrowed)
             }
-            O::DoesNotSupportRequestedMinSubscriberBorrowedSamples => format!(
-                "subscriber borrowed samples too few (the contract: {})",
-                s.subscriber_max_borrowed
-            ),
             O::DoesNotSupportRequestedAmountOfPublishers => {
-                format!("max publishers too small (the contract: {})", s.max_publishers)
+                contract("max publishers too small", s.max_publishers)
             }
             O::DoesNotSupportRequestedAmountOfSubscribers => {
-                format!("max subscribers too small (the contract: {})", s.max_subscribers)
+                contract("max subscribers too small", s.max_subscribers)
             }
-            O::DoesNotSupportRequestedAmountOfNodes => {
-                format!("max nodes too small (the contract: {})", s.max_nodes)
-            }
+            O::DoesNotSupportRequestedAmountOfNodes => contract("max nodes too small", s.max_nodes),
             O::IncompatibleAttributes => "attributes differ".to_string(),
             _ => return IpcError::PubSubService { service, source: e },
         },
@@ -365,26 +359,18 @@ pub(crate) fn event_error(
         EventOpenOrCreateError::EventOpenError(o) => match o {
             O::IncompatibleMessagingPattern => text("the name is used by another messaging pattern"),
             O::IncompatibleAttributes => text("attributes differ"),
-            O::IncompatibleDeadline => text("deadline differs (the contract: none)"),
-            O::IncompatibleNotifierCreatedEvent => {
-                text("notifier-created event differs (the contract: none)")
-            }
-            O::IncompatibleNotifierDroppedEvent => {
-                text("notifier-dropped event differs (the contract: none)")
-            }
-            O::IncompatibleNotifierDeadEvent => text("notifier-dead event differs (the contract: none)"),
+            O::IncompatibleDeadline => contract("deadline differs", "none"),
+            O::IncompatibleNotifierCreatedEvent => contract("notifier-created event differs", "none"),
+            O::IncompatibleNotifierDroppedEvent => contract("notifier-dropped event differs", "none"),
+            O::IncompatibleNotifierDeadEvent => contract("notifier-dead event differs", "none"),
             O::DoesNotSupportRequestedAmountOfNotifiers => {
-                format!("max notifiers too small (the contract: {})", s.max_notifiers)
+                contract("max notifiers too small", s.max_notifiers)
             }
             O::DoesNotSupportRequestedAmountOfListeners => {
-                format!("max listeners too small (the contract: {})", s.max_listeners)
+                contract("max listeners too small", s.max_listeners)
             }
-            O::DoesNotSupportRequestedMaxEventId => {
-                format!("max event id too small (the contract: {})", s.event_id_max_value)
-            }
-            O::DoesNotSupportRequestedAmountOfNodes => {
-                format!("max nodes too small (the contract: {})", s.max_nodes)
-            }
+            O::DoesNotSupportRequestedMaxEventId => contract("max event id too small", s.event_id_max_value),
+            O::DoesNotSupportRequestedAmountOfNodes => contract("max nodes too small", s.max_nodes),
             _ => return IpcError::EventService { service, source: e },
         },
         _ => return IpcError::EventService { service, source: e },

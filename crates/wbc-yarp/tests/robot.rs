@@ -263,7 +263,6 @@ impl Seen {
         let mut out = String::from(
             "t s | state blend | com est x y z | com true x y z | base pitch est, true (rad) | fz ref L R | fz meas L R | law_flags | tau[0..3]\n",
         );
-        let pitch = pitch_of;
         for t in self.tele_all[first..].iter().step_by(5) {
             let dt = (t.state_stamp_ns.saturating_sub(t0)) as f64 * 1e-9;
             if dt > seconds {
@@ -273,7 +272,7 @@ impl Seen {
                 .truth_all
                 .iter()
                 .min_by_key(|g| g.header.stamp_ns.abs_diff(t.state_stamp_ns));
-            let (gc, gp) = g.map_or(([0.0; 3], 0.0), |g| (g.com, pitch(&g.base_orientation_xyzw)));
+            let (gc, gp) = g.map_or(([0.0; 3], 0.0), |g| (g.com, pitch_of(&g.base_orientation_xyzw)));
             out += &format!(
                 "{dt:.2} | {} {:.2} | {:.4} {:.4} {:.4} | {:.4} {:.4} {:.4} | {:.4} {:.4} | {:.0} {:.0} | {:.0} {:.0} | {} | {:.1} {:.1} {:.1}\n",
                 t.controller_state,
@@ -284,7 +283,7 @@ impl Seen {
                 gc[0],
                 gc[1],
                 gc[2],
-                pitch(&t.base_orientation_xyzw),
+                pitch_of(&t.base_orientation_xyzw),
                 gp,
                 t.wrench_ref[2],
                 t.wrench_ref[8],
@@ -372,35 +371,12 @@ impl Seen {
             .find(|&s| s > from)
     }
 
-    /// The controller's own lateral CoM error (RMS, max) while balancing in `[from, to)` of
-    /// robot time, and the offset `true_lateral` takes between the truth and the
-    /// controller's world: a true error far from this one is the join's, not the robot's.
-    fn estimated_lateral(&self, from: f64, to: f64) -> (f64, f64, f64) {
-        use wbc_ipc::ControllerState;
-        let controlled =
-            |s: u32| s == ControllerState::Balancing as u32 || s == ControllerState::Blending as u32;
-        let joined: Vec<_> = self
-            .tele
-            .iter()
-            .filter_map(|t| self.truth_at(t.0).map(|g| (t, g)))
-            .collect();
-        let offset = joined
-            .iter()
-            .find(|(t, _)| controlled(t.1))
-            .map_or(f64::NAN, |(t, g)| g.2[1] - t.2[1]);
-        let errs: Vec<f64> = joined
-            .iter()
-            .filter(|(t, g)| g.1 >= from && g.1 < to && t.1 == ControllerState::Balancing as u32)
-            .map(|(t, _)| t.2[1] - t.3[1])
-            .collect();
-        let rms = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len().max(1) as f64).sqrt();
-        (rms, errs.iter().fold(0.0f64, |m, e| m.max(e.abs())), offset)
-    }
-
-    /// True lateral CoM error (RMS, max, samples) while balancing in `[from, to)` of robot
-    /// time: the ground truth's CoM in the controller's world (offset at the first
-    /// controlled sample, as wbc_e2e::true_errors) against the reference.
-    fn true_lateral(&self, from: f64, to: f64) -> (f64, f64, usize) {
+    /// The lateral CoM error while balancing in `[from, to)` of robot time, true and as
+    /// the controller estimates it. The true one is the ground truth's CoM in the
+    /// controller's world (offset at the first controlled sample, as
+    /// wbc_e2e::true_errors) against the reference; a true error far from the estimate's
+    /// is the join's, not the robot's.
+    fn lateral(&self, from: f64, to: f64) -> Lateral {
         use wbc_ipc::ControllerState;
         let controlled =
             |s: u32| s == ControllerState::Balancing as u32 || s == ControllerState::Blending as u32;
@@ -410,18 +386,39 @@ impl Seen {
             .filter_map(|t| self.truth_at(t.0).map(|g| (t, g)))
             .collect();
         let Some((t0, g0)) = joined.iter().find(|(t, _)| controlled(t.1)) else {
-            return (0.0, 0.0, 0);
+            return Lateral {
+                offset: f64::NAN,
+                ..Lateral::default()
+            };
         };
-        let off_y = g0.2[1] - t0.2[1];
-        let errs: Vec<f64> = joined
+        let offset = g0.2[1] - t0.2[1];
+        let (truth, estimate): (Vec<f64>, Vec<f64>) = joined
             .iter()
             .filter(|(t, g)| g.1 >= from && g.1 < to && t.1 == ControllerState::Balancing as u32)
-            .map(|(t, g)| g.2[1] - off_y - t.3[1])
-            .collect();
-        let n = errs.len();
-        let rms = (errs.iter().map(|e| e * e).sum::<f64>() / n.max(1) as f64).sqrt();
-        (rms, errs.iter().fold(0.0f64, |m, e| m.max(e.abs())), n)
+            .map(|(t, g)| (g.2[1] - offset - t.3[1], t.2[1] - t.3[1]))
+            .unzip();
+        let rms = |e: &[f64]| (e.iter().map(|e| e * e).sum::<f64>() / e.len().max(1) as f64).sqrt();
+        let max = |e: &[f64]| e.iter().fold(0.0f64, |m, e| m.max(e.abs()));
+        Lateral {
+            true_rms: rms(&truth),
+            true_max: max(&truth),
+            estimate_rms: rms(&estimate),
+            estimate_max: max(&estimate),
+            offset,
+            samples: truth.len(),
+        }
     }
+}
+
+/// [`Seen::lateral`]: m, or 0 without a controlled sample (the offset then NaN).
+#[derive(Default)]
+struct Lateral {
+    true_rms: f64,
+    true_max: f64,
+    estimate_rms: f64,
+    estimate_max: f64,
+    offset: f64,
+    samples: usize,
 }
 
 /// The pitch of an orientation `[x, y, z, w]`, rad (about the world's y axis).
@@ -532,8 +529,9 @@ fn the_controller_balances_the_plant_through_yarp() {
         &mut [&mut plant, &mut robot, &mut ctrl],
         until(t0 + 1.0 + sway_s),
     );
-    let (rms, max, n) = w.true_lateral(t0 + 1.0, t0 + 1.0 + sway_s);
-    let (est_rms, est_max, truth_offset) = w.estimated_lateral(t0 + 1.0, t0 + 1.0 + sway_s);
+    let sway = w.lateral(t0 + 1.0, t0 + 1.0 + sway_s);
+    let (rms, max, n) = (sway.true_rms, sway.true_max, sway.samples);
+    let (est_rms, est_max, truth_offset) = (sway.estimate_rms, sway.estimate_max, sway.offset);
     let excursion = w.takeover_pitch_excursion(2.0).unwrap_or(f64::NAN);
     eprintln!(
         "through YARP at real-time factor {rtf}: take-over, true base pitch within {:.4} rad of its start for 2 s; seed sway, {n} samples, true lateral CoM error rms {:.3} mm, max {:.3} mm (estimate: {:.3} mm rms); safe at {:?}",
@@ -580,7 +578,7 @@ fn the_controller_balances_the_plant_through_yarp() {
         );
         let fell = w.truth.iter().any(|g| g.1 >= at && g.3 != 0);
         let safe = w.safe_after(at);
-        let (_, peak, _) = w.true_lateral(at, at + 3.0);
+        let peak = w.lateral(at, at + 3.0).true_max;
         eprintln!(
             "push {fy:+} N at robot time {at:.2} s: fell {fell}, safe at {safe:?}, peak true lateral CoM error {:.2} mm",
             peak * 1e3
