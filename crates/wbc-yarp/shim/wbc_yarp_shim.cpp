@@ -17,10 +17,13 @@
 #include <yarp/dev/ITorqueControl.h>
 #include <yarp/dev/MultipleAnalogSensorsInterfaces.h>
 #include <yarp/dev/PolyDriver.h>
+#include <yarp/dev/impl/jointData.h>
+#include <yarp/os/BufferedPort.h>
 #include <yarp/os/Bottle.h>
 #include <yarp/os/Log.h>
 #include <yarp/os/Network.h>
 #include <yarp/os/Property.h>
+#include <yarp/os/Stamp.h>
 #include <yarp/os/Time.h>
 #include <yarp/os/Value.h>
 #include <yarp/sig/Vector.h>
@@ -78,9 +81,21 @@ struct wbcy_board {
     yarp::dev::IControlMode* mode = nullptr;
     yarp::dev::IPositionControl* pos = nullptr;
     yarp::dev::IControlLimits* lim = nullptr;
-    std::vector<double> stamps;  // per joint, reused by every read
-    std::vector<double> q_again, dq_again, stamps_again;  // the consistency re-read
-    std::vector<int> modes;      // reused by set_mode
+    std::vector<int> modes;  // reused by set_mode
+};
+
+// One board's `stateExt:o` read whole: a `jointData` message holds one sample of every
+// axis (positions, speeds, torques), which the remote board's per-quantity getters cannot
+// give together (each answers from the latest message, so a message arriving between two
+// calls mixes two samples).
+struct wbcy_state {
+    yarp::os::BufferedPort<yarp::dev::impl::jointData> port;
+    std::string remote;
+    int axes = 0;
+    bool have = false;          // a whole message has been kept
+    std::vector<double> q, dq, tau;
+    double stamp = 0.0;         // the message's envelope (YARP clock, s), 0 without one
+    double arrival = 0.0;       // yarp::os::Time::now() when it was read
 };
 
 struct wbcy_sensors {
@@ -232,10 +247,6 @@ wbcy_board* wbcy_board_open(const char* const* joints, int n, const char* const*
             return false;
         }
         b->n = n;
-        b->stamps.assign(n, 0.0);
-        b->q_again.assign(n, 0.0);
-        b->dq_again.assign(n, 0.0);
-        b->stamps_again.assign(n, 0.0);
         b->modes.assign(n, 0);
         out = b;
         return true;
@@ -283,53 +294,94 @@ int wbcy_board_limits(wbcy_board* b, double* lower, double* upper, int* missing,
     });
 }
 
-// Encoders (deg), their speeds (deg/s) and the joint torques (N·m); `*stamp` is the
-// oldest per-joint time stamp (YARP clock, s; 0 when a board gives none).
-//
-// The remote boards answer each call from the latest message they hold, so a message
-// that arrives between the calls would mix two samples (positions of one, speeds of the
-// next). The encoders and speeds are read again after the torques: unchanged, the three
-// come from the same messages; changed, the read starts over (a message comes every
-// board period, so a second attempt almost always holds).
-int wbcy_board_read(wbcy_board* b, double* q, double* dq, double* tau, double* stamp, char* err,
+// Opens a reader of board `remote`'s `stateExt:o` on the local port `local`, connected
+// with `carrier`; `axes` is the board's axis count (every message must have it).
+wbcy_state* wbcy_state_open(const char* remote, const char* local, const char* carrier, int axes, char* err,
+                            size_t errlen) {
+    wbcy_state* out = nullptr;
+    guarded(err, errlen, "stateExt reader", [&] {
+        auto* s = new wbcy_state();
+        s->remote = remote;
+        s->axes = axes;
+        s->q.assign(axes, 0.0);
+        s->dq.assign(axes, 0.0);
+        s->tau.assign(axes, 0.0);
+        // Only the newest message matters: an older one is a state the robot has left.
+        s->port.setStrict(false);
+        if (!s->port.open(local)) {
+            set_err(err, errlen, std::string("control board ") + remote + ": cannot open the local port " + local);
+            delete s;
+            return false;
+        }
+        const std::string from = s->remote + "/stateExt:o";
+        if (!yarp::os::Network::connect(from, local, carrier, true)) {
+            set_err(err, errlen, "control board " + s->remote + ": cannot connect " + from + " to " + local +
+                                     " with carrier " + carrier);
+            s->port.close();
+            delete s;
+            return false;
+        }
+        out = s;
+        return true;
+    });
+    return out;
+}
+
+void wbcy_state_close(wbcy_state* s) {
+    try {
+        if (s != nullptr) {
+            s->port.close();
+        }
+        delete s;
+    } catch (...) {
+    }
+}
+
+// The newest whole message of the board: positions (deg), speeds (deg/s) and torques
+// (N·m) of its `axes` axes in the board's order, its envelope stamp (`*stamp`, YARP
+// clock s, 0 when the board sends none) and `*age`, s since the bridge received it.
+// Fails before the first message, or on a message without positions, speeds or torques
+// or of another size (named in `err`).
+int wbcy_state_read(wbcy_state* s, double* q, double* dq, double* tau, double* stamp, double* age, char* err,
                     size_t errlen) {
-    return guarded(err, errlen, "read", [&] {
-        for (int attempt = 0;; attempt++) {
-            if (!b->enc->getEncodersTimed(q, b->stamps.data())) {
-                set_err(err, errlen, "getEncodersTimed failed (no recent state from the boards)");
+    return guarded(err, errlen, "stateExt read", [&] {
+        yarp::dev::impl::jointData* m = s->port.read(false);
+        if (m != nullptr) {
+            const auto n = static_cast<size_t>(s->axes);
+            if (!m->jointPosition_isValid || !m->jointVelocity_isValid || !m->torque_isValid) {
+                set_err(err, errlen, "control board " + s->remote + ": its stateExt:o message lacks " +
+                                         (!m->jointPosition_isValid   ? "positions"
+                                          : !m->jointVelocity_isValid ? "speeds"
+                                                                      : "torques"));
                 return false;
             }
-            if (!b->enc->getEncoderSpeeds(dq)) {
-                set_err(err, errlen, "getEncoderSpeeds failed");
+            if (m->jointPosition.size() != n || m->jointVelocity.size() != n || m->torque.size() != n) {
+                set_err(err, errlen, "control board " + s->remote + ": its stateExt:o message has " +
+                                         std::to_string(m->jointPosition.size()) + " positions, " +
+                                         std::to_string(m->jointVelocity.size()) + " speeds, " +
+                                         std::to_string(m->torque.size()) + " torques for " +
+                                         std::to_string(n) + " axes");
                 return false;
             }
-            if (!b->trq->getTorques(tau)) {
-                set_err(err, errlen, "getTorques failed");
-                return false;
+            for (size_t j = 0; j < n; j++) {
+                s->q[j] = m->jointPosition[j];
+                s->dq[j] = m->jointVelocity[j];
+                s->tau[j] = m->torque[j];
             }
-            if (!b->enc->getEncodersTimed(b->q_again.data(), b->stamps_again.data()) ||
-                !b->enc->getEncoderSpeeds(b->dq_again.data())) {
-                set_err(err, errlen, "getEncodersTimed failed (no recent state from the boards)");
-                return false;
-            }
-            // Positions alone do not tell: an encoder's resolution makes consecutive
-            // samples' positions equal when the robot is still, and YARP 3.5's stamp lag
-            // gives two consecutive messages the same stamp.
-            bool same = b->stamps == b->stamps_again;
-            for (int j = 0; same && j < b->n; j++) {
-                same = q[j] == b->q_again[j] && dq[j] == b->dq_again[j];
-            }
-            if (same || attempt == 3) {
-                break;
-            }
+            yarp::os::Stamp env;
+            s->stamp = s->port.getEnvelope(env) && env.isValid() ? env.getTime() : 0.0;
+            s->arrival = yarp::os::Time::now();
+            s->have = true;
         }
-        // The oldest: a new state once every board has delivered a new sample, so that
-        // a state never joins one board's new sample to another's previous one.
-        double oldest = b->stamps.empty() ? 0.0 : b->stamps[0];
-        for (double s : b->stamps) {
-            oldest = s < oldest ? s : oldest;
+        if (!s->have) {
+            set_err(err, errlen, "control board " + s->remote + ": no message on its stateExt:o yet");
+            return false;
         }
-        *stamp = oldest;
+        std::memcpy(q, s->q.data(), s->q.size() * sizeof(double));
+        std::memcpy(dq, s->dq.data(), s->dq.size() * sizeof(double));
+        std::memcpy(tau, s->tau.data(), s->tau.size() * sizeof(double));
+        *stamp = s->stamp;
+        *age = yarp::os::Time::now() - s->arrival;
         return true;
     });
 }

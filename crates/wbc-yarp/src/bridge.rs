@@ -7,7 +7,8 @@
 //! 1. read the joints; a new sample (every board's time stamp newer, or without stamps
 //!    every `loop.state_period_s`) makes a state to publish;
 //! 2. mode requests: start one, answer it once the boards confirm the mode
-//!    (`getControlModes`) on a later poll — states keep going out meanwhile;
+//!    (`getControlModes`) on a later poll — states keep going out meanwhile; in torque
+//!    mode, each new state checks that every joint still reports it (else hold);
 //! 3. take the pending torque commands (validated; the newest valid one is applied in
 //!    torque mode, saturated at the effort limits; a malformed one → position hold);
 //! 4. watchdog: in torque mode, a published state unanswered by a valid command for
@@ -62,6 +63,8 @@ pub struct BridgeSummary {
     pub no_torque_answers: u64,
     pub rejected_commands: u64,
     pub watchdog_events: u64,
+    /// Times the boards left torque mode on their own (see `Bridge::watch_modes`).
+    pub torque_mode_lost: u64,
     pub bad_commands: u64,
     pub refused_modes: u64,
 }
@@ -446,6 +449,38 @@ impl Bridge {
         Ok(())
     }
 
+    /// In torque mode, with no change in flight: every joint must still report torque
+    /// mode. The boards can leave it on their own (their own timeout, a hardware fault,
+    /// another YARP client's `setControlMode`); the bridge's own idea of the mode would
+    /// then tell the controller `Torque` while its torques are ignored. A joint that left
+    /// → every joint held, and the state says `Position` (the controller goes safe).
+    fn watch_modes<R: Robot>(&mut self, robot: &mut R) {
+        if self.mode != ControlMode::Torque || self.changing.is_some() {
+            return;
+        }
+        if let Err(e) = robot.read_modes(&mut self.joint_modes) {
+            // The joint reads' failure handling covers a board that stopped answering.
+            warn!("cannot read the control modes: {e}");
+            return;
+        }
+        if self.joint_modes.iter().all(|m| m.is(ControlMode::Torque)) {
+            return;
+        }
+        let off: Vec<String> = self
+            .names
+            .iter()
+            .zip(&self.joint_modes)
+            .filter(|(_, m)| !m.is(ControlMode::Torque))
+            .map(|(j, m)| format!("{j} in {}", mode_text(*m)))
+            .collect();
+        self.summary.torque_mode_lost += 1;
+        error!(
+            "the boards left torque mode on their own: {}; position hold on every joint",
+            off.join(", ")
+        );
+        self.hold(robot, "the boards left torque mode");
+    }
+
     fn watchdog<R: Robot>(&mut self, robot: &mut R, now_ns: u64) {
         let Some(since) = self.unanswered_since_ns else {
             return;
@@ -643,8 +678,11 @@ fn run_loop<R: Robot>(
             }
         }
 
-        // 2–4. Modes, commands, watchdog.
+        // 2–4. Modes (requested, and kept: see `watch_modes`), commands, watchdog.
         b.serve_modes(robot, &ports.mode_server)?;
+        if new_state {
+            b.watch_modes(robot);
+        }
         b.drain_commands(robot, &ports.torque_rx)?;
         b.watchdog(robot, monotonic_ns());
 

@@ -387,15 +387,19 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
 
     while !stop.load(Ordering::Relaxed) {
         wake.wait(&state_wait, Duration::from_millis(1));
-        ft_in.poll().map_err(rt)?;
-        if let Some(imu) = imu_in.as_mut() {
-            imu.poll().map_err(rt)?;
-        }
         let mono_now = monotonic_ns();
         // SAFETY: a plain C call.
         let yarp_now = unsafe { ffi::wbcy_now() };
 
         let new_state = state_rx.latest_into(&mut state).map_err(rt)? > 0;
+        // The sensors after the state: the plant publishes a tick's F/T and IMU samples
+        // before its state, so every sample of the state just read is there now. Read
+        // before it, a state published in between would find only the previous tick's
+        // samples, and serve them under its own stamp.
+        ft_in.poll().map_err(rt)?;
+        if let Some(imu) = imu_in.as_mut() {
+            imu.poll().map_err(rt)?;
+        }
         if new_state {
             if state.n as usize != n || state.names_checksum != info.names_checksum {
                 if !checksum_warned {

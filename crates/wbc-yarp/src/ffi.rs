@@ -8,6 +8,12 @@ pub struct Board {
     _opaque: [u8; 0],
 }
 
+/// A reader of one board's `stateExt:o` (`wbcy_state`).
+#[repr(C)]
+pub struct StateReader {
+    _opaque: [u8; 0],
+}
+
 #[repr(C)]
 pub struct Sensors {
     _opaque: [u8; 0],
@@ -54,12 +60,22 @@ unsafe extern "C" {
         err: *mut c_char,
         errlen: usize,
     ) -> c_int;
-    pub fn wbcy_board_read(
-        b: *mut Board,
+    pub fn wbcy_state_open(
+        remote: *const c_char,
+        local: *const c_char,
+        carrier: *const c_char,
+        axes: c_int,
+        err: *mut c_char,
+        errlen: usize,
+    ) -> *mut StateReader;
+    pub fn wbcy_state_close(s: *mut StateReader);
+    pub fn wbcy_state_read(
+        s: *mut StateReader,
         q: *mut c_double,
         dq: *mut c_double,
         tau: *mut c_double,
         stamp: *mut c_double,
+        age: *mut c_double,
         err: *mut c_char,
         errlen: usize,
     ) -> c_int;

@@ -155,8 +155,8 @@ fn bridge(loaded: &Loaded) -> Result<(), Failure> {
         }
     };
     info!(
-        "{} states published, {} commands applied, {} \"no torque\" answers, {} rejected, {} watchdog events, {} bad commands, {} refused mode requests; joints left in position mode",
-        s.states, s.commands_applied, s.no_torque_answers, s.rejected_commands, s.watchdog_events, s.bad_commands, s.refused_modes
+        "{} states published, {} commands applied, {} \"no torque\" answers, {} rejected, {} watchdog events, {} torque modes lost by the boards, {} bad commands, {} refused mode requests; joints left in position mode",
+        s.states, s.commands_applied, s.no_torque_answers, s.rejected_commands, s.watchdog_events, s.torque_mode_lost, s.bad_commands, s.refused_modes
     );
     info!("{}", s.overhead.text());
     Ok(())

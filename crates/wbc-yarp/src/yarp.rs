@@ -97,6 +97,11 @@ struct ImuSource {
 
 pub struct YarpRobot {
     board: *mut ffi::Board,
+    /// Each board's `stateExt:o`, read whole: the joint state comes from these, not from
+    /// the remapper's getters.
+    states: Vec<BoardState>,
+    /// Age after which a board's last message counts as missing, s.
+    stream_timeout_s: f64,
     sensors: Vec<*mut ffi::Sensors>,
     ft: Vec<FtSource>,
     imu: Option<ImuSource>,
@@ -106,6 +111,18 @@ pub struct YarpRobot {
     modes: Vec<c_int>,
     pub lower_rad: Vec<f64>,
     pub upper_rad: Vec<f64>,
+}
+
+/// One board's state stream and where its axes go in wbc's joint order.
+struct BoardState {
+    reader: *mut ffi::StateReader,
+    remote: String,
+    /// (wbc joint index, board axis index) of each controlled joint on this board.
+    map: Vec<(usize, usize)>,
+    /// The board's last message, every axis, YARP units: sized at open.
+    q: Vec<f64>,
+    dq: Vec<f64>,
+    tau: Vec<f64>,
 }
 
 /// `attempts` tries of `f`, `delay` apart; the last error if all fail.
@@ -150,7 +167,9 @@ impl YarpRobot {
         .map_err(OpenError::Robot)?;
 
         // Each board on its own first: its axis names, to report a missing board or joint
-        // by name (the remapper only says that it failed).
+        // by name (the remapper only says that it failed), and to place its state's axes.
+        let names = cfg.joint_names();
+        let mut board_axes = Vec::with_capacity(cfg.boards.len());
         for (i, b) in cfg.boards.iter().enumerate() {
             let remote = cstring("board", &b.remote)?;
             let local = cstring("port", &format!("{}/probe{i}", y.local_prefix))?;
@@ -199,9 +218,9 @@ impl YarpRobot {
                 axes.len(),
                 b.joints.len()
             );
+            board_axes.push(axes);
         }
 
-        let names = cfg.joint_names();
         let n = names.len();
         let joints: Vec<CString> = names
             .iter()
@@ -241,6 +260,8 @@ impl YarpRobot {
         .map_err(OpenError::Robot)?;
         let mut robot = YarpRobot {
             board,
+            states: Vec::with_capacity(cfg.boards.len()),
+            stream_timeout_s: y.stream_timeout_s,
             sensors: Vec::new(),
             ft: Vec::new(),
             imu: None,
@@ -286,6 +307,50 @@ impl YarpRobot {
                     unknown.join(", ")
                 );
             }
+        }
+
+        // Each board's state stream, read whole (see `read_joints`).
+        for ((i, b), axes) in cfg.boards.iter().enumerate().zip(&board_axes) {
+            let map = b
+                .joints
+                .iter()
+                .map(|j| {
+                    let wbc = names.iter().position(|n| n == j);
+                    let axis = axes.iter().position(|a| a == j);
+                    // Both exist: the names come from this board's joints, checked above.
+                    (wbc.unwrap_or(0), axis.unwrap_or(0))
+                })
+                .collect();
+            let remote = cstring("board", &b.remote)?;
+            let local = cstring("port", &format!("{}/board{i}/stateExt:i", y.local_prefix))?;
+            let reader = retry(attempts, delay, &format!("board {} stateExt:o", b.remote), || {
+                let mut err = ErrBuf::new();
+                // SAFETY: NUL-terminated strings that outlive the call; the buffer's length is given.
+                let r = unsafe {
+                    ffi::wbcy_state_open(
+                        remote.as_ptr(),
+                        local.as_ptr(),
+                        carrier.as_ptr(),
+                        axes.len() as c_int,
+                        err.ptr(),
+                        ERR_LEN,
+                    )
+                };
+                if r.is_null() {
+                    Err(err.text())
+                } else {
+                    Ok(r)
+                }
+            })
+            .map_err(OpenError::Robot)?;
+            robot.states.push(BoardState {
+                reader,
+                remote: b.remote.clone(),
+                map,
+                q: vec![0.0; axes.len()],
+                dq: vec![0.0; axes.len()],
+                tau: vec![0.0; axes.len()],
+            });
         }
 
         // One client per sensor server, shared by the sensors on it.
@@ -461,6 +526,9 @@ impl Drop for YarpRobot {
             for s in self.sensors.drain(..) {
                 ffi::wbcy_sensors_close(s);
             }
+            for s in self.states.drain(..) {
+                ffi::wbcy_state_close(s.reader);
+            }
             ffi::wbcy_board_close(self.board);
             ffi::wbcy_network_fini();
         }
@@ -480,23 +548,44 @@ impl Robot for YarpRobot {
         tau: &mut [f64],
     ) -> Result<RobotStamp, RobotError> {
         assert!(q.len() == self.n && dq.len() == self.n && tau.len() == self.n);
-        let mut stamp = 0.0;
-        // SAFETY: every array has the remapper's n entries (asserted).
-        self.board_call(|b, e| unsafe {
-            ffi::wbcy_board_read(
-                b,
-                q.as_mut_ptr(),
-                dq.as_mut_ptr(),
-                tau.as_mut_ptr(),
-                &mut stamp,
-                e,
-                ERR_LEN,
-            )
-        })?;
-        for v in q.iter_mut().chain(dq.iter_mut()) {
-            *v *= DEG;
+        // The oldest board's stamp: a new state once every board has delivered a new
+        // sample, so that a state never joins one board's new sample to another's
+        // previous one. A board without stamps makes the state unstamped.
+        let mut stamp = f64::INFINITY;
+        for b in &mut self.states {
+            let mut err = ErrBuf::new();
+            let (mut s, mut age) = (0.0, 0.0);
+            // SAFETY: the board's arrays have its axis count, which the reader was opened
+            // with; the reader is open.
+            let ok = unsafe {
+                ffi::wbcy_state_read(
+                    b.reader,
+                    b.q.as_mut_ptr(),
+                    b.dq.as_mut_ptr(),
+                    b.tau.as_mut_ptr(),
+                    &mut s,
+                    &mut age,
+                    err.ptr(),
+                    ERR_LEN,
+                )
+            };
+            if ok != 1 {
+                return Err(RobotError(err.text()));
+            }
+            if age > self.stream_timeout_s {
+                return Err(RobotError(format!(
+                    "control board {}: no message on its stateExt:o for {age:.3} s (timeout {} s)",
+                    b.remote, self.stream_timeout_s
+                )));
+            }
+            for &(j, a) in &b.map {
+                q[j] = b.q[a] * DEG;
+                dq[j] = b.dq[a] * DEG;
+                tau[j] = b.tau[a];
+            }
+            stamp = if s > 0.0 { stamp.min(s) } else { 0.0 };
         }
-        Ok((stamp > 0.0).then_some(stamp))
+        Ok((stamp > 0.0 && stamp.is_finite()).then_some(stamp))
     }
 
     fn read_modes(&mut self, out: &mut [JointMode]) -> Result<(), RobotError> {

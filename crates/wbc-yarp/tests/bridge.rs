@@ -272,6 +272,46 @@ fn torque_mode_on_every_board_torques_on_the_wire_and_the_watchdog() {
     assert_eq!(reply.fault & FAULT_WATCHDOG, 0);
 }
 
+/// A board that leaves torque mode on its own (its timeout, a fault, another YARP client)
+/// while the controller keeps commanding: the bridge must not go on reporting torque
+/// mode. Here another client sets one knee to position mode over the board's rpc.
+#[test]
+fn a_joint_leaving_torque_mode_on_its_board_holds_every_joint() {
+    let Some(s) = setup("left") else { return };
+    let stop = Arc::new(AtomicBool::new(false));
+    let (thread, replies) = commanding(s.c.names.clone(), vec![0.0; JOINTS.len()], stop.clone());
+    let reply = replies.recv_timeout(Duration::from_secs(5)).unwrap();
+    assert!(
+        reply.is_accepted(),
+        "torque refused: {reply:?}; log:\n{}",
+        s.bridge.log()
+    );
+    s.c.state_where(Duration::from_secs(2), |st| st.mode == ControlMode::Torque as u32)
+        .unwrap();
+    // Axis 3 of the left leg is l_knee.
+    let answer = s.y.rpc("/icubSim/left_leg/rpc:i", "set icmd cmod 3 pos");
+    assert!(answer.contains("ok"), "{answer:?}");
+    let st =
+        s.c.state_where(Duration::from_secs(2), |st| {
+            st.mode == ControlMode::Position as u32
+        })
+        .unwrap_or_else(|| panic!("still torque mode after l_knee left it; log:\n{}", s.bridge.log()));
+    // Not the watchdog: the commands kept coming.
+    assert_eq!(st.fault & FAULT_WATCHDOG, 0, "{st:?}");
+    stop.store(true, Ordering::SeqCst);
+    assert!(thread.join().unwrap() > 0);
+    let log = s.bridge.log();
+    assert!(
+        log.contains("left torque mode") && log.contains("l_knee in position"),
+        "{log}"
+    );
+    for (board, n) in BOARDS {
+        for j in 0..n {
+            assert_eq!(s.y.board_mode(board, j), "pos", "{board} joint {j}");
+        }
+    }
+}
+
 #[test]
 fn sigterm_leaves_the_joints_in_position_mode() {
     let Some(mut s) = setup("sigterm") else { return };

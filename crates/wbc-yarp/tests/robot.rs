@@ -298,6 +298,64 @@ impl Seen {
         out
     }
 
+    /// Every telemetry sample beside the ground truth nearest its state's stamp, as CSV:
+    /// written into the test's directory, which is kept when the test fails.
+    fn write_trace(&self, path: &std::path::Path) {
+        use std::fmt::Write as _;
+        let mut out = String::from(
+            "state_stamp_ns,controller_state,blend,phase,contact_flags,plan_events,law_flags,estimator_flags,\
+             com_x,com_y,com_z,com_ref_x,com_ref_y,com_ref_z,true_com_x,true_com_y,true_com_z,\
+             pitch_est,pitch_true,fz_ref_l,fz_ref_r,fz_meas_l,fz_meas_r,\
+             hdot_ref_0,hdot_ref_1,hdot_ref_2,hdot_ref_3,hdot_ref_4,hdot_ref_5,\
+             h_0,h_1,h_2,h_3,h_4,h_5,period_ns,stale_ticks",
+        );
+        let n = self.tele_all.iter().map(|t| t.n as usize).max().unwrap_or(0);
+        for k in 0..n {
+            let _ = write!(out, ",tau_{k}");
+        }
+        out.push('\n');
+        for t in &self.tele_all {
+            let g = self
+                .truth_all
+                .iter()
+                .min_by_key(|g| g.header.stamp_ns.abs_diff(t.state_stamp_ns));
+            let (gc, gp) = g.map_or(([f64::NAN; 3], f64::NAN), |g| {
+                (g.com, pitch_of(&g.base_orientation_xyzw))
+            });
+            let _ = write!(
+                out,
+                "{},{},{},{},{},{},{},{}",
+                t.state_stamp_ns,
+                t.controller_state,
+                t.blend,
+                t.phase,
+                t.contact_flags,
+                t.plan_events,
+                t.law_flags,
+                t.estimator_flags
+            );
+            let v = t.com.iter().chain(&t.com_ref).chain(&gc).copied().chain([
+                pitch_of(&t.base_orientation_xyzw),
+                gp,
+                t.wrench_ref[2],
+                t.wrench_ref[8],
+                t.wrench_meas[2],
+                t.wrench_meas[8],
+            ]);
+            for x in v.chain(t.momentum_rate_ref).chain(t.momentum) {
+                let _ = write!(out, ",{x:.6e}");
+            }
+            let _ = write!(out, ",{},{}", t.period_ns, t.stale_ticks);
+            for x in &t.tau[..n] {
+                let _ = write!(out, ",{x:.4}");
+            }
+            out.push('\n');
+        }
+        if let Err(e) = std::fs::write(path, out) {
+            eprintln!("cannot write {}: {e}", path.display());
+        }
+    }
+
     /// The largest change of the base's true pitch from the take-over (the first blending
     /// tick) over the next `seconds` of robot time, rad: the posture mode a take-over can
     /// excite (the base pitching while the torso folds, the CoM still).
@@ -544,8 +602,10 @@ fn the_controller_balances_the_plant_through_yarp() {
     assert_eq!(
         w.safe_after(t0),
         None,
-        "the controller went safe; its log:\n{}",
-        ctrl.log()
+        "the controller went safe; its log:\n{}\nthe bridge's errors: {}\nthe robot side's torque timeouts: {}",
+        ctrl.log(),
+        bridge.log().lines().filter(|l| l.contains("ERROR")).collect::<Vec<_>>().join(" | "),
+        robot.log().lines().filter(|l| l.contains("torque reference")).collect::<Vec<_>>().join(" | ")
     );
     // The take-over is bumpless: 2–5 mrad measured. A blend that mixed the measured and
     // the law's torques let the base pitch 0.35 rad (the torso past its limit) in half
@@ -608,6 +668,7 @@ fn the_controller_balances_the_plant_through_yarp() {
         |w| hold(w).is_some(),
     );
     let held = hold(&w);
+    w.write_trace(&y.dir.join("trace.csv"));
     eprintln!(
         "bridge SIGKILLed at robot time {killed_at:.3} s: position hold at {held:?} ({:?} ms of robot time later); robot side: {}",
         held.map(|h| ((h - killed_at) * 1e3).round()),
