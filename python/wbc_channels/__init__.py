@@ -23,6 +23,7 @@ __all__ = list(_channels_all) + [
     "TorqueCommand",
     "Telemetry",
     "GroundTruth",
+    "BridgeTiming",
     "PushRequest",
     "ModeRequest",
     "ModeResponse",

@@ -16,6 +16,7 @@ from typing import Optional
 import iceoryx2 as iox2
 
 from .messages import (
+    BridgeTiming,
     ControlMode,
     FtMeasure,
     GroundTruth,
@@ -67,7 +68,8 @@ class RpcSettings:
 
 
 BASE = PubSubSettings()
-#: The channels recorders read in batches (telemetry, ground truth, state, F/T, torques).
+#: The channels recorders read in batches (telemetry, ground truth, state, F/T, torques, and
+#: the bridge timing ``wbc-probe latency`` joins with them).
 DEEP = PubSubSettings(subscriber_buffer=256)
 #: Per channel (the suffix after the prefix): payload type and settings.
 PUBSUB = {
@@ -78,6 +80,7 @@ PUBSUB = {
     "/torques:o": (TorqueCommand, DEEP),
     "/telemetry:o": (Telemetry, DEEP),
     "/ground_truth:o": (GroundTruth, DEEP),
+    "/bridge/timing:o": (BridgeTiming, DEEP),
     "/push:i": (PushRequest, PubSubSettings(max_publishers=4, subscriber_buffer=16)),
 }
 EVENT = EventSettings()
@@ -164,6 +167,11 @@ def telemetry(node, names=ChannelNames()):
 
 def ground_truth(node, names=ChannelNames()):
     return open_pubsub(node, names, "/ground_truth:o")
+
+
+def bridge_timing(node, names=ChannelNames()):
+    """A robot bridge's own overhead per state; a plant does not publish it."""
+    return open_pubsub(node, names, "/bridge/timing:o")
 
 
 def push_request(node, names=ChannelNames()):
@@ -286,6 +294,7 @@ __all__ = [
     "PubSubSettings",
     "RpcSettings",
     "attributes",
+    "bridge_timing",
     "control_mode",
     "create_node",
     "ft_measure",

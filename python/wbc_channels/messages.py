@@ -241,6 +241,18 @@ class GroundTruth(_Message):
     ]
 
 
+class BridgeTiming(_Message):
+    TYPE_NAME = "wbc.BridgeTiming.v1"
+    _fields_ = [
+        ("header", Header),
+        ("sample_arrival_ns", _u64),
+        ("state_published_ns", _u64),
+        ("command_state_seq", _u64),
+        ("command_stamp_ns", _u64),
+        ("command_sent_ns", _u64),
+    ]
+
+
 class PushRequest(_Message):
     TYPE_NAME = "wbc.PushRequest.v1"
     _fields_ = [
@@ -278,6 +290,7 @@ MESSAGES = (
     TorqueCommand,
     Telemetry,
     GroundTruth,
+    BridgeTiming,
     PushRequest,
     ModeRequest,
     ModeResponse,

@@ -16,11 +16,13 @@
 //!   and print the value as a person reads it ([`num`]).
 //!
 //! Each binary keeps its schema (the serde structs) and its own checks; this crate has
-//! the machinery they share, and the one table both files have ([`ChannelsConfig`]).
+//! the machinery they share, and the tables several files have ([`ChannelsConfig`],
+//! [`RealtimeConfig`]).
 
 mod channels;
 mod check;
 mod locate;
+mod realtime;
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -31,6 +33,7 @@ use toml::de::DeTable;
 pub use channels::ChannelsConfig;
 pub use check::{at_most, each, finite, non_negative, num, positive, sole_interval};
 pub use locate::line_column;
+pub use realtime::RealtimeConfig;
 
 /// A problem with one key: its dotted path (`push[1].link`) and what is wrong.
 #[derive(Debug, Clone, PartialEq, Eq)]

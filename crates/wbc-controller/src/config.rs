@@ -12,6 +12,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
+pub use wbc_config::RealtimeConfig;
 use wbc_config::{at_most, non_negative, positive, KeyStyle, Source};
 pub use wbc_config::{line_column, num, ChannelsConfig, ConfigError, KeyError};
 use wbc_control::ControlConfig;
@@ -134,18 +135,6 @@ impl Default for LoopConfig {
     }
 }
 
-/// `[realtime]`
-#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
-#[serde(deny_unknown_fields, default)]
-pub struct RealtimeConfig {
-    /// SCHED_FIFO priority of the loop thread, 1–99; 0 keeps the normal scheduler.
-    pub priority: u32,
-    /// CPU to pin the loop thread to; absent: no pinning.
-    pub cpu: Option<usize>,
-    /// Lock all current and future memory (`mlockall`), so that no page fault stalls a tick.
-    pub mlockall: bool,
-}
-
 /// `[safety]`
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -244,7 +233,7 @@ impl ControllerConfig {
         self.control.validate().map_err(|e| e.within("control"))?;
         self.loop_.check()?;
         self.channels.check()?;
-        self.realtime.check()?;
+        self.realtime.check("realtime")?;
         self.safety.check()?;
         self.check_gains_against_rate()?;
         for (name, q) in &self.model.locked_positions {
@@ -463,26 +452,6 @@ impl LoopConfig {
             ("loop.mode_timeout_s", self.mode_timeout_s),
         ] {
             at_most(key, v, 3600.0, "s")?;
-        }
-        Ok(())
-    }
-}
-
-impl RealtimeConfig {
-    fn check(&self) -> Result<(), KeyError> {
-        if self.priority > 99 {
-            return Err(KeyError::new(
-                "realtime.priority",
-                format!("SCHED_FIFO priorities are 1–99 (0: off), got {}", self.priority),
-            ));
-        }
-        if let Some(cpu) = self.cpu {
-            if cpu >= libc::CPU_SETSIZE as usize {
-                return Err(KeyError::new(
-                    "realtime.cpu",
-                    format!("CPU {cpu} exceeds CPU_SETSIZE"),
-                ));
-            }
         }
         Ok(())
     }

@@ -17,7 +17,6 @@
 //! * [`text`]: the supervisor's log text.
 //! * [`ports`]: the daemon's channels, the read and write halves of a tick.
 //! * [`run`]: the periodic, event and lock-step loops.
-//! * [`realtime`]: `mlockall`, SCHED_FIFO, CPU affinity, absolute-time sleep.
 //! * [`systemd`]: readiness, status and watchdog via `sd_notify`.
 //! * [`telemetry`]: the law's outputs packed into the telemetry message, the contact plan's log lines.
 //!
@@ -30,7 +29,6 @@ pub mod error;
 pub mod intake;
 pub mod machine;
 pub mod ports;
-pub mod realtime;
 pub mod robot_map;
 pub mod run;
 pub mod supervisor;

@@ -90,7 +90,8 @@ fn real_main(cli: Cli) -> Result<ExitCode, Failure> {
         .map_err(|e| Failure::Runtime(e.to_string()))?;
     // Started before the real-time settings, so that it does not inherit SCHED_FIFO.
     let notifier = systemd::spawn(health.clone());
-    let (warnings, applied) = wbc_controller::realtime::apply(&realtime);
+    let (warnings, applied) =
+        wbc_rt::thread::apply_realtime(realtime.priority, realtime.cpu, realtime.mlockall);
     for w in &warnings {
         warn!("{w}");
     }

@@ -115,6 +115,15 @@ pub const fn describe(channel: Channel, pattern: Pattern) -> ServiceDescription 
             frames: "simulator world (floor z = 0, z up); wrenches at the sole origins, world axes",
             doc: "docs/channels.md#groundtruth",
         },
+        (Channel::BridgeTiming, _) => ServiceDescription {
+            summary: "the robot bridge's own overhead per state: robot sample arrival to state published, \
+                      controller's command publication to the robot's torque write returning",
+            sender: "the robot bridge (wbc-yarp bridge, 1 publisher); a plant does not publish it",
+            rate: "one per joint state the bridge publishes, right after that state's event (same header.seq)",
+            units: "times CLOCK_MONOTONIC ns (0: not known); command_state_seq a sequence number",
+            frames: "none",
+            doc: "docs/channels.md#bridgetiming",
+        },
         (Channel::Push, _) => ServiceDescription {
             summary: "request to push a link of the simulated robot",
             sender: "anyone (at most 4 publishers)",
@@ -206,7 +215,7 @@ pub(crate) fn open_or_create_described<F, OpenErr, CreateErr, Err>(
 mod tests {
     use super::*;
 
-    const ALL: [Channel; 12] = Channel::ALL;
+    const ALL: [Channel; 13] = Channel::ALL;
 
     #[test]
     fn every_attribute_fits_iceoryx2_limits() {

@@ -16,8 +16,8 @@ use core::mem::{align_of, offset_of, size_of};
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::msg::{
-    FtMeasure, GroundTruth, Header, ImuMeasure, JointInfo, JointState, ModeRequest, ModeResponse,
-    PushRequest, Telemetry, TorqueCommand,
+    BridgeTiming, FtMeasure, GroundTruth, Header, ImuMeasure, JointInfo, JointState, ModeRequest,
+    ModeResponse, PushRequest, Telemetry, TorqueCommand,
 };
 use crate::{CONTRACT_VERSION, MAX_JOINTS};
 
@@ -142,6 +142,8 @@ pub fn messages() -> Vec<MessageLayout> {
             base_orientation_xyzw),
         message!(GroundTruth: header, base_position, base_orientation_xyzw, base_velocity, com, com_velocity,
             contact_wrench, sole_position, contact_points_active, external_wrench, fell, push_status, push_ack_seq),
+        message!(BridgeTiming: header, sample_arrival_ns, state_published_ns, command_state_seq, command_stamp_ns,
+            command_sent_ns),
         message!(PushRequest: header, link, force, torque, duration_ns, start_delay_ns),
         message!(ModeRequest: header, mode, _pad),
         message!(ModeResponse: header, accepted, mode, fault, reason),
@@ -583,6 +585,7 @@ mod tests {
             crate::type_names::TORQUE_COMMAND,
             crate::type_names::TELEMETRY,
             crate::type_names::GROUND_TRUTH,
+            crate::type_names::BRIDGE_TIMING,
             crate::type_names::PUSH_REQUEST,
             crate::type_names::MODE_REQUEST,
             crate::type_names::MODE_RESPONSE,

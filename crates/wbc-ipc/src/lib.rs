@@ -6,8 +6,8 @@
 //!
 //! * [`msg`]: the `#[repr(C)]` payloads with versioned type names ([`JointState`],
 //!   [`JointInfo`], [`FtMeasure`], [`ImuMeasure`], [`TorqueCommand`], [`Telemetry`], [`GroundTruth`],
-//!   [`PushRequest`], [`ModeRequest`]/[`ModeResponse`]), `Pod` (no implicit padding,
-//!   checked when compiling), one message family a file.
+//!   [`BridgeTiming`], [`PushRequest`], [`ModeRequest`]/[`ModeResponse`]), `Pod` (no implicit
+//!   padding, checked when compiling), one message family a file.
 //! * [`names`]: [`ChannelNames`] builds every service name from a robot prefix
 //!   (default `/icub`) and a controller prefix (default `/wbc`).
 //! * [`service`]: exactly one builder function per service ([`joint_state`],
@@ -94,10 +94,10 @@ pub use mode::{
     RpcSettings, MODE_RPC_SETTINGS,
 };
 pub use msg::{
-    check_joint_names, names_checksum, type_names, ControlMode, ControllerState, FtMeasure, GroundTruth,
-    Header, ImuMeasure, InvalidEnumValue, JointInfo, JointInfoError, JointNamesMismatch, JointState, Message,
-    Misplaced, ModeRejectReason, ModeRequest, ModeResponse, PushRequest, Telemetry, TorqueCommand,
-    FAULT_BAD_COMMAND, FAULT_FELL, FAULT_POSITION_LIMIT, FAULT_SENSOR, FAULT_TORQUE_SATURATED,
+    check_joint_names, names_checksum, type_names, BridgeTiming, ControlMode, ControllerState, FtMeasure,
+    GroundTruth, Header, ImuMeasure, InvalidEnumValue, JointInfo, JointInfoError, JointNamesMismatch,
+    JointState, Message, Misplaced, ModeRejectReason, ModeRequest, ModeResponse, PushRequest, Telemetry,
+    TorqueCommand, FAULT_BAD_COMMAND, FAULT_FELL, FAULT_POSITION_LIMIT, FAULT_SENSOR, FAULT_TORQUE_SATURATED,
     FAULT_WATCHDOG, JOINT_NAME_LEN, LAW_COP_SATURATED, LAW_FRICTION_ACTIVE, LAW_LOAD_ON_LEFT,
     LAW_LOAD_ON_RIGHT, LAW_MOMENTUM_INFEASIBLE, LAW_TORQUE_SATURATED, LINK_NAME_LEN, TORQUE_VALID,
 };
@@ -115,10 +115,10 @@ pub use msg::{
 };
 pub use names::{Channel, ChannelNames, FtSensor, DEFAULT_CONTROLLER_PREFIX, DEFAULT_ROBOT_PREFIX};
 pub use service::{
-    create_node, create_node_with_config, event_settings, ft_measure, ground_truth, imu_measure, joint_info,
-    joint_state, pubsub_settings, push_request, remove_unfinished_shared_memory, state_event, telemetry,
-    torque_command, torque_event, EventSettings, EventTopic, FtInputs, ImuInputs, IpcNode, IpcService,
-    Notify, PubSubBuilder, PubSubSettings, Rx, Topic, Tx, Wait, FT_CACHE_DEPTH,
+    bridge_timing, create_node, create_node_with_config, event_settings, ft_measure, ground_truth,
+    imu_measure, joint_info, joint_state, pubsub_settings, push_request, remove_unfinished_shared_memory,
+    state_event, telemetry, torque_command, torque_event, EventSettings, EventTopic, FtInputs, ImuInputs,
+    IpcNode, IpcService, Notify, PubSubBuilder, PubSubSettings, Rx, Topic, Tx, Wait, FT_CACHE_DEPTH,
 };
 pub use validate::{
     validate_ft, validate_imu, validate_joint_state, validate_torque_command, CommandFreshness, Reject,

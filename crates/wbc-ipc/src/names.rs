@@ -88,6 +88,8 @@ pub enum Channel {
     Telemetry,
     /// `{robot}/ground_truth:o`.
     GroundTruth,
+    /// `{robot}/bridge/timing:o`: a robot bridge's own overhead per state.
+    BridgeTiming,
     /// `{robot}/push:i`.
     Push,
     /// `{robot}/joints/control_mode:rpc` (request–response).
@@ -98,7 +100,7 @@ impl Channel {
     /// Every service of the contract, in the order of docs/channels.md: the one list the
     /// layout description and the attribute tests go through (a second list once missed
     /// the IMU).
-    pub const ALL: [Channel; 12] = [
+    pub const ALL: [Channel; 13] = [
         Channel::JointState,
         Channel::JointInfo,
         Channel::Ft(FtSensor::LeftFoot),
@@ -109,6 +111,7 @@ impl Channel {
         Channel::Torques,
         Channel::Telemetry,
         Channel::GroundTruth,
+        Channel::BridgeTiming,
         Channel::Push,
         Channel::ControlMode,
     ];
@@ -130,6 +133,7 @@ impl Channel {
             Channel::Torques => "/torques:o",
             Channel::Telemetry => "/telemetry:o",
             Channel::GroundTruth => "/ground_truth:o",
+            Channel::BridgeTiming => "/bridge/timing:o",
             Channel::Push => "/push:i",
             Channel::ControlMode => "/joints/control_mode:rpc",
         }
@@ -263,6 +267,7 @@ mod tests {
         assert_eq!(n.service_name(Channel::Torques), "/wbc/torques:o");
         assert_eq!(n.service_name(Channel::Telemetry), "/wbc/telemetry:o");
         assert_eq!(n.service_name(Channel::GroundTruth), "/icub/ground_truth:o");
+        assert_eq!(n.service_name(Channel::BridgeTiming), "/icub/bridge/timing:o");
         assert_eq!(n.service_name(Channel::Push), "/icub/push:i");
         assert_eq!(
             n.service_name(Channel::ControlMode),

@@ -23,7 +23,8 @@ use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use crate::attributes::{self, Pattern};
 use crate::error::{event_error, pubsub_error};
 use crate::msg::{
-    FtMeasure, GroundTruth, ImuMeasure, JointInfo, JointState, Message, PushRequest, Telemetry, TorqueCommand,
+    BridgeTiming, FtMeasure, GroundTruth, ImuMeasure, JointInfo, JointState, Message, PushRequest, Telemetry,
+    TorqueCommand,
 };
 use crate::names::{Channel, ChannelNames, FtSensor};
 use crate::IpcError;
@@ -193,9 +194,12 @@ pub const fn pubsub_settings(channel: Channel) -> PubSubSettings {
         // joint state, F/T and torques too (MCAP), and lost 35–45 % of them in lockstep at
         // 4 deep. The loops are not affected by the depth: the controller takes the newest
         // state (`Rx::latest_into`), the plant every command in order, and in steady state
-        // neither has more than one waiting.
+        // neither has more than one waiting. The bridge's timing is one per state too, and
+        // `wbc-probe latency` drains it in batches beside the states and torques it joins
+        // it with: the same depth, or it would lose the figures it reports.
         Channel::Telemetry
         | Channel::GroundTruth
+        | Channel::BridgeTiming
         | Channel::JointState
         | Channel::Ft(_)
         | Channel::Torques => PubSubSettings {
@@ -391,6 +395,11 @@ pub fn telemetry(node: &IpcNode, names: &ChannelNames) -> Result<Topic<Telemetry
 /// `{robot}/ground_truth:o`: [`GroundTruth`], simulator → probe, tests.
 pub fn ground_truth(node: &IpcNode, names: &ChannelNames) -> Result<Topic<GroundTruth>, IpcError> {
     open_pubsub(node, names, Channel::GroundTruth)
+}
+
+/// `{robot}/bridge/timing:o`: [`BridgeTiming`], robot bridge → probe, tests.
+pub fn bridge_timing(node: &IpcNode, names: &ChannelNames) -> Result<Topic<BridgeTiming>, IpcError> {
+    open_pubsub(node, names, Channel::BridgeTiming)
 }
 
 /// `{robot}/push:i`: [`PushRequest`], anyone → plant.

@@ -126,6 +126,17 @@ fn every_message_type_round_trips() {
             ..GroundTruth::zeroed()
         },
     );
+    round_trip(
+        &bridge_timing(&node, &names).unwrap(),
+        BridgeTiming {
+            header: h,
+            sample_arrival_ns: 1,
+            state_published_ns: 2,
+            command_state_seq: 3,
+            command_stamp_ns: 4,
+            command_sent_ns: 5,
+        },
+    );
     let mut push = PushRequest::new("chest", [50.0, 0.0, 0.0], [0.0; 3], 100_000_000, 5).unwrap();
     push.header = h;
     round_trip(&push_request(&node, &names).unwrap(), push);

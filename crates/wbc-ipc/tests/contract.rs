@@ -161,6 +161,7 @@ fn services_created_by_wbc_pass_the_check() {
     torque_command(&node, &names).unwrap();
     telemetry(&node, &names).unwrap();
     ground_truth(&node, &names).unwrap();
+    bridge_timing(&node, &names).unwrap();
     push_request(&node, &names).unwrap();
     state_event(&node, &names).unwrap();
     torque_event(&node, &names).unwrap();

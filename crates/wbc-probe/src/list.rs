@@ -15,8 +15,8 @@ use wbc_ipc::iceoryx2::node::{NodeState, NodeView};
 use wbc_ipc::iceoryx2::prelude::*;
 use wbc_ipc::iceoryx2::service::static_config::messaging_pattern::MessagingPattern as StaticPattern;
 use wbc_ipc::{
-    create_node_with_config, type_names, FtMeasure, GroundTruth, IpcNode, IpcService, JointInfo, JointState,
-    Message, ModeRequest, ModeResponse, PushRequest, Telemetry, TorqueCommand,
+    create_node_with_config, type_names, BridgeTiming, FtMeasure, GroundTruth, IpcNode, IpcService,
+    JointInfo, JointState, Message, ModeRequest, ModeResponse, PushRequest, Telemetry, TorqueCommand,
 };
 
 use crate::ProbeError;
@@ -84,7 +84,7 @@ fn ice(what: &str, e: impl core::fmt::Debug) -> ProbeError {
 }
 
 /// Suffixes of the wbc service names (see `wbc_ipc::Channel::suffix`).
-const WBC_SUFFIXES: [&str; 10] = [
+const WBC_SUFFIXES: [&str; 11] = [
     "/joints/state:o",
     "/joints/info:o",
     "/l_foot_ft/measures:o",
@@ -94,6 +94,7 @@ const WBC_SUFFIXES: [&str; 10] = [
     "/torques:o",
     "/telemetry:o",
     "/ground_truth:o",
+    "/bridge/timing:o",
     "/push:i",
 ];
 
@@ -251,6 +252,7 @@ fn ports(node: &IpcNode, name: &str, pattern: &str, type_name: &str) -> Result<O
             type_names::TORQUE_COMMAND => pubsub::<TorqueCommand>(node, name),
             type_names::TELEMETRY => pubsub::<Telemetry>(node, name),
             type_names::GROUND_TRUTH => pubsub::<GroundTruth>(node, name),
+            type_names::BRIDGE_TIMING => pubsub::<BridgeTiming>(node, name),
             type_names::PUSH_REQUEST => pubsub::<PushRequest>(node, name),
             other if other.starts_with("wbc.") => Err(format!(
                 "payload {other} is another message version than this build's: rebuild every wbc process from the same sources"

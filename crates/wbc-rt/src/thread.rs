@@ -57,6 +57,50 @@ pub fn set_fifo_priority(priority: u32) -> io::Result<()> {
     }
 }
 
+/// A loop thread's real-time set-up (`[realtime]` of the controller and the bridge),
+/// applied to the calling thread (and, for `mlockall`, the process): `priority` > 0
+/// switches it to SCHED_FIFO, `cpu` pins it, `mlockall` locks the memory. Threads it
+/// creates later inherit the policy. Missing privileges are not errors (a developer's
+/// machine runs without them): returns one warning per setting that could not be
+/// applied, naming the limit to raise, and one line per setting applied.
+pub fn apply_realtime(priority: u32, cpu: Option<usize>, mlockall: bool) -> (Vec<String>, Vec<String>) {
+    let mut warnings = Vec::new();
+    let mut applied = Vec::new();
+    if mlockall {
+        match lock_memory() {
+            Ok(()) => applied.push("memory locked (mlockall MCL_CURRENT|MCL_FUTURE)".to_string()),
+            Err(e) => warnings.push(format!(
+                "mlockall failed ({e}): pages may fault in the loop; raise the locked-memory limit \
+                 (RLIMIT_MEMLOCK: LimitMEMLOCK=infinity in the systemd unit, or `ulimit -l unlimited`)"
+            )),
+        }
+    }
+    if let Some(cpu) = cpu {
+        match pin_to_cpu(cpu) {
+            Ok(()) => applied.push(format!("loop thread pinned to CPU {cpu}")),
+            Err(e) => {
+                let online = std::thread::available_parallelism().map_or(0, |n| n.get());
+                warnings.push(format!(
+                    "cannot pin the loop thread to CPU {cpu} ({e}); this machine has {online} CPUs \
+                     available to the process (check realtime.cpu, cgroup cpusets, CPUAffinity=)"
+                ));
+            }
+        }
+    }
+    if priority > 0 {
+        match set_fifo_priority(priority) {
+            Ok(()) => applied.push(format!("loop thread on SCHED_FIFO priority {}", priority)),
+            Err(e) => warnings.push(format!(
+                "cannot switch the loop thread to SCHED_FIFO priority {} ({e}): it runs on the normal \
+                 scheduler; raise the real-time priority limit (RLIMIT_RTPRIO: LimitRTPRIO={} in the \
+                 systemd unit, or `ulimit -r {}`)",
+                priority, priority, priority
+            )),
+        }
+    }
+    (warnings, applied)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -28,10 +28,15 @@
 #include <yarp/os/Value.h>
 #include <yarp/sig/Vector.h>
 
+#include <unistd.h>
+
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <exception>
 #include <limits>
+#include <mutex>
+#include <ctime>
 #include <string>
 #include <vector>
 
@@ -87,15 +92,65 @@ struct wbcy_board {
 // One board's `stateExt:o` read whole: a `jointData` message holds one sample of every
 // axis (positions, speeds, torques), which the remote board's per-quantity getters cannot
 // give together (each answers from the latest message, so a message arriving between two
-// calls mixes two samples).
-struct wbcy_state {
-    yarp::os::BufferedPort<yarp::dev::impl::jointData> port;
+// calls mixes two samples). Taken in the port's own thread the moment it arrives (a
+// callback), kept under a mutex, and announced on `wake_fd` (an eventfd the bridge's loop
+// waits on), so that a sample does not wait for the bridge's next poll.
+struct wbcy_state : yarp::os::BufferedPort<yarp::dev::impl::jointData> {
     std::string remote;
-    int axes = 0;
+    size_t axes = 0;
+    int wake_fd = -1;
+    std::mutex m;
     bool have = false;          // a whole message has been kept
+    std::string bad;            // why the last message was refused ("" when it was not)
     std::vector<double> q, dq, tau;
+    std::vector<int> modes;     // VOCAB_CM_* of each axis
+    bool have_modes = false;    // the last message carried the control modes
     double stamp = 0.0;         // the message's envelope (YARP clock, s), 0 without one
-    double arrival = 0.0;       // yarp::os::Time::now() when it was read
+    double arrival = 0.0;       // yarp::os::Time::now() when it arrived
+    uint64_t arrival_ns = 0;    // CLOCK_MONOTONIC ns when it arrived
+
+    using yarp::os::BufferedPort<yarp::dev::impl::jointData>::onRead;
+    void onRead(yarp::dev::impl::jointData& msg) override {
+        yarp::os::Stamp env;
+        const double t = getEnvelope(env) && env.isValid() ? env.getTime() : 0.0;
+        timespec ts{};
+        clock_gettime(CLOCK_MONOTONIC, &ts);
+        const uint64_t now_ns = static_cast<uint64_t>(ts.tv_sec) * 1000000000ull + static_cast<uint64_t>(ts.tv_nsec);
+        {
+            std::lock_guard<std::mutex> l(m);
+            if (!msg.jointPosition_isValid || !msg.jointVelocity_isValid || !msg.torque_isValid) {
+                bad = std::string("its stateExt:o message lacks ") +
+                      (!msg.jointPosition_isValid ? "positions" : !msg.jointVelocity_isValid ? "speeds" : "torques");
+                return;
+            }
+            if (msg.jointPosition.size() != axes || msg.jointVelocity.size() != axes || msg.torque.size() != axes) {
+                bad = "its stateExt:o message has " + std::to_string(msg.jointPosition.size()) + " positions, " +
+                      std::to_string(msg.jointVelocity.size()) + " speeds, " + std::to_string(msg.torque.size()) +
+                      " torques for " + std::to_string(axes) + " axes";
+                return;
+            }
+            for (size_t j = 0; j < axes; j++) {
+                q[j] = msg.jointPosition[j];
+                dq[j] = msg.jointVelocity[j];
+                tau[j] = msg.torque[j];
+            }
+            have_modes = msg.controlMode_isValid && msg.controlMode.size() == axes;
+            for (size_t j = 0; have_modes && j < axes; j++) {
+                modes[j] = msg.controlMode[j];
+            }
+            stamp = t;
+            arrival = yarp::os::Time::now();
+            arrival_ns = now_ns;
+            have = true;
+            bad.clear();
+        }
+        if (wake_fd >= 0) {
+            const uint64_t one = 1;
+            // An eventfd counter: a full one (2^64 − 2 unread wake-ups) cannot happen.
+            ssize_t w = ::write(wake_fd, &one, sizeof one);
+            (void)w;
+        }
+    }
 };
 
 struct wbcy_sensors {
@@ -295,20 +350,24 @@ int wbcy_board_limits(wbcy_board* b, double* lower, double* upper, int* missing,
 }
 
 // Opens a reader of board `remote`'s `stateExt:o` on the local port `local`, connected
-// with `carrier`; `axes` is the board's axis count (every message must have it).
-wbcy_state* wbcy_state_open(const char* remote, const char* local, const char* carrier, int axes, char* err,
-                            size_t errlen) {
+// with `carrier`; `axes` is the board's axis count (every message must have it). Each
+// message that arrives adds 1 to the eventfd `wake_fd` (none when negative).
+wbcy_state* wbcy_state_open(const char* remote, const char* local, const char* carrier, int axes, int wake_fd,
+                            char* err, size_t errlen) {
     wbcy_state* out = nullptr;
     guarded(err, errlen, "stateExt reader", [&] {
         auto* s = new wbcy_state();
         s->remote = remote;
-        s->axes = axes;
-        s->q.assign(axes, 0.0);
-        s->dq.assign(axes, 0.0);
-        s->tau.assign(axes, 0.0);
+        s->axes = static_cast<size_t>(axes);
+        s->wake_fd = wake_fd;
+        s->q.assign(s->axes, 0.0);
+        s->dq.assign(s->axes, 0.0);
+        s->tau.assign(s->axes, 0.0);
+        s->modes.assign(s->axes, 0);
         // Only the newest message matters: an older one is a state the robot has left.
-        s->port.setStrict(false);
-        if (!s->port.open(local)) {
+        s->setStrict(false);
+        s->useCallback();
+        if (!s->open(local)) {
             set_err(err, errlen, std::string("control board ") + remote + ": cannot open the local port " + local);
             delete s;
             return false;
@@ -317,7 +376,7 @@ wbcy_state* wbcy_state_open(const char* remote, const char* local, const char* c
         if (!yarp::os::Network::connect(from, local, carrier, true)) {
             set_err(err, errlen, "control board " + s->remote + ": cannot connect " + from + " to " + local +
                                      " with carrier " + carrier);
-            s->port.close();
+            s->close();
             delete s;
             return false;
         }
@@ -330,7 +389,9 @@ wbcy_state* wbcy_state_open(const char* remote, const char* local, const char* c
 void wbcy_state_close(wbcy_state* s) {
     try {
         if (s != nullptr) {
-            s->port.close();
+            // Stops the callback thread before the object goes.
+            s->disableCallback();
+            s->close();
         }
         delete s;
     } catch (...) {
@@ -338,63 +399,61 @@ void wbcy_state_close(wbcy_state* s) {
 }
 
 // The newest whole message of the board: positions (deg), speeds (deg/s) and torques
-// (N·m) of its `axes` axes in the board's order, its envelope stamp (`*stamp`, YARP
-// clock s, 0 when the board sends none) and `*age`, s since the bridge received it.
-// Fails before the first message, or on a message without positions, speeds or torques
-// or of another size (named in `err`).
-int wbcy_state_read(wbcy_state* s, double* q, double* dq, double* tau, double* stamp, double* age, char* err,
-                    size_t errlen) {
+// (N·m) of its axes in the board's order, its envelope stamp (`*stamp`, YARP clock s, 0
+// when the board sends none), `*age` (s since it arrived) and `*arrival_ns`
+// (CLOCK_MONOTONIC ns when it arrived). Fails before the first message, or when the
+// latest message was refused (without positions, speeds or torques, or of another size:
+// named in `err`).
+int wbcy_state_read(wbcy_state* s, double* q, double* dq, double* tau, double* stamp, double* age,
+                    unsigned long long* arrival_ns, char* err, size_t errlen) {
     return guarded(err, errlen, "stateExt read", [&] {
-        yarp::dev::impl::jointData* m = s->port.read(false);
-        if (m != nullptr) {
-            const auto n = static_cast<size_t>(s->axes);
-            if (!m->jointPosition_isValid || !m->jointVelocity_isValid || !m->torque_isValid) {
-                set_err(err, errlen, "control board " + s->remote + ": its stateExt:o message lacks " +
-                                         (!m->jointPosition_isValid   ? "positions"
-                                          : !m->jointVelocity_isValid ? "speeds"
-                                                                      : "torques"));
-                return false;
-            }
-            if (m->jointPosition.size() != n || m->jointVelocity.size() != n || m->torque.size() != n) {
-                set_err(err, errlen, "control board " + s->remote + ": its stateExt:o message has " +
-                                         std::to_string(m->jointPosition.size()) + " positions, " +
-                                         std::to_string(m->jointVelocity.size()) + " speeds, " +
-                                         std::to_string(m->torque.size()) + " torques for " +
-                                         std::to_string(n) + " axes");
-                return false;
-            }
-            for (size_t j = 0; j < n; j++) {
-                s->q[j] = m->jointPosition[j];
-                s->dq[j] = m->jointVelocity[j];
-                s->tau[j] = m->torque[j];
-            }
-            yarp::os::Stamp env;
-            s->stamp = s->port.getEnvelope(env) && env.isValid() ? env.getTime() : 0.0;
-            s->arrival = yarp::os::Time::now();
-            s->have = true;
+        std::lock_guard<std::mutex> l(s->m);
+        if (!s->bad.empty()) {
+            set_err(err, errlen, "control board " + s->remote + ": " + s->bad);
+            return false;
         }
         if (!s->have) {
             set_err(err, errlen, "control board " + s->remote + ": no message on its stateExt:o yet");
             return false;
         }
-        std::memcpy(q, s->q.data(), s->q.size() * sizeof(double));
-        std::memcpy(dq, s->dq.data(), s->dq.size() * sizeof(double));
-        std::memcpy(tau, s->tau.data(), s->tau.size() * sizeof(double));
+        std::memcpy(q, s->q.data(), s->axes * sizeof(double));
+        std::memcpy(dq, s->dq.data(), s->axes * sizeof(double));
+        std::memcpy(tau, s->tau.data(), s->axes * sizeof(double));
         *stamp = s->stamp;
         *age = yarp::os::Time::now() - s->arrival;
+        *arrival_ns = s->arrival_ns;
         return true;
     });
 }
 
-// The YARP control-mode vocabularies of the joints.
-int wbcy_board_get_modes(wbcy_board* b, int* modes, char* err, size_t errlen) {
-    return guarded(err, errlen, "getControlModes", [&] {
-        if (!b->mode->getControlModes(modes)) {
-            set_err(err, errlen, "getControlModes failed");
+// The control modes (VOCAB_CM_*) of the board's axes in the newest message; fails when
+// it carried none.
+int wbcy_state_modes(wbcy_state* s, int* modes, char* err, size_t errlen) {
+    return guarded(err, errlen, "stateExt modes", [&] {
+        std::lock_guard<std::mutex> l(s->m);
+        if (!s->have || !s->have_modes) {
+            set_err(err, errlen, "control board " + s->remote + ": its stateExt:o message carries no control modes");
             return false;
         }
+        std::memcpy(modes, s->modes.data(), s->axes * sizeof(int));
         return true;
     });
+}
+
+// Disconnects the remapper's own stream of board `remote` (`remote/stateExt:o` to the
+// remote_controlboard's `{local_prefix}{remote}/stateExt:i`): the bridge reads every
+// board's state itself (wbcy_state), and a second copy of each 500 Hz stream cost this
+// machine a third of a core in the bridge and as much on the robot's side. The remapper
+// keeps its rpc and command ports (modes, torque and position references, limits); its
+// state getters are not used after this. 1 when the connection was there and is gone.
+int wbcy_board_drop_stream(const char* remote, const char* local_prefix) {
+    try {
+        const std::string from = std::string(remote) + "/stateExt:o";
+        const std::string to = std::string(local_prefix) + remote + "/stateExt:i";
+        return yarp::os::Network::disconnect(from, to, true) ? 1 : 0;
+    } catch (...) {
+        return 0;
+    }
 }
 
 // Sets every joint to the YARP control mode `vocab` (VOCAB_CM_*).

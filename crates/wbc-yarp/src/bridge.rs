@@ -498,6 +498,17 @@ impl Bridge {
     }
 }
 
+/// Whether `fd` is readable now (a zero-timeout poll).
+fn readable(fd: std::os::fd::RawFd) -> bool {
+    let mut p = libc::pollfd {
+        fd,
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    // SAFETY: one valid pollfd, no timeout.
+    unsafe { libc::poll(&mut p, 1, 0) == 1 && p.revents & libc::POLLIN != 0 }
+}
+
 fn mode_text(m: JointMode) -> String {
     match m {
         JointMode::Idle => "idle".into(),
@@ -694,11 +705,12 @@ fn run_loop<R: Robot>(
             b.last_publish_ns = monotonic_ns();
             // The mode and command steps in between are the bridge's too: a command
             // applied here delays the state as much.
+            let from = robot.joints_arrival_ns().unwrap_or(read_done_ns);
             let _ = b
                 .summary
                 .overhead
                 .state
-                .record(b.last_publish_ns.saturating_sub(read_done_ns).max(1));
+                .record(b.last_publish_ns.saturating_sub(from).max(1));
             b.unanswered_since_ns.get_or_insert(b.last_publish_ns);
         }
         let now = monotonic_ns();
@@ -719,6 +731,9 @@ fn run_loop<R: Robot>(
             // A stall (suspended process): restart the schedule rather than burst.
             next_poll_ns = now;
         }
+        // A joint sample that arrives meanwhile (the robot's wake descriptor) ends the
+        // wait at once: the state goes out without waiting for the poll.
+        let wake = robot.wake_fd();
         loop {
             let now = monotonic_ns();
             if now >= next_poll_ns || opts.stop.load(Ordering::SeqCst) {
@@ -726,11 +741,15 @@ fn run_loop<R: Robot>(
             }
             match ports
                 .torque_wait
-                .wait_timeout(Duration::from_nanos(next_poll_ns - now))
+                .wait_timeout_or(wake, Duration::from_nanos(next_poll_ns - now))
             {
                 Ok(true) => b.drain_commands(robot, &ports.torque_rx)?,
                 Ok(false) | Err(IpcError::Interrupted { .. }) => {}
                 Err(e) => return Err(e.into()),
+            }
+            if wake.is_some_and(readable) {
+                robot.clear_wake();
+                break;
             }
         }
     }

@@ -6,7 +6,9 @@ use std::collections::{BTreeMap, HashSet};
 use std::path::Path;
 
 use serde::Deserialize;
-use wbc_config::{at_most, positive, ChannelsConfig, ConfigError, KeyError, KeyStyle, Source};
+use wbc_config::{
+    at_most, positive, ChannelsConfig, ConfigError, KeyError, KeyStyle, RealtimeConfig, Source,
+};
 use wbc_ipc::{FtSensor, JOINT_NAME_LEN, MAX_JOINTS};
 
 /// The whole file.
@@ -21,6 +23,10 @@ pub struct BridgeConfig {
     pub timing: LoopConfig,
     #[serde(default)]
     pub joints: JointsConfig,
+    /// The loop thread's real-time set-up, as the controller's (applied before YARP is
+    /// opened, so that YARP's reader threads inherit it).
+    #[serde(default)]
+    pub realtime: RealtimeConfig,
     /// The control boards, each with the controlled joints it carries. wbc advertises the
     /// joints in the order of this list (boards in order, each board's joints in order).
     pub boards: Vec<BoardConfig>,
@@ -264,6 +270,7 @@ impl BridgeConfig {
 
     pub fn check(&self) -> Result<(), KeyError> {
         self.channels.check()?;
+        self.realtime.check("realtime")?;
         let y = &self.yarp;
         port_name("yarp.local_prefix", &y.local_prefix)?;
         if !["tcp", "fast_tcp", "udp", "shmem"].contains(&y.carrier.as_str()) {

@@ -65,10 +65,14 @@ unsafe extern "C" {
         local: *const c_char,
         carrier: *const c_char,
         axes: c_int,
+        wake_fd: c_int,
         err: *mut c_char,
         errlen: usize,
     ) -> *mut StateReader;
     pub fn wbcy_state_close(s: *mut StateReader);
+    pub fn wbcy_state_modes(s: *mut StateReader, modes: *mut c_int, err: *mut c_char, errlen: usize)
+        -> c_int;
+    pub fn wbcy_board_drop_stream(remote: *const c_char, local_prefix: *const c_char) -> c_int;
     pub fn wbcy_state_read(
         s: *mut StateReader,
         q: *mut c_double,
@@ -76,10 +80,10 @@ unsafe extern "C" {
         tau: *mut c_double,
         stamp: *mut c_double,
         age: *mut c_double,
+        arrival_ns: *mut std::ffi::c_ulonglong,
         err: *mut c_char,
         errlen: usize,
     ) -> c_int;
-    pub fn wbcy_board_get_modes(b: *mut Board, modes: *mut c_int, err: *mut c_char, errlen: usize) -> c_int;
     pub fn wbcy_board_set_modes(b: *mut Board, vocab: c_int, err: *mut c_char, errlen: usize) -> c_int;
     pub fn wbcy_board_set_torques(
         b: *mut Board,

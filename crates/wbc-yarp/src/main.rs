@@ -132,6 +132,16 @@ fn bridge(loaded: &Loaded) -> Result<(), Failure> {
     let names = ChannelNames::new(&cfg.channels.robot_prefix, &cfg.channels.controller_prefix)
         .map_err(|e| Failure::Usage(e.to_string()))?;
     let stop = wbc_rt::stop_on_signals().map_err(|e| Failure::Runtime(e.to_string()))?;
+    // Before YARP is opened: its reader threads (the boards' state callbacks, which wake
+    // the loop) inherit the policy.
+    let r = &cfg.realtime;
+    let (warnings, applied) = wbc_rt::thread::apply_realtime(r.priority, r.cpu, r.mlockall);
+    for w in &warnings {
+        tracing::warn!("{w}");
+    }
+    for a in &applied {
+        info!("{a}");
+    }
     let mut robot = YarpRobot::open(cfg).map_err(|e| match e {
         OpenError::Config(k) => Failure::Usage(loaded.error(&k).to_string()),
         OpenError::Robot(m) => Failure::Runtime(m),

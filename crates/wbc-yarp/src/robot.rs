@@ -69,6 +69,14 @@ pub trait Robot {
     fn read_imu(&mut self, out: &mut ImuSample) -> Result<RobotStamp, RobotError>;
     /// After reads failed: the board that is gone, if one can be named.
     fn lost_board(&mut self) -> Option<String>;
+    /// A descriptor that becomes readable when a joint sample arrives, for the bridge's
+    /// loop to wait on beside the torque event (`None`: the loop polls).
+    fn wake_fd(&self) -> Option<std::os::fd::RawFd>;
+    /// Clears [`Robot::wake_fd`]'s readiness (after the wait returned).
+    fn clear_wake(&mut self);
+    /// `CLOCK_MONOTONIC` ns at which the newest sample of the last
+    /// [`Robot::read_joints`] arrived in the bridge (`None`: not known).
+    fn joints_arrival_ns(&self) -> Option<u64>;
 }
 
 pub const DEG: f64 = std::f64::consts::PI / 180.0;

@@ -3,6 +3,7 @@
 
 use std::collections::BTreeMap;
 use std::ffi::{c_char, c_int, CStr, CString};
+use std::os::fd::{AsRawFd, FromRawFd};
 use std::time::Duration;
 
 use tracing::{info, warn};
@@ -102,13 +103,16 @@ pub struct YarpRobot {
     states: Vec<BoardState>,
     /// Age after which a board's last message counts as missing, s.
     stream_timeout_s: f64,
+    /// An eventfd every board's reader adds to when a message arrives.
+    wake: std::os::fd::OwnedFd,
+    /// When the newest message of the last joint read arrived, `CLOCK_MONOTONIC` ns.
+    arrival_ns: Option<u64>,
     sensors: Vec<*mut ffi::Sensors>,
     ft: Vec<FtSource>,
     imu: Option<ImuSource>,
     n: usize,
     /// Scratch in YARP's units (deg), so that no tick allocates.
     scratch: Vec<f64>,
-    modes: Vec<c_int>,
     pub lower_rad: Vec<f64>,
     pub upper_rad: Vec<f64>,
 }
@@ -123,6 +127,7 @@ struct BoardState {
     q: Vec<f64>,
     dq: Vec<f64>,
     tau: Vec<f64>,
+    modes: Vec<c_int>,
 }
 
 /// `attempts` tries of `f`, `delay` apart; the last error if all fail.
@@ -262,12 +267,14 @@ impl YarpRobot {
             board,
             states: Vec::with_capacity(cfg.boards.len()),
             stream_timeout_s: y.stream_timeout_s,
+            wake: eventfd()
+                .map_err(|e| OpenError::Robot(format!("cannot create the wake-up eventfd: {e}")))?,
+            arrival_ns: None,
             sensors: Vec::new(),
             ft: Vec::new(),
             imu: None,
             n,
             scratch: vec![0.0; n],
-            modes: vec![0; n],
             lower_rad: vec![0.0; n],
             upper_rad: vec![0.0; n],
         };
@@ -310,6 +317,8 @@ impl YarpRobot {
         }
 
         // Each board's state stream, read whole (see `read_joints`).
+        let wake_fd = robot.wake.as_raw_fd();
+        let local_prefix = cstring("port", &y.local_prefix)?;
         for ((i, b), axes) in cfg.boards.iter().enumerate().zip(&board_axes) {
             let map = b
                 .joints
@@ -332,6 +341,7 @@ impl YarpRobot {
                         local.as_ptr(),
                         carrier.as_ptr(),
                         axes.len() as c_int,
+                        wake_fd,
                         err.ptr(),
                         ERR_LEN,
                     )
@@ -350,7 +360,16 @@ impl YarpRobot {
                 q: vec![0.0; axes.len()],
                 dq: vec![0.0; axes.len()],
                 tau: vec![0.0; axes.len()],
+                modes: vec![0; axes.len()],
             });
+            // The remapper's own copy of this stream is not read (see the shim).
+            // SAFETY: NUL-terminated strings that outlive the call.
+            if unsafe { ffi::wbcy_board_drop_stream(remote.as_ptr(), local_prefix.as_ptr()) } != 1 {
+                warn!(
+                    "board {}: the remapper's own state stream could not be disconnected: it stays (only extra load)",
+                    b.remote
+                );
+            }
         }
 
         // One client per sensor server, shared by the sensors on it.
@@ -552,9 +571,11 @@ impl Robot for YarpRobot {
         // sample, so that a state never joins one board's new sample to another's
         // previous one. A board without stamps makes the state unstamped.
         let mut stamp = f64::INFINITY;
+        let mut arrival: u64 = 0;
+        self.arrival_ns = None;
         for b in &mut self.states {
             let mut err = ErrBuf::new();
-            let (mut s, mut age) = (0.0, 0.0);
+            let (mut s, mut age, mut at) = (0.0, 0.0, 0);
             // SAFETY: the board's arrays have its axis count, which the reader was opened
             // with; the reader is open.
             let ok = unsafe {
@@ -565,6 +586,7 @@ impl Robot for YarpRobot {
                     b.tau.as_mut_ptr(),
                     &mut s,
                     &mut age,
+                    &mut at,
                     err.ptr(),
                     ERR_LEN,
                 )
@@ -572,6 +594,7 @@ impl Robot for YarpRobot {
             if ok != 1 {
                 return Err(RobotError(err.text()));
             }
+            arrival = arrival.max(at);
             if age > self.stream_timeout_s {
                 return Err(RobotError(format!(
                     "control board {}: no message on its stateExt:o for {age:.3} s (timeout {} s)",
@@ -585,15 +608,22 @@ impl Robot for YarpRobot {
             }
             stamp = if s > 0.0 { stamp.min(s) } else { 0.0 };
         }
+        self.arrival_ns = (arrival > 0).then_some(arrival);
         Ok((stamp > 0.0 && stamp.is_finite()).then_some(stamp))
     }
 
     fn read_modes(&mut self, out: &mut [JointMode]) -> Result<(), RobotError> {
-        let modes = self.modes.as_mut_ptr();
-        // SAFETY: `modes` has n entries.
-        self.board_call(|b, e| unsafe { ffi::wbcy_board_get_modes(b, modes, e, ERR_LEN) })?;
-        for (o, &m) in out.iter_mut().zip(&self.modes) {
-            *o = joint_mode(m);
+        // From the boards' state messages, as the joints (the remapper's getters read a
+        // stream the bridge disconnected).
+        for b in &mut self.states {
+            let mut err = ErrBuf::new();
+            // SAFETY: `modes` has the board's axis count; the reader is open.
+            if unsafe { ffi::wbcy_state_modes(b.reader, b.modes.as_mut_ptr(), err.ptr(), ERR_LEN) } != 1 {
+                return Err(RobotError(err.text()));
+            }
+            for &(j, a) in &b.map {
+                out[j] = joint_mode(b.modes[a]);
+            }
         }
         Ok(())
     }
@@ -645,6 +675,21 @@ impl Robot for YarpRobot {
         Ok(stamp)
     }
 
+    fn wake_fd(&self) -> Option<std::os::fd::RawFd> {
+        Some(self.wake.as_raw_fd())
+    }
+
+    fn clear_wake(&mut self) {
+        let mut count = [0u8; 8];
+        // SAFETY: an 8-byte read into an 8-byte buffer of our own non-blocking eventfd;
+        // EAGAIN (nothing pending) is the one expected failure.
+        let _ = unsafe { libc::read(self.wake.as_raw_fd(), count.as_mut_ptr().cast(), 8) };
+    }
+
+    fn joints_arrival_ns(&self) -> Option<u64> {
+        self.arrival_ns
+    }
+
     fn lost_board(&mut self) -> Option<String> {
         let mut out = ErrBuf::new();
         // SAFETY: an open board; the buffer's length is given.
@@ -652,6 +697,17 @@ impl Robot for YarpRobot {
         let s = out.text();
         (!s.is_empty()).then_some(s)
     }
+}
+
+/// A non-blocking eventfd, closed on exec.
+fn eventfd() -> std::io::Result<std::os::fd::OwnedFd> {
+    // SAFETY: a plain syscall; a non-negative result is a descriptor we own.
+    let fd = unsafe { libc::eventfd(0, libc::EFD_NONBLOCK | libc::EFD_CLOEXEC) };
+    if fd < 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    // SAFETY: `fd` was just created and is owned by nobody else.
+    Ok(unsafe { std::os::fd::OwnedFd::from_raw_fd(fd) })
 }
 
 /// Whether `port` is registered and answers (tests and tools).

@@ -173,6 +173,19 @@ fn rtf() -> f64 {
         .unwrap_or(1.0)
 }
 
+/// The SCHED_FIFO priority of the bridge and the controller in these tests, as on a
+/// robot's control PC (`[realtime] priority`): `WBC_YARP_TEST_PRIORITY`, else 40 (0: the
+/// normal scheduler). Without the privilege each process logs a warning and runs on the
+/// normal scheduler. The plant and the robot side stay on the normal scheduler: they
+/// stand for the robot.
+fn test_priority() -> u32 {
+    std::env::var("WBC_YARP_TEST_PRIORITY")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .filter(|p| *p <= 99)
+        .unwrap_or(40)
+}
+
 /// `text` with the first line starting with `key =` replaced by `line`.
 fn replace_line(text: &str, key: &str, line: &str) -> String {
     let mut lines: Vec<String> = text.lines().map(String::from).collect();
@@ -198,6 +211,11 @@ fn bridge_config(ctrl_names: &ChannelNames, rtf: f64) -> String {
         &bridge_cfg,
         "controller_prefix",
         &format!("controller_prefix = {:?}", ctrl_names.controller()),
+    );
+    let bridge_cfg = replace_line(
+        &bridge_cfg,
+        "priority",
+        &format!("priority = {}", test_priority()),
     );
     replace_line(
         &bridge_cfg,
@@ -553,6 +571,7 @@ fn the_controller_balances_the_plant_through_yarp() {
         "max_deadline_misses",
         &format!("max_deadline_misses = {misses}"),
     );
+    let ctrl_cfg = replace_line(&ctrl_cfg, "priority", &format!("priority = {}", test_priority()));
     let ctrl_path = y.dir.join("controller.toml");
     std::fs::write(&ctrl_path, ctrl_cfg).unwrap();
     let mut c = std::process::Command::new(common::workspace_bin("wbc-controller"));
@@ -881,5 +900,9 @@ fn the_bridge_republishes_the_plants_state_through_yarp() {
         states[1].len()
     );
     bridge.terminate();
+    let _ = bridge.child.wait();
+    for l in bridge.log().lines().filter(|l| l.contains("bridge overhead")) {
+        eprintln!("{l}");
+    }
     let _ = (&mut s.plant, &mut s.robot);
 }

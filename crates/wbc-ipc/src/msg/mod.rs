@@ -13,8 +13,8 @@
 //!
 //! One message family a file: [`joints`] (state, description, name checks), [`sensors`]
 //! (F/T, IMU), [`control`] (torque command, telemetry and its flag bits), [`sim`]
-//! (simulator ground truth, pushes), [`mode`] (control-mode request and answer); all
-//! re-exported here.
+//! (simulator ground truth, pushes), [`bridge`] (a robot bridge's own timing), [`mode`]
+//! (control-mode request and answer); all re-exported here.
 
 use core::fmt;
 
@@ -60,6 +60,8 @@ pub mod type_names {
     pub const TELEMETRY: &str = "wbc.Telemetry.v3";
     /// [`super::GroundTruth`]
     pub const GROUND_TRUTH: &str = "wbc.GroundTruth.v2";
+    /// [`super::BridgeTiming`]
+    pub const BRIDGE_TIMING: &str = "wbc.BridgeTiming.v1";
     /// [`super::PushRequest`]
     pub const PUSH_REQUEST: &str = "wbc.PushRequest.v1";
     /// [`super::ModeRequest`]
@@ -221,12 +223,14 @@ impl From<ControllerState> for u32 {
     }
 }
 
+mod bridge;
 mod control;
 mod joints;
 mod mode;
 mod sensors;
 mod sim;
 
+pub use bridge::*;
 pub use control::*;
 pub use joints::*;
 pub use mode::*;
@@ -253,6 +257,7 @@ mod tests {
         assert_eq!(tn::<TorqueCommand>(), TorqueCommand::TYPE_NAME);
         assert_eq!(tn::<Telemetry>(), Telemetry::TYPE_NAME);
         assert_eq!(tn::<GroundTruth>(), GroundTruth::TYPE_NAME);
+        assert_eq!(tn::<BridgeTiming>(), BridgeTiming::TYPE_NAME);
         assert_eq!(tn::<PushRequest>(), PushRequest::TYPE_NAME);
         assert_eq!(tn::<ModeRequest>(), ModeRequest::TYPE_NAME);
         assert_eq!(tn::<ModeResponse>(), ModeResponse::TYPE_NAME);
@@ -286,6 +291,8 @@ mod tests {
             size_of::<GroundTruth>(),
             24 + (3 + 4 + 6 + 3 + 3 + 12 + 6) * 8 + 8 + 6 * 8 + 8 + 8
         );
+        // Five u64 after the header: nothing to pad.
+        assert_eq!(size_of::<BridgeTiming>(), 24 + 5 * 8);
         assert_eq!(size_of::<PushRequest>(), 24 + 64 + 6 * 8 + 16);
         assert_eq!(size_of::<ModeRequest>(), 32);
         assert_eq!(size_of::<ModeResponse>(), 40);
