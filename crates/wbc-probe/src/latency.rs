@@ -16,6 +16,17 @@
 //! to the moment the plant received it", plus the probe's own wake-up; the plant does not
 //! publish its receipt time.
 //!
+//! Behind a robot bridge (`wbc-yarp bridge`), the bridge's own overhead comes from its
+//! [`BridgeTiming`] on `{robot}/bridge/timing:o`, measured by the bridge:
+//!
+//! * bridge: sample → state = `state_published_ns − sample_arrival_ns`, from the robot's
+//!   sample arriving in the bridge to the state's event;
+//! * bridge: command → robot = `command_sent_ns − command_stamp_ns`, from the
+//!   controller's publication of a command to the robot's torque write returning (once
+//!   per command, counted by `command_state_seq`).
+//!
+//! A plant publishes no `BridgeTiming`: those rows then stay empty.
+//!
 //! The probe never slows the loop down: all channels overwrite their oldest sample when a
 //! reader's queue is full (the telemetry queue holds 256 samples, so the probe polls at
 //! least every few milliseconds), and lost samples are counted from sequence-number gaps.
@@ -27,9 +38,9 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 use wbc_ipc::{
-    create_node, ground_truth, joint_state, monotonic_ns, telemetry, torque_command, torque_event,
-    ChannelNames, GroundTruth, IpcError, JointState, SafeReason, Telemetry, TorqueCommand, FAULT_FELL,
-    TORQUE_VALID,
+    bridge_timing, create_node, ground_truth, joint_state, monotonic_ns, telemetry, torque_command,
+    torque_event, BridgeTiming, ChannelNames, GroundTruth, IpcError, JointState, SafeReason, Telemetry,
+    TorqueCommand, FAULT_FELL, TORQUE_VALID,
 };
 
 use crate::stats::{DurationHistogram, Percentiles};
@@ -137,6 +148,12 @@ pub struct LatencyReport {
     pub period_us: Percentiles,
     /// |period − nominal|, µs.
     pub jitter_us: Percentiles,
+    /// A robot bridge's own time from a robot sample's arrival to its state's event, µs
+    /// (its `BridgeTiming`; empty behind a plant).
+    pub bridge_state_us: Percentiles,
+    /// A robot bridge's own time from a command's publication to the robot's torque
+    /// write returning, µs (empty behind a plant).
+    pub bridge_command_us: Percentiles,
     /// Controller's deadline-miss counter.
     pub deadline_misses: Counter,
     /// Controller's rejected-input counter.
@@ -152,7 +169,8 @@ pub struct LatencyReport {
     pub plant_fault_bits_seen: u32,
     /// True when the ground truth or a joint state reported a fall.
     pub fell: bool,
-    /// Per channel: `joint_state`, `torques`, `telemetry`, `ground_truth`.
+    /// Per channel: `joint_state`, `torques`, `telemetry`, `ground_truth`,
+    /// `bridge_timing`.
     pub channels: BTreeMap<String, ChannelReport>,
 }
 
@@ -225,6 +243,10 @@ pub struct LatencyStats {
     compute: Metric,
     period: Metric,
     jitter: Metric,
+    bridge_state: Metric,
+    bridge_command: Metric,
+    /// `command_state_seq` of the last bridge command figure recorded.
+    bridge_command_seq: u64,
     telemetry_seen: bool,
     deadline_misses: Counter,
     rejected_inputs: Counter,
@@ -239,6 +261,7 @@ pub struct LatencyStats {
     torque_seq: SeqTracker,
     telemetry_seq: SeqTracker,
     truth_seq: SeqTracker,
+    bridge_seq: SeqTracker,
 }
 
 impl LatencyStats {
@@ -253,6 +276,9 @@ impl LatencyStats {
             compute: Metric::default(),
             period: Metric::default(),
             jitter: Metric::default(),
+            bridge_state: Metric::default(),
+            bridge_command: Metric::default(),
+            bridge_command_seq: 0,
             telemetry_seen: false,
             deadline_misses: Counter::default(),
             rejected_inputs: Counter::default(),
@@ -266,6 +292,7 @@ impl LatencyStats {
             torque_seq: SeqTracker::default(),
             telemetry_seq: SeqTracker::default(),
             truth_seq: SeqTracker::default(),
+            bridge_seq: SeqTracker::default(),
         }
     }
 
@@ -328,6 +355,24 @@ impl LatencyStats {
         self.fell |= g.fell != 0;
     }
 
+    /// One bridge timing sample, taken by the probe at `now_ns`. Every state's figure
+    /// counts; a command's once (the bridge repeats the last one until the next).
+    pub fn on_bridge(&mut self, b: &BridgeTiming, now_ns: u64) {
+        self.bridge_seq.observe(b.header.seq, now_ns);
+        if b.sample_arrival_ns != 0 && b.state_published_ns >= b.sample_arrival_ns {
+            self.bridge_state
+                .record(b.state_published_ns - b.sample_arrival_ns);
+        }
+        if b.command_state_seq != 0
+            && b.command_state_seq != self.bridge_command_seq
+            && b.command_sent_ns >= b.command_stamp_ns
+            && b.command_stamp_ns != 0
+        {
+            self.bridge_command_seq = b.command_state_seq;
+            self.bridge_command.record(b.command_sent_ns - b.command_stamp_ns);
+        }
+    }
+
     /// The summary so far.
     pub fn report(&self, names: &ChannelNames, duration: Duration) -> LatencyReport {
         let channels = [
@@ -335,6 +380,7 @@ impl LatencyStats {
             ("torques", &self.torque_seq),
             ("telemetry", &self.telemetry_seq),
             ("ground_truth", &self.truth_seq),
+            ("bridge_timing", &self.bridge_seq),
         ]
         .into_iter()
         .map(|(k, v)| (k.to_string(), v.report))
@@ -356,6 +402,8 @@ impl LatencyStats {
             compute_us: self.compute.total.percentiles(),
             period_us: self.period.total.percentiles(),
             jitter_us: self.jitter.total.percentiles(),
+            bridge_state_us: self.bridge_state.total.percentiles(),
+            bridge_command_us: self.bridge_command.total.percentiles(),
             deadline_misses: self.deadline_misses,
             rejected_inputs: self.rejected_inputs,
             stale_ticks: self.stale_ticks,
@@ -370,7 +418,7 @@ impl LatencyStats {
         }
     }
 
-    fn metrics(&self) -> [(&'static str, &Metric); 6] {
+    fn metrics(&self) -> [(&'static str, &Metric); 8] {
         [
             ("sensor -> torque published", &self.sensor_to_torque),
             ("sensor -> probe receipt", &self.sensor_to_probe),
@@ -378,6 +426,8 @@ impl LatencyStats {
             ("compute", &self.compute),
             ("loop period", &self.period),
             ("period jitter", &self.jitter),
+            ("bridge: sample -> state", &self.bridge_state),
+            ("bridge: command -> robot", &self.bridge_command),
         ]
     }
 
@@ -430,11 +480,12 @@ impl LatencyStats {
         let rate = |t: &SeqTracker| format!("{:.1} Hz (lost {})", t.report.rate_hz, t.report.lost);
         let _ = writeln!(
             s,
-            "rates: state {}  torques {}  telemetry {}  ground truth {}",
+            "rates: state {}  torques {}  telemetry {}  ground truth {}  bridge timing {}",
             rate(&self.state_seq),
             rate(&self.torque_seq),
             rate(&self.telemetry_seq),
-            rate(&self.truth_seq)
+            rate(&self.truth_seq),
+            rate(&self.bridge_seq)
         );
         s
     }
@@ -447,6 +498,8 @@ impl LatencyStats {
             &mut self.compute,
             &mut self.period,
             &mut self.jitter,
+            &mut self.bridge_state,
+            &mut self.bridge_command,
         ] {
             m.next_window();
         }
@@ -468,6 +521,7 @@ pub fn run(opts: &LatencyOptions, stop: &Stop, out: &mut dyn Write) -> Result<La
     let state_rx = joint_state(&node, names)?.subscriber()?;
     let truth_rx = ground_truth(&node, names)?.subscriber()?;
     let torque_wait = torque_event(&node, names)?.listener()?;
+    let bridge_rx = bridge_timing(&node, names)?.subscriber()?;
 
     let mut stats = LatencyStats::new(opts.nominal_period, opts.all_states);
     let start = monotonic_ns();
@@ -493,6 +547,7 @@ pub fn run(opts: &LatencyOptions, stop: &Stop, out: &mut dyn Write) -> Result<La
         torque_rx.for_each(|c| stats.on_torque(c, now))?;
         state_rx.for_each(|s| stats.on_state(s, now))?;
         truth_rx.for_each(|g| stats.on_truth(g, now))?;
+        bridge_rx.for_each(|b| stats.on_bridge(b, now))?;
         if now >= next_refresh {
             next_refresh += 1_000_000_000;
             if opts.live == Live::Redraw {
@@ -613,5 +668,41 @@ mod tests {
         assert_eq!(t.report.received, 4);
         assert_eq!(t.report.lost, 2);
         assert!((t.report.rate_hz - 1000.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_bridge_state_counts_every_time_and_its_command_once() {
+        let mut s = LatencyStats::new(Duration::from_millis(10), false);
+        let timing = |seq: u64, command_state_seq: u64| BridgeTiming {
+            header: wbc_ipc::Header::new(seq, seq * 10_000_000 + 60_000, 0),
+            sample_arrival_ns: seq * 10_000_000,
+            state_published_ns: seq * 10_000_000 + 40_000 + seq * 1_000,
+            command_state_seq,
+            command_stamp_ns: command_state_seq * 10_000_000 + 2_000_000,
+            command_sent_ns: command_state_seq * 10_000_000 + 2_070_000,
+        };
+        // States 1–4; a command answering state 1 is repeated with states 2 and 3 (the
+        // bridge carries its last one), then state 3's arrives.
+        for (seq, cmd) in [(1, 0), (2, 1), (3, 1), (4, 3)] {
+            s.on_bridge(&timing(seq, cmd), 0);
+        }
+        let r = s.report(&ChannelNames::default(), Duration::from_secs(1));
+        assert_eq!(r.bridge_state_us.count, 4);
+        assert!(
+            (r.bridge_state_us.max - 44.0).abs() < 0.05,
+            "{:?}",
+            r.bridge_state_us
+        );
+        assert_eq!(r.bridge_command_us.count, 2);
+        assert!(
+            (r.bridge_command_us.max - 70.0).abs() < 0.05,
+            "{:?}",
+            r.bridge_command_us
+        );
+        assert_eq!(r.channels["bridge_timing"].received, 4);
+        // Behind a plant nothing is published: the rows stay empty.
+        let plain = LatencyStats::new(Duration::from_millis(1), false)
+            .report(&ChannelNames::default(), Duration::from_secs(1));
+        assert_eq!(plain.bridge_state_us.count, 0);
     }
 }

@@ -39,6 +39,9 @@ enum Cmd {
     /// the torque command − the state's stamp: a proxy of the moment the plant received it
     /// (the probe is woken by the same event as the plant). Only ticks in which the
     /// controller drives the joints (blending, balancing) count unless --all-states.
+    /// Behind a robot bridge (wbc-yarp bridge), "bridge: sample -> state" and "bridge:
+    /// command -> robot" are the bridge's own time on each path, from its
+    /// {robot}/bridge/timing:o (empty behind a plant).
     Latency(LatencyArgs),
     /// The wbc services on this machine with their publishers and subscribers, and every
     /// iceoryx2 node, dead ones (left by a crash) marked.

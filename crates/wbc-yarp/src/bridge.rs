@@ -23,11 +23,12 @@ use std::time::Duration;
 
 use tracing::{error, info, warn};
 use wbc_ipc::{
-    create_node, ft_measure, imu_measure, joint_info, joint_state, monotonic_ns, state_event, torque_command,
-    torque_event, validate_torque_command, ChannelNames, CommandFreshness, ControlMode, FtMeasure, Header,
-    ImuMeasure, IpcError, IpcNode, JointInfo, JointState, ModeRejectReason, ModeResponse, ModeServer, Notify,
-    PendingModeRequest, Reject, RejectCounters, Rx, TorqueCommand, Tx, Wait, FAULT_BAD_COMMAND,
-    FAULT_POSITION_LIMIT, FAULT_SENSOR, FAULT_TORQUE_SATURATED, FAULT_WATCHDOG, MAX_JOINTS, TORQUE_VALID,
+    bridge_timing, create_node, ft_measure, imu_measure, joint_info, joint_state, monotonic_ns, state_event,
+    torque_command, torque_event, validate_torque_command, BridgeTiming, ChannelNames, CommandFreshness,
+    ControlMode, FtMeasure, Header, ImuMeasure, IpcError, IpcNode, JointInfo, JointState, ModeRejectReason,
+    ModeResponse, ModeServer, Notify, PendingModeRequest, Reject, RejectCounters, Rx, TorqueCommand, Tx,
+    Wait, FAULT_BAD_COMMAND, FAULT_POSITION_LIMIT, FAULT_SENSOR, FAULT_TORQUE_SATURATED, FAULT_WATCHDOG,
+    MAX_JOINTS, TORQUE_VALID,
 };
 
 use crate::config::BridgeConfig;
@@ -125,6 +126,8 @@ struct Ports {
     ft_tx: Vec<Tx<FtMeasure>>,
     imu_tx: Option<Tx<ImuMeasure>>,
     state_notify: Notify,
+    /// The bridge's own timing, once per state (for `wbc-probe latency`).
+    timing_tx: Tx<BridgeTiming>,
     torque_rx: Rx<TorqueCommand>,
     torque_wait: Wait,
     mode_server: ModeServer,
@@ -148,6 +151,7 @@ impl Ports {
             ft_tx,
             imu_tx,
             state_notify: state_event(node, names)?.notifier()?,
+            timing_tx: bridge_timing(node, names)?.publisher()?,
             torque_rx: torque_command(node, names)?.subscriber()?,
             torque_wait: torque_event(node, names)?.listener()?,
             mode_server: ModeServer::new(node, names)?,
@@ -202,6 +206,8 @@ struct Bridge {
     summary: BridgeSummary,
     /// Since when the joint reads fail (`None`: they work).
     failing_since_ns: Option<u64>,
+    /// The figures of the last command sent, carried by every `BridgeTiming`.
+    timing: BridgeTiming,
 }
 
 impl Bridge {
@@ -436,8 +442,15 @@ impl Bridge {
                 match robot.set_torques(&self.tau_cmd[..self.n]) {
                     Ok(()) => {
                         self.summary.commands_applied += 1;
-                        let took = monotonic_ns().saturating_sub(sent_ns);
-                        let _ = self.summary.overhead.command.record(took.max(1));
+                        let done = monotonic_ns();
+                        let _ = self
+                            .summary
+                            .overhead
+                            .command
+                            .record(done.saturating_sub(sent_ns).max(1));
+                        let t = &mut self.timing;
+                        (t.command_state_seq, t.command_stamp_ns, t.command_sent_ns) =
+                            (answered, sent_ns, done);
                     }
                     Err(e) => {
                         error!("cannot send the torques: {e}");
@@ -587,6 +600,7 @@ pub fn run<R: Robot>(
         rejects: RejectCounters::default(),
         summary: BridgeSummary::default(),
         failing_since_ns: None,
+        timing: BridgeTiming::zeroed(),
     };
     let mut msgs = Messages {
         ft: vec![FtMeasure::zeroed(); ports.ft_tx.len()],
@@ -712,6 +726,12 @@ fn run_loop<R: Robot>(
                 .state
                 .record(b.last_publish_ns.saturating_sub(from).max(1));
             b.unanswered_since_ns.get_or_insert(b.last_publish_ns);
+            // After the state's event: a reader woken by it is not kept waiting by this.
+            let t = &mut b.timing;
+            t.header = Header::now(b.seq, 0);
+            t.sample_arrival_ns = robot.joints_arrival_ns().unwrap_or(0);
+            t.state_published_ns = b.last_publish_ns;
+            ports.timing_tx.publish(t)?;
         }
         let now = monotonic_ns();
         if now >= next_info_ns {

@@ -46,6 +46,8 @@ pub struct RobotStats {
     pub mode_requests: u64,
     pub refused_modes: u64,
     pub torque_timeouts: u64,
+    /// Passes after a stall of this process, on which the torque timeout was not judged.
+    pub stalls: u64,
     /// Sets of torque references sent for a plant state already answered (answers that
     /// came after the next state), replacing the earlier command.
     pub replacements: u64,
@@ -383,6 +385,8 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
     let mut checksum_warned = false;
     let lost = Duration::from_secs_f64(cfg.timing.plant_lost_timeout_s);
     let timeout_ns = (cfg.timing.torque_timeout_s * 1e9) as u64;
+    // When the torque timeout was last judged (see `STALL_NS`).
+    let mut last_pass_ns: Option<u64> = None;
     let mode_timeout_ns = (cfg.yarp.mode_answer_timeout_s * 1e9) as u64;
 
     while !stop.load(Ordering::Relaxed) {
@@ -532,6 +536,17 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
             torques_at = Some(now_robot);
         }
         let Some(at) = torques_at else { continue };
+        // After a stall of this process (its loop waits 1 ms at most, so a longer gap is
+        // the machine's scheduler, not the controller), YARP's reader threads may not
+        // have delivered the references that came meanwhile: the timeout is judged on the
+        // next pass, not on this one. Seen on a loaded 2-core machine: the plant moved on
+        // 30 ms while this process slept, and its first pass found no new reference.
+        let stalled = last_pass_ns.is_some_and(|t| mono_now.saturating_sub(t) > STALL_NS);
+        last_pass_ns = Some(mono_now);
+        if stalled {
+            stats.stalls += 1;
+            continue;
+        }
         if now_robot.saturating_sub(at) > timeout_ns {
             // The YARP controller stopped streaming: hold, as a board would.
             if !hold_requested && pending_mode.is_none() {
@@ -586,6 +601,10 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
     }
     Ok(stats)
 }
+
+/// A gap between two passes of the robot side's loop longer than this is a stall of the
+/// process (the loop waits 1 ms at most), ns.
+const STALL_NS: u64 = 5_000_000;
 
 /// The largest part a board may have (the channels' joint count).
 const MAX_PART: usize = wbc_ipc::MAX_JOINTS;

@@ -104,14 +104,15 @@ fn robot(loaded: &wbc_yarp::emulated_config::LoadedRobot) -> Result<(), Failure>
     let stop = wbc_rt::stop_on_signals().map_err(|e| Failure::Runtime(e.to_string()))?;
     let s = wbc_yarp::emulated::run(loaded, &names, stop)?;
     tracing::info!(
-        "{} plant states served, {} torque commands sent, {} replaced an earlier one, {} repeated, {} mode requests ({} refused), {} torque timeouts",
+        "{} plant states served, {} torque commands sent, {} replaced an earlier one, {} repeated, {} mode requests ({} refused), {} torque timeouts, {} passes after a stall of this process",
         s.states,
         s.commands,
         s.replacements,
         s.keep_alives,
         s.mode_requests,
         s.refused_modes,
-        s.torque_timeouts
+        s.torque_timeouts,
+        s.stalls
     );
     Ok(())
 }

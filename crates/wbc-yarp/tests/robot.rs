@@ -527,15 +527,30 @@ fn the_controller_balances_the_plant_through_yarp() {
         return;
     };
     let mut y = y.with_server();
+    // The plant and the robot side stand for the robot's hardware, which has computers
+    // of its own: on SCHED_FIFO too, so that the test's own threads, the name server
+    // and the probe do not starve them, but below the bridge and the controller
+    // (`test_priority`), whose latency is measured here.
+    y.hardware_priority = (test_priority() > 5).then(|| test_priority() as i32 - 5);
     let rtf = rtf();
     let plant_names = ChannelNames::unique_for_test("rl-plant");
     let ctrl_names = ChannelNames::unique_for_test("rl-ctrl");
     // The plant's emulated transport delay (5 ms, the iCub's YARP hop) is off: here the
     // commands take the real YARP hop.
+    // Its own watchdog is a backstop behind the robot side here: the robot side's 20 ms
+    // torque timeout is the robot's watchdog under test, and a stall of the robot side
+    // on this shared machine (it forwards every command) fired the plant's 20 ms in one
+    // run in five, which no robot would see.
     let mut plant = y.plant(
         &plant_names,
         rtf,
-        &[("command_delay_s = 0.005", "command_delay_s = 0.0")],
+        &[
+            ("command_delay_s = 0.005", "command_delay_s = 0.0"),
+            (
+                "[torque_control]\n",
+                "[torque_control]\ncommand_timeout_s = 0.1\n",
+            ),
+        ],
     );
     let mut robot = y.robot(&plant_names);
     let deadline = Instant::now() + Duration::from_secs(60);
@@ -600,6 +615,22 @@ fn the_controller_balances_the_plant_through_yarp() {
     };
     let sway_s = 8.0;
     let until = |t: f64| move |w: &Seen| w.robot_time() >= t;
+    // `wbc-probe latency` over the sway: it reports the bridge's own overhead (from the
+    // bridge's timing channel) beside the controller's figures.
+    let probe_json = y.dir.join("latency.json");
+    let mut probe = std::process::Command::new(common::workspace_bin("wbc-probe"));
+    probe
+        .args(["latency", "--display", "none", "--nominal-period-us", "10000"])
+        .args([
+            "--prefix",
+            ctrl_names.robot(),
+            "--controller-prefix",
+            ctrl_names.controller(),
+        ])
+        .args(["--duration", &format!("{}", sway_s / rtf)])
+        .arg("--json")
+        .arg(&probe_json);
+    let mut probe = Proc::spawn(probe, y.dir.join("probe.log"));
     watch_for(
         &mut w,
         Duration::from_secs_f64(3.0 * sway_s / rtf + 10.0),
@@ -607,6 +638,27 @@ fn the_controller_balances_the_plant_through_yarp() {
         until(t0 + 1.0 + sway_s),
     );
     let sway = w.lateral(t0 + 1.0, t0 + 1.0 + sway_s);
+    let _ = probe.child.wait();
+    let latency: serde_json::Value = std::fs::read_to_string(&probe_json)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or_else(|| panic!("no latency report from wbc-probe:\n{}", probe.log()));
+    let figure = |k: &str| {
+        let p = &latency[k];
+        format!(
+            "p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs ({} samples)",
+            p["p50"].as_f64().unwrap_or(f64::NAN),
+            p["p99"].as_f64().unwrap_or(f64::NAN),
+            p["max"].as_f64().unwrap_or(f64::NAN),
+            p["count"]
+        )
+    };
+    eprintln!(
+        "wbc-probe latency over the sway: bridge sample → state {}; bridge command → robot {}; sensor → torque published {}",
+        figure("bridge_state_us"),
+        figure("bridge_command_us"),
+        figure("sensor_to_torque_us")
+    );
     let (rms, max, n) = (sway.true_rms, sway.true_max, sway.samples);
     let (est_rms, est_max, truth_offset) = (sway.estimate_rms, sway.estimate_max, sway.offset);
     let excursion = w.takeover_pitch_excursion(2.0).unwrap_or(f64::NAN);
@@ -707,6 +759,14 @@ fn the_controller_balances_the_plant_through_yarp() {
         "position hold {:.0} ms of robot time after the bridge died",
         (held - killed_at) * 1e3
     );
+    // The probe saw the bridge's own figures on both paths (their values are this
+    // machine's, printed above and in docs/real-robot.md, not judged here).
+    for k in ["bridge_state_us", "bridge_command_us"] {
+        assert!(
+            latency[k]["count"].as_u64().unwrap_or(0) > 100,
+            "wbc-probe latency saw no bridge figures ({k}): {latency}"
+        );
+    }
     assert!(
         rms <= 0.5e-3,
         "seed sway through YARP: true CoM error rms {:.3} mm > 0.5 mm (the controller's own estimate: {:.3} mm rms, {:.3} mm max; the truth's offset to the controller's world, taken at the first controlled sample: {:.3} mm)",

@@ -73,6 +73,28 @@ pub struct Yarp {
     pub port: u16,
     server: Option<Child>,
     devices: Vec<(String, Child)>,
+    /// SCHED_FIFO priority for the processes that stand for the robot's hardware (the
+    /// plant and the robot side), `None`: the normal scheduler. See [`fifo`].
+    pub hardware_priority: Option<i32>,
+}
+
+/// Makes `cmd`'s process (and every thread it starts) run on SCHED_FIFO at `priority`
+/// when this process may; else it runs as it would have. On a real robot the boards
+/// and their servers are other machines: a closed loop on one shared 2-core machine has
+/// them starved for tens of ms now and then by the bridge and the controller (which run
+/// at a real-time priority, as on the robot), and their own timeouts fire.
+pub fn fifo(cmd: &mut Command, priority: i32) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: only an async-signal-safe system call between fork and exec.
+    unsafe {
+        cmd.pre_exec(move || {
+            let param = libc::sched_param {
+                sched_priority: priority,
+            };
+            let _ = libc::sched_setscheduler(0, libc::SCHED_FIFO, &param);
+            Ok(())
+        });
+    }
 }
 
 impl Yarp {
@@ -93,6 +115,7 @@ impl Yarp {
             port: free_base_port(),
             server: None,
             devices: Vec::new(),
+            hardware_priority: None,
         };
         let out = y
             .cmd("yarp")
@@ -622,6 +645,9 @@ impl Yarp {
             .args(["--mode", "realtime", "--prefix", names.robot()])
             .args(["--controller-prefix", names.controller()])
             .env("RUST_LOG", "info");
+        if let Some(p) = self.hardware_priority {
+            fifo(&mut c, p);
+        }
         Proc::spawn(c, self.dir.join("plant.log"))
     }
 
@@ -647,6 +673,9 @@ impl Yarp {
         std::fs::write(&path, text).unwrap();
         let mut c = self.with_env(Path::new(env!("CARGO_BIN_EXE_wbc-yarp")));
         c.arg("robot").arg("--config").arg(&path).env("RUST_LOG", "info");
+        if let Some(p) = self.hardware_priority {
+            fifo(&mut c, p);
+        }
         Proc::spawn(c, self.dir.join("robot.log"))
     }
 }
