@@ -582,6 +582,7 @@ mod tests {
             crate::type_names::JOINT_STATE,
             crate::type_names::JOINT_INFO,
             crate::type_names::FT_MEASURE,
+            crate::type_names::IMU_MEASURE,
             crate::type_names::TORQUE_COMMAND,
             crate::type_names::TELEMETRY,
             crate::type_names::GROUND_TRUTH,

@@ -15,8 +15,9 @@ use wbc_ipc::iceoryx2::node::{NodeState, NodeView};
 use wbc_ipc::iceoryx2::prelude::*;
 use wbc_ipc::iceoryx2::service::static_config::messaging_pattern::MessagingPattern as StaticPattern;
 use wbc_ipc::{
-    create_node_with_config, type_names, BridgeTiming, FtMeasure, GroundTruth, IpcNode, IpcService,
-    JointInfo, JointState, Message, ModeRequest, ModeResponse, PushRequest, Telemetry, TorqueCommand,
+    create_node_with_config, type_names, BridgeTiming, FtMeasure, GroundTruth, ImuMeasure, IpcNode,
+    IpcService, JointInfo, JointState, Message, ModeRequest, ModeResponse, PushRequest, Telemetry,
+    TorqueCommand,
 };
 
 use crate::ProbeError;
@@ -84,13 +85,14 @@ fn ice(what: &str, e: impl core::fmt::Debug) -> ProbeError {
 }
 
 /// Suffixes of the wbc service names (see `wbc_ipc::Channel::suffix`).
-const WBC_SUFFIXES: [&str; 11] = [
+const WBC_SUFFIXES: [&str; 12] = [
     "/joints/state:o",
     "/joints/info:o",
     "/l_foot_ft/measures:o",
     "/r_foot_ft/measures:o",
     "/l_leg_ft/measures:o",
     "/r_leg_ft/measures:o",
+    "/head/inertials/measures:o",
     "/torques:o",
     "/telemetry:o",
     "/ground_truth:o",
@@ -249,6 +251,7 @@ fn ports(node: &IpcNode, name: &str, pattern: &str, type_name: &str) -> Result<O
             type_names::JOINT_STATE => pubsub::<JointState>(node, name),
             type_names::JOINT_INFO => pubsub::<JointInfo>(node, name),
             type_names::FT_MEASURE => pubsub::<FtMeasure>(node, name),
+            type_names::IMU_MEASURE => pubsub::<ImuMeasure>(node, name),
             type_names::TORQUE_COMMAND => pubsub::<TorqueCommand>(node, name),
             type_names::TELEMETRY => pubsub::<Telemetry>(node, name),
             type_names::GROUND_TRUTH => pubsub::<GroundTruth>(node, name),

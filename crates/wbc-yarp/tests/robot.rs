@@ -267,6 +267,14 @@ impl Seen {
         }
     }
 
+    /// The true CoM and base pitch of the ground-truth sample nearest a state stamp.
+    fn truth_near(&self, stamp_ns: u64) -> Option<([f64; 3], f64)> {
+        self.truth_all
+            .iter()
+            .min_by_key(|g| g.header.stamp_ns.abs_diff(stamp_ns))
+            .map(|g| (g.com, pitch_of(&g.base_orientation_xyzw)))
+    }
+
     /// The first `seconds` of control, every 50 ms: what the controller estimated beside
     /// the plant's ground truth (printed when the controller went safe early).
     fn blend_trace(&self, seconds: f64) -> String {
@@ -286,11 +294,7 @@ impl Seen {
             if dt > seconds {
                 break;
             }
-            let g = self
-                .truth_all
-                .iter()
-                .min_by_key(|g| g.header.stamp_ns.abs_diff(t.state_stamp_ns));
-            let (gc, gp) = g.map_or(([0.0; 3], 0.0), |g| (g.com, pitch_of(&g.base_orientation_xyzw)));
+            let (gc, gp) = self.truth_near(t.state_stamp_ns).unwrap_or(([0.0; 3], 0.0));
             out += &format!(
                 "{dt:.2} | {} {:.2} | {:.4} {:.4} {:.4} | {:.4} {:.4} {:.4} | {:.4} {:.4} | {:.0} {:.0} | {:.0} {:.0} | {} | {:.1} {:.1} {:.1}\n",
                 t.controller_state,
@@ -333,13 +337,9 @@ impl Seen {
         }
         out.push('\n');
         for t in &self.tele_all {
-            let g = self
-                .truth_all
-                .iter()
-                .min_by_key(|g| g.header.stamp_ns.abs_diff(t.state_stamp_ns));
-            let (gc, gp) = g.map_or(([f64::NAN; 3], f64::NAN), |g| {
-                (g.com, pitch_of(&g.base_orientation_xyzw))
-            });
+            let (gc, gp) = self
+                .truth_near(t.state_stamp_ns)
+                .unwrap_or(([f64::NAN; 3], f64::NAN));
             let _ = write!(
                 out,
                 "{},{},{},{},{},{},{},{}",
