@@ -131,20 +131,29 @@ enum Floor {
 /// of its period from t = 10 s), both ways, against `floor`. All cases run, then a table,
 /// then the verdict.
 fn lateral_pushes(force: f64, phases: &[u32], floor: Floor) {
+    lateral_pushes_at(100, force, phases, floor, &[-1.0, 1.0]);
+}
+
+/// [`lateral_pushes`] with the robot's states at `rate_hz` (the iCub's delay, lag, offsets
+/// and noise kept), pushing each way of `signs` (+1 towards the robot's left).
+fn lateral_pushes_at(rate_hz: u32, force: f64, phases: &[u32], floor: Floor, signs: &[f64]) {
     let period = 1.0 / 0.15;
+    let rate = format!("rate_hz = {rate_hz}.0");
+    let publish = format!("publish_period_s = {}", 1.0 / f64::from(rate_hz));
     let mut rows = Vec::new();
     let mut failures = Vec::new();
     for &k in phases {
-        for fy in [force, -force] {
+        for fy in signs.iter().map(|s| s * force) {
             let at = 10.0 + period * f64::from(k) / 8.0;
             let tag = format!(
-                "icub-push-{force}-{}-{k}",
+                "icub-push-{rate_hz}-{force}-{}-{k}",
                 if fy > 0.0 { "left" } else { "right" }
             );
-            let run = Run::new(&tag).with_controller_config_from(ICUB_CONTROLLER, &[]);
+            let run =
+                Run::new(&tag).with_controller_config_from(ICUB_CONTROLLER, &[("rate_hz", rate.as_str())]);
             let cfg = run.plant_config_from(
                 ICUB_PLANT,
-                &[],
+                &[("publish_period_s", publish.as_str())],
                 &format!("[[push]]\nlink = \"chest\"\nforce = [0.0, {fy}, 0.0]\nstart_s = {at}\nduration_s = 0.1\n"),
             );
             let (w, _) = run.to_the_end(&cfg, at + 3.0);
@@ -193,6 +202,15 @@ fn lateral_pushes_of_60_newtons_are_survived_on_both_feet_at_the_icubs_rate() {
 #[test]
 fn lateral_pushes_of_80_newtons_are_balanced_to_the_end_at_the_icubs_rate() {
     lateral_pushes(80.0, &[0, 2, 4, 6], Floor::Balances);
+}
+
+/// At 500 Hz, −80 N at phase 2 rocks the left foot onto its outer edge; the plan releases
+/// it, and it slaps back flat: its ankle roll at 10 rad/s for about 2 ms. That spike went
+/// safe on `safety.max_joint_velocity` until the speed rule waited `max_joint_velocity_s`
+/// (README, *A foot that unloads on its own*).
+#[test]
+fn at_500_hz_a_foot_slapping_back_flat_is_no_runaway() {
+    lateral_pushes_at(500, 80.0, &[2], Floor::Balances, &[-1.0]);
 }
 
 /// `config/controller-icub.toml` is `config/controller.toml` with `[loop]` at the robot's

@@ -80,6 +80,8 @@ pub enum RobotProblem {
 
 /// Every controlled joint within its limits widened by `safety.position_margin`, and no
 /// faster than `safety.max_joint_velocity`. `s`, `ds`, `lower`, `upper` in the law's order.
+/// Every position is judged before any speed, so that a position fault is never hidden
+/// behind a speed the caller chooses to tolerate for a moment (see [`SpeedGuard`]).
 pub fn joint_limits(
     safety: &SafetyConfig,
     s: &[f64],
@@ -88,7 +90,6 @@ pub fn joint_limits(
     upper: &[f64],
 ) -> Result<(), Violation> {
     let margin = safety.position_margin;
-    let vmax = safety.max_joint_velocity;
     for k in 0..s.len() {
         let (lower, upper) = (lower[k], upper[k]);
         if s[k] < lower - margin || s[k] > upper + margin {
@@ -99,15 +100,53 @@ pub fn joint_limits(
                 upper,
             });
         }
-        if ds[k].abs() > vmax {
-            return Err(Violation::Velocity {
-                joint: k,
-                value: ds[k],
-                max: vmax,
-            });
+    }
+    let vmax = safety.max_joint_velocity;
+    match (0..s.len()).find(|&k| ds[k].abs() > vmax) {
+        Some(k) => Err(Violation::Velocity {
+            joint: k,
+            value: ds[k],
+            max: vmax,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// The speed rule while the law runs: a joint over `safety.max_joint_velocity` is a fault
+/// only once some joint has stayed over it for `safety.max_joint_velocity_s` of state
+/// time. An impact (a released foot slapping back onto the ground: 10 rad/s at the ankle
+/// for about 2 ms at 500 Hz) is not a runaway.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct SpeedGuard {
+    /// State time at which the current run of over-speed samples began, s.
+    since: Option<f64>,
+}
+
+impl SpeedGuard {
+    /// Judges one state at time `t` (s): `Err` passes the violation on (a position one at
+    /// once, a speed one once it has lasted `hold_s`); `Ok` otherwise.
+    pub fn judge(&mut self, t: f64, hold_s: f64, limits: Result<(), Violation>) -> Result<(), Violation> {
+        match limits {
+            Err(v @ Violation::Velocity { .. }) => {
+                let since = *self.since.get_or_insert(t);
+                // To a ns: state times are whole ns, their differences in s round.
+                if t - since + 1e-9 >= hold_s {
+                    Err(v)
+                } else {
+                    Ok(())
+                }
+            }
+            other => {
+                self.since = None;
+                other
+            }
         }
     }
-    Ok(())
+
+    /// Forgets a run in progress (a new take-over).
+    pub fn reset(&mut self) {
+        self.since = None;
+    }
 }
 
 /// A robot about to be taken over: no fall or sensor fault, not already in torque mode
@@ -187,6 +226,7 @@ mod tests {
         SafetyConfig {
             position_margin: 0.05,
             max_joint_velocity: 6.0,
+            max_joint_velocity_s: 0.01,
             weight_tolerance: 0.2,
             min_foot_load: 0.1,
             ft_calibration: true,
@@ -273,5 +313,56 @@ mod tests {
             robot_controlled(&st),
             Err(RobotProblem::LeftTorqueMode(ControlMode::Position as u32))
         );
+    }
+
+    #[test]
+    fn positions_are_judged_before_any_speed() {
+        let cfg = safety();
+        // Joint 0 too fast, joint 1 beyond its limit: the position fault is the one told.
+        let v = joint_limits(&cfg, &[0.0, 2.0], &[9.0, 0.0], &[-1.0, -1.0], &[1.0, 1.0]).unwrap_err();
+        assert!(matches!(v, Violation::Position { joint: 1, .. }), "{v:?}");
+        let v = joint_limits(&cfg, &[0.0, 0.0], &[0.0, -7.0], &[-1.0, -1.0], &[1.0, 1.0]).unwrap_err();
+        assert!(matches!(v, Violation::Velocity { joint: 1, .. }), "{v:?}");
+    }
+
+    #[test]
+    fn a_speed_spike_passes_a_lasting_speed_is_a_fault() {
+        let fast = || {
+            Err(Violation::Velocity {
+                joint: 3,
+                value: 10.0,
+                max: 6.0,
+            })
+        };
+        let hold = 0.01;
+        let mut g = SpeedGuard::default();
+        // 500 Hz: a 2-sample spike, then back under the limit.
+        assert!(g.judge(1.000, hold, fast()).is_ok());
+        assert!(g.judge(1.002, hold, fast()).is_ok());
+        assert!(g.judge(1.004, hold, Ok(())).is_ok());
+        // A run that lasts: a fault once 10 ms have passed since it began, not before.
+        for k in 0..5 {
+            assert!(
+                g.judge(2.0 + 0.002 * k as f64, hold, fast()).is_ok(),
+                "sample {k}"
+            );
+        }
+        assert!(g.judge(2.010, hold, fast()).is_err());
+        // At 100 Hz: one sample over passes, two in a row are a fault.
+        let mut g = SpeedGuard::default();
+        assert!(g.judge(3.00, hold, fast()).is_ok());
+        assert!(g.judge(3.01, hold, fast()).is_err());
+        // hold 0: the first sample over.
+        assert!(SpeedGuard::default().judge(4.0, 0.0, fast()).is_err());
+        // A position fault is never held back, even inside a run of speeds.
+        let mut g = SpeedGuard::default();
+        assert!(g.judge(5.000, hold, fast()).is_ok());
+        let pos = Err(Violation::Position {
+            joint: 0,
+            value: 2.0,
+            lower: -1.0,
+            upper: 1.0,
+        });
+        assert!(g.judge(5.002, hold, pos).is_err());
     }
 }

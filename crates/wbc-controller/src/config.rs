@@ -141,8 +141,12 @@ impl Default for LoopConfig {
 pub struct SafetyConfig {
     /// A joint further than this beyond its model position limits is a fault, rad.
     pub position_margin: f64,
-    /// A joint faster than this is a fault, rad/s.
+    /// A joint faster than this for longer than `max_joint_velocity_s` is a fault, rad/s.
     pub max_joint_velocity: f64,
+    /// How long a joint may stay faster than `max_joint_velocity` while the law runs, s of
+    /// state time: a foot that slaps onto the ground spikes its ankle's speed for a
+    /// sample or two, a runaway joint stays fast. 0: the first sample over is a fault.
+    pub max_joint_velocity_s: f64,
     /// Checking: the feet's total measured normal force must be within this fraction of
     /// m·g (the F/T sensors are calibrated and the robot stands on them).
     pub weight_tolerance: f64,
@@ -162,6 +166,7 @@ impl Default for SafetyConfig {
         Self {
             position_margin: 0.05,
             max_joint_velocity: 6.0,
+            max_joint_velocity_s: 0.01,
             weight_tolerance: 0.2,
             min_foot_load: 0.1,
             ft_calibration: true,
@@ -490,6 +495,9 @@ impl SafetyConfig {
             std::f64::consts::PI,
             "rad",
         )?;
+        non_negative("safety.max_joint_velocity_s", self.max_joint_velocity_s)?;
+        // Longer, a runaway joint would travel far before the fault.
+        at_most("safety.max_joint_velocity_s", self.max_joint_velocity_s, 0.1, "s")?;
         at_most(
             "safety.max_joint_velocity",
             self.max_joint_velocity,

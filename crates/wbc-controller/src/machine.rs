@@ -168,6 +168,8 @@ pub struct Supervisor {
     faulted: bool,
     clock: LawClock,
     take_over: TakeOver,
+    /// The speed rule's run of over-speed samples while the law runs.
+    speed_guard: checks::SpeedGuard,
     last_answered_seq: Option<u64>,
     /// The law's torques in the robot's advertised order.
     tau: [f64; MAX_JOINTS],
@@ -197,6 +199,7 @@ impl Supervisor {
                 last: 0.0,
             },
             take_over: TakeOver::default(),
+            speed_guard: checks::SpeedGuard::default(),
             last_answered_seq: None,
             tau: [0.0; MAX_JOINTS],
             mode_request: None,
@@ -744,6 +747,7 @@ impl Supervisor {
             );
         }
         let blend = self.cfg.control.blend_s;
+        self.speed_guard.reset();
         self.set_phase(
             ControllerState::Blending,
             &format!("the robot granted torque mode; blending in over {blend} s"),
@@ -753,7 +757,9 @@ impl Supervisor {
 
     /// Blending or balancing: checks, then the law. Returns whether torques are commanded.
     fn control_tick(&mut self, t: f64, state: &JointState) -> bool {
-        if let Err(v) = self.joint_limits() {
+        let limits = self.joint_limits();
+        let hold = self.cfg.safety.max_joint_velocity_s;
+        if let Err(v) = self.speed_guard.judge(t, hold, limits) {
             let detail = text::violation(&self.cfg, self.law_joint_names(), &v);
             self.go_safe(SafeReason::JointLimits, detail);
             return false;

@@ -372,11 +372,26 @@ fn joint_limits_apply_with_their_margin() {
 }
 
 #[test]
-fn a_joint_too_fast_is_a_limit_violation() {
-    let vmax = test_config(LoopMode::Lockstep).safety.max_joint_velocity;
+fn a_joint_too_fast_for_longer_than_its_hold_is_a_limit_violation() {
+    let cfg = test_config(LoopMode::Lockstep);
+    let (vmax, hold) = (cfg.safety.max_joint_velocity, cfg.safety.max_joint_velocity_s);
     let mut b = Bench::balancing();
     let k = b.joint("r_ankle_roll");
+    // An impact's spike (3 states of 1 ms over the limit, then under) is not a fault.
     b.state.velocity[k] = -1.01 * vmax;
+    for i in 0..3 {
+        assert_eq!(b.tick().publish, Publish::Torque, "spike, state {i}");
+    }
+    b.state.velocity[k] = 0.0;
+    assert_eq!(b.tick().publish, Publish::Torque);
+    // A lasting one is, once `max_joint_velocity_s` has passed since it began.
+    b.state.velocity[k] = -1.01 * vmax;
+    let states = (hold * 1e3).round() as usize;
+    assert!(states >= 5, "the test needs a hold of a few states: {hold} s");
+    for i in 0..states {
+        assert_eq!(b.tick().publish, Publish::Torque, "lasting, state {i}");
+    }
+    // The state `hold` after the first.
     b.tick();
     b.assert_safe(SafeReason::JointLimits);
 }
