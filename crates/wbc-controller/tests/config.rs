@@ -96,6 +96,14 @@ fn bad_loop_and_safety_values_are_named() {
     assert_eq!(invalid("[loop]\nstale_periods = 0\n").2, "loop.stale_periods");
     assert_eq!(invalid("[realtime]\npriority = 120\n").2, "realtime.priority");
     assert_eq!(
+        invalid("[safety]\nmax_joint_velocity_s = 0.5\n").2,
+        "safety.max_joint_velocity_s"
+    );
+    assert_eq!(
+        invalid("[safety]\nmax_joint_velocity_s = -0.01\n").2,
+        "safety.max_joint_velocity_s"
+    );
+    assert_eq!(
         invalid("[safety]\nweight_tolerance = 1.5\n").2,
         "safety.weight_tolerance"
     );

@@ -4,6 +4,7 @@
 //!   (re-exported by `wbc-ipc`, whose message stamps use the same clock);
 //! * [`thread`]: `mlockall`, CPU pinning, `SCHED_FIFO` — each a plain call returning the
 //!   system's error, so that each caller words its warning for its own settings;
+//! * [`EventFd`]: a wake-up counter another thread writes and a loop waits on;
 //! * [`stop_on_signals`]: the stop flag that SIGINT and SIGTERM set;
 //! * [`init_logging`]: `tracing` to stderr, `RUST_LOG`-filtered, colour only on a terminal;
 //! * [`Failure`] and [`exit_code!`]: the binaries' exit status (0 ok, 1 a runtime
@@ -12,6 +13,7 @@
 //! Linux only (the iCub's machines and the developers' are).
 
 pub mod clock;
+mod eventfd;
 pub mod thread;
 
 use std::fmt;
@@ -19,6 +21,7 @@ use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 pub use clock::{monotonic_ns, sleep_until};
+pub use eventfd::EventFd;
 
 /// `tracing`, for [`exit_code!`] (the caller's module stays the events' target).
 #[doc(hidden)]

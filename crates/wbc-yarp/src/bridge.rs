@@ -511,17 +511,6 @@ impl Bridge {
     }
 }
 
-/// Whether `fd` is readable now (a zero-timeout poll).
-fn readable(fd: std::os::fd::RawFd) -> bool {
-    let mut p = libc::pollfd {
-        fd,
-        events: libc::POLLIN,
-        revents: 0,
-    };
-    // SAFETY: one valid pollfd, no timeout.
-    unsafe { libc::poll(&mut p, 1, 0) == 1 && p.revents & libc::POLLIN != 0 }
-}
-
 fn mode_text(m: JointMode) -> String {
     match m {
         JointMode::Idle => "idle".into(),
@@ -719,17 +708,17 @@ fn run_loop<R: Robot>(
             b.last_publish_ns = monotonic_ns();
             // The mode and command steps in between are the bridge's too: a command
             // applied here delays the state as much.
-            let from = robot.joints_arrival_ns().unwrap_or(read_done_ns);
-            let _ = b
-                .summary
-                .overhead
-                .state
-                .record(b.last_publish_ns.saturating_sub(from).max(1));
+            let arrival = robot.joints_arrival_ns();
+            let _ = b.summary.overhead.state.record(
+                b.last_publish_ns
+                    .saturating_sub(arrival.unwrap_or(read_done_ns))
+                    .max(1),
+            );
             b.unanswered_since_ns.get_or_insert(b.last_publish_ns);
             // After the state's event: a reader woken by it is not kept waiting by this.
             let t = &mut b.timing;
             t.header = Header::now(b.seq, 0);
-            t.sample_arrival_ns = robot.joints_arrival_ns().unwrap_or(0);
+            t.sample_arrival_ns = arrival.unwrap_or(0);
             t.state_published_ns = b.last_publish_ns;
             ports.timing_tx.publish(t)?;
         }
@@ -767,8 +756,7 @@ fn run_loop<R: Robot>(
                 Ok(false) | Err(IpcError::Interrupted { .. }) => {}
                 Err(e) => return Err(e.into()),
             }
-            if wake.is_some_and(readable) {
-                robot.clear_wake();
+            if robot.take_wake() {
                 break;
             }
         }

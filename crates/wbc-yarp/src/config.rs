@@ -430,6 +430,10 @@ mod tests {
         let e = Loaded::from_text(&text, "t.toml").unwrap_err().to_string();
         assert!(e.contains("ft[0].channel") && e.contains("l_hand_ft"), "{e}");
 
+        let text = format!("[realtime]\npriority = 120\n{MINIMAL}");
+        let e = Loaded::from_text(&text, "t.toml").unwrap_err().to_string();
+        assert!(e.contains("t.toml:2:") && e.contains("realtime.priority"), "{e}");
+
         let text = format!("[yarp]\nlocal_prefix = \"no-slash\"\n{MINIMAL}");
         let e = Loaded::from_text(&text, "t.toml").unwrap_err().to_string();
         assert!(e.contains("yarp.local_prefix"), "{e}");

@@ -69,26 +69,18 @@ impl Drop for Devices {
 /// it beside the plant's state event, and forwards references the moment they come
 /// (a poll fast enough for that kept a core busy). Unset from the devices before it
 /// closes.
-struct Wake(std::os::fd::OwnedFd);
+struct Wake(wbc_rt::EventFd);
 
 impl Wake {
     fn new() -> std::io::Result<Wake> {
-        use std::os::fd::FromRawFd;
-        // SAFETY: a plain syscall; the descriptor is owned from here on.
-        let fd = unsafe { libc::eventfd(0, libc::EFD_NONBLOCK | libc::EFD_CLOEXEC) };
-        if fd < 0 {
-            return Err(std::io::Error::last_os_error());
-        }
-        // SAFETY: `fd` is a fresh descriptor nobody else owns.
-        let w = Wake(unsafe { std::os::fd::OwnedFd::from_raw_fd(fd) });
+        let w = Wake(wbc_rt::EventFd::new()?);
         // SAFETY: a plain C call; the devices only write to the descriptor.
         unsafe { ffi::wbcy_robot_set_wake_fd(w.raw()) };
         Ok(w)
     }
 
     fn raw(&self) -> c_int {
-        use std::os::fd::AsRawFd;
-        self.0.as_raw_fd()
+        self.0.raw()
     }
 
     /// Sleeps until a torque reference, a plant state (`state`) or `timeout`; takes the
@@ -97,9 +89,7 @@ impl Wake {
         // An error is a signal (the loop's stop flag handles it) or a gone listener (the
         // plant-lost timeout does).
         let _ = state.wait_timeout_or(Some(self.raw()), timeout);
-        let mut n = 0u64;
-        // SAFETY: reads the 8-byte counter into `n`; EAGAIN when nothing was written.
-        let _ = unsafe { libc::read(self.raw(), (&mut n as *mut u64).cast(), 8) };
+        self.0.take();
     }
 }
 

@@ -72,8 +72,9 @@ pub trait Robot {
     /// A descriptor that becomes readable when a joint sample arrives, for the bridge's
     /// loop to wait on beside the torque event (`None`: the loop polls).
     fn wake_fd(&self) -> Option<std::os::fd::RawFd>;
-    /// Clears [`Robot::wake_fd`]'s readiness (after the wait returned).
-    fn clear_wake(&mut self);
+    /// Takes [`Robot::wake_fd`]'s pending wake-ups without blocking: whether a sample
+    /// was announced since the last take (`false` without a descriptor).
+    fn take_wake(&mut self) -> bool;
     /// `CLOCK_MONOTONIC` ns at which the newest sample of the last
     /// [`Robot::read_joints`] arrived in the bridge (`None`: not known).
     fn joints_arrival_ns(&self) -> Option<u64>;

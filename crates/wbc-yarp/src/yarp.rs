@@ -3,7 +3,6 @@
 
 use std::collections::BTreeMap;
 use std::ffi::{c_char, c_int, CStr, CString};
-use std::os::fd::{AsRawFd, FromRawFd};
 use std::time::Duration;
 
 use tracing::{info, warn};
@@ -104,7 +103,7 @@ pub struct YarpRobot {
     /// Age after which a board's last message counts as missing, s.
     stream_timeout_s: f64,
     /// An eventfd every board's reader adds to when a message arrives.
-    wake: std::os::fd::OwnedFd,
+    wake: wbc_rt::EventFd,
     /// When the newest message of the last joint read arrived, `CLOCK_MONOTONIC` ns.
     arrival_ns: Option<u64>,
     sensors: Vec<*mut ffi::Sensors>,
@@ -267,7 +266,7 @@ impl YarpRobot {
             board,
             states: Vec::with_capacity(cfg.boards.len()),
             stream_timeout_s: y.stream_timeout_s,
-            wake: eventfd()
+            wake: wbc_rt::EventFd::new()
                 .map_err(|e| OpenError::Robot(format!("cannot create the wake-up eventfd: {e}")))?,
             arrival_ns: None,
             sensors: Vec::new(),
@@ -317,7 +316,7 @@ impl YarpRobot {
         }
 
         // Each board's state stream, read whole (see `read_joints`).
-        let wake_fd = robot.wake.as_raw_fd();
+        let wake_fd = robot.wake.raw();
         let local_prefix = cstring("port", &y.local_prefix)?;
         for ((i, b), axes) in cfg.boards.iter().enumerate().zip(&board_axes) {
             let map = b
@@ -676,14 +675,11 @@ impl Robot for YarpRobot {
     }
 
     fn wake_fd(&self) -> Option<std::os::fd::RawFd> {
-        Some(self.wake.as_raw_fd())
+        Some(self.wake.raw())
     }
 
-    fn clear_wake(&mut self) {
-        let mut count = [0u8; 8];
-        // SAFETY: an 8-byte read into an 8-byte buffer of our own non-blocking eventfd;
-        // EAGAIN (nothing pending) is the one expected failure.
-        let _ = unsafe { libc::read(self.wake.as_raw_fd(), count.as_mut_ptr().cast(), 8) };
+    fn take_wake(&mut self) -> bool {
+        self.wake.take()
     }
 
     fn joints_arrival_ns(&self) -> Option<u64> {
@@ -697,17 +693,6 @@ impl Robot for YarpRobot {
         let s = out.text();
         (!s.is_empty()).then_some(s)
     }
-}
-
-/// A non-blocking eventfd, closed on exec.
-fn eventfd() -> std::io::Result<std::os::fd::OwnedFd> {
-    // SAFETY: a plain syscall; a non-negative result is a descriptor we own.
-    let fd = unsafe { libc::eventfd(0, libc::EFD_NONBLOCK | libc::EFD_CLOEXEC) };
-    if fd < 0 {
-        return Err(std::io::Error::last_os_error());
-    }
-    // SAFETY: `fd` was just created and is owned by nobody else.
-    Ok(unsafe { std::os::fd::OwnedFd::from_raw_fd(fd) })
 }
 
 /// Whether `port` is registered and answers (tests and tools).
