@@ -190,7 +190,7 @@ impl Inputs {
             Ok(mode) => {
                 let answer = plant.request_mode(mode);
                 if answer.accepted {
-                    info!("mode {} at t = {:.3} s", answer.mode, plant.sim_time());
+                    info!("mode {} at t = {:.4} s", answer.mode, plant.sim_time());
                     ModeResponse::accept(answer.mode, answer.fault)
                 } else {
                     self.refused_modes += 1;

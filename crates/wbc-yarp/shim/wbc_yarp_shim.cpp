@@ -107,7 +107,7 @@ struct wbcy_state : yarp::os::BufferedPort<yarp::dev::impl::jointData> {
     bool have_modes = false;    // the last message carried the control modes
     double stamp = 0.0;         // the message's envelope (YARP clock, s), 0 without one
     double arrival = 0.0;       // yarp::os::Time::now() when it arrived
-    uint64_t arrival_ns = 0;    // CLOCK_MONOTONIC ns when it arrived
+    uint64_t arrival_ns = 0;    // CLOCK_MONOTONIC ns when its stamp first arrived
 
     using yarp::os::BufferedPort<yarp::dev::impl::jointData>::onRead;
     void onRead(yarp::dev::impl::jointData& msg) override {
@@ -116,6 +116,7 @@ struct wbcy_state : yarp::os::BufferedPort<yarp::dev::impl::jointData> {
         timespec ts{};
         clock_gettime(CLOCK_MONOTONIC, &ts);
         const uint64_t now_ns = static_cast<uint64_t>(ts.tv_sec) * 1000000000ull + static_cast<uint64_t>(ts.tv_nsec);
+        bool fresh = false;
         {
             std::lock_guard<std::mutex> l(m);
             if (!msg.jointPosition_isValid || !msg.jointVelocity_isValid || !msg.torque_isValid) {
@@ -138,13 +139,21 @@ struct wbcy_state : yarp::os::BufferedPort<yarp::dev::impl::jointData> {
             for (size_t j = 0; have_modes && j < axes; j++) {
                 modes[j] = msg.controlMode[j];
             }
+            // A server sends the device's latest sample every period, new or not (the
+            // iCub's at 10 ms, the emulated robot's at 2 ms): a repeat keeps the stream
+            // alive (`arrival`) but is not a new sample, so it neither moves the
+            // sample's arrival (the bridge's latency counts from the first copy) nor
+            // wakes the bridge (five boards at 2 ms would wake it 2500 times a second).
+            fresh = t == 0.0 || t != stamp || !have;
             stamp = t;
             arrival = yarp::os::Time::now();
-            arrival_ns = now_ns;
+            if (fresh) {
+                arrival_ns = now_ns;
+            }
             have = true;
             bad.clear();
         }
-        if (wake_fd >= 0) {
+        if (fresh && wake_fd >= 0) {
             const uint64_t one = 1;
             // An eventfd counter: a full one (2^64 − 2 unread wake-ups) cannot happen.
             ssize_t w = ::write(wake_fd, &one, sizeof one);

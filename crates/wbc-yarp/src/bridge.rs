@@ -72,16 +72,21 @@ pub struct BridgeSummary {
 
 /// What the bridge itself adds on each path, in ns, allocation-free to record:
 ///
-/// * `state`: from the joint read that found a new sample to the state event notified
-///   (the F/T and IMU reads, the conversions, the publications). The sample's arrival in
-///   YARP's client device is not visible through its interfaces: before this, a sample
-///   waits for the next poll (`loop.poll_period_s`) at most.
+/// * `state`: from the arrival of the sample completing a state (stamped in YARP's port
+///   thread; without it, the joint read that found it) to the state event notified.
+///   Of it, `state_wake` is the arrival to the start of the loop's pass that read it
+///   (the eventfd wake-up, or a pass already running).
 /// * `command`: from the controller's publication of a command (its `header.stamp_ns`)
-///   to `setRefTorques` returned (the wake-up, validation, saturation, the YARP write).
+///   to `setRefTorques` returned. Of it, `command_wake` is the publication to the
+///   bridge taking the command (iceoryx2's event, the scheduler), `command_write` the
+///   robot's torque write alone (YARP: one `command:i` write per board).
 #[derive(Debug, Clone)]
 pub struct Overhead {
     pub state: hdrhistogram::Histogram<u64>,
+    pub state_wake: hdrhistogram::Histogram<u64>,
     pub command: hdrhistogram::Histogram<u64>,
+    pub command_wake: hdrhistogram::Histogram<u64>,
+    pub command_write: hdrhistogram::Histogram<u64>,
 }
 
 impl Default for Overhead {
@@ -90,7 +95,10 @@ impl Default for Overhead {
         let h = || hdrhistogram::Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("constant bounds");
         Overhead {
             state: h(),
+            state_wake: h(),
             command: h(),
+            command_wake: h(),
+            command_write: h(),
         }
     }
 }
@@ -112,9 +120,12 @@ impl Overhead {
             }
         };
         format!(
-            "bridge overhead: state {}; command {}",
+            "bridge overhead: state {} (of which wake-up {}); command {} (of which wake-up {}, robot write {})",
             q(&self.state),
-            q(&self.command)
+            q(&self.state_wake),
+            q(&self.command),
+            q(&self.command_wake),
+            q(&self.command_write)
         )
     }
 }
@@ -376,6 +387,7 @@ impl Bridge {
         let mut answered = 0;
         let mut sent_ns = 0;
         let mut bad = false;
+        let taken_ns = monotonic_ns();
         rx.for_each(|cmd| {
             if cmd.state_seq > newest {
                 self.rejects.record(Reject::FutureSeq {
@@ -439,15 +451,15 @@ impl Bridge {
                 } else {
                     self.fault &= !FAULT_TORQUE_SATURATED;
                 }
+                let write_ns = monotonic_ns();
                 match robot.set_torques(&self.tau_cmd[..self.n]) {
                     Ok(()) => {
                         self.summary.commands_applied += 1;
                         let done = monotonic_ns();
-                        let _ = self
-                            .summary
-                            .overhead
-                            .command
-                            .record(done.saturating_sub(sent_ns).max(1));
+                        let o = &mut self.summary.overhead;
+                        let _ = o.command.record(done.saturating_sub(sent_ns).max(1));
+                        let _ = o.command_wake.record(taken_ns.saturating_sub(sent_ns).max(1));
+                        let _ = o.command_write.record(done.saturating_sub(write_ns).max(1));
                         let t = &mut self.timing;
                         (t.command_state_seq, t.command_stamp_ns, t.command_sent_ns) =
                             (answered, sent_ns, done);
@@ -632,6 +644,7 @@ fn run_loop<R: Robot>(
     let state_period_ns = (t.state_period_s * 1e9) as u64;
     let info_period_ns = (t.joint_info_period_s * 1e9) as u64;
     let lost_ns = (t.board_lost_timeout_s * 1e9) as u64;
+    let spin_ns = (t.command_spin_s * 1e9) as u64;
     let mut last_stamp: Option<f64> = None;
     let mut next_unstamped_ns = monotonic_ns();
     let mut next_info_ns = monotonic_ns() + info_period_ns;
@@ -709,11 +722,15 @@ fn run_loop<R: Robot>(
             // The mode and command steps in between are the bridge's too: a command
             // applied here delays the state as much.
             let arrival = robot.joints_arrival_ns();
-            let _ = b.summary.overhead.state.record(
+            let o = &mut b.summary.overhead;
+            let _ = o.state.record(
                 b.last_publish_ns
                     .saturating_sub(arrival.unwrap_or(read_done_ns))
                     .max(1),
             );
+            if let Some(a) = arrival {
+                let _ = o.state_wake.record(read_ns.saturating_sub(a).max(1));
+            }
             b.unanswered_since_ns.get_or_insert(b.last_publish_ns);
             // After the state's event: a reader woken by it is not kept waiting by this.
             let t = &mut b.timing;
@@ -721,6 +738,16 @@ fn run_loop<R: Robot>(
             t.sample_arrival_ns = arrival.unwrap_or(0);
             t.state_published_ns = b.last_publish_ns;
             ports.timing_tx.publish(t)?;
+            // The command answering this state comes within a few hundred µs (the
+            // controller's wake-up and tick): spin for it rather than sleep through
+            // the kernel (see `LoopConfig::command_spin_s`).
+            if spin_ns > 0 && b.mode == ControlMode::Torque {
+                let until = b.last_publish_ns + spin_ns;
+                while b.unanswered_since_ns.is_some() && monotonic_ns() < until {
+                    b.drain_commands(robot, &ports.torque_rx)?;
+                    std::hint::spin_loop();
+                }
+            }
         }
         let now = monotonic_ns();
         if now >= next_info_ns {

@@ -88,6 +88,11 @@ pub struct LoopConfig {
     pub board_lost_timeout_s: f64,
     /// Republication period of the joint description.
     pub joint_info_period_s: f64,
+    /// After publishing a state in torque mode, the loop spins this long (or until the
+    /// command answering it arrives) instead of sleeping on the command event: a wake-up
+    /// through the kernel costs tens of µs on a virtual machine, a spin about one. 0: off.
+    /// At the iCub's 100 Hz, 0.5 ms is 5 % of one core.
+    pub command_spin_s: f64,
 }
 
 impl Default for LoopConfig {
@@ -99,6 +104,7 @@ impl Default for LoopConfig {
             mode_confirm_timeout_s: 0.3,
             board_lost_timeout_s: 0.5,
             joint_info_period_s: 1.0,
+            command_spin_s: 0.0005,
         }
     }
 }
@@ -304,6 +310,13 @@ impl BridgeConfig {
             positive(key, v)?;
             at_most(key, v, max, "s")?;
         }
+        if !(t.command_spin_s.is_finite() && t.command_spin_s >= 0.0) {
+            return Err(KeyError::new(
+                "loop.command_spin_s",
+                format!("must be finite and ≥ 0 (0: no spin), got {}", t.command_spin_s),
+            ));
+        }
+        at_most("loop.command_spin_s", t.command_spin_s, 0.005, "s")?;
         if t.command_timeout_s < 2.0 * t.poll_period_s {
             return Err(KeyError::new(
                 "loop.command_timeout_s",

@@ -156,6 +156,53 @@ fn robot_time_ns(s: &JointState) -> u64 {
     }
 }
 
+/// The robot's time between its states, as a board's own clock runs between its samples:
+/// the latest state's robot time plus the monotonic time since it was read, at the rate
+/// robot time ran over the last state interval, never more than one interval ahead (a
+/// plant that stops stops the clock). At 100 Hz states the torque timeout is then judged
+/// to the loop's wake-up, not to the 10 ms of a state.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct RobotClock {
+    /// Robot time (ns) of the latest state, and the monotonic time it was read at.
+    robot_ns: u64,
+    read_ns: u64,
+    /// Robot time between the last two states (ns), and robot ns per monotonic ns over it.
+    interval_ns: u64,
+    rate: f64,
+    started: bool,
+}
+
+impl RobotClock {
+    /// A new state of robot time `robot_ns`, read at monotonic `read_ns`.
+    pub(crate) fn on_state(&mut self, robot_ns: u64, read_ns: u64) {
+        if self.started && robot_ns > self.robot_ns && read_ns > self.read_ns {
+            self.interval_ns = robot_ns - self.robot_ns;
+            // A plant in real time gives 1, one slowed down less; bounded against a read
+            // delayed by a stall (a burst of states read together).
+            self.rate = (self.interval_ns as f64 / (read_ns - self.read_ns) as f64).clamp(0.0, 1.0);
+        }
+        self.robot_ns = robot_ns;
+        self.read_ns = read_ns;
+        self.started = true;
+    }
+
+    /// Robot time at monotonic `now_ns`.
+    pub(crate) fn now(&self, now_ns: u64) -> u64 {
+        let ahead = (now_ns.saturating_sub(self.read_ns) as f64 * self.rate) as u64;
+        self.robot_ns + ahead.min(self.interval_ns)
+    }
+
+    /// Monotonic ns from `now_ns` until robot time reaches `robot_ns`, if the clock gets
+    /// there before the next state; `None` when it does not run or will not.
+    pub(crate) fn until(&self, robot_ns: u64, now_ns: u64) -> Option<u64> {
+        if robot_ns > self.robot_ns + self.interval_ns || self.rate <= 0.0 {
+            return None;
+        }
+        let at = self.read_ns + ((robot_ns.saturating_sub(self.robot_ns)) as f64 / self.rate) as u64;
+        Some(at.saturating_sub(now_ns))
+    }
+}
+
 /// The YARP-clock time of a `CLOCK_MONOTONIC` stamp (YARP stamps in its own clock, the
 /// system clock): the sample's age carried over.
 fn yarp_stamp(stamp_ns: u64, yarp_now: f64, mono_now: u64) -> f64 {
@@ -379,8 +426,15 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
     let mut last_pass_ns: Option<u64> = None;
     let mode_timeout_ns = (cfg.yarp.mode_answer_timeout_s * 1e9) as u64;
 
+    let mut clock = RobotClock::default();
+    // Monotonic time of the next torque deadline (the timeout of the latest reference):
+    // the wait ends there rather than at the next 1 ms.
+    let mut deadline_ns: Option<u64> = None;
     while !stop.load(Ordering::Relaxed) {
-        wake.wait(&state_wait, Duration::from_millis(1));
+        let wait = deadline_ns
+            .map(|d| Duration::from_nanos(d.saturating_sub(monotonic_ns())))
+            .map_or(Duration::from_millis(1), |d| d.min(Duration::from_millis(1)));
+        wake.wait(&state_wait, wait);
         let mono_now = monotonic_ns();
         // SAFETY: a plain C call.
         let yarp_now = unsafe { ffi::wbcy_now() };
@@ -411,6 +465,7 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
             }
             last_stamp_ns = Some(state.header.stamp_ns);
             last_state_at = Instant::now();
+            clock.on_state(robot_time_ns(&state), mono_now);
             stats.states += 1;
             let stamp = yarp_stamp(state.header.stamp_ns, yarp_now, mono_now);
             let vocab = vocab_of(state.mode);
@@ -510,7 +565,8 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
             }
         }
         let torque_mode = state.mode == ControlMode::Torque as u32;
-        let now_robot = robot_time_ns(&state);
+        let now_robot = clock.now(mono_now);
+        deadline_ns = None;
         if !torque_mode {
             hold_requested = false;
             torques_at = None;
@@ -537,13 +593,14 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
             stats.stalls += 1;
             continue;
         }
-        if now_robot.saturating_sub(at) > timeout_ns {
+        if now_robot.saturating_sub(at) >= timeout_ns {
             // The YARP controller stopped streaming: hold, as a board would.
             if !hold_requested && pending_mode.is_none() {
                 stats.torque_timeouts += 1;
                 warn!(
-                    "no torque reference from YARP for {:.0} ms of robot time in torque mode: asking the plant for position hold",
-                    now_robot.saturating_sub(at) as f64 * 1e-6
+                    "no torque reference from YARP for {:.1} ms of robot time in torque mode (the last at {:.4} s): asking the plant for position hold",
+                    now_robot.saturating_sub(at) as f64 * 1e-6,
+                    at as f64 * 1e-9
                 );
                 modes.send(ControlMode::Position, mono_now).map_err(rt)?;
                 pending_mode = Some((0, Some(ControlMode::Position)));
@@ -551,6 +608,7 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
             }
             continue;
         }
+        deadline_ns = clock.until(at + timeout_ns, mono_now).map(|d| mono_now + d);
         if fresh_parts > 0 && fresh_since.is_none() {
             fresh_since = Some(mono_now);
         }
@@ -648,5 +706,33 @@ fn publish_sensors(
                 stamp,
             )
         };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::RobotClock;
+
+    const MS: u64 = 1_000_000;
+
+    #[test]
+    fn the_robot_clock_runs_between_states_at_the_plants_rate_and_stops_with_it() {
+        let mut c = RobotClock::default();
+        // Before two states it cannot run: it stays at the state's time.
+        c.on_state(100 * MS, 5_000 * MS);
+        assert_eq!(c.now(5_004 * MS), 100 * MS);
+        assert_eq!(c.until(101 * MS, 5_004 * MS), None);
+        // A plant at half real time: 10 ms of robot time per 20 ms.
+        c.on_state(110 * MS, 5_020 * MS);
+        assert_eq!(c.now(5_020 * MS), 110 * MS);
+        assert_eq!(c.now(5_026 * MS), 113 * MS);
+        // Never more than one state interval ahead: a plant that stops stops the clock.
+        assert_eq!(c.now(5_100 * MS), 120 * MS);
+        // Robot time 115 ms comes 10 ms of monotonic time after the state was read.
+        assert_eq!(c.until(115 * MS, 5_024 * MS), Some(6 * MS));
+        assert_eq!(c.until(125 * MS, 5_024 * MS), None, "beyond the next state");
+        // A burst read after a stall: the rate is bounded by real time.
+        c.on_state(120 * MS, 5_021 * MS);
+        assert_eq!(c.now(5_023 * MS), 122 * MS);
     }
 }

@@ -163,74 +163,6 @@ fn yarp_tools_read_the_plant_and_switch_it_to_torque_mode() {
     assert!(s.plant.running() && s.robot.running());
 }
 
-/// The real-time factor of the closed-loop test's plant: `WBC_YARP_ROBOT_RTF` (for a
-/// machine that cannot hold real time), else 1.
-fn rtf() -> f64 {
-    std::env::var("WBC_YARP_ROBOT_RTF")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .filter(|v: &f64| *v > 0.0 && *v <= 1.0)
-        .unwrap_or(1.0)
-}
-
-/// The SCHED_FIFO priority of the bridge and the controller in these tests, as on a
-/// robot's control PC (`[realtime] priority`): `WBC_YARP_TEST_PRIORITY`, else 40 (0: the
-/// normal scheduler). Without the privilege each process logs a warning and runs on the
-/// normal scheduler. The plant and the robot side stay on the normal scheduler: they
-/// stand for the robot.
-fn test_priority() -> u32 {
-    std::env::var("WBC_YARP_TEST_PRIORITY")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .filter(|p| *p <= 99)
-        .unwrap_or(40)
-}
-
-/// `text` with the first line starting with `key =` replaced by `line`.
-fn replace_line(text: &str, key: &str, line: &str) -> String {
-    let mut lines: Vec<String> = text.lines().map(String::from).collect();
-    let i = lines
-        .iter()
-        .position(|l| l.trim_start().starts_with(&format!("{key} =")))
-        .unwrap_or_else(|| panic!("no line `{key} = …`"));
-    lines[i] = line.to_string();
-    lines.join("\n") + "\n"
-}
-
-/// config/yarp.toml for a bridge on the robot side's YARP ports that publishes for the
-/// controller on `ctrl`'s prefixes. Its watchdog is in wall time: at a real-time factor
-/// `rtf` below 1 the controller's commands come that much less often.
-fn bridge_config(ctrl_names: &ChannelNames, rtf: f64) -> String {
-    let bridge_cfg = std::fs::read_to_string(common::repo().join("config/yarp.toml")).unwrap();
-    let bridge_cfg = replace_line(
-        &bridge_cfg,
-        "robot_prefix",
-        &format!("robot_prefix = {:?}", ctrl_names.robot()),
-    );
-    let bridge_cfg = replace_line(
-        &bridge_cfg,
-        "controller_prefix",
-        &format!("controller_prefix = {:?}", ctrl_names.controller()),
-    );
-    let bridge_cfg = replace_line(
-        &bridge_cfg,
-        "priority",
-        &format!("priority = {}", test_priority()),
-    );
-    replace_line(
-        &bridge_cfg,
-        "command_timeout_s",
-        &format!(
-            "command_timeout_s = {}",
-            std::env::var("WBC_YARP_ROBOT_TIMEOUT_S")
-                .ok()
-                .and_then(|s| s.parse::<f64>().ok())
-                .unwrap_or(0.02)
-                / rtf
-        ),
-    )
-}
-
 /// What the closed-loop test sees: the controller's telemetry (on its prefix), the
 /// plant's ground truth and states (on the plant's). The bridge's states carry no
 /// simulated time (a robot's do not), so telemetry is joined to the ground truth by the
@@ -244,8 +176,8 @@ struct Seen {
     tele: Vec<(u64, u32, [f64; 3], [f64; 3])>,
     /// (stamp ns, sim time s, com, fell)
     truth: Vec<(u64, f64, [f64; 3], u32)>,
-    /// (sim time s, mode)
-    states: Vec<(f64, u32)>,
+    /// (sim time s, mode, stamp ns: CLOCK_MONOTONIC at publication)
+    states: Vec<(f64, u32, u64)>,
     /// Every telemetry and ground-truth sample, for the blend's trace on a failure.
     tele_all: Vec<wbc_ipc::Telemetry>,
     truth_all: Vec<wbc_ipc::GroundTruth>,
@@ -410,7 +342,8 @@ impl Seen {
             ));
         }
         while let Ok(Some(s)) = self.state_rx.receive() {
-            self.states.push((s.header.sim_time_ns as f64 * 1e-9, s.mode));
+            self.states
+                .push((s.header.sim_time_ns as f64 * 1e-9, s.mode, s.header.stamp_ns));
         }
     }
 
@@ -531,8 +464,8 @@ fn the_controller_balances_the_plant_through_yarp() {
     // of its own: on SCHED_FIFO too, so that the test's own threads, the name server
     // and the probe do not starve them, but below the bridge and the controller
     // (`test_priority`), whose latency is measured here.
-    y.hardware_priority = (test_priority() > 5).then(|| test_priority() as i32 - 5);
-    let rtf = rtf();
+    y.hardware_priority = (common::test_priority() > 5).then(|| common::test_priority() as i32 - 5);
+    let rtf = common::rtf();
     let plant_names = ChannelNames::unique_for_test("rl-plant");
     let ctrl_names = ChannelNames::unique_for_test("rl-ctrl");
     // The plant's emulated transport delay (5 ms, the iCub's YARP hop) is off: here the
@@ -563,39 +496,10 @@ fn the_controller_balances_the_plant_through_yarp() {
         std::thread::sleep(Duration::from_millis(100));
     }
 
-    let bridge_cfg = bridge_config(&ctrl_names, rtf);
+    let bridge_cfg = common::bridge_config(&ctrl_names, rtf);
     let mut bridge = y.bridge(&bridge_cfg);
 
-    let ctrl_cfg = std::fs::read_to_string(common::repo().join("config/controller-icub.toml")).unwrap();
-    let model = common::repo().join("models/iCubGenova04/model.urdf");
-    let ctrl_cfg = replace_line(
-        &ctrl_cfg,
-        "path",
-        &format!("path = {:?}", model.display().to_string()),
-    );
-    // The deadline rule: the shipped one (10 misses a second) judges a tick late when it
-    // ends more than a period after its state's stamp. Here the state is 2–6 ms old when
-    // it reaches the controller (the robot side's 2 ms servers and their stamp lag, the
-    // bridge's 1 ms poll), on a 2-core machine shared by seven processes without real-time
-    // scheduling, and two runs in three went safe on that rule alone: the test allows 50
-    // (`WBC_YARP_ROBOT_DEADLINE_MISSES` sets another value). The floors judged here are
-    // the balance's.
-    let misses = std::env::var("WBC_YARP_ROBOT_DEADLINE_MISSES").unwrap_or_else(|_| "50".into());
-    let ctrl_cfg = replace_line(
-        &ctrl_cfg,
-        "max_deadline_misses",
-        &format!("max_deadline_misses = {misses}"),
-    );
-    let ctrl_cfg = replace_line(&ctrl_cfg, "priority", &format!("priority = {}", test_priority()));
-    let ctrl_path = y.dir.join("controller.toml");
-    std::fs::write(&ctrl_path, ctrl_cfg).unwrap();
-    let mut c = std::process::Command::new(common::workspace_bin("wbc-controller"));
-    c.arg("--config")
-        .arg(&ctrl_path)
-        .args(["--mode", "event", "--prefix", ctrl_names.robot()])
-        .args(["--controller-prefix", ctrl_names.controller()])
-        .env("RUST_LOG", "info");
-    let mut ctrl = Proc::spawn(c, y.dir.join("controller.log"));
+    let mut ctrl = y.controller(&ctrl_names);
 
     let mut w = Seen::new(&plant_names, &ctrl_names);
     watch_for(
@@ -718,45 +622,62 @@ fn the_controller_balances_the_plant_through_yarp() {
     }
 
     // The bridge dies: its torques stop, the robot side holds position.
-    let before = w.robot_time();
+    // The kill's robot time: the plant's last state before it, plus the monotonic time
+    // since that state was published (its stamp) at the plant's rate. The hold's: the
+    // plant's own log of the mode change (its 0.5 ms step). States alone would give both
+    // only to their 10 ms.
     // SAFETY: a plain kill(2) on our own child.
     unsafe { libc::kill(bridge.child.id() as i32, libc::SIGKILL) };
+    let kill_ns = wbc_ipc::monotonic_ns();
     let _ = bridge.child.wait();
-    let killed_at = {
-        w.poll();
-        w.states.last().map_or(before, |s| s.0)
-    };
-    let hold = |w: &Seen| {
-        w.states
-            .iter()
-            .find(|s| s.0 > killed_at && s.1 == ControlMode::Position as u32)
-            .map(|s| s.0)
+    let hold_line = |plant: &Proc, after: f64| {
+        plant.log().lines().find_map(|l| {
+            let t: f64 = l
+                .split("mode position at t = ")
+                .nth(1)?
+                .split_whitespace()
+                .next()?
+                .parse()
+                .ok()?;
+            (t > after).then_some(t)
+        })
     };
     watch_for(
         &mut w,
         Duration::from_secs(5),
         &mut [&mut plant, &mut robot],
-        |w| hold(w).is_some(),
+        |w| {
+            w.states
+                .last()
+                .is_some_and(|s| s.2 > kill_ns && s.1 == ControlMode::Position as u32)
+        },
     );
-    let held = hold(&w);
+    let last = w.states.iter().rev().find(|s| s.2 <= kill_ns).copied();
+    let killed_at = last.map(|(t, _, stamp)| t + (kill_ns - stamp) as f64 * 1e-9 * rtf);
+    let held = killed_at.and_then(|k| hold_line(&plant, k - 0.0005));
     w.write_trace(&y.dir.join("trace.csv"));
     eprintln!(
-        "bridge SIGKILLed at robot time {killed_at:.3} s: position hold at {held:?} ({:?} ms of robot time later); robot side: {}",
-        held.map(|h| ((h - killed_at) * 1e3).round()),
+        "bridge SIGKILLed at robot time {killed_at:.4?} s: position hold at {held:.4?} s ({:.1?} ms of robot time later); robot side: {}",
+        killed_at.zip(held).map(|(k, h)| (h - k) * 1e3),
         robot.log().lines().filter(|l| l.contains("torque reference")).collect::<Vec<_>>().join(" | ")
     );
-    let held = held.expect("the robot side never held position after the bridge died");
+    let killed_at = killed_at.expect("no plant state before the kill");
+    let held = held.unwrap_or_else(|| {
+        panic!(
+            "the robot side never held position after the bridge died; plant log:\n{}",
+            plant.log()
+        )
+    });
     assert!(
         survived.iter().all(|s| *s),
         "a ±60 N push was not survived: {survived:?}"
     );
-    // `killed_at` is the last state seen before the kill and `held` the first state in
-    // position mode: both are states, 10 ms apart, so the time between is known to a
-    // state period. Measured 10 and 20 ms (the plant's watchdog, 20 ms after the last
-    // command took effect, or the robot side's torque timeout).
+    // The robot side's torque timeout is 20 ms of robot time from the last reference it
+    // received, which came before the kill, or after it by the YARP hop of a command
+    // already sent (under 1 ms); the plant takes the hold at its next 0.5 ms step.
     assert!(
-        held - killed_at <= 0.030 + 1e-9,
-        "position hold {:.0} ms of robot time after the bridge died",
+        held - killed_at <= 0.020 + 0.0015,
+        "position hold {:.1} ms of robot time after the bridge died",
         (held - killed_at) * 1e3
     );
     // The probe saw the bridge's own figures on both paths (their values are this
@@ -796,7 +717,7 @@ fn the_bridge_republishes_the_plants_state_through_yarp() {
         return;
     };
     let ctrl_names = ChannelNames::unique_for_test("echo-ctrl");
-    let mut bridge = s.y.bridge(&bridge_config(&ctrl_names, 1.0));
+    let mut bridge = s.y.bridge(&common::bridge_config(&ctrl_names, 1.0));
     let node = create_node("wbc-yarp-echo").unwrap();
     let sides = [&s.names, &ctrl_names];
     let info = |n: &ChannelNames| -> JointInfo {
