@@ -82,7 +82,16 @@ fn main() {
         );
         std::thread::sleep(Duration::from_millis(100));
     }
-    let mut bridge = y.bridge(&common::bridge_config(&ctrl_names, 1.0));
+    let mut bridge_cfg = common::bridge_config(&ctrl_names, 1.0);
+    // `WBC_BENCH_BRIDGE_CPU=N`: the bridge pinned to CPU N (`[realtime] cpu`; YARP's
+    // threads inherit it).
+    let cpu = std::env::var("WBC_BENCH_BRIDGE_CPU")
+        .ok()
+        .filter(|v| v.parse::<usize>().is_ok());
+    if let Some(c) = &cpu {
+        bridge_cfg = common::replace_line(&bridge_cfg, "# cpu", &format!("cpu = {c}"));
+    }
+    let mut bridge = y.bridge(&bridge_cfg);
     let mut ctrl = y.controller(&ctrl_names);
     let start = Instant::now();
     let alive = |p: &mut [&mut Proc]| p.iter_mut().all(|p| p.running());
@@ -100,6 +109,16 @@ fn main() {
         .lines()
         .find(|l| l.contains("→ safe"))
         .map(str::to_string);
+    // The robot side first: its summary says how close the commands came to its timeout.
+    robot.signal(libc::SIGTERM);
+    let until = Instant::now() + Duration::from_secs(5);
+    while robot.running() && Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let gaps = robot.log().lines().find_map(|l| {
+        l.split_once("in torque mode the longest")
+            .map(|(_, r)| r.to_string())
+    });
     bridge.terminate();
     let code = bridge.wait(Duration::from_secs(10));
     let log = bridge.log();
@@ -110,13 +129,20 @@ fn main() {
     println!(
         "bridge overhead in the closed loop (emulated iCub at 100 Hz behind wbc-yarp robot, controller balancing), {seconds:.0} s, {}:",
         if granted {
-            format!("bridge and controller SCHED_FIFO {priority}, plant and robot side {}", priority.saturating_sub(5))
+            format!(
+                "bridge and controller SCHED_FIFO {priority}, plant and robot side {}{}",
+                priority.saturating_sub(5),
+                cpu.as_ref().map(|c| format!(", the bridge pinned to CPU {c}")).unwrap_or_default()
+            )
         } else {
             "normal scheduler (no SCHED_FIFO privilege, or WBC_YARP_TEST_PRIORITY=0)".into()
         }
     );
     for part in line.trim_start_matches(':').split(';') {
         println!("  {}", part.trim());
+    }
+    if let Some(g) = gaps {
+        println!("  robot side: the longest{g}");
     }
     if let Some(s) = safe {
         println!("  (the controller went safe during the run: {s})");

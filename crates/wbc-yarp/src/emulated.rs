@@ -53,6 +53,10 @@ pub struct RobotStats {
     pub replacements: u64,
     /// Commands that repeated the latest references (no fresh set for 1.2 state intervals).
     pub keep_alives: u64,
+    /// In torque mode, the longest robot time between two torque references (ns), and
+    /// how many gaps exceeded half the torque timeout: how close the commander came to it.
+    pub longest_gap_ns: u64,
+    pub long_gaps: u64,
 }
 
 /// The C++ devices; closed on drop (their ports leave the name server).
@@ -578,6 +582,13 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
         // mode when none came since: the plant may enter torque mode at the first
         // board's request, tens of ms before the YARP controller has seen every board
         // switch and sends its first torques.
+        if arrived {
+            if let Some(prev) = torques_at {
+                let gap = now_robot.saturating_sub(prev);
+                stats.longest_gap_ns = stats.longest_gap_ns.max(gap);
+                stats.long_gaps += u64::from(gap > timeout_ns / 2);
+            }
+        }
         if arrived || torques_at.is_none() {
             torques_at = Some(now_robot);
         }

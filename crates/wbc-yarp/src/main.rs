@@ -104,7 +104,7 @@ fn robot(loaded: &wbc_yarp::emulated_config::LoadedRobot) -> Result<(), Failure>
     let stop = wbc_rt::stop_on_signals().map_err(|e| Failure::Runtime(e.to_string()))?;
     let s = wbc_yarp::emulated::run(loaded, &names, stop)?;
     tracing::info!(
-        "{} plant states served, {} torque commands sent, {} replaced an earlier one, {} repeated, {} mode requests ({} refused), {} torque timeouts, {} passes after a stall of this process",
+        "{} plant states served, {} torque commands sent, {} replaced an earlier one, {} repeated, {} mode requests ({} refused), {} torque timeouts, {} passes after a stall of this process; in torque mode the longest time between torque references {:.1} ms of robot time, {} gaps over half the timeout",
         s.states,
         s.commands,
         s.replacements,
@@ -112,7 +112,9 @@ fn robot(loaded: &wbc_yarp::emulated_config::LoadedRobot) -> Result<(), Failure>
         s.mode_requests,
         s.refused_modes,
         s.torque_timeouts,
-        s.stalls
+        s.stalls,
+        s.longest_gap_ns as f64 * 1e-6,
+        s.long_gaps
     );
     Ok(())
 }

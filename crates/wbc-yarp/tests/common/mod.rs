@@ -648,8 +648,11 @@ impl Yarp {
             .args(["--mode", "realtime", "--prefix", names.robot()])
             .args(["--controller-prefix", names.controller()])
             .env("RUST_LOG", "info");
+        // One below the robot side: on SCHED_FIFO equal priorities do not share a core,
+        // and the plant's catch-up ticks after a late one (a burst of physics steps)
+        // would hold the robot side's YARP threads off it for milliseconds.
         if let Some(p) = self.hardware_priority {
-            fifo(&mut c, p);
+            fifo(&mut c, (p - 1).max(1));
         }
         Proc::spawn(c, self.dir.join("plant.log"))
     }
