@@ -83,3 +83,48 @@ fn without_yarp_the_robot_says_how_to_build_it() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("scripts/yarp --print-env"));
 }
+
+/// The bridge's saturation and the controller's own torque limits agree on every joint of
+/// the shipped iCub configurations: a controller that believes it may apply more than the
+/// robot clamps at plans torques the robot does not deliver (the controller warns of it
+/// at start). The controller's rule: the URDF's effort limit, or `default_torque_limit`
+/// where the URDF has a placeholder (≥ 1000 N·m), unless `torque_limits` names the joint.
+#[test]
+fn the_bridge_and_the_controller_limit_the_torques_alike() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let read = |f: &str| std::fs::read_to_string(root.join(f)).unwrap();
+    let bridge: wbc_yarp::config::BridgeConfig = toml::from_str(&read("config/yarp.toml")).unwrap();
+    let ctrl: toml::Value = toml::from_str(&read("config/controller-icub.toml")).unwrap();
+    let law = ctrl
+        .as_table()
+        .unwrap()
+        .values()
+        .find_map(|t| t.get("default_torque_limit").map(|_| t))
+        .expect("a table with default_torque_limit");
+    let default = law["default_torque_limit"].as_float().unwrap();
+    let named = law["torque_limits"].as_table().unwrap();
+    let urdf = read("models/iCubGenova04/model.urdf");
+    for joint in bridge.joint_names() {
+        let at = urdf
+            .find(&format!("<joint name=\"{joint}\""))
+            .unwrap_or_else(|| panic!("{joint} not in the URDF"));
+        let limit = &urdf[at..];
+        let limit = &limit[limit.find("<limit").unwrap()..];
+        let effort: f64 = limit
+            .split("effort=\"")
+            .nth(1)
+            .and_then(|r| r.split('"').next())
+            .and_then(|v| v.parse().ok())
+            .unwrap();
+        let controller = named
+            .get(joint)
+            .and_then(toml::Value::as_float)
+            .unwrap_or(if effort >= 1000.0 { default } else { effort });
+        assert_eq!(
+            bridge.effort_limit(joint),
+            controller,
+            "{joint}: the bridge saturates at {} N·m, the controller at {controller}",
+            bridge.effort_limit(joint)
+        );
+    }
+}
