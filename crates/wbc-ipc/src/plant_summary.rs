@@ -111,4 +111,8 @@ pub struct PlantRunSummary {
     /// The state at the end (`final` in the file).
     #[serde(rename = "final")]
     pub final_state: FinalState,
+    /// Why the simulation stopped early, when a step failed (it diverged): the plant then
+    /// published its last good state with the robot held and fallen, and ended the run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub diverged: Option<String>,
 }

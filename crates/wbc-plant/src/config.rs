@@ -66,8 +66,10 @@ pub struct PlantConfig {
     pub push_limits: PushLimitsConfig,
 }
 
-/// `[push_limits]`: the largest push the plant takes (scripted or requested). A push far
-/// beyond what a person or an obstacle exerts only makes the simulation diverge.
+/// `[push_limits]`: what the plant takes in pushes (scripted or requested), each and in
+/// total. A push far beyond what a person or an obstacle exerts only makes the simulation
+/// diverge, and so do many acceptable ones at once; a push scheduled far ahead, or for
+/// ever, only holds one of the plant's [`crate::MAX_PUSHES`] slots.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PushLimitsConfig {
@@ -75,6 +77,17 @@ pub struct PushLimitsConfig {
     pub max_force: f64,
     /// Largest torque magnitude, N·m (default 100 N·m, the weight on a 0.3 m lever).
     pub max_torque: f64,
+    /// Largest sum of the force magnitudes of the pushes applied at one time, N (default
+    /// 1000 N: the largest single push).
+    pub max_total_force: f64,
+    /// Largest sum of their torque magnitudes, N·m (default 100 N·m).
+    pub max_total_torque: f64,
+    /// Latest start a requested push may ask for, s from now (default 60 s).
+    #[serde(rename = "max_start_delay_s")]
+    pub max_start_delay: f64,
+    /// Longest push, s (default 10 s).
+    #[serde(rename = "max_duration_s")]
+    pub max_duration: f64,
 }
 
 impl Default for PushLimitsConfig {
@@ -82,6 +95,10 @@ impl Default for PushLimitsConfig {
         Self {
             max_force: 1000.0,
             max_torque: 100.0,
+            max_total_force: 1000.0,
+            max_total_torque: 100.0,
+            max_start_delay: 60.0,
+            max_duration: 10.0,
         }
     }
 }
@@ -268,6 +285,11 @@ pub struct FallConfig {
     pub base_height_min: f64,
     /// … or when its base z axis tilts more than this from vertical, rad.
     pub max_tilt: f64,
+    /// Once fallen, the robot lies where it fell (default `true`): the plant stops
+    /// integrating, since its only contacts are the soles and a fallen body would sink
+    /// through the floor while its unloaded joints spin up under any torque until the
+    /// integration diverges. `false` integrates on (free-flight studies, far from the floor).
+    pub rest_after_fall: bool,
 }
 
 /// One `[[push]]`: a wrench held on a link for a while.
@@ -419,6 +441,7 @@ impl Default for FallConfig {
         Self {
             base_height_min: 0.35,
             max_tilt: 1.0,
+            rest_after_fall: true,
         }
     }
 }
@@ -546,6 +569,66 @@ pub enum PushTooLarge {
     Force { norm: f64, max: f64 },
     #[error("torque of {norm:.4e} N·m exceeds push_limits.max_torque = {max:.4e} N·m")]
     Torque { norm: f64, max: f64 },
+    #[error("with the pushes already scheduled, {total:.4e} N would be applied at once: push_limits.max_total_force = {max:.4e} N")]
+    TotalForce { total: f64, max: f64 },
+    #[error("with the pushes already scheduled, {total:.4e} N·m would be applied at once: push_limits.max_total_torque = {max:.4e} N·m")]
+    TotalTorque { total: f64, max: f64 },
+    #[error("a start {delay:.4e} s from now is beyond push_limits.max_start_delay_s = {max:.4e} s")]
+    StartDelay { delay: f64, max: f64 },
+    #[error("a duration of {duration:.4e} s is beyond push_limits.max_duration_s = {max:.4e} s")]
+    Duration { duration: f64, max: f64 },
+}
+
+/// A push's time span and magnitudes, for [`check_push_total`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PushSpan {
+    pub start_ns: u64,
+    pub end_ns: u64,
+    /// Force and torque magnitudes, N and N·m.
+    pub force: f64,
+    pub torque: f64,
+}
+
+impl PushSpan {
+    fn active_at(&self, t: u64) -> bool {
+        self.start_ns <= t && t < self.end_ns
+    }
+}
+
+/// Checks that `new`, applied with `scheduled`, never makes the force or torque
+/// magnitudes of the pushes active at one time sum above the limits. The sum over
+/// `new`'s span is largest at a push's start, so only those instants are tried.
+pub fn check_push_total(
+    new: PushSpan,
+    scheduled: impl Iterator<Item = PushSpan> + Clone,
+    l: &PushLimitsConfig,
+) -> Result<(), PushTooLarge> {
+    let starts = std::iter::once(new.start_ns).chain(
+        scheduled
+            .clone()
+            .map(|p| p.start_ns)
+            .filter(|&t| new.active_at(t)),
+    );
+    for t in starts {
+        let (mut f, mut m) = (new.force, new.torque);
+        for p in scheduled.clone().filter(|p| p.active_at(t)) {
+            f += p.force;
+            m += p.torque;
+        }
+        if f > l.max_total_force {
+            return Err(PushTooLarge::TotalForce {
+                total: f,
+                max: l.max_total_force,
+            });
+        }
+        if m > l.max_total_torque {
+            return Err(PushTooLarge::TotalTorque {
+                total: m,
+                max: l.max_total_torque,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// Checks a push's force and torque magnitudes against the limits.

@@ -151,6 +151,16 @@ fn real_main(cli: Cli) -> Result<(), Failure> {
         std::fs::write(path, text + "\n")
             .map_err(|e| Failure::Runtime(format!("{}: cannot write the summary: {e}", path.display())))?;
     }
+    if let Some(why) = &summary.diverged {
+        return Err(Failure::Runtime(format!(
+            "{why}; the last good state went out with the robot held and fallen{}",
+            if cli.summary.is_some() {
+                ", and the summary was written"
+            } else {
+                ""
+            }
+        )));
+    }
     Ok(())
 }
 

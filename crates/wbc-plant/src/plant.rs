@@ -25,7 +25,7 @@ use wbc_ipc::{
     ControlMode, FAULT_BAD_COMMAND, FAULT_FELL, FAULT_POSITION_LIMIT, FAULT_TORQUE_SATURATED, FAULT_WATCHDOG,
 };
 
-use crate::config::{KeyError, PlantConfig};
+use crate::config::{KeyError, PlantConfig, PushSpan, PushTooLarge};
 use crate::contact::{Foot, PointStatus};
 use crate::data::{PlantData, ScheduledPush};
 pub use crate::data::{Stats, Truth, MAX_PUSHES};
@@ -436,7 +436,23 @@ impl Plant {
         if force.iter().chain(&torque).any(|x| !x.is_finite()) {
             return Err(PushError::NonFinite);
         }
-        crate::config::check_push_size(force, torque, &self.model.push_limits)?;
+        let limits = &self.model.push_limits;
+        crate::config::check_push_size(force, torque, limits)?;
+        let (delay, duration) = (delay_ns as f64 * 1e-9, duration_ns as f64 * 1e-9);
+        if delay > limits.max_start_delay {
+            return Err(PushTooLarge::StartDelay {
+                delay,
+                max: limits.max_start_delay,
+            }
+            .into());
+        }
+        if duration > limits.max_duration {
+            return Err(PushTooLarge::Duration {
+                duration,
+                max: limits.max_duration,
+            }
+            .into());
+        }
         let (frame, link_index) = self
             .model
             .find_link(link)
@@ -445,6 +461,26 @@ impl Plant {
             return Err(PushError::TooMany(MAX_PUSHES));
         }
         let start_ns = self.data.state.sim_ns.saturating_add(delay_ns);
+        let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let span = |start_ns, end_ns, f: Vec3, t: Vec3| PushSpan {
+            start_ns,
+            end_ns,
+            force: f.norm(),
+            torque: t.norm(),
+        };
+        crate::config::check_push_total(
+            PushSpan {
+                start_ns,
+                end_ns: start_ns.saturating_add(duration_ns),
+                force: norm(force),
+                torque: norm(torque),
+            },
+            self.data
+                .pushes
+                .iter()
+                .map(|p| span(p.start_ns, p.end_ns, p.force, p.torque)),
+            limits,
+        )?;
         self.data.pushes.push(ScheduledPush {
             frame,
             link: link_index,
@@ -501,7 +537,16 @@ impl Plant {
         }
         let time = self.model.time;
         let last = self.data.state.substep + 1 >= time.substeps;
-        substep(&self.model, &mut self.data, last)?;
+        if self.data.outputs.truth.fell && self.model.fall.rest_after_fall {
+            // A fallen robot lies where it fell: the model's only contacts are the soles,
+            // so integrating on would sink the body through the floor while its unloaded
+            // joints spin up under any torque until the integration diverges (random
+            // torques within the effort limits did so 0.4 s after a fall). Time goes on,
+            // the state stays that of the fall, at rest.
+            self.data.state.v.fill(0.0);
+        } else {
+            substep(&self.model, &mut self.data, last)?;
+        }
         self.data.state.sim_ns += time.dt_ns;
         if !last {
             self.data.state.substep += 1;

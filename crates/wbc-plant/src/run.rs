@@ -23,14 +23,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use tracing::{info, warn};
+use tracing::{error, info, warn};
 use wbc_ipc::plant_summary::{Feet, FinalState, PlantRunSummary, Range, Rejected};
 use wbc_ipc::{
     create_node, ft_measure, ground_truth, imu_measure, joint_info, joint_state, monotonic_ns,
     names_checksum, push_request, sleep_until, state_event, torque_command, torque_event,
     validate_torque_command, ChannelNames, CommandFreshness, ControlMode, FtMeasure, FtSensor, GroundTruth,
     Header, ImuMeasure, IpcError, JointInfo, JointState, ModeRejectReason, ModeResponse, ModeServer, Notify,
-    PushRequest, Reject, RejectCounters, Rx, TorqueCommand, Tx, Wait, MAX_JOINTS, TORQUE_VALID,
+    PushRequest, Reject, RejectCounters, Rx, TorqueCommand, Tx, Wait, FAULT_FELL, MAX_JOINTS, TORQUE_VALID,
 };
 
 use crate::config::TimeMode;
@@ -379,6 +379,7 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<PlantRunSummary, RunE
     msgs.fill(plant, checksum);
     msgs.publish(&ports)?;
 
+    let mut diverged: Option<StepError> = None;
     loop {
         if opts.stop.load(Ordering::SeqCst) || end_tick.is_some_and(|e| plant.tick() >= e) {
             break;
@@ -394,17 +395,30 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<PlantRunSummary, RunE
             }
             inputs.read(plant, &ports)?;
             pacing.resume_lockstep(opts.mode, &inputs, awaited);
-            plant.step()?;
+            if let Err(e) = plant.step() {
+                diverged = Some(e);
+                break;
+            }
         } else {
             // Real time: one integration step per wake-up, the inputs read before each, as
             // a robot's boards take commands between two published states.
+            let mut failed = None;
             loop {
                 pacing.wait_realtime();
                 inputs.read(plant, &ports)?;
                 pacing.resume_lockstep(opts.mode, &inputs, awaited);
-                if plant.step_substep()? {
-                    break;
+                match plant.step_substep() {
+                    Ok(true) => break,
+                    Ok(false) => {}
+                    Err(e) => {
+                        failed = Some(e);
+                        break;
+                    }
                 }
+            }
+            if let Some(e) = failed {
+                diverged = Some(e);
+                break;
             }
         }
         if plant.tick().is_multiple_of(info_every) {
@@ -421,7 +435,22 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<PlantRunSummary, RunE
     }
 
     let wall = wall_start.elapsed().as_secs_f64();
-    Ok(summary(plant, opts, &inputs, &pacing, wall))
+    let mut s = summary(plant, opts, &inputs, &pacing, wall);
+    if let Some(e) = diverged {
+        // The step's state is not to be trusted: the last good tick's messages go out
+        // once more, the robot held and fallen, so that a controller goes safe on them,
+        // and the summary says why the run ended.
+        error!("{e}: the robot is reported held and fallen, and the run ends");
+        msgs.state.mode = ControlMode::Position as u32;
+        msgs.state.fault |= FAULT_FELL;
+        msgs.truth.fell = 1;
+        msgs.publish(&ports)?;
+        s.final_state.fell = true;
+        s.final_state.fault |= FAULT_FELL;
+        s.final_state.mode = ControlMode::Position.name().to_owned();
+        s.diverged = Some(e.to_string());
+    }
+    Ok(s)
 }
 
 /// Publishes the joint description once before the first tick (so that a controller
@@ -614,6 +643,7 @@ fn summary(plant: &Plant, opts: &RunOptions, inputs: &Inputs, pacing: &Pacing, w
             fell: truth.fell,
             base_position: truth.base_position,
         },
+        diverged: None,
     }
 }
 

@@ -79,6 +79,156 @@ fn pushes_beyond_the_limits_are_refused() {
     );
 }
 
+/// The plant bounds what it takes in total, not only per push: 64 pushes of 999 N at
+/// once (each under `max_force`) made the step matrix lose positive definiteness and the
+/// plant exit. Now the second is refused, naming the total; a push that starts after the
+/// first has ended is taken. A start delay or a duration beyond the limits (a push
+/// scheduled for ever held one of the 64 slots for good) is refused.
+#[test]
+fn pushes_are_bounded_in_total_start_and_duration() {
+    let mut plant = common::plant_with(|c| c.initial_posture.settle_time = 0.2);
+    let ms = 1_000_000u64;
+    plant
+        .push("chest", [999.0, 0.0, 0.0], [0.0; 3], 0, 100 * ms)
+        .unwrap();
+    let e = plant
+        .push("chest", [999.0, 0.0, 0.0], [0.0; 3], 50 * ms, 100 * ms)
+        .unwrap_err();
+    assert!(
+        matches!(e, PushError::TooLarge(PushTooLarge::TotalForce { .. })),
+        "{e:?}"
+    );
+    assert!(e.to_string().contains("push_limits.max_total_force"), "{e}");
+    for _ in 1..64 {
+        assert!(plant
+            .push("chest", [999.0, 0.0, 0.0], [0.0; 3], 0, 10 * ms)
+            .is_err());
+    }
+    // After the first one: taken.
+    plant
+        .push("chest", [999.0, 0.0, 0.0], [0.0; 3], 100 * ms, 10 * ms)
+        .unwrap();
+    plant
+        .push("chest", [0.0; 3], [0.0, 60.0, 0.0], 200 * ms, 10 * ms)
+        .unwrap();
+    let e = plant
+        .push("chest", [0.0; 3], [0.0, 0.0, 60.0], 205 * ms, 10 * ms)
+        .unwrap_err();
+    assert!(
+        matches!(e, PushError::TooLarge(PushTooLarge::TotalTorque { .. })),
+        "{e:?}"
+    );
+    let e = plant
+        .push("chest", [1.0, 0.0, 0.0], [0.0; 3], u64::MAX, 10 * ms)
+        .unwrap_err();
+    assert!(
+        matches!(e, PushError::TooLarge(PushTooLarge::StartDelay { .. })),
+        "{e:?}"
+    );
+    assert!(e.to_string().contains("push_limits.max_start_delay_s"), "{e}");
+    let e = plant
+        .push("chest", [1.0, 0.0, 0.0], [0.0; 3], 0, u64::MAX)
+        .unwrap_err();
+    assert!(
+        matches!(e, PushError::TooLarge(PushTooLarge::Duration { .. })),
+        "{e:?}"
+    );
+    // Scripted pushes obey the same total, located at the one that breaks it.
+    let text = "[[push]]\nlink = \"chest\"\nforce = [0.0, 600.0, 0.0]\nstart_s = 1.0\nduration_s = 0.1\n\n[[push]]\nlink = \"chest\"\nforce = [0.0, 600.0, 0.0]\nstart_s = 1.05\nduration_s = 0.1\n";
+    let e = config_error(text);
+    assert!(
+        e.starts_with("p.toml:7:1: push[1]:") && e.contains("max_total_force"),
+        "{e}"
+    );
+    assert!(
+        config_error("[push_limits]\nmax_start_delay_s = 1e300\n").contains("push_limits.max_start_delay_s")
+    );
+}
+
+/// No sequence of accepted inputs makes the plant diverge: random pushes within the
+/// limits (each and in total) on random links at random times, and random torque
+/// commands within the effort limits every tick, for 2 s on each of 6 seeds. The robot
+/// may fall; the integration must go on, and the applied wrench stays within the total.
+#[test]
+fn random_pushes_and_torques_within_the_limits_never_diverge() {
+    use rand::{Rng, SeedableRng};
+    use wbc_ipc::ControlMode;
+    let links = [
+        "chest",
+        "root_link",
+        "l_hand",
+        "r_hand",
+        "head",
+        "l_foot",
+        "r_lower_leg",
+    ];
+    // The shipped configuration: its effort limits replace the URDF's 50000 N·m
+    // placeholders on the torso and arms (random torques of that size are no input a
+    // robot can take).
+    let path = wbc_testkit::model::repo_root().join("config/plant.toml");
+    let mut config = LoadedConfig::from_str(&std::fs::read_to_string(&path).unwrap(), &path)
+        .unwrap()
+        .config;
+    config.initial_posture.settle_time = 0.1;
+    for seed in 0..6u64 {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut plant = wbc_plant::Plant::new(common::model(), &config).unwrap();
+        let limits = config.push_limits.clone();
+        let efforts: Vec<f64> = {
+            let t = plant.joints();
+            t.advertised.iter().map(|&j| t.joints[j].effort).collect()
+        };
+        assert!(plant.request_mode(ControlMode::Torque).accepted);
+        let (mut taken, mut refused) = (0, 0);
+        let mut tau = vec![0.0; efforts.len()];
+        for tick in 0..2000 {
+            if rng.random::<f64>() < 0.05 {
+                let dir = |rng: &mut rand_chacha::ChaCha8Rng| {
+                    let v: [f64; 3] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
+                    let n = v.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-9);
+                    v.map(|x| x / n)
+                };
+                let f = rng.random_range(0.0..=limits.max_force);
+                let t = rng.random_range(0.0..=limits.max_torque);
+                let link = links[rng.random_range(0..links.len())];
+                let delay = rng.random_range(0..300_000_000u64);
+                let duration = rng.random_range(1_000_000..300_000_000u64);
+                match plant.push(
+                    link,
+                    dir(&mut rng).map(|x| x * f),
+                    dir(&mut rng).map(|x| x * t),
+                    delay,
+                    duration,
+                ) {
+                    Ok(()) => taken += 1,
+                    Err(_) => refused += 1,
+                }
+            }
+            for (x, &e) in tau.iter_mut().zip(&efforts) {
+                *x = rng.random_range(-e..=e);
+            }
+            let _ = plant.command_torques(&tau);
+            plant
+                .step()
+                .unwrap_or_else(|e| panic!("seed {seed}, tick {tick}: {e}"));
+            let w = plant.truth().external_wrench;
+            let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            assert!(
+                norm(&w[..3]) <= limits.max_total_force * (1.0 + 1e-12),
+                "seed {seed}: {w:?}"
+            );
+            assert!(
+                norm(&w[3..]) <= limits.max_total_torque * (1.0 + 1e-12) + limits.max_total_force * 2.0,
+                "seed {seed}: {w:?}"
+            );
+        }
+        assert!(
+            taken > 10 && refused > 0,
+            "seed {seed}: {taken} taken, {refused} refused"
+        );
+    }
+}
+
 /// Over the channels: refused pushes are counted in the summary like other refusals, and
 /// the ground truth acknowledges each request with its outcome (what `wbc-probe push`
 /// reports).

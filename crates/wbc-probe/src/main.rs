@@ -473,6 +473,30 @@ fn list(a: ListArgs) -> Result<ExitCode, ProbeError> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Whether two paths name one file: equal after resolving their directories (the files
+/// need not exist yet), or the same inode when both exist (a hard or symbolic link).
+fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    if let (Ok(x), Ok(y)) = (std::fs::metadata(a), std::fs::metadata(b)) {
+        if (x.dev(), x.ino()) == (y.dev(), y.ino()) {
+            return true;
+        }
+    }
+    let resolved = |p: &std::path::Path| {
+        let dir = match p.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => std::path::PathBuf::from("."),
+        };
+        std::fs::canonicalize(&dir)
+            .ok()
+            .map(|d| d.join(p.file_name().unwrap_or_default()))
+    };
+    match (resolved(a), resolved(b)) {
+        (Some(x), Some(y)) => x == y,
+        _ => a == b,
+    }
+}
+
 /// `record`: checks the flags that only make sense together (an MCAP --out has no --mcap
 /// beside it, --urdf needs an MCAP recording and an existing file) before subscribing, then
 /// records and tells how much was written where.
@@ -493,6 +517,15 @@ fn record(a: RecordArgs) -> Result<ExitCode, ProbeError> {
         return Err(ProbeError::Usage(
             "--mcap FILE goes with a CSV --out; an MCAP --out is the MCAP recording".into(),
         ));
+    }
+    if let Some(m) = &a.mcap {
+        if same_file(&out, m) {
+            return Err(ProbeError::Usage(format!(
+                "--out {} and --mcap {} are the same file: the CSV and the MCAP recording need a path each",
+                out.display(),
+                m.display()
+            )));
+        }
     }
     let opts = RecordOptions {
         names: a.prefixes.names()?,

@@ -85,6 +85,28 @@ fn bad_arguments_exit_with_status_2_and_say_why() {
         .unwrap();
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/rec.csv"));
+    // One path for both recordings: refused before anything is written (both writers
+    // used to report success and leave a file that was neither format), also when the
+    // two spellings differ.
+    let dir = std::env::temp_dir().join(format!("wbc-probe-cli-same-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("x.csv");
+    let other = dir.join(".").join("x.csv");
+    for mcap in [&csv, &other] {
+        let out = probe()
+            .args(["record", "--out"])
+            .arg(&csv)
+            .arg("--mcap")
+            .arg(mcap)
+            .args(["--duration", "1"])
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{out:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("are the same file"), "{err}");
+        assert!(!csv.exists(), "nothing written");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
     // An axis that is not one lists the ones that are.
     let out = probe()
         .args(["summarize", "--recording", "rec.csv", "--axis", "w"])

@@ -47,7 +47,8 @@ pub const PUSH_REFUSED_UNKNOWN_LINK: u32 = 1;
 pub const PUSH_REFUSED_NON_FINITE: u32 = 2;
 /// Too many pushes are already scheduled.
 pub const PUSH_REFUSED_TOO_MANY: u32 = 3;
-/// The force or torque exceeds the simulator's push limits.
+/// Beyond the simulator's push limits: the push's force or torque, the total with the
+/// pushes already scheduled, its start delay or its duration.
 pub const PUSH_REFUSED_TOO_LARGE: u32 = 4;
 /// The link name is not UTF-8.
 pub const PUSH_REFUSED_BAD_NAME: u32 = 5;
@@ -59,7 +60,9 @@ pub fn push_status_text(status: u32) -> &'static str {
         PUSH_REFUSED_UNKNOWN_LINK => "the model has no link of that name",
         PUSH_REFUSED_NON_FINITE => "force and torque must be finite",
         PUSH_REFUSED_TOO_MANY => "too many pushes are already scheduled",
-        PUSH_REFUSED_TOO_LARGE => "the force or torque exceeds the plant's push limits ([push_limits])",
+        PUSH_REFUSED_TOO_LARGE => {
+            "beyond the plant's push limits ([push_limits]: the push's size, the total with the pushes scheduled, its start delay or its duration)"
+        }
         PUSH_REFUSED_BAD_NAME => "the link name is not UTF-8",
         _ => "refused for a reason this build does not know",
     }

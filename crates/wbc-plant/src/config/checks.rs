@@ -28,8 +28,22 @@ impl PlantConfig {
         let l = &self.push_limits;
         positive("push_limits.max_force", l.max_force)?;
         positive("push_limits.max_torque", l.max_torque)?;
+        positive("push_limits.max_total_force", l.max_total_force)?;
+        positive("push_limits.max_total_torque", l.max_total_torque)?;
+        non_negative("push_limits.max_start_delay_s", l.max_start_delay)?;
+        positive("push_limits.max_duration_s", l.max_duration)?;
+        at_most("push_limits.max_total_force", l.max_total_force, 1e5, "N")?;
+        at_most("push_limits.max_total_torque", l.max_total_torque, 1e4, "N·m")?;
+        at_most("push_limits.max_start_delay_s", l.max_start_delay, 86_400.0, "s")?;
+        at_most("push_limits.max_duration_s", l.max_duration, 3_600.0, "s")?;
+        let mut spans = Vec::with_capacity(self.pushes.len());
         for (i, p) in self.pushes.iter().enumerate() {
             p.check(i, l)?;
+            let span = p.span();
+            if let Err(e) = check_push_total(span, spans.iter().copied(), l) {
+                return Err(KeyError::new(format!("push[{i}]"), e.to_string()));
+            }
+            spans.push(span);
         }
         at_most("torque_control.lag_s", tc.lag, 10.0, "s")?;
         at_most("torque_control.command_timeout_s", tc.command_timeout, 10.0, "s")?;
@@ -263,6 +277,23 @@ impl PushConfig {
         non_negative(&key("start_s"), self.start)?;
         positive(&key("duration_s"), self.duration)?;
         at_most(&key("start_s"), self.start, 1e6, "s")?;
-        at_most(&key("duration_s"), self.duration, 1e6, "s")
+        at_most(
+            &key("duration_s"),
+            self.duration,
+            limits.max_duration,
+            "s (push_limits.max_duration_s)",
+        )
+    }
+
+    /// Its span and magnitudes, for the total check.
+    pub(crate) fn span(&self) -> PushSpan {
+        let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let start_ns = (self.start * 1e9).round() as u64;
+        PushSpan {
+            start_ns,
+            end_ns: start_ns + (self.duration * 1e9).round() as u64,
+            force: norm(self.force),
+            torque: norm(self.torque),
+        }
     }
 }

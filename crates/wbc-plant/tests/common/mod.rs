@@ -33,6 +33,8 @@ pub fn tumbling(edit: impl FnOnce(&mut PlantConfig)) -> Plant {
         c.joints.held.clear();
         c.joints.damping_scale = 0.0;
         c.initial_posture.settle_time = 0.0;
+        // Tumbling counts as a fall (its tilt): integrate on.
+        c.fall.rest_after_fall = false;
         edit(c);
     });
     assert!(plant.request_mode(ControlMode::Idle).accepted);
