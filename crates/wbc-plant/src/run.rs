@@ -448,6 +448,7 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<PlantRunSummary, RunE
         s.final_state.fell = true;
         s.final_state.fault |= FAULT_FELL;
         s.final_state.mode = ControlMode::Position.name().to_owned();
+        s.final_state.base_position = msgs.truth.base_position;
         s.diverged = Some(e.to_string());
     }
     Ok(s)

@@ -214,8 +214,21 @@ fn solve(data: &mut PlantData, time: f64) -> Result<(), StepError> {
             reason: "non-finite velocity",
         });
     }
+    // No robot moves a joint at 1000 rad/s or its base at 1000 m/s (the iCub's joints
+    // stay below 20 rad/s): such a velocity is the integration running away, caught here
+    // while the state published last is still near a physical one, not steps later when
+    // the step matrix finally fails.
+    if s.vnext.iter().any(|x| x.abs() > MAX_SPEED) {
+        return Err(StepError::Diverged {
+            time,
+            reason: "a velocity beyond 1000 (rad/s or m/s)",
+        });
+    }
     Ok(())
 }
+
+/// Largest velocity the integration takes for a physical one, rad/s or m/s.
+const MAX_SPEED: f64 = 1e3;
 
 /// The forces of the solve, and what must change for the next one: points whose normal
 /// force pulls are released, sticking points outside the friction cone slide on it,

@@ -229,6 +229,32 @@ fn random_pushes_and_torques_within_the_limits_never_diverge() {
     }
 }
 
+/// A step that fails anyway (here made to: 100 kN on a hand, the limits raised to let
+/// it in, the fallen robot integrated on) does not kill the plant without a word: the
+/// last good state goes out once more, held and fallen, the summary is written with the
+/// reason and the last good base position, and the exit status is 1. Before, the plant
+/// exited with the error and no summary.
+#[test]
+fn a_step_that_fails_is_reported_held_fallen_and_summarised() {
+    let extra = "[fall]\nrest_after_fall = false\n[push_limits]\nmax_force = 100000.0\nmax_total_force = 100000.0\n[[push]]\nlink = \"l_hand\"\nforce = [0.0, 100000.0, 0.0]\nstart_s = 0.05\nduration_s = 0.5\n";
+    let mut plant = PlantProcess::spawn("diverge", extra, &["--mode", "fast", "--duration", "2"]);
+    let status = plant.wait();
+    assert_eq!(status.code(), Some(1), "{}", plant.log());
+    assert!(plant.log().contains("the simulation diverged"), "{}", plant.log());
+    let s = plant.summary();
+    assert!(
+        s["diverged"].as_str().is_some_and(|d| d.contains("diverged")),
+        "{s}"
+    );
+    assert_eq!(s["final"]["fell"], true, "{s}");
+    assert_eq!(s["final"]["mode"], "position", "{s}");
+    let z = s["final"]["base_position"][2].as_f64().unwrap();
+    assert!(
+        z.abs() < 10.0,
+        "the last good base position, not a diverged one: {s}"
+    );
+}
+
 /// Over the channels: refused pushes are counted in the summary like other refusals, and
 /// the ground truth acknowledges each request with its outcome (what `wbc-probe push`
 /// reports).
