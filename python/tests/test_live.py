@@ -132,9 +132,10 @@ def test_python_requests_control_modes(wbc_bin, procs):
             time.sleep(0.05)
     assert reply.accepted == 1 and w.ControlMode(reply.mode) == w.ControlMode.POSITION
 
-    reply = client.request(7, timeout=2.0)
-    assert reply.accepted == 0 and w.ModeRejectReason(reply.reason) == w.ModeRejectReason.UNKNOWN_MODE
-    assert w.ControlMode(reply.mode) == w.ControlMode.POSITION
+    # A mode that is not one never leaves Python (the plant's own refusal of such a request,
+    # reason UNKNOWN_MODE, is tested from Rust: crates/wbc-plant/tests/hostile.rs).
+    with pytest.raises(w.InvalidArgument):
+        client.request(7, timeout=2.0)
 
     reply = client.request(w.ControlMode.IDLE, timeout=2.0)
     assert reply.accepted == 1 and w.ControlMode(reply.mode) == w.ControlMode.IDLE

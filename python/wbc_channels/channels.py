@@ -8,6 +8,7 @@ after the wbc processes.
 """
 
 import ctypes
+import math
 import dataclasses
 import time
 from dataclasses import dataclass
@@ -88,12 +89,72 @@ MODE_RPC = RpcSettings()
 CONTROLLER_CHANNELS = ("/torques:o", "/telemetry:o")
 
 
+class WbcChannelsError(Exception):
+    """Base of the errors this package raises for what it is given."""
+
+
+class InvalidPrefix(WbcChannelsError, ValueError):
+    """A channel prefix that wbc's processes would refuse (the rule of
+    ``wbc_ipc::ChannelNames::new``)."""
+
+
+class WrongPayload(WbcChannelsError, TypeError):
+    """A message class that is not the channel's payload (its type name or size differ)."""
+
+
+class InvalidArgument(WbcChannelsError, ValueError):
+    """An enum value that is not one, or a timeout that is not a finite number > 0."""
+
+
+MAX_PREFIX_LEN = 128
+_PREFIX_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789/_-.")
+
+
+def check_prefix(p: str) -> None:
+    """Raises ``InvalidPrefix`` unless ``p`` is a prefix wbc accepts: it starts with ``/``,
+    names something after it, does not end with ``/`` or contain ``//``, is at most 128
+    bytes of ASCII letters, digits and ``/_-.``."""
+    if not isinstance(p, str):
+        raise InvalidPrefix(f"prefix {p!r}: must be a string")
+    reason = None
+    if not p.startswith("/"):
+        reason = "must start with '/'"
+    elif len(p) < 2:
+        reason = "must name something after '/'"
+    elif p.endswith("/"):
+        reason = "must not end with '/'"
+    elif len(p.encode()) > MAX_PREFIX_LEN:
+        reason = f"is longer than {MAX_PREFIX_LEN} bytes"
+    elif "//" in p:
+        reason = "must not contain '//'"
+    elif not set(p) <= _PREFIX_CHARS:
+        reason = "may contain only ASCII letters, digits and '/', '_', '-', '.'"
+    if reason is not None:
+        raise InvalidPrefix(f"prefix {p!r} {reason}")
+
+
+def check_timeout(timeout) -> float:
+    """``timeout`` as a float, or ``InvalidArgument`` unless it is a finite number > 0."""
+    try:
+        t = float(timeout)
+    except (TypeError, ValueError):
+        raise InvalidArgument(f"timeout {timeout!r}: must be a number of seconds") from None
+    if not (math.isfinite(t) and t > 0.0):
+        raise InvalidArgument(f"timeout {timeout!r}: must be a finite number of seconds > 0")
+    return t
+
+
 @dataclass(frozen=True)
 class ChannelNames:
-    """The two prefixes every service name is built from (defaults ``/icub`` and ``/wbc``)."""
+    """The two prefixes every service name is built from (defaults ``/icub`` and ``/wbc``),
+    checked by wbc's rule (``InvalidPrefix``)."""
 
     robot: str = "/icub"
     controller: str = "/wbc"
+
+    def __post_init__(self):
+        check_prefix(self.robot)
+        check_prefix(self.controller)
 
     def service(self, suffix: str) -> str:
         prefix = self.controller if suffix in CONTROLLER_CHANNELS else self.robot
@@ -178,10 +239,36 @@ def push_request(node, names=ChannelNames()):
     return open_pubsub(node, names, "/push:i")
 
 
-def subscriber(factory, suffix: str):
+class Subscriber:
+    """An iceoryx2 subscriber that knows its channel's payload: ``receive`` and ``latest``
+    refuse a message class of another type name or size (``WrongPayload``) instead of
+    copying its size out of whatever the channel carries."""
+
+    def __init__(self, raw, type_name: str, size: int, suffix: str):
+        self.raw = raw
+        self.type_name = type_name
+        self.size = size
+        self.suffix = suffix
+
+    def receive(self):
+        return self.raw.receive()
+
+    def check(self, cls) -> None:
+        name = cls.type_name() if hasattr(cls, "type_name") else None
+        if name != self.type_name or ctypes.sizeof(cls) != self.size:
+            raise WrongPayload(
+                f"{getattr(cls, '__name__', cls)} ({name}, {ctypes.sizeof(cls)} bytes) is not the payload of "
+                f"{self.suffix} ({self.type_name}, {self.size} bytes)"
+            )
+
+
+def subscriber(factory, suffix: str) -> Subscriber:
     """A subscriber with the contract's buffer size and the full history (joint info: 1)."""
-    _, s = PUBSUB[suffix]
-    return factory.subscriber_builder().buffer_size(s.subscriber_buffer).history_request(s.history_size).create()
+    if suffix not in PUBSUB:
+        raise InvalidArgument(f"{suffix!r} is not a wbc publish-subscribe channel (one of {', '.join(PUBSUB)})")
+    payload, s = PUBSUB[suffix]
+    raw = factory.subscriber_builder().buffer_size(s.subscriber_buffer).history_request(s.history_size).create()
+    return Subscriber(raw, payload.type_name(), ctypes.sizeof(payload), suffix)
 
 
 def open_event(node, names: ChannelNames, suffix: str):
@@ -220,14 +307,28 @@ def _copy_out(sample, cls):
     return out
 
 
+def _checked(sub, cls):
+    if isinstance(sub, Subscriber):
+        sub.check(cls)
+    else:
+        raise WrongPayload(
+            "receive and latest take a subscriber from wbc_channels.subscriber(), which knows its "
+            "channel's payload; a raw iceoryx2 subscriber cannot be checked"
+        )
+
+
 def receive(sub, cls):
-    """The oldest pending sample copied out (the shared memory is released at once), or None."""
+    """The oldest pending sample copied out (the shared memory is released at once), or None.
+    ``WrongPayload`` when ``cls`` is not the channel's payload."""
+    _checked(sub, cls)
     sample = sub.receive()
     return None if sample is None else _copy_out(sample, cls)
 
 
 def latest(sub, cls):
-    """Drains the queue and returns a copy of the newest sample, or None when nothing is new."""
+    """Drains the queue and returns a copy of the newest sample, or None when nothing is new.
+    ``WrongPayload`` when ``cls`` is not the channel's payload."""
+    _checked(sub, cls)
     newest = None
     while True:
         sample = sub.receive()
@@ -248,7 +349,7 @@ def monotonic_ns() -> int:
     return time.clock_gettime_ns(time.CLOCK_MONOTONIC)
 
 
-class NoServer(RuntimeError):
+class NoServer(WbcChannelsError, RuntimeError):
     """No plant serves the mode service of this prefix."""
 
 
@@ -262,7 +363,16 @@ class ModeClient:
 
     def request(self, mode: int, timeout: float = 1.0) -> ModeResponse:
         """Sends the request and waits up to ``timeout`` s for the answer. Raises
-        ``NoServer`` when no plant listens, ``TimeoutError`` when none answers."""
+        ``InvalidArgument`` for a mode that is not a ``ControlMode`` or a timeout that is not
+        finite and > 0, ``NoServer`` when no plant listens, ``TimeoutError`` when none
+        answers."""
+        try:
+            mode = ControlMode(mode)
+        except ValueError:
+            raise InvalidArgument(
+                f"mode {mode!r} is not a control mode (one of {', '.join(f'{m.name} = {m.value}' for m in ControlMode)})"
+            ) from None
+        timeout = check_timeout(timeout)
         self._seq += 1
         req = ModeRequest(header=Header(seq=self._seq, stamp_ns=monotonic_ns()), mode=int(mode))
         pending = self._client.send_copy(req)
@@ -276,7 +386,7 @@ class ModeClient:
                 if r.header.seq == self._seq:
                     return r
             if time.monotonic() >= deadline:
-                raise TimeoutError(f"no answer to the mode request {ControlMode(mode).name} within {timeout} s")
+                raise TimeoutError(f"no answer to the mode request {mode.name} within {timeout} s")
             time.sleep(0.0002)
 
 
@@ -289,6 +399,14 @@ __all__ = [
     "PUBSUB",
     "ChannelNames",
     "EventSettings",
+    "InvalidArgument",
+    "InvalidPrefix",
+    "MAX_PREFIX_LEN",
+    "Subscriber",
+    "WbcChannelsError",
+    "WrongPayload",
+    "check_prefix",
+    "check_timeout",
     "ModeClient",
     "NoServer",
     "PubSubSettings",

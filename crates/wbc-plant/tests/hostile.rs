@@ -292,6 +292,25 @@ fn push_requests_are_acknowledged_in_the_ground_truth() {
     );
 }
 
+/// A mode request that is not a control mode is refused by the plant with
+/// `UnknownMode`, its mode unchanged, and counted (the Python package no longer sends
+/// one: this is the plant's own check).
+#[test]
+fn a_mode_that_is_not_one_is_refused_by_the_plant() {
+    let mut plant = PlantProcess::spawn("badmode", "", &["--mode", "realtime", "--duration", "1.5"]);
+    let mut client = Client::connect(&plant.names);
+    client.wait_info(&mut plant);
+    let r = client
+        .modes
+        .request_raw(7, std::time::Duration::from_secs(2))
+        .expect("an answer");
+    assert!(!r.is_accepted(), "{r:?}");
+    assert_eq!(r.reject_reason(), Ok(wbc_ipc::ModeRejectReason::UnknownMode));
+    assert_eq!(r.control_mode(), Ok(wbc_ipc::ControlMode::Position));
+    assert!(plant.wait().success(), "{}", plant.log());
+    assert_eq!(plant.summary()["rejected_messages"]["mode_requests"], 1);
+}
+
 /// A model without a movable joint is reported as such, not as a `joints.held` that
 /// "holds every joint" when `held` is empty.
 #[test]
