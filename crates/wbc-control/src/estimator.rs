@@ -98,6 +98,38 @@ pub struct EstimatorConfig {
     /// edge (the right sole mirrored), around the sole frame's origin.
     pub sole_x: [f64; 2],
     pub sole_y: [f64; 2],
+    /// An IMU sample whose angular velocity exceeds this (rad/s; default 35, the
+    /// 2000 °/s full scale of the iCub's head IMUs) or whose acceleration exceeds
+    /// `imu_max_acceleration` (m/s², default 160, 16 g) is no measurement: the IMU is
+    /// dropped for the run and the estimate goes on from the legs alone.
+    pub imu_max_angular_velocity: f64,
+    pub imu_max_acceleration: f64,
+}
+
+/// Why the estimator dropped the IMU: the first implausible sample's magnitude.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ImuFault {
+    /// Angular velocity magnitude, rad/s, beyond `imu_max_angular_velocity`.
+    Gyro(f64),
+    /// Acceleration magnitude, m/s², beyond `imu_max_acceleration`.
+    Accelerometer(f64),
+}
+
+impl std::fmt::Display for ImuFault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ImuFault::Gyro(w) => write!(
+                f,
+                "an angular velocity of {} rad/s, beyond estimator.imu_max_angular_velocity",
+                wbc_config::num(*w)
+            ),
+            ImuFault::Accelerometer(a) => write!(
+                f,
+                "an acceleration of {} m/s², beyond estimator.imu_max_acceleration",
+                wbc_config::num(*a)
+            ),
+        }
+    }
 }
 
 impl Default for EstimatorConfig {
@@ -114,12 +146,14 @@ impl Default for EstimatorConfig {
             // The collision boxes of the shipped iCub model's feet.
             sole_x: [-0.0535, 0.1065],
             sole_y: [-0.031, 0.041],
+            imu_max_angular_velocity: 35.0,
+            imu_max_acceleration: 160.0,
         }
     }
 }
 
 /// What the estimator did this tick.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EstimatorFlags {
     /// An IMU sample was used this tick (to calibrate it against the legs, or for the
     /// tilt); false: no IMU, or its sample was unusable.
@@ -134,6 +168,8 @@ pub struct EstimatorFlags {
     pub in_contact: [bool; 2],
     /// A foot in contact that is not flat on the ground: tilted, or its CoP on an edge.
     pub foot_not_flat: [bool; 2],
+    /// The IMU was dropped (for the run) and why: an implausible sample.
+    pub imu_fault: Option<ImuFault>,
 }
 
 /// The estimator's state between ticks.
@@ -200,6 +236,18 @@ impl Estimator {
             cfg.gyro_filter_time_constant_s,
         )
         .map_err(|e| SetupError::Invalid(e.to_string()))?;
+        for (key, v, max) in [
+            (
+                "estimator.imu_max_angular_velocity",
+                cfg.imu_max_angular_velocity,
+                1e3,
+            ),
+            ("estimator.imu_max_acceleration", cfg.imu_max_acceleration, 1e4),
+        ] {
+            wbc_config::positive(key, v)
+                .and_then(|()| wbc_config::at_most(key, v, max, ""))
+                .map_err(|e| SetupError::Invalid(e.to_string()))?;
+        }
         Ok(Self {
             cfg: cfg.clone(),
             soles,
@@ -252,6 +300,18 @@ impl Estimator {
         imu: Option<&ImuSample>,
         q: &mut [f64],
     ) {
+        // A dropped IMU stays dropped; an implausible sample now drops it.
+        let mut fault = self.flags.imu_fault;
+        let imu = match imu {
+            Some(m) if fault.is_none() => match self.implausible(m) {
+                Some(f) => {
+                    fault = Some(f);
+                    None
+                }
+                None => Some(m),
+            },
+            _ => None,
+        };
         self.anchor = support;
         let x = self.base_frame_kinematics(model, data, s, q);
         self.feet[support] = Placement::IDENTITY;
@@ -268,6 +328,7 @@ impl Estimator {
         self.w_legs_prev = None;
         self.flags = EstimatorFlags {
             anchor: support,
+            imu_fault: fault,
             ..Default::default()
         };
     }
@@ -298,6 +359,18 @@ impl Estimator {
         q: &mut [f64],
         v: &mut [f64],
     ) {
+        // A sample beyond the sensor's physical range drops the IMU for the run: it is
+        // never followed (a finite 1e300 rad/s gyro made the robot fall).
+        let imu = match imu {
+            Some(m) if self.flags.imu_fault.is_none() => match self.implausible(m) {
+                Some(f) => {
+                    self.flags.imu_fault = Some(f);
+                    None
+                }
+                None => Some(m),
+            },
+            _ => None,
+        };
         let a = self.anchor;
         let x = self.base_frame_kinematics(model, data, s, q);
         let foot = x.soles[a];
@@ -378,6 +451,19 @@ impl Estimator {
         self.flags.imu_used = sample.is_some();
         self.flags.tilt_from_imu = imu_tilt.is_some();
         self.flags.anchor = a;
+    }
+
+    /// Why `m` is no measurement, if it is not: beyond the IMU's physical range.
+    fn implausible(&self, m: &ImuSample) -> Option<ImuFault> {
+        let norm = |v: &[f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let (w, acc) = (norm(&m.angular_velocity), norm(&m.linear_acceleration));
+        if w.is_nan() || w > self.cfg.imu_max_angular_velocity {
+            Some(ImuFault::Gyro(w))
+        } else if acc.is_nan() || acc > self.cfg.imu_max_acceleration {
+            Some(ImuFault::Accelerometer(acc))
+        } else {
+            None
+        }
     }
 
     /// The feet the anchor may move to from now on (the law's contact set): a foot in the

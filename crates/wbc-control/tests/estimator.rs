@@ -386,3 +386,69 @@ fn a_filter_time_constant_that_is_not_positive_is_refused_by_name() {
         assert!(err.contains("estimator.gyro_filter_time_constant_s"), "{err}");
     }
 }
+
+/// An IMU sample beyond the sensor's physical range (a finite 1e300 rad/s gyro made the
+/// robot fall, ±1000 rad/s alternating sent it safe) drops the IMU for the run: that
+/// tick's estimate and every later one are the legs' alone, equal to a legs-only
+/// estimator's, even when plausible samples come again; a restart keeps it dropped, and
+/// the flag says why.
+#[test]
+fn an_implausible_imu_sample_drops_the_imu_for_the_run() {
+    use wbc_control::estimator::ImuFault;
+    let mut robot = Robot::standing();
+    let mut q = robot.placed(&Placement::IDENTITY);
+    let nv = robot.model.nv();
+    let v0 = vec![0.0; nv];
+    let zero = vec![0.0; robot.s.len()];
+    let good = robot.imu_sample(&q, &v0, 0.4);
+    for (bad, expect_gyro) in [
+        ([1e300, 0.0, 0.0], true),
+        ([1000.0, -1000.0, 0.0], true),
+        ([0.0, 0.0, 0.0], false),
+    ] {
+        let mut sample = good;
+        if expect_gyro {
+            sample.angular_velocity = bad;
+        } else {
+            sample.linear_acceleration = [0.0, 0.0, 1e6];
+        }
+        let (mut est, mut legs) = (estimator(&robot, true), estimator(&robot, false));
+        est.start(&robot.model, &mut robot.data, 0, &robot.s, Some(&good), &mut q);
+        legs.start(&robot.model, &mut robot.data, 0, &robot.s, None, &mut q);
+        let e = run(&mut est, &mut robot, &zero, Some(&good));
+        assert!(est.flags().imu_used && est.flags().imu_fault.is_none());
+        let _ = run(&mut legs, &mut robot, &zero, None);
+        // The implausible sample: dropped at once, never used.
+        let e_bad = run(&mut est, &mut robot, &zero, Some(&sample));
+        let l_bad = run(&mut legs, &mut robot, &zero, None);
+        let f = est.flags();
+        assert!(!f.imu_used, "{f:?}");
+        match (f.imu_fault, expect_gyro) {
+            (Some(ImuFault::Gyro(w)), true) => assert!(w > 35.0),
+            (Some(ImuFault::Accelerometer(a)), false) => assert!(a > 160.0),
+            other => panic!("{other:?}"),
+        }
+        assert!(e_bad.v.iter().all(|x| x.is_finite()), "{:?}", e_bad.v);
+        assert_eq!(e_bad.q, l_bad.q);
+        // Plausible samples again: still the legs alone.
+        for _ in 0..5 {
+            let a = run(&mut est, &mut robot, &zero, Some(&good));
+            let b = run(&mut legs, &mut robot, &zero, None);
+            assert!(!est.flags().imu_used);
+            assert_eq!((a.q, a.v), (b.q, b.v));
+        }
+        // A restart keeps it dropped.
+        est.start(&robot.model, &mut robot.data, 0, &robot.s, Some(&good), &mut q);
+        assert!(est.flags().imu_fault.is_some());
+        assert!(e.v.iter().all(|x| x.is_finite()));
+    }
+    // The limits are configuration, checked by name.
+    let cfg = EstimatorConfig {
+        imu_max_angular_velocity: f64::NAN,
+        ..EstimatorConfig::default()
+    };
+    let e = Estimator::new(&robot.model, &cfg, robot.soles, 0)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("estimator.imu_max_angular_velocity"), "{e}");
+}

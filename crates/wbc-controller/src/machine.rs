@@ -176,6 +176,16 @@ pub struct Supervisor {
     /// A mode request decided and not yet handed to the daemon.
     mode_request: Option<ControlMode>,
     deadline_misses: u64,
+    /// The estimator's drop of the IMU was logged (once per run).
+    imu_drop_logged: bool,
+}
+
+/// Logs the estimator's drop of the IMU, once.
+fn log_imu_drop(logged: &mut bool, flags: &wbc_control::EstimatorFlags) {
+    if let (Some(f), false) = (flags.imu_fault, *logged) {
+        *logged = true;
+        error!("IMU dropped for the run: a sample with {f}; the base estimate runs on the legs alone");
+    }
 }
 
 impl Supervisor {
@@ -203,6 +213,7 @@ impl Supervisor {
             last_answered_seq: None,
             tau: [0.0; MAX_JOINTS],
             mode_request: None,
+            imu_drop_logged: false,
             deadline_misses: 0,
             cfg,
         }
@@ -698,6 +709,7 @@ impl Supervisor {
         let inputs = Self::law_inputs(&self.intake, t);
         ctrl.start(&inputs).map_err(CheckFailure::Law)?;
         let out = ctrl.update(&inputs).map_err(CheckFailure::Law)?;
+        log_imu_drop(&mut self.imu_drop_logged, &out.estimator);
         let normal = [out.wrench_meas[0][2], out.wrench_meas[1][2]];
         checks::foot_loads(&self.cfg.safety, normal, map.weight)?;
         if self.cfg.safety.ft_calibration {
@@ -787,6 +799,7 @@ impl Supervisor {
             }
         };
         let blend = out.blend;
+        log_imu_drop(&mut self.imu_drop_logged, &out.estimator);
         map.scatter(&out.tau, n, &mut self.tau);
         if self.phase == ControllerState::Blending && blend >= 1.0 {
             self.set_phase(

@@ -15,11 +15,11 @@ use wbc_control::sequence::{
 use wbc_control::{ContactState, EstimatorFlags, Outputs, Phase};
 use wbc_ipc::{
     Telemetry, CONTACT_LEFT, CONTACT_RIGHT, ESTIMATOR_ANCHOR_RIGHT, ESTIMATOR_CONTACT_LEFT,
-    ESTIMATOR_CONTACT_RIGHT, ESTIMATOR_IMU_USED, ESTIMATOR_NOT_FLAT_LEFT, ESTIMATOR_NOT_FLAT_RIGHT,
-    ESTIMATOR_TILT_FROM_IMU, LAW_COP_SATURATED, LAW_FRICTION_ACTIVE, LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT,
-    LAW_MOMENTUM_INFEASIBLE, LAW_TORQUE_SATURATED, PLAN_EVENT_RELEASED, PLAN_EVENT_TOUCHDOWN,
-    PLAN_EVENT_TOUCHDOWN_EARLY, PLAN_EVENT_TOUCHDOWN_LATE, PLAN_EVENT_UNLOAD_TIMEOUT, SWING_LEFT,
-    SWING_RIGHT,
+    ESTIMATOR_CONTACT_RIGHT, ESTIMATOR_IMU_DROPPED, ESTIMATOR_IMU_USED, ESTIMATOR_NOT_FLAT_LEFT,
+    ESTIMATOR_NOT_FLAT_RIGHT, ESTIMATOR_TILT_FROM_IMU, LAW_COP_SATURATED, LAW_FRICTION_ACTIVE,
+    LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT, LAW_MOMENTUM_INFEASIBLE, LAW_TORQUE_SATURATED, PLAN_EVENT_RELEASED,
+    PLAN_EVENT_TOUCHDOWN, PLAN_EVENT_TOUCHDOWN_EARLY, PLAN_EVENT_TOUCHDOWN_LATE, PLAN_EVENT_UNLOAD_TIMEOUT,
+    SWING_LEFT, SWING_RIGHT,
 };
 
 /// Fills the fields of `t` that come from the law: the CoM, momentum and wrenches, the CoP,
@@ -132,6 +132,7 @@ pub fn estimator_flags(e: &EstimatorFlags) -> u32 {
         (e.in_contact[1], ESTIMATOR_CONTACT_RIGHT),
         (e.foot_not_flat[0], ESTIMATOR_NOT_FLAT_LEFT),
         (e.foot_not_flat[1], ESTIMATOR_NOT_FLAT_RIGHT),
+        (e.imu_fault.is_some(), ESTIMATOR_IMU_DROPPED),
     ];
     bits.iter().filter(|(on, _)| *on).fold(0, |f, (_, b)| f | b)
 }
@@ -270,6 +271,7 @@ mod tests {
                 anchor: 0,
                 in_contact: [true, false],
                 foot_not_flat: [false, true],
+                imu_fault: None,
             },
             blend: 0.5,
             saturated: false,
@@ -344,6 +346,10 @@ mod tests {
         assert_eq!(t.swing_position_ref, [0.0; 3]);
         assert_eq!(t.contact_flags, 3);
         assert_eq!(t.estimator_flags, 1 + 2 + 4 + 8 + 64);
+        // A dropped IMU: its bit.
+        o.estimator.imu_fault = Some(wbc_control::estimator::ImuFault::Gyro(1e300));
+        fill_law(&mut t, &o);
+        assert_eq!(t.estimator_flags, 1 + 2 + 4 + 8 + 64 + 128);
     }
 
     #[test]

@@ -72,8 +72,12 @@ struct Ports {
     info_tx: Tx<JointInfo>,
     state_tx: Tx<JointState>,
     ft_tx: [Tx<FtMeasure>; 4],
-    /// `None` when the plant has no IMU (`imu.enabled = false`): the channel is not made.
-    imu_tx: Option<Tx<ImuMeasure>>,
+    /// The IMU channel's one publisher, held whether or not the plant has an IMU: the
+    /// robot side owns the channel as it owns the state, so that no other process can
+    /// publish an IMU the controller would follow (a rogue 1e300 rad/s gyro made the robot
+    /// fall). Nothing is published when `imu.enabled = false`.
+    imu_tx: Tx<ImuMeasure>,
+    with_imu: bool,
     truth_tx: Tx<GroundTruth>,
     state_notify: Notify,
     torque_rx: Rx<TorqueCommand>,
@@ -85,11 +89,7 @@ struct Ports {
 impl Ports {
     fn open(node: &wbc_ipc::IpcNode, names: &ChannelNames, with_imu: bool) -> Result<Self, IpcError> {
         let ft = |s: FtSensor| ft_measure(node, names, s)?.publisher();
-        let imu_tx = if with_imu {
-            Some(imu_measure(node, names)?.publisher()?)
-        } else {
-            None
-        };
+        let imu_tx = imu_measure(node, names)?.publisher()?;
         Ok(Self {
             info_tx: joint_info(node, names)?.publisher()?,
             state_tx: joint_state(node, names)?.publisher()?,
@@ -100,6 +100,7 @@ impl Ports {
                 ft(FtSensor::RightLeg)?,
             ],
             imu_tx,
+            with_imu,
             truth_tx: ground_truth(node, names)?.publisher()?,
             state_notify: state_event(node, names)?.notifier()?,
             torque_rx: torque_command(node, names)?.subscriber()?,
@@ -291,8 +292,8 @@ impl Messages {
         for (tx, m) in ports.ft_tx.iter().zip(&self.ft) {
             tx.publish(m)?;
         }
-        if let Some(tx) = &ports.imu_tx {
-            tx.publish(&self.imu)?;
+        if ports.with_imu {
+            ports.imu_tx.publish(&self.imu)?;
         }
         ports.state_tx.publish(&self.state)?;
         ports.truth_tx.publish(&self.truth)?;

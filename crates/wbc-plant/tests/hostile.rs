@@ -311,6 +311,40 @@ fn a_mode_that_is_not_one_is_refused_by_the_plant() {
     assert_eq!(plant.summary()["rejected_messages"]["mode_requests"], 1);
 }
 
+/// One robot, one IMU: a plant without an IMU (`imu.enabled = false`) still holds the
+/// IMU channel's one publisher, so another process cannot publish an IMU the controller
+/// would follow (it could before: a rogue 1e300 rad/s gyro made the robot fall). And the
+/// plant's own IMU keys have plausible ranges (`gyro_bias = [1e300, 0, 0]` was taken).
+#[test]
+fn nobody_else_publishes_the_imu_and_the_plants_imu_keys_have_ranges() {
+    let mut plant = PlantProcess::spawn(
+        "noimu",
+        "[imu]\nenabled = false\n",
+        &["--mode", "realtime", "--duration", "1.5"],
+    );
+    let mut client = Client::connect(&plant.names);
+    client.wait_info(&mut plant);
+    let node = wbc_ipc::create_node("rogue-imu").unwrap();
+    let e = wbc_ipc::imu_measure(&node, &plant.names)
+        .and_then(|s| s.publisher())
+        .map(|_| ())
+        .unwrap_err();
+    assert!(matches!(e, wbc_ipc::IpcError::TooManyPorts { .. }), "{e}");
+    assert!(plant.wait().success(), "{}", plant.log());
+
+    for (text, key) in [
+        ("[imu]\ngyro_bias = [1e300, 0.0, 0.0]\n", "imu.gyro_bias"),
+        ("[imu]\naccel_bias = [0.0, -1e3, 0.0]\n", "imu.accel_bias"),
+        ("[imu]\ngyro_noise = 1e300\n", "imu.gyro_noise"),
+        ("[imu]\norientation_noise = 3.0\n", "imu.orientation_noise"),
+        ("[imu]\nyaw_drift = 1e9\n", "imu.yaw_drift"),
+    ] {
+        let e = config_error(text);
+        assert!(e.contains(key) && e.contains("plausible range"), "{text}: {e}");
+        assert!(!e.contains("0000000000"), "numbers printed readably: {e}");
+    }
+}
+
 /// A model without a movable joint is reported as such, not as a `joints.held` that
 /// "holds every joint" when `held` is empty.
 #[test]

@@ -136,6 +136,8 @@ struct Ports {
     /// One publisher per configured F/T sensor, in `[[ft]]` order.
     ft_tx: Vec<Tx<FtMeasure>>,
     imu_tx: Option<Tx<ImuMeasure>>,
+    /// Without a configured IMU, the IMU channel's publisher, held and never used.
+    _imu_held: Option<Tx<ImuMeasure>>,
     state_notify: Notify,
     /// The bridge's own timing, once per state (for `wbc-probe latency`).
     timing_tx: Tx<BridgeTiming>,
@@ -152,15 +154,20 @@ impl Ports {
             let Some(sensor) = cfg.ft_channel(i) else { continue };
             ft_tx.push(ft_measure(node, names, sensor)?.publisher()?);
         }
-        let imu_tx = match cfg.imu {
-            Some(_) => Some(imu_measure(node, names)?.publisher()?),
-            None => None,
+        // The IMU channel's one publisher is held even without an IMU, so that no other
+        // process can publish one the controller would follow; only a configured IMU is
+        // published.
+        let imu_owner = imu_measure(node, names)?.publisher()?;
+        let (imu_tx, imu_held) = match cfg.imu {
+            Some(_) => (Some(imu_owner), None),
+            None => (None, Some(imu_owner)),
         };
         Ok(Self {
             info_tx: joint_info(node, names)?.publisher()?,
             state_tx: joint_state(node, names)?.publisher()?,
             ft_tx,
             imu_tx,
+            _imu_held: imu_held,
             state_notify: state_event(node, names)?.notifier()?,
             timing_tx: bridge_timing(node, names)?.publisher()?,
             torque_rx: torque_command(node, names)?.subscriber()?,

@@ -148,6 +148,9 @@ pub const ESTIMATOR_CONTACT_RIGHT: u32 = 16;
 pub const ESTIMATOR_NOT_FLAT_LEFT: u32 = 32;
 /// `Telemetry::estimator_flags`: the right foot is in contact but not flat.
 pub const ESTIMATOR_NOT_FLAT_RIGHT: u32 = 64;
+/// `Telemetry::estimator_flags`: the IMU was dropped for the run (a sample beyond its
+/// physical range): the estimate runs on the legs alone.
+pub const ESTIMATOR_IMU_DROPPED: u32 = 128;
 
 /// `Telemetry::plan_events`: the swing foot touched down this tick (confirmed by force).
 pub const PLAN_EVENT_TOUCHDOWN: u32 = 1;

@@ -255,6 +255,27 @@ impl ImuConfig {
                 return Err(KeyError::new(key, "every component must be finite"));
             }
         }
+        // What an IMU's data sheet could give, by orders of magnitude beyond the iCub's
+        // (0.5° orientation noise, 0.01 rad/s gyro noise and bias, 0.1 m/s²): a value
+        // beyond these is a typo, and a gyro bias of 1e300 made the robot fall.
+        at_most("imu.orientation_noise", self.orientation_noise, 0.5, "rad")?;
+        at_most("imu.gyro_noise", self.gyro_noise, 5.0, "rad/s")?;
+        at_most("imu.accel_noise", self.accel_noise, 20.0, "m/s²")?;
+        at_most(
+            "imu.yaw_offset",
+            self.yaw_offset,
+            2.0 * std::f64::consts::PI,
+            "rad",
+        )?;
+        at_most("imu.yaw_drift", self.yaw_drift, 1.0, "rad/s")?;
+        for (key, b, max, unit) in [
+            ("imu.gyro_bias", self.gyro_bias, 5.0, "rad/s"),
+            ("imu.accel_bias", self.accel_bias, 20.0, "m/s²"),
+        ] {
+            for x in b {
+                at_most(key, x, max, unit)?;
+            }
+        }
         Ok(())
     }
 }
