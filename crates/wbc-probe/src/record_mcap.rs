@@ -154,8 +154,21 @@ pub struct McapRecorder<W: Write + Seek> {
     buf: Vec<u8>,
 }
 
+/// The MCAP error with its causes: an I/O error's own text ("No space left on device")
+/// sits in the source chain, which `Display` alone leaves out.
 fn mcap_err(e: mcap::McapError) -> String {
-    e.to_string()
+    use std::error::Error;
+    let mut text = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        let c_text = c.to_string();
+        if !text.contains(&c_text) {
+            text.push_str(": ");
+            text.push_str(&c_text);
+        }
+        cause = c.source();
+    }
+    text
 }
 
 impl<W: Write + Seek> McapRecorder<W> {
@@ -441,5 +454,36 @@ mod tests {
     fn a_robot_without_simulated_time_is_on_the_monotonic_time_line() {
         let t = log_times(&[state(1, 5_000, 0), state(2, 6_000, 0), state(3, 7_000, 0)]);
         assert_eq!(t, [(1, 5_000), (2, 6_000), (3, 7_000)]);
+    }
+
+    /// A disk that fills up: the error says so (the OS's reason), not only "I/O error".
+    #[test]
+    fn a_write_error_keeps_the_os_reason() {
+        struct Full;
+        impl std::io::Write for Full {
+            fn write(&mut self, _: &[u8]) -> std::io::Result<usize> {
+                Err(std::io::Error::from_raw_os_error(28))
+            }
+            fn flush(&mut self) -> std::io::Result<()> {
+                Ok(())
+            }
+        }
+        impl std::io::Seek for Full {
+            fn seek(&mut self, _: std::io::SeekFrom) -> std::io::Result<u64> {
+                Ok(0)
+            }
+        }
+        let names = ChannelNames::default();
+        let e = match McapRecorder::new(Full, &names, None) {
+            Err(e) => e,
+            Ok(mut rec) => {
+                let _ = rec.write(&state(1, 5_000, 0));
+                match rec.finish(&McapMeta::default()) {
+                    Err(e) => e,
+                    Ok(_) => panic!("a full disk was written to"),
+                }
+            }
+        };
+        assert!(e.contains("No space left on device"), "{e}");
     }
 }
