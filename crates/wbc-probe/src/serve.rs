@@ -27,7 +27,7 @@ use std::time::Duration;
 
 use foxglove::websocket::{
     AnyClient, Capability, Client, ClientChannel, GetParametersResponder, Parameter, ParameterHandler,
-    ServerListener, SetParametersResponder,
+    ServerListener, SetParametersResponder, Status,
 };
 use foxglove::{Channel as FoxChannel, Context, Encode};
 use serde::Deserialize;
@@ -96,11 +96,11 @@ struct PushJson {
 /// Hands client publications to the loop (whose iceoryx2 ports are not `Send`).
 struct Listener {
     push_topic: String,
-    tx: Mutex<mpsc::Sender<Result<PushJson, String>>>,
+    tx: Mutex<mpsc::Sender<(Client, Result<PushJson, String>)>>,
 }
 
 impl ServerListener for Listener {
-    fn on_message_data(&self, _client: Client, channel: &ClientChannel, payload: &[u8]) {
+    fn on_message_data(&self, client: Client, channel: &ClientChannel, payload: &[u8]) {
         if channel.topic != self.push_topic {
             return;
         }
@@ -113,7 +113,7 @@ impl ServerListener for Listener {
             serde_json::from_slice::<PushJson>(payload).map_err(|e| format!("{}: {e}", channel.topic))
         };
         if let Ok(tx) = self.tx.lock() {
-            let _ = tx.send(parsed);
+            let _ = tx.send((client, parsed));
         }
     }
 }
@@ -145,7 +145,7 @@ impl ParameterHandler for Parameters {
     }
 }
 
-fn push_request_from(p: &PushJson) -> Result<PushRequest, String> {
+fn push_request_from(p: &PushJson, seq: u64) -> Result<PushRequest, String> {
     let finite = |v: f64| v.is_finite();
     if !p.force.iter().chain(&p.torque).all(|v| finite(*v)) {
         return Err("force and torque must be finite".into());
@@ -165,7 +165,7 @@ fn push_request_from(p: &PushJson) -> Result<PushRequest, String> {
         ns("delay_s", p.delay_s)?,
     )
     .map_err(|e| format!("link `{}`: {e}", p.link))?;
-    req.header = Header::now(1, 0);
+    req.header = Header::now(seq, 0);
     Ok(req)
 }
 
@@ -312,8 +312,13 @@ struct LoopPorts<'a> {
     ft_rx: &'a [wbc_ipc::Rx<FtMeasure>],
     state_wait: &'a wbc_ipc::Wait,
     push_tx: Option<&'a wbc_ipc::Tx<PushRequest>>,
-    push_inbox: &'a mpsc::Receiver<Result<PushJson, String>>,
+    push_inbox: &'a mpsc::Receiver<(Client, Result<PushJson, String>)>,
 }
+
+/// Pushes forwarded to the plant and not yet acknowledged in its ground truth: the client
+/// that sent each, to answer with the plant's verdict. Bounded: beyond it the oldest is
+/// answered as unconfirmed.
+const MAX_PENDING_PUSHES: usize = 64;
 
 fn serve_loop(
     opts: &ServeOptions,
@@ -328,6 +333,8 @@ fn serve_loop(
     let mut next_send = start;
     let mut next_figure = start;
     let mut latest = Latest::default();
+    let mut push_seq = 0u64;
+    let mut pending: Vec<(u64, Client)> = Vec::with_capacity(MAX_PENDING_PUSHES);
     let mut info = JointInfo::zeroed();
     loop {
         let now_ns = monotonic_ns();
@@ -349,21 +356,47 @@ fn serve_loop(
         }
         ports.telemetry_rx.for_each(|t| latest.telemetry = Some(*t))?;
         ports.state_rx.for_each(|s| latest.state = Some(*s))?;
-        ports.truth_rx.for_each(|g| latest.truth = Some(*g))?;
+        ports.truth_rx.for_each(|g| {
+            latest.truth = Some(*g);
+            // Every ground-truth sample acknowledges the last push the plant took.
+            if let Some(k) = pending.iter().position(|(seq, _)| *seq == g.push_ack_seq) {
+                let (seq, c) = pending.remove(k);
+                let text = wbc_ipc::push_status_text(g.push_status);
+                c.send_status(if g.push_status == wbc_ipc::PUSH_ACCEPTED {
+                    Status::info(format!("push {seq}: {text}"))
+                } else {
+                    Status::error(format!("push {seq} refused by the plant: {text}"))
+                });
+            }
+        })?;
         for (k, rx) in ports.ft_rx.iter().enumerate() {
             rx.for_each(|m| latest.ft[k] = Some(*m))?;
         }
-        while let Ok(p) = ports.push_inbox.try_recv() {
-            let req = p.and_then(|p| push_request_from(&p));
+        while let Ok((client, p)) = ports.push_inbox.try_recv() {
+            // Unique across senders and restarts of this process: the plant acknowledges
+            // one `seq` per request in its ground truth, whoever sent it.
+            push_seq = push_seq.max(monotonic_ns() / 1000) + 1;
+            let req = p.and_then(|p| push_request_from(&p, push_seq));
             match (req, ports.push_tx) {
                 (Ok(r), Some(tx)) => {
                     tx.publish(&r)?;
                     report.pushes += 1;
+                    if pending.len() == MAX_PENDING_PUSHES {
+                        let (seq, c): (u64, Client) = pending.remove(0);
+                        c.send_status(Status::warning(format!(
+                            "push {seq}: no answer from the plant yet"
+                        )));
+                    }
+                    pending.push((push_seq, client));
                 }
-                (Err(e), _) => eprintln!("wbc-probe serve: push refused: {e}"),
+                (Err(e), _) => {
+                    eprintln!("wbc-probe serve: push refused: {e}");
+                    client.send_status(Status::error(format!("push refused: {e}")));
+                }
                 (Ok(_), None) => {}
             }
         }
+
         let now_ns = monotonic_ns();
         if now_ns < next_send {
             continue;
@@ -416,7 +449,7 @@ mod tests {
     fn push_json_is_checked() {
         let p: PushJson =
             serde_json::from_str(r#"{"link": "chest", "force": [0, 40, 0], "duration_s": 0.2}"#).unwrap();
-        let r = push_request_from(&p).unwrap();
+        let r = push_request_from(&p, 7).unwrap();
         assert_eq!(r.link_name(), Some("chest"));
         assert_eq!(r.duration_ns, 200_000_000);
         assert_eq!(r.force, [0.0, 40.0, 0.0]);
@@ -424,7 +457,7 @@ mod tests {
             duration_s: -1.0,
             ..p.clone()
         };
-        assert!(push_request_from(&bad).unwrap_err().contains("duration_s"));
+        assert!(push_request_from(&bad, 8).unwrap_err().contains("duration_s"));
         assert!(
             serde_json::from_str::<PushJson>(r#"{"link": "chest", "force": [0, 0], "duration_s": 1}"#)
                 .is_err()

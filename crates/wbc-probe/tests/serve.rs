@@ -146,6 +146,7 @@ fn serve_shows_a_lockstep_run_to_a_websocket_client() {
     let mut urdf_len = None;
     let mut pushed = false;
     let mut push_seen = false;
+    let mut statuses: Vec<String> = Vec::new();
     let mut base_positions = std::collections::HashSet::new();
     let want: Vec<String> = [
         names.service_name(Channel::Telemetry),
@@ -166,12 +167,17 @@ fn serve_shows_a_lockstep_run_to_a_websocket_client() {
     let start = Instant::now();
     loop {
         let all = want.iter().all(|t| received.contains_key(t));
-        if all && urdf_len.is_some() && push_seen {
+        // Each push answered: taken by the plant, refused by the plant (beyond its
+        // [push_limits]), refused by the server (a negative duration).
+        let answered = ["accepted", "refused by the plant", "push refused: duration_s"]
+            .iter()
+            .all(|k| statuses.iter().any(|s| s.contains(k)));
+        if all && urdf_len.is_some() && push_seen && answered {
             break;
         }
         assert!(
             start.elapsed() < Duration::from_secs(240),
-            "timed out: advertised {:?}, received {received:?}, URDF {urdf_len:?}, push seen {push_seen}",
+            "timed out: advertised {:?}, received {received:?}, URDF {urdf_len:?}, push seen {push_seen}, statuses {statuses:?}",
             channels.values().map(|c| &c.topic).collect::<Vec<_>>()
         );
         // Once the controller balances, push the chest sideways through the server.
@@ -184,11 +190,18 @@ fn serve_shows_a_lockstep_run_to_a_websocket_client() {
                 serde_json::json!({"op": "advertise", "channels": [
                     {"id": 7, "topic": push_topic, "encoding": "json", "schemaName": "wbc.PushJson"}]}),
             );
-            let body = serde_json::json!({"link": "chest", "force": [0.0, 40.0, 0.0], "duration_s": 0.5});
-            let mut frame = vec![0x01u8];
-            frame.extend_from_slice(&7u32.to_le_bytes());
-            frame.extend_from_slice(body.to_string().as_bytes());
-            ws.send(Message::binary(frame)).unwrap();
+            for body in [
+                serde_json::json!({"link": "chest", "force": [0.0, 40.0, 0.0], "duration_s": 0.5}),
+                serde_json::json!({"link": "chest", "force": [0.0, 1e9, 0.0], "duration_s": 0.5}),
+                serde_json::json!({"link": "chest", "force": [0.0, 1.0, 0.0], "duration_s": -1.0}),
+            ] {
+                let mut frame = vec![0x01u8];
+                frame.extend_from_slice(&7u32.to_le_bytes());
+                frame.extend_from_slice(body.to_string().as_bytes());
+                ws.send(Message::binary(frame)).unwrap();
+                // One at a time: the plant acknowledges the last push it took.
+                std::thread::sleep(Duration::from_millis(50));
+            }
             pushed = true;
         }
         let Some(msg) = read(&mut ws) else { continue };
@@ -217,6 +230,7 @@ fn serve_shows_a_lockstep_run_to_a_websocket_client() {
                             serde_json::json!({"op": "subscribe", "subscriptions": subs}),
                         );
                     }
+                    Some("status") => statuses.push(v["message"].as_str().unwrap_or_default().to_string()),
                     Some("parameterValues") => {
                         let p = &v["parameters"][0];
                         assert_eq!(p["name"], URDF_PARAMETER);
@@ -256,7 +270,16 @@ fn serve_shows_a_lockstep_run_to_a_websocket_client() {
     for t in &want {
         assert!(channels.values().any(|c| c.topic == *t), "{t} not advertised");
     }
-    assert_eq!(report.pushes, 1);
+    assert_eq!(
+        report.pushes, 2,
+        "two forwarded to the plant, one refused by the server"
+    );
+    // Each forwarded push has its own seq (every push was stamped seq 1 before).
+    let seqs: std::collections::BTreeSet<u64> = statuses
+        .iter()
+        .filter_map(|s| s.strip_prefix("push ")?.split([':', ' ']).next()?.parse().ok())
+        .collect();
+    assert_eq!(seqs.len(), 2, "{statuses:?}");
     assert!(urdf_len.unwrap() > 100_000);
     // The transforms cover the whole URDF tree (212 joints + world → root link) and the
     // root hangs from the world at a base position the ground truth reported (the server
