@@ -205,8 +205,8 @@ struct ServeArgs {
     /// The robot's URDF: link transforms, stick figure, /robot_description.
     #[arg(long, value_name = "FILE.urdf")]
     urdf: Option<PathBuf>,
-    /// Messages per second per topic, at most.
-    #[arg(long, value_name = "HZ", default_value_t = 50.0)]
+    /// Messages per second per topic, at most (0.1 to 1000).
+    #[arg(long, value_name = "HZ", default_value_t = 50.0, value_parser = parse_serve_rate)]
     rate: f64,
     /// Forward JSON messages that clients publish on {robot}/push:i to the plant.
     #[arg(long)]
@@ -566,6 +566,17 @@ fn record(a: RecordArgs) -> Result<ExitCode, ProbeError> {
         );
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `serve --rate`: a rate that is a rate limit (1e-300 Hz made the period overflow into
+/// none, 1e300 Hz is no limit).
+fn parse_serve_rate(text: &str) -> Result<f64, String> {
+    let hz: f64 = text.parse().map_err(|_| format!("`{text}` is not a number"))?;
+    if (0.1..=1000.0).contains(&hz) {
+        Ok(hz)
+    } else {
+        Err(format!("{text} Hz is outside 0.1 to 1000 Hz"))
+    }
 }
 
 /// `serve`: the Foxglove server; its address is printed (and flushed, for scripts waiting on

@@ -107,6 +107,16 @@ fn bad_arguments_exit_with_status_2_and_say_why() {
         assert!(!csv.exists(), "nothing written");
     }
     let _ = std::fs::remove_dir_all(&dir);
+    // serve's rate is a rate limit.
+    for rate in ["1e-300", "1e300", "0", "nan", "-5"] {
+        let out = probe()
+            .args(["serve", &format!("--rate={rate}"), "--duration", "1"])
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "--rate {rate}: {out:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("--rate"), "{err}");
+    }
     // An axis that is not one lists the ones that are.
     let out = probe()
         .args(["summarize", "--recording", "rec.csv", "--axis", "w"])
