@@ -59,29 +59,7 @@ fn main() {
 
     let plant_names = ChannelNames::unique_for_test("bench-plant");
     let ctrl_names = ChannelNames::unique_for_test("bench-ctrl");
-    // As in the closed-loop test: the commands take the real YARP hop (no emulated
-    // delay), and the plant's own watchdog is a backstop behind the robot side's.
-    let mut plant = y.plant(
-        &plant_names,
-        1.0,
-        &[
-            ("command_delay_s = 0.005", "command_delay_s = 0.0"),
-            (
-                "[torque_control]\n",
-                "[torque_control]\ncommand_timeout_s = 0.1\n",
-            ),
-        ],
-    );
-    let mut robot = y.robot(&plant_names);
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while !y.exists("/icub/head/inertials/measures:o") {
-        assert!(
-            robot.running() && Instant::now() < deadline,
-            "robot side:\n{}",
-            robot.log()
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    let (mut plant, mut robot) = y.emulated_icub(&plant_names, 1.0);
     let mut bridge_cfg = common::bridge_config(&ctrl_names, 1.0);
     // `WBC_BENCH_BRIDGE_CPU=N`: the bridge pinned to CPU N (`[realtime] cpu`; YARP's
     // threads inherit it).

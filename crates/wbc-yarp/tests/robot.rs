@@ -468,33 +468,7 @@ fn the_controller_balances_the_plant_through_yarp() {
     let rtf = common::rtf();
     let plant_names = ChannelNames::unique_for_test("rl-plant");
     let ctrl_names = ChannelNames::unique_for_test("rl-ctrl");
-    // The plant's emulated transport delay (5 ms, the iCub's YARP hop) is off: here the
-    // commands take the real YARP hop.
-    // Its own watchdog is a backstop behind the robot side here: the robot side's 20 ms
-    // torque timeout is the robot's watchdog under test, and a stall of the robot side
-    // on this shared machine (it forwards every command) fired the plant's 20 ms in one
-    // run in five, which no robot would see.
-    let mut plant = y.plant(
-        &plant_names,
-        rtf,
-        &[
-            ("command_delay_s = 0.005", "command_delay_s = 0.0"),
-            (
-                "[torque_control]\n",
-                "[torque_control]\ncommand_timeout_s = 0.1\n",
-            ),
-        ],
-    );
-    let mut robot = y.robot(&plant_names);
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while !y.exists("/icub/head/inertials/measures:o") {
-        assert!(
-            robot.running() && Instant::now() < deadline,
-            "robot side:\n{}",
-            robot.log()
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    let (mut plant, mut robot) = y.emulated_icub(&plant_names, rtf);
 
     let bridge_cfg = common::bridge_config(&ctrl_names, rtf);
     let mut bridge = y.bridge(&bridge_cfg);

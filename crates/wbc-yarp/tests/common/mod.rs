@@ -790,3 +790,37 @@ impl Yarp {
         Proc::spawn(c, self.dir.join("controller.log"))
     }
 }
+
+impl Yarp {
+    /// The emulated iCub of a closed loop through YARP: `wbc-plant` (config/plant-icub.toml
+    /// at `rtf`) and `wbc-yarp robot` on `plant_names`, once the robot side serves its last
+    /// port. The plant's emulated transport delay (5 ms, the iCub's YARP hop) is off: the
+    /// commands take the real YARP hop. Its own watchdog is a backstop behind the robot
+    /// side's: the robot side's 20 ms torque timeout is the robot's watchdog under test,
+    /// and a stall of the robot side on a shared machine (it forwards every command)
+    /// fired the plant's 20 ms in one run in five, which no robot would see.
+    pub fn emulated_icub(&self, plant_names: &ChannelNames, rtf: f64) -> (Proc, Proc) {
+        let plant = self.plant(
+            plant_names,
+            rtf,
+            &[
+                ("command_delay_s = 0.005", "command_delay_s = 0.0"),
+                (
+                    "[torque_control]\n",
+                    "[torque_control]\ncommand_timeout_s = 0.1\n",
+                ),
+            ],
+        );
+        let mut robot = self.robot(plant_names);
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while !self.exists("/icub/head/inertials/measures:o") {
+            assert!(
+                robot.running() && Instant::now() < deadline,
+                "robot side:\n{}",
+                robot.log()
+            );
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        (plant, robot)
+    }
+}
