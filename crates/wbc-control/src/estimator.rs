@@ -300,18 +300,9 @@ impl Estimator {
         imu: Option<&ImuSample>,
         q: &mut [f64],
     ) {
-        // A dropped IMU stays dropped; an implausible sample now drops it.
-        let mut fault = self.flags.imu_fault;
-        let imu = match imu {
-            Some(m) if fault.is_none() => match self.implausible(m) {
-                Some(f) => {
-                    fault = Some(f);
-                    None
-                }
-                None => Some(m),
-            },
-            _ => None,
-        };
+        // A dropped IMU stays dropped across the restart.
+        let imu = self.screen_imu(imu);
+        let fault = self.flags.imu_fault;
         self.anchor = support;
         let x = self.base_frame_kinematics(model, data, s, q);
         self.feet[support] = Placement::IDENTITY;
@@ -359,18 +350,7 @@ impl Estimator {
         q: &mut [f64],
         v: &mut [f64],
     ) {
-        // A sample beyond the sensor's physical range drops the IMU for the run: it is
-        // never followed (a finite 1e300 rad/s gyro made the robot fall).
-        let imu = match imu {
-            Some(m) if self.flags.imu_fault.is_none() => match self.implausible(m) {
-                Some(f) => {
-                    self.flags.imu_fault = Some(f);
-                    None
-                }
-                None => Some(m),
-            },
-            _ => None,
-        };
+        let imu = self.screen_imu(imu);
         let a = self.anchor;
         let x = self.base_frame_kinematics(model, data, s, q);
         let foot = x.soles[a];
@@ -451,6 +431,20 @@ impl Estimator {
         self.flags.imu_used = sample.is_some();
         self.flags.tilt_from_imu = imu_tilt.is_some();
         self.flags.anchor = a;
+    }
+
+    /// `imu` unless the IMU is dropped. A sample beyond the sensor's physical range drops
+    /// it for the run (`flags.imu_fault`): it is never followed (a finite 1e300 rad/s gyro
+    /// made the robot fall).
+    fn screen_imu<'a>(&mut self, imu: Option<&'a ImuSample>) -> Option<&'a ImuSample> {
+        let m = imu.filter(|_| self.flags.imu_fault.is_none())?;
+        match self.implausible(m) {
+            Some(f) => {
+                self.flags.imu_fault = Some(f);
+                None
+            }
+            None => Some(m),
+        }
     }
 
     /// Why `m` is no measurement, if it is not: beyond the IMU's physical range.

@@ -590,6 +590,17 @@ pub struct PushSpan {
 }
 
 impl PushSpan {
+    /// The span `[start_ns, end_ns)` of a push of `force` (N) and `torque` (N·m).
+    pub fn new(start_ns: u64, end_ns: u64, force: [f64; 3], torque: [f64; 3]) -> Self {
+        let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        Self {
+            start_ns,
+            end_ns,
+            force: norm(force),
+            torque: norm(torque),
+        }
+    }
+
     fn active_at(&self, t: u64) -> bool {
         self.start_ns <= t && t < self.end_ns
     }

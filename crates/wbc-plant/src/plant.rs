@@ -461,24 +461,12 @@ impl Plant {
             return Err(PushError::TooMany(MAX_PUSHES));
         }
         let start_ns = self.data.state.sim_ns.saturating_add(delay_ns);
-        let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
-        let span = |start_ns, end_ns, f: Vec3, t: Vec3| PushSpan {
-            start_ns,
-            end_ns,
-            force: f.norm(),
-            torque: t.norm(),
-        };
         crate::config::check_push_total(
-            PushSpan {
-                start_ns,
-                end_ns: start_ns.saturating_add(duration_ns),
-                force: norm(force),
-                torque: norm(torque),
-            },
+            PushSpan::new(start_ns, start_ns.saturating_add(duration_ns), force, torque),
             self.data
                 .pushes
                 .iter()
-                .map(|p| span(p.start_ns, p.end_ns, p.force, p.torque)),
+                .map(|p| PushSpan::new(p.start_ns, p.end_ns, p.force.into(), p.torque.into())),
             limits,
         )?;
         self.data.pushes.push(ScheduledPush {

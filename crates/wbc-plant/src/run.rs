@@ -381,7 +381,7 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<PlantRunSummary, RunE
     msgs.publish(&ports)?;
 
     let mut diverged: Option<StepError> = None;
-    loop {
+    'ticks: loop {
         if opts.stop.load(Ordering::SeqCst) || end_tick.is_some_and(|e| plant.tick() >= e) {
             break;
         }
@@ -403,7 +403,6 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<PlantRunSummary, RunE
         } else {
             // Real time: one integration step per wake-up, the inputs read before each, as
             // a robot's boards take commands between two published states.
-            let mut failed = None;
             loop {
                 pacing.wait_realtime();
                 inputs.read(plant, &ports)?;
@@ -412,14 +411,10 @@ pub fn run(plant: &mut Plant, opts: &RunOptions) -> Result<PlantRunSummary, RunE
                     Ok(true) => break,
                     Ok(false) => {}
                     Err(e) => {
-                        failed = Some(e);
-                        break;
+                        diverged = Some(e);
+                        break 'ticks;
                     }
                 }
-            }
-            if let Some(e) = failed {
-                diverged = Some(e);
-                break;
             }
         }
         if plant.tick().is_multiple_of(info_every) {

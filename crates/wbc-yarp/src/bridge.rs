@@ -135,9 +135,11 @@ struct Ports {
     state_tx: Tx<JointState>,
     /// One publisher per configured F/T sensor, in `[[ft]]` order.
     ft_tx: Vec<Tx<FtMeasure>>,
-    imu_tx: Option<Tx<ImuMeasure>>,
-    /// Without a configured IMU, the IMU channel's publisher, held and never used.
-    _imu_held: Option<Tx<ImuMeasure>>,
+    /// The IMU channel's one publisher, held even without a configured IMU (as the plant
+    /// holds it), so that no other process can publish one the controller would follow;
+    /// published only `with_imu`.
+    imu_tx: Tx<ImuMeasure>,
+    with_imu: bool,
     state_notify: Notify,
     /// The bridge's own timing, once per state (for `wbc-probe latency`).
     timing_tx: Tx<BridgeTiming>,
@@ -154,20 +156,12 @@ impl Ports {
             let Some(sensor) = cfg.ft_channel(i) else { continue };
             ft_tx.push(ft_measure(node, names, sensor)?.publisher()?);
         }
-        // The IMU channel's one publisher is held even without an IMU, so that no other
-        // process can publish one the controller would follow; only a configured IMU is
-        // published.
-        let imu_owner = imu_measure(node, names)?.publisher()?;
-        let (imu_tx, imu_held) = match cfg.imu {
-            Some(_) => (Some(imu_owner), None),
-            None => (None, Some(imu_owner)),
-        };
         Ok(Self {
             info_tx: joint_info(node, names)?.publisher()?,
             state_tx: joint_state(node, names)?.publisher()?,
             ft_tx,
-            imu_tx,
-            _imu_held: imu_held,
+            imu_tx: imu_measure(node, names)?.publisher()?,
+            with_imu: cfg.imu.is_some(),
             state_notify: state_event(node, names)?.notifier()?,
             timing_tx: bridge_timing(node, names)?.publisher()?,
             torque_rx: torque_command(node, names)?.subscriber()?,
@@ -576,11 +570,7 @@ pub fn run<R: Robot>(
         opts.names.robot(),
         opts.names.controller(),
         ports.ft_tx.len(),
-        if ports.imu_tx.is_some() {
-            "the IMU"
-        } else {
-            "no IMU"
-        }
+        if ports.with_imu { "the IMU" } else { "no IMU" }
     );
 
     let t = &cfg.timing;
@@ -838,7 +828,7 @@ fn publish_state<R: Robot>(
             fault |= FAULT_SENSOR;
         }
     }
-    if ports.imu_tx.is_some() {
+    if ports.with_imu {
         let mono = monotonic_ns();
         let robot_now = robot.now();
         match robot.read_imu(&mut msgs.imu_sample) {
@@ -881,8 +871,8 @@ fn publish_state<R: Robot>(
             tx.publish(m)?;
         }
     }
-    if let (Some(tx), true) = (&ports.imu_tx, msgs.imu_ok) {
-        tx.publish(&msgs.imu)?;
+    if ports.with_imu && msgs.imu_ok {
+        ports.imu_tx.publish(&msgs.imu)?;
     }
     ports.state_tx.publish(&msgs.state)?;
     ports.state_notify.notify()?;

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use serde::Deserialize;
 use wbc_config::{
-    at_most, positive, ChannelsConfig, ConfigError, KeyError, KeyStyle, RealtimeConfig, Source,
+    at_most, non_negative, positive, ChannelsConfig, ConfigError, KeyError, KeyStyle, RealtimeConfig, Source,
 };
 use wbc_ipc::{FtSensor, JOINT_NAME_LEN, MAX_JOINTS};
 
@@ -310,12 +310,7 @@ impl BridgeConfig {
             positive(key, v)?;
             at_most(key, v, max, "s")?;
         }
-        if !(t.command_spin_s.is_finite() && t.command_spin_s >= 0.0) {
-            return Err(KeyError::new(
-                "loop.command_spin_s",
-                format!("must be finite and ≥ 0 (0: no spin), got {}", t.command_spin_s),
-            ));
-        }
+        non_negative("loop.command_spin_s", t.command_spin_s)?;
         at_most("loop.command_spin_s", t.command_spin_s, 0.005, "s")?;
         if t.command_timeout_s < 2.0 * t.poll_period_s {
             return Err(KeyError::new(

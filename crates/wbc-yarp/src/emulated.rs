@@ -196,14 +196,13 @@ impl RobotClock {
         self.robot_ns + ahead.min(self.interval_ns)
     }
 
-    /// Monotonic ns from `now_ns` until robot time reaches `robot_ns`, if the clock gets
-    /// there before the next state; `None` when it does not run or will not.
-    pub(crate) fn until(&self, robot_ns: u64, now_ns: u64) -> Option<u64> {
+    /// The monotonic time at which robot time reaches `robot_ns`, if the clock gets there
+    /// before the next state; `None` when it does not run or will not.
+    pub(crate) fn reaches(&self, robot_ns: u64) -> Option<u64> {
         if robot_ns > self.robot_ns + self.interval_ns || self.rate <= 0.0 {
             return None;
         }
-        let at = self.read_ns + ((robot_ns.saturating_sub(self.robot_ns)) as f64 / self.rate) as u64;
-        Some(at.saturating_sub(now_ns))
+        Some(self.read_ns + ((robot_ns.saturating_sub(self.robot_ns)) as f64 / self.rate) as u64)
     }
 }
 
@@ -619,7 +618,7 @@ pub fn run(loaded: &LoadedRobot, names: &ChannelNames, stop: Arc<AtomicBool>) ->
             }
             continue;
         }
-        deadline_ns = clock.until(at + timeout_ns, mono_now).map(|d| mono_now + d);
+        deadline_ns = clock.reaches(at + timeout_ns);
         if fresh_parts > 0 && fresh_since.is_none() {
             fresh_since = Some(mono_now);
         }
@@ -732,7 +731,7 @@ mod tests {
         // Before two states it cannot run: it stays at the state's time.
         c.on_state(100 * MS, 5_000 * MS);
         assert_eq!(c.now(5_004 * MS), 100 * MS);
-        assert_eq!(c.until(101 * MS, 5_004 * MS), None);
+        assert_eq!(c.reaches(101 * MS), None);
         // A plant at half real time: 10 ms of robot time per 20 ms.
         c.on_state(110 * MS, 5_020 * MS);
         assert_eq!(c.now(5_020 * MS), 110 * MS);
@@ -740,8 +739,8 @@ mod tests {
         // Never more than one state interval ahead: a plant that stops stops the clock.
         assert_eq!(c.now(5_100 * MS), 120 * MS);
         // Robot time 115 ms comes 10 ms of monotonic time after the state was read.
-        assert_eq!(c.until(115 * MS, 5_024 * MS), Some(6 * MS));
-        assert_eq!(c.until(125 * MS, 5_024 * MS), None, "beyond the next state");
+        assert_eq!(c.reaches(115 * MS), Some(5_030 * MS));
+        assert_eq!(c.reaches(125 * MS), None, "beyond the next state");
         // A burst read after a stall: the rate is bounded by real time.
         c.on_state(120 * MS, 5_021 * MS);
         assert_eq!(c.now(5_023 * MS), 122 * MS);

@@ -308,13 +308,8 @@ impl PushConfig {
 
     /// Its span and magnitudes, for the total check.
     pub(crate) fn span(&self) -> PushSpan {
-        let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
         let start_ns = (self.start * 1e9).round() as u64;
-        PushSpan {
-            start_ns,
-            end_ns: start_ns + (self.duration * 1e9).round() as u64,
-            force: norm(self.force),
-            torque: norm(self.torque),
-        }
+        let end_ns = start_ns + (self.duration * 1e9).round() as u64;
+        PushSpan::new(start_ns, end_ns, self.force, self.torque)
     }
 }
