@@ -79,13 +79,32 @@ pub fn each(
 /// One side of a sole rectangle in its sole frame (`sole_x` heel to toe, `sole_y` inner to
 /// outer edge of the left foot, m): `[lower, upper]` around the frame's origin, as the
 /// controller's `sole_x`/`sole_y` and the plant's `contact.sole_x`/`sole_y` are written.
+/// At least [`MIN_SOLE_WIDTH`] wide: a sole of a nanometre is a typo, and would hold the
+/// centre of pressure at a point.
 pub fn sole_interval(key: &str, v: [f64; 2]) -> Result<(), KeyError> {
-    if v.iter().all(|x| x.is_finite()) && v[0] < 0.0 && v[1] > 0.0 {
-        Ok(())
-    } else {
-        Err(KeyError::new(
+    if !(v.iter().all(|x| x.is_finite()) && v[0] < 0.0 && v[1] > 0.0) {
+        return Err(KeyError::new(
             key,
-            format!("must be [lower, upper] with lower < 0 < upper (m, around the sole origin), got {v:?}"),
-        ))
+            format!(
+                "must be [lower, upper] with lower < 0 < upper (m, around the sole origin), got [{}, {}]",
+                num(v[0]),
+                num(v[1])
+            ),
+        ));
     }
+    if v[1] - v[0] < MIN_SOLE_WIDTH {
+        return Err(KeyError::new(
+            key,
+            format!(
+                "[{}, {}] is {} m wide: a sole is at least {MIN_SOLE_WIDTH} m wide",
+                num(v[0]),
+                num(v[1]),
+                num(v[1] - v[0])
+            ),
+        ));
+    }
+    Ok(())
 }
+
+/// The narrowest sole side [`sole_interval`] accepts, m (the iCub's is 7 cm by 16 cm).
+pub const MIN_SOLE_WIDTH: f64 = 0.02;

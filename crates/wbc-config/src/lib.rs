@@ -12,8 +12,10 @@
 //!   for this model) is named without a line.
 //! * A path in a file (the model) is relative to the directory of that file
 //!   ([`Source::resolve`]), never to the current directory or to the build tree.
-//! * Range checks ([`positive`], [`non_negative`], [`at_most`], …) say what was expected
-//!   and print the value as a person reads it ([`num`]).
+//! * Every number has a plausible range declared beside its schema ([`Range`], checked by
+//!   [`check_config`] on defaults and file alike; a number without one is refused), and
+//!   [`walk_every_key`] lets each binary's tests try every key outside its range. Errors
+//!   say what was expected and print the value as a person reads it ([`num`]).
 //!
 //! Each binary keeps its schema (the serde structs) and its own checks; this crate has
 //! the machinery they share, and the tables several files have ([`ChannelsConfig`],
@@ -22,6 +24,7 @@
 mod channels;
 mod check;
 mod locate;
+mod ranges;
 mod realtime;
 
 use std::fmt;
@@ -31,8 +34,12 @@ use serde::de::DeserializeOwned;
 use toml::de::DeTable;
 
 pub use channels::ChannelsConfig;
-pub use check::{at_most, each, finite, non_negative, num, positive, sole_interval};
+pub use check::{at_most, each, finite, non_negative, num, positive, sole_interval, MIN_SOLE_WIDTH};
 pub use locate::line_column;
+pub use ranges::{
+    check_config, check_ranges, numeric_leaves, out_of_range_cases, range_of, walk_every_key, with_value,
+    Case, Leaf, Range, Table,
+};
 pub use realtime::RealtimeConfig;
 
 /// A problem with one key: its dotted path (`push[1].link`) and what is wrong.

@@ -2,12 +2,12 @@
 //! thread runs (SCHED_FIFO, a pinned CPU, locked memory). Applied by
 //! `wbc_rt::thread::apply_realtime`.
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
-use crate::KeyError;
+use crate::{KeyError, Range};
 
 /// `[realtime]`
-#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct RealtimeConfig {
     /// SCHED_FIFO priority of the loop thread, 1–99; 0 keeps the normal scheduler.
@@ -19,22 +19,14 @@ pub struct RealtimeConfig {
 }
 
 impl RealtimeConfig {
+    /// The ranges of the table's numbers, keys relative to it.
+    pub const RANGES: &'static [Range] = &[
+        Range::new("priority", 0.0, 99.0, ""),
+        Range::new("cpu", 0.0, libc::CPU_SETSIZE as f64 - 1.0, ""),
+    ];
+
     /// The ranges, with the key at fault under `table` (`realtime`).
     pub fn check(&self, table: &str) -> Result<(), KeyError> {
-        if self.priority > 99 {
-            return Err(KeyError::new(
-                format!("{table}.priority"),
-                format!("SCHED_FIFO priorities are 1–99 (0: off), got {}", self.priority),
-            ));
-        }
-        if let Some(cpu) = self.cpu {
-            if cpu >= libc::CPU_SETSIZE as usize {
-                return Err(KeyError::new(
-                    format!("{table}.cpu"),
-                    format!("CPU {cpu} exceeds CPU_SETSIZE"),
-                ));
-            }
-        }
-        Ok(())
+        crate::check_config(self, &[crate::Table::new("", Self::RANGES)]).map_err(|e| e.within(table))
     }
 }

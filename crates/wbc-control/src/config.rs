@@ -1,11 +1,11 @@
 //! Parameters of the control law, with their units. Deserialised from the `[control]`
 //! part of `config/controller.toml`; every field's default is the shipped value (docs/control-law.md, Gains).
 
-use serde::Deserialize;
-use wbc_config::{at_most, each, non_negative, positive, sole_interval, KeyError};
+use serde::{Deserialize, Serialize};
+use wbc_config::{non_negative, positive, sole_interval, KeyError, Range, Table};
 
 /// Gains of the momentum, CoM and posture tasks.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct Gains {
     /// CoM stiffness `K_p^com`, N/m, per world axis (the stiffness per unit mass is this / m).
@@ -44,7 +44,7 @@ impl Default for Gains {
 }
 
 /// Which solver shares `Ḣ*` between the feet.
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum DistributionSolver {
     /// The contact-wrench-cone QP ([`crate::distribution`]).
@@ -57,7 +57,7 @@ pub enum DistributionSolver {
 }
 
 /// How the desired wrenches are shared between the feet.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct Distribution {
     pub solver: DistributionSolver,
@@ -130,7 +130,7 @@ impl Distribution {
 }
 
 /// Regularisation of the pseudoinverses.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct Regularisation {
     /// Damping of `Λ† = Λᵀ(ΛΛᵀ + ε tr(ΛΛᵀ)/c · I)⁻¹`, relative to the mean eigenvalue.
@@ -159,7 +159,7 @@ impl Default for Regularisation {
 }
 
 /// The CoM reference.
-#[derive(Debug, Clone, Deserialize, PartialEq, Default)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq, Default)]
 #[serde(deny_unknown_fields, tag = "kind", rename_all = "snake_case")]
 pub enum ComReference {
     /// Hold the CoM where it was at start.
@@ -189,7 +189,7 @@ fn default_ramp() -> f64 {
 
 /// Which sole the world frame is put at when the law starts (and the odometry's first
 /// anchor).
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Support {
     #[default]
@@ -198,7 +198,7 @@ pub enum Support {
 }
 
 /// Everything the law needs besides the model.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControlConfig {
     pub left_sole: String,
@@ -257,64 +257,112 @@ impl Default for ControlConfig {
     }
 }
 
+/// The plausible range of every number of `[control]`, keys relative to the table: what
+/// no iCub (or any humanoid of its size) would use, so that a typo of a few orders of
+/// magnitude is refused when the file is read, not met as a diverging law
+/// ([`wbc_config::Range`]; the rules between keys are in [`ControlConfig::validate`]).
+pub const RANGES: &[Range] = &[
+    Range::new("gains.com_stiffness[]", 0.0, 1e5, "N/m").above_min(),
+    Range::new("gains.linear_momentum_damping[]", 0.0, 1e3, "s⁻¹").above_min(),
+    Range::new("gains.angular_momentum_damping[]", 0.0, 1e3, "s⁻¹").above_min(),
+    Range::new("gains.angular_momentum_integral[]", 0.0, 1e4, "s⁻²"),
+    Range::new("gains.posture_stiffness", 0.0, 1e5, "s⁻²").above_min(),
+    Range::new("gains.posture_damping", 0.0, 1e3, "s⁻¹").above_min(),
+    Range::new("gains.posture_weights.*", 0.0, 1e6, "").above_min(),
+    Range::new("distribution.moment_weight", 0.0, 1e9, "").above_min(),
+    Range::new("distribution.min_normal_force", 0.0, 1e4, "N"),
+    // Below about a sixth of the iCub's weight per foot, two feet could not carry a robot
+    // of its size, and the checks before take-over would wait for ever.
+    Range::new("distribution.max_normal_force", 50.0, 1e5, "N"),
+    Range::new("distribution.sole_x[]", -0.5, 0.5, "m"),
+    Range::new("distribution.sole_y[]", -0.5, 0.5, "m"),
+    Range::new("distribution.friction", 0.0, 2.0, "").above_min(),
+    Range::new("distribution.friction_margin", 0.0, 0.9, ""),
+    Range::new("distribution.residual_angular_weight", 0.0, 1e3, "N²/(N·m)²").above_min(),
+    Range::new("distribution.max_saturation_s", 0.0, 3600.0, "s"),
+    Range::new("regularisation.force_task", 0.0, 1e3, ""),
+    Range::new("regularisation.force_task_rank_tolerance", 0.0, 1.0, ""),
+    Range::new("regularisation.posture_task", 0.0, 1e3, ""),
+    // The CoM of a standing iCub can move a few centimetres within its feet.
+    Range::new("com_reference.amplitude", 0.0, 0.2, "m"),
+    Range::new("com_reference.frequency", 0.0, 10.0, "Hz").above_min(),
+    Range::new("com_reference.axis[]", -1.0, 1.0, ""),
+    Range::new("com_reference.ramp_s", 0.0, 3600.0, "s"),
+    Range::new("com_reference.start_s", 0.0, 1e6, "s"),
+    Range::new("torque_limits.*", 0.0, 1e3, "N·m").above_min(),
+    Range::new("default_torque_limit", 0.0, 1e3, "N·m").above_min(),
+    Range::new("torque_rate_limit", 0.0, 1e7, "N·m/s").above_min(),
+    Range::new("blend_s", 0.0, 3600.0, "s"),
+    // Above 1 it overcompensates (negative damping); twice is a typo.
+    Range::new("friction_compensation", 0.0, 2.0, ""),
+    Range::new("estimator.anchor_hysteresis", 0.0, 1e3, "N"),
+    Range::new("estimator.contact_force", 0.0, 500.0, "N"),
+    Range::new("estimator.max_foot_tilt", 0.0, 0.5, "rad").above_min(),
+    Range::new("estimator.cop_edge_margin", 0.0, 0.05, "m"),
+    Range::new("estimator.gyro_filter_time_constant_s", 1e-3, 10.0, "s"),
+    // A lag longer than the momentum task's own time scale (its damping, 1/6 s) would be
+    // a slower loop, not a filter.
+    Range::new("estimator.momentum_filter_time_constant_s", 0.0, 0.05, "s"),
+    Range::new("estimator.sole_x[]", -0.5, 0.5, "m"),
+    Range::new("estimator.sole_y[]", -0.5, 0.5, "m"),
+    Range::new("estimator.imu_max_angular_velocity", 0.0, 100.0, "rad/s").above_min(),
+    Range::new("estimator.imu_max_acceleration", 0.0, 1e3, "m/s²").above_min(),
+    Range::new("sequence.steps[].hold_s", 0.0, 3600.0, "s"),
+    Range::new("sequence.start_s", 0.0, 3600.0, "s"),
+    // The plan's ramps divide by their durations: each takes a moment at least.
+    Range::new("sequence.shift_s", 0.05, 60.0, "s"),
+    Range::new("sequence.unload_s", 0.01, 60.0, "s"),
+    Range::new("sequence.lift_s", 0.05, 60.0, "s"),
+    Range::new("sequence.lower_s", 0.05, 60.0, "s"),
+    Range::new("sequence.reload_s", 0.01, 60.0, "s"),
+    Range::new("sequence.pause_s", 0.0, 3600.0, "s"),
+    Range::new("sequence.unload_timeout_s", 0.01, 60.0, "s"),
+    Range::new("sequence.lift_height", 0.0, 0.3, "m").above_min(),
+    Range::new("sequence.com_offset[]", -0.2, 0.2, "m"),
+    Range::new("sequence.com_inset", 0.0, 0.1, "m"),
+    Range::new("sequence.unloaded_force", 0.0, 500.0, "N"),
+    Range::new("sequence.touchdown_force", 0.0, 1e3, "N").above_min(),
+    Range::new("sequence.release_force", 0.0, 500.0, "N"),
+    Range::new("sequence.rejoin_force", 0.0, 1e3, "N"),
+    // A sole tilted by more than about 30° is on its edge, not back on the ground.
+    Range::new("sequence.rejoin_tilt", 0.0, 0.5, "rad").above_min(),
+    Range::new("sequence.touchdown_depth", 0.0, 0.05, "m"),
+    Range::new("sequence.search_depth", 0.0, 0.2, "m"),
+    Range::new("sequence.search_speed", 0.0, 1.0, "m/s").above_min(),
+    Range::new("sequence.swing_gains.position_stiffness", 0.0, 1e5, "s⁻²").above_min(),
+    Range::new("sequence.swing_gains.position_damping", 0.0, 1e3, "s⁻¹").above_min(),
+    Range::new("sequence.swing_gains.orientation_stiffness", 0.0, 1e5, "s⁻²").above_min(),
+    Range::new("sequence.swing_gains.orientation_damping", 0.0, 1e3, "s⁻¹").above_min(),
+];
+
 impl ControlConfig {
     /// Checks every parameter of the law that can be checked without the model, as a
-    /// configuration file must have them: [`Self::validate_law`], then the signs of the
-    /// gains and plausible ranges — what no iCub (or any humanoid of its size) would use,
-    /// so that a typo of a few orders of magnitude is refused when the file is read, not
-    /// met as a diverging law. Keys are relative to the `[control]` table
-    /// (`gains.com_stiffness[1]`); the daemon names them `control.…` with the file and the
-    /// line.
+    /// configuration file must have them: every number within its range of [`RANGES`],
+    /// [`Self::validate_law`], then the rules between keys. Keys are relative to the
+    /// `[control]` table (`gains.com_stiffness[1]`); the daemon names them `control.…`
+    /// with the file and the line.
     pub fn validate(&self) -> Result<(), KeyError> {
+        wbc_config::check_config(self, &[Table::new("", RANGES)])?;
         self.validate_law()?;
-        self.gains.validate()?;
-        self.distribution.validate()?;
-        let r = &self.regularisation;
-        for (key, v, max) in [
-            ("regularisation.force_task", r.force_task, 1e3),
-            (
-                "regularisation.force_task_rank_tolerance",
-                r.force_task_rank_tolerance,
-                1.0,
-            ),
-            ("regularisation.posture_task", r.posture_task, 1e3),
+        let d = &self.distribution;
+        for (key, v) in [
+            ("distribution.sole_x", d.sole_x),
+            ("distribution.sole_y", d.sole_y),
         ] {
-            non_negative(key, v)?;
-            at_most(key, v, max, "")?;
+            sole_interval(key, v)?;
+        }
+        if d.min_normal_force >= d.max_normal_force {
+            return Err(KeyError::new(
+                "distribution.min_normal_force",
+                format!(
+                    "{} N is not below distribution.max_normal_force ({} N): the floor must be below the ceiling",
+                    wbc_config::num(d.min_normal_force),
+                    wbc_config::num(d.max_normal_force)
+                ),
+            ));
         }
         self.com_reference.validate()?;
-        for (name, limit) in &self.torque_limits {
-            let key = format!("torque_limits.{name}");
-            positive(&key, *limit)?;
-            at_most(&key, *limit, 1e4, "N·m")?;
-        }
-        positive("default_torque_limit", self.default_torque_limit)?;
-        at_most("default_torque_limit", self.default_torque_limit, 1e4, "N·m")?;
-        positive("torque_rate_limit", self.torque_rate_limit)?;
-        at_most("torque_rate_limit", self.torque_rate_limit, 1e7, "N·m/s")?;
-        non_negative("blend_s", self.blend_s)?;
-        at_most("blend_s", self.blend_s, 3600.0, "s")?;
         let e = &self.estimator;
-        non_negative("estimator.anchor_hysteresis", e.anchor_hysteresis)?;
-        non_negative("estimator.contact_force", e.contact_force)?;
-        positive("estimator.max_foot_tilt", e.max_foot_tilt)?;
-        non_negative("estimator.cop_edge_margin", e.cop_edge_margin)?;
-        positive(
-            "estimator.gyro_filter_time_constant_s",
-            e.gyro_filter_time_constant_s,
-        )?;
-        non_negative(
-            "estimator.momentum_filter_time_constant_s",
-            e.momentum_filter_time_constant_s,
-        )?;
-        // A lag longer than the momentum task's own time scale (its damping, 1/6 s) would
-        // be a slower loop, not a filter.
-        at_most(
-            "estimator.momentum_filter_time_constant_s",
-            e.momentum_filter_time_constant_s,
-            0.05,
-            "s",
-        )?;
         sole_interval("estimator.sole_x", e.sole_x)?;
         sole_interval("estimator.sole_y", e.sole_y)
     }
@@ -374,85 +422,11 @@ impl ControlConfig {
     }
 }
 
-impl Gains {
-    /// Signs and plausible ranges (the posture weights are the law's own check).
-    fn validate(&self) -> Result<(), KeyError> {
-        for (key, v, max) in [
-            ("gains.com_stiffness", &self.com_stiffness, (1e5, "N/m")),
-            (
-                "gains.linear_momentum_damping",
-                &self.linear_momentum_damping,
-                (1e3, "s⁻¹"),
-            ),
-            (
-                "gains.angular_momentum_damping",
-                &self.angular_momentum_damping,
-                (1e3, "s⁻¹"),
-            ),
-        ] {
-            each(key, v, positive)?;
-            each(key, v, |k, x| at_most(k, x, max.0, max.1))?;
-        }
-        let integral = &self.angular_momentum_integral;
-        each("gains.angular_momentum_integral", integral, non_negative)?;
-        each("gains.angular_momentum_integral", integral, |k, x| {
-            at_most(k, x, 1e4, "s⁻²")
-        })?;
-        positive("gains.posture_stiffness", self.posture_stiffness)?;
-        at_most("gains.posture_stiffness", self.posture_stiffness, 1e5, "s⁻²")?;
-        positive("gains.posture_damping", self.posture_damping)?;
-        at_most("gains.posture_damping", self.posture_damping, 1e3, "s⁻¹")?;
-        Ok(())
-    }
-}
-
-impl Distribution {
-    /// Signs and plausible ranges beyond what the law needs (after [`ControlConfig::validate_law`]).
-    fn validate(&self) -> Result<(), KeyError> {
-        at_most("distribution.moment_weight", self.moment_weight, 1e9, "")?;
-        non_negative("distribution.min_normal_force", self.min_normal_force)?;
-        at_most("distribution.min_normal_force", self.min_normal_force, 1e4, "N")?;
-        for (key, v) in [
-            ("distribution.sole_x", self.sole_x),
-            ("distribution.sole_y", self.sole_y),
-        ] {
-            sole_interval(key, v)?;
-            each(key, &v, |k, x| at_most(k, x, 1.0, "m"))?;
-        }
-        non_negative("distribution.max_saturation_s", self.max_saturation_s)?;
-        at_most(
-            "distribution.max_saturation_s",
-            self.max_saturation_s,
-            3600.0,
-            "s",
-        )?;
-        Ok(())
-    }
-}
-
 impl ComReference {
     fn validate(&self) -> Result<(), KeyError> {
-        let ComReference::Sinusoid {
-            amplitude,
-            frequency,
-            axis,
-            ramp_s,
-            start_s,
-        } = self
-        else {
+        let ComReference::Sinusoid { axis, .. } = self else {
             return Ok(());
         };
-        // The CoM of a standing iCub can move a few centimetres within its feet.
-        for (key, v, max, unit) in [
-            ("com_reference.amplitude", *amplitude, 0.2, "m"),
-            ("com_reference.ramp_s", *ramp_s, 3600.0, "s"),
-            ("com_reference.start_s", *start_s, 1e6, "s"),
-        ] {
-            non_negative(key, v)?;
-            at_most(key, v, max, unit)?;
-        }
-        positive("com_reference.frequency", *frequency)?;
-        at_most("com_reference.frequency", *frequency, 10.0, "Hz")?;
         let norm = axis.iter().map(|x| x * x).sum::<f64>().sqrt();
         if norm.is_nan() || (norm - 1.0).abs() > 1e-6 {
             return Err(KeyError::new(

@@ -47,7 +47,7 @@
 //!   CoP is within `cop_edge_margin` of an edge of the sole.
 
 use nalgebra::{Matrix3, Vector3, Vector6};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use wbc_dynamics::spatial::{
     axis_angle, quaternion_xyzw_to_rotation, rotation_to_quaternion_xyzw, Placement,
 };
@@ -70,7 +70,7 @@ pub struct ImuSample {
 }
 
 /// `[control.estimator]`.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct EstimatorConfig {
     /// Use the IMU when the robot gives one; `false`: leg odometry only.

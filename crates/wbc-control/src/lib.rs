@@ -33,7 +33,7 @@ use wbc_dynamics::{
 
 use hierarchy::{Hierarchy, Tasks, C};
 
-pub use config::ControlConfig;
+pub use config::{ControlConfig, RANGES};
 pub use distribution::{ContactDistribution, DistributionError, DistributionStatus};
 pub use estimator::{Estimator, EstimatorConfig, EstimatorFlags, ImuSample};
 pub use law::ContactViolation;

@@ -36,7 +36,7 @@
 //! [`ContactPlan::update`] allocates nothing.
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use wbc_dynamics::spatial::Placement;
 
 use crate::config::Support;
@@ -116,7 +116,7 @@ pub const EVENT_UNLOAD_TIMEOUT: u32 = 8;
 pub const EVENT_RELEASED: u32 = 16;
 
 /// One step of the plan: stand on `stance` for `hold_s`.
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Step {
     /// The foot that stays on the ground.
@@ -126,7 +126,7 @@ pub struct Step {
 }
 
 /// Gains of the swing-foot task, acceleration level.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct SwingGains {
     /// Position stiffness, s⁻².
@@ -152,7 +152,7 @@ impl Default for SwingGains {
 }
 
 /// The contact plan's parameters (`[control.sequence]`).
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct SequenceConfig {
     /// The steps, in order. Empty (the default): both feet stay in contact.

@@ -11,10 +11,10 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 pub use wbc_config::RealtimeConfig;
-use wbc_config::{at_most, non_negative, positive, KeyStyle, Source};
 pub use wbc_config::{line_column, num, ChannelsConfig, ConfigError, KeyError};
+use wbc_config::{KeyStyle, Range, Source, Table};
 use wbc_control::ControlConfig;
 use wbc_dynamics::Model;
 
@@ -22,7 +22,7 @@ use wbc_dynamics::Model;
 pub use wbc_icub::CONTROLLED_JOINTS as DEFAULT_CONTROLLED_JOINTS;
 
 /// The whole file.
-#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerConfig {
     pub model: ModelConfig,
@@ -36,7 +36,7 @@ pub struct ControllerConfig {
 }
 
 /// `[model]`
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ModelConfig {
     /// URDF file, relative to the configuration file's directory (`../models/…` from
@@ -49,6 +49,10 @@ pub struct ModelConfig {
     /// robot does not advertise (it holds them itself). Joints the robot advertises are
     /// locked where it reports them at take-over; unlisted ones at 0 clamped into limits.
     pub locked_positions: BTreeMap<String, f64>,
+    /// Load a model whose link inertias violate the triangle inequality (no rigid body
+    /// has them; some official iCub models do, by rounding), with a warning, instead of
+    /// refusing it.
+    pub allow_nonphysical_inertia: bool,
 }
 
 impl Default for ModelConfig {
@@ -57,12 +61,13 @@ impl Default for ModelConfig {
             path: PathBuf::new(),
             controlled_joints: DEFAULT_CONTROLLED_JOINTS.iter().map(|s| s.to_string()).collect(),
             locked_positions: BTreeMap::new(),
+            allow_nonphysical_inertia: false,
         }
     }
 }
 
 /// How the loop is paced (`loop.mode`, or `--mode`: the same names).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum LoopMode {
     /// Absolute-time sleeps at `rate_hz`; each wake reads the newest state.
@@ -90,7 +95,7 @@ impl LoopMode {
 pub const MAX_PHASE_LOSS: f64 = 0.5;
 
 /// `[loop]`
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LoopConfig {
     /// Tick rate, Hz (the robot's state rate in `event` and `lockstep`).
@@ -136,7 +141,7 @@ impl Default for LoopConfig {
 }
 
 /// `[safety]`
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SafetyConfig {
     /// A joint further than this beyond its model position limits is a fault, rad.
@@ -175,6 +180,44 @@ impl Default for SafetyConfig {
         }
     }
 }
+
+/// The plausible range of every number of the file outside `[control]` (whose ranges
+/// are the law's, [`wbc_control::RANGES`]).
+pub const RANGES: &[Range] = &[
+    Range::new(
+        "model.locked_positions.*",
+        -std::f64::consts::TAU,
+        std::f64::consts::TAU,
+        "rad",
+    ),
+    Range::new("loop.rate_hz", 1.0, 10_000.0, "Hz"),
+    Range::new("loop.stale_periods", 1.0, 1000.0, "periods"),
+    Range::new("loop.lockstep_timeout_s", 0.0, 3600.0, "s").above_min(),
+    Range::new("loop.max_deadline_misses", 0.0, 100_000.0, ""),
+    Range::new("loop.deadline_window_s", 0.0, 3600.0, "s").above_min(),
+    Range::new("loop.checking_s", 0.0, 3600.0, "s"),
+    Range::new("loop.max_consecutive_rejects", 0.0, 1000.0, ""),
+    Range::new("loop.mode_timeout_s", 0.0, 60.0, "s").above_min(),
+    // The prediction is a second-order extrapolation: good for a few periods of the
+    // CoM's motion, not for the tenth of a second a delay that long would need.
+    Range::new("loop.expected_command_delay_s", 0.0, 0.05, "s"),
+    Range::new("safety.position_margin", 0.0, std::f64::consts::PI, "rad"),
+    Range::new("safety.max_joint_velocity", 0.0, 100.0, "rad/s").above_min(),
+    // Longer, a runaway joint would travel far before the fault.
+    Range::new("safety.max_joint_velocity_s", 0.0, 0.1, "s"),
+    Range::new("safety.weight_tolerance", 0.0, 1.0, "").above_min(),
+    Range::new("safety.min_foot_load", 0.0, 0.5, ""),
+    // An offset as large as a foot's load is no offset: the sensor is broken.
+    Range::new("safety.max_ft_offset_force", 0.0, 200.0, "N").above_min(),
+    Range::new("safety.max_ft_offset_torque", 0.0, 20.0, "N·m").above_min(),
+];
+
+/// Every range table of the file, by the table it covers.
+pub const TABLES: &[Table] = &[
+    Table::new("", RANGES),
+    Table::new("control", wbc_control::RANGES),
+    Table::new("realtime", RealtimeConfig::RANGES),
+];
 
 /// A parsed and checked configuration with the text it came from (to locate later errors).
 #[derive(Debug, Clone)]
@@ -219,7 +262,10 @@ impl LoadedConfig {
     /// Loads the model and checks every name the configuration gives against it.
     pub fn load_model(&self) -> Result<Model, ConfigError> {
         let path = self.model_path()?;
-        let model = Model::from_urdf_file(&path).map_err(|source| ConfigError::Load {
+        let options = wbc_dynamics::UrdfOptions {
+            allow_nonphysical_inertia: self.config.model.allow_nonphysical_inertia,
+        };
+        let model = Model::from_urdf_file_with(&path, options).map_err(|source| ConfigError::Load {
             path: path.clone(),
             what: "model",
             source: Box::new(source),
@@ -232,20 +278,17 @@ impl LoadedConfig {
 }
 
 impl ControllerConfig {
-    /// Checks every value that can be checked without the model.
+    /// Checks every value that can be checked without the model: every number within its
+    /// range ([`RANGES`], the law's [`wbc_control::RANGES`], [`RealtimeConfig::RANGES`]),
+    /// then the rules between keys.
     pub fn check(&self) -> Result<(), KeyError> {
+        wbc_config::check_config(self, TABLES)?;
         self.model.check()?;
         self.control.validate().map_err(|e| e.within("control"))?;
         self.loop_.check()?;
         self.channels.check()?;
         self.realtime.check("realtime")?;
-        self.safety.check()?;
-        self.check_gains_against_rate()?;
-        for (name, q) in &self.model.locked_positions {
-            let key = format!("model.locked_positions.{name}");
-            at_most(&key, *q, 2.0 * std::f64::consts::PI, "rad")?;
-        }
-        Ok(())
+        self.check_gains_against_rate()
     }
 
     /// The law's feedback loops against the loop's timing. A PD whose crossover is `ω_c`
@@ -327,14 +370,30 @@ impl ControllerConfig {
             }
         }
         let c = &self.control;
-        for (key, frame) in [
-            ("control.left_sole", &c.left_sole),
-            ("control.right_sole", &c.right_sole),
-        ] {
-            if model.frame_id(frame).is_err() {
-                return Err(KeyError::new(key, format!("the model has no frame `{frame}`")));
-            }
+        // Standing, each foot carries about half the weight, more while the CoM sways:
+        // a ceiling below that leaves the checks waiting for a load they cannot accept.
+        let weight = -model.total_mass() * wbc_dynamics::model::GRAVITY[2];
+        let ceiling = c.distribution.max_normal_force;
+        if 2.0 * ceiling < 1.2 * weight {
+            return Err(KeyError::new(
+                "control.distribution.max_normal_force",
+                format!(
+                    "{} N per foot cannot carry this robot: it weighs {} N, so each foot needs at least {} N",
+                    num(ceiling),
+                    num((weight * 10.0).round() / 10.0),
+                    num((0.6 * weight).ceil())
+                ),
+            ));
         }
+        let keys = ["control.left_sole", "control.right_sole"];
+        let mut soles = [0; 2];
+        for (i, frame) in [&c.left_sole, &c.right_sole].into_iter().enumerate() {
+            soles[i] = model
+                .frame_id(frame)
+                .map_err(|_| KeyError::new(keys[i], format!("the model has no frame `{frame}`")))?;
+        }
+        wbc_dynamics::check_sole_frames(model, soles[0], soles[1])
+            .map_err(|(i, e)| KeyError::new(keys[i], e))?;
         if c.estimator.use_imu && model.frame_id(&c.estimator.imu_frame).is_err() {
             return Err(KeyError::new(
                 "control.estimator.imu_frame",
@@ -374,13 +433,7 @@ impl ModelConfig {
                 ));
             }
         }
-        for (name, q) in &self.locked_positions {
-            if !q.is_finite() {
-                return Err(KeyError::new(
-                    format!("model.locked_positions.{name}"),
-                    format!("must be a finite angle (rad), got {}", num(*q)),
-                ));
-            }
+        for name in self.locked_positions.keys() {
             if self.controlled_joints.contains(name) {
                 return Err(KeyError::new(
                     format!("model.locked_positions.{name}"),
@@ -422,87 +475,12 @@ impl ModelConfig {
 
 impl LoopConfig {
     fn check(&self) -> Result<(), KeyError> {
-        if !(self.rate_hz.is_finite() && self.rate_hz >= 1.0 && self.rate_hz <= 10_000.0) {
-            return Err(KeyError::new(
-                "loop.rate_hz",
-                format!("must be within 1–10000 Hz, got {}", num(self.rate_hz)),
-            ));
-        }
-        if self.stale_periods == 0 {
-            return Err(KeyError::new("loop.stale_periods", "must be at least 1"));
-        }
-        positive("loop.lockstep_timeout_s", self.lockstep_timeout_s)?;
-        positive("loop.deadline_window_s", self.deadline_window_s)?;
         if self.deadline_window_s * self.rate_hz > 100_000.0 {
             return Err(KeyError::new(
                 "loop.deadline_window_s",
                 "spans more than 100000 periods: use a shorter window",
             ));
         }
-        non_negative("loop.checking_s", self.checking_s)?;
-        positive("loop.mode_timeout_s", self.mode_timeout_s)?;
-        non_negative("loop.expected_command_delay_s", self.expected_command_delay_s)?;
-        // The prediction is a second-order extrapolation: good for a few periods of the
-        // CoM's motion, not for the tenth of a second a delay that long would need.
-        at_most(
-            "loop.expected_command_delay_s",
-            self.expected_command_delay_s,
-            0.05,
-            "s",
-        )?;
-        for (key, v) in [
-            ("loop.lockstep_timeout_s", self.lockstep_timeout_s),
-            ("loop.deadline_window_s", self.deadline_window_s),
-            ("loop.checking_s", self.checking_s),
-            ("loop.mode_timeout_s", self.mode_timeout_s),
-        ] {
-            at_most(key, v, 3600.0, "s")?;
-        }
         Ok(())
-    }
-}
-
-impl SafetyConfig {
-    fn check(&self) -> Result<(), KeyError> {
-        non_negative("safety.position_margin", self.position_margin)?;
-        positive("safety.max_joint_velocity", self.max_joint_velocity)?;
-        let w = self.weight_tolerance;
-        if !(w.is_finite() && w > 0.0 && w <= 1.0) {
-            return Err(KeyError::new(
-                "safety.weight_tolerance",
-                format!("must be a fraction in (0, 1], got {w}"),
-            ));
-        }
-        if !(self.min_foot_load.is_finite() && (0.0..=0.5).contains(&self.min_foot_load)) {
-            return Err(KeyError::new(
-                "safety.min_foot_load",
-                format!("must be a fraction in [0, 0.5], got {}", self.min_foot_load),
-            ));
-        }
-        positive("safety.max_ft_offset_force", self.max_ft_offset_force)?;
-        positive("safety.max_ft_offset_torque", self.max_ft_offset_torque)?;
-        // An offset as large as a foot's load is no offset: the sensor is broken.
-        at_most("safety.max_ft_offset_force", self.max_ft_offset_force, 200.0, "N")?;
-        at_most(
-            "safety.max_ft_offset_torque",
-            self.max_ft_offset_torque,
-            20.0,
-            "N·m",
-        )?;
-        at_most(
-            "safety.position_margin",
-            self.position_margin,
-            std::f64::consts::PI,
-            "rad",
-        )?;
-        non_negative("safety.max_joint_velocity_s", self.max_joint_velocity_s)?;
-        // Longer, a runaway joint would travel far before the fault.
-        at_most("safety.max_joint_velocity_s", self.max_joint_velocity_s, 0.1, "s")?;
-        at_most(
-            "safety.max_joint_velocity",
-            self.max_joint_velocity,
-            100.0,
-            "rad/s",
-        )
     }
 }

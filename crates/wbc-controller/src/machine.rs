@@ -431,6 +431,15 @@ impl Supervisor {
     /// A (re)published joint description.
     fn on_joint_info(&mut self, info: &JointInfo) -> Result<(), DaemonError> {
         let Some(known) = &self.info else {
+            // The count first: a corrupt count would otherwise surface as a checksum
+            // over the wrong number of names.
+            if info.n as usize > wbc_ipc::MAX_JOINTS {
+                return Err(DaemonError::JointInfo(format!(
+                    "it advertises {} joints, the channels carry at most {}",
+                    info.n,
+                    wbc_ipc::MAX_JOINTS
+                )));
+            }
             if info.computed_checksum() != info.names_checksum {
                 return Err(DaemonError::JointInfo(
                     "its names_checksum does not match its names".into(),

@@ -76,6 +76,9 @@ fn real_main(cli: Cli) -> Result<ExitCode, Failure> {
     let names = ChannelNames::new(&cfg.channels.robot_prefix, &cfg.channels.controller_prefix)
         .map_err(|e| Failure::Usage(format!("channel prefixes: {e}")))?;
     let model = loaded.load_model().map_err(|e| Failure::Usage(e.to_string()))?;
+    for w in &model.urdf().warnings {
+        warn!("{w}");
+    }
 
     if cli.check_config {
         print_check(&cli, &loaded, &cfg, &model, &names)?;

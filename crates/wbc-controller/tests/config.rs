@@ -113,11 +113,24 @@ fn bad_loop_and_safety_values_are_named() {
     );
     assert_eq!(
         invalid("[control]\ncom_reference = { kind = \"sinusoid\", amplitude = 0.02, frequency = 0.15, axis = [0, 2, 0] }\n").2,
-        "control.com_reference.axis"
+        "control.com_reference.axis[1]"
     );
     assert_eq!(
         invalid("[model]\ncontrolled_joints = [\"l_knee\", \"r_knee\", \"l_knee\"]\n").2,
         "model.controlled_joints[2]"
+    );
+    // Rules between keys: a floor above its ceiling, a sole of a nanometre, a plan's
+    // shift of no duration (which faulted the law at its first step).
+    let (_, _, key, message, _) =
+        invalid("[control.distribution]\nmin_normal_force = 500.0\nmax_normal_force = 100.0\n");
+    assert_eq!(key, "control.distribution.min_normal_force");
+    assert!(message.contains("floor must be below the ceiling"), "{message}");
+    let (_, _, key, message, _) = invalid("[control.estimator]\nsole_y = [-1e-9, 1e-9]\n");
+    assert_eq!(key, "control.estimator.sole_y");
+    assert!(message.contains("2e-9 m wide"), "{message}");
+    assert_eq!(
+        invalid("[control.sequence]\nshift_s = 0.0\n").2,
+        "control.sequence.shift_s"
     );
 }
 
@@ -134,6 +147,36 @@ fn a_joint_the_model_lacks_is_located_in_the_list() {
         "{err}"
     );
     assert!(err.contains("l_kneee"), "{err}");
+}
+
+/// A sole that is no foot (`l_hand`), and a ceiling of the feet's normal force below
+/// what the robot's weight needs, are refused against the model, naming the key.
+#[test]
+fn a_hand_is_no_sole_and_the_feet_must_carry_the_weight() {
+    let model = common::model_path().display().to_string();
+    let text = format!("[model]\npath = \"{model}\"\n[control]\nleft_sole = \"l_hand\"\n");
+    let err = LoadedConfig::from_str(&text, "/x/c.toml")
+        .unwrap()
+        .load_model()
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.starts_with("/x/c.toml:4:1: key `control.left_sole`: `l_hand` is"),
+        "{err}"
+    );
+    assert!(err.contains("not a foot"), "{err}");
+    let text = format!("[model]\npath = \"{model}\"\n[control.distribution]\nmax_normal_force = 100.0\n");
+    let err = LoadedConfig::from_str(&text, "/x/c.toml")
+        .unwrap()
+        .load_model()
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.starts_with(
+            "/x/c.toml:4:1: key `control.distribution.max_normal_force`: 100 N per foot cannot carry"
+        ),
+        "{err}"
+    );
 }
 
 #[test]
@@ -172,4 +215,35 @@ fn a_gain_too_fast_for_the_loop_rate_and_delay_is_named() {
     assert!(message.contains("at most 20 s⁻¹"), "{message}");
     let (line, _, key, _, _) = invalid(&format!("{model}[control.gains]\nposture_damping = 80.0\n[loop]\nrate_hz = 100.0\nexpected_command_delay_s = 0.005\n"));
     assert_eq!((line, key.as_str()), (4, "control.gains.posture_damping"));
+}
+
+/// Every number of every shipped file, and of the whole schema with its defaults written
+/// out, set outside its declared range (just outside, ±1e300, ±inf, NaN) is refused by
+/// the loader naming that key; a number the schema has without a declared range fails
+/// here (`wbc_config::walk_every_key`).
+#[test]
+fn every_key_outside_its_range_is_refused() {
+    let load = |text: &str| LoadedConfig::from_str(text, "/etc/wbc/ctrl.toml").map(|_| ());
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config");
+    let mut files = Vec::new();
+    for name in ["controller.toml", "controller-icub.toml", "one-foot.toml"] {
+        let text = std::fs::read_to_string(format!("{dir}/{name}")).unwrap();
+        // Each file with every default written out, and the keys no shipped file has.
+        let mut c = LoadedConfig::from_str(&text, "/etc/wbc/ctrl.toml")
+            .unwrap()
+            .config;
+        c.model.locked_positions.insert("neck_pitch".into(), 0.1);
+        c.realtime.cpu = Some(1);
+        c.control.torque_limits.insert("l_knee".into(), 30.0);
+        c.control.gains.posture_weights.insert("torso_roll".into(), 3.0);
+        files.push((name, toml::to_string(&c).unwrap()));
+    }
+    let mut tried = 0;
+    for (name, text) in &files {
+        match wbc_config::walk_every_key(text, wbc_controller::config::TABLES, load) {
+            Ok(n) => tried += n,
+            Err(faults) => panic!("{name}: {} cases failed:\n{}", faults.len(), faults.join("\n")),
+        }
+    }
+    assert!(tried > 500, "{tried}");
 }

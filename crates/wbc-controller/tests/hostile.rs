@@ -86,12 +86,12 @@ fn check_config_refuses_implausible_values() {
         (
             "posture_stiffness = 50.0",
             "posture_stiffness = 1e308",
-            "key `control.gains.posture_stiffness`: 1e308 s⁻² is beyond",
+            "key `control.gains.posture_stiffness`: 1e308 s⁻² is outside the plausible range 0 < value ≤ 100000 s⁻²",
         ),
         (
             "amplitude = 0.02",
             "amplitude = 1e6",
-            "key `control.com_reference.amplitude`: 1e6 m is beyond",
+            "key `control.com_reference.amplitude`: 1e6 m is outside the plausible range 0 ≤ value ≤ 0.2 m",
         ),
     ] {
         assert!(shipped.contains(from), "{from}");

@@ -255,6 +255,22 @@ fn a_missing_controlled_joint_is_fatal_and_named() {
     assert!(err.to_string().contains("[l_wrist_yaw]"), "{err}");
 }
 
+/// A joint description whose count is corrupt is reported as a count, not as the bad
+/// checksum the names read with that count would give.
+#[test]
+fn a_corrupt_joint_count_is_named_as_such() {
+    let mut b = Bench::new(test_config(LoopMode::Lockstep));
+    b.info.n = 1000;
+    let Err(err) = b.try_tick_with(1, false) else {
+        panic!("a corrupt joint count was accepted");
+    };
+    let e = err.to_string();
+    assert!(
+        e.contains("advertises 1000 joints") && !e.contains("checksum"),
+        "{e}"
+    );
+}
+
 #[test]
 fn checks_that_fail_delay_the_take_over() {
     let mut b = Bench::lockstep();

@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use crate::error::ModelError;
 use crate::spatial::{Inertia, Placement, Vec3};
-use crate::urdf::{JointKind, JointLimits, MeasurementFrame, SensorKind, UrdfTree};
+use crate::urdf::{JointKind, JointLimits, MeasurementFrame, SensorKind, UrdfOptions, UrdfTree};
 
 /// Index of a frame in [`Model::frames`].
 pub type FrameId = usize;
@@ -90,15 +90,30 @@ enum Visit {
 }
 
 impl Model {
-    /// Loads a URDF file with every joint free.
+    /// Loads a URDF file with every joint free (a physical model: [`UrdfOptions`]'s
+    /// defaults).
     pub fn from_urdf_file(path: impl AsRef<Path>) -> Result<Self, ModelError> {
-        let tree = UrdfTree::from_file(path)?;
+        Self::from_urdf_file_with(path, UrdfOptions::default())
+    }
+
+    /// Loads a URDF file with every joint free, checked as `options` say.
+    pub fn from_urdf_file_with(path: impl AsRef<Path>, options: UrdfOptions) -> Result<Self, ModelError> {
+        let tree = UrdfTree::from_file_with(path, options)?;
         Self::build(Arc::new(tree), &HashMap::new())
     }
 
     /// Builds the model of URDF text; `source` names it in error messages.
     pub fn from_urdf_str(text: &str, source: impl AsRef<Path>) -> Result<Self, ModelError> {
-        let tree = UrdfTree::from_str(text, source)?;
+        Self::from_urdf_str_with(text, source, UrdfOptions::default())
+    }
+
+    /// Builds the model of URDF text, checked as `options` say.
+    pub fn from_urdf_str_with(
+        text: &str,
+        source: impl AsRef<Path>,
+        options: UrdfOptions,
+    ) -> Result<Self, ModelError> {
+        let tree = UrdfTree::from_str_with(text, source, options)?;
         Self::build(Arc::new(tree), &HashMap::new())
     }
 

@@ -167,14 +167,36 @@ type Links = (Vec<LinkDesc>, HashMap<String, usize>, Vec<String>);
 /// joints.
 type Joints = (Vec<JointDesc>, Vec<Option<usize>>, Vec<Vec<usize>>);
 
+/// What the URDF check accepts beyond a physical model. The default accepts nothing
+/// more.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct UrdfOptions {
+    /// Load links whose principal moments of inertia violate the triangle inequality (no
+    /// rigid body has them), with a warning in [`UrdfTree::warnings`] instead of an error.
+    /// Some official models have such links (iCubNancy01's ankles, by rounding) and
+    /// Pinocchio loads them; a model that needs this should be fixed.
+    pub allow_nonphysical_inertia: bool,
+}
+
 impl UrdfTree {
+    /// Loads a URDF file with the default (strict) checks.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ModelError> {
+        Self::from_file_with(path, UrdfOptions::default())
+    }
+
+    /// Loads a URDF file with `options`.
+    pub fn from_file_with(path: impl AsRef<Path>, options: UrdfOptions) -> Result<Self, ModelError> {
         let path = path.as_ref();
         let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
             path: path.to_path_buf(),
             source,
         })?;
-        Self::from_str(&text, path)
+        Self::from_str_with(&text, path, options)
+    }
+
+    /// Parses URDF text with the default (strict) checks; `source` names it in errors.
+    pub fn from_str(text: &str, source: impl AsRef<Path>) -> Result<Self, ModelError> {
+        Self::from_str_with(text, source, UrdfOptions::default())
     }
 
     /// Parses URDF text; `source` names it in error messages.
@@ -182,7 +204,11 @@ impl UrdfTree {
     /// In four stages: *index* the elements (lines, duplicates, sensors) with roxmltree,
     /// *strip* what wbc ignores and let urdf-rs parse the rest, *convert* links and joints
     /// into wbc's descriptions, *check* the tree (one root, no cycle, sensors attached).
-    pub fn from_str(text: &str, source: impl AsRef<Path>) -> Result<Self, ModelError> {
+    pub fn from_str_with(
+        text: &str,
+        source: impl AsRef<Path>,
+        options: UrdfOptions,
+    ) -> Result<Self, ModelError> {
         let source = source.as_ref().to_path_buf();
         let at = |line: Option<u32>| SourceLocation {
             source: source.clone(),
@@ -197,7 +223,7 @@ impl UrdfTree {
             at: at(None),
             message: e.to_string(),
         })?;
-        let (links, link_index, warnings) = convert_links(&robot, &index.links, &at)?;
+        let (links, link_index, warnings) = convert_links(&robot, &index.links, &at, options)?;
         let (joints, parent_joint, children) = convert_joints(&robot, &index.joints, &link_index, &at)?;
         let tree = UrdfTree {
             root: 0,
@@ -424,12 +450,13 @@ fn strip_ignored(text: &str, doc: &roxmltree::Document) -> String {
     stripped
 }
 
-/// The convert stage for links: inertias (checked; non-physical ones warned about) and
-/// collision boxes.
+/// The convert stage for links: inertias (checked; non-physical ones refused, or warned
+/// about when `options` allow them) and collision boxes.
 fn convert_links(
     robot: &urdf_rs::Robot,
     link_info: &HashMap<String, ElementInfo>,
     at: Locate,
+    options: UrdfOptions,
 ) -> Result<Links, ModelError> {
     let mut links = Vec::with_capacity(robot.links.len());
     let mut warnings = Vec::new();
@@ -448,6 +475,12 @@ fn convert_links(
             }
             let (inertia, warning) = link_inertia(&l.inertial).map_err(bad)?;
             if let Some(w) = warning {
+                if !options.allow_nonphysical_inertia {
+                    return Err(bad(format!(
+                        "{w}; fix the model, or load it allowing non-physical inertias \
+                         (`allow_nonphysical_inertia = true`)"
+                    )));
+                }
                 warnings.push(format!("{}: link `{}`: {w}", at(line), l.name));
             }
             inertia
@@ -670,7 +703,7 @@ fn link_inertia(i: &urdf_rs::Inertial) -> Result<(Inertia, Option<String>), Stri
         ));
     }
     // Official models violate the triangle inequality (iCubNancy01's ankles) and Pinocchio
-    // loads them: report it as a warning, not an error.
+    // loads them: the caller decides ([`UrdfOptions::allow_nonphysical_inertia`]).
     let warning = (a + b < c - tol || a + c < b - tol || b + c < a - tol).then(|| {
         format!("principal moments {a:.3e}, {b:.3e}, {c:.3e} violate the triangle inequality (not a physical body)")
     });

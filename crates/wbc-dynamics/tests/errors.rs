@@ -79,13 +79,22 @@ fn negative_mass_and_bad_inertia_are_rejected() {
         e.contains("`arm`") && e.contains("not positive semi-definite"),
         "{e}"
     );
-    // A non-physical but positive inertia loads, with a warning naming the link and line.
+    // A positive inertia that no rigid body has is refused, naming the link and line; it
+    // loads, with a warning naming them, only when allowed.
     let text = arm(
         "0 0 1",
         "1",
         r#"ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.05""#,
     );
-    let m = Model::from_urdf_str(&text, "test.urdf").unwrap();
+    let e = err(&text);
+    assert!(
+        e.contains("`arm`") && e.contains("triangle inequality") && e.contains("test.urdf:5"),
+        "{e}"
+    );
+    let allow = wbc_dynamics::UrdfOptions {
+        allow_nonphysical_inertia: true,
+    };
+    let m = Model::from_urdf_str_with(&text, "test.urdf", allow).unwrap();
     let w = &m.urdf().warnings;
     assert!(
         w.len() == 1 && w[0].contains("test.urdf:5") && w[0].contains("`arm`"),
@@ -235,4 +244,30 @@ fn a_truncated_urdf_is_reported_at_its_end() {
     let cut = format!("{}\n<joint name=", lines[..2].join("\n"));
     let e = err(&cut);
     assert!(e.starts_with("test.urdf:3: malformed XML"), "{e}");
+}
+
+/// The soles of the shipped iCub are soles; a hand, the base, a link with joints below it
+/// and the same foot twice are not, each refused with the rule that fails.
+#[test]
+fn a_sole_frame_must_be_the_end_of_a_leg() {
+    let model = Model::from_urdf_file(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../models/iCubGenova04/model.urdf"
+    ))
+    .unwrap();
+    let id = |n: &str| model.frame_id(n).unwrap();
+    wbc_dynamics::check_sole_frames(&model, id("l_sole"), id("r_sole")).unwrap();
+    wbc_dynamics::check_sole_frame(&model, id("l_foot")).unwrap();
+    let e = wbc_dynamics::check_sole_frame(&model, id("l_hand")).unwrap_err();
+    assert!(e.contains("not a foot") && e.contains("`l_hand`"), "{e}");
+    let e = wbc_dynamics::check_sole_frame(&model, id("root_link")).unwrap_err();
+    assert!(e.contains("floating base"), "{e}");
+    let e = wbc_dynamics::check_sole_frame(&model, id("l_upper_leg")).unwrap_err();
+    assert!(
+        e.contains("not on the last link") && e.contains("moves below it"),
+        "{e}"
+    );
+    let (which, e) = wbc_dynamics::check_sole_frames(&model, id("l_sole"), id("l_foot")).unwrap_err();
+    assert_eq!(which, 1);
+    assert!(e.contains("same link"), "{e}");
 }

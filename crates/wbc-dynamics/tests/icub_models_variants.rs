@@ -34,7 +34,26 @@ fn every_icub_models_variant_matches_pinocchio() {
         let parts: Vec<&str> = line.split_whitespace().collect();
         let (path, mass, joints): (&str, f64, usize) =
             (parts[0], parts[1].parse().unwrap(), parts[2].parse().unwrap());
-        let model = wbc_dynamics::Model::from_urdf_file(path).unwrap_or_else(|e| panic!("{e}"));
+        // A model whose inertias are not physical is refused by default, naming the link,
+        // and loads (as Pinocchio loads it) only when the caller allows it.
+        let model = match wbc_dynamics::Model::from_urdf_file(path) {
+            Ok(m) => m,
+            Err(e) => {
+                let e = e.to_string();
+                assert!(
+                    e.contains("triangle inequality") && e.contains("link `"),
+                    "{path}: {e}"
+                );
+                let allow = wbc_dynamics::UrdfOptions {
+                    allow_nonphysical_inertia: true,
+                };
+                let m =
+                    wbc_dynamics::Model::from_urdf_file_with(path, allow).unwrap_or_else(|e| panic!("{e}"));
+                assert!(!m.urdf().warnings.is_empty(), "{path}");
+                eprintln!("{path}: non-physical inertias, loaded only when allowed: {e}");
+                m
+            }
+        };
         assert_eq!(model.njoints(), joints, "{path}");
         assert!(
             (model.total_mass() - mass).abs() <= 1e-9 * mass,

@@ -233,6 +233,10 @@ impl ModeRequester {
             return Ok(None);
         };
         let mode = p.mode;
+        // Asked before the queue is drained: a server answers and then drops the request,
+        // so a server seen gone after an empty drain may have answered in between, and the
+        // answer would be lost as `ServerGone` (seen under load).
+        let connected = p.response.is_connected();
         loop {
             match p.response.receive() {
                 Ok(Some(r)) => {
@@ -252,7 +256,7 @@ impl ModeRequester {
                 }
             }
         }
-        if !p.response.is_connected() {
+        if !connected {
             self.pending = None;
             return Ok(Some((mode, Progress::ServerGone)));
         }

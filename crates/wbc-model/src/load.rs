@@ -24,6 +24,12 @@ pub struct ModelArgs {
     /// named here stays free.
     #[arg(long, value_name = "J=POS,...", value_delimiter = ',', value_parser = parse_lock)]
     pub lock: Vec<(String, f64)>,
+
+    /// Load links whose principal moments of inertia violate the triangle inequality (no
+    /// rigid body has them; some official models do, by rounding), with a warning, instead
+    /// of refusing the model.
+    #[arg(long)]
+    pub allow_nonphysical_inertia: bool,
 }
 
 fn parse_lock(s: &str) -> Result<(String, f64), String> {
@@ -47,7 +53,13 @@ fn parse_lock(s: &str) -> Result<(String, f64), String> {
 impl ModelArgs {
     /// The full model, or the reduced one when --keep or --lock is given.
     pub fn load(&self) -> Result<Model, CliError> {
-        let full = Model::from_urdf_file(&self.model)?;
+        let options = wbc_dynamics::UrdfOptions {
+            allow_nonphysical_inertia: self.allow_nonphysical_inertia,
+        };
+        let full = Model::from_urdf_file_with(&self.model, options)?;
+        for w in &full.urdf().warnings {
+            eprintln!("warning: {w}");
+        }
         if self.keep.is_none() && self.lock.is_empty() {
             return Ok(full);
         }

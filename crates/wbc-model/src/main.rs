@@ -7,6 +7,7 @@ mod info;
 mod load;
 mod states;
 
+use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::process::ExitCode;
@@ -16,7 +17,7 @@ use serde::Serialize;
 use wbc_dynamics::{FrameId, Model, VelocityConvention};
 
 use crate::error::{with_hint, CliError};
-use crate::eval::{dof_names, Evaluator, StateResult};
+use crate::eval::{dof_names, Evaluator};
 use crate::load::ModelArgs;
 
 const EXIT_CODES: &str = "\
@@ -126,7 +127,7 @@ struct EvalOutput<'a> {
     velocity_convention: &'static str,
     gravity: [f64; 3],
     dof_names: Vec<String>,
-    results: Vec<StateResult>,
+    results: Results<'a>,
 }
 
 fn main() -> ExitCode {
@@ -191,17 +192,18 @@ fn run(cli: Cli) -> Result<(), CliError> {
                 })
                 .collect::<Result<_, _>>()?;
 
+            // Two passes, so that nothing but one state's result is ever held: the first
+            // refuses a state whose result is not finite before anything is written, the
+            // second evaluates again and streams each result to the output (20 000 states
+            // took 1.1 GB when the results and their text were collected first).
             let mut evaluator = Evaluator::new(&m, convention.into(), frames);
-            let mut results = Vec::with_capacity(resolved.len());
             for (i, s) in resolved.iter().enumerate() {
-                let r = evaluator.evaluate(s);
-                if let Some(what) = r.non_finite() {
+                if let Some(what) = evaluator.evaluate(s).non_finite() {
                     return Err(CliError::Input(format!(
                         "{source}: states[{i}]: {what} is not finite (a number in the state or the model is \
                          beyond any physical range)"
                     )));
                 }
-                results.push(r);
             }
             let out = EvalOutput {
                 generator: format!("wbc-model {}", env!("CARGO_PKG_VERSION")),
@@ -210,17 +212,40 @@ fn run(cli: Cli) -> Result<(), CliError> {
                 velocity_convention: VelocityConvention::from(convention).name(),
                 gravity: [m.gravity().x, m.gravity().y, m.gravity().z],
                 dof_names: dof_names(&m),
-                results,
+                results: Results {
+                    evaluator: RefCell::new(evaluator),
+                    states: &resolved,
+                },
             };
-            let mut text = if pretty {
-                serde_json::to_string_pretty(&out)
+            let mut w = std::io::BufWriter::new(std::io::stdout().lock());
+            if pretty {
+                serde_json::to_writer_pretty(&mut w, &out)
             } else {
-                serde_json::to_string(&out)
+                serde_json::to_writer(&mut w, &out)
             }
             .map_err(to_output_error)?;
-            text.push('\n');
-            write_stdout(&text)
+            w.write_all(b"\n")
+                .and_then(|()| w.flush())
+                .map_err(CliError::Output)
         }
+    }
+}
+
+/// The results, evaluated one at a time as they are written.
+struct Results<'a> {
+    evaluator: RefCell<Evaluator<'a>>,
+    states: &'a [states::State],
+}
+
+impl Serialize for Results<'_> {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeSeq;
+        let mut seq = serializer.serialize_seq(Some(self.states.len()))?;
+        let mut evaluator = self.evaluator.borrow_mut();
+        for s in self.states {
+            seq.serialize_element(&evaluator.evaluate(s))?;
+        }
+        seq.end()
     }
 }
 

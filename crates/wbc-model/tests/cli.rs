@@ -835,3 +835,35 @@ fn info_of_a_reduced_model_lists_the_locked_joints() {
     // Locking moves no mass out of the model.
     assert!((v["total_mass"].as_f64().unwrap() - 33.0617).abs() < 1e-3);
 }
+
+/// `eval` streams its results: the peak memory over 5000 states stays near what reading
+/// the input takes, where collecting the results and their text first took about 60 kB
+/// per state (1.1 GB for 20 000).
+#[test]
+fn eval_streams_its_results() {
+    let dir = scratch("stream");
+    let fix = fixture("full");
+    let names = fix["joint_names"].as_array().unwrap();
+    let states: Vec<Value> = (0..5000)
+        .map(|i| {
+            let q: serde_json::Map<String, Value> = names
+                .iter()
+                .map(|n| (n.as_str().unwrap().to_string(), json!(0.001 * (i % 100) as f64)))
+                .collect();
+            json!({"base_position": [0, 0, 0.6], "joint_positions": q})
+        })
+        .collect();
+    let input = dir.join("states.json");
+    std::fs::write(&input, json!({ "states": states }).to_string()).unwrap();
+    let status = Command::new(env!("CARGO_BIN_EXE_wbc-model"))
+        .args(["eval", &icub(), "--states", input.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    // SAFETY: getrusage writes the struct it is given.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    assert_eq!(unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut usage) }, 0);
+    let peak_mb = usage.ru_maxrss as f64 / 1024.0;
+    assert!(peak_mb < 120.0, "peak {peak_mb:.0} MB for 5000 states");
+}

@@ -50,6 +50,10 @@ pub struct PlantConfig {
     /// file (no default could know where the file is put); without a file, the shipped
     /// [`SHIPPED_MODEL`] in the current directory.
     pub model: Option<PathBuf>,
+    /// Load a `model` whose link inertias violate the triangle inequality (no rigid body
+    /// has them; some official iCub models do, by rounding), with a warning, instead of
+    /// refusing it.
+    pub allow_nonphysical_inertia: bool,
     pub channels: ChannelsConfig,
     pub time: TimeConfig,
     pub joints: JointsConfig,
@@ -561,6 +565,7 @@ pub const MAX_WAIT_S: f64 = 86_400.0;
 
 // The checks of each table, [`PlantConfig::check`].
 mod checks;
+pub use checks::{RANGES, TABLES};
 
 /// A push beyond [`PushLimitsConfig`].
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
@@ -753,10 +758,16 @@ mod tests {
     fn bad_value_is_located() {
         let text = "[contact]\n\nfriction = -0.5\n";
         let e = LoadedConfig::from_str(text, "p.toml").unwrap_err().to_string();
-        assert!(e.starts_with("p.toml:3:1: contact.friction: must be"), "{e}");
+        assert!(
+            e.starts_with("p.toml:3:1: contact.friction: -0.5 is outside the plausible range 0 ≤ value ≤ 10"),
+            "{e}"
+        );
         let text = "[[push]]\nlink = \"chest\"\nstart_s = 1.0\nduration_s = 0.1\n\n[[push]]\nlink = \"chest\"\nstart_s = 1.0\nduration_s = -1\n";
         let e = LoadedConfig::from_str(text, "p.toml").unwrap_err().to_string();
-        assert!(e.starts_with("p.toml:9:1: push[1].duration_s: must be"), "{e}");
+        assert!(
+            e.starts_with("p.toml:9:1: push[1].duration_s: -1 s is outside"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -113,7 +113,14 @@ fn real_main(cli: Cli) -> Result<(), Failure> {
 
     let model_path = loaded.model_path().map_err(|e| Failure::Usage(e.to_string()))?;
     let t0 = Instant::now();
-    let model = Model::from_urdf_file(&model_path).map_err(|e| Failure::Usage(e.to_string()))?;
+    let options = wbc_dynamics::UrdfOptions {
+        allow_nonphysical_inertia: config.allow_nonphysical_inertia,
+    };
+    let model =
+        Model::from_urdf_file_with(&model_path, options).map_err(|e| Failure::Usage(e.to_string()))?;
+    for w in &model.urdf().warnings {
+        warn!("{w}");
+    }
     let mut plant = Plant::new(model, config).map_err(|e| match e {
         PlantError::Config(k) => Failure::Usage(located(&loaded, &k).to_string()),
         other => Failure::Usage(other.to_string()),

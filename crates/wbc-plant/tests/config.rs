@@ -59,6 +59,12 @@ fn model_checks_name_line_and_key() {
     );
     let e = model_error("[contact]\nleft_sole = \"l_foot\"\n");
     assert!(e.starts_with("test/plant.toml:2:1: contact.left_sole:"), "{e}");
+    let e = model_error("[contact]\nleft_sole = \"l_hand\"\n");
+    assert!(
+        e.starts_with("test/plant.toml:2:1: contact.left_sole: `l_hand` is"),
+        "{e}"
+    );
+    assert!(e.contains("not a foot"), "{e}");
     let e = model_error("[sensors.ft_offset]\nl_hand_ft = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\n");
     assert!(
         e.contains("sensors.ft_offset.l_hand_ft: no such F/T sensor"),
@@ -98,4 +104,40 @@ fn the_binary_reports_a_bad_file_and_exits_with_status_2() {
         err.contains("[possible values: realtime, lockstep, fast]"),
         "{err}"
     );
+}
+
+/// Every number of the shipped files, with every default written out and the tables no
+/// shipped file has (a push, per-joint gains, F/T offsets, a sole rectangle), set outside
+/// its declared range (just outside, ±1e300, ±inf, NaN) is refused by the loader naming
+/// that key; a number without a declared range fails here (`wbc_config::walk_every_key`).
+#[test]
+fn every_key_outside_its_range_is_refused() {
+    let load = |text: &str| LoadedConfig::from_str(text, "test/plant.toml").map(|_| ());
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../config");
+    let mut tried = 0;
+    for name in ["plant.toml", "plant-icub.toml"] {
+        let text = std::fs::read_to_string(dir.join(name)).unwrap();
+        let mut c = LoadedConfig::from_str(&text, "test/plant.toml").unwrap().config;
+        c.pushes.push(wbc_plant::config::PushConfig {
+            link: "chest".into(),
+            force: [0.0, 40.0, 0.0],
+            torque: [0.0, 0.0, 1.0],
+            start: 1.0,
+            duration: 0.1,
+        });
+        c.position_control
+            .gains
+            .insert("l_knee".into(), wbc_plant::config::Gains { kp: 100.0, kd: 1.0 });
+        c.sensors
+            .ft_offset
+            .insert("l_leg_ft".into(), [1.0, 0.0, 0.0, 0.0, 0.1, 0.0]);
+        c.contact.sole_x = Some([-0.05, 0.1]);
+        c.contact.sole_y = Some([-0.03, 0.04]);
+        let full = toml::to_string(&c).unwrap();
+        match wbc_config::walk_every_key(&full, wbc_plant::config::TABLES, load) {
+            Ok(n) => tried += n,
+            Err(faults) => panic!("{name}: {} cases failed:\n{}", faults.len(), faults.join("\n")),
+        }
+    }
+    assert!(tried > 400, "{tried}");
 }

@@ -371,19 +371,19 @@ fn config_error(text: &str) -> String {
 fn implausible_values_are_refused_with_their_line_and_key() {
     assert_eq!(
         config_error("[initial_posture]\nsettle_time_s = 1e9\n"),
-        "p.toml:2:1: initial_posture.settle_time_s: 1e9 s is beyond the plausible range (at most 60 s)"
+        "p.toml:2:1: initial_posture.settle_time_s: 1e9 s is outside the plausible range 0 ≤ value ≤ 60 s"
     );
     assert_eq!(
         config_error("[time]\n\nlockstep_timeout_s = 1e300\n"),
-        "p.toml:3:1: time.lockstep_timeout_s: 1e300 s is beyond the plausible range (at most 86400 s)"
+        "p.toml:3:1: time.lockstep_timeout_s: 1e300 s is outside the plausible range 0 < value ≤ 86400 s"
     );
     let e = config_error("[position_control]\nkp = 1e308\n");
     assert!(
-        e.starts_with("p.toml:2:1: position_control.kp: 1e308 N·m/rad is beyond"),
+        e.starts_with("p.toml:2:1: position_control.kp: 1e308 N·m/rad is outside"),
         "{e}"
     );
     let e = config_error("[contact]\nfriction = -1e-300\n");
-    assert!(e.ends_with("got -1e-300"), "{e}");
+    assert!(e.contains("contact.friction: -1e-300 is outside"), "{e}");
     // The shipped configuration is within every range.
     let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/plant.toml");
     LoadedConfig::from_file(shipped).unwrap();

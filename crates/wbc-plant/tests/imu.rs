@@ -287,7 +287,7 @@ fn the_imu_can_be_switched_off_and_its_frame_is_checked() {
     }
     for (text, key) in [
         ("[imu]\ngyro_noise = -0.1\n", "imu.gyro_noise"),
-        ("[imu]\n\naccel_bias = [0.0, nan, 0.0]\n", "imu.accel_bias"),
+        ("[imu]\n\naccel_bias = [0.0, nan, 0.0]\n", "imu.accel_bias[1]"),
         ("[imu]\nyaw_drift = inf\n", "imu.yaw_drift"),
         ("[imu]\nenable = true\n", "imu.enable"),
     ] {

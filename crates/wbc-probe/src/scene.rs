@@ -77,9 +77,14 @@ pub fn now() -> Timestamp {
 }
 
 impl Scene {
-    /// Reads the URDF; errors name the file and line.
+    /// Reads the URDF; errors name the file and line. A stick figure needs no inertia, so
+    /// one that no rigid body has is drawn all the same (the controller and the plant
+    /// refuse it unless told otherwise).
     pub fn from_urdf(path: &Path) -> Result<Self, ProbeError> {
-        let tree = UrdfTree::from_file(path).map_err(|e| ProbeError::file(path, e))?;
+        let options = wbc_dynamics::UrdfOptions {
+            allow_nonphysical_inertia: true,
+        };
+        let tree = UrdfTree::from_file_with(path, options).map_err(|e| ProbeError::file(path, e))?;
         Ok(Self::from_tree(&tree))
     }
 

@@ -5,14 +5,12 @@
 use std::collections::{BTreeMap, HashSet};
 use std::path::Path;
 
-use serde::Deserialize;
-use wbc_config::{
-    at_most, non_negative, positive, ChannelsConfig, ConfigError, KeyError, KeyStyle, RealtimeConfig, Source,
-};
+use serde::{Deserialize, Serialize};
+use wbc_config::{ChannelsConfig, ConfigError, KeyError, KeyStyle, Range, RealtimeConfig, Source, Table};
 use wbc_ipc::{FtSensor, JOINT_NAME_LEN, MAX_JOINTS};
 
 /// The whole file.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct BridgeConfig {
     #[serde(default)]
@@ -38,7 +36,7 @@ pub struct BridgeConfig {
 }
 
 /// `[yarp]`: how the bridge joins the YARP network.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct YarpConfig {
     /// Prefix of the bridge's own YARP ports (`{local_prefix}/left_leg/command:o`, …).
@@ -71,7 +69,7 @@ impl Default for YarpConfig {
 }
 
 /// `[loop]`: the bridge's timing.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LoopConfig {
     /// How often the boards are polled for a new state (and commands for arrival).
@@ -110,7 +108,7 @@ impl Default for LoopConfig {
 }
 
 /// `[joints]`: effort limits (the boards do not report usable ones).
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct JointsConfig {
     /// Effort limit of every joint not in `effort_limits_nm`, N·m.
@@ -129,7 +127,7 @@ impl Default for JointsConfig {
 }
 
 /// `[[boards]]`: one remote control board.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct BoardConfig {
     /// The board's port prefix (`/icub/left_leg`: its `rpc:i`, `command:i`, `state:o`).
@@ -140,7 +138,7 @@ pub struct BoardConfig {
 }
 
 /// `[[ft]]`: one six-axis F/T sensor of a multiple-analog-sensors server.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct FtConfig {
     /// The wbc channel: `l_foot_ft`, `r_foot_ft`, `l_leg_ft` or `r_leg_ft`.
@@ -154,7 +152,7 @@ pub struct FtConfig {
 }
 
 /// `[imu]`: the head IMU of a multiple-analog-sensors server.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ImuConfig {
     /// The server's prefix (`/icub/head/inertials`).
@@ -274,7 +272,9 @@ impl BridgeConfig {
         ft_sensor(&self.ft[i].channel)
     }
 
+    /// The ranges of [`TABLES`], then the rules between keys and the names.
     pub fn check(&self) -> Result<(), KeyError> {
+        wbc_config::check_config(self, TABLES)?;
         self.channels.check()?;
         self.realtime.check("realtime")?;
         let y = &self.yarp;
@@ -285,33 +285,7 @@ impl BridgeConfig {
                 format!("`{}` is not one of tcp, fast_tcp, udp, shmem", y.carrier),
             ));
         }
-        positive("yarp.name_server_timeout_s", y.name_server_timeout_s)?;
-        at_most("yarp.name_server_timeout_s", y.name_server_timeout_s, 60.0, "s")?;
-        if !(1..=100).contains(&y.open_attempts) {
-            return Err(KeyError::new(
-                "yarp.open_attempts",
-                format!("must be in [1, 100], got {}", y.open_attempts),
-            ));
-        }
-        positive("yarp.open_retry_delay_s", y.open_retry_delay_s)?;
-        at_most("yarp.open_retry_delay_s", y.open_retry_delay_s, 60.0, "s")?;
-        positive("yarp.stream_timeout_s", y.stream_timeout_s)?;
-        at_most("yarp.stream_timeout_s", y.stream_timeout_s, 10.0, "s")?;
-
         let t = &self.timing;
-        for (key, v, max) in [
-            ("loop.poll_period_s", t.poll_period_s, 0.1),
-            ("loop.state_period_s", t.state_period_s, 1.0),
-            ("loop.command_timeout_s", t.command_timeout_s, 1.0),
-            ("loop.mode_confirm_timeout_s", t.mode_confirm_timeout_s, 5.0),
-            ("loop.board_lost_timeout_s", t.board_lost_timeout_s, 60.0),
-            ("loop.joint_info_period_s", t.joint_info_period_s, 60.0),
-        ] {
-            positive(key, v)?;
-            at_most(key, v, max, "s")?;
-        }
-        non_negative("loop.command_spin_s", t.command_spin_s)?;
-        at_most("loop.command_spin_s", t.command_spin_s, 0.005, "s")?;
         if t.command_timeout_s < 2.0 * t.poll_period_s {
             return Err(KeyError::new(
                 "loop.command_timeout_s",
@@ -322,10 +296,8 @@ impl BridgeConfig {
             ));
         }
 
-        positive("joints.effort_limit_nm", self.joints.effort_limit_nm)?;
-        at_most("joints.effort_limit_nm", self.joints.effort_limit_nm, 1e4, "N·m")?;
         let names = self.joint_names();
-        for (j, v) in &self.joints.effort_limits_nm {
+        for j in self.joints.effort_limits_nm.keys() {
             let key = format!("joints.effort_limits_nm.{j}");
             if !names.contains(&j.as_str()) {
                 return Err(KeyError::new(
@@ -333,8 +305,6 @@ impl BridgeConfig {
                     format!("`{j}` is not a joint of any [[boards]] entry"),
                 ));
             }
-            positive(&key, *v)?;
-            at_most(&key, *v, 1e4, "N·m")?;
         }
 
         if self.boards.is_empty() {
@@ -387,6 +357,34 @@ impl BridgeConfig {
         Ok(())
     }
 }
+
+/// The plausible range of every number of `yarp.toml`.
+pub const RANGES: &[Range] = &[
+    Range::new("yarp.name_server_timeout_s", 0.0, 60.0, "s").above_min(),
+    Range::new("yarp.open_attempts", 1.0, 100.0, ""),
+    Range::new("yarp.open_retry_delay_s", 0.0, 60.0, "s").above_min(),
+    Range::new("yarp.stream_timeout_s", 0.0, 10.0, "s").above_min(),
+    Range::new("loop.poll_period_s", 0.0, 0.1, "s").above_min(),
+    Range::new("loop.state_period_s", 0.0, 1.0, "s").above_min(),
+    Range::new("loop.command_timeout_s", 0.0, 1.0, "s").above_min(),
+    Range::new("loop.mode_confirm_timeout_s", 0.0, 5.0, "s").above_min(),
+    Range::new("loop.board_lost_timeout_s", 0.0, 60.0, "s").above_min(),
+    Range::new("loop.joint_info_period_s", 0.0, 60.0, "s").above_min(),
+    Range::new("loop.command_spin_s", 0.0, 0.005, "s"),
+    Range::new("joints.effort_limit_nm", 0.0, 1e3, "N·m").above_min(),
+    Range::new("joints.effort_limits_nm.*", 0.0, 1e3, "N·m").above_min(),
+    // A multiple-analog-sensors server of a part carries a handful of sensors.
+    Range::new("ft[].index", 0.0, 63.0, ""),
+    Range::new("imu.orientation_index", 0.0, 63.0, ""),
+    Range::new("imu.gyro_index", 0.0, 63.0, ""),
+    Range::new("imu.accelerometer_index", 0.0, 63.0, ""),
+];
+
+/// The range tables of `yarp.toml`.
+pub const TABLES: &[Table] = &[
+    Table::new("", RANGES),
+    Table::new("realtime", RealtimeConfig::RANGES),
+];
 
 /// The wbc F/T channel named `stem` (`l_foot_ft`, …).
 pub fn ft_sensor(stem: &str) -> Option<FtSensor> {

@@ -4,14 +4,14 @@
 
 use std::collections::HashSet;
 
-use serde::Deserialize;
-use wbc_config::{at_most, positive, ChannelsConfig, KeyError};
+use serde::{Deserialize, Serialize};
+use wbc_config::{ChannelsConfig, KeyError, Range, Table};
 use wbc_ipc::MAX_JOINTS;
 
 use crate::config::{ft_sensor, joint_list, port_name};
 
 /// The whole file.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct RobotConfig {
     /// The plant's channels: `robot_prefix` is the plant's `--prefix`, `controller_prefix`
@@ -32,7 +32,7 @@ pub struct RobotConfig {
 }
 
 /// `[yarp]`.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RobotYarpConfig {
     /// The robot's YARP port prefix (`/icub`: `/icub/left_leg/rpc:i`, …).
@@ -59,7 +59,7 @@ impl Default for RobotYarpConfig {
 }
 
 /// `[loop]`.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RobotLoopConfig {
     /// Robot time (the plant's simulated time) after the latest torque reference from
@@ -92,7 +92,7 @@ impl Default for RobotLoopConfig {
 }
 
 /// `[[parts]]`: one control board.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct PartConfig {
     /// `torso`, `left_arm`, … (ports `{yarp.robot}/{name}/…`).
@@ -102,7 +102,7 @@ pub struct PartConfig {
 }
 
 /// `[[ft_servers]]`: one multiple-analog-sensors server of six-axis F/T sensors.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct FtServerConfig {
     /// `left_leg/FT` (ports `{yarp.robot}/left_leg/FT/measures:o`, …).
@@ -112,7 +112,7 @@ pub struct FtServerConfig {
 }
 
 /// `[imu]`: the head IMU server.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ImuServerConfig {
     /// `head/inertials`.
@@ -125,6 +125,21 @@ pub struct ImuServerConfig {
 fn default_imu_sensor() -> String {
     "head_imu_0".into()
 }
+
+/// The plausible range of every number of `yarp-robot.toml`.
+pub const RANGES: &[Range] = &[
+    Range::new("yarp.name_server_timeout_s", 0.0, 60.0, "s").above_min(),
+    Range::new("yarp.board_period_s", 0.0, 1.0, "s").above_min(),
+    Range::new("yarp.sensors_period_ms", 1.0, 1000.0, "ms"),
+    Range::new("yarp.mode_answer_timeout_s", 0.0, 10.0, "s").above_min(),
+    Range::new("loop.torque_timeout_s", 0.0, 1.0, "s").above_min(),
+    Range::new("loop.torque_gather_s", 0.0, 0.1, "s").above_min(),
+    Range::new("loop.plant_timeout_s", 0.0, 600.0, "s").above_min(),
+    Range::new("loop.plant_lost_timeout_s", 0.0, 60.0, "s").above_min(),
+];
+
+/// The range tables of `yarp-robot.toml`.
+pub const TABLES: &[Table] = &[Table::new("", RANGES)];
 
 impl crate::config::Checked for RobotConfig {
     fn check(&self) -> Result<(), KeyError> {
@@ -157,32 +172,12 @@ impl RobotConfig {
         format!("{}/{name}", self.yarp.robot)
     }
 
+    /// The ranges of [`TABLES`], then the rules between keys and the names.
     pub fn check(&self) -> Result<(), KeyError> {
+        wbc_config::check_config(self, TABLES)?;
         self.channels.check()?;
         let y = &self.yarp;
         port_name("yarp.robot", &y.robot)?;
-        for (key, v, max) in [
-            ("yarp.name_server_timeout_s", y.name_server_timeout_s, 60.0),
-            ("yarp.board_period_s", y.board_period_s, 1.0),
-            ("yarp.mode_answer_timeout_s", y.mode_answer_timeout_s, 10.0),
-            ("loop.torque_timeout_s", self.timing.torque_timeout_s, 1.0),
-            ("loop.torque_gather_s", self.timing.torque_gather_s, 0.1),
-            ("loop.plant_timeout_s", self.timing.plant_timeout_s, 600.0),
-            (
-                "loop.plant_lost_timeout_s",
-                self.timing.plant_lost_timeout_s,
-                60.0,
-            ),
-        ] {
-            positive(key, v)?;
-            at_most(key, v, max, "s")?;
-        }
-        if !(1..=1000).contains(&y.sensors_period_ms) {
-            return Err(KeyError::new(
-                "yarp.sensors_period_ms",
-                format!("must be in [1, 1000] ms, got {}", y.sensors_period_ms),
-            ));
-        }
         if self.parts.is_empty() {
             return Err(KeyError::new(
                 "parts",

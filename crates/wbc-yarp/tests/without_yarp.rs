@@ -128,3 +128,43 @@ fn the_bridge_and_the_controller_limit_the_torques_alike() {
         );
     }
 }
+
+/// Every number of the shipped bridge and robot files (with every default written out,
+/// and an IMU, a realtime CPU and a per-joint effort limit where a file has none) set
+/// outside its declared range is refused naming that key; a number without a declared
+/// range fails here (`wbc_config::walk_every_key`).
+#[test]
+fn every_key_outside_its_range_is_refused() {
+    use wbc_yarp::config::{ImuConfig, Loaded};
+    use wbc_yarp::emulated_config::LoadedRobot;
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
+    let mut tried = 0;
+    for file in ["config/yarp.toml", "crates/wbc-yarp/tests/fake-robot.toml"] {
+        let text = std::fs::read_to_string(format!("{root}/{file}")).unwrap();
+        let mut c = Loaded::from_text(&text, "yarp.toml").unwrap().config;
+        c.realtime.cpu = Some(1);
+        let first = c.boards[0].joints[0].clone();
+        c.joints.effort_limits_nm.insert(first, 20.0);
+        c.imu.get_or_insert(ImuConfig {
+            remote: "/icub/head/inertials".into(),
+            orientation_index: 0,
+            gyro_index: 0,
+            accelerometer_index: 0,
+        });
+        let full = toml::to_string(&c).unwrap();
+        let load = |t: &str| Loaded::from_text(t, "yarp.toml").map(|_| ());
+        match wbc_config::walk_every_key(&full, wbc_yarp::config::TABLES, load) {
+            Ok(n) => tried += n,
+            Err(f) => panic!("{file}: {} cases failed:\n{}", f.len(), f.join("\n")),
+        }
+    }
+    let text = std::fs::read_to_string(format!("{root}/config/yarp-robot.toml")).unwrap();
+    let c = LoadedRobot::from_text(&text, "yarp-robot.toml").unwrap().config;
+    let full = toml::to_string(&c).unwrap();
+    let load = |t: &str| LoadedRobot::from_text(t, "yarp-robot.toml").map(|_| ());
+    match wbc_config::walk_every_key(&full, wbc_yarp::emulated_config::TABLES, load) {
+        Ok(n) => tried += n,
+        Err(f) => panic!("yarp-robot.toml: {} cases failed:\n{}", f.len(), f.join("\n")),
+    }
+    assert!(tried > 150, "{tried}");
+}
