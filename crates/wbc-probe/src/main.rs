@@ -54,9 +54,11 @@ enum Cmd {
     /// ground truth, the robot's link transforms (/tf), a stick figure (/robot) and the
     /// contact forces (/contact_forces); the URDF as parameter /robot_description.
     ///
-    /// Open Foxglove, "Open connection", Foxglove WebSocket, ws://127.0.0.1:8765. One more
-    /// subscriber like the other subcommands: the loops never wait for it; each topic is
-    /// sent at most --rate times a second and only while a client subscribes.
+    /// Open Foxglove, "Open connection", Foxglove WebSocket, and give the URL it prints,
+    /// ws://127.0.0.1:8765/?token=TOKEN: a client without the token is refused before it
+    /// reads anything. One more subscriber like the other subcommands: the loops never wait
+    /// for it; each topic is sent at most --rate times a second and only while a client
+    /// subscribes.
     Serve(ServeArgs),
     /// PNG figures from a recording: CoM and its reference, foot normal forces, joint
     /// torques, latency histogram.
@@ -198,8 +200,9 @@ struct RecordArgs {
 
 #[derive(Debug, Args)]
 struct ServeArgs {
-    /// Address and port to listen on; another address than 127.0.0.1 exposes the robot's
-    /// data (and, with --accept-push, pushes) to that network.
+    /// Address and port to listen on; an address that is not loopback is refused unless
+    /// --allow-remote (it exposes the robot's data, and with --accept-push its pushes, to
+    /// that network).
     #[arg(long, value_name = "ADDR:PORT", default_value = wbc_probe::serve::DEFAULT_BIND)]
     bind: std::net::SocketAddr,
     /// The robot's URDF: link transforms, stick figure, /robot_description.
@@ -214,6 +217,18 @@ struct ServeArgs {
     /// Stop after S seconds (wall clock); without it, run until Ctrl-C / SIGTERM.
     #[arg(long, value_name = "S")]
     duration: Option<f64>,
+    /// The token clients must present (`ws://HOST:PORT/?token=TOKEN`), read from FILE, which
+    /// only its owner may read (mode 600). Without it, a random token is made and printed
+    /// in the URL.
+    #[arg(long, value_name = "FILE")]
+    token_file: Option<PathBuf>,
+    /// Clients at once, connections still in their handshake included (1 to 64).
+    #[arg(long, value_name = "N", default_value_t = wbc_probe::serve::DEFAULT_MAX_CLIENTS as u16,
+          value_parser = clap::value_parser!(u16).range(1..=64))]
+    max_clients: u16,
+    /// Allow a --bind address that is not loopback (the traffic is not encrypted).
+    #[arg(long)]
+    allow_remote: bool,
     #[command(flatten)]
     prefixes: Prefixes,
 }
@@ -582,6 +597,14 @@ fn parse_serve_rate(text: &str) -> Result<f64, String> {
 /// `serve`: the Foxglove server; its address is printed (and flushed, for scripts waiting on
 /// it) once the port is bound.
 fn serve(a: ServeArgs) -> Result<ExitCode, ProbeError> {
+    let (token, printed) = match &a.token_file {
+        Some(f) => (read_token_file(f)?, false),
+        None => (
+            wbc_probe::serve::ws::random_token()
+                .map_err(|e| ProbeError::Other(format!("cannot make a token from /dev/urandom: {e}")))?,
+            true,
+        ),
+    };
     let opts = ServeOptions {
         names: a.prefixes.names()?,
         bind: a.bind,
@@ -589,18 +612,54 @@ fn serve(a: ServeArgs) -> Result<ExitCode, ProbeError> {
         rate_hz: a.rate,
         accept_push: a.accept_push,
         duration: opt_seconds("--duration", a.duration)?,
+        token,
+        max_clients: usize::from(a.max_clients),
+        allow_remote: a.allow_remote,
     };
     let stop = Stop::on_signals()?;
     let r = wbc_probe::serve::run(&opts, &stop, |port| {
         use std::io::Write;
+        let shown = if printed { opts.token.as_str() } else { "TOKEN" };
         println!(
-            "serving on ws://{}:{port} (Foxglove: Open connection, Foxglove WebSocket)",
+            "serving on ws://{}:{port}/?token={shown} (Foxglove: Open connection, Foxglove WebSocket)",
             opts.bind.ip()
         );
         let _ = std::io::stdout().flush();
     })?;
-    println!("sent {} messages, forwarded {} pushes", r.messages, r.pushes);
+    let c = r.connections;
+    println!(
+        "sent {} messages, forwarded {} pushes; {} connections, {} refused without the token, {} over --max-clients, \
+         {} accept errors, {} messages dropped for slow clients",
+        r.messages, r.pushes, c.accepted, c.refused, c.over_limit, c.accept_errors, c.dropped
+    );
     Ok(ExitCode::SUCCESS)
+}
+
+/// `serve --token-file`: the first line, from a file no one else can read. A bad file is a
+/// usage error (exit status 2), like a bad option.
+fn read_token_file(path: &std::path::Path) -> Result<String, ProbeError> {
+    use std::os::unix::fs::PermissionsExt;
+    let bad = |why: String| ProbeError::Usage(format!("--token-file {}: {why}", path.display()));
+    let meta = std::fs::metadata(path).map_err(|e| bad(format!("cannot read the token: {e}")))?;
+    let mode = meta.permissions().mode() & 0o777;
+    if mode & 0o077 != 0 {
+        return Err(bad(format!(
+            "the token file is readable by other users (mode {mode:o}): chmod 600 it"
+        )));
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read the token: {e}")))?;
+    let token = text.lines().next().unwrap_or("").trim().to_string();
+    if token.len() < 16
+        || !token
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    {
+        return Err(bad(
+            "the token must be at least 16 characters of letters, digits, `-` and `_` (it goes in a URL)"
+                .into(),
+        ));
+    }
+    Ok(token)
 }
 
 /// `plot`: the PNG figures of a recording, one line per file written.

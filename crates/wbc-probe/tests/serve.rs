@@ -36,8 +36,12 @@ struct Advertised {
     desc: MessageDescriptor,
 }
 
+const TOKEN: &str = "serve-test-token-0123456789";
+
 fn connect(port: u16) -> Ws {
-    let mut req = format!("ws://127.0.0.1:{port}").into_client_request().unwrap();
+    let mut req = format!("ws://127.0.0.1:{port}/?token={TOKEN}")
+        .into_client_request()
+        .unwrap();
     req.headers_mut()
         .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
     let (ws, _) = tungstenite::connect(req).expect("cannot connect to serve");
@@ -89,6 +93,9 @@ fn serve_shows_a_lockstep_run_to_a_websocket_client() {
         rate_hz: 50.0,
         accept_push: true,
         duration: None,
+        token: TOKEN.into(),
+        max_clients: 4,
+        allow_remote: false,
     };
     let server = {
         let stop = stop.clone();

@@ -3,8 +3,10 @@
 //! One more subscriber on the wbc channels, like the other subcommands (every channel
 //! overwrites its oldest sample for a slow reader, so the loops never wait for it). It
 //! keeps the newest sample of each channel and sends at most `rate_hz` messages per second
-//! per topic, and only encodes a topic when a client subscribed to it. The server itself
-//! (the `foxglove` crate) runs on threads of its own; a slow client loses messages there.
+//! per topic, and only encodes a topic when a client subscribed to it. The WebSocket side
+//! ([`ws`]: authentication by token, bounded clients and queues) runs on threads of its
+//! own; a slow client loses messages there. [`protocol`] is the part of the Foxglove
+//! protocol it speaks.
 //!
 //! Topics (protobuf, schemas advertised):
 //! * `{controller}/telemetry:o`, `{robot}/joints/state:o`, `{robot}/ground_truth:o`, the
@@ -19,17 +21,16 @@
 //! (`{"link": "chest", "force": [0, 40, 0], "torque": [0, 0, 0], "duration_s": 0.2,
 //! "delay_s": 0}`), forwarded to the plant as a [`wbc_ipc::PushRequest`].
 
+pub mod protocol;
+pub mod ws;
+
 use std::net::SocketAddr;
 use std::path::PathBuf;
-use std::sync::mpsc;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::Duration;
 
-use foxglove::websocket::{
-    AnyClient, Capability, Client, ClientChannel, GetParametersResponder, Parameter, ParameterHandler,
-    ServerListener, SetParametersResponder, Status,
-};
-use foxglove::{Channel as FoxChannel, Context, Encode};
+use base64::Engine;
+use foxglove::Encode;
 use serde::Deserialize;
 use wbc_ipc::{
     create_node, ft_measure, ground_truth, joint_info, joint_state, monotonic_ns, push_request, state_event,
@@ -40,6 +41,8 @@ use wbc_ipc::{
 use crate::scene::{now, Scene};
 use crate::schemas::{FtMsg, GroundTruthMsg, JointStateMsg, TelemetryMsg};
 use crate::{ProbeError, Stop};
+use protocol::{ChannelAd, Level};
+use ws::{WsConfig, WsServer, WsStats};
 
 /// The default address: this machine only.
 pub const DEFAULT_BIND: &str = "127.0.0.1:8765";
@@ -67,7 +70,19 @@ pub struct ServeOptions {
     pub accept_push: bool,
     /// Stop after this long; `None`: until SIGINT/SIGTERM.
     pub duration: Option<Duration>,
+    /// What a client must present (`?token=`).
+    pub token: String,
+    /// Clients at once (handshakes included).
+    pub max_clients: usize,
+    /// Listen on an address that is not loopback (the robot's data, and with
+    /// `accept_push` its pushes, to that network, token-protected but unencrypted).
+    pub allow_remote: bool,
 }
+
+/// Default of [`ServeOptions::max_clients`].
+pub const DEFAULT_MAX_CLIENTS: usize = 8;
+/// Outgoing messages queued per client: a few sends of every topic.
+const CLIENT_QUEUE: usize = 64;
 
 /// What a run of `serve` sent.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -78,6 +93,8 @@ pub struct ServeReport {
     pub messages: u64,
     /// Push requests forwarded to the plant.
     pub pushes: u64,
+    /// The WebSocket side's connections: accepted, refused, errors, messages dropped.
+    pub connections: WsStats,
 }
 
 /// A push as a client publishes it (JSON).
@@ -91,58 +108,6 @@ struct PushJson {
     duration_s: f64,
     #[serde(default)]
     delay_s: f64,
-}
-
-/// Hands client publications to the loop (whose iceoryx2 ports are not `Send`).
-struct Listener {
-    push_topic: String,
-    tx: Mutex<mpsc::Sender<(Client, Result<PushJson, String>)>>,
-}
-
-impl ServerListener for Listener {
-    fn on_message_data(&self, client: Client, channel: &ClientChannel, payload: &[u8]) {
-        if channel.topic != self.push_topic {
-            return;
-        }
-        let parsed = if channel.encoding != "json" {
-            Err(format!(
-                "{}: expected JSON messages, got encoding `{}`",
-                channel.topic, channel.encoding
-            ))
-        } else {
-            serde_json::from_slice::<PushJson>(payload).map_err(|e| format!("{}: {e}", channel.topic))
-        };
-        if let Ok(tx) = self.tx.lock() {
-            let _ = tx.send((client, parsed));
-        }
-    }
-}
-
-/// Answers parameter requests with the URDF.
-struct Parameters {
-    urdf: Option<String>,
-}
-
-impl Parameters {
-    fn values(&self, names: &[String]) -> Vec<Parameter> {
-        match &self.urdf {
-            Some(u) if names.is_empty() || names.iter().any(|n| n == URDF_PARAMETER) => {
-                vec![Parameter::string(URDF_PARAMETER, u.clone())]
-            }
-            _ => Vec::new(),
-        }
-    }
-}
-
-impl ParameterHandler for Parameters {
-    fn get(&self, _c: AnyClient, names: Vec<String>, _id: Option<String>, responder: GetParametersResponder) {
-        responder.respond(self.values(&names));
-    }
-
-    fn set(&self, _c: AnyClient, _p: Vec<Parameter>, _id: Option<String>, responder: SetParametersResponder) {
-        // Read-only: answer with the values in force.
-        responder.respond(self.values(&[]));
-    }
 }
 
 fn push_request_from(p: &PushJson, seq: u64) -> Result<PushRequest, String> {
@@ -169,42 +134,91 @@ fn push_request_from(p: &PushJson, seq: u64) -> Result<PushRequest, String> {
     Ok(req)
 }
 
+/// One topic: its channel id in the server, and the message type it carries.
+struct Topic<T> {
+    id: u32,
+    _msg: std::marker::PhantomData<T>,
+}
+
+impl<T: Encode> Topic<T> {
+    /// Registers the topic's advertisement; ids are given in order from 1.
+    fn new(ads: &mut Vec<ChannelAd>, topic: String) -> Self {
+        let id = ads.len() as u32 + 1;
+        let (schema_name, schema_encoding, schema) = match T::get_schema() {
+            Some(s) => (
+                s.name,
+                s.encoding,
+                base64::engine::general_purpose::STANDARD.encode(&s.data),
+            ),
+            None => Default::default(),
+        };
+        ads.push(ChannelAd {
+            id,
+            topic,
+            encoding: T::get_message_encoding(),
+            schema_name,
+            schema_encoding,
+            schema,
+        });
+        Self {
+            id,
+            _msg: std::marker::PhantomData,
+        }
+    }
+}
+
 /// The topics and the newest sample of each, sent at most every `period_ns`.
 struct Topics {
-    telemetry: FoxChannel<TelemetryMsg>,
-    state: FoxChannel<JointStateMsg>,
-    truth: FoxChannel<GroundTruthMsg>,
-    ft: Vec<FoxChannel<FtMsg>>,
-    tf: FoxChannel<foxglove::messages::FrameTransforms>,
-    figure: FoxChannel<foxglove::messages::SceneUpdate>,
-    contacts: FoxChannel<foxglove::messages::SceneUpdate>,
+    telemetry: Topic<TelemetryMsg>,
+    state: Topic<JointStateMsg>,
+    truth: Topic<GroundTruthMsg>,
+    ft: Vec<Topic<FtMsg>>,
+    tf: Topic<foxglove::messages::FrameTransforms>,
+    figure: Topic<foxglove::messages::SceneUpdate>,
+    contacts: Topic<foxglove::messages::SceneUpdate>,
     messages: u64,
+    /// The encoding buffer, reused.
+    buf: Vec<u8>,
 }
 
 impl Topics {
-    fn new(ctx: &Arc<Context>, names: &ChannelNames) -> Self {
+    fn new(names: &ChannelNames, ads: &mut Vec<ChannelAd>) -> Self {
         let topic = |c: Channel| names.service_name(c);
         Self {
-            telemetry: ctx.channel_builder(topic(Channel::Telemetry)).build(),
-            state: ctx.channel_builder(topic(Channel::JointState)).build(),
-            truth: ctx.channel_builder(topic(Channel::GroundTruth)).build(),
+            telemetry: Topic::new(ads, topic(Channel::Telemetry)),
+            state: Topic::new(ads, topic(Channel::JointState)),
+            truth: Topic::new(ads, topic(Channel::GroundTruth)),
             ft: FtSensor::ALL
                 .iter()
-                .map(|s| ctx.channel_builder(topic(Channel::Ft(*s))).build())
+                .map(|s| Topic::new(ads, topic(Channel::Ft(*s))))
                 .collect(),
-            tf: ctx.channel_builder(TF_TOPIC).build(),
-            figure: ctx.channel_builder(FIGURE_TOPIC).build(),
-            contacts: ctx.channel_builder(CONTACT_TOPIC).build(),
+            tf: Topic::new(ads, TF_TOPIC.into()),
+            figure: Topic::new(ads, FIGURE_TOPIC.into()),
+            contacts: Topic::new(ads, CONTACT_TOPIC.into()),
             messages: 0,
+            buf: Vec::new(),
         }
     }
+}
 
-    /// Logs `make()` on `ch` when a client listens.
-    fn send<T: Encode>(ch: &FoxChannel<T>, count: &mut u64, make: impl FnOnce() -> T) {
-        if ch.has_sinks() {
-            ch.log(&make());
-            *count += 1;
-        }
+/// Sends `make()` on `topic` when a client listens.
+fn send<T: Encode>(
+    server: &WsServer,
+    topic: &Topic<T>,
+    buf: &mut Vec<u8>,
+    count: &mut u64,
+    make: impl FnOnce() -> T,
+) {
+    if !server.subscribed(topic.id) {
+        return;
+    }
+    buf.clear();
+    if make().encode(buf).is_ok() {
+        let log_time = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos() as u64)
+            .unwrap_or(0);
+        *count += server.send(topic.id, log_time, buf) as u64;
     }
 }
 
@@ -220,6 +234,24 @@ struct Latest {
 /// Serves until the duration elapses or `stop` is set. `ready` is called with the port
 /// once clients can connect.
 pub fn run(opts: &ServeOptions, stop: &Stop, ready: impl FnOnce(u16)) -> Result<ServeReport, ProbeError> {
+    if !opts.bind.ip().is_loopback() && !opts.allow_remote {
+        return Err(ProbeError::Usage(format!(
+            "--bind {}: not a loopback address; the robot's data (and with --accept-push its pushes) would reach \
+             that network, token-protected but unencrypted. Tunnel the port instead (ssh -L), or pass --allow-remote",
+            opts.bind
+        )));
+    }
+    if !(1..=64).contains(&opts.max_clients) {
+        return Err(ProbeError::Usage(format!(
+            "--max-clients must be 1 to 64, got {}",
+            opts.max_clients
+        )));
+    }
+    if opts.token.len() < 16 {
+        return Err(ProbeError::Usage(
+            "the token must have at least 16 characters".into(),
+        ));
+    }
     if !(opts.rate_hz.is_finite() && opts.rate_hz > 0.0) {
         return Err(ProbeError::Usage(format!(
             "--rate must be a positive number of messages per second, got {}",
@@ -254,34 +286,26 @@ pub fn run(opts: &ServeOptions, stop: &Stop, ready: impl FnOnce(u16)) -> Result<
     };
     let state_wait = state_event(&node, names)?.listener()?;
 
-    let ctx = Context::new();
-    let topics = Topics::new(&ctx, names);
-    let (push_sender, push_inbox) = mpsc::channel();
-    let mut capabilities = vec![Capability::Parameters];
-    let mut server = ctx
-        .websocket_server()
-        .name("wbc-probe")
-        .bind(opts.bind.ip().to_string(), opts.bind.port())
-        .parameter_handler(Arc::new(Parameters { urdf: urdf_text }));
-    if opts.accept_push {
-        capabilities.push(Capability::ClientPublish);
-        server = server.supported_encodings(["json"]).listener(Arc::new(Listener {
-            push_topic: names.service_name(Channel::Push),
-            tx: Mutex::new(push_sender),
-        }));
-    }
-    let handle = server
-        .capabilities(capabilities)
-        .start_blocking()
-        .map_err(|e| ProbeError::Other(format!("cannot serve on {}: {e}", opts.bind)))?;
-    let port = handle.port();
+    let mut ads = Vec::new();
+    let mut topics = Topics::new(names, &mut ads);
+    let server = WsServer::start(WsConfig {
+        bind: opts.bind,
+        token: opts.token.clone(),
+        max_clients: opts.max_clients,
+        queue_len: CLIENT_QUEUE,
+        channels: ads,
+        publish_topic: opts.accept_push.then(|| names.service_name(Channel::Push)),
+        parameter: urdf_text.map(|t| (URDF_PARAMETER.to_string(), Arc::<str>::from(t))),
+        publications_len: MAX_PENDING_PUSHES,
+    })
+    .map_err(|e| ProbeError::Other(e.to_string()))?;
+    let port = server.port();
     ready(port);
 
     let mut report = ServeReport {
         port,
         ..ServeReport::default()
     };
-    let mut topics = topics;
     let result = serve_loop(
         opts,
         stop,
@@ -293,14 +317,15 @@ pub fn run(opts: &ServeOptions, stop: &Stop, ready: impl FnOnce(u16)) -> Result<
             ft_rx: &ft_rx,
             state_wait: &state_wait,
             push_tx: push_tx.as_ref(),
-            push_inbox: &push_inbox,
         },
+        &server,
         &mut topics,
         scene.as_mut(),
         &mut report,
     );
     report.messages = topics.messages;
-    let _ = handle.stop();
+    report.connections = server.stats();
+    server.stop();
     result.map(|()| report)
 }
 
@@ -312,7 +337,6 @@ struct LoopPorts<'a> {
     ft_rx: &'a [wbc_ipc::Rx<FtMeasure>],
     state_wait: &'a wbc_ipc::Wait,
     push_tx: Option<&'a wbc_ipc::Tx<PushRequest>>,
-    push_inbox: &'a mpsc::Receiver<(Client, Result<PushJson, String>)>,
 }
 
 /// Pushes forwarded to the plant and not yet acknowledged in its ground truth: the client
@@ -324,6 +348,7 @@ fn serve_loop(
     opts: &ServeOptions,
     stop: &Stop,
     ports: &mut LoopPorts<'_>,
+    server: &WsServer,
     topics: &mut Topics,
     mut scene: Option<&mut Scene>,
     report: &mut ServeReport,
@@ -334,7 +359,7 @@ fn serve_loop(
     let mut next_figure = start;
     let mut latest = Latest::default();
     let mut push_seq = 0u64;
-    let mut pending: Vec<(u64, Client)> = Vec::with_capacity(MAX_PENDING_PUSHES);
+    let mut pending: Vec<(u64, u32)> = Vec::with_capacity(MAX_PENDING_PUSHES);
     let mut info = JointInfo::zeroed();
     loop {
         let now_ns = monotonic_ns();
@@ -362,36 +387,45 @@ fn serve_loop(
             if let Some(k) = pending.iter().position(|(seq, _)| *seq == g.push_ack_seq) {
                 let (seq, c) = pending.remove(k);
                 let text = wbc_ipc::push_status_text(g.push_status);
-                c.send_status(if g.push_status == wbc_ipc::PUSH_ACCEPTED {
-                    Status::info(format!("push {seq}: {text}"))
+                if g.push_status == wbc_ipc::PUSH_ACCEPTED {
+                    server.status(c, Level::Info, &format!("push {seq}: {text}"));
                 } else {
-                    Status::error(format!("push {seq} refused by the plant: {text}"))
-                });
+                    server.status(
+                        c,
+                        Level::Error,
+                        &format!("push {seq} refused by the plant: {text}"),
+                    );
+                }
             }
         })?;
         for (k, rx) in ports.ft_rx.iter().enumerate() {
             rx.for_each(|m| latest.ft[k] = Some(*m))?;
         }
-        while let Ok((client, p)) = ports.push_inbox.try_recv() {
+        while let Some(publication) = server.try_publication() {
+            let client = publication.client;
             // Unique across senders and restarts of this process: the plant acknowledges
             // one `seq` per request in its ground truth, whoever sent it.
             push_seq = push_seq.max(monotonic_ns() / 1000) + 1;
-            let req = p.and_then(|p| push_request_from(&p, push_seq));
+            let req = serde_json::from_slice::<PushJson>(&publication.payload)
+                .map_err(|e| format!("{}: {e}", opts.names.service_name(Channel::Push)))
+                .and_then(|p| push_request_from(&p, push_seq));
             match (req, ports.push_tx) {
                 (Ok(r), Some(tx)) => {
                     tx.publish(&r)?;
                     report.pushes += 1;
                     if pending.len() == MAX_PENDING_PUSHES {
-                        let (seq, c): (u64, Client) = pending.remove(0);
-                        c.send_status(Status::warning(format!(
-                            "push {seq}: no answer from the plant yet"
-                        )));
+                        let (seq, c) = pending.remove(0);
+                        server.status(
+                            c,
+                            Level::Warning,
+                            &format!("push {seq}: no answer from the plant yet"),
+                        );
                     }
                     pending.push((push_seq, client));
                 }
                 (Err(e), _) => {
                     eprintln!("wbc-probe serve: push refused: {e}");
-                    client.send_status(Status::error(format!("push refused: {e}")));
+                    server.status(client, Level::Error, &format!("push refused: {e}"));
                 }
                 (Ok(_), None) => {}
             }
@@ -402,42 +436,50 @@ fn serve_loop(
             continue;
         }
         next_send = now_ns + period_ns;
-        send_latest(topics, &mut latest, scene.as_deref());
+        send_latest(server, topics, &mut latest, scene.as_deref());
         if let Some(s) = scene.as_deref() {
             if now_ns >= next_figure {
                 next_figure = now_ns + 1_000_000_000;
-                Topics::send(&topics.figure, &mut topics.messages, || s.figure().clone());
+                send(
+                    server,
+                    &topics.figure,
+                    &mut topics.buf,
+                    &mut topics.messages,
+                    || s.figure().clone(),
+                );
             }
         }
     }
 }
 
 /// Sends what arrived since the last call, each topic once.
-fn send_latest(topics: &mut Topics, latest: &mut Latest, scene: Option<&Scene>) {
-    let count = &mut topics.messages;
+fn send_latest(server: &WsServer, topics: &mut Topics, latest: &mut Latest, scene: Option<&Scene>) {
+    let (buf, count) = (&mut topics.buf, &mut topics.messages);
     if let Some(t) = latest.telemetry.take() {
-        Topics::send(&topics.telemetry, count, || TelemetryMsg::from(&t));
+        send(server, &topics.telemetry, buf, count, || TelemetryMsg::from(&t));
     }
     let truth = latest.truth.take();
     if let Some(g) = &truth {
-        Topics::send(&topics.truth, count, || GroundTruthMsg::from(g));
+        send(server, &topics.truth, buf, count, || GroundTruthMsg::from(g));
     }
     for (k, m) in latest.ft.iter_mut().enumerate() {
         if let Some(m) = m.take() {
-            Topics::send(&topics.ft[k], count, || FtMsg::from(&m));
+            send(server, &topics.ft[k], buf, count, || FtMsg::from(&m));
         }
     }
     if let Some(s) = latest.state.take() {
-        Topics::send(&topics.state, count, || JointStateMsg::from(&s));
+        send(server, &topics.state, buf, count, || JointStateMsg::from(&s));
         if let Some(scene) = scene.filter(|sc| sc.has_joint_info()) {
             let n = (s.n as usize).min(s.position.len());
-            Topics::send(&topics.tf, count, || {
+            send(server, &topics.tf, buf, count, || {
                 scene.transforms(&s.position[..n], truth.as_ref(), now())
             });
         }
     }
     if let (Some(scene), Some(g)) = (scene, &truth) {
-        Topics::send(&topics.contacts, count, || scene.contact_arrows(g, now()));
+        send(server, &topics.contacts, buf, count, || {
+            scene.contact_arrows(g, now())
+        });
     }
 }
 
