@@ -28,6 +28,11 @@ fn observe(run: &Run, extra: &str, imu: bool, duration: f64) -> Observed {
     ctrl.signal(SIGTERM);
     ctrl.wait(Duration::from_secs(10));
     assert!(
+        !run.log("controller.log").contains("IMU dropped"),
+        "the controller dropped the plant's IMU:\n{}",
+        run.log("controller.log")
+    );
+    assert!(
         status.is_some_and(|s| s.success()),
         "plant: {status:?}\n{}\ncontroller:\n{}",
         run.log("plant.log"),

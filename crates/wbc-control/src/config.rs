@@ -307,6 +307,9 @@ pub const RANGES: &[Range] = &[
     Range::new("estimator.sole_y[]", -0.5, 0.5, "m"),
     Range::new("estimator.imu_max_angular_velocity", 0.0, 100.0, "rad/s").above_min(),
     Range::new("estimator.imu_max_acceleration", 0.0, 1e3, "m/s²").above_min(),
+    Range::new("estimator.imu_max_tilt_disagreement", 0.0, 1.0, "rad").above_min(),
+    Range::new("estimator.imu_max_gyro_disagreement", 0.0, 35.0, "rad/s").above_min(),
+    Range::new("estimator.imu_disagreement_s", 0.0, 1.0, "s"),
     Range::new("sequence.steps[].hold_s", 0.0, 3600.0, "s"),
     Range::new("sequence.start_s", 0.0, 3600.0, "s"),
     // The plan's ramps divide by their durations: each takes a moment at least.

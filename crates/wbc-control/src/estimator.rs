@@ -104,6 +104,16 @@ pub struct EstimatorConfig {
     /// dropped for the run and the estimate goes on from the legs alone.
     pub imu_max_angular_velocity: f64,
     pub imu_max_acceleration: f64,
+    /// While the anchored foot is flat (the legs then give the base's orientation exactly),
+    /// an IMU whose tilt differs from the legs' by more than this (rad; against the
+    /// calibration of the start, which absorbs the mounting and the neck's sag), or whose
+    /// gyroscope differs from what the legs predict it reads by more than
+    /// `imu_max_gyro_disagreement` (rad/s; bias included, a real one is hundredths), for
+    /// longer than `imu_disagreement_s`, disagrees with the robot: it is dropped for the
+    /// run, as an implausible sample is.
+    pub imu_max_tilt_disagreement: f64,
+    pub imu_max_gyro_disagreement: f64,
+    pub imu_disagreement_s: f64,
 }
 
 /// Why the estimator dropped the IMU: the first implausible sample's magnitude.
@@ -113,6 +123,12 @@ pub enum ImuFault {
     Gyro(f64),
     /// Acceleration magnitude, m/s², beyond `imu_max_acceleration`.
     Accelerometer(f64),
+    /// Tilt difference from the legs, rad, beyond `imu_max_tilt_disagreement` for
+    /// `imu_disagreement_s`.
+    TiltDisagrees(f64),
+    /// Gyroscope minus the legs' prediction, rad/s, beyond `imu_max_gyro_disagreement`
+    /// for `imu_disagreement_s`.
+    GyroDisagrees(f64),
 }
 
 impl std::fmt::Display for ImuFault {
@@ -127,6 +143,18 @@ impl std::fmt::Display for ImuFault {
                 f,
                 "an acceleration of {} m/s², beyond estimator.imu_max_acceleration",
                 wbc_config::num(*a)
+            ),
+            ImuFault::TiltDisagrees(t) => write!(
+                f,
+                "a tilt {} rad from the legs' with the stance foot flat, beyond estimator.imu_max_tilt_disagreement \
+                 for estimator.imu_disagreement_s",
+                wbc_config::num(*t)
+            ),
+            ImuFault::GyroDisagrees(w) => write!(
+                f,
+                "an angular velocity {} rad/s from what the legs give with the stance foot flat, beyond \
+                 estimator.imu_max_gyro_disagreement for estimator.imu_disagreement_s",
+                wbc_config::num(*w)
             ),
         }
     }
@@ -148,6 +176,9 @@ impl Default for EstimatorConfig {
             sole_y: [-0.031, 0.041],
             imu_max_angular_velocity: 35.0,
             imu_max_acceleration: 160.0,
+            imu_max_tilt_disagreement: 0.2,
+            imu_max_gyro_disagreement: 3.0,
+            imu_disagreement_s: 0.05,
         }
     }
 }
@@ -186,6 +217,10 @@ pub struct Estimator {
     /// sensor's mounting and the neck's static deflection under the head's weight (the
     /// controller assumes the neck locked where its model locks it).
     imu_offset: Matrix3<f64>,
+    /// `imu_offset` as the start calibrated it: what the IMU's tilt is judged against.
+    imu_offset_start: Matrix3<f64>,
+    /// How long the IMU has disagreed with the legs without a break, s.
+    disagreeing_s: f64,
     /// The anchor's pivot, in its sole frame and in the world.
     pivot: Vector3<f64>,
     pivot_world: Vector3<f64>,
@@ -255,6 +290,8 @@ impl Estimator {
             anchor: support,
             feet: [Placement::IDENTITY; 2],
             imu_offset: Matrix3::identity(),
+            imu_offset_start: Matrix3::identity(),
+            disagreeing_s: 0.0,
             pivot: Vector3::zeros(),
             pivot_world: Vector3::zeros(),
             next_pivot: Vector3::zeros(),
@@ -311,6 +348,8 @@ impl Estimator {
             self.imu_offset =
                 imu_calibration(&measured, &(x.soles[support].rotation.transpose() * h.rotation));
         }
+        self.imu_offset_start = self.imu_offset;
+        self.disagreeing_s = 0.0;
         self.anchor_flat = true;
         self.pivot = Vector3::zeros();
         self.pivot_world = Vector3::zeros();
@@ -371,7 +410,14 @@ impl Estimator {
             }
             None => r_leg,
         };
+        // The legs are trusted here: judge the IMU's tilt against theirs.
+        let mut disagreement = None;
         if let (Some((h, r_imu, _)), None) = (&sample, imu_tilt) {
+            let from_imu = r_imu * self.imu_offset_start.transpose() * h.rotation.transpose();
+            let tilt = tilt_between(&from_imu, &r_leg);
+            if tilt.is_nan() || tilt > self.cfg.imu_max_tilt_disagreement {
+                disagreement = Some(ImuFault::TiltDisagrees(tilt));
+            }
             self.imu_offset = imu_calibration(r_imu, &(r_leg * h.rotation));
         }
         // The pivot follows the CoP along the sole through the foot's present orientation.
@@ -400,6 +446,10 @@ impl Estimator {
                     // What the gyroscope reads if the legs are right, sensor axes; the
                     // first flat sample starts the filter at its difference.
                     let innovation = gyro - to_base.transpose() * (w_legs + w_chain);
+                    let off = innovation.norm();
+                    if disagreement.is_none() && (off.is_nan() || off > self.cfg.imu_max_gyro_disagreement) {
+                        disagreement = Some(ImuFault::GyroDisagrees(off));
+                    }
                     let tau = self.cfg.gyro_filter_time_constant_s;
                     self.gyro_bias = Some(match self.gyro_bias {
                         // Forward Euler; no step for a repeated time stamp (dt = 0).
@@ -431,6 +481,17 @@ impl Estimator {
         self.flags.imu_used = sample.is_some();
         self.flags.tilt_from_imu = imu_tilt.is_some();
         self.flags.anchor = a;
+        // A disagreement that lasts drops the IMU from the next tick on; a moment's (an
+        // impact, the neck ringing) does not.
+        match disagreement {
+            Some(f) => {
+                self.disagreeing_s += dt.max(0.0);
+                if self.disagreeing_s > self.cfg.imu_disagreement_s {
+                    self.flags.imu_fault = Some(f);
+                }
+            }
+            None => self.disagreeing_s = 0.0,
+        }
     }
 
     /// `imu` unless the IMU is dropped. A sample beyond the sensor's physical range drops
@@ -544,6 +605,13 @@ impl Estimator {
 struct BaseFrame {
     soles: [Placement; 2],
     imu: Option<Placement>,
+}
+
+/// The angle between the verticals of two base orientations (world z in each base's
+/// axes), rad: their difference of tilt, whatever their yaws.
+fn tilt_between(a: &Matrix3<f64>, b: &Matrix3<f64>) -> f64 {
+    let (za, zb) = (a.row(2).transpose(), b.row(2).transpose());
+    za.dot(&zb).clamp(-1.0, 1.0).acos()
 }
 
 /// The IMU's rotation, normalised; `None` for a quaternion that is not one.

@@ -6,7 +6,9 @@ mod common;
 
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 use wbc_control::estimator::{yaw_alignment, Estimator, EstimatorConfig, ImuSample};
-use wbc_dynamics::spatial::{axis_angle, rotation_to_quaternion_xyzw, Placement};
+use wbc_dynamics::spatial::{
+    axis_angle, quaternion_xyzw_to_rotation, rotation_to_quaternion_xyzw, Placement,
+};
 use wbc_dynamics::*;
 
 struct Robot {
@@ -451,4 +453,74 @@ fn an_implausible_imu_sample_drops_the_imu_for_the_run() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("estimator.imu_max_angular_velocity"), "{e}");
+}
+
+/// An IMU within its physical range that disagrees with the legs while they are trusted
+/// (the stance foot flat) — a gyroscope 5 rad/s off, a sensor tilted 0.3 rad from its
+/// calibration — is dropped once the disagreement has lasted `imu_disagreement_s`, and
+/// the estimate is the legs' from then on; one that agrees, or disagrees for a moment
+/// only (an impact), is kept.
+#[test]
+fn an_imu_that_disagrees_with_the_legs_is_dropped() {
+    use wbc_control::estimator::ImuFault;
+    let mut robot = Robot::standing();
+    let mut q = robot.placed(&Placement::IDENTITY);
+    let v0 = vec![0.0; robot.model.nv()];
+    let zero = vec![0.0; robot.s.len()];
+    let good = robot.imu_sample(&q, &v0, 0.4);
+    let mut gyro_off = good;
+    gyro_off.angular_velocity[0] += 5.0;
+    let mut tilted = good;
+    let r = quaternion_xyzw_to_rotation(good.orientation_xyzw) * axis_angle(&Vector3::x(), 0.3);
+    tilted.orientation_xyzw = rotation_to_quaternion_xyzw(&r);
+    let ticks = |s: f64| (s / 1e-3).round() as usize; // `run` steps 1 ms
+    let limit = EstimatorConfig::default().imu_disagreement_s;
+
+    // Agreeing for a second, and disagreeing for a moment between agreements: kept.
+    let mut est = estimator(&robot, true);
+    est.start(&robot.model, &mut robot.data, 0, &robot.s, Some(&good), &mut q);
+    for k in 0..1000 {
+        let brief = (300..300 + ticks(limit) - 5).contains(&k);
+        run(
+            &mut est,
+            &mut robot,
+            &zero,
+            Some(if brief { &gyro_off } else { &good }),
+        );
+        assert!(est.flags().imu_fault.is_none(), "tick {k}: {:?}", est.flags());
+    }
+    assert!(est.flags().imu_used);
+
+    for (bad, gyro) in [(gyro_off, true), (tilted, false)] {
+        let (mut est, mut legs) = (estimator(&robot, true), estimator(&robot, false));
+        est.start(&robot.model, &mut robot.data, 0, &robot.s, Some(&good), &mut q);
+        legs.start(&robot.model, &mut robot.data, 0, &robot.s, None, &mut q);
+        run(&mut est, &mut robot, &zero, Some(&good));
+        run(&mut legs, &mut robot, &zero, None);
+        let mut dropped_at = None;
+        for k in 0..ticks(3.0 * limit) {
+            run(&mut est, &mut robot, &zero, Some(&bad));
+            run(&mut legs, &mut robot, &zero, None);
+            if dropped_at.is_none() && est.flags().imu_fault.is_some() {
+                dropped_at = Some(k);
+            }
+        }
+        let k = dropped_at.expect("a disagreeing IMU was kept");
+        // k counts from 0: the tick that completes `imu_disagreement_s` of disagreement.
+        assert!(
+            (ticks(limit) - 1..=ticks(limit)).contains(&k),
+            "dropped after {} ticks",
+            k + 1
+        );
+        match est.flags().imu_fault {
+            Some(ImuFault::GyroDisagrees(w)) if gyro => assert!((w - 5.0).abs() < 0.1, "{w}"),
+            Some(ImuFault::TiltDisagrees(t)) if !gyro => assert!((t - 0.3).abs() < 0.01, "{t}"),
+            other => panic!("{other:?}"),
+        }
+        // From then on, the legs alone.
+        let a = run(&mut est, &mut robot, &zero, Some(&good));
+        let b = run(&mut legs, &mut robot, &zero, None);
+        assert!(!est.flags().imu_used);
+        assert_eq!((a.q, a.v), (b.q, b.v));
+    }
 }

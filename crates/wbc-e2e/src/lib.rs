@@ -420,6 +420,13 @@ impl Run {
             "plant: {status:?}\n{}",
             self.log("plant.log")
         );
+        // The plant's IMU is honest: the estimator's checks (range, agreement with the
+        // legs) must never drop it, through sways, pushes, steps and falls alike.
+        let log = self.log("controller.log");
+        assert!(
+            !log.contains("IMU dropped"),
+            "the controller dropped the plant's IMU:\n{log}"
+        );
         (w, ctrl_status)
     }
 
