@@ -203,6 +203,11 @@ pub enum Support {
 pub struct ControlConfig {
     pub left_sole: String,
     pub right_sole: String,
+    /// Why the soles are not checked to be feet, if they must not be (a robot whose URDF
+    /// is not straight with every joint at 0, a sole on a tool): non-empty skips
+    /// `wbc_dynamics::check_sole_frame` and is logged as a warning. Empty (the default):
+    /// each sole must be on the last link of a leg, near the robot's lowest point.
+    pub sole_frame_reason: String,
     /// Fixed joints carrying the foot F/T sensors (their frames are the sensor frames).
     pub left_foot_ft: String,
     pub right_foot_ft: String,
@@ -239,6 +244,7 @@ impl Default for ControlConfig {
         Self {
             left_sole: wbc_icub::LEFT_SOLE.into(),
             right_sole: wbc_icub::RIGHT_SOLE.into(),
+            sole_frame_reason: String::new(),
             left_foot_ft: wbc_icub::LEFT_FOOT_FT.into(),
             right_foot_ft: wbc_icub::RIGHT_FOOT_FT.into(),
             support: Support::Left,

@@ -392,8 +392,14 @@ impl ControllerConfig {
                 .frame_id(frame)
                 .map_err(|_| KeyError::new(keys[i], format!("the model has no frame `{frame}`")))?;
         }
-        wbc_dynamics::check_sole_frames(model, soles[0], soles[1])
-            .map_err(|(i, e)| KeyError::new(keys[i], e))?;
+        if c.sole_frame_reason.trim().is_empty() {
+            wbc_dynamics::check_sole_frames(model, soles[0], soles[1]).map_err(|(i, e)| {
+                KeyError::new(
+                    keys[i],
+                    format!("{e} (control.sole_frame_reason says why, if it must be so)"),
+                )
+            })?;
+        }
         if c.estimator.use_imu && model.frame_id(&c.estimator.imu_frame).is_err() {
             return Err(KeyError::new(
                 "control.estimator.imu_frame",

@@ -79,6 +79,10 @@ fn real_main(cli: Cli) -> Result<ExitCode, Failure> {
     for w in &model.urdf().warnings {
         warn!("{w}");
     }
+    let reason = cfg.control.sole_frame_reason.trim();
+    if !reason.is_empty() {
+        warn!("control.sole_frame_reason: the soles are not checked to be feet: {reason}");
+    }
 
     if cli.check_config {
         print_check(&cli, &loaded, &cfg, &model, &names)?;

@@ -165,6 +165,14 @@ fn a_hand_is_no_sole_and_the_feet_must_carry_the_weight() {
         "{err}"
     );
     assert!(err.contains("not a foot"), "{err}");
+    // ... unless the file says why the soles must not be checked.
+    let text = format!(
+        "[model]\npath = \"{model}\"\n[control]\nleft_sole = \"l_hand\"\nsole_frame_reason = \"a hand on a rail\"\n"
+    );
+    LoadedConfig::from_str(&text, "/x/c.toml")
+        .unwrap()
+        .load_model()
+        .unwrap();
     let text = format!("[model]\npath = \"{model}\"\n[control.distribution]\nmax_normal_force = 100.0\n");
     let err = LoadedConfig::from_str(&text, "/x/c.toml")
         .unwrap()

@@ -211,6 +211,9 @@ pub struct ContactConfig {
     /// Sole frames of the left and right foot (z up, the contact surface).
     pub left_sole: String,
     pub right_sole: String,
+    /// Why the soles are not checked to be feet, if they must not be: non-empty skips
+    /// `wbc_dynamics::check_sole_frame` (logged). Empty: each must be a foot.
+    pub sole_frame_reason: String,
     /// Coulomb friction coefficient μ.
     pub friction: f64,
     /// Normal spring of each corner point, N/m.
@@ -388,6 +391,7 @@ impl Default for ContactConfig {
         Self {
             left_sole: "l_sole".into(),
             right_sole: "r_sole".into(),
+            sole_frame_reason: String::new(),
             friction: 0.5,
             normal_stiffness: 2.0e6,
             normal_damping: 4.0e3,

@@ -89,7 +89,14 @@ impl Foot {
         let sole_frame = model
             .frame_id(sole)
             .map_err(|_| KeyError::new(key, format!("the model has no frame `{sole}`")))?;
-        wbc_dynamics::check_sole_frame(model, sole_frame).map_err(|e| KeyError::new(key, e))?;
+        if contact.sole_frame_reason.trim().is_empty() {
+            wbc_dynamics::check_sole_frame(model, sole_frame).map_err(|e| {
+                KeyError::new(
+                    key,
+                    format!("{e} (contact.sole_frame_reason says why, if it must be so)"),
+                )
+            })?;
+        }
         let sole_link = tree.link_index(sole).ok_or_else(|| {
             KeyError::new(
                 key,

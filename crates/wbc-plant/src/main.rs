@@ -121,6 +121,10 @@ fn real_main(cli: Cli) -> Result<(), Failure> {
     for w in &model.urdf().warnings {
         warn!("{w}");
     }
+    let reason = config.contact.sole_frame_reason.trim();
+    if !reason.is_empty() {
+        warn!("contact.sole_frame_reason: the soles are not checked to be feet: {reason}");
+    }
     let mut plant = Plant::new(model, config).map_err(|e| match e {
         PlantError::Config(k) => Failure::Usage(located(&loaded, &k).to_string()),
         other => Failure::Usage(other.to_string()),

@@ -65,6 +65,15 @@ fn model_checks_name_line_and_key() {
         "{e}"
     );
     assert!(e.contains("not a foot"), "{e}");
+    // A reason given skips the check (a hand is then refused, if at all, for another reason).
+    let loaded = LoadedConfig::from_str(
+        "[contact]\nleft_sole = \"l_hand\"\nsole_frame_reason = \"a test of the key\"\n",
+        "test/plant.toml",
+    )
+    .unwrap();
+    if let Err(e) = Plant::new(common::model(), &loaded.config) {
+        assert!(!e.to_string().contains("not a foot"), "{e}");
+    }
     let e = model_error("[sensors.ft_offset]\nl_hand_ft = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\n");
     assert!(
         e.contains("sensors.ft_offset.l_hand_ft: no such F/T sensor"),
