@@ -352,6 +352,12 @@ impl ControlConfig {
     /// with the file and the line.
     pub fn validate(&self) -> Result<(), KeyError> {
         wbc_config::check_config(self, &[Table::new("", RANGES)])?;
+        self.validate_rules()
+    }
+
+    /// [`Self::validate`] without the ranges: for a file whose own range check covers
+    /// `[control]` already (the daemon's, with [`RANGES`] among its tables).
+    pub fn validate_rules(&self) -> Result<(), KeyError> {
         self.validate_law()?;
         let d = &self.distribution;
         for (key, v) in [

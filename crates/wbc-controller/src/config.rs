@@ -284,7 +284,8 @@ impl ControllerConfig {
     pub fn check(&self) -> Result<(), KeyError> {
         wbc_config::check_config(self, TABLES)?;
         self.model.check()?;
-        self.control.validate().map_err(|e| e.within("control"))?;
+        // The ranges of `[control]` are in TABLES, checked above.
+        self.control.validate_rules().map_err(|e| e.within("control"))?;
         self.loop_.check()?;
         self.channels.check()?;
         self.realtime.check("realtime")?;

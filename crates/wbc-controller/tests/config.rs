@@ -154,12 +154,16 @@ fn a_joint_the_model_lacks_is_located_in_the_list() {
 #[test]
 fn a_hand_is_no_sole_and_the_feet_must_carry_the_weight() {
     let model = common::model_path().display().to_string();
-    let text = format!("[model]\npath = \"{model}\"\n[control]\nleft_sole = \"l_hand\"\n");
-    let err = LoadedConfig::from_str(&text, "/x/c.toml")
-        .unwrap()
-        .load_model()
-        .unwrap_err()
-        .to_string();
+    let model_error = |text: &str| {
+        LoadedConfig::from_str(text, "/x/c.toml")
+            .unwrap()
+            .load_model()
+            .unwrap_err()
+            .to_string()
+    };
+    let err = model_error(&format!(
+        "[model]\npath = \"{model}\"\n[control]\nleft_sole = \"l_hand\"\n"
+    ));
     assert!(
         err.starts_with("/x/c.toml:4:1: key `control.left_sole`: `l_hand` is"),
         "{err}"
@@ -173,12 +177,9 @@ fn a_hand_is_no_sole_and_the_feet_must_carry_the_weight() {
         .unwrap()
         .load_model()
         .unwrap();
-    let text = format!("[model]\npath = \"{model}\"\n[control.distribution]\nmax_normal_force = 100.0\n");
-    let err = LoadedConfig::from_str(&text, "/x/c.toml")
-        .unwrap()
-        .load_model()
-        .unwrap_err()
-        .to_string();
+    let err = model_error(&format!(
+        "[model]\npath = \"{model}\"\n[control.distribution]\nmax_normal_force = 100.0\n"
+    ));
     assert!(
         err.starts_with(
             "/x/c.toml:4:1: key `control.distribution.max_normal_force`: 100 N per foot cannot carry"

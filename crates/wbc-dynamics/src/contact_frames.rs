@@ -14,6 +14,28 @@ pub const SOLE_HEIGHT_TOLERANCE: f64 = 0.05;
 /// [`SOLE_HEIGHT_TOLERANCE`] of the robot's lowest frame. The error says which rule fails
 /// and by how much.
 pub fn check_sole_frame(model: &Model, frame: FrameId) -> Result<(), String> {
+    check_against(model, &Straight::new(model), frame)
+}
+
+/// The robot with every joint at 0, and the height of its lowest frame: computed once for
+/// both soles.
+struct Straight {
+    data: Data,
+    lowest: f64,
+}
+
+impl Straight {
+    fn new(model: &Model) -> Self {
+        let mut data = Data::new(model);
+        forward_kinematics(model, &mut data, &model.neutral());
+        let lowest = (0..model.frames().len())
+            .map(|id| frame_placement(model, &data, id).translation.z)
+            .fold(f64::INFINITY, f64::min);
+        Self { data, lowest }
+    }
+}
+
+fn check_against(model: &Model, straight: &Straight, frame: FrameId) -> Result<(), String> {
     let f = model.frame(frame);
     let body = f.body;
     if body == 0 {
@@ -30,11 +52,7 @@ pub fn check_sole_frame(model: &Model, frame: FrameId) -> Result<(), String> {
             f.name
         ));
     }
-    let mut data = Data::new(model);
-    forward_kinematics(model, &mut data, &model.neutral());
-    let z = |id: FrameId| frame_placement(model, &data, id).translation.z;
-    let lowest = (0..model.frames().len()).map(z).fold(f64::INFINITY, f64::min);
-    let height = z(frame) - lowest;
+    let height = frame_placement(model, &straight.data, frame).translation.z - straight.lowest;
     if height > SOLE_HEIGHT_TOLERANCE {
         return Err(format!(
             "`{}` is {:.3} m above the robot's lowest frame with every joint at 0 (a sole is within {SOLE_HEIGHT_TOLERANCE} m): it is not a foot",
@@ -46,8 +64,9 @@ pub fn check_sole_frame(model: &Model, frame: FrameId) -> Result<(), String> {
 
 /// [`check_sole_frame`] on both soles, and they are on different limbs.
 pub fn check_sole_frames(model: &Model, left: FrameId, right: FrameId) -> Result<(), (usize, String)> {
-    check_sole_frame(model, left).map_err(|e| (0, e))?;
-    check_sole_frame(model, right).map_err(|e| (1, e))?;
+    let straight = Straight::new(model);
+    check_against(model, &straight, left).map_err(|e| (0, e))?;
+    check_against(model, &straight, right).map_err(|e| (1, e))?;
     let (l, r) = (model.frame(left), model.frame(right));
     if l.body == r.body {
         return Err((

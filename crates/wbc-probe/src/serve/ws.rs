@@ -319,7 +319,7 @@ fn accept_loop(shared: &Arc<Shared>, listener: &TcpListener) {
                 match std::thread::Builder::new()
                     .name("serve-client".into())
                     .spawn(move || {
-                        serve_client(&s, stream, peer);
+                        serve_client(&s, stream);
                         s.live.fetch_sub(1, Ordering::Relaxed);
                     }) {
                     Ok(h) => threads.push(h),
@@ -366,7 +366,7 @@ fn reject(status: u16, why: &str) -> ErrorResponse {
     r
 }
 
-fn serve_client(shared: &Arc<Shared>, stream: TcpStream, peer: SocketAddr) {
+fn serve_client(shared: &Arc<Shared>, stream: TcpStream) {
     let cfg = &shared.config;
     if stream.set_nonblocking(false).is_err()
         || stream.set_read_timeout(Some(HANDSHAKE_TIMEOUT)).is_err()
@@ -431,7 +431,6 @@ fn serve_client(shared: &Arc<Shared>, stream: TcpStream, peer: SocketAddr) {
     lock(&shared.slots).retain(|s| s.id != id);
     let _ = ws.close(None);
     let _ = ws.flush();
-    let _ = peer;
 }
 
 struct ClientState {
