@@ -129,6 +129,9 @@ pub struct TruthSample {
     pub sole_z: [f64; 2],
     /// Active contact points of the left and the right sole.
     pub contacts: [u32; 2],
+    /// Magnitude of the pushes' summed force, N, and torque, N·m.
+    pub push_force: f64,
+    pub push_torque: f64,
 }
 
 /// One joint-state sample.
@@ -203,6 +206,8 @@ impl Watcher {
                 left_sole: [g.sole_position[0], g.sole_position[1], g.sole_position[2]],
                 sole_z: [g.sole_position[2], g.sole_position[5]],
                 contacts: g.contact_points_active,
+                push_force: g.external_wrench[..3].iter().map(|x| x * x).sum::<f64>().sqrt(),
+                push_torque: g.external_wrench[3..].iter().map(|x| x * x).sum::<f64>().sqrt(),
             });
         }
         while let Ok(Some(s)) = self.state.receive() {

@@ -68,6 +68,7 @@ pub struct PlantConfig {
     #[serde(rename = "push")]
     pub pushes: Vec<PushConfig>,
     pub push_limits: PushLimitsConfig,
+    pub push_requests: PushRequestsConfig,
 }
 
 /// `[push_limits]`: what the plant takes in pushes (scripted or requested), each and in
@@ -103,6 +104,46 @@ impl Default for PushLimitsConfig {
             max_total_torque: 100.0,
             max_start_delay: 60.0,
             max_duration: 10.0,
+        }
+    }
+}
+
+/// `[push_requests]`: what the plant takes from other processes over
+/// `{robot}/sim/push:i` (`wbc-probe push`, `serve --accept-push`, any process of the
+/// user), on top of `[push_limits]`. Any local process of the user can send pushes, so by
+/// default they are held to what the emulated iCub was measured to survive standing and
+/// on the one-foot plan (README, "Pushes other processes may send"): a request cannot fell
+/// the robot, alone or with the others sent close to it. A lab that wants to push harder
+/// from outside raises these; the plant's own `[[push]]` tables are the operator's
+/// experiment and are bounded by `[push_limits]` only.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PushRequestsConfig {
+    /// Largest force magnitude of a requested push, N (default 100 N).
+    pub max_force: f64,
+    /// Largest torque magnitude, N·m (default 2 N·m: a torque about the vertical is the
+    /// hardest push to stand on one foot; 5 N·m for 0.1 s spun the arms past the
+    /// controller's joint-speed limit).
+    pub max_torque: f64,
+    /// Largest linear impulse, N·s: the force magnitudes × durations of a request and of
+    /// every other request whose span comes within `window_s` of it, summed (default 2 N·s).
+    pub max_impulse: f64,
+    /// The same for the torques, N·m·s (default 0.2 N·m·s).
+    pub max_angular_impulse: f64,
+    /// Requests whose spans come closer than this are summed, s (default 2 s: the time
+    /// the robot takes to settle after a push).
+    #[serde(rename = "window_s")]
+    pub window: f64,
+}
+
+impl Default for PushRequestsConfig {
+    fn default() -> Self {
+        Self {
+            max_force: 100.0,
+            max_torque: 2.0,
+            max_impulse: 2.0,
+            max_angular_impulse: 0.2,
+            window: 2.0,
         }
     }
 }
@@ -586,6 +627,14 @@ pub enum PushTooLarge {
     StartDelay { delay: f64, max: f64 },
     #[error("a duration of {duration:.4e} s is beyond push_limits.max_duration_s = {max:.4e} s")]
     Duration { duration: f64, max: f64 },
+    #[error("a requested force of {norm:.4e} N exceeds push_requests.max_force = {max:.4e} N")]
+    RequestForce { norm: f64, max: f64 },
+    #[error("a requested torque of {norm:.4e} N·m exceeds push_requests.max_torque = {max:.4e} N·m")]
+    RequestTorque { norm: f64, max: f64 },
+    #[error("with the requests within push_requests.window_s = {window:.4e} s of it, {total:.4e} N·s would be applied: push_requests.max_impulse = {max:.4e} N·s")]
+    Impulse { total: f64, max: f64, window: f64 },
+    #[error("with the requests within push_requests.window_s = {window:.4e} s of it, {total:.4e} N·m·s would be applied: push_requests.max_angular_impulse = {max:.4e} N·m·s")]
+    AngularImpulse { total: f64, max: f64, window: f64 },
 }
 
 /// A push's time span and magnitudes, for [`check_push_total`].
@@ -612,6 +661,20 @@ impl PushSpan {
 
     fn active_at(&self, t: u64) -> bool {
         self.start_ns <= t && t < self.end_ns
+    }
+
+    fn seconds(&self) -> f64 {
+        (self.end_ns - self.start_ns) as f64 * 1e-9
+    }
+
+    /// Force magnitude × duration, N·s.
+    pub fn impulse(&self) -> f64 {
+        self.force * self.seconds()
+    }
+
+    /// Torque magnitude × duration, N·m·s.
+    pub fn angular_impulse(&self) -> f64 {
+        self.torque * self.seconds()
     }
 }
 
@@ -647,6 +710,51 @@ pub fn check_push_total(
                 max: l.max_total_torque,
             });
         }
+    }
+    Ok(())
+}
+
+/// Checks a requested push, `new`, against `[push_requests]`: its size, and its impulses
+/// summed with those of the earlier requests `recent` whose spans come within the window
+/// of its own.
+pub fn check_push_request(
+    new: PushSpan,
+    recent: impl Iterator<Item = PushSpan>,
+    l: &PushRequestsConfig,
+) -> Result<(), PushTooLarge> {
+    if new.force > l.max_force {
+        return Err(PushTooLarge::RequestForce {
+            norm: new.force,
+            max: l.max_force,
+        });
+    }
+    if new.torque > l.max_torque {
+        return Err(PushTooLarge::RequestTorque {
+            norm: new.torque,
+            max: l.max_torque,
+        });
+    }
+    let window_ns = (l.window * 1e9) as u64;
+    let (mut impulse, mut angular) = (new.impulse(), new.angular_impulse());
+    for p in recent.filter(|p| {
+        p.start_ns < new.end_ns.saturating_add(window_ns) && new.start_ns < p.end_ns.saturating_add(window_ns)
+    }) {
+        impulse += p.impulse();
+        angular += p.angular_impulse();
+    }
+    if impulse > l.max_impulse {
+        return Err(PushTooLarge::Impulse {
+            total: impulse,
+            max: l.max_impulse,
+            window: l.window,
+        });
+    }
+    if angular > l.max_angular_impulse {
+        return Err(PushTooLarge::AngularImpulse {
+            total: angular,
+            max: l.max_angular_impulse,
+            window: l.window,
+        });
     }
     Ok(())
 }

@@ -328,6 +328,9 @@ pub(crate) struct PlantData {
     pub state: State,
     pub drives: Drives,
     pub pushes: Vec<ScheduledPush>,
+    /// The pushes other processes requested, while they can still count against
+    /// `[push_requests]` (at most [`MAX_PUSHES`]).
+    pub requests: Vec<crate::config::PushSpan>,
     /// The soles' contact points ([`PlantModel::feet`] order).
     pub contacts: [SoleContact; 2],
     /// The head IMU; `None` when `imu.enabled` is false.
@@ -376,6 +379,7 @@ impl PlantData {
                 substep: 0,
             },
             pushes,
+            requests: Vec::with_capacity(MAX_PUSHES),
             contacts: [SoleContact::new(&model.feet[0]), SoleContact::new(&model.feet[1])],
             imu,
             scratch: Scratch {

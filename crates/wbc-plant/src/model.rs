@@ -5,7 +5,7 @@
 
 use wbc_dynamics::{FrameId, FrameKind, Model};
 
-use crate::config::{ContactConfig, FallConfig, KeyError, PlantConfig, PushLimitsConfig};
+use crate::config::{ContactConfig, FallConfig, KeyError, PlantConfig, PushLimitsConfig, PushRequestsConfig};
 use crate::contact::Foot;
 use crate::ft::{FtSensorModel, FT_SENSOR_NAMES};
 use crate::imu::ImuSensor;
@@ -95,6 +95,8 @@ pub(crate) struct PlantModel {
     pub fall: FallConfig,
     pub sensors: SensorParams,
     pub push_limits: PushLimitsConfig,
+    /// `[push_requests]`: what other processes may ask for on top.
+    pub push_requests: PushRequestsConfig,
 }
 
 impl PlantModel {
@@ -163,6 +165,7 @@ impl PlantModel {
                 ft_offset,
             },
             push_limits: config.push_limits.clone(),
+            push_requests: config.push_requests.clone(),
         };
         Ok((model, imu))
     }

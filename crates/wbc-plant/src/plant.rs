@@ -469,6 +469,22 @@ impl Plant {
                 .map(|p| PushSpan::new(p.start_ns, p.end_ns, p.force.into(), p.torque.into())),
             limits,
         )?;
+        // What other processes sent recently, against `[push_requests]`: a request whose
+        // span ended more than a window ago can never be summed with a new one.
+        let window_ns = (self.model.push_requests.window * 1e9) as u64;
+        self.data
+            .requests
+            .retain(|p| p.end_ns.saturating_add(window_ns) > self.data.state.sim_ns);
+        if self.data.requests.len() >= MAX_PUSHES {
+            return Err(PushError::TooMany(MAX_PUSHES));
+        }
+        let span = PushSpan::new(start_ns, start_ns.saturating_add(duration_ns), force, torque);
+        crate::config::check_push_request(
+            span,
+            self.data.requests.iter().copied(),
+            &self.model.push_requests,
+        )?;
+        self.data.requests.push(span);
         self.data.pushes.push(ScheduledPush {
             frame,
             link: link_index,

@@ -211,6 +211,7 @@ fn pushes_change_the_momentum_by_their_impulse() {
     let mut plant = common::plant_with(|c| {
         c.joints.held.clear();
         c.initial_posture.settle_time = 0.0;
+        c.push_requests.max_impulse = 5.0; // 3.3 N·s below
     });
     let mut q = plant.q().to_vec();
     q[2] = 5.0;

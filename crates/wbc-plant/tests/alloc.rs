@@ -15,7 +15,11 @@ wbc_testkit::count_allocations!();
 
 #[test]
 fn ticks_do_not_allocate() {
-    let mut plant = common::plant_with(|_| {});
+    // 150 N for 0.1 s: more than other processes may send by default (`[push_requests]`).
+    let mut plant = common::plant_with(|c| {
+        c.push_requests.max_force = 150.0;
+        c.push_requests.max_impulse = 15.0;
+    });
     plant.step().expect("the first tick");
 
     let before = allocations();

@@ -44,7 +44,10 @@ fn a_command_answering_a_future_state_is_refused() {
 /// at load time with its line and key.
 #[test]
 fn pushes_beyond_the_limits_are_refused() {
-    let mut plant = common::plant_with(|c| c.initial_posture.settle_time = 0.2);
+    let mut plant = common::plant_with(|c| {
+        c.initial_posture.settle_time = 0.2;
+        widen_requests(c);
+    });
     let e = plant
         .push("chest", [1e9, 0.0, 0.0], [0.0; 3], 0, 100_000_000)
         .unwrap_err();
@@ -86,7 +89,10 @@ fn pushes_beyond_the_limits_are_refused() {
 /// scheduled for ever held one of the 64 slots for good) is refused.
 #[test]
 fn pushes_are_bounded_in_total_start_and_duration() {
-    let mut plant = common::plant_with(|c| c.initial_posture.settle_time = 0.2);
+    let mut plant = common::plant_with(|c| {
+        c.initial_posture.settle_time = 0.2;
+        widen_requests(c);
+    });
     let ms = 1_000_000u64;
     plant
         .push("chest", [999.0, 0.0, 0.0], [0.0; 3], 0, 100 * ms)
@@ -145,6 +151,87 @@ fn pushes_are_bounded_in_total_start_and_duration() {
     );
 }
 
+/// `[push_requests]` no tighter than `[push_limits]`, for the tests of the latter.
+fn widen_requests(c: &mut wbc_plant::PlantConfig) {
+    let r = &mut c.push_requests;
+    r.max_force = c.push_limits.max_force;
+    r.max_torque = c.push_limits.max_torque;
+    r.max_impulse = 1e5;
+    r.max_angular_impulse = 1e4;
+}
+
+/// What another process may ask for is held to what the robot survives (`[push_requests]`,
+/// on top of `[push_limits]`): one request of 999 N felled the robot before, and
+/// 64 at the force limit, one after the other, would have. A request beyond the force or torque ceiling is refused;
+/// requests are summed by impulse (force × duration) with every other request within
+/// the window, and taken again once the window has passed; the plant's own `[[push]]`
+/// tables (the operator's experiment) are bounded by `[push_limits]` only.
+#[test]
+fn requested_pushes_are_held_to_what_the_robot_survives() {
+    let mut plant = common::plant_with(|c| c.initial_posture.settle_time = 0.2);
+    let ms = 1_000_000u64;
+    let e = plant
+        .push("chest", [999.0, 0.0, 0.0], [0.0; 3], 0, ms)
+        .unwrap_err();
+    assert!(
+        matches!(e, PushError::TooLarge(PushTooLarge::RequestForce { .. })),
+        "{e:?}"
+    );
+    assert!(e.to_string().contains("push_requests.max_force"), "{e}");
+    let e = plant.push("chest", [0.0; 3], [0.0, 0.0, 2.5], 0, ms).unwrap_err();
+    assert!(
+        matches!(e, PushError::TooLarge(PushTooLarge::RequestTorque { .. })),
+        "{e:?}"
+    );
+    // The default budget, 2 N·s: 100 N for 10 ms, then 100 N for 9 ms later in the window.
+    plant
+        .push("chest", [0.0, 100.0, 0.0], [0.0; 3], 0, 10 * ms)
+        .unwrap();
+    plant
+        .push("chest", [0.0, -100.0, 0.0], [0.0; 3], 1000 * ms, 9 * ms)
+        .unwrap();
+    // 64 more at once: every one refused by the sum, none by the slots.
+    for _ in 0..64 {
+        let e = plant
+            .push("chest", [0.0, 100.0, 0.0], [0.0; 3], 0, 2 * ms)
+            .unwrap_err();
+        assert!(
+            matches!(e, PushError::TooLarge(PushTooLarge::Impulse { .. })),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains("push_requests.max_impulse"), "{e}");
+    }
+    // The angular budget, 0.2 N·m·s, far ahead: 0.16 taken, 0.06 more refused.
+    plant
+        .push("chest", [0.0; 3], [0.0, 0.0, 2.0], 20_000 * ms, 80 * ms)
+        .unwrap();
+    let e = plant
+        .push("chest", [0.0; 3], [0.0, 0.0, 2.0], 20_500 * ms, 30 * ms)
+        .unwrap_err();
+    assert!(
+        matches!(e, PushError::TooLarge(PushTooLarge::AngularImpulse { .. })),
+        "{e:?}"
+    );
+    assert!(e.to_string().contains("push_requests.max_angular_impulse"), "{e}");
+    // A window after the last push ended (1.009 s + 2 s, robot time) the linear budget is
+    // whole again; the torque-only request ahead adds nothing to it.
+    while plant.sim_time_ns() < 3100 * ms {
+        plant.step().unwrap();
+    }
+    plant
+        .push("chest", [0.0, 100.0, 0.0], [0.0; 3], 0, 18 * ms)
+        .unwrap();
+    for _ in 0..500 {
+        plant.step().unwrap();
+    }
+    assert!(!plant.truth().fell);
+
+    // The operator's own experiment is bounded by [push_limits] alone.
+    let text = "[[push]]\nlink = \"chest\"\nforce = [0.0, 999.0, 0.0]\nstart_s = 1.0\nduration_s = 0.1\n";
+    assert!(LoadedConfig::from_str(text, "p.toml").is_ok());
+    assert!(config_error("[push_requests]\nwindow_s = -1.0\n").contains("push_requests.window_s"));
+}
+
 /// No sequence of accepted inputs makes the plant diverge: random pushes within the
 /// limits (each and in total) on random links at random times, and random torque
 /// commands within the effort limits every tick, for 2 s on each of 6 seeds. The robot
@@ -170,6 +257,7 @@ fn random_pushes_and_torques_within_the_limits_never_diverge() {
         .unwrap()
         .config;
     config.initial_posture.settle_time = 0.1;
+    widen_requests(&mut config);
     for seed in 0..6u64 {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut plant = wbc_plant::Plant::new(common::model(), &config).unwrap();

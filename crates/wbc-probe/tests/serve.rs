@@ -198,7 +198,9 @@ fn serve_shows_a_lockstep_run_to_a_websocket_client() {
                     {"id": 7, "topic": push_topic, "encoding": "json", "schemaName": "wbc.PushJson"}]}),
             );
             for body in [
-                serde_json::json!({"link": "chest", "force": [0.0, 40.0, 0.0], "duration_s": 0.5}),
+                // 1.9 N·s: within what other processes may send ([push_requests]), and long
+                // enough to be seen at the server's rate.
+                serde_json::json!({"link": "chest", "force": [0.0, 10.0, 0.0], "duration_s": 0.19}),
                 serde_json::json!({"link": "chest", "force": [0.0, 1e9, 0.0], "duration_s": 0.5}),
                 serde_json::json!({"link": "chest", "force": [0.0, 1.0, 0.0], "duration_s": -1.0}),
             ] {
@@ -258,7 +260,7 @@ fn serve_shows_a_lockstep_run_to_a_websocket_client() {
                 let m = DynamicMessage::decode(c.desc.clone(), &b[13..]).unwrap();
                 *received.entry(c.topic.clone()).or_default() += 1;
                 if c.topic == want[2] {
-                    push_seen |= field_f64(&m, "external_wrench.force.y") == 40.0;
+                    push_seen |= field_f64(&m, "external_wrench.force.y") == 10.0;
                     let p = ["x", "y", "z"].map(|a| field_f64(&m, &format!("base_position.{a}")).to_bits());
                     base_positions.insert(p);
                 }

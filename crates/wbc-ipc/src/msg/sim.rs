@@ -61,7 +61,7 @@ pub fn push_status_text(status: u32) -> &'static str {
         PUSH_REFUSED_NON_FINITE => "force and torque must be finite",
         PUSH_REFUSED_TOO_MANY => "too many pushes are already scheduled",
         PUSH_REFUSED_TOO_LARGE => {
-            "beyond the plant's push limits ([push_limits]: the push's size, the total with the pushes scheduled, its start delay or its duration)"
+            "beyond the plant's push limits ([push_limits]: the push's size, the total with the pushes scheduled, its start delay or its duration; [push_requests]: a request's size, or its impulse with the other requests of the window)"
         }
         PUSH_REFUSED_BAD_NAME => "the link name is not UTF-8",
         _ => "refused for a reason this build does not know",

@@ -71,6 +71,11 @@ pub const RANGES: &[Range] = &[
     Range::new("push_limits.max_total_torque", 0.0, 1e4, "N·m").above_min(),
     Range::new("push_limits.max_start_delay_s", 0.0, 86_400.0, "s"),
     Range::new("push_limits.max_duration_s", 0.0, 3_600.0, "s").above_min(),
+    Range::new("push_requests.max_force", 0.0, 1e5, "N").above_min(),
+    Range::new("push_requests.max_torque", 0.0, 1e4, "N·m").above_min(),
+    Range::new("push_requests.max_impulse", 0.0, 1e5, "N·s").above_min(),
+    Range::new("push_requests.max_angular_impulse", 0.0, 1e4, "N·m·s").above_min(),
+    Range::new("push_requests.window_s", 0.0, 3_600.0, "s"),
 ];
 
 /// The range tables of the file.

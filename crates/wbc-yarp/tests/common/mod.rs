@@ -640,6 +640,13 @@ impl Yarp {
             assert!(t.contains(from), "config/plant-icub.toml has no `{from}`");
             t.replacen(from, to, 1)
         });
+        // The closed loop pushes ±60 N for 0.1 s (6 N·s) through the push channel, beyond
+        // what other processes may send by default.
+        assert!(
+            !text.contains("[push_requests]"),
+            "config/plant-icub.toml has [push_requests]"
+        );
+        let text = text + "\n[push_requests]\nmax_impulse = 20.0\n";
         let path = self.dir.join("plant.toml");
         std::fs::write(&path, text).unwrap();
         let mut c = Command::new(workspace_bin("wbc-plant"));
