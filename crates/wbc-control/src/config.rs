@@ -197,6 +197,24 @@ pub enum Support {
     Right,
 }
 
+impl Support {
+    /// The other foot.
+    pub fn other(self) -> Support {
+        match self {
+            Support::Left => Support::Right,
+            Support::Right => Support::Left,
+        }
+    }
+
+    /// +1 for the left foot, −1 for the right: the side of the robot's y axis it is on.
+    pub fn sign(self) -> f64 {
+        match self {
+            Support::Left => 1.0,
+            Support::Right => -1.0,
+        }
+    }
+}
+
 /// Everything the law needs besides the model.
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]

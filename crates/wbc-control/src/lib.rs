@@ -22,6 +22,7 @@ pub mod hierarchy;
 pub mod law;
 pub mod qp;
 pub mod sequence;
+pub mod walking;
 
 use faer::Mat;
 use nalgebra::{DMatrix, Vector3, Vector6};

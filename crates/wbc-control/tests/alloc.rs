@@ -273,3 +273,72 @@ fn a_released_foot_and_its_return_do_not_allocate() {
     assert_eq!(n, 0, "update() allocated {n} times around a released foot");
     assert!(released && rejoined, "released {released}, rejoined {rejoined}");
 }
+
+/// Walking's pattern generator plans into storage sized once: planning footsteps (to a
+/// goal and from a velocity), the DCM over them, and sampling the DCM, the CoM reference
+/// and a swing allocate nothing, so a new plan can be made in the tick.
+#[test]
+fn walking_plans_and_samples_do_not_allocate() {
+    use nalgebra::Vector2;
+    use wbc_control::config::Support;
+    use wbc_control::cwc::SupportRectangle;
+    use wbc_control::walking::dcm::ComReference;
+    use wbc_control::walking::*;
+    let (x, y) = ([-0.0535, 0.1065], [-0.031, 0.041]);
+    let soles = [
+        SupportRectangle { x, y },
+        SupportRectangle { x, y: [-y[1], -y[0]] },
+    ];
+    let feet = [Pose2::new(0.0, 0.07, 0.0), Pose2::new(0.0, -0.07, 0.0)];
+    let limits = StepLimits::default();
+    let timing = DcmTiming::default();
+    let mut steps = Footsteps::default();
+    let mut plan = DcmPlan::new(4.28);
+    let mut cmps = [Vector2::zeros(); MAX_FOOTSTEPS + 1];
+    let mut com = ComReference::new(Vector2::zeros());
+    let before = allocations();
+    let mut sum = 0.0;
+    for k in 0..20 {
+        let goal = Pose2::new(0.1 * k as f64, 0.02 * k as f64, 0.05 * k as f64);
+        plan_to_goal(feet, &goal, &limits, &soles, &mut steps);
+        let v = Velocity {
+            vx: 0.2,
+            vy: 0.0,
+            wz: 0.1,
+        };
+        plan_velocity(
+            feet,
+            Support::Left,
+            v,
+            timing.step(),
+            6,
+            &limits,
+            &soles,
+            &mut steps,
+        );
+        let n = steps.len();
+        for (c, s) in cmps.iter_mut().zip(steps.as_slice()) {
+            *c = s.pose.position();
+        }
+        plan.plan(0.0, Vector2::zeros(), &cmps[..=n], &timing).unwrap();
+        let mut t = 0.0;
+        while t < plan.span().1 {
+            let s = plan.sample(t);
+            sum += com.advance(&s, plan.omega(), 1e-3)[2].x;
+            t += 0.01;
+        }
+        let swing = SwingTrajectory {
+            from: feet[0],
+            z0: 0.0,
+            to: steps.as_slice()[0].pose,
+            z1: 0.0,
+            height: 0.03,
+            t0: 0.0,
+            duration: 0.6,
+        };
+        sum += swing.sample(0.3).position.z;
+    }
+    std::hint::black_box(sum);
+    let n = allocations() - before;
+    assert_eq!(n, 0, "walking's planning and sampling allocated {n} times");
+}
