@@ -48,9 +48,7 @@
 
 use nalgebra::{Matrix3, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
-use wbc_dynamics::spatial::{
-    axis_angle, quaternion_xyzw_to_rotation, rotation_to_quaternion_xyzw, Placement,
-};
+use wbc_dynamics::spatial::{quaternion_xyzw_to_rotation, rotation_to_quaternion_xyzw, Placement};
 use wbc_dynamics::{forward_kinematics_chain, frame_placement, Data, FrameId, Model};
 
 use crate::law::center_of_pressure;
@@ -228,8 +226,12 @@ pub struct Estimator {
     next_pivot: Vector3<f64>,
     /// The anchored foot's CoP is inside its sole (or nothing was observed yet).
     anchor_flat: bool,
-    /// Each sole's tilt from the vertical in this tick's estimate, rad.
-    tilt: [f64; 2],
+    /// The cosine of each sole's tilt from the vertical in this tick's estimate (its z
+    /// axis's world z): compared with `cos_max_foot_tilt`, no arccosine in the tick.
+    up: [f64; 2],
+    cos_max_foot_tilt: f64,
+    /// `cos(imu_max_tilt_disagreement)`.
+    cos_max_tilt_disagreement: f64,
     /// The feet the anchor may move to: those in the law's contact set.
     candidates: [bool; 2],
     /// The complementary filter's state: the slow difference between the gyroscope and
@@ -295,7 +297,10 @@ impl Estimator {
             pivot: Vector3::zeros(),
             pivot_world: Vector3::zeros(),
             next_pivot: Vector3::zeros(),
-            tilt: [0.0; 2],
+            // A sole flat until estimated (cos 0 = 1).
+            up: [1.0; 2],
+            cos_max_foot_tilt: cfg.max_foot_tilt.cos(),
+            cos_max_tilt_disagreement: cfg.imu_max_tilt_disagreement.cos(),
             candidates: [true; 2],
             anchor_flat: true,
             gyro_bias: None,
@@ -406,17 +411,21 @@ impl Estimator {
         let r_base = match imu_tilt {
             Some((h, r_imu, _)) => {
                 let tilted = r_imu * self.imu_offset.transpose() * h.rotation.transpose();
-                yaw_about_z(yaw_alignment(&tilted, &r_leg)) * tilted
+                yaw_alignment_rotation(&tilted, &r_leg) * tilted
             }
             None => r_leg,
         };
         // The legs are trusted here: judge the IMU's tilt against theirs.
         let mut disagreement = None;
         if let (Some((h, r_imu, _)), None) = (&sample, imu_tilt) {
-            let from_imu = r_imu * self.imu_offset_start.transpose() * h.rotation.transpose();
-            let tilt = tilt_between(&from_imu, &r_leg);
-            if tilt.is_nan() || tilt > self.cfg.imu_max_tilt_disagreement {
-                disagreement = Some(ImuFault::TiltDisagrees(tilt));
+            // The base's vertical as the IMU gives it: the third row of
+            // `r_imu · imu_offset_startᵀ · h_rotationᵀ`, as a row times two matrices.
+            let up_imu = r_imu.row(2) * self.imu_offset_start.transpose() * h.rotation.transpose();
+            // tilt > max ⇔ cos(tilt) < cos(max) (both in [0, π]): the angle itself only
+            // for the report.
+            let cos_tilt = up_imu.dot(&r_leg.row(2)).clamp(-1.0, 1.0);
+            if cos_tilt.is_nan() || cos_tilt < self.cos_max_tilt_disagreement {
+                disagreement = Some(ImuFault::TiltDisagrees(cos_tilt.acos()));
             }
             self.imu_offset = imu_calibration(r_imu, &(r_leg * h.rotation));
         }
@@ -430,8 +439,11 @@ impl Estimator {
         let other = 1 - a;
         self.feet[other] = x_world_base.compose(&x.soles[other]);
         for (i, sole) in x.soles.iter().enumerate() {
-            let z = (r_base * sole.rotation).column(2).into_owned();
-            self.tilt[i] = z.z.clamp(-1.0, 1.0).acos();
+            // World z of the sole's z axis: the third row of r_base times its third column.
+            self.up[i] = r_base
+                .row(2)
+                .dot(&sole.rotation.column(2).transpose())
+                .clamp(-1.0, 1.0);
         }
 
         // ω_b: the gyroscope less its bias and less what the joints add on the way to the
@@ -446,9 +458,11 @@ impl Estimator {
                     // What the gyroscope reads if the legs are right, sensor axes; the
                     // first flat sample starts the filter at its difference.
                     let innovation = gyro - to_base.transpose() * (w_legs + w_chain);
-                    let off = innovation.norm();
-                    if disagreement.is_none() && (off.is_nan() || off > self.cfg.imu_max_gyro_disagreement) {
-                        disagreement = Some(ImuFault::GyroDisagrees(off));
+                    // Squared against squared: the norm itself only for the report.
+                    let off2 = innovation.norm_squared();
+                    let max = self.cfg.imu_max_gyro_disagreement;
+                    if disagreement.is_none() && (off2.is_nan() || off2 > max * max) {
+                        disagreement = Some(ImuFault::GyroDisagrees(off2.sqrt()));
                     }
                     let tau = self.cfg.gyro_filter_time_constant_s;
                     self.gyro_bias = Some(match self.gyro_bias {
@@ -544,7 +558,7 @@ impl Estimator {
             let m = c.cop_edge_margin;
             let at_edge = p[0] < x[0] + m || p[0] > x[1] - m || p[1] < y[0] + m || p[1] > y[1] - m;
             // Without the IMU the anchor's tilt is its stored one, flat by assumption.
-            let tilted = self.tilt[foot] > c.max_foot_tilt;
+            let tilted = self.up[foot] < self.cos_max_foot_tilt;
             edge[foot] = at_edge;
             self.flags.in_contact[foot] = contact;
             self.flags.foot_not_flat[foot] = contact && (at_edge || tilted);
@@ -607,13 +621,6 @@ struct BaseFrame {
     imu: Option<Placement>,
 }
 
-/// The angle between the verticals of two base orientations (world z in each base's
-/// axes), rad: their difference of tilt, whatever their yaws.
-fn tilt_between(a: &Matrix3<f64>, b: &Matrix3<f64>) -> f64 {
-    let (za, zb) = (a.row(2).transpose(), b.row(2).transpose());
-    za.dot(&zb).clamp(-1.0, 1.0).acos()
-}
-
 /// The IMU's rotation, normalised; `None` for a quaternion that is not one.
 fn imu_rotation(m: &ImuSample) -> Option<Matrix3<f64>> {
     let q = m.orientation_xyzw;
@@ -625,19 +632,31 @@ fn imu_rotation(m: &ImuSample) -> Option<Matrix3<f64>> {
 /// `R_c` with `Rz(ψ) R_measured = R_kinematic R_c` for the yaw `ψ` that best aligns the
 /// two: the IMU's frame in its kinematic frame, up to the IMU's unreferenced yaw.
 fn imu_calibration(measured: &Matrix3<f64>, kinematic: &Matrix3<f64>) -> Matrix3<f64> {
-    let psi = yaw_alignment(measured, kinematic);
-    kinematic.transpose() * yaw_about_z(psi) * measured
+    kinematic.transpose() * yaw_alignment_rotation(measured, kinematic) * measured
 }
 
 /// The yaw `ψ` about world z maximising `tr(Rz(ψ) R Refᵀ)`: `Rz(ψ) R` is then as close to
 /// `reference` as a turn about gravity can make it, whatever their tilts.
 pub fn yaw_alignment(r: &Matrix3<f64>, reference: &Matrix3<f64>) -> f64 {
-    let m = r * reference.transpose();
-    (m[(0, 1)] - m[(1, 0)]).atan2(m[(0, 0)] + m[(1, 1)])
+    let (s, c) = yaw_alignment_terms(r, reference);
+    s.atan2(c)
 }
 
-fn yaw_about_z(psi: f64) -> Matrix3<f64> {
-    axis_angle(&Vector3::z(), psi)
+/// `(a, b)` with `ψ = atan2(a, b)` in [`yaw_alignment`]: `a = m₀₁ − m₁₀`, `b = m₀₀ + m₁₁`
+/// of `m = R Refᵀ`.
+fn yaw_alignment_terms(r: &Matrix3<f64>, reference: &Matrix3<f64>) -> (f64, f64) {
+    let m = r * reference.transpose();
+    (m[(0, 1)] - m[(1, 0)], m[(0, 0)] + m[(1, 1)])
+}
+
+/// `Rz(ψ)` of [`yaw_alignment`], built from `cos ψ = b/√(a² + b²)`, `sin ψ = a/√(a² + b²)`
+/// without the angle: no arctangent and no sine in the tick. Undefined alignment (`a = b =
+/// 0`) gives no turn, as `atan2(0, 0) = 0` does.
+fn yaw_alignment_rotation(r: &Matrix3<f64>, reference: &Matrix3<f64>) -> Matrix3<f64> {
+    let (a, b) = yaw_alignment_terms(r, reference);
+    let n = (a * a + b * b).sqrt();
+    let (s, c) = if n > 0.0 { (a / n, b / n) } else { (0.0, 1.0) };
+    Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
 }
 
 /// Angular velocity that the joints between the base and `frame` give it (base frame;
@@ -668,4 +687,35 @@ fn chain_point_velocity(
         b = model.parent(b);
     }
     v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use wbc_dynamics::spatial::axis_angle;
+
+    /// The trigonometry-free `Rz(ψ)` is the turn by the angle `yaw_alignment` gives, on
+    /// random pairs of orientations (and none for an undefined alignment).
+    #[test]
+    fn the_alignment_rotation_is_the_turn_by_the_alignment_angle() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut random_rotation = || {
+            let axis = Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            );
+            axis_angle(&axis.normalize(), rng.random_range(-3.0..3.0))
+        };
+        for _ in 0..1000 {
+            let (r, reference) = (random_rotation(), random_rotation());
+            let by_angle = axis_angle(&Vector3::z(), yaw_alignment(&r, &reference));
+            assert!((yaw_alignment_rotation(&r, &reference) - by_angle).abs().max() < 1e-14);
+        }
+        // A = B = 0: R Refᵀ turns z to −z about a horizontal axis (a half turn about x).
+        let flip = axis_angle(&Vector3::x(), std::f64::consts::PI);
+        let (a, b) = yaw_alignment_terms(&flip, &Matrix3::identity());
+        assert!(a.abs() < 1e-15 && b.abs() < 1e-15);
+    }
 }
