@@ -350,8 +350,13 @@ pub struct SwingReference {
     pub position: Vector3<f64>,
     pub velocity: Vector3<f64>,
     pub acceleration: Vector3<f64>,
-    /// Constant: the sole's orientation when it lifted off (flat on the ground).
+    /// The sole's orientation: constant in the one-foot plan (as it lifted off, flat on
+    /// the ground); turning with a walk's step.
     pub rotation: Matrix3<f64>,
+    /// Its angular velocity and acceleration, world axes (zero but in a walk's turning
+    /// step).
+    pub angular_velocity: Vector3<f64>,
+    pub angular_acceleration: Vector3<f64>,
 }
 
 impl Default for SwingReference {
@@ -361,6 +366,8 @@ impl Default for SwingReference {
             velocity: Vector3::zeros(),
             acceleration: Vector3::zeros(),
             rotation: Matrix3::identity(),
+            angular_velocity: Vector3::zeros(),
+            angular_acceleration: Vector3::zeros(),
         }
     }
 }
@@ -751,6 +758,7 @@ impl ContactPlan {
                 velocity: d * ds,
                 acceleration: d * dds,
                 rotation: *Rotation3::from_scaled_axis(turn * s).matrix() * from.rotation,
+                ..SwingReference::default()
             };
         } else if st.phase.swinging() {
             let up = Vector3::z();
@@ -759,6 +767,7 @@ impl ContactPlan {
                 velocity: up * dz,
                 acceleration: up * ddz,
                 rotation: base.rotation,
+                ..SwingReference::default()
             };
         } else {
             st.swing_ref = SwingReference {
@@ -791,7 +800,9 @@ pub fn swing_acceleration(
         + gains.position_damping * (reference.velocity - v);
     // The rotation error as a world-axes rotation vector: R_ref Rᵀ = exp([e]).
     let err = rotation_between(&sole.rotation, &reference.rotation).scaled_axis();
-    let ang = gains.orientation_stiffness * err - gains.orientation_damping * w;
+    let ang = reference.angular_acceleration
+        + gains.orientation_stiffness * err
+        + gains.orientation_damping * (reference.angular_velocity - w);
     let mut out = nalgebra::Vector6::zeros();
     out.fixed_rows_mut::<3>(0).copy_from(&lin);
     out.fixed_rows_mut::<3>(3).copy_from(&ang);

@@ -300,7 +300,7 @@ fn walking_plans_and_samples_do_not_allocate() {
     let mut sum = 0.0;
     for k in 0..20 {
         let goal = Pose2::new(0.1 * k as f64, 0.02 * k as f64, 0.05 * k as f64);
-        plan_to_goal(feet, &goal, &limits, &soles, &mut steps);
+        plan_to_goal(feet, &goal, None, &limits, &soles, &mut steps);
         let v = Velocity {
             vx: 0.2,
             vy: 0.0,
@@ -308,6 +308,7 @@ fn walking_plans_and_samples_do_not_allocate() {
         };
         plan_velocity(
             feet,
+            Pose2::midway(&feet[0], &feet[1]),
             Support::Left,
             v,
             timing.step(),
@@ -320,7 +321,8 @@ fn walking_plans_and_samples_do_not_allocate() {
         for (c, s) in cmps.iter_mut().zip(steps.as_slice()) {
             *c = s.pose.position();
         }
-        plan.plan(0.0, Vector2::zeros(), &cmps[..=n], &timing).unwrap();
+        plan.plan(0.0, Vector2::zeros(), Vector2::zeros(), &cmps[..=n], &timing)
+            .unwrap();
         let mut t = 0.0;
         while t < plan.span().1 {
             let s = plan.sample(t);
@@ -341,4 +343,66 @@ fn walking_plans_and_samples_do_not_allocate() {
     std::hint::black_box(sum);
     let n = allocations() - before;
     assert_eq!(n, 0, "walking's planning and sampling allocated {n} times");
+}
+
+/// A walk, commanded and stepped through its lift-offs, swings, touch-downs and a replan
+/// at every touch-down (a velocity, then a stop), allocates nothing.
+#[test]
+fn a_walk_does_not_allocate() {
+    use nalgebra::{Matrix3, Vector3};
+    use wbc_control::cwc::SupportRectangle;
+    use wbc_control::sequence::FootObservation;
+    use wbc_control::walking::*;
+    use wbc_dynamics::spatial::Placement;
+    let (x, y) = ([-0.0535, 0.1065], [-0.031, 0.041]);
+    let soles = [
+        SupportRectangle { x, y },
+        SupportRectangle { x, y: [-y[1], -y[0]] },
+    ];
+    let weight = 33.0 * 9.81;
+    let mut gait = Gait::new(&WalkConfig::default(), 4.3, soles, 1.5 * weight, weight);
+    let at = |y: f64| Placement::new(Matrix3::identity(), Vector3::new(0.0, y, 0.0));
+    let mut obs = [0.07, -0.07].map(|y| FootObservation {
+        sole: at(y),
+        normal_force: 0.5 * weight,
+    });
+    let home = Vector3::new(0.0, 0.0, 0.53);
+    gait.update(0.0, &obs, &home);
+    let mut touchdowns = 0;
+    let before = allocations();
+    gait.command(
+        WalkCommand::Velocity(Velocity {
+            vx: 0.2,
+            vy: 0.05,
+            wz: 0.1,
+        }),
+        &obs,
+        home.xy(),
+    )
+    .unwrap();
+    for k in 1..12_000 {
+        let t = k as f64 * 1e-3;
+        if k == 6_000 {
+            gait.command(WalkCommand::Stop, &obs, home.xy()).unwrap();
+        }
+        let st = *gait.update(t, &obs, &home);
+        touchdowns += (st.events & wbc_control::sequence::EVENT_TOUCHDOWN != 0) as usize;
+        for (f, o) in obs.iter_mut().enumerate() {
+            if st.swing == Some(f) {
+                let mut p = st.swing_ref.position;
+                p.z = p.z.max(0.0);
+                o.sole = Placement::new(st.swing_ref.rotation, p);
+                o.normal_force = if p.z <= 0.0 { 60.0 } else { 0.0 };
+            } else {
+                o.normal_force = st.ceiling[f].min(0.5 * weight);
+            }
+        }
+    }
+    let n = allocations() - before;
+    assert_eq!(n, 0, "a walk allocated {n} times");
+    assert!(
+        touchdowns >= 8 && gait.stage() == Stage::Standing,
+        "{touchdowns} touch-downs, {:?}",
+        gait.stage()
+    );
 }

@@ -381,6 +381,7 @@ fn the_swing_acceleration_is_the_pd_of_the_pose_error_plus_the_feed_forward() {
         velocity: Vector3::new(0.0, 0.0, 0.01),
         acceleration: Vector3::new(0.0, 0.0, 0.2),
         rotation: Matrix3::identity(),
+        ..SwingReference::default()
     };
     // 1 mm low, at rest, turned 0.01 rad about z.
     let (c, s) = (0.01f64.cos(), 0.01f64.sin());

@@ -101,7 +101,7 @@ fn two_metres_forward_in_steps_of_twenty_centimetres_and_a_closing_step() {
     let start = standing(&Pose2::default());
     let goal = Pose2::new(2.0, 0.0, 0.0);
     let mut out = Footsteps::default();
-    let plan = plan_to_goal(start, &goal, &l, &soles(), &mut out);
+    let plan = plan_to_goal(start, &goal, None, &l, &soles(), &mut out);
     assert!(plan.reached);
     // 10 steps of 0.2 m (each foot leapfrogging the other), then the left closes.
     assert_eq!(out.len(), 11, "{:?}", out.as_slice());
@@ -126,7 +126,7 @@ fn turning_in_place_stays_within_fifteen_degrees_a_step_and_keeps_the_feet_apart
         let goal = Pose2::new(0.0, 0.0, yaw);
         let mut out = Footsteps::default();
         assert!(
-            plan_to_goal(start, &goal, &l, &soles(), &mut out).reached,
+            plan_to_goal(start, &goal, None, &l, &soles(), &mut out).reached,
             "{yaw}"
         );
         // The side it turns to opens first.
@@ -163,7 +163,7 @@ fn random_goals_are_reached_within_the_steps_reach_and_without_collision() {
             rng.random_range(-PI..PI),
         ));
         let mut out = Footsteps::default();
-        let plan = plan_to_goal(start, &goal, &l, &soles(), &mut out);
+        let plan = plan_to_goal(start, &goal, None, &l, &soles(), &mut out);
         let feet = check_steps(start, out.as_slice(), &l, &format!("goal {case}"));
         if plan.reached {
             reached += 1;
@@ -198,7 +198,17 @@ fn a_velocity_beyond_the_steps_is_clipped_and_reported() {
         vy: 0.0,
         wz: 0.0,
     };
-    let clip = plan_velocity(start, Support::Left, v, t, 8, &l, &soles(), &mut out);
+    let clip = plan_velocity(
+        start,
+        Pose2::midway(&start[0], &start[1]),
+        Support::Left,
+        v,
+        t,
+        8,
+        &l,
+        &soles(),
+        &mut out,
+    );
     assert!(!clip.any());
     let feet = check_steps(start, out.as_slice(), &l, "0.25 m/s");
     // Steady state: the robot's pose advances v·T a step.
@@ -210,7 +220,17 @@ fn a_velocity_beyond_the_steps_is_clipped_and_reported() {
         vy: -1.0,
         wz: 2.0,
     };
-    let clip = plan_velocity(start, Support::Right, v, t, 8, &l, &soles(), &mut out);
+    let clip = plan_velocity(
+        start,
+        Pose2::midway(&start[0], &start[1]),
+        Support::Right,
+        v,
+        t,
+        8,
+        &l,
+        &soles(),
+        &mut out,
+    );
     assert!(clip.vx && clip.vy && clip.wz);
     let (fwd, _, side, turn) = l.max_velocity(t);
     assert_eq!(
@@ -241,7 +261,17 @@ fn random_velocities_step_within_the_reach_and_without_collision() {
             Support::Right
         };
         let mut out = Footsteps::default();
-        plan_velocity(start, swing, v, 0.8, 12, &l, &soles(), &mut out);
+        plan_velocity(
+            start,
+            Pose2::midway(&start[0], &start[1]),
+            swing,
+            v,
+            0.8,
+            12,
+            &l,
+            &soles(),
+            &mut out,
+        );
         assert_eq!(out.len(), 12);
         check_steps(start, out.as_slice(), &l, &format!("velocity {case}: {v:?}"));
     }
@@ -254,7 +284,7 @@ fn walk_plan() -> (DcmPlan, Vec<Vector2<f64>>, DcmTiming, Vec<[Pose2; 2]>) {
     let l = StepLimits::default();
     let start = standing(&Pose2::default());
     let mut out = Footsteps::default();
-    plan_to_goal(start, &Pose2::new(1.0, 0.2, 0.5), &l, &soles(), &mut out);
+    plan_to_goal(start, &Pose2::new(1.0, 0.2, 0.5), None, &l, &soles(), &mut out);
     let soles = soles();
     let centre = |foot: Support, pose: &Pose2| pose.transform_point(soles[index(foot)].center().xy());
     // Single support k stands on the foot that does not swing in step k: the other
@@ -272,7 +302,7 @@ fn walk_plan() -> (DcmPlan, Vec<Vector2<f64>>, DcmTiming, Vec<[Pose2; 2]>) {
     let timing = DcmTiming::default();
     let mut plan = DcmPlan::new((9.81f64 / 0.5345).sqrt());
     let xi0 = 0.5 * (centre(Support::Left, &start[0]) + centre(Support::Right, &start[1]));
-    plan.plan(0.5, xi0, &cmps, &timing).unwrap();
+    plan.plan(0.5, xi0, Vector2::zeros(), &cmps, &timing).unwrap();
     (plan, cmps, timing, doubles)
 }
 
@@ -431,23 +461,36 @@ fn without_steps_the_dcm_shifts_to_the_point_and_rests() {
     let mut plan = DcmPlan::new(4.28);
     let timing = DcmTiming::default();
     let target = Vector2::new(0.02, -0.05);
-    plan.plan(1.0, Vector2::zeros(), &[target], &timing).unwrap();
+    plan.plan(1.0, Vector2::zeros(), Vector2::zeros(), &[target], &timing)
+        .unwrap();
     assert!(plan.single_supports().is_empty());
     let (_, t1) = plan.span();
     assert!((t1 - (1.0 + timing.initial + timing.last)).abs() < 1e-12);
     assert_eq!(plan.sample(t1).xi, target);
     assert_eq!(plan.sample(0.0).xi, Vector2::zeros());
-    assert!(plan.plan(0.0, Vector2::zeros(), &[], &timing).is_err());
+    assert!(plan
+        .plan(0.0, Vector2::zeros(), Vector2::zeros(), &[], &timing)
+        .is_err());
     let bad = DcmTiming {
         single_support: 0.0,
         ..timing
     };
-    assert!(plan.plan(0.0, Vector2::zeros(), &[target], &bad).is_err());
     assert!(plan
-        .plan(0.0, Vector2::new(f64::NAN, 0.0), &[target], &timing)
+        .plan(0.0, Vector2::zeros(), Vector2::zeros(), &[target], &bad)
+        .is_err());
+    assert!(plan
+        .plan(
+            0.0,
+            Vector2::new(f64::NAN, 0.0),
+            Vector2::zeros(),
+            &[target],
+            &timing
+        )
         .is_err());
     let too_many = vec![target; MAX_FOOTSTEPS + 2];
-    assert!(plan.plan(0.0, Vector2::zeros(), &too_many, &timing).is_err());
+    assert!(plan
+        .plan(0.0, Vector2::zeros(), Vector2::zeros(), &too_many, &timing)
+        .is_err());
 }
 
 #[test]

@@ -161,13 +161,16 @@ impl DcmPlan {
         self.omega
     }
 
-    /// Plans from the DCM `xi0`, at rest, at time `t0`: `cmps` are the stance soles' CMPs
-    /// of the single supports in order, then the final CMP the robot stops over (so one
-    /// point, no step, is a shift of the DCM to it over the first and last double supports).
+    /// Plans from the DCM `xi0` moving at `xi0_dot` (zero standing; the reference's own
+    /// when a walk is planned again on the way, so that it goes on without a jump of the
+    /// DCM or the CMP) at time `t0`: `cmps` are the stance soles' CMPs of the single
+    /// supports in order, then the final CMP the robot stops over (so one point, no step,
+    /// is a shift of the DCM to it over the first and last double supports).
     pub fn plan(
         &mut self,
         t0: f64,
         xi0: Vector2<f64>,
+        xi0_dot: Vector2<f64>,
         cmps: &[Vector2<f64>],
         timing: &DcmTiming,
     ) -> Result<(), DcmPlanError> {
@@ -188,7 +191,7 @@ impl DcmPlan {
         }
         if cmps
             .iter()
-            .chain(std::iter::once(&xi0))
+            .chain([&xi0, &xi0_dot])
             .any(|p| !p.iter().all(|x| x.is_finite()))
         {
             return Err(DcmPlanError::NonFinite);
@@ -255,8 +258,8 @@ impl DcmPlan {
             after_r = r;
             after_t0 = t_a;
         }
-        // The first double support: from rest at xi0 to the first single support (or to
-        // rest over the final CMP when there is no step).
+        // The first double support: from xi0 (at rest, or moving) to the first single
+        // support (or to rest over the final CMP when there is no step).
         let (p1, v1, t1) = if n > 0 {
             (after_start, w * (after_start - after_r), after_t0)
         } else {
@@ -267,7 +270,7 @@ impl DcmPlan {
             t1,
             piece: Piece::Cubic {
                 p0: xi0,
-                v0: Vector2::zeros(),
+                v0: xi0_dot,
                 p1,
                 v1,
             },

@@ -126,13 +126,14 @@ pub fn place_beside(robot: &Pose2, foot: Support, width: f64) -> Pose2 {
 /// into `out`. The robot's pose advances towards the goal by at most a step's worth each
 /// step ([`StepLimits::per_step`]); the swinging foot aims at its place beside that pose,
 /// within the step's reach, and once the pose is at the goal the feet close up to their
-/// places beside it. The first foot to swing is the one on the side the goal lies or
-/// turns to (left when straight ahead or behind), so that the feet open rather than
-/// cross. `soles` are the footprints (left, right) in the sole frames, for the collision
-/// check.
+/// places beside it. The first foot to swing is `first`, or (`None`) the one on the side
+/// the goal lies or turns to (left when straight ahead or behind), so that the feet open
+/// rather than cross. `soles` are the footprints (left, right) in the sole frames, for the
+/// collision check.
 pub fn plan_to_goal(
     feet: [Pose2; 2],
     goal: &Pose2,
+    first: Option<Support>,
     limits: &StepLimits,
     soles: &[SupportRectangle; 2],
     out: &mut Footsteps,
@@ -141,7 +142,7 @@ pub fn plan_to_goal(
     let mut feet = feet;
     let mut robot = Pose2::midway(&feet[0], &feet[1]);
     let local = robot.between(goal);
-    let mut swing = first_swing(local.y, local.yaw);
+    let mut swing = first.unwrap_or_else(|| first_swing(local.y, local.yaw));
     let places = [
         place_beside(goal, Support::Left, limits.width),
         place_beside(goal, Support::Right, limits.width),
@@ -238,11 +239,13 @@ impl StepLimits {
 /// The next `steps` footsteps (at most [`MAX_FOOTSTEPS`]) of a walk at `v` (the robot's
 /// frame, clipped first: the report says what was clipped), each `step_s` long, from
 /// the soles at `feet` with `swing` the next foot to lift, into `out`. The robot's pose
-/// after step `k` is where the velocity, held, takes the frame midway between the soles
-/// in `k · step_s`; each foot aims at its place beside that pose, within the step's reach.
+/// after step `k` is where the velocity, held, takes `robot` (its pose now: midway between
+/// the soles standing; on the way, the pose beside the foot that last landed) in
+/// `k · step_s`; each foot aims at its place beside that pose, within the step's reach.
 #[allow(clippy::too_many_arguments)]
 pub fn plan_velocity(
     feet: [Pose2; 2],
+    robot: Pose2,
     swing: Support,
     v: Velocity,
     step_s: f64,
@@ -256,7 +259,7 @@ pub fn plan_velocity(
     let v = clip.followed;
     let mut feet = feet;
     let mut swing = swing;
-    let mut robot = Pose2::midway(&feet[0], &feet[1]);
+    let mut robot = robot;
     for _ in 0..steps.min(MAX_FOOTSTEPS) {
         robot = advance(&robot, &v, step_s);
         let i = index(swing);

@@ -9,6 +9,7 @@
 
 pub mod dcm;
 pub mod footsteps;
+pub mod gait;
 pub mod swing;
 
 pub use dcm::{DcmPlan, DcmSample, DcmTiming};
@@ -16,6 +17,7 @@ pub use footsteps::{
     footprints_overlap, plan_to_goal, plan_velocity, Footstep, Footsteps, GoalPlan, StepLimits, Velocity,
     VelocityClip,
 };
+pub use gait::{CommandReport, Gait, GaitError, Stage, WalkCommand, WalkConfig};
 pub use swing::{SwingSample, SwingTrajectory};
 
 use nalgebra::Vector2;

@@ -1,16 +1,23 @@
 //! A swing foot's path from lift-off to touch-down: lift, travel, lower.
 //!
-//! The sole travels horizontally, and turns, along a minimum-jerk profile
-//! `s(τ) = 10τ³ − 15τ⁴ + 6τ⁵` of the normalised time `τ`, at rest at both ends; its height
-//! goes from the lift-off height to the landing height along the same profile, plus a bump
-//! `h · 64 τ³ (1 − τ)³` that reaches `h` at mid-swing and leaves and meets the floor with
-//! zero vertical velocity and acceleration. The foot does not slide along the floor as it
-//! lifts and lands: the horizontal profile's velocity is zero at both ends, and it has
-//! moved only 0.4 % of the step's length by the time the bump is 4 % of its height.
+//! The sole's height goes from the lift-off height to the landing height along the
+//! minimum-jerk profile `s(τ) = 10τ³ − 15τ⁴ + 6τ⁵` of the normalised time `τ`
+//! ([`crate::sequence::quintic`], the one-foot plan's), plus a bump `h · 64 τ³ (1 − τ)³`
+//! that reaches `h` at mid-swing and leaves and meets the floor with zero vertical
+//! velocity and acceleration. The sole travels horizontally, and turns, along the same
+//! profile over the first [`TRAVEL`] of the swing, and comes down the rest of the way
+//! over its landing spot: a foot that meets the ground before its reference does (the
+//! landing height is a little below the floor, so that it presses in) has already
+//! arrived. It does not slide along the floor as it lifts: it has moved 0.6 % of the
+//! step's length by the time the bump is 4 % of its height.
 
 use nalgebra::Vector3;
 
 use super::{wrap_angle, Pose2};
+use crate::sequence::quintic;
+
+/// The part of the swing over which the sole travels and turns; the rest it comes down.
+pub const TRAVEL: f64 = 0.8;
 
 /// One swing, from `from` (at height `z0`) to `to` (at `z1`), `height` above the line
 /// between them at mid-swing, over `duration` s starting at `t0`.
@@ -37,16 +44,6 @@ pub struct SwingSample {
     pub yaw_acceleration: f64,
 }
 
-/// `s(τ)`, `ds/dτ`, `d²s/dτ²` of the minimum-jerk profile.
-fn min_jerk(t: f64) -> [f64; 3] {
-    let (t2, t3) = (t * t, t * t * t);
-    [
-        t3 * (10.0 - 15.0 * t + 6.0 * t2),
-        30.0 * t2 * (1.0 - t) * (1.0 - t),
-        60.0 * t * (1.0 - t) * (1.0 - 2.0 * t),
-    ]
-}
-
 /// `b(τ) = 64 τ³ (1 − τ)³` and its first two derivatives.
 fn bump(t: f64) -> [f64; 3] {
     let u = 1.0 - t;
@@ -63,23 +60,22 @@ impl SwingTrajectory {
     pub fn sample(&self, t: f64) -> SwingSample {
         let d = self.duration;
         let tau = ((t - self.t0) / d).clamp(0.0, 1.0);
-        let [s, ds, dds] = min_jerk(tau);
+        // The profiles' time derivatives; the bump's, by τ, scaled below.
+        let (s, ds, dds) = quintic(t - self.t0, d);
+        let (h, dh, ddh) = quintic(t - self.t0, TRAVEL * d);
         let [b, db, ddb] = bump(tau);
         let dyaw = wrap_angle(self.to.yaw - self.from.yaw);
-        let delta = Vector3::new(
-            self.to.x - self.from.x,
-            self.to.y - self.from.y,
-            self.z1 - self.z0,
-        );
+        let across = Vector3::new(self.to.x - self.from.x, self.to.y - self.from.y, 0.0);
+        let down = Vector3::new(0.0, 0.0, self.z1 - self.z0);
         let up = Vector3::new(0.0, 0.0, self.height);
         let start = Vector3::new(self.from.x, self.from.y, self.z0);
         SwingSample {
-            position: start + delta * s + up * b,
-            velocity: (delta * ds + up * db) / d,
-            acceleration: (delta * dds + up * ddb) / (d * d),
-            yaw: wrap_angle(self.from.yaw + dyaw * s),
-            yaw_rate: dyaw * ds / d,
-            yaw_acceleration: dyaw * dds / (d * d),
+            position: start + across * h + down * s + up * b,
+            velocity: across * dh + down * ds + up * (db / d),
+            acceleration: across * ddh + down * dds + up * (ddb / (d * d)),
+            yaw: wrap_angle(self.from.yaw + dyaw * h),
+            yaw_rate: dyaw * dh,
+            yaw_acceleration: dyaw * ddh,
         }
     }
 }

@@ -1,0 +1,586 @@
+//! A walk as the law's contact plan: footsteps planned from a command, the DCM and the CoM
+//! reference over them, and the feet's contacts, each change confirmed by the feet's
+//! forces, never by the clock alone.
+//!
+//! The walk runs on a clock of its own, the plan's time, which follows the law's except
+//! while the robot keeps it waiting: a swing foot still loaded at its planned lift-off
+//! (it lifts only below `unloaded_force`; after `unload_timeout_s` the walk is given up
+//! and the robot stays on both feet), or a foot that has not touched down when its swing
+//! ended (it goes on down at `search_speed`, at most `search_depth` below the planned
+//! landing, until its force passes `touchdown_force`). While the plan waits its DCM and
+//! CoM references stand still. A touch-down before the swing's end, once past half of it,
+//! is taken at once.
+//!
+//! In each double support the foot that landed has its normal-force ceiling ramped up
+//! over `reload_s` and the foot that will swing next has its ceiling ramped down over
+//! the last `unload_s` before its lift-off; both feet are in the contact set. In single
+//! support only the stance foot is; the swing foot follows a [`SwingTrajectory`].
+//!
+//! A new command while walking (another goal or velocity, or a stop) is taken at the next
+//! touch-down: the footsteps are planned again from where the feet then are, and the DCM
+//! from where its reference then is, moving, so that neither it nor the CMP jumps. A
+//! velocity is planned `velocity_horizon` steps ahead and again at every touch-down. A
+//! stop closes the feet beside the one that landed: the walk always ends standing, in
+//! double support, the DCM at rest between the feet.
+//!
+//! [`Gait::update`] allocates nothing, nor does a command.
+
+use nalgebra::{Matrix3, Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::dcm::{ComReference, DcmPlanError};
+use super::footsteps::place_beside;
+use super::{
+    plan_to_goal, plan_velocity, DcmPlan, DcmTiming, Footsteps, Pose2, StepLimits, SwingTrajectory, Velocity,
+    VelocityClip, MAX_FOOTSTEPS,
+};
+use crate::config::Support;
+use crate::cwc::SupportRectangle;
+use crate::sequence::{
+    ContactState, FootObservation, Phase, SwingReference, EVENT_TOUCHDOWN, EVENT_TOUCHDOWN_EARLY,
+    EVENT_TOUCHDOWN_LATE, EVENT_UNLOAD_TIMEOUT,
+};
+
+/// `[control.walk]`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WalkConfig {
+    pub limits: StepLimits,
+    pub timing: DcmTiming,
+    /// The swing sole's height above the line between lift-off and landing at mid-swing, m.
+    pub swing_height: f64,
+    /// The swing ends this far below its landing height (the foot presses into the
+    /// ground it expects), m.
+    pub touchdown_depth: f64,
+    /// The swing foot's ceiling ramps to 0 over this much of the double support before its
+    /// lift-off, s.
+    #[serde(rename = "unload_s")]
+    pub unload: f64,
+    /// The landed foot's ceiling ramps up over this much after its touch-down, s.
+    #[serde(rename = "reload_s")]
+    pub reload: f64,
+    /// A foot lifts only below this measured normal force, N.
+    pub unloaded_force: f64,
+    /// A touch-down is confirmed above this measured normal force, N.
+    pub touchdown_force: f64,
+    /// A foot still loaded this long after its planned lift-off ends the walk, s.
+    #[serde(rename = "unload_timeout_s")]
+    pub unload_timeout: f64,
+    /// A late foot goes on down at most this far below its planned landing, m.
+    pub search_depth: f64,
+    /// ... at this speed, m/s.
+    pub search_speed: f64,
+    /// Footsteps planned ahead for a velocity command.
+    pub velocity_horizon: usize,
+}
+
+impl Default for WalkConfig {
+    fn default() -> Self {
+        WalkConfig {
+            limits: StepLimits::default(),
+            timing: DcmTiming::default(),
+            swing_height: 0.03,
+            touchdown_depth: 0.005,
+            unload: 0.1,
+            reload: 0.1,
+            unloaded_force: 10.0,
+            touchdown_force: 30.0,
+            unload_timeout: 0.5,
+            search_depth: 0.02,
+            search_speed: 0.05,
+            velocity_horizon: 4,
+        }
+    }
+}
+
+/// What the user asks of the walk.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum WalkCommand {
+    /// Stand at this pose of the robot (the frame midway between the soles), given in the
+    /// robot's frame when the command is taken.
+    Goal(Pose2),
+    /// Walk at this velocity (the robot's frame) until told otherwise.
+    Velocity(Velocity),
+    /// Close the feet and stand.
+    Stop,
+}
+
+/// How a command was taken.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CommandReport {
+    /// Footsteps planned.
+    pub steps: usize,
+    /// A goal beyond [`MAX_FOOTSTEPS`] steps: the walk goes as far as they take it.
+    pub goal_beyond_plan: bool,
+    /// What of a velocity was clipped to the steps' reach.
+    pub clip: VelocityClip,
+    /// Taken at the next touch-down rather than now (the robot was walking).
+    pub deferred: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum GaitError {
+    #[error(transparent)]
+    Plan(#[from] DcmPlanError),
+}
+
+/// Where the walk is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    /// On both feet, nothing to do.
+    Standing,
+    /// Double support before single support `k` (or, after the last, until the DCM rests).
+    Transfer { k: usize },
+    /// Foot of step `k` in the air, on its swing.
+    Swing { k: usize },
+    /// Foot of step `k` past its swing's end without a touch-down, going on down.
+    Search { k: usize },
+}
+
+/// The walk's state between ticks; storage sized once.
+#[derive(Debug, Clone)]
+pub struct Gait {
+    cfg: WalkConfig,
+    soles: [SupportRectangle; 2],
+    max_normal_force: f64,
+    weight: f64,
+    steps: Footsteps,
+    dcm: DcmPlan,
+    cmps: [Vector2<f64>; MAX_FOOTSTEPS + 1],
+    com: ComReference,
+    /// The CoM reference's velocity and acceleration this tick (horizontal).
+    com_rates: [Vector2<f64>; 2],
+    stage: Stage,
+    /// The plan's clock, s; the law's time at the last update.
+    tau: f64,
+    last_t: Option<f64>,
+    /// The feet's soles as the plan has them (landed where planned, or where they touched).
+    feet: [Pose2; 2],
+    feet_z: [f64; 2],
+    swing: SwingTrajectory,
+    /// Plan time of the last touch-down and which foot it was.
+    touchdown: Option<(f64, usize)>,
+    /// A command waiting for the next touch-down.
+    pending: Option<WalkCommand>,
+    /// The velocity being followed, planned again at every touch-down.
+    velocity: Option<Velocity>,
+    state: ContactState,
+    /// Law time the walk started waiting for a lift-off.
+    waiting_since: Option<f64>,
+}
+
+fn index(foot: Support) -> usize {
+    match foot {
+        Support::Left => 0,
+        Support::Right => 1,
+    }
+}
+
+fn pose_of(sole: &FootObservation) -> (Pose2, f64) {
+    let r = &sole.sole.rotation;
+    let p = &sole.sole.translation;
+    (Pose2::new(p.x, p.y, r[(1, 0)].atan2(r[(0, 0)])), p.z)
+}
+
+fn yaw_rotation(yaw: f64) -> Matrix3<f64> {
+    let (s, c) = yaw.sin_cos();
+    Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+}
+
+impl Gait {
+    /// `omega`: `√(g/z)` of the CoM's height, s⁻¹; `soles`: the footprints (left, right)
+    /// in the sole frames; `max_normal_force` each foot's ceiling outside transitions and
+    /// `weight` the robot's, N (the reload ramps the ceiling up to it).
+    pub fn new(
+        cfg: &WalkConfig,
+        omega: f64,
+        soles: [SupportRectangle; 2],
+        max_normal_force: f64,
+        weight: f64,
+    ) -> Gait {
+        Gait {
+            cfg: *cfg,
+            soles,
+            max_normal_force,
+            weight,
+            steps: Footsteps::default(),
+            dcm: DcmPlan::new(omega),
+            cmps: [Vector2::zeros(); MAX_FOOTSTEPS + 1],
+            com: ComReference::new(Vector2::zeros()),
+            com_rates: [Vector2::zeros(); 2],
+            stage: Stage::Standing,
+            tau: 0.0,
+            last_t: None,
+            feet: [Pose2::default(); 2],
+            feet_z: [0.0; 2],
+            swing: SwingTrajectory {
+                from: Pose2::default(),
+                z0: 0.0,
+                to: Pose2::default(),
+                z1: 0.0,
+                height: 0.0,
+                t0: 0.0,
+                duration: 1.0,
+            },
+            touchdown: None,
+            pending: None,
+            velocity: None,
+            state: ContactState {
+                in_contact: [true; 2],
+                ceiling: [max_normal_force; 2],
+                ..ContactState::default()
+            },
+            waiting_since: None,
+        }
+    }
+
+    pub fn stage(&self) -> Stage {
+        self.stage
+    }
+
+    pub fn state(&self) -> &ContactState {
+        &self.state
+    }
+
+    /// The footsteps of the plan under way.
+    pub fn footsteps(&self) -> &Footsteps {
+        &self.steps
+    }
+
+    pub fn dcm(&self) -> &DcmPlan {
+        &self.dcm
+    }
+
+    /// The plan's clock, s.
+    pub fn plan_time(&self) -> f64 {
+        self.tau
+    }
+
+    /// The CoM reference's horizontal position, m.
+    pub fn com_reference(&self) -> Vector2<f64> {
+        self.com.position
+    }
+
+    /// Takes `cmd`: at once when standing (the soles where `feet` says, the CoM reference
+    /// at `com`, horizontal, if the walk has none yet), at the next touch-down when walking.
+    pub fn command(
+        &mut self,
+        cmd: WalkCommand,
+        feet: &[FootObservation; 2],
+        com: Vector2<f64>,
+    ) -> Result<CommandReport, GaitError> {
+        if self.stage != Stage::Standing {
+            self.pending = Some(cmd);
+            return Ok(CommandReport {
+                deferred: true,
+                ..CommandReport::default()
+            });
+        }
+        for (i, f) in feet.iter().enumerate() {
+            (self.feet[i], self.feet_z[i]) = pose_of(f);
+        }
+        if self.last_t.is_none() {
+            // Before the first tick: the reference starts where the caller has it.
+            self.com.position = com;
+        }
+        let xi = self.com.position;
+        self.plan(cmd, xi, Vector2::zeros(), None)
+    }
+
+    /// Plans `cmd` from the feet as the plan has them, the DCM at `xi` moving at
+    /// `xi_dot`, now; `swing` the next foot to lift when walking on (`None`: standing, the
+    /// planner chooses).
+    fn plan(
+        &mut self,
+        cmd: WalkCommand,
+        xi: Vector2<f64>,
+        xi_dot: Vector2<f64>,
+        swing: Option<Support>,
+    ) -> Result<CommandReport, GaitError> {
+        let c = &self.cfg;
+        let robot = Pose2::midway(&self.feet[0], &self.feet[1]);
+        let mut report = CommandReport::default();
+        self.velocity = None;
+        match cmd {
+            WalkCommand::Goal(g) => {
+                let goal = robot.compose(&g);
+                report.goal_beyond_plan =
+                    !plan_to_goal(self.feet, &goal, swing, &c.limits, &self.soles, &mut self.steps).reached;
+            }
+            WalkCommand::Velocity(v) => {
+                let first = swing.unwrap_or(if v.vy < 0.0 || v.vy == 0.0 && v.wz < 0.0 {
+                    Support::Right
+                } else {
+                    Support::Left
+                });
+                // Standing, the robot is between its feet; on the way, beside the foot
+                // that landed (the velocity goes on from where it had taken the robot).
+                let from = match swing {
+                    Some(next) => {
+                        let landed = index(next.other());
+                        let off = Pose2::new(0.0, -next.other().sign() * 0.5 * c.limits.width, 0.0);
+                        self.feet[landed].compose(&off)
+                    }
+                    None => robot,
+                };
+                report.clip = plan_velocity(
+                    self.feet,
+                    from,
+                    first,
+                    v,
+                    c.timing.step(),
+                    c.velocity_horizon,
+                    &c.limits,
+                    &self.soles,
+                    &mut self.steps,
+                );
+                self.velocity = Some(report.clip.followed);
+            }
+            WalkCommand::Stop => match swing {
+                // Close beside the foot that landed last.
+                Some(next) => {
+                    let a = index(next.other());
+                    let beside = place_beside(&self.feet[a], next, c.limits.width);
+                    let goal = Pose2::midway(&self.feet[a], &beside);
+                    plan_to_goal(self.feet, &goal, swing, &c.limits, &self.soles, &mut self.steps);
+                }
+                // Standing already.
+                None => self.steps.clear(),
+            },
+        }
+        report.steps = self.steps.len();
+        // The CMPs: each single support's stance sole centre, then between the last two.
+        let mut feet = self.feet;
+        let n = self.steps.len();
+        for (k, s) in self.steps.as_slice().iter().enumerate() {
+            let i = index(s.foot);
+            self.cmps[k] = self.centre(1 - i, &feet[1 - i]);
+            feet[i] = s.pose;
+        }
+        self.cmps[n] = 0.5 * (self.centre(0, &feet[0]) + self.centre(1, &feet[1]));
+        let mut timing = c.timing;
+        if swing.is_some() {
+            // Planned again at a touch-down: the double support under way is the first.
+            timing.initial = c.timing.double_support;
+        }
+        self.dcm.plan(self.tau, xi, xi_dot, &self.cmps[..=n], &timing)?;
+        self.stage = if n == 0 && swing.is_none() {
+            Stage::Standing
+        } else {
+            Stage::Transfer { k: 0 }
+        };
+        Ok(report)
+    }
+
+    fn centre(&self, foot: usize, pose: &Pose2) -> Vector2<f64> {
+        pose.transform_point(self.soles[foot].center().xy())
+    }
+
+    /// One tick at the law's time `t`, with what the feet tell; `com_home` is the CoM
+    /// reference the walk's offset adds to.
+    pub fn update(&mut self, t: f64, feet: &[FootObservation; 2], com_home: &Vector3<f64>) -> &ContactState {
+        let dt = self.last_t.map_or(0.0, |l| (t - l).max(0.0));
+        if self.last_t.is_none() {
+            self.com.position = com_home.xy();
+        }
+        self.last_t = Some(t);
+        self.state.events &= !EVENT_TOUCHDOWN;
+        let c = self.cfg;
+        let mut held = false;
+        match self.stage {
+            Stage::Standing => {
+                self.state.phase = Phase::DoubleSupport;
+                self.state.in_contact = [true; 2];
+                self.state.swing = None;
+                self.state.ceiling = [self.max_normal_force; 2];
+            }
+            Stage::Transfer { k } => {
+                self.state.swing = None;
+                self.state.in_contact = [true; 2];
+                match self.dcm.single_supports().get(k).copied() {
+                    Some((a, _)) => {
+                        let f = index(self.steps.as_slice()[k].foot);
+                        self.state.phase = Phase::Unload;
+                        self.state.ceiling = [self.reloaded(0), self.reloaded(1)];
+                        let down = ((a - self.tau) / c.unload).clamp(0.0, 1.0);
+                        self.state.ceiling[f] = self.state.ceiling[f].min(down * self.max_normal_force);
+                        if self.tau >= a {
+                            if feet[f].normal_force < c.unloaded_force {
+                                self.lift(k, f, &feet[f]);
+                            } else {
+                                held = true;
+                                let since = *self.waiting_since.get_or_insert(t);
+                                if t - since > c.unload_timeout {
+                                    // The foot will not unload: give the walk up on both feet.
+                                    self.state.events |= EVENT_UNLOAD_TIMEOUT;
+                                    self.finish();
+                                }
+                            }
+                        }
+                    }
+                    None => {
+                        // After the last touch-down: stand once the DCM rests and the CoM
+                        // reference has come to it (under 1 mm/s).
+                        self.state.phase = Phase::Reload;
+                        self.state.ceiling = [self.reloaded(0), self.reloaded(1)];
+                        if self.tau >= self.dcm.span().1 && self.com_rates[0].norm() < 1e-3 {
+                            self.finish();
+                        }
+                    }
+                }
+            }
+            Stage::Swing { k } | Stage::Search { k } => {
+                let (a, b) = self.dcm.single_supports()[k];
+                let f = index(self.steps.as_slice()[k].foot);
+                let force = feet[f].normal_force;
+                let searching = matches!(self.stage, Stage::Search { .. });
+                if !searching && self.tau >= b {
+                    self.stage = Stage::Search { k };
+                    self.state.events |= EVENT_TOUCHDOWN_LATE;
+                }
+                let past_half = self.tau >= 0.5 * (a + b);
+                if force > c.touchdown_force && past_half {
+                    // Early: while its reference was still above the height it lifted
+                    // off from (an obstacle, a raised floor).
+                    if self.state.swing_ref.position.z > self.swing.z1 + c.touchdown_depth + 1e-9 {
+                        self.state.events |= EVENT_TOUCHDOWN_EARLY;
+                    }
+                    self.land(k, f, &feet[f]);
+                } else {
+                    self.state.phase = if searching {
+                        Phase::Lower
+                    } else {
+                        Phase::SingleSupport
+                    };
+                    held = matches!(self.stage, Stage::Search { .. });
+                    self.state.swing = Some(f);
+                    self.state.in_contact = [true; 2];
+                    self.state.in_contact[f] = false;
+                    self.state.ceiling = [self.max_normal_force; 2];
+                    self.state.ceiling[f] = 0.0;
+                    self.swing_reference();
+                }
+            }
+        }
+        if held {
+            self.com_rates = [Vector2::zeros(); 2];
+        } else {
+            self.tau += dt;
+            let s = self.dcm.sample(self.tau);
+            let [_, v, a] = self.com.advance(&s, self.dcm.omega(), dt);
+            self.com_rates = [v, a];
+        }
+        let lift = |v: Vector2<f64>| Vector3::new(v.x, v.y, 0.0);
+        let x = self.com.position - com_home.xy();
+        self.state.com_offset = [lift(x), lift(self.com_rates[0]), lift(self.com_rates[1])];
+        &self.state
+    }
+
+    /// The ceiling of `foot` as its reload since its touch-down allows, N.
+    fn reloaded(&self, foot: usize) -> f64 {
+        match self.touchdown {
+            Some((t0, f)) if f == foot => {
+                let up = ((self.tau - t0) / self.cfg.reload).clamp(0.0, 1.0);
+                if up < 1.0 {
+                    up * self.weight
+                } else {
+                    self.max_normal_force
+                }
+            }
+            _ => self.max_normal_force,
+        }
+    }
+
+    fn lift(&mut self, k: usize, f: usize, foot: &FootObservation) {
+        self.waiting_since = None;
+        let (_, b) = self.dcm.single_supports()[k];
+        let (from, z0) = pose_of(foot);
+        let to = self.steps.as_slice()[k].pose;
+        self.swing = SwingTrajectory {
+            from,
+            z0,
+            to,
+            z1: self.feet_z[f] - self.cfg.touchdown_depth,
+            height: self.cfg.swing_height,
+            t0: self.tau,
+            duration: (b - self.tau).max(0.05),
+        };
+        self.stage = Stage::Swing { k };
+        self.state.phase = Phase::SingleSupport;
+        self.state.step = k as u32 + 1;
+        self.state.events &= !(EVENT_TOUCHDOWN_EARLY | EVENT_TOUCHDOWN_LATE);
+    }
+
+    fn land(&mut self, k: usize, f: usize, foot: &FootObservation) {
+        let (pose, z) = pose_of(foot);
+        self.feet[f] = pose;
+        self.feet_z[f] = z;
+        self.waiting_since = None;
+        self.touchdown = Some((self.tau, f));
+        self.state.events |= EVENT_TOUCHDOWN;
+        self.state.phase = Phase::Reload;
+        self.state.swing = None;
+        self.state.in_contact = [true; 2];
+        self.state.ceiling = [self.reloaded(0), self.reloaded(1)];
+        self.stage = Stage::Transfer { k: k + 1 };
+        // A command that waited, or a velocity being followed: plan again from here.
+        let next = self.pending.take().or(self.velocity.map(WalkCommand::Velocity));
+        if let Some(cmd) = next {
+            let s = self.dcm.sample(self.tau);
+            let swing = self.steps.as_slice()[k].foot.other();
+            // A plan that cannot be made keeps the one under way.
+            let _ = self.plan(cmd, s.xi, s.xi_dot, Some(swing));
+            self.touchdown = Some((self.tau, f));
+        }
+    }
+
+    /// Back to standing on both feet.
+    fn finish(&mut self) {
+        self.stage = Stage::Standing;
+        self.velocity = None;
+        self.pending = None;
+        self.waiting_since = None;
+        self.state.phase = Phase::DoubleSupport;
+        self.state.swing = None;
+        self.state.in_contact = [true; 2];
+        self.state.ceiling = [self.max_normal_force; 2];
+    }
+
+    fn swing_reference(&mut self) {
+        let s = self.swing.sample(self.tau);
+        let mut position = s.position;
+        let mut velocity = s.velocity;
+        let mut acceleration = s.acceleration;
+        if let Stage::Search { .. } = self.stage {
+            // Past the swing's end: on down at the search speed, as far as allowed.
+            let waited = self.search_time();
+            let depth = (waited * self.cfg.search_speed).min(self.cfg.search_depth);
+            position.z = self.swing.z1 - depth;
+            velocity = Vector3::new(
+                0.0,
+                0.0,
+                if depth < self.cfg.search_depth {
+                    -self.cfg.search_speed
+                } else {
+                    0.0
+                },
+            );
+            acceleration = Vector3::zeros();
+        }
+        self.state.swing_ref = SwingReference {
+            position,
+            velocity,
+            acceleration,
+            rotation: yaw_rotation(s.yaw),
+            angular_velocity: Vector3::new(0.0, 0.0, s.yaw_rate),
+            angular_acceleration: Vector3::new(0.0, 0.0, s.yaw_acceleration),
+        };
+    }
+
+    /// How long the search has gone on: the plan's clock is held from the swing's end, so
+    /// the law's time counts it.
+    fn search_time(&mut self) -> f64 {
+        let now = self.last_t.unwrap_or(0.0);
+        now - *self.waiting_since.get_or_insert(now)
+    }
+}

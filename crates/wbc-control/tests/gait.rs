@@ -1,0 +1,307 @@
+//! The walk as a contact plan (`wbc_control::walking::Gait`), against ideal feet: the
+//! swing foot is where the plan puts it, a foot in the contact set carries its share of
+//! the weight within its ceiling, and a foot touches the ground (30 N more than the
+//! touch-down force) once its sole is at the floor's height. Every contact change must
+//! come from those forces: lift-off only unloaded, touch-down only loaded, the plan's
+//! clock held while the robot keeps it waiting.
+
+use nalgebra::{Matrix3, Vector2, Vector3};
+use wbc_control::config::Support;
+use wbc_control::cwc::SupportRectangle;
+use wbc_control::sequence::{
+    FootObservation, Phase, EVENT_TOUCHDOWN, EVENT_TOUCHDOWN_EARLY, EVENT_TOUCHDOWN_LATE,
+    EVENT_UNLOAD_TIMEOUT,
+};
+use wbc_control::walking::*;
+use wbc_dynamics::spatial::Placement;
+
+const WEIGHT: f64 = 33.0 * 9.81;
+const DT: f64 = 0.001;
+
+fn soles() -> [SupportRectangle; 2] {
+    let (x, y) = ([-0.0535, 0.1065], [-0.031, 0.041]);
+    [
+        SupportRectangle { x, y },
+        SupportRectangle { x, y: [-y[1], -y[0]] },
+    ]
+}
+
+/// The floor under each foot, the feet's poses, and a foot that will not unload.
+struct IdealFeet {
+    soles: [Placement; 2],
+    floor: [f64; 2],
+    stuck: Option<usize>,
+}
+
+impl IdealFeet {
+    fn standing() -> IdealFeet {
+        let at = |y: f64| Placement::new(Matrix3::identity(), Vector3::new(0.0, y, 0.0));
+        IdealFeet {
+            soles: [at(0.07), at(-0.07)],
+            floor: [0.0; 2],
+            stuck: None,
+        }
+    }
+
+    /// What the feet tell, given what the plan decided last tick.
+    fn observe(&mut self, st: &wbc_control::ContactState) -> [FootObservation; 2] {
+        if let Some(f) = st.swing {
+            // The swing foot follows its reference, but not into the floor.
+            let mut p = st.swing_ref.position;
+            p.z = p.z.max(self.floor[f]);
+            self.soles[f] = Placement::new(st.swing_ref.rotation, p);
+        }
+        let touching = |f: usize| self.soles[f].translation.z <= self.floor[f] + 1e-12;
+        let mut force = [0.0; 2];
+        let loaded: Vec<usize> = (0..2).filter(|&f| st.in_contact[f] && touching(f)).collect();
+        match loaded.as_slice() {
+            [f] => force[*f] = WEIGHT,
+            [a, b] => {
+                // Half each, within the ceilings.
+                force[*a] = (0.5 * WEIGHT).min(st.ceiling[*a]);
+                force[*b] = (WEIGHT - force[*a]).min(st.ceiling[*b]);
+                force[*a] = WEIGHT - force[*b];
+            }
+            _ => {}
+        }
+        for f in 0..2 {
+            if !st.in_contact[f] && touching(f) {
+                force[f] = 60.0;
+            }
+        }
+        if let Some(f) = self.stuck {
+            force[f] = force[f].max(100.0);
+        }
+        [0, 1].map(|f| FootObservation {
+            sole: self.soles[f],
+            normal_force: force[f],
+        })
+    }
+}
+
+struct Walked {
+    touchdowns: usize,
+    events: u32,
+    phases: Vec<Phase>,
+    ticks: usize,
+    largest_com_jump: f64,
+}
+
+/// Runs `gait` from `t0` until it stands (or `limit` s), commanding `later` at its time.
+fn walk(
+    gait: &mut Gait,
+    feet: &mut IdealFeet,
+    t0: f64,
+    limit: f64,
+    later: Option<(f64, WalkCommand)>,
+) -> Walked {
+    let home = Vector3::new(0.02, 0.0, 0.53);
+    let mut out = Walked {
+        touchdowns: 0,
+        events: 0,
+        phases: Vec::new(),
+        ticks: 0,
+        largest_com_jump: 0.0,
+    };
+    let mut t = t0;
+    let mut last = gait.state().com_offset[0];
+    let mut state = *gait.state();
+    let mut later = later;
+    while t < t0 + limit {
+        let obs = feet.observe(&state);
+        if let Some((at, cmd)) = later {
+            if t >= at {
+                gait.command(cmd, &obs, home.xy()).unwrap();
+                later = None;
+            }
+        }
+        state = *gait.update(t, &obs, &home);
+        out.ticks += 1;
+        out.events |= state.events;
+        if state.events & EVENT_TOUCHDOWN != 0 {
+            out.touchdowns += 1;
+        }
+        if out.phases.last() != Some(&state.phase) {
+            out.phases.push(state.phase);
+        }
+        out.largest_com_jump = out.largest_com_jump.max((state.com_offset[0] - last).norm());
+        last = state.com_offset[0];
+        if gait.stage() == Stage::Standing && later.is_none() && t > t0 + 0.1 {
+            break;
+        }
+        t += DT;
+    }
+    out
+}
+
+fn gait() -> Gait {
+    Gait::new(
+        &WalkConfig::default(),
+        (9.81f64 / 0.53).sqrt(),
+        soles(),
+        1.5 * WEIGHT,
+        WEIGHT,
+    )
+}
+
+fn observe_standing(feet: &mut IdealFeet, gait: &Gait) -> [FootObservation; 2] {
+    feet.observe(gait.state())
+}
+
+#[test]
+fn a_goal_is_walked_step_by_step_each_contact_confirmed_by_force() {
+    let mut g = gait();
+    let mut feet = IdealFeet::standing();
+    let home = Vector3::new(0.02, 0.0, 0.53);
+    let obs = observe_standing(&mut feet, &g);
+    g.update(0.0, &obs, &home);
+    let report = g
+        .command(WalkCommand::Goal(Pose2::new(1.0, 0.0, 0.0)), &obs, home.xy())
+        .unwrap();
+    assert_eq!(report.steps, 6, "{report:?}");
+    let planned: Vec<Footstep> = g.footsteps().as_slice().to_vec();
+    let w = walk(&mut g, &mut feet, DT, 30.0, None);
+    assert_eq!(w.touchdowns, planned.len());
+    assert_eq!(g.stage(), Stage::Standing);
+    assert_eq!(w.events & (EVENT_TOUCHDOWN_LATE | EVENT_UNLOAD_TIMEOUT), 0);
+    // Each foot stands where its last footstep put it.
+    for f in [Support::Left, Support::Right] {
+        let last = planned.iter().rev().find(|s| s.foot == f).unwrap();
+        let i = if f == Support::Left { 0 } else { 1 };
+        let p = feet.soles[i].translation;
+        assert!(
+            (p.x - last.pose.x).abs() < 1e-3 && (p.y - last.pose.y).abs() < 1e-3,
+            "{f:?} at {p:?}, planned {last:?}"
+        );
+    }
+    // The CoM reference went with the walk, smoothly, and rests between the feet.
+    let offset = g.state().com_offset;
+    assert!((offset[0].x + 0.02 - 1.0 - 0.0265).abs() < 0.01, "{offset:?}");
+    assert!(
+        offset[1].norm() < 1e-3 && w.largest_com_jump < 1e-3,
+        "{offset:?}, jump {}",
+        w.largest_com_jump
+    );
+    // Through the phases of a walk, ending on both feet.
+    for p in [Phase::Unload, Phase::SingleSupport, Phase::Reload] {
+        assert!(w.phases.contains(&p), "{:?}", w.phases);
+    }
+    assert_eq!(*w.phases.last().unwrap(), Phase::DoubleSupport);
+    // The clock never held (the law's time and the plan's went together), and the walk
+    // ended after the plan did, once the CoM reference had come to rest.
+    let (_, t1) = g.dcm().span();
+    let law = w.ticks as f64 * DT;
+    assert!(
+        (g.plan_time() - law).abs() < 2.0 * DT,
+        "plan {} s, law {law} s",
+        g.plan_time()
+    );
+    assert!(
+        g.plan_time() >= t1 && g.plan_time() < t1 + 1.5,
+        "{} s, the plan to {t1} s",
+        g.plan_time()
+    );
+}
+
+#[test]
+fn a_late_foot_searches_and_the_plan_waits_for_it() {
+    let mut g = gait();
+    let mut feet = IdealFeet::standing();
+    let home = Vector3::new(0.02, 0.0, 0.53);
+    let obs = observe_standing(&mut feet, &g);
+    g.update(0.0, &obs, &home);
+    g.command(WalkCommand::Goal(Pose2::new(0.4, 0.0, 0.0)), &obs, home.xy())
+        .unwrap();
+    // The left foot's ground is 12 mm low: below the swing's end (5 mm), within the search (20 mm).
+    feet.floor[0] = -0.012;
+    let w = walk(&mut g, &mut feet, DT, 30.0, None);
+    assert!(w.events & EVENT_TOUCHDOWN_LATE != 0);
+    assert!(w.phases.contains(&Phase::Lower), "{:?}", w.phases);
+    assert_eq!(g.stage(), Stage::Standing);
+    assert!((feet.soles[0].translation.z + 0.012).abs() < 1e-9);
+    // The clock waited: the plan ends later than planned on the law's time.
+    let (_, t1) = g.dcm().span();
+    assert!(
+        w.ticks as f64 * DT > t1 + 0.05,
+        "{} s of ticks, plan to {t1}",
+        w.ticks as f64 * DT
+    );
+}
+
+#[test]
+fn a_foot_that_does_not_unload_ends_the_walk_on_both_feet() {
+    let mut g = gait();
+    let mut feet = IdealFeet::standing();
+    let home = Vector3::new(0.02, 0.0, 0.53);
+    let obs = observe_standing(&mut feet, &g);
+    g.update(0.0, &obs, &home);
+    g.command(WalkCommand::Goal(Pose2::new(0.4, 0.0, 0.0)), &obs, home.xy())
+        .unwrap();
+    feet.stuck = Some(0);
+    let w = walk(&mut g, &mut feet, DT, 10.0, None);
+    assert!(w.events & EVENT_UNLOAD_TIMEOUT != 0);
+    assert_eq!(w.touchdowns, 0);
+    assert!(!w.phases.contains(&Phase::SingleSupport));
+    assert_eq!(g.stage(), Stage::Standing);
+    assert_eq!(g.state().in_contact, [true, true]);
+}
+
+#[test]
+fn a_velocity_is_followed_until_a_stop_closes_the_feet() {
+    let mut g = gait();
+    let mut feet = IdealFeet::standing();
+    let home = Vector3::new(0.02, 0.0, 0.53);
+    let obs = observe_standing(&mut feet, &g);
+    g.update(0.0, &obs, &home);
+    let v = Velocity {
+        vx: 0.2,
+        vy: 0.0,
+        wz: 0.0,
+    };
+    let r = g.command(WalkCommand::Velocity(v), &obs, home.xy()).unwrap();
+    assert!(!r.clip.any() && r.steps == 4);
+    // Stop after 5 s: taken at the next touch-down, the walk ends within two steps.
+    let w = walk(&mut g, &mut feet, DT, 30.0, Some((5.0, WalkCommand::Stop)));
+    assert_eq!(g.stage(), Stage::Standing);
+    let walked = 0.5 * (feet.soles[0].translation.x + feet.soles[1].translation.x);
+    let period = WalkConfig::default().timing.step();
+    // About 0.2 m/s for the 5 s and the steps to stop, replanned at every touch-down.
+    assert!(
+        walked > 0.2 * (5.0 - 1.0) && walked < 0.2 * (5.0 + 3.0 * period),
+        "walked {walked} m"
+    );
+    assert!(w.touchdowns >= 6, "{} touch-downs", w.touchdowns);
+    // Standing: the feet side by side, 0.14 m apart.
+    let d = feet.soles[0].translation - feet.soles[1].translation;
+    assert!(d.x.abs() < 1e-3 && (d.y - 0.14).abs() < 1e-3, "{d:?}");
+    assert!(
+        w.largest_com_jump < 1e-3,
+        "the CoM reference jumped {} m",
+        w.largest_com_jump
+    );
+    let _ = Vector2::<f64>::zeros();
+}
+
+#[test]
+fn no_early_touchdown_on_a_flat_floor_and_one_on_a_raised_one() {
+    let mut g = gait();
+    let mut feet = IdealFeet::standing();
+    let home = Vector3::new(0.02, 0.0, 0.53);
+    let obs = observe_standing(&mut feet, &g);
+    g.update(0.0, &obs, &home);
+    g.command(WalkCommand::Goal(Pose2::new(0.4, 0.0, 0.0)), &obs, home.xy())
+        .unwrap();
+    let w = walk(&mut g, &mut feet, DT, 30.0, None);
+    assert_eq!(w.events & EVENT_TOUCHDOWN_EARLY, 0);
+    // A floor 1 cm up under the left foot's landing: it touches before the swing's end.
+    let mut g = gait();
+    let mut feet = IdealFeet::standing();
+    let obs = observe_standing(&mut feet, &g);
+    g.update(0.0, &obs, &home);
+    g.command(WalkCommand::Goal(Pose2::new(0.4, 0.0, 0.0)), &obs, home.xy())
+        .unwrap();
+    feet.floor[0] = 0.01;
+    let w = walk(&mut g, &mut feet, DT, 30.0, None);
+    assert!(w.events & EVENT_TOUCHDOWN_EARLY != 0);
+    assert_eq!(g.stage(), Stage::Standing);
+}
