@@ -255,6 +255,39 @@ pub struct ControlConfig {
     pub estimator: crate::estimator::EstimatorConfig,
     /// The contact plan: standing on one foot and back ([`crate::sequence`]).
     pub sequence: crate::sequence::SequenceConfig,
+    /// Walking ([`crate::walking::Gait`]): present, the walk takes the contact plan's
+    /// place (`sequence.steps` must then be empty).
+    pub walk: Option<crate::walking::WalkConfig>,
+    /// Walk commands at law times, for deterministic runs (`[[control.walk_plan]]`).
+    pub walk_plan: Vec<WalkPlanEntry>,
+}
+
+/// One entry of `[[control.walk_plan]]`: at `at_s` (s since the law started) a goal
+/// `[x, y, yaw]` (m, m, rad; the robot's frame then), a velocity `[vx, vy, ωz]` (m/s,
+/// rad/s), or a stop; exactly one of the three.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct WalkPlanEntry {
+    pub at_s: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub goal: Option<[f64; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub velocity: Option<[f64; 3]>,
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub stop: bool,
+}
+
+impl WalkPlanEntry {
+    /// The command, or why the entry is not one.
+    pub fn command(&self) -> Result<crate::walking::WalkCommand, &'static str> {
+        use crate::walking::{Pose2, Velocity, WalkCommand};
+        match (self.goal, self.velocity, self.stop) {
+            (Some([x, y, yaw]), None, false) => Ok(WalkCommand::Goal(Pose2::new(x, y, yaw))),
+            (None, Some([vx, vy, wz]), false) => Ok(WalkCommand::Velocity(Velocity { vx, vy, wz })),
+            (None, None, true) => Ok(WalkCommand::Stop),
+            _ => Err("give exactly one of goal = [x, y, yaw], velocity = [vx, vy, wz] or stop = true"),
+        }
+    }
 }
 
 impl Default for ControlConfig {
@@ -277,6 +310,8 @@ impl Default for ControlConfig {
             friction_compensation: 1.0,
             estimator: Default::default(),
             sequence: Default::default(),
+            walk: None,
+            walk_plan: Vec::new(),
         }
     }
 }
@@ -360,6 +395,30 @@ pub const RANGES: &[Range] = &[
     Range::new("sequence.swing_gains.position_damping", 0.0, 1e3, "s⁻¹").above_min(),
     Range::new("sequence.swing_gains.orientation_stiffness", 0.0, 1e5, "s⁻²").above_min(),
     Range::new("sequence.swing_gains.orientation_damping", 0.0, 1e3, "s⁻¹").above_min(),
+    Range::new("walk.limits.forward", 0.0, 0.6, "m"),
+    Range::new("walk.limits.backward", 0.0, 0.4, "m"),
+    Range::new("walk.limits.width", 0.02, 0.5, "m"),
+    Range::new("walk.limits.min_width", 0.02, 0.5, "m"),
+    Range::new("walk.limits.max_width", 0.02, 0.6, "m"),
+    Range::new("walk.limits.yaw", 0.0, 1.0, "rad"),
+    Range::new("walk.timing.initial_s", 0.05, 10.0, "s"),
+    Range::new("walk.timing.single_support_s", 0.1, 5.0, "s"),
+    Range::new("walk.timing.double_support_s", 0.02, 5.0, "s"),
+    Range::new("walk.timing.final_s", 0.05, 10.0, "s"),
+    Range::new("walk.timing.split", 0.0, 1.0, ""),
+    Range::new("walk.swing_height", 0.0, 0.2, "m").above_min(),
+    Range::new("walk.touchdown_depth", 0.0, 0.05, "m"),
+    Range::new("walk.unload_s", 0.0, 5.0, "s").above_min(),
+    Range::new("walk.reload_s", 0.0, 5.0, "s").above_min(),
+    Range::new("walk.unloaded_force", 0.0, 500.0, "N"),
+    Range::new("walk.touchdown_force", 0.0, 1e3, "N").above_min(),
+    Range::new("walk.unload_timeout_s", 0.01, 60.0, "s"),
+    Range::new("walk.search_depth", 0.0, 0.2, "m"),
+    Range::new("walk.search_speed", 0.0, 1.0, "m/s").above_min(),
+    Range::new("walk.velocity_horizon", 1.0, 16.0, ""),
+    Range::new("walk_plan[].at_s", 0.0, 1e5, "s"),
+    Range::new("walk_plan[].goal[]", -100.0, 100.0, "m, rad"),
+    Range::new("walk_plan[].velocity[]", -5.0, 5.0, "m/s, rad/s"),
 ];
 
 impl ControlConfig {
@@ -450,6 +509,74 @@ impl ControlConfig {
                 "sequence.steps",
                 "need control.distribution.solver = \"qp\" (the pseudoinverse cannot unload a foot)",
             ));
+        }
+        self.validate_walk()
+    }
+
+    /// The walk's rules between keys.
+    fn validate_walk(&self) -> Result<(), KeyError> {
+        let Some(w) = &self.walk else {
+            if !self.walk_plan.is_empty() {
+                return Err(KeyError::new("walk_plan", "needs a [control.walk] table"));
+            }
+            return Ok(());
+        };
+        let bad = |key: &str, why: String| Err(KeyError::new(format!("walk.{key}"), why));
+        let l = &w.limits;
+        if !(l.min_width <= l.width && l.width <= l.max_width) {
+            return bad(
+                "limits.width",
+                format!(
+                    "{} m is not between limits.min_width ({} m) and limits.max_width ({} m)",
+                    wbc_config::num(l.width),
+                    wbc_config::num(l.min_width),
+                    wbc_config::num(l.max_width)
+                ),
+            );
+        }
+        let t = &w.timing;
+        if w.unload + w.reload > t.double_support + 1e-12 {
+            return bad(
+                "unload_s",
+                format!(
+                    "unload_s + reload_s ({} s) is longer than timing.double_support_s ({} s): both feet's ceilings would ramp down at once",
+                    wbc_config::num(w.unload + w.reload),
+                    wbc_config::num(t.double_support)
+                ),
+            );
+        }
+        if w.unload > t.initial {
+            return bad(
+                "unload_s",
+                format!(
+                    "{} s is longer than timing.initial_s ({} s), the double support before the first lift-off",
+                    wbc_config::num(w.unload),
+                    wbc_config::num(t.initial)
+                ),
+            );
+        }
+        if !self.sequence.steps.is_empty() {
+            return Err(KeyError::new(
+                "walk",
+                "a walk and sequence.steps cannot both drive the contacts: give one",
+            ));
+        }
+        if self.distribution.solver != DistributionSolver::Qp {
+            return bad(
+                "timing",
+                "walking needs control.distribution.solver = \"qp\"".into(),
+            );
+        }
+        for (i, e) in self.walk_plan.iter().enumerate() {
+            if let Err(why) = e.command() {
+                return Err(KeyError::new(format!("walk_plan[{i}]"), why));
+            }
+            if i > 0 && e.at_s < self.walk_plan[i - 1].at_s {
+                return Err(KeyError::new(
+                    format!("walk_plan[{i}].at_s"),
+                    "the entries must be in time order",
+                ));
+            }
         }
         Ok(())
     }

@@ -230,6 +230,11 @@ pub struct Controller {
     /// ceilings apply below them.
     user_bounds: [[f64; 2]; 2],
     plan: ContactPlan,
+    /// The walk, when `[control.walk]` is given: it takes the contact plan's place. Built
+    /// at [`Controller::start`] (its `ω` from the CoM's height then).
+    gait: Option<walking::Gait>,
+    /// The next `[[control.walk_plan]]` entry to command.
+    walk_next: usize,
     tau_start: Vec<f64>,
     /// The blend's offset (13): the measured torques at start minus the law's torques of
     /// the first tick after it; valid once `offset_set`.
@@ -303,6 +308,8 @@ impl Controller {
                 cfg.distribution.max_normal_force,
             ]; 2],
             plan,
+            gait: None,
+            walk_next: 0,
             tau_start: vec![0.0; n],
             blend_offset: vec![0.0; n],
             offset_set: false,
@@ -439,6 +446,11 @@ impl Controller {
         &self.plan
     }
 
+    /// The walk, with `[control.walk]` once started.
+    pub fn gait(&self) -> Option<&walking::Gait> {
+        self.gait.as_ref()
+    }
+
     /// The distribution QP (bounds, friction in force).
     pub fn distribution(&self) -> &ContactDistribution {
         &self.distribution
@@ -465,6 +477,20 @@ impl Controller {
         self.last_time = inputs.time;
         self.saturated_s = 0.0;
         self.plan.reset();
+        self.gait = self.cfg.walk.as_ref().map(|w| {
+            // The world is at the support sole: the CoM's height above the floor.
+            let omega = (self.model.gravity().norm() / self.com0.z.max(0.05)).sqrt();
+            let d = &self.cfg.distribution;
+            let weight = self.model.total_mass() * self.model.gravity().norm();
+            walking::Gait::new(
+                w,
+                omega,
+                [d.support_rectangle(0), d.support_rectangle(1)],
+                d.max_normal_force,
+                weight,
+            )
+        });
+        self.walk_next = 0;
         self.tau_start.copy_from_slice(inputs.joint_torques);
         self.offset_set = false;
         self.tau_prev.copy_from_slice(inputs.joint_torques);
@@ -583,7 +609,20 @@ impl Controller {
             sole: soles[foot],
             normal_force: law::center_of_pressure(&wrench_meas[foot], &soles[foot]).0,
         });
-        let plan = *self.plan.update(t, &feet, &com_ref[0]);
+        let plan = match self.gait.as_mut() {
+            Some(gait) => {
+                // The walk plan's commands that are due (validated when loaded).
+                while let Some(e) = self.cfg.walk_plan.get(self.walk_next).filter(|e| t >= e.at_s) {
+                    if let Ok(cmd) = e.command() {
+                        // A command the planner cannot take leaves the walk as it is.
+                        let _ = gait.command(cmd, &feet, com_ref[0].xy());
+                    }
+                    self.walk_next += 1;
+                }
+                *gait.update(t, &feet, &com_ref[0])
+            }
+            None => *self.plan.update(t, &feet, &com_ref[0]),
+        };
         for k in 0..3 {
             com_ref[k] += plan.com_offset[k];
         }

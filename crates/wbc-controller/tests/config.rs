@@ -134,6 +134,43 @@ fn bad_loop_and_safety_values_are_named() {
     );
 }
 
+/// The walk's rules between keys, each named: a width outside its bounds, ramps longer
+/// than the double support, a plan entry that is two commands or none, entries out of
+/// order, a plan without a walk, a walk beside a one-foot plan.
+#[test]
+fn bad_walk_values_are_named() {
+    let walk = "[control.walk]\n";
+    let key = |extra: &str| invalid(&format!("{walk}{extra}")).2;
+    assert_eq!(
+        key("[control.walk.limits]\nwidth = 0.3\n"),
+        "control.walk.limits.width"
+    );
+    let (_, _, k, message, _) = invalid(&format!("{walk}unload_s = 0.15\nreload_s = 0.15\n"));
+    assert_eq!(k, "control.walk.unload_s");
+    assert!(message.contains("double_support_s"), "{message}");
+    assert_eq!(
+        key("[[control.walk_plan]]\nat_s = 1.0\ngoal = [1.0, 0.0, 0.0]\nstop = true\n"),
+        "control.walk_plan[0]"
+    );
+    assert_eq!(key("[[control.walk_plan]]\nat_s = 1.0\n"), "control.walk_plan[0]");
+    assert_eq!(
+        key("[[control.walk_plan]]\nat_s = 2.0\nstop = true\n[[control.walk_plan]]\nat_s = 1.0\nstop = true\n"),
+        "control.walk_plan[1].at_s"
+    );
+    assert_eq!(
+        invalid("[[control.walk_plan]]\nat_s = 1.0\nstop = true\n").2,
+        "control.walk_plan"
+    );
+    assert_eq!(
+        key("[control.sequence]\nsteps = [{ stance = \"left\", hold_s = 1.0 }]\n"),
+        "control.walk"
+    );
+    assert_eq!(
+        key("[control.walk.timing]\nsingle_support_s = 0.0\n"),
+        "control.walk.timing.single_support_s"
+    );
+}
+
 #[test]
 fn a_joint_the_model_lacks_is_located_in_the_list() {
     let text = format!(
@@ -235,7 +272,12 @@ fn every_key_outside_its_range_is_refused() {
     let load = |text: &str| LoadedConfig::from_str(text, "/etc/wbc/ctrl.toml").map(|_| ());
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config");
     let mut files = Vec::new();
-    for name in ["controller.toml", "controller-icub.toml", "one-foot.toml"] {
+    for name in [
+        "controller.toml",
+        "controller-icub.toml",
+        "one-foot.toml",
+        "walk.toml",
+    ] {
         let text = std::fs::read_to_string(format!("{dir}/{name}")).unwrap();
         // Each file with every default written out, and the keys no shipped file has.
         let mut c = LoadedConfig::from_str(&text, "/etc/wbc/ctrl.toml")
