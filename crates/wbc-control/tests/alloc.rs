@@ -406,3 +406,40 @@ fn a_walk_does_not_allocate() {
         gait.stage()
     );
 }
+
+/// The controller's tick with a walk configured (`[control.walk]`, a goal commanded by
+/// the walk plan at 0.05 s) allocates nothing either: the command, the footsteps and the
+/// DCM planned in the tick, then the double support before the first lift-off.
+#[test]
+fn an_update_with_a_walk_does_not_allocate() {
+    use wbc_control::config::WalkPlanEntry;
+    let cfg = ControlConfig {
+        walk: Some(Default::default()),
+        walk_plan: vec![WalkPlanEntry {
+            at_s: 0.05,
+            goal: Some([1.0, 0.0, 0.0]),
+            velocity: None,
+            stop: false,
+        }],
+        ..ControlConfig::default()
+    };
+    let mut ctrl = Controller::new(common::reduced_icub(), cfg).unwrap();
+    let inputs = common::TimedInputs::new(ctrl.model());
+    let mk = |time| inputs.at(time);
+    ctrl.start(&mk(0.0)).unwrap();
+    ctrl.update(&mk(0.001)).unwrap();
+    let before = allocations();
+    for k in 2..400 {
+        ctrl.update(&mk(k as f64 * 1e-3)).unwrap();
+    }
+    let n = allocations() - before;
+    assert_eq!(n, 0, "update() with a walk allocated {n} times in 398 ticks");
+    let gait = ctrl.gait().expect("the walk was built at start");
+    // 1 m in steps of 0.2 m, and the feet closed to the planned width.
+    let n = gait.footsteps().len();
+    assert!((6..=8).contains(&n), "the goal was planned in {n} steps");
+    assert!(matches!(
+        gait.stage(),
+        wbc_control::walking::Stage::Transfer { k: 0 }
+    ));
+}
