@@ -206,6 +206,15 @@ impl Support {
         }
     }
 
+    /// The foot's index in the left-then-right arrays of the law (soles, F/T sensors,
+    /// contact flags): 0 left, 1 right.
+    pub fn index(self) -> usize {
+        match self {
+            Support::Left => 0,
+            Support::Right => 1,
+        }
+    }
+
     /// +1 for the left foot, −1 for the right: the side of the robot's y axis it is on.
     pub fn sign(self) -> f64 {
         match self {

@@ -277,10 +277,7 @@ impl Controller {
         let posture_sqrt_weights = posture_sqrt_weights(&model, &cfg)?;
         let weight = model.total_mass() * model.gravity().norm();
         let plan = ContactPlan::new(&cfg.sequence, cfg.distribution.max_normal_force, weight);
-        let support = match cfg.support {
-            config::Support::Left => 0,
-            config::Support::Right => 1,
-        };
+        let support = cfg.support.index();
         let estimator = Estimator::new(&model, &cfg.estimator, soles, support)?;
         let leg_joints = leg_joints(&model, soles);
         Ok(Self {

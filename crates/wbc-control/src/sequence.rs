@@ -526,10 +526,7 @@ impl ContactPlan {
     }
 
     fn stance(&self) -> usize {
-        match self.cfg.steps[self.step].stance {
-            Support::Left => 0,
-            Support::Right => 1,
-        }
+        self.cfg.steps[self.step].stance.index()
     }
 
     /// Whether the swing foot's touch-down is confirmed: above `touchdown_force` for a

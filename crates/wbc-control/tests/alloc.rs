@@ -281,14 +281,9 @@ fn a_released_foot_and_its_return_do_not_allocate() {
 fn walking_plans_and_samples_do_not_allocate() {
     use nalgebra::Vector2;
     use wbc_control::config::Support;
-    use wbc_control::cwc::SupportRectangle;
     use wbc_control::walking::dcm::ComReference;
     use wbc_control::walking::*;
-    let (x, y) = ([-0.0535, 0.1065], [-0.031, 0.041]);
-    let soles = [
-        SupportRectangle { x, y },
-        SupportRectangle { x, y: [-y[1], -y[0]] },
-    ];
+    let soles = common::icub_soles();
     let feet = [Pose2::new(0.0, 0.07, 0.0), Pose2::new(0.0, -0.07, 0.0)];
     let limits = StepLimits::default();
     let timing = DcmTiming::default();
@@ -350,15 +345,10 @@ fn walking_plans_and_samples_do_not_allocate() {
 #[test]
 fn a_walk_does_not_allocate() {
     use nalgebra::{Matrix3, Vector3};
-    use wbc_control::cwc::SupportRectangle;
     use wbc_control::sequence::FootObservation;
     use wbc_control::walking::*;
     use wbc_dynamics::spatial::Placement;
-    let (x, y) = ([-0.0535, 0.1065], [-0.031, 0.041]);
-    let soles = [
-        SupportRectangle { x, y },
-        SupportRectangle { x, y: [-y[1], -y[0]] },
-    ];
+    let soles = common::icub_soles();
     let weight = 33.0 * 9.81;
     let mut gait = Gait::new(&WalkConfig::default(), 4.3, soles, 1.5 * weight, weight);
     let at = |y: f64| Placement::new(Matrix3::identity(), Vector3::new(0.0, y, 0.0));

@@ -5,26 +5,21 @@
 //! come from those forces: lift-off only unloaded, touch-down only loaded, the plan's
 //! clock held while the robot keeps it waiting.
 
-use nalgebra::{Matrix3, Vector2, Vector3};
+mod common;
+
+use nalgebra::{Matrix3, Vector3};
 use wbc_control::config::Support;
-use wbc_control::cwc::SupportRectangle;
 use wbc_control::sequence::{
     FootObservation, Phase, EVENT_TOUCHDOWN, EVENT_TOUCHDOWN_EARLY, EVENT_TOUCHDOWN_LATE,
     EVENT_UNLOAD_TIMEOUT,
 };
 use wbc_control::walking::*;
+
+use common::icub_soles as soles;
 use wbc_dynamics::spatial::Placement;
 
 const WEIGHT: f64 = 33.0 * 9.81;
 const DT: f64 = 0.001;
-
-fn soles() -> [SupportRectangle; 2] {
-    let (x, y) = ([-0.0535, 0.1065], [-0.031, 0.041]);
-    [
-        SupportRectangle { x, y },
-        SupportRectangle { x, y: [-y[1], -y[0]] },
-    ]
-}
 
 /// The floor under each foot, the feet's poses, and a foot that will not unload.
 struct IdealFeet {
@@ -95,7 +90,7 @@ fn walk(
     limit: f64,
     later: Option<(f64, WalkCommand)>,
 ) -> Walked {
-    let home = Vector3::new(0.02, 0.0, 0.53);
+    let home = home();
     let mut out = Walked {
         touchdowns: 0,
         events: 0,
@@ -144,20 +139,24 @@ fn gait() -> Gait {
     )
 }
 
-fn observe_standing(feet: &mut IdealFeet, gait: &Gait) -> [FootObservation; 2] {
-    feet.observe(gait.state())
+/// The CoM reference the walk's offset adds to.
+fn home() -> Vector3<f64> {
+    Vector3::new(0.02, 0.0, 0.53)
+}
+
+/// A gait on ideal feet standing, one tick done, then `cmd` given.
+fn commanded(cmd: WalkCommand) -> (Gait, IdealFeet, CommandReport) {
+    let mut g = gait();
+    let mut feet = IdealFeet::standing();
+    let obs = feet.observe(g.state());
+    g.update(0.0, &obs, &home());
+    let report = g.command(cmd, &obs, home().xy()).unwrap();
+    (g, feet, report)
 }
 
 #[test]
 fn a_goal_is_walked_step_by_step_each_contact_confirmed_by_force() {
-    let mut g = gait();
-    let mut feet = IdealFeet::standing();
-    let home = Vector3::new(0.02, 0.0, 0.53);
-    let obs = observe_standing(&mut feet, &g);
-    g.update(0.0, &obs, &home);
-    let report = g
-        .command(WalkCommand::Goal(Pose2::new(1.0, 0.0, 0.0)), &obs, home.xy())
-        .unwrap();
+    let (mut g, mut feet, report) = commanded(WalkCommand::Goal(Pose2::new(1.0, 0.0, 0.0)));
     assert_eq!(report.steps, 6, "{report:?}");
     let planned: Vec<Footstep> = g.footsteps().as_slice().to_vec();
     let w = walk(&mut g, &mut feet, DT, 30.0, None);
@@ -167,7 +166,7 @@ fn a_goal_is_walked_step_by_step_each_contact_confirmed_by_force() {
     // Each foot stands where its last footstep put it.
     for f in [Support::Left, Support::Right] {
         let last = planned.iter().rev().find(|s| s.foot == f).unwrap();
-        let i = if f == Support::Left { 0 } else { 1 };
+        let i = f.index();
         let p = feet.soles[i].translation;
         assert!(
             (p.x - last.pose.x).abs() < 1e-3 && (p.y - last.pose.y).abs() < 1e-3,
@@ -205,13 +204,7 @@ fn a_goal_is_walked_step_by_step_each_contact_confirmed_by_force() {
 
 #[test]
 fn a_late_foot_searches_and_the_plan_waits_for_it() {
-    let mut g = gait();
-    let mut feet = IdealFeet::standing();
-    let home = Vector3::new(0.02, 0.0, 0.53);
-    let obs = observe_standing(&mut feet, &g);
-    g.update(0.0, &obs, &home);
-    g.command(WalkCommand::Goal(Pose2::new(0.4, 0.0, 0.0)), &obs, home.xy())
-        .unwrap();
+    let (mut g, mut feet, _) = commanded(WalkCommand::Goal(Pose2::new(0.4, 0.0, 0.0)));
     // The left foot's ground is 12 mm low: below the swing's end (5 mm), within the search (20 mm).
     feet.floor[0] = -0.012;
     let w = walk(&mut g, &mut feet, DT, 30.0, None);
@@ -230,13 +223,7 @@ fn a_late_foot_searches_and_the_plan_waits_for_it() {
 
 #[test]
 fn a_foot_that_does_not_unload_ends_the_walk_on_both_feet() {
-    let mut g = gait();
-    let mut feet = IdealFeet::standing();
-    let home = Vector3::new(0.02, 0.0, 0.53);
-    let obs = observe_standing(&mut feet, &g);
-    g.update(0.0, &obs, &home);
-    g.command(WalkCommand::Goal(Pose2::new(0.4, 0.0, 0.0)), &obs, home.xy())
-        .unwrap();
+    let (mut g, mut feet, _) = commanded(WalkCommand::Goal(Pose2::new(0.4, 0.0, 0.0)));
     feet.stuck = Some(0);
     let w = walk(&mut g, &mut feet, DT, 10.0, None);
     assert!(w.events & EVENT_UNLOAD_TIMEOUT != 0);
@@ -248,17 +235,12 @@ fn a_foot_that_does_not_unload_ends_the_walk_on_both_feet() {
 
 #[test]
 fn a_velocity_is_followed_until_a_stop_closes_the_feet() {
-    let mut g = gait();
-    let mut feet = IdealFeet::standing();
-    let home = Vector3::new(0.02, 0.0, 0.53);
-    let obs = observe_standing(&mut feet, &g);
-    g.update(0.0, &obs, &home);
     let v = Velocity {
         vx: 0.2,
         vy: 0.0,
         wz: 0.0,
     };
-    let r = g.command(WalkCommand::Velocity(v), &obs, home.xy()).unwrap();
+    let (mut g, mut feet, r) = commanded(WalkCommand::Velocity(v));
     assert!(!r.clip.any() && r.steps == 4);
     // Stop after 5 s: taken at the next touch-down, the walk ends within two steps.
     let w = walk(&mut g, &mut feet, DT, 30.0, Some((5.0, WalkCommand::Stop)));
@@ -279,27 +261,15 @@ fn a_velocity_is_followed_until_a_stop_closes_the_feet() {
         "the CoM reference jumped {} m",
         w.largest_com_jump
     );
-    let _ = Vector2::<f64>::zeros();
 }
 
 #[test]
 fn no_early_touchdown_on_a_flat_floor_and_one_on_a_raised_one() {
-    let mut g = gait();
-    let mut feet = IdealFeet::standing();
-    let home = Vector3::new(0.02, 0.0, 0.53);
-    let obs = observe_standing(&mut feet, &g);
-    g.update(0.0, &obs, &home);
-    g.command(WalkCommand::Goal(Pose2::new(0.4, 0.0, 0.0)), &obs, home.xy())
-        .unwrap();
+    let (mut g, mut feet, _) = commanded(WalkCommand::Goal(Pose2::new(0.4, 0.0, 0.0)));
     let w = walk(&mut g, &mut feet, DT, 30.0, None);
     assert_eq!(w.events & EVENT_TOUCHDOWN_EARLY, 0);
     // A floor 1 cm up under the left foot's landing: it touches before the swing's end.
-    let mut g = gait();
-    let mut feet = IdealFeet::standing();
-    let obs = observe_standing(&mut feet, &g);
-    g.update(0.0, &obs, &home);
-    g.command(WalkCommand::Goal(Pose2::new(0.4, 0.0, 0.0)), &obs, home.xy())
-        .unwrap();
+    let (mut g, mut feet, _) = commanded(WalkCommand::Goal(Pose2::new(0.4, 0.0, 0.0)));
     feet.floor[0] = 0.01;
     let w = walk(&mut g, &mut feet, DT, 30.0, None);
     assert!(w.events & EVENT_TOUCHDOWN_EARLY != 0);

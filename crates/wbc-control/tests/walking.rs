@@ -4,24 +4,17 @@
 //! the final CMP, which only the right backward recursion gives), and the swing path's
 //! ends and derivatives.
 
+mod common;
+
 use nalgebra::Vector2;
 use rand::{Rng, SeedableRng};
 use std::f64::consts::PI;
 use wbc_control::config::Support;
-use wbc_control::cwc::SupportRectangle;
 use wbc_control::walking::dcm::ComReference;
 use wbc_control::walking::footsteps::place_beside;
 use wbc_control::walking::*;
 
-/// The shipped iCub soles (config/controller.toml's estimator.sole_x, sole_y), left and
-/// right.
-fn soles() -> [SupportRectangle; 2] {
-    let (x, y) = ([-0.0535, 0.1065], [-0.031, 0.041]);
-    [
-        SupportRectangle { x, y },
-        SupportRectangle { x, y: [-y[1], -y[0]] },
-    ]
-}
+use common::icub_soles as soles;
 
 /// Standing, the soles 0.14 m apart around `robot`.
 fn standing(robot: &Pose2) -> [Pose2; 2] {
@@ -29,13 +22,6 @@ fn standing(robot: &Pose2) -> [Pose2; 2] {
         place_beside(robot, Support::Left, 0.14),
         place_beside(robot, Support::Right, 0.14),
     ]
-}
-
-fn index(f: Support) -> usize {
-    match f {
-        Support::Left => 0,
-        Support::Right => 1,
-    }
 }
 
 /// Every footstep within the reach of the sole it steps from, on its own side, clear of
@@ -48,7 +34,7 @@ fn check_steps(start: [Pose2; 2], steps: &[Footstep], l: &StepLimits, case: &str
         if k > 0 {
             assert_ne!(s.foot, steps[k - 1].foot, "{case}: step {k}: the same foot twice");
         }
-        let i = index(s.foot);
+        let i = s.foot.index();
         let stance = feet[1 - i];
         let rel = stance.between(&s.pose);
         let lateral = s.foot.sign() * rel.y;
@@ -286,14 +272,14 @@ fn walk_plan() -> (DcmPlan, Vec<Vector2<f64>>, DcmTiming, Vec<[Pose2; 2]>) {
     let mut out = Footsteps::default();
     plan_to_goal(start, &Pose2::new(1.0, 0.2, 0.5), None, &l, &soles(), &mut out);
     let soles = soles();
-    let centre = |foot: Support, pose: &Pose2| pose.transform_point(soles[index(foot)].center().xy());
+    let centre = |foot: Support, pose: &Pose2| pose.transform_point(soles[foot.index()].center().xy());
     // Single support k stands on the foot that does not swing in step k: the other
     // side's latest landing (or its start).
     let mut feet = start;
     let mut cmps = Vec::new();
     let mut doubles = vec![start];
     for s in out.as_slice() {
-        let i = index(s.foot);
+        let i = s.foot.index();
         cmps.push(centre(s.foot.other(), &feet[1 - i]));
         feet[i] = s.pose;
         doubles.push(feet);

@@ -158,15 +158,7 @@ pub fn plan_to_goal(
             d.y.clamp(-dy_max, dy_max),
             d.yaw.clamp(-dyaw_max, dyaw_max),
         ));
-        let i = index(swing);
-        let aim = place_beside(&robot, swing, limits.width);
-        let landing = reachable(&feet[1 - i], swing, &aim, limits, soles);
-        out.push(Footstep {
-            foot: swing,
-            pose: landing,
-        });
-        feet[i] = landing;
-        swing = swing.other();
+        step_beside(&robot, &mut feet, &mut swing, limits, soles, out);
     }
     GoalPlan {
         reached: at_place(&feet[0], &places[0]) && at_place(&feet[1], &places[1]),
@@ -262,17 +254,30 @@ pub fn plan_velocity(
     let mut robot = robot;
     for _ in 0..steps.min(MAX_FOOTSTEPS) {
         robot = advance(&robot, &v, step_s);
-        let i = index(swing);
-        let place = place_beside(&robot, swing, limits.width);
-        let landing = reachable(&feet[1 - i], swing, &place, limits, soles);
-        out.push(Footstep {
-            foot: swing,
-            pose: landing,
-        });
-        feet[i] = landing;
-        swing = swing.other();
+        step_beside(&robot, &mut feet, &mut swing, limits, soles, out);
     }
     clip
+}
+
+/// One footstep of either planner: the `swing` foot aims at its place beside `robot`,
+/// lands within reach of the other, and the other foot swings next.
+fn step_beside(
+    robot: &Pose2,
+    feet: &mut [Pose2; 2],
+    swing: &mut Support,
+    limits: &StepLimits,
+    soles: &[SupportRectangle; 2],
+    out: &mut Footsteps,
+) {
+    let i = swing.index();
+    let aim = place_beside(robot, *swing, limits.width);
+    let landing = reachable(&feet[1 - i], *swing, &aim, limits, soles);
+    out.push(Footstep {
+        foot: *swing,
+        pose: landing,
+    });
+    feet[i] = landing;
+    *swing = swing.other();
 }
 
 /// `pose` moved by the velocity `v` (its own frame) held for `dt`: the exact arc.
@@ -287,13 +292,6 @@ fn advance(pose: &Pose2, v: &Velocity, dt: f64) -> Pose2 {
         (a * v.vx - b * v.vy, b * v.vx + a * v.vy)
     };
     pose.compose(&Pose2::new(sx, sy, dyaw))
-}
-
-fn index(foot: Support) -> usize {
-    match foot {
-        Support::Left => 0,
-        Support::Right => 1,
-    }
 }
 
 /// The first foot to swing towards a goal at lateral offset `y` and heading `yaw` from the
@@ -333,7 +331,7 @@ fn reachable(
     let x = rel.x.clamp(-limits.backward, limits.forward);
     let lateral = (s * rel.y).clamp(limits.min_width, limits.max_width);
     let mut yaw = rel.yaw.clamp(-limits.yaw, limits.yaw);
-    let (swing_sole, stance_sole) = (&soles[index(swing)], &soles[index(swing.other())]);
+    let (swing_sole, stance_sole) = (&soles[swing.index()], &soles[swing.other().index()]);
     // Turning a foot towards the other brings its toe (or heel) in: first widen, in
     // 5 mm steps up to max_width, then halve the turn, until the soles are clear.
     for _ in 0..8 {

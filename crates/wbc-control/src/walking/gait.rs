@@ -169,13 +169,6 @@ pub struct Gait {
     waiting_since: Option<f64>,
 }
 
-fn index(foot: Support) -> usize {
-    match foot {
-        Support::Left => 0,
-        Support::Right => 1,
-    }
-}
-
 fn pose_of(sole: &FootObservation) -> (Pose2, f64) {
     let r = &sole.sole.rotation;
     let p = &sole.sole.translation;
@@ -317,7 +310,7 @@ impl Gait {
                 // that landed (the velocity goes on from where it had taken the robot).
                 let from = match swing {
                     Some(next) => {
-                        let landed = index(next.other());
+                        let landed = next.other().index();
                         let off = Pose2::new(0.0, -next.other().sign() * 0.5 * c.limits.width, 0.0);
                         self.feet[landed].compose(&off)
                     }
@@ -339,7 +332,7 @@ impl Gait {
             WalkCommand::Stop => match swing {
                 // Close beside the foot that landed last.
                 Some(next) => {
-                    let a = index(next.other());
+                    let a = next.other().index();
                     let beside = place_beside(&self.feet[a], next, c.limits.width);
                     let goal = Pose2::midway(&self.feet[a], &beside);
                     plan_to_goal(self.feet, &goal, swing, &c.limits, &self.soles, &mut self.steps);
@@ -353,7 +346,7 @@ impl Gait {
         let mut feet = self.feet;
         let n = self.steps.len();
         for (k, s) in self.steps.as_slice().iter().enumerate() {
-            let i = index(s.foot);
+            let i = s.foot.index();
             self.cmps[k] = self.centre(1 - i, &feet[1 - i]);
             feet[i] = s.pose;
         }
@@ -399,7 +392,7 @@ impl Gait {
                 self.state.in_contact = [true; 2];
                 match self.dcm.single_supports().get(k).copied() {
                     Some((a, _)) => {
-                        let f = index(self.steps.as_slice()[k].foot);
+                        let f = self.steps.as_slice()[k].foot.index();
                         self.state.phase = Phase::Unload;
                         self.state.ceiling = [self.reloaded(0), self.reloaded(1)];
                         let down = ((a - self.tau) / c.unload).clamp(0.0, 1.0);
@@ -431,7 +424,7 @@ impl Gait {
             }
             Stage::Swing { k } | Stage::Search { k } => {
                 let (a, b) = self.dcm.single_supports()[k];
-                let f = index(self.steps.as_slice()[k].foot);
+                let f = self.steps.as_slice()[k].foot.index();
                 let force = feet[f].normal_force;
                 let searching = matches!(self.stage, Stage::Search { .. });
                 if !searching && self.tau >= b {

@@ -9,7 +9,20 @@ use wbc_control::{Controller, Inputs};
 use wbc_dynamics::{crba, nonlinear_effects, Data, Model};
 
 /// The reduced iCub and the standing posture are the test kit's (one copy for every crate).
+/// Not every test binary uses them, as not every one uses each helper (`dead_code` above).
+#[allow(unused_imports)]
 pub use wbc_testkit::model::{reduced_icub, standing_posture};
+
+/// The iCub's footprints (left, right) in their sole frames: the whole sole, as the
+/// estimator's defaults have it (the right one mirrored), for the walking planner's tests.
+pub fn icub_soles() -> [wbc_control::cwc::SupportRectangle; 2] {
+    let e = wbc_control::EstimatorConfig::default();
+    let (x, y) = (e.sole_x, e.sole_y);
+    [
+        wbc_control::cwc::SupportRectangle { x, y },
+        wbc_control::cwc::SupportRectangle { x, y: [-y[1], -y[0]] },
+    ]
+}
 
 /// The shipped law with the seed's sway (2 cm at 0.15 Hz), as the timed ticks run it.
 pub fn seed_sway() -> ControlConfig {
