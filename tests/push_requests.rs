@@ -19,7 +19,8 @@ use std::time::Duration;
 use wbc_e2e::*;
 use wbc_ipc::{create_node, push_request, ControllerState, Header, PushRequest};
 
-/// The shipped `[push_requests]` (config/plant.toml).
+/// The `[push_requests]` the README documents: config/plant.toml's and the built-in
+/// defaults config/plant-icub.toml takes (checked against what the plant loads).
 const MAX_FORCE: f64 = 100.0;
 const MAX_IMPULSE: f64 = 2.0;
 const MAX_TORQUE: f64 = 2.0;
@@ -33,24 +34,45 @@ struct Attacked {
     log: String,
 }
 
-/// Runs `controller_file` on the shipped plant for `duration` s, sending a burst every
-/// window (plus the push itself) from `first` s on.
-fn attacked(tag: &str, controller_file: &str, first: f64, duration: f64) -> Attacked {
-    let run = Run::new(tag).with_controller_config_from(controller_file, &[]);
-    let cfg = run.plant_config("");
+/// The controller's loop at the iCub's rate, told of its command delay, with the momentum
+/// filter for raw sensors (as config/controller-icub.toml; tests/one_foot.rs's).
+const ICUB_RATE: &[(&str, &str)] = &[
+    ("rate_hz", "rate_hz = 100.0"),
+    ("expected_command_delay_s", "expected_command_delay_s = 0.005"),
+    (
+        "momentum_filter_time_constant_s",
+        "momentum_filter_time_constant_s = 0.005",
+    ),
+];
+
+/// Runs `controller_file` (with `replace`) on the shipped plant file `plant_file` for
+/// `duration` s, sending a burst every window (plus the push itself) from `first` s on.
+fn attacked(
+    tag: &str,
+    controller_file: &str,
+    replace: &[(&str, &str)],
+    plant_file: &str,
+    first: f64,
+    duration: f64,
+) -> Attacked {
+    let run = Run::new(tag).with_controller_config_from(controller_file, replace);
+    let cfg = run.plant_config_from(plant_file, &[], "");
     let text = std::fs::read_to_string(&cfg).unwrap();
-    for key in [
-        format!("max_force = {MAX_FORCE:.1}"),
-        format!("max_impulse = {MAX_IMPULSE:.1}"),
-        format!("window_s = {WINDOW_S:.1}"),
-        format!("max_torque = {MAX_TORQUE:.1}"),
-        format!("max_angular_impulse = {MAX_ANGULAR_IMPULSE:.1}"),
-    ] {
-        assert!(
-            text.contains(&key),
-            "config/plant.toml's [push_requests] has no `{key}`"
-        );
-    }
+    let l = wbc_plant::LoadedConfig::from_str(&text, &cfg)
+        .unwrap()
+        .config
+        .push_requests;
+    assert_eq!(
+        [
+            l.max_force,
+            l.max_impulse,
+            l.max_torque,
+            l.max_angular_impulse,
+            l.window
+        ],
+        [MAX_FORCE, MAX_IMPULSE, MAX_TORQUE, MAX_ANGULAR_IMPULSE, WINDOW_S],
+        "{plant_file}'s [push_requests] are not the documented ones"
+    );
     let node = create_node("wbc-e2e-push-requests").unwrap();
     let tx = push_request(&node, &run.names).unwrap().publisher().unwrap();
     let mut w = Watcher::new(&run.names);
@@ -210,13 +232,58 @@ fn check(tag: &str, a: &Attacked, expected_bursts: usize) {
 #[test]
 fn push_requests_cannot_fell_the_robot_standing() {
     // 8 bursts, one per direction, from 8 s (well after the take-over) through the sway.
-    let a = attacked("push-requests-standing", "config/controller.toml", 8.0, 33.0);
+    let a = attacked(
+        "push-requests-standing",
+        "config/controller.toml",
+        &[],
+        "config/plant.toml",
+        8.0,
+        33.0,
+    );
     check("standing", &a, 8);
 }
 
 #[test]
 fn push_requests_cannot_fell_the_robot_on_the_one_foot_plan() {
     // From the take-over's end through both stances and the returns to two feet.
-    let a = attacked("push-requests-one-foot", "config/one-foot.toml", 2.5, 42.0);
+    let a = attacked(
+        "push-requests-one-foot",
+        "config/one-foot.toml",
+        &[],
+        "config/plant.toml",
+        2.5,
+        42.0,
+    );
     check("one-foot plan", &a, 14);
+}
+
+/// The same at the iCub's rate: its 100 Hz state, 5 ms command delay and raw sensors
+/// (config/plant-icub.toml, which takes the built-in `[push_requests]`), standing on
+/// config/controller-icub.toml.
+#[test]
+fn push_requests_cannot_fell_the_robot_standing_at_100_hz() {
+    let a = attacked(
+        "push-requests-standing-100hz",
+        "config/controller-icub.toml",
+        &[],
+        "config/plant-icub.toml",
+        8.0,
+        33.0,
+    );
+    check("standing at 100 Hz", &a, 8);
+}
+
+/// ... and through the one-foot plan at that rate.
+#[test]
+fn push_requests_cannot_fell_the_robot_on_the_one_foot_plan_at_100_hz() {
+    let a = attacked(
+        "push-requests-one-foot-100hz",
+        "config/one-foot.toml",
+        ICUB_RATE,
+        "config/plant-icub.toml",
+        2.5,
+        42.0,
+    );
+    // A burst takes 48 ticks to send, half a second at this rate: 13 fit in the plan.
+    check("one-foot plan at 100 Hz", &a, 13);
 }
