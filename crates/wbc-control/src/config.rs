@@ -17,6 +17,11 @@ pub struct Gains {
     /// Integral gain on the angular momentum `K_i^ang`, s⁻²: restores the orientation the
     /// angular momentum integrates to (without it three closed-loop poles sit at zero).
     pub angular_momentum_integral: [f64; 3],
+    /// `K_R`, N·m/rad per world axis: the base's orientation error from its reference (the
+    /// take-over orientation, turned with the feet's mean yaw) fed into the angular rows
+    /// of `Ḣ*`, `−K_R e_R`. The ground then turns the whole body back when the swing leg's
+    /// momentum has turned the trunk the other way. 0 (the default): off.
+    pub base_orientation_stiffness: [f64; 3],
     /// Posture stiffness `K_p^q`, s⁻² (acceleration level: the same for every joint).
     pub posture_stiffness: f64,
     /// Posture damping `K_d^q`, s⁻¹.
@@ -36,6 +41,7 @@ impl Default for Gains {
             linear_momentum_damping: [6.0; 3],
             angular_momentum_damping: [4.0; 3],
             angular_momentum_integral: [4.0; 3],
+            base_orientation_stiffness: [0.0; 3],
             posture_stiffness: 50.0,
             posture_damping: 14.0,
             posture_weights: Default::default(),
@@ -334,6 +340,7 @@ pub const RANGES: &[Range] = &[
     Range::new("gains.linear_momentum_damping[]", 0.0, 1e3, "s⁻¹").above_min(),
     Range::new("gains.angular_momentum_damping[]", 0.0, 1e3, "s⁻¹").above_min(),
     Range::new("gains.angular_momentum_integral[]", 0.0, 1e4, "s⁻²"),
+    Range::new("gains.base_orientation_stiffness[]", 0.0, 1e4, "N·m/rad"),
     Range::new("gains.posture_stiffness", 0.0, 1e5, "s⁻²").above_min(),
     Range::new("gains.posture_damping", 0.0, 1e3, "s⁻¹").above_min(),
     Range::new("gains.posture_weights.*", 0.0, 1e6, "").above_min(),

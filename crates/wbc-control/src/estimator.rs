@@ -48,7 +48,9 @@
 
 use nalgebra::{Matrix3, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
-use wbc_dynamics::spatial::{quaternion_xyzw_to_rotation, rotation_to_quaternion_xyzw, Placement};
+use wbc_dynamics::spatial::{
+    quaternion_xyzw_to_rotation, rotation_to_quaternion_xyzw, rotation_z, Placement,
+};
 use wbc_dynamics::{forward_kinematics_chain, frame_placement, Data, FrameId, Model};
 
 use crate::law::center_of_pressure;
@@ -649,14 +651,11 @@ fn yaw_alignment_terms(r: &Matrix3<f64>, reference: &Matrix3<f64>) -> (f64, f64)
     (m[(0, 1)] - m[(1, 0)], m[(0, 0)] + m[(1, 1)])
 }
 
-/// `Rz(ψ)` of [`yaw_alignment`], built from `cos ψ = b/√(a² + b²)`, `sin ψ = a/√(a² + b²)`
-/// without the angle: no arctangent and no sine in the tick. Undefined alignment (`a = b =
-/// 0`) gives no turn, as `atan2(0, 0) = 0` does.
+/// `Rz(ψ)` of [`yaw_alignment`], built without the angle (no arctangent and no sine in the
+/// tick). Undefined alignment (`a = b = 0`) gives no turn, as `atan2(0, 0) = 0` does.
 fn yaw_alignment_rotation(r: &Matrix3<f64>, reference: &Matrix3<f64>) -> Matrix3<f64> {
     let (a, b) = yaw_alignment_terms(r, reference);
-    let n = (a * a + b * b).sqrt();
-    let (s, c) = if n > 0.0 { (a / n, b / n) } else { (0.0, 1.0) };
-    Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+    rotation_z(a, b)
 }
 
 /// Angular velocity that the joints between the base and `frame` give it (base frame;

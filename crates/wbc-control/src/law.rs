@@ -4,7 +4,7 @@
 //! Contact wrenches are at the sole origin with world axes.
 
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
-use wbc_dynamics::spatial::{skew, Placement};
+use wbc_dynamics::spatial::{rotation_z, skew, Placement};
 
 use crate::config::{ComReference, Distribution, Gains};
 
@@ -68,6 +68,37 @@ pub fn momentum_rate_reference(
             - gains.angular_momentum_integral[k] * angular_momentum_integral[k];
     }
     out
+}
+
+/// The orientation error of `r` from `r_ref` in world axes, `e = sin θ · k` for `r = exp(θ k̂)
+/// r_ref`: the vector of the skew part of `r r_refᵀ`. Exact direction, magnitude `sin θ`
+/// (the error the orientation feedback of `Ḣ*` needs, without the logarithm's trigonometry).
+pub fn orientation_error(r: &Matrix3<f64>, r_ref: &Matrix3<f64>) -> Vector3<f64> {
+    let m = r * r_ref.transpose();
+    0.5 * Vector3::new(
+        m[(2, 1)] - m[(1, 2)],
+        m[(0, 2)] - m[(2, 0)],
+        m[(1, 0)] - m[(0, 1)],
+    )
+}
+
+/// The reference of the base's orientation: its orientation at take-over `r0`, turned about
+/// the vertical by the feet's mean yaw since then (`soles0` their orientations at
+/// take-over): the trunk faces where the walk goes, upright as it stood.
+pub fn heading_reference(
+    r0: &Matrix3<f64>,
+    soles: &[Placement; 2],
+    soles0: &[Matrix3<f64>; 2],
+) -> Matrix3<f64> {
+    // Summed over the feet, `atan2(m₁₀ − m₀₁, m₀₀ + m₁₁)` of `m = R R₀ᵀ` is their mean yaw
+    // change (as unit vectors summed).
+    let (mut s, mut c) = (0.0, 0.0);
+    for (sole, r0_sole) in soles.iter().zip(soles0) {
+        let m = sole.rotation * r0_sole.transpose();
+        s += m[(1, 0)] - m[(0, 1)];
+        c += m[(0, 0)] + m[(1, 1)];
+    }
+    rotation_z(s, c) * r0
 }
 
 /// Equation (4): `Ḣ = A f + f_g` with `A = [X_l X_r]`, `X_i = [I 0; S(p_i − x_com) I]`.

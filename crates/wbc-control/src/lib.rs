@@ -25,8 +25,8 @@ pub mod sequence;
 pub mod walking;
 
 use faer::Mat;
-use nalgebra::{DMatrix, Vector3, Vector6};
-use wbc_dynamics::spatial::{Inertia, Placement};
+use nalgebra::{DMatrix, Matrix3, Vector3, Vector6};
+use wbc_dynamics::spatial::{quaternion_xyzw_to_rotation, Inertia, Placement};
 use wbc_dynamics::{
     ccrba, crba_from_kinematics, frame_classical_acceleration_bias, frame_jacobian, frame_placement,
     nonlinear_effects_from_kinematics, Data, FrameId, Model,
@@ -217,6 +217,10 @@ pub struct Controller {
     posture_ref: Vec<f64>,
     posture_acc: Vec<f64>,
     com0: Vector3<f64>,
+    /// The base's orientation and the soles' at take-over: the base orientation feedback's
+    /// reference ([`law::heading_reference`]).
+    base_rotation0: Matrix3<f64>,
+    sole_rotations0: [Matrix3<f64>; 2],
     ang_integral: Vector3<f64>,
     t0: f64,
     last_time: f64,
@@ -294,6 +298,8 @@ impl Controller {
             posture_ref: vec![0.0; n],
             posture_acc: vec![0.0; n],
             com0: Vector3::zeros(),
+            base_rotation0: Matrix3::identity(),
+            sole_rotations0: [Matrix3::identity(); 2],
             ang_integral: Vector3::zeros(),
             t0: 0.0,
             last_time: 0.0,
@@ -468,6 +474,10 @@ impl Controller {
             .estimate(model, data, s, ds, imu, 0.0, &mut self.q, &mut self.v);
         ccrba(&self.model, &mut self.data, &self.q, &self.v);
         self.com0 = self.data.com;
+        self.base_rotation0 = quaternion_xyzw_to_rotation([self.q[3], self.q[4], self.q[5], self.q[6]]);
+        self.sole_rotations0 = self
+            .soles
+            .map(|f| frame_placement(&self.model, &self.data, f).rotation);
         self.posture_ref.copy_from_slice(inputs.joint_positions);
         self.ang_integral = Vector3::zeros();
         self.t0 = inputs.time;
@@ -654,7 +664,7 @@ impl Controller {
         let g = model.gravity();
         self.ang_integral += momentum.fixed_rows::<3>(3) * dt;
         let mass = model.total_mass();
-        let hdot = law::momentum_rate_reference(
+        let mut hdot = law::momentum_rate_reference(
             &self.cfg.gains,
             mass,
             &com,
@@ -662,6 +672,16 @@ impl Controller {
             &self.ang_integral,
             com_ref,
         );
+        let k_r = &self.cfg.gains.base_orientation_stiffness;
+        if k_r.iter().any(|&k| k > 0.0) {
+            let q = &self.q;
+            let r = quaternion_xyzw_to_rotation([q[3], q[4], q[5], q[6]]);
+            let r_ref = law::heading_reference(&self.base_rotation0, soles, &self.sole_rotations0);
+            let e = law::orientation_error(&r, &r_ref);
+            for k in 0..3 {
+                hdot[3 + k] -= k_r[k] * e[k];
+            }
+        }
         let a = law::wrench_map(&soles[0].translation, &soles[1].translation, &com);
         let fg = law::gravity_wrench(mass, &g);
         let limits = &self.cfg.distribution;

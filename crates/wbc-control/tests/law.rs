@@ -581,3 +581,41 @@ fn the_prediction_over_the_command_delay_moves_the_state_not_the_outputs() {
         .fold(0.0, f64::max);
     assert!(d > 1e-6, "the prediction changed nothing ({d:e} N·m)");
 }
+
+/// The base orientation feedback's error is `sin θ · k` for a rotation `exp(θ k̂)` away from
+/// the reference (world axes), whatever the reference, on random rotations; and its
+/// reference turns the take-over orientation by the feet's mean yaw, tilting nothing.
+#[test]
+fn the_orientation_error_and_the_heading_reference_are_what_they_say() {
+    use nalgebra::{Rotation3, Unit, Vector3};
+    use wbc_dynamics::spatial::{axis_angle, Placement};
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let unit = |rng: &mut ChaCha8Rng| {
+        Unit::new_normalize(Vector3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        ))
+    };
+    for _ in 0..1000 {
+        let r_ref = *Rotation3::from_axis_angle(&unit(&mut rng), rng.random_range(-3.0..3.0)).matrix();
+        let k = unit(&mut rng);
+        let theta = rng.random_range(-3.1..3.1);
+        let r = axis_angle(&k, theta) * r_ref;
+        let e = law::orientation_error(&r, &r_ref);
+        assert!((e - k.into_inner() * theta.sin()).norm() < 1e-12, "θ {theta}");
+    }
+    // Heading: soles yawed by ψ_l and ψ_r (each foot tilted too, which must not count)
+    // turn the base's reference by their mean about the vertical.
+    for _ in 0..200 {
+        let r0 = *Rotation3::from_axis_angle(&unit(&mut rng), rng.random_range(-3.0..3.0)).matrix();
+        let soles0 =
+            [0, 1].map(|_| *Rotation3::from_euler_angles(0.0, 0.0, rng.random_range(-3.0..3.0)).matrix());
+        let (psi_l, psi_r) = (rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+        let soles = [psi_l, psi_r].map(|psi| *Rotation3::from_euler_angles(0.0, 0.0, psi).matrix());
+        let soles = [0, 1].map(|f| Placement::new(soles[f] * soles0[f], Vector3::zeros()));
+        let r_ref = law::heading_reference(&r0, &soles, &soles0);
+        let expected = Rotation3::from_euler_angles(0.0, 0.0, 0.5 * (psi_l + psi_r)).matrix() * r0;
+        assert!((r_ref - expected).abs().max() < 1e-12);
+    }
+}

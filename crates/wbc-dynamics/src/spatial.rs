@@ -158,6 +158,16 @@ pub fn axis_angle(axis: &Vec3, angle: f64) -> Mat3 {
     Mat3::identity() + s * k + (1.0 - c) * (k * k)
 }
 
+/// Rotation about z by the angle whose sine and cosine are proportional to `s` and `c`
+/// (`atan2(s, c)`), built without the angle: no trigonometry, for the control tick. `s =
+/// c = 0` (no direction) gives the identity, as `atan2(0, 0) = 0` does.
+#[inline]
+pub fn rotation_z(s: f64, c: f64) -> Mat3 {
+    let n = (s * s + c * c).sqrt();
+    let (s, c) = if n > 0.0 { (s / n, c / n) } else { (0.0, 1.0) };
+    Mat3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+}
+
 /// Rotation matrix of a unit quaternion given as `(x, y, z, w)`.
 pub fn quaternion_xyzw_to_rotation(q: [f64; 4]) -> Mat3 {
     let [x, y, z, w] = q;

@@ -27,6 +27,7 @@
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
+use wbc_dynamics::spatial::rotation_z;
 
 use super::dcm::{ComReference, DcmPlanError};
 use super::footsteps::place_beside;
@@ -177,7 +178,7 @@ fn pose_of(sole: &FootObservation) -> (Pose2, f64) {
 
 fn yaw_rotation(yaw: f64) -> Matrix3<f64> {
     let (s, c) = yaw.sin_cos();
-    Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+    rotation_z(s, c)
 }
 
 impl Gait {
