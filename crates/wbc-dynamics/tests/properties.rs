@@ -434,3 +434,36 @@ fn reduced_model_keeps_mass_and_locks_joints() {
         assert!((xa.translation - xb.translation).norm() < 1e-12, "{frame}");
     }
 }
+
+/// `integrate` step after step, as a simulator does, keeps the base quaternion a unit one
+/// and follows the exact rotation of a constant body angular velocity, all the way round:
+/// a yaw through ±120° (the matrix's trace near 0) once made each step triple the
+/// quaternion's norm error, and the emulated robot's base turned 58° in 4 ms.
+#[test]
+fn integration_step_after_step_keeps_the_rotation_exact_all_the_way_round() {
+    use wbc_dynamics::spatial::{axis_angle, quaternion_xyzw_to_rotation};
+    let model = common::icub_reduced();
+    let (dt, steps) = (1e-3, 14_000);
+    // Yaw at 0.5 rad/s (7 rad in all, more than a turn) with a little roll and pitch, from
+    // the iCub's own start: turned half a turn about z, slightly tilted.
+    let w = Vec3::new(0.01, -0.02, 0.5);
+    let mut q = vec![0.0; model.nq()];
+    let r0 = axis_angle(&Vec3::new(0.0, 0.0, 1.0), std::f64::consts::PI)
+        * axis_angle(&Vec3::new(1.0, 0.0, 0.0), 0.03);
+    q[3..7].copy_from_slice(&wbc_dynamics::spatial::rotation_to_quaternion_xyzw(&r0));
+    let mut v = vec![0.0; model.nv()];
+    v[3..6].copy_from_slice(w.as_slice());
+    let mut next = q.clone();
+    let mut worst_norm = 0.0f64;
+    for _ in 0..steps {
+        integrate(&model, &q, &v, dt, &mut next);
+        std::mem::swap(&mut q, &mut next);
+        let n: f64 = q[3..7].iter().map(|x| x * x).sum::<f64>().sqrt();
+        worst_norm = worst_norm.max((n - 1.0).abs());
+    }
+    assert!(worst_norm < 1e-13, "quaternion norm off by {worst_norm}");
+    let t = dt * steps as f64;
+    let exact = r0 * axis_angle(&w.normalize(), w.norm() * t);
+    let r = quaternion_xyzw_to_rotation([q[3], q[4], q[5], q[6]]);
+    assert!((r - exact).abs().max() < 1e-9, "{}", (r - exact).abs().max());
+}
