@@ -432,6 +432,8 @@ pub const RANGES: &[Range] = &[
     Range::new("walk.search_depth", 0.0, 0.2, "m"),
     Range::new("walk.search_speed", 0.0, 1.0, "m/s").above_min(),
     Range::new("walk.velocity_horizon", 1.0, 16.0, ""),
+    Range::new("walk.crouch", 0.0, 0.2, "m"),
+    Range::new("walk.crouch_s", 0.0, 10.0, "s").above_min(),
     Range::new("walk_plan[].at_s", 0.0, 1e5, "s"),
     Range::new("walk_plan[].goal[]", -100.0, 100.0, "m, rad"),
     Range::new("walk_plan[].velocity[]", -5.0, 5.0, "m/s, rad/s"),
@@ -558,6 +560,16 @@ impl ControlConfig {
                     "unload_s + reload_s ({} s) is longer than timing.double_support_s ({} s): both feet's ceilings would ramp down at once",
                     wbc_config::num(w.unload + w.reload),
                     wbc_config::num(t.double_support)
+                ),
+            );
+        }
+        if w.crouch > 0.0 && w.crouch_time > t.initial + 1e-12 {
+            return bad(
+                "crouch_s",
+                format!(
+                    "{} s is longer than timing.initial_s ({} s): the robot would still be going down at its first lift-off",
+                    wbc_config::num(w.crouch_time),
+                    wbc_config::num(t.initial)
                 ),
             );
         }

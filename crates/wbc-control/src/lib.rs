@@ -486,7 +486,8 @@ impl Controller {
         self.plan.reset();
         self.gait = self.cfg.walk.as_ref().map(|w| {
             // The world is at the support sole: the CoM's height above the floor.
-            let omega = (self.model.gravity().norm() / self.com0.z.max(0.05)).sqrt();
+            // The walk's DCM is that of the CoM at its walking height.
+            let omega = (self.model.gravity().norm() / (self.com0.z - w.crouch).max(0.05)).sqrt();
             let d = &self.cfg.distribution;
             let weight = self.model.total_mass() * self.model.gravity().norm();
             walking::Gait::new(

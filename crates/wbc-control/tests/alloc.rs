@@ -295,7 +295,7 @@ fn walking_plans_and_samples_do_not_allocate() {
     let mut sum = 0.0;
     for k in 0..20 {
         let goal = Pose2::new(0.1 * k as f64, 0.02 * k as f64, 0.05 * k as f64);
-        plan_to_goal(feet, &goal, None, &limits, &soles, &mut steps);
+        plan_to_goal(feet, &goal, None, false, &limits, &soles, &mut steps);
         let v = Velocity {
             vx: 0.2,
             vy: 0.0,
@@ -305,6 +305,7 @@ fn walking_plans_and_samples_do_not_allocate() {
             feet,
             Pose2::midway(&feet[0], &feet[1]),
             Support::Left,
+            false,
             v,
             timing.step(),
             6,

@@ -157,8 +157,11 @@ fn commanded(cmd: WalkCommand) -> (Gait, IdealFeet, CommandReport) {
 #[test]
 fn a_goal_is_walked_step_by_step_each_contact_confirmed_by_force() {
     let (mut g, mut feet, report) = commanded(WalkCommand::Goal(Pose2::new(1.0, 0.0, 0.0)));
-    assert_eq!(report.steps, 6, "{report:?}");
+    // From standing the first step is half of the 0.2 m limit: the robot's pose advances
+    // 0.1, 0.3, 0.5, 0.7, 0.9 and 1.0 m, then the feet close.
+    assert_eq!(report.steps, 7, "{report:?}");
     let planned: Vec<Footstep> = g.footsteps().as_slice().to_vec();
+    assert!((planned[0].pose.x - 0.1).abs() < 1e-9, "{:?}", planned[0]);
     let w = walk(&mut g, &mut feet, DT, 30.0, None);
     assert_eq!(w.touchdowns, planned.len());
     assert_eq!(g.stage(), Stage::Standing);
@@ -274,4 +277,55 @@ fn no_early_touchdown_on_a_flat_floor_and_one_on_a_raised_one() {
     let w = walk(&mut g, &mut feet, DT, 30.0, None);
     assert!(w.events & EVENT_TOUCHDOWN_EARLY != 0);
     assert_eq!(g.stage(), Stage::Standing);
+}
+
+/// With `crouch` the CoM reference goes down by it over `crouch_s` from the command — all
+/// the way before the first lift-off — stays down while walking and comes back up once the
+/// walk stands, smoothly (quintic: the height's rate starts and ends at 0).
+#[test]
+fn the_walk_crouches_before_its_first_lift_off_and_stands_up_after() {
+    let cfg = WalkConfig {
+        crouch: 0.02,
+        crouch_time: 0.8,
+        ..WalkConfig::default()
+    };
+    let mut g = Gait::new(&cfg, (9.81f64 / 0.53).sqrt(), soles(), 1.5 * WEIGHT, WEIGHT);
+    let mut feet = IdealFeet::standing();
+    let obs = feet.observe(g.state());
+    g.update(0.0, &obs, &home());
+    g.command(WalkCommand::Goal(Pose2::new(0.3, 0.0, 0.0)), &obs, home().xy())
+        .unwrap();
+    let (mut t, mut state) = (0.0, *g.state());
+    let (mut at_lift_off, mut stood_at, mut largest_step) = (None, None, 0.0f64);
+    let mut last_z = 0.0;
+    while t < 30.0 {
+        t += DT;
+        let obs = feet.observe(&state);
+        state = *g.update(t, &obs, &home());
+        let [z, vz, _] = [
+            state.com_offset[0].z,
+            state.com_offset[1].z,
+            state.com_offset[2].z,
+        ];
+        largest_step = largest_step.max((z - last_z).abs());
+        last_z = z;
+        if at_lift_off.is_none() && state.swing.is_some() {
+            at_lift_off = Some((z, vz));
+        }
+        if stood_at.is_none() && g.stage() == Stage::Standing {
+            stood_at = Some(t);
+        }
+        if stood_at.is_some_and(|s| t > s + 1.0) {
+            break;
+        }
+    }
+    let (z, vz) = at_lift_off.expect("the walk lifted a foot");
+    assert!(
+        (z + 0.02).abs() < 1e-12 && vz.abs() < 1e-12,
+        "at lift-off: z {z}, ż {vz}"
+    );
+    assert!(stood_at.is_some(), "the walk ended standing");
+    assert!(state.com_offset[0].z.abs() < 1e-12 && state.com_offset[1].z.abs() < 1e-12);
+    // Quintic over 0.8 s: at most 1.875 · 0.02 / 0.8 m/s, i.e. 47 µm a 1 ms tick.
+    assert!(largest_step < 1.875 * 0.02 / 0.8 * DT * 1.01, "{largest_step}");
 }

@@ -87,7 +87,7 @@ fn two_metres_forward_in_steps_of_twenty_centimetres_and_a_closing_step() {
     let start = standing(&Pose2::default());
     let goal = Pose2::new(2.0, 0.0, 0.0);
     let mut out = Footsteps::default();
-    let plan = plan_to_goal(start, &goal, None, &l, &soles(), &mut out);
+    let plan = plan_to_goal(start, &goal, None, false, &l, &soles(), &mut out);
     assert!(plan.reached);
     // 10 steps of 0.2 m (each foot leapfrogging the other), then the left closes.
     assert_eq!(out.len(), 11, "{:?}", out.as_slice());
@@ -104,6 +104,98 @@ fn two_metres_forward_in_steps_of_twenty_centimetres_and_a_closing_step() {
     assert!((mid.x - 2.0).abs() < 1e-9 && mid.y.abs() < 1e-9 && mid.yaw.abs() < 1e-12);
 }
 
+/// From rest the first step goes half as far (forward and backward), the rest as far as
+/// the limits allow; sideways and turning are not shortened. Both planners.
+#[test]
+fn the_first_step_from_rest_is_half_a_step() {
+    let l = StepLimits::default();
+    let start = standing(&Pose2::default());
+    let mut out = Footsteps::default();
+    for (goal, first_x) in [(2.0, 0.5 * l.forward), (-1.0, -0.5 * l.backward)] {
+        assert!(
+            plan_to_goal(
+                start,
+                &Pose2::new(goal, 0.0, 0.0),
+                None,
+                true,
+                &l,
+                &soles(),
+                &mut out
+            )
+            .reached
+        );
+        let steps = out.as_slice();
+        assert!(
+            (steps[0].pose.x - first_x).abs() < 1e-12,
+            "{goal}: {:?}",
+            steps[0]
+        );
+        // The second lands a full step ahead of (or behind) the first.
+        let full = if goal > 0.0 { l.forward } else { -l.backward };
+        assert!(
+            (steps[1].pose.x - steps[0].pose.x - full).abs() < 1e-12,
+            "{goal}: {:?}",
+            &steps[..2]
+        );
+        check_steps(start, steps, &l, "from rest");
+    }
+    // A turn from rest is not shortened.
+    plan_to_goal(
+        start,
+        &Pose2::new(0.0, 0.0, PI / 2.0),
+        None,
+        true,
+        &l,
+        &soles(),
+        &mut out,
+    );
+    assert!(
+        (out.as_slice()[0].pose.yaw - l.yaw).abs() < 1e-12,
+        "{:?}",
+        out.as_slice()[0]
+    );
+    // A velocity faster than half a step per period: the first step is clipped to half.
+    let v = Velocity {
+        vx: 0.3,
+        vy: 0.0,
+        wz: 0.0,
+    };
+    plan_velocity(
+        start,
+        Pose2::midway(&start[0], &start[1]),
+        Support::Left,
+        true,
+        v,
+        1.0,
+        4,
+        &l,
+        &soles(),
+        &mut out,
+    );
+    assert!(
+        (out.as_slice()[0].pose.x - 0.5 * l.forward).abs() < 1e-12,
+        "{:?}",
+        out.as_slice()[0]
+    );
+    plan_velocity(
+        start,
+        Pose2::midway(&start[0], &start[1]),
+        Support::Left,
+        false,
+        v,
+        1.0,
+        4,
+        &l,
+        &soles(),
+        &mut out,
+    );
+    assert!(
+        (out.as_slice()[0].pose.x - l.forward).abs() < 1e-12,
+        "{:?}",
+        out.as_slice()[0]
+    );
+}
+
 #[test]
 fn turning_in_place_stays_within_fifteen_degrees_a_step_and_keeps_the_feet_apart() {
     let l = StepLimits::default();
@@ -112,7 +204,7 @@ fn turning_in_place_stays_within_fifteen_degrees_a_step_and_keeps_the_feet_apart
         let goal = Pose2::new(0.0, 0.0, yaw);
         let mut out = Footsteps::default();
         assert!(
-            plan_to_goal(start, &goal, None, &l, &soles(), &mut out).reached,
+            plan_to_goal(start, &goal, None, false, &l, &soles(), &mut out).reached,
             "{yaw}"
         );
         // The side it turns to opens first.
@@ -149,7 +241,7 @@ fn random_goals_are_reached_within_the_steps_reach_and_without_collision() {
             rng.random_range(-PI..PI),
         ));
         let mut out = Footsteps::default();
-        let plan = plan_to_goal(start, &goal, None, &l, &soles(), &mut out);
+        let plan = plan_to_goal(start, &goal, None, false, &l, &soles(), &mut out);
         let feet = check_steps(start, out.as_slice(), &l, &format!("goal {case}"));
         if plan.reached {
             reached += 1;
@@ -188,6 +280,7 @@ fn a_velocity_beyond_the_steps_is_clipped_and_reported() {
         start,
         Pose2::midway(&start[0], &start[1]),
         Support::Left,
+        false,
         v,
         t,
         8,
@@ -210,6 +303,7 @@ fn a_velocity_beyond_the_steps_is_clipped_and_reported() {
         start,
         Pose2::midway(&start[0], &start[1]),
         Support::Right,
+        false,
         v,
         t,
         8,
@@ -251,6 +345,7 @@ fn random_velocities_step_within_the_reach_and_without_collision() {
             start,
             Pose2::midway(&start[0], &start[1]),
             swing,
+            false,
             v,
             0.8,
             12,
@@ -270,7 +365,15 @@ fn walk_plan() -> (DcmPlan, Vec<Vector2<f64>>, DcmTiming, Vec<[Pose2; 2]>) {
     let l = StepLimits::default();
     let start = standing(&Pose2::default());
     let mut out = Footsteps::default();
-    plan_to_goal(start, &Pose2::new(1.0, 0.2, 0.5), None, &l, &soles(), &mut out);
+    plan_to_goal(
+        start,
+        &Pose2::new(1.0, 0.2, 0.5),
+        None,
+        false,
+        &l,
+        &soles(),
+        &mut out,
+    );
     let soles = soles();
     let centre = |foot: Support, pose: &Pose2| pose.transform_point(soles[foot.index()].center().xy());
     // Single support k stands on the foot that does not swing in step k: the other

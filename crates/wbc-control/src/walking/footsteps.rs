@@ -129,11 +129,13 @@ pub fn place_beside(robot: &Pose2, foot: Support, width: f64) -> Pose2 {
 /// places beside it. The first foot to swing is `first`, or (`None`) the one on the side
 /// the goal lies or turns to (left when straight ahead or behind), so that the feet open
 /// rather than cross. `soles` are the footprints (left, right) in the sole frames, for the
-/// collision check.
+/// collision check. `from_rest`: the robot stands still, and its first step goes at most
+/// half as far forward or backward ([`StepLimits::from_rest`]).
 pub fn plan_to_goal(
     feet: [Pose2; 2],
     goal: &Pose2,
     first: Option<Support>,
+    from_rest: bool,
     limits: &StepLimits,
     soles: &[SupportRectangle; 2],
     out: &mut Footsteps,
@@ -147,11 +149,16 @@ pub fn plan_to_goal(
         place_beside(goal, Support::Left, limits.width),
         place_beside(goal, Support::Right, limits.width),
     ];
-    let (dx_max, dx_min, dy_max, dyaw_max) = limits.per_step();
-    for _ in 0..MAX_FOOTSTEPS {
+    for k in 0..MAX_FOOTSTEPS {
         if at_place(&feet[0], &places[0]) && at_place(&feet[1], &places[1]) {
             return GoalPlan { reached: true };
         }
+        let limits = if k == 0 && from_rest {
+            &limits.from_rest()
+        } else {
+            limits
+        };
+        let (dx_max, dx_min, dy_max, dyaw_max) = limits.per_step();
         let d = robot.between(goal);
         robot = robot.compose(&Pose2::new(
             d.x.clamp(dx_min, dx_max),
@@ -191,6 +198,18 @@ impl VelocityClip {
 }
 
 impl StepLimits {
+    /// The limits of a first step from standing: half as far forward and backward. The CoM
+    /// starts at rest between the feet and is still close to the stance foot when the first
+    /// swing lands; a full step there is beyond the leg's reach (on the iCub, measured: the
+    /// knee straight at a 0.15 m first touch-down, the foot landing on its toe).
+    pub fn from_rest(&self) -> StepLimits {
+        StepLimits {
+            forward: 0.5 * self.forward,
+            backward: 0.5 * self.backward,
+            ..*self
+        }
+    }
+
     /// How far the robot's pose may advance in one step: forward, backward (negative),
     /// sideways either way, and turned either way. A step lands the swing foot up to
     /// `forward` ahead of the stance foot, so the pose between them advances by as much;
@@ -233,12 +252,14 @@ impl StepLimits {
 /// the soles at `feet` with `swing` the next foot to lift, into `out`. The robot's pose
 /// after step `k` is where the velocity, held, takes `robot` (its pose now: midway between
 /// the soles standing; on the way, the pose beside the foot that last landed) in
-/// `k · step_s`; each foot aims at its place beside that pose, within the step's reach.
+/// `k · step_s`; each foot aims at its place beside that pose, within the step's reach
+/// (`from_rest`: the first within [`StepLimits::from_rest`]).
 #[allow(clippy::too_many_arguments)]
 pub fn plan_velocity(
     feet: [Pose2; 2],
     robot: Pose2,
     swing: Support,
+    from_rest: bool,
     v: Velocity,
     step_s: f64,
     steps: usize,
@@ -252,8 +273,13 @@ pub fn plan_velocity(
     let mut feet = feet;
     let mut swing = swing;
     let mut robot = robot;
-    for _ in 0..steps.min(MAX_FOOTSTEPS) {
+    for k in 0..steps.min(MAX_FOOTSTEPS) {
         robot = advance(&robot, &v, step_s);
+        let limits = if k == 0 && from_rest {
+            &limits.from_rest()
+        } else {
+            limits
+        };
         step_beside(&robot, &mut feet, &mut swing, limits, soles, out);
     }
     clip

@@ -73,6 +73,15 @@ pub struct WalkConfig {
     pub search_speed: f64,
     /// Footsteps planned ahead for a velocity command.
     pub velocity_horizon: usize,
+    /// The CoM is lowered this much while walking, m: standing, the iCub's knees are
+    /// nearly straight (hip to ankle 0.423 m of the 0.435 m the leg reaches), so a foot
+    /// 0.1 m ahead of the hip is already out of reach; 4 cm lower, 0.2 m is in it.
+    pub crouch: f64,
+    /// ... over this time (quintic, at rest at both ends), from the command that starts a
+    /// walk, and back up once it has ended, s. At most `timing.initial_s`: the robot is
+    /// down before its first lift-off.
+    #[serde(rename = "crouch_s")]
+    pub crouch_time: f64,
 }
 
 impl Default for WalkConfig {
@@ -90,6 +99,8 @@ impl Default for WalkConfig {
             search_depth: 0.02,
             search_speed: 0.05,
             velocity_horizon: 4,
+            crouch: 0.0,
+            crouch_time: 1.0,
         }
     }
 }
@@ -168,6 +179,8 @@ pub struct Gait {
     state: ContactState,
     /// Law time the walk started waiting for a lift-off.
     waiting_since: Option<f64>,
+    /// The CoM's height offset: from, to (m), since (law time, s).
+    height: (f64, f64, f64),
 }
 
 fn pose_of(sole: &FootObservation) -> (Pose2, f64) {
@@ -225,6 +238,7 @@ impl Gait {
                 ..ContactState::default()
             },
             waiting_since: None,
+            height: (0.0, 0.0, 0.0),
         }
     }
 
@@ -298,8 +312,16 @@ impl Gait {
         match cmd {
             WalkCommand::Goal(g) => {
                 let goal = robot.compose(&g);
-                report.goal_beyond_plan =
-                    !plan_to_goal(self.feet, &goal, swing, &c.limits, &self.soles, &mut self.steps).reached;
+                report.goal_beyond_plan = !plan_to_goal(
+                    self.feet,
+                    &goal,
+                    swing,
+                    swing.is_none(),
+                    &c.limits,
+                    &self.soles,
+                    &mut self.steps,
+                )
+                .reached;
             }
             WalkCommand::Velocity(v) => {
                 let first = swing.unwrap_or(if v.vy < 0.0 || v.vy == 0.0 && v.wz < 0.0 {
@@ -321,6 +343,7 @@ impl Gait {
                     self.feet,
                     from,
                     first,
+                    swing.is_none(),
                     v,
                     c.timing.step(),
                     c.velocity_horizon,
@@ -336,7 +359,15 @@ impl Gait {
                     let a = next.other().index();
                     let beside = place_beside(&self.feet[a], next, c.limits.width);
                     let goal = Pose2::midway(&self.feet[a], &beside);
-                    plan_to_goal(self.feet, &goal, swing, &c.limits, &self.soles, &mut self.steps);
+                    plan_to_goal(
+                        self.feet,
+                        &goal,
+                        swing,
+                        false,
+                        &c.limits,
+                        &self.soles,
+                        &mut self.steps,
+                    );
                 }
                 // Standing already.
                 None => self.steps.clear(),
@@ -464,10 +495,45 @@ impl Gait {
             let [_, v, a] = self.com.advance(&s, self.dcm.omega(), dt);
             self.com_rates = [v, a];
         }
-        let lift = |v: Vector2<f64>| Vector3::new(v.x, v.y, 0.0);
+        let [z, vz, az] = self.height_offset(t);
         let x = self.com.position - com_home.xy();
-        self.state.com_offset = [lift(x), lift(self.com_rates[0]), lift(self.com_rates[1])];
+        let (v, a) = (self.com_rates[0], self.com_rates[1]);
+        self.state.com_offset = [
+            Vector3::new(x.x, x.y, z),
+            Vector3::new(v.x, v.y, vz),
+            Vector3::new(a.x, a.y, az),
+        ];
         &self.state
+    }
+
+    /// The CoM's height offset at law time `t` and its rates: down by `crouch` while
+    /// walking, back to 0 standing, each change a quintic over `crouch_s` from where the
+    /// last one had come to.
+    fn height_offset(&mut self, t: f64) -> [f64; 3] {
+        let target = if self.stage == Stage::Standing {
+            0.0
+        } else {
+            -self.cfg.crouch
+        };
+        let quintic = |(from, to, since): (f64, f64, f64), d: f64| {
+            let tau = if d > 0.0 {
+                ((t - since) / d).clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
+            let h = to - from;
+            [
+                from + h * tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau),
+                h * 30.0 * tau * tau * (1.0 - tau) * (1.0 - tau) / d.max(1e-9),
+                h * 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (d * d).max(1e-18),
+            ]
+        };
+        let d = self.cfg.crouch_time;
+        if target != self.height.1 {
+            let now = quintic(self.height, d)[0];
+            self.height = (now, target, t);
+        }
+        quintic(self.height, d)
     }
 
     /// The ceiling of `foot` as its reload since its touch-down allows, N.
