@@ -10,6 +10,7 @@ __version__ = "0.1.0"
 __all__ = list(_channels_all) + [
     "MESSAGES",
     "MAX_JOINTS",
+    "TELEMETRY_FOOTSTEPS",
     "JOINT_NAME_LEN",
     "LINK_NAME_LEN",
     "ControlMode",

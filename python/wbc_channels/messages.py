@@ -11,6 +11,8 @@ import ctypes
 import enum
 
 MAX_JOINTS = 40
+# Footsteps Telemetry carries ahead (wbc_ipc::TELEMETRY_FOOTSTEPS).
+TELEMETRY_FOOTSTEPS = 4
 JOINT_NAME_LEN = 32
 LINK_NAME_LEN = 64
 
@@ -179,7 +181,7 @@ class TorqueCommand(_Message):
 
 
 class Telemetry(_Message):
-    TYPE_NAME = "wbc.Telemetry.v3"
+    TYPE_NAME = "wbc.Telemetry.v4"
     _fields_ = [
         ("header", Header),
         ("state_seq", _u64),
@@ -220,6 +222,12 @@ class Telemetry(_Message):
         ("momentum_rate_residual", _f64 * 6),
         ("base_position", _f64 * 3),
         ("base_orientation_xyzw", _f64 * 4),
+        ("dcm", _f64 * 2),
+        ("dcm_ref", _f64 * 2),
+        ("cmp_ref", _f64 * 2),
+        ("footsteps", _f64 * (3 * TELEMETRY_FOOTSTEPS)),
+        ("footstep_count", _u32),
+        ("footstep_feet", _u32),
     ]
 
 

@@ -149,8 +149,29 @@ pub struct Outputs {
     /// The swing task's desired sole acceleration `a*` (linear, angular; world axes),
     /// zero while no foot swings.
     pub swing_acceleration: Vector6<f64>,
+    /// The capture point and the walk's footsteps (docs/control-law.md, "Walking").
+    pub walk: WalkOutputs,
     /// Seconds since start.
     pub time: f64,
+}
+
+/// Footsteps the outputs carry ahead, at most.
+pub const UPCOMING_FOOTSTEPS: usize = 4;
+
+/// The walk's part of the outputs; the DCM also without a walk.
+#[derive(Debug, Clone, Copy)]
+pub struct WalkOutputs {
+    /// The DCM (capture point) `ξ = x + ẋ/ω` of the estimated CoM, horizontal, world, m
+    /// (`ω = √(g/z)` of the CoM's height at take-over, less the walk's `crouch`).
+    pub dcm: nalgebra::Vector2<f64>,
+    /// The same of the CoM reference: the walk's DCM plan while walking (its CoM
+    /// reference is integrated from it, `ẋ = ω(ξ − x)`, so this is the plan's `ξ`).
+    pub dcm_ref: nalgebra::Vector2<f64>,
+    /// The CMP the reference implies, `r = x − ẍ/ω²`, horizontal, world, m.
+    pub cmp_ref: nalgebra::Vector2<f64>,
+    /// The footsteps still to land, the swinging (or next) one first; `upcoming_len` valid.
+    pub upcoming: [walking::Footstep; UPCOMING_FOOTSTEPS],
+    pub upcoming_len: usize,
 }
 
 impl Outputs {
@@ -177,6 +198,16 @@ impl Outputs {
             distribution: DistributionStatus::default(),
             contact: ContactState::default(),
             sole_positions: [Vector3::zeros(); 2],
+            walk: WalkOutputs {
+                dcm: Default::default(),
+                dcm_ref: Default::default(),
+                cmp_ref: Default::default(),
+                upcoming: [walking::Footstep {
+                    foot: config::Support::Left,
+                    pose: Default::default(),
+                }; UPCOMING_FOOTSTEPS],
+                upcoming_len: 0,
+            },
             swing_acceleration: Vector6::zeros(),
             time: 0.0,
         }
@@ -222,6 +253,8 @@ pub struct Controller {
     base_rotation0: Matrix3<f64>,
     sole_rotations0: [Matrix3<f64>; 2],
     ang_integral: Vector3<f64>,
+    /// `√(g/z)` of the CoM's height at take-over (less the walk's `crouch`), s⁻¹: the DCM's.
+    omega: f64,
     t0: f64,
     last_time: f64,
     /// How long `Ḣ*` has been infeasible without a break, s.
@@ -299,6 +332,7 @@ impl Controller {
             posture_acc: vec![0.0; n],
             com0: Vector3::zeros(),
             base_rotation0: Matrix3::identity(),
+            omega: 1.0,
             sole_rotations0: [Matrix3::identity(); 2],
             ang_integral: Vector3::zeros(),
             t0: 0.0,
@@ -484,10 +518,12 @@ impl Controller {
         self.last_time = inputs.time;
         self.saturated_s = 0.0;
         self.plan.reset();
+        // The world is at the support sole: the CoM's height above the floor; the walk's DCM
+        // is that of the CoM at its walking height.
+        let crouch = self.cfg.walk.as_ref().map_or(0.0, |w| w.crouch);
+        self.omega = (self.model.gravity().norm() / (self.com0.z - crouch).max(0.05)).sqrt();
+        let omega = self.omega;
         self.gait = self.cfg.walk.as_ref().map(|w| {
-            // The world is at the support sole: the CoM's height above the floor.
-            // The walk's DCM is that of the CoM at its walking height.
-            let omega = (self.model.gravity().norm() / (self.com0.z - w.crouch).max(0.05)).sqrt();
             let d = &self.cfg.distribution;
             let weight = self.model.total_mass() * self.model.gravity().norm();
             walking::Gait::new(
@@ -627,7 +663,12 @@ impl Controller {
                     }
                     self.walk_next += 1;
                 }
-                *gait.update(t, &feet, &com_ref[0])
+                let state = *gait.update(t, &feet, &com_ref[0]);
+                let up = gait.upcoming();
+                let w = &mut self.out.walk;
+                w.upcoming_len = up.len().min(UPCOMING_FOOTSTEPS);
+                w.upcoming[..w.upcoming_len].copy_from_slice(&up[..w.upcoming_len]);
+                state
             }
             None => *self.plan.update(t, &feet, &com_ref[0]),
         };
@@ -724,6 +765,10 @@ impl Controller {
         out.com = com - self.data.vcom * horizon;
         out.com_velocity = self.data.vcom;
         out.com_ref = com_ref_now;
+        let w2 = self.omega * self.omega;
+        out.walk.dcm = (out.com + out.com_velocity / self.omega).xy();
+        out.walk.dcm_ref = (com_ref[0] + com_ref[1] / self.omega).xy();
+        out.walk.cmp_ref = (com_ref[0] - com_ref[2] / w2).xy();
         // The estimate, unfiltered (the law fed back the filtered one).
         out.momentum = measured;
         out.momentum_rate_ref = hdot;

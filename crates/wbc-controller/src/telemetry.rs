@@ -19,7 +19,7 @@ use wbc_ipc::{
     ESTIMATOR_NOT_FLAT_RIGHT, ESTIMATOR_TILT_FROM_IMU, LAW_COP_SATURATED, LAW_FRICTION_ACTIVE,
     LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT, LAW_MOMENTUM_INFEASIBLE, LAW_TORQUE_SATURATED, PLAN_EVENT_RELEASED,
     PLAN_EVENT_TOUCHDOWN, PLAN_EVENT_TOUCHDOWN_EARLY, PLAN_EVENT_TOUCHDOWN_LATE, PLAN_EVENT_UNLOAD_TIMEOUT,
-    SWING_LEFT, SWING_RIGHT,
+    SWING_LEFT, SWING_RIGHT, TELEMETRY_FOOTSTEPS,
 };
 
 /// Fills the fields of `t` that come from the law: the CoM, momentum and wrenches, the CoP,
@@ -59,6 +59,24 @@ pub fn fill_law(t: &mut Telemetry, o: &Outputs) {
         .copy_from_slice(o.momentum_rate_residual.as_slice());
     t.base_position.copy_from_slice(o.base_position.as_slice());
     t.base_orientation_xyzw = o.base_orientation_xyzw;
+    fill_walk(t, &o.walk);
+}
+
+/// The DCM, its reference, the reference's CMP and the footsteps still to land.
+fn fill_walk(t: &mut Telemetry, w: &wbc_control::WalkOutputs) {
+    t.dcm.copy_from_slice(w.dcm.as_slice());
+    t.dcm_ref.copy_from_slice(w.dcm_ref.as_slice());
+    t.cmp_ref.copy_from_slice(w.cmp_ref.as_slice());
+    let n = w.upcoming_len.min(TELEMETRY_FOOTSTEPS);
+    t.footsteps = [0.0; 3 * TELEMETRY_FOOTSTEPS];
+    t.footstep_feet = 0;
+    for (k, s) in w.upcoming[..n].iter().enumerate() {
+        t.footsteps[3 * k..3 * k + 3].copy_from_slice(&[s.pose.x, s.pose.y, s.pose.yaw]);
+        if s.foot == wbc_control::config::Support::Right {
+            t.footstep_feet |= 1 << k;
+        }
+    }
+    t.footstep_count = n as u32;
 }
 
 /// The `LAW_*` bits of [`Telemetry::law_flags`] for the law's outputs.
@@ -292,6 +310,20 @@ mod tests {
             },
             sole_positions: [v3(6.0), v3(7.0)],
             swing_acceleration: nalgebra::Vector6::zeros(),
+            walk: wbc_control::WalkOutputs {
+                dcm: nalgebra::Vector2::new(8.0, 8.1),
+                dcm_ref: nalgebra::Vector2::new(8.2, 8.3),
+                cmp_ref: nalgebra::Vector2::new(8.4, 8.5),
+                upcoming: [0, 1, 2, 3].map(|k| wbc_control::walking::Footstep {
+                    foot: if k % 2 == 0 {
+                        wbc_control::config::Support::Right
+                    } else {
+                        wbc_control::config::Support::Left
+                    },
+                    pose: wbc_control::walking::Pose2::new(9.0 + k as f64, 9.1 + k as f64, 0.1 * k as f64),
+                }),
+                upcoming_len: 3,
+            },
             time: 1.0,
         }
     }
@@ -325,6 +357,18 @@ mod tests {
         assert_eq!(t.normal_force_ceiling, [900.0, 0.0]);
         assert_eq!(t.swing_position_ref, [5.0, 5.1, 5.2]);
         assert_eq!(t.sole_position, [6.0, 6.1, 6.2, 7.0, 7.1, 7.2]);
+        assert_eq!(
+            (t.dcm, t.dcm_ref, t.cmp_ref),
+            ([8.0, 8.1], [8.2, 8.3], [8.4, 8.5])
+        );
+        // Three of the four footsteps valid, the fourth zeroed; right, left, right: bits 0, 2.
+        assert_eq!(t.footstep_count, 3);
+        assert_eq!(t.footstep_feet, 0b101);
+        assert_eq!(
+            &t.footsteps[..9],
+            &[9.0, 9.1, 0.0, 10.0, 10.1, 0.1, 11.0, 11.1, 0.2]
+        );
+        assert_eq!(&t.footsteps[9..], &[0.0; 3]);
         assert_eq!(t.momentum_rate_residual, [70.0, 71.0, 72.0, 73.0, 74.0, 75.0]);
         assert_eq!(t.base_position, [4.0, 4.1, 4.2]);
         assert_eq!(t.base_orientation_xyzw, [0.1, 0.2, 0.3, 0.9]);

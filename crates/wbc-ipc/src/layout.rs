@@ -139,7 +139,7 @@ pub fn messages() -> Vec<MessageLayout> {
             controller_state, fault, blend, com, com_ref, com_vel, momentum, momentum_rate_ref, wrench_ref,
             wrench_meas, cop, n, law_flags, tau, contact_flags, phase, step, plan_events, estimator_flags, _pad,
             normal_force_ceiling, swing_position_ref, sole_position, momentum_rate_residual, base_position,
-            base_orientation_xyzw),
+            base_orientation_xyzw, dcm, dcm_ref, cmp_ref, footsteps, footstep_count, footstep_feet),
         message!(GroundTruth: header, base_position, base_orientation_xyzw, base_velocity, com, com_velocity,
             contact_wrench, sole_position, contact_points_active, external_wrench, fell, push_status, push_ack_seq),
         message!(BridgeTiming: header, sample_arrival_ns, state_published_ns, command_state_seq, command_stamp_ns,

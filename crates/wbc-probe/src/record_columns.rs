@@ -3,7 +3,7 @@
 //! descriptions and the rows cannot disagree.
 
 use serde::{Deserialize, Serialize};
-use wbc_ipc::{GroundTruth, Telemetry, MAX_JOINTS, SWING_LEFT, SWING_RIGHT};
+use wbc_ipc::{GroundTruth, Telemetry, MAX_JOINTS, SWING_LEFT, SWING_RIGHT, TELEMETRY_FOOTSTEPS};
 
 /// One CSV column: name, unit and meaning.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -507,6 +507,55 @@ fn plan_columns(sink: &mut dyn Sink, t: &Telemetry) {
             "controller's estimate of the base orientation quaternion",
             Value::F(t.base_orientation_xyzw[k]),
         );
+    }
+    walk_fields(sink, t);
+}
+
+/// The DCM, its reference, the reference's CMP and the walk's footsteps (Telemetry v4).
+fn walk_fields(sink: &mut dyn Sink, t: &Telemetry) {
+    for (name, what, v) in [
+        ("dcm", "DCM (capture point) of the estimated CoM", &t.dcm),
+        (
+            "dcm_ref",
+            "DCM of the CoM reference (the walk's plan)",
+            &t.dcm_ref,
+        ),
+        ("cmp_ref", "CMP the CoM reference implies", &t.cmp_ref),
+    ] {
+        for (k, a) in AXES[..2].iter().enumerate() {
+            sink.field(
+                &format!("{name}_{a}"),
+                "m",
+                &format!("{what}, world {a}"),
+                Value::F(v[k]),
+            );
+        }
+    }
+    sink.field(
+        "footstep_count",
+        "1",
+        "the walk's footsteps still to land (0 standing), of which the next 4 follow",
+        Value::U(u64::from(t.footstep_count)),
+    );
+    sink.field(
+        "footstep_feet",
+        "1",
+        "bit k: footstep k is the right foot's",
+        Value::U(u64::from(t.footstep_feet)),
+    );
+    for k in 0..TELEMETRY_FOOTSTEPS {
+        for (c, (a, unit)) in [("x", "m"), ("y", "m"), ("yaw", "rad")].iter().enumerate() {
+            sink.field(
+                &format!("footstep_{k}_{a}"),
+                unit,
+                &format!("planned landing of footstep {k} (0: the swinging or next), world {a}; empty past footstep_count"),
+                if (k as u32) < t.footstep_count {
+                    Value::F(t.footsteps[3 * k + c])
+                } else {
+                    Value::Empty
+                },
+            );
+        }
     }
 }
 

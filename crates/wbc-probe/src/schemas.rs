@@ -182,6 +182,9 @@ presented!(
         ("normal_force_ceiling", Present::Split(LEFT_RIGHT, Part::Scalar)),
         ("sole_position", Present::Split(LEFT_RIGHT, Part::Vec3)),
         ("base_orientation_xyzw", Present::As(Part::Quat)),
+        ("dcm", Present::As(Part::Vec2)),
+        ("dcm_ref", Present::As(Part::Vec2)),
+        ("cmp_ref", Present::As(Part::Vec2)),
     ],
     derived: &[
         Derived { name: "latency_us", value: |t| Value::Double(latency_us(t)) },
@@ -752,7 +755,7 @@ pub type JointInfoMsg = Proto<JointInfo>;
 pub type FtMsg = Proto<FtMeasure>;
 /// `wbc.TorqueCommand.v2` as protobuf.
 pub type TorqueCommandMsg = Proto<TorqueCommand>;
-/// `wbc.Telemetry.v3` as protobuf.
+/// `wbc.Telemetry.v4` as protobuf.
 pub type TelemetryMsg = Proto<Telemetry>;
 /// `wbc.GroundTruth.v1` as protobuf.
 pub type GroundTruthMsg = Proto<GroundTruth>;

@@ -32,8 +32,8 @@ use wbc_dynamics::spatial::rotation_z;
 use super::dcm::{ComReference, DcmPlanError};
 use super::footsteps::place_beside;
 use super::{
-    plan_to_goal, plan_velocity, DcmPlan, DcmTiming, Footsteps, Pose2, StepLimits, SwingTrajectory, Velocity,
-    VelocityClip, MAX_FOOTSTEPS,
+    plan_to_goal, plan_velocity, DcmPlan, DcmTiming, Footstep, Footsteps, Pose2, StepLimits, SwingTrajectory,
+    Velocity, VelocityClip, MAX_FOOTSTEPS,
 };
 use crate::config::Support;
 use crate::cwc::SupportRectangle;
@@ -253,6 +253,16 @@ impl Gait {
     /// The footsteps of the plan under way.
     pub fn footsteps(&self) -> &Footsteps {
         &self.steps
+    }
+
+    /// The footsteps still to land: the one swinging (or next to swing) first; empty
+    /// standing.
+    pub fn upcoming(&self) -> &[Footstep] {
+        let steps = self.steps.as_slice();
+        match self.stage {
+            Stage::Standing => &[],
+            Stage::Transfer { k } | Stage::Swing { k } | Stage::Search { k } => &steps[k.min(steps.len())..],
+        }
     }
 
     pub fn dcm(&self) -> &DcmPlan {

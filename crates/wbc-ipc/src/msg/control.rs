@@ -34,7 +34,7 @@ impl_message!(TorqueCommand, type_names::TORQUE_COMMAND);
 /// One controller tick's timing and internals, on `{controller}/telemetry:o`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend, Pod, Zeroable)]
-#[type_name("wbc.Telemetry.v3")]
+#[type_name("wbc.Telemetry.v4")]
 pub struct Telemetry {
     /// Controller tick sequence and publish stamp.
     pub header: Header,
@@ -120,7 +120,24 @@ pub struct Telemetry {
     pub base_position: [f64; 3],
     /// Estimated base orientation quaternion x, y, z, w (world from base).
     pub base_orientation_xyzw: [f64; 4],
+    /// m, the DCM (capture point) `ξ = x + ẋ/ω` of the estimated CoM, x y, world.
+    pub dcm: [f64; 2],
+    /// m, the DCM of the CoM reference (while walking: the walk's DCM plan), x y, world.
+    pub dcm_ref: [f64; 2],
+    /// m, the CMP the CoM reference implies, `x − ẍ/ω²`, x y, world.
+    pub cmp_ref: [f64; 2],
+    /// The footsteps still to land, the swinging (or next) one first: x, y (m), yaw (rad)
+    /// of each sole, world; [`Telemetry::footstep_count`] of the [`TELEMETRY_FOOTSTEPS`]
+    /// valid, the rest 0.
+    pub footsteps: [f64; 3 * TELEMETRY_FOOTSTEPS],
+    /// How many of `footsteps` are valid.
+    pub footstep_count: u32,
+    /// Bit k set: footstep k is the right foot's (clear: the left's).
+    pub footstep_feet: u32,
 }
+
+/// Footsteps [`Telemetry`] carries ahead.
+pub const TELEMETRY_FOOTSTEPS: usize = 4;
 
 /// `Telemetry::contact_flags`: the left foot is in the law's contact set.
 pub const CONTACT_LEFT: u32 = 1;

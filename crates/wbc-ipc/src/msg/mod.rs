@@ -57,7 +57,7 @@ pub mod type_names {
     /// [`super::TorqueCommand`]
     pub const TORQUE_COMMAND: &str = "wbc.TorqueCommand.v2";
     /// [`super::Telemetry`]
-    pub const TELEMETRY: &str = "wbc.Telemetry.v3";
+    pub const TELEMETRY: &str = "wbc.Telemetry.v4";
     /// [`super::GroundTruth`]
     pub const GROUND_TRUTH: &str = "wbc.GroundTruth.v2";
     /// [`super::BridgeTiming`]
@@ -286,6 +286,8 @@ mod tests {
                 + 8 * MAX_JOINTS
                 + 6 * 4
                 + (2 + 3 + 6 + 6 + 3 + 4) * 8
+                + (2 + 2 + 2 + 3 * TELEMETRY_FOOTSTEPS) * 8
+                + 2 * 4
         );
         assert_eq!(
             size_of::<GroundTruth>(),
