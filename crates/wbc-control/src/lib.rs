@@ -169,9 +169,11 @@ pub struct WalkOutputs {
     pub dcm_ref: nalgebra::Vector2<f64>,
     /// The CMP the reference implies, `r = x − ẍ/ω²`, horizontal, world, m.
     pub cmp_ref: nalgebra::Vector2<f64>,
-    /// The footsteps still to land, the swinging (or next) one first; `upcoming_len` valid.
+    /// The footsteps still to land, the swinging (or next) one first: `remaining` in all,
+    /// the first `upcoming_len` (at most [`UPCOMING_FOOTSTEPS`]) in `upcoming`.
     pub upcoming: [walking::Footstep; UPCOMING_FOOTSTEPS],
     pub upcoming_len: usize,
+    pub remaining: usize,
 }
 
 impl Outputs {
@@ -207,6 +209,7 @@ impl Outputs {
                     pose: Default::default(),
                 }; UPCOMING_FOOTSTEPS],
                 upcoming_len: 0,
+                remaining: 0,
             },
             swing_acceleration: Vector6::zeros(),
             time: 0.0,
@@ -666,6 +669,7 @@ impl Controller {
                 let state = *gait.update(t, &feet, &com_ref[0]);
                 let up = gait.upcoming();
                 let w = &mut self.out.walk;
+                w.remaining = up.len();
                 w.upcoming_len = up.len().min(UPCOMING_FOOTSTEPS);
                 w.upcoming[..w.upcoming_len].copy_from_slice(&up[..w.upcoming_len]);
                 state

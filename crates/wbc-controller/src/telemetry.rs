@@ -76,7 +76,7 @@ fn fill_walk(t: &mut Telemetry, w: &wbc_control::WalkOutputs) {
             t.footstep_feet |= 1 << k;
         }
     }
-    t.footstep_count = n as u32;
+    t.footstep_count = w.remaining as u32;
 }
 
 /// The `LAW_*` bits of [`Telemetry::law_flags`] for the law's outputs.
@@ -323,6 +323,7 @@ mod tests {
                     pose: wbc_control::walking::Pose2::new(9.0 + k as f64, 9.1 + k as f64, 0.1 * k as f64),
                 }),
                 upcoming_len: 3,
+                remaining: 7,
             },
             time: 1.0,
         }
@@ -361,8 +362,9 @@ mod tests {
             (t.dcm, t.dcm_ref, t.cmp_ref),
             ([8.0, 8.1], [8.2, 8.3], [8.4, 8.5])
         );
-        // Three of the four footsteps valid, the fourth zeroed; right, left, right: bits 0, 2.
-        assert_eq!(t.footstep_count, 3);
+        // Seven still to land, of which three are given (the fourth entry zeroed); right,
+        // left, right: bits 0, 2.
+        assert_eq!(t.footstep_count, 7);
         assert_eq!(t.footstep_feet, 0b101);
         assert_eq!(
             &t.footsteps[..9],

@@ -107,6 +107,16 @@ pub struct TeleSample {
     /// The controller's CoM estimate and its reference, controller's world, m.
     pub com: [f64; 3],
     pub com_ref: [f64; 3],
+    /// The DCM of the estimate and of the reference, controller's world, m.
+    pub dcm: [f64; 2],
+    pub dcm_ref: [f64; 2],
+    /// `Telemetry::plan_events` and `phase`.
+    pub plan_events: u32,
+    pub phase: u32,
+    /// The walk's footsteps still to land (`Telemetry::footstep_count`) and the first of
+    /// them (x, y, yaw).
+    pub footstep_count: u32,
+    pub next_footstep: [f64; 3],
 }
 
 /// One ground-truth sample.
@@ -132,6 +142,9 @@ pub struct TruthSample {
     /// Magnitude of the pushes' summed force, N, and torque, N·m.
     pub push_force: f64,
     pub push_torque: f64,
+    /// True base position (simulator's world, m) and orientation (quaternion x y z w).
+    pub base_position: [f64; 3],
+    pub base_orientation_xyzw: [f64; 4],
 }
 
 /// One joint-state sample.
@@ -186,6 +199,12 @@ impl Watcher {
                 law_flags: t.law_flags,
                 com: t.com,
                 com_ref: t.com_ref,
+                dcm: t.dcm,
+                dcm_ref: t.dcm_ref,
+                plan_events: t.plan_events,
+                phase: t.phase,
+                footstep_count: t.footstep_count,
+                next_footstep: [t.footsteps[0], t.footsteps[1], t.footsteps[2]],
             });
         }
         while let Ok(Some(g)) = self.truth.receive() {
@@ -208,6 +227,8 @@ impl Watcher {
                 contacts: g.contact_points_active,
                 push_force: g.external_wrench[..3].iter().map(|x| x * x).sum::<f64>().sqrt(),
                 push_torque: g.external_wrench[3..].iter().map(|x| x * x).sum::<f64>().sqrt(),
+                base_position: g.base_position,
+                base_orientation_xyzw: g.base_orientation_xyzw,
             });
         }
         while let Ok(Some(s)) = self.state.receive() {

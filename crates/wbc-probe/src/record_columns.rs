@@ -549,7 +549,7 @@ fn walk_fields(sink: &mut dyn Sink, t: &Telemetry) {
                 &format!("footstep_{k}_{a}"),
                 unit,
                 &format!("planned landing of footstep {k} (0: the swinging or next), world {a}; empty past footstep_count"),
-                if (k as u32) < t.footstep_count {
+                if (k as u32) < t.footstep_count.min(TELEMETRY_FOOTSTEPS as u32) {
                     Value::F(t.footsteps[3 * k + c])
                 } else {
                     Value::Empty

@@ -127,10 +127,10 @@ pub struct Telemetry {
     /// m, the CMP the CoM reference implies, `x − ẍ/ω²`, x y, world.
     pub cmp_ref: [f64; 2],
     /// The footsteps still to land, the swinging (or next) one first: x, y (m), yaw (rad)
-    /// of each sole, world; [`Telemetry::footstep_count`] of the [`TELEMETRY_FOOTSTEPS`]
-    /// valid, the rest 0.
+    /// of each sole, world; the first `min(footstep_count, TELEMETRY_FOOTSTEPS)` valid,
+    /// the rest 0.
     pub footsteps: [f64; 3 * TELEMETRY_FOOTSTEPS],
-    /// How many of `footsteps` are valid.
+    /// How many footsteps are still to land (of which `footsteps` holds the first four).
     pub footstep_count: u32,
     /// Bit k set: footstep k is the right foot's (clear: the left's).
     pub footstep_feet: u32,
