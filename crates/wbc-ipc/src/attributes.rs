@@ -132,6 +132,14 @@ pub const fn describe(channel: Channel, pattern: Pattern) -> ServiceDescription 
             frames: "simulator world axes, at the link origin",
             doc: "docs/channels.md#pushrequest",
         },
+        (Channel::Walk, _) => ServiceDescription {
+            summary: "walking command for the controller: a goal pose, a velocity held until changed, or a stop",
+            sender: "anyone (at most 4 publishers: wbc-probe walk, a joypad node, scripts)",
+            rate: "on demand; the controller takes the newest at its next tick (while walking, at the next touch-down)",
+            units: "goal m, m, rad; velocity m/s, m/s, rad/s",
+            frames: "the robot's frame when the command is taken (x forward, y left, midway between the soles)",
+            doc: "docs/channels.md#walkrequest",
+        },
         (Channel::ControlMode, _) => ServiceDescription {
             summary: "request-response: ask the plant for a control mode (0 idle, 1 position, 2 torque)",
             sender: "clients: controller, tools (at most 8); server: the plant (1)",
@@ -215,7 +223,7 @@ pub(crate) fn open_or_create_described<F, OpenErr, CreateErr, Err>(
 mod tests {
     use super::*;
 
-    const ALL: [Channel; 13] = Channel::ALL;
+    const ALL: [Channel; 14] = Channel::ALL;
 
     #[test]
     fn every_attribute_fits_iceoryx2_limits() {

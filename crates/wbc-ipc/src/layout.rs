@@ -17,7 +17,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 use crate::msg::{
     BridgeTiming, FtMeasure, GroundTruth, Header, ImuMeasure, JointInfo, JointState, ModeRequest,
-    ModeResponse, PushRequest, Telemetry, TorqueCommand,
+    ModeResponse, PushRequest, Telemetry, TorqueCommand, WalkRequest,
 };
 use crate::{CONTRACT_VERSION, MAX_JOINTS};
 
@@ -145,6 +145,7 @@ pub fn messages() -> Vec<MessageLayout> {
         message!(BridgeTiming: header, sample_arrival_ns, state_published_ns, command_state_seq, command_stamp_ns,
             command_sent_ns),
         message!(PushRequest: header, link, force, torque, duration_ns, start_delay_ns),
+        message!(WalkRequest: header, kind, _pad, values),
         message!(ModeRequest: header, mode, _pad),
         message!(ModeResponse: header, accepted, mode, fault, reason),
     ]

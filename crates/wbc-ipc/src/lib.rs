@@ -114,16 +114,18 @@ pub use msg::{
     push_status_text, PUSH_ACCEPTED, PUSH_REFUSED_BAD_NAME, PUSH_REFUSED_NON_FINITE, PUSH_REFUSED_TOO_LARGE,
     PUSH_REFUSED_TOO_MANY, PUSH_REFUSED_UNKNOWN_LINK,
 };
+pub use msg::{WalkRequest, WALK_GOAL, WALK_STOP, WALK_VELOCITY};
 pub use names::{Channel, ChannelNames, FtSensor, DEFAULT_CONTROLLER_PREFIX, DEFAULT_ROBOT_PREFIX};
 pub use service::{
     bridge_timing, create_node, create_node_with_config, event_settings, ft_measure, ground_truth,
     imu_measure, joint_info, joint_state, pubsub_settings, push_request, remove_unfinished_shared_memory,
-    state_event, telemetry, torque_command, torque_event, EventSettings, EventTopic, FtInputs, ImuInputs,
-    IpcNode, IpcService, Notify, PubSubBuilder, PubSubSettings, Rx, Topic, Tx, Wait, FT_CACHE_DEPTH,
+    state_event, telemetry, torque_command, torque_event, walk_request, EventSettings, EventTopic, FtInputs,
+    ImuInputs, IpcNode, IpcService, Notify, PubSubBuilder, PubSubSettings, Rx, Topic, Tx, Wait,
+    FT_CACHE_DEPTH,
 };
 pub use validate::{
-    validate_ft, validate_imu, validate_joint_state, validate_torque_command, CommandFreshness, Reject,
-    RejectCounters, UNIT_QUATERNION_TOLERANCE,
+    validate_ft, validate_imu, validate_joint_state, validate_torque_command, validate_walk_request,
+    CommandFreshness, Reject, RejectCounters, WalkReject, UNIT_QUATERNION_TOLERANCE,
 };
 
 /// The iceoryx2 crate this contract is built on, for code that needs its types.

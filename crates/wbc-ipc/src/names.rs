@@ -92,6 +92,8 @@ pub enum Channel {
     BridgeTiming,
     /// `{robot}/push:i`.
     Push,
+    /// `{controller}/walk:i`.
+    Walk,
     /// `{robot}/joints/control_mode:rpc` (request–response).
     ControlMode,
 }
@@ -100,7 +102,7 @@ impl Channel {
     /// Every service of the contract, in the order of docs/channels.md: the one list the
     /// layout description and the attribute tests go through (a second list once missed
     /// the IMU).
-    pub const ALL: [Channel; 13] = [
+    pub const ALL: [Channel; 14] = [
         Channel::JointState,
         Channel::JointInfo,
         Channel::Ft(FtSensor::LeftFoot),
@@ -113,6 +115,7 @@ impl Channel {
         Channel::GroundTruth,
         Channel::BridgeTiming,
         Channel::Push,
+        Channel::Walk,
         Channel::ControlMode,
     ];
 }
@@ -120,7 +123,7 @@ impl Channel {
 impl Channel {
     /// True for channels under the controller prefix, false for the robot prefix.
     pub const fn under_controller(self) -> bool {
-        matches!(self, Channel::Torques | Channel::Telemetry)
+        matches!(self, Channel::Torques | Channel::Telemetry | Channel::Walk)
     }
 
     /// The part after the prefix, e.g. `/joints/state:o`.
@@ -135,6 +138,7 @@ impl Channel {
             Channel::GroundTruth => "/ground_truth:o",
             Channel::BridgeTiming => "/bridge/timing:o",
             Channel::Push => "/push:i",
+            Channel::Walk => "/walk:i",
             Channel::ControlMode => "/joints/control_mode:rpc",
         }
     }

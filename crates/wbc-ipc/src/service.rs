@@ -24,7 +24,7 @@ use crate::attributes::{self, Pattern};
 use crate::error::{event_error, pubsub_error};
 use crate::msg::{
     BridgeTiming, FtMeasure, GroundTruth, ImuMeasure, JointInfo, JointState, Message, PushRequest, Telemetry,
-    TorqueCommand,
+    TorqueCommand, WalkRequest,
 };
 use crate::names::{Channel, ChannelNames, FtSensor};
 use crate::IpcError;
@@ -210,6 +210,13 @@ pub const fn pubsub_settings(channel: Channel) -> PubSubSettings {
         Channel::Push => PubSubSettings {
             max_publishers: 4,
             subscriber_buffer: 16,
+            ..BASE
+        },
+        // A joypad node, the probe and a script may all command the walk; the controller
+        // takes the newest (a command replaces the one before).
+        Channel::Walk => PubSubSettings {
+            max_publishers: 4,
+            subscriber_buffer: 4,
             ..BASE
         },
         Channel::Imu | Channel::ControlMode => BASE,
@@ -405,6 +412,11 @@ pub fn bridge_timing(node: &IpcNode, names: &ChannelNames) -> Result<Topic<Bridg
 /// `{robot}/push:i`: [`PushRequest`], anyone → plant.
 pub fn push_request(node: &IpcNode, names: &ChannelNames) -> Result<Topic<PushRequest>, IpcError> {
     open_pubsub(node, names, Channel::Push)
+}
+
+/// `{controller}/walk:i`: [`WalkRequest`], anyone → controller.
+pub fn walk_request(node: &IpcNode, names: &ChannelNames) -> Result<Topic<WalkRequest>, IpcError> {
+    open_pubsub(node, names, Channel::Walk)
 }
 
 /// Publishing end of a channel.

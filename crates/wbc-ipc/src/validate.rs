@@ -5,7 +5,10 @@
 
 use core::fmt;
 
-use crate::msg::{ControlMode, FtMeasure, ImuMeasure, JointState, TorqueCommand};
+use crate::msg::{
+    ControlMode, FtMeasure, ImuMeasure, JointState, TorqueCommand, WalkRequest, WALK_GOAL, WALK_STOP,
+    WALK_VELOCITY,
+};
 use crate::MAX_JOINTS;
 
 /// Why a received message was rejected.
@@ -105,6 +108,50 @@ fn check_seq(got: u64, last: Option<u64>) -> Result<(), Reject> {
 fn check_finite(field: &'static str, values: &[f64]) -> Result<(), Reject> {
     match values.iter().position(|v| !v.is_finite()) {
         Some(index) => Err(Reject::NonFinite { field, index }),
+        None => Ok(()),
+    }
+}
+
+/// Why a [`WalkRequest`] was not taken. Kept apart from [`Reject`]: a bad command from a
+/// tool says nothing about the robot's state, and must not count towards the rejected
+/// states that take the controller to safe.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum WalkReject {
+    /// `header.seq` not newer than the last taken request.
+    #[error("sequence {got} not newer than last taken {last}")]
+    StaleSeq {
+        /// The last taken request's sequence.
+        last: u64,
+        /// This one's.
+        got: u64,
+    },
+    /// `kind` is not [`WALK_GOAL`], [`WALK_VELOCITY`] or [`WALK_STOP`].
+    #[error("kind {got} is not 1 (goal), 2 (velocity) or 3 (stop)")]
+    InvalidKind {
+        /// Value in the message.
+        got: u32,
+    },
+    /// `values[index]` is NaN or ±infinity.
+    #[error("values[{index}] is not finite")]
+    NonFinite {
+        /// Index into `values`.
+        index: usize,
+    },
+}
+
+/// Checks a received [`WalkRequest`]: sequence (newer than `last_seq`), `kind`, and the
+/// values finite. How far a goal lies or how fast a velocity is the walk's planner decides
+/// (it clips to its steps' reach and says so).
+pub fn validate_walk_request(msg: &WalkRequest, last_seq: Option<u64>) -> Result<(), WalkReject> {
+    let got = msg.header.seq;
+    if let Some(last) = last_seq.filter(|&l| got <= l) {
+        return Err(WalkReject::StaleSeq { last, got });
+    }
+    if !matches!(msg.kind, WALK_GOAL | WALK_VELOCITY | WALK_STOP) {
+        return Err(WalkReject::InvalidKind { got: msg.kind });
+    }
+    match msg.values.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(WalkReject::NonFinite { index }),
         None => Ok(()),
     }
 }
@@ -282,6 +329,48 @@ impl fmt::Display for RejectCounters {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn walk_requests_are_checked_for_sequence_kind_and_finite_values() {
+        let req = |seq: u64, kind: u32, values: [f64; 3]| WalkRequest {
+            header: crate::msg::Header {
+                seq,
+                ..Default::default()
+            },
+            kind,
+            _pad: 0,
+            values,
+        };
+        assert_eq!(
+            validate_walk_request(&req(1, WALK_GOAL, [1.0, 0.0, 0.5]), None),
+            Ok(())
+        );
+        assert_eq!(
+            validate_walk_request(&req(3, WALK_STOP, [0.0; 3]), Some(2)),
+            Ok(())
+        );
+        assert_eq!(
+            validate_walk_request(&req(2, WALK_VELOCITY, [0.1; 3]), Some(2)),
+            Err(WalkReject::StaleSeq { last: 2, got: 2 })
+        );
+        for kind in [0, 4, u32::MAX] {
+            assert_eq!(
+                validate_walk_request(&req(5, kind, [0.0; 3]), Some(2)),
+                Err(WalkReject::InvalidKind { got: kind })
+            );
+        }
+        for (i, bad) in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY]
+            .into_iter()
+            .enumerate()
+        {
+            let mut v = [0.1, 0.2, 0.3];
+            v[i] = bad;
+            assert_eq!(
+                validate_walk_request(&req(5, WALK_VELOCITY, v), None),
+                Err(WalkReject::NonFinite { index: i })
+            );
+        }
+    }
     use crate::msg::Header;
 
     fn state(n: u32, seq: u64) -> JointState {

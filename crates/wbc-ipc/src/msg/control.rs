@@ -240,3 +240,32 @@ pub const LAW_FRICTION_ACTIVE: u32 = 16;
 pub const LAW_MOMENTUM_INFEASIBLE: u32 = 32;
 
 impl_message!(Telemetry, type_names::TELEMETRY);
+
+/// A walking command for the controller, on `{controller}/walk:i` (anyone: `wbc-probe
+/// walk`, a joypad node, the Python package). The controller takes it at its next tick
+/// (while walking: at the next touch-down), clips what the steps cannot follow and logs
+/// what it clipped.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend, Pod, Zeroable)]
+#[type_name("wbc.WalkRequest.v1")]
+pub struct WalkRequest {
+    /// Sender's sequence and stamp.
+    pub header: Header,
+    /// [`WALK_GOAL`], [`WALK_VELOCITY`] or [`WALK_STOP`].
+    pub kind: u32,
+    /// Explicit padding, 0.
+    pub _pad: u32,
+    /// A goal: x, y (m) and yaw (rad) of the robot's pose to stand at, in the robot's
+    /// frame when the command is taken (x forward, y left). A velocity: vx, vy (m/s) and
+    /// ωz (rad/s) in the robot's frame, held until changed. A stop: unused (0).
+    pub values: [f64; 3],
+}
+
+/// [`WalkRequest::kind`]: stand at a pose.
+pub const WALK_GOAL: u32 = 1;
+/// [`WalkRequest::kind`]: walk at a velocity until told otherwise.
+pub const WALK_VELOCITY: u32 = 2;
+/// [`WalkRequest::kind`]: close the feet and stand.
+pub const WALK_STOP: u32 = 3;
+
+impl_message!(WalkRequest, type_names::WALK_REQUEST);

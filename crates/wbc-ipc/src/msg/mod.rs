@@ -66,6 +66,8 @@ pub mod type_names {
     pub const PUSH_REQUEST: &str = "wbc.PushRequest.v1";
     /// [`super::ModeRequest`]
     pub const MODE_REQUEST: &str = "wbc.ModeRequest.v1";
+    /// [`super::WalkRequest`]
+    pub const WALK_REQUEST: &str = "wbc.WalkRequest.v1";
     /// [`super::ModeResponse`]
     pub const MODE_RESPONSE: &str = "wbc.ModeResponse.v1";
 }
@@ -259,6 +261,7 @@ mod tests {
         assert_eq!(tn::<GroundTruth>(), GroundTruth::TYPE_NAME);
         assert_eq!(tn::<BridgeTiming>(), BridgeTiming::TYPE_NAME);
         assert_eq!(tn::<PushRequest>(), PushRequest::TYPE_NAME);
+        assert_eq!(tn::<WalkRequest>(), WalkRequest::TYPE_NAME);
         assert_eq!(tn::<ModeRequest>(), ModeRequest::TYPE_NAME);
         assert_eq!(tn::<ModeResponse>(), ModeResponse::TYPE_NAME);
     }
@@ -296,6 +299,7 @@ mod tests {
         // Five u64 after the header: nothing to pad.
         assert_eq!(size_of::<BridgeTiming>(), 24 + 5 * 8);
         assert_eq!(size_of::<PushRequest>(), 24 + 64 + 6 * 8 + 16);
+        assert_eq!(size_of::<WalkRequest>(), 24 + 8 + 3 * 8);
         assert_eq!(size_of::<ModeRequest>(), 32);
         assert_eq!(size_of::<ModeResponse>(), 40);
     }
