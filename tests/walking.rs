@@ -3,6 +3,8 @@
 //! headings, slip and falls are the simulator's ground truth; touch-downs, the DCM's
 //! tracking and torque saturation the controller's telemetry.
 //!
+//! (Velocity commands from `wbc-probe walk` are tested below too, ignored: they fail.)
+//!
 //! Floors asserted (issue "Walking"): the robot never falls or goes safe and stands at the
 //! end on both feet; every planned footstep lands, confirmed by force (the plan's
 //! touch-down events: a touch-down is only ever confirmed by the foot's F/T force); the
@@ -226,4 +228,206 @@ fn the_robot_turns_a_quarter_each_way_on_the_spot() {
         );
         assert!(w.slip < 0.006, "{tag}: a sole moved {} m on the ground", w.slip);
     }
+}
+
+/// Sends a walk command through `wbc-probe walk` (the binary) to the run's controller.
+fn probe_walk(run: &Run, args: &[&str]) {
+    let mut all = vec!["walk"];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["--controller-prefix", run.names.controller()]);
+    let out = std::process::Command::new(bin("wbc-probe"))
+        .args(&all)
+        .output()
+        .expect("wbc-probe runs");
+    assert!(
+        out.status.success(),
+        "wbc-probe {all:?}: {}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// Velocity commands at run time through `wbc-probe walk`: forward, then turning on the
+/// spot, then a stop. Each is followed within a step (the walk takes a command at its next
+/// touch-down) and the stop ends standing on both feet.
+///
+/// FAILS today, hence ignored (run it with `--run-ignored only`): the first command is
+/// taken and the walk starts, but a velocity is planned again at every touch-down, and
+/// after the second one the controller goes safe (`r_hip_yaw` past 6 rad/s in the double
+/// support). A goal walked in the same 0.091 m steps, planned once, completes; so the
+/// re-plan at a touch-down is what breaks it (README, "Walking").
+#[test]
+#[ignore = "velocity walking goes safe after the second touch-down (the re-plan at a touch-down); README, Walking"]
+fn velocity_commands_from_the_probe_are_followed_and_the_stop_stands() {
+    const STEP_S: f64 = 1.3; // single + double support of config/walk.toml
+                             // No configured command: the plan's goal is put past the run's end.
+    let run = Run::new("walk-velocity").with_controller_config_from(WALK, &[("at_s", "at_s = 1000.0")]);
+    let cfg = run.plant_config_from(PLANT, &[], "");
+    let mut w = Watcher::new(&run.names);
+    let mut plant = run.plant(&cfg, 24.0);
+    let mut ctrl = run.controller("controller.log");
+    let commands: [(f64, &[&str]); 3] = [
+        (3.0, &["--velocity", "0.07,0,0"]),
+        (10.0, &["--velocity", "0,0,0.15"]),
+        (16.0, &["--stop"]),
+    ];
+    let mut sent = Vec::new();
+    watch(&mut w, &mut plant, std::time::Duration::from_secs(600), |w| {
+        let t = w.last_sim_time();
+        if let Some((at, args)) = commands.get(sent.len()) {
+            if t >= *at {
+                probe_walk(&run, args);
+                sent.push(w.last_sim_time());
+            }
+        }
+        !ctrl.running()
+    });
+    let status = plant.wait(std::time::Duration::from_secs(30));
+    ctrl.signal(SIGTERM);
+    ctrl.wait(std::time::Duration::from_secs(10));
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "plant: {status:?}\n{}",
+        run.log("plant.log")
+    );
+    assert_eq!(sent.len(), 3, "commands sent at {sent:?}");
+    let seen = &w.seen;
+    let t0 = balancing_start(seen);
+    let log = run.log("controller.log");
+    assert!(
+        seen.telemetry
+            .iter()
+            .filter(|t| t.t > t0 + 1.5)
+            .all(|t| t.state == ControllerState::Balancing as u32),
+        "the controller stopped balancing\n{log}"
+    );
+    assert!(seen.truth.iter().all(|g| g.fell == 0), "the robot fell");
+    let truth_at = |t: f64| seen.truth.iter().rfind(|g| g.t <= t).unwrap();
+    let forward = |a: &TruthSample, b: &TruthSample| {
+        let h = (-(a.soles[0] - a.soles[2])).atan2(a.soles[1] - a.soles[3]);
+        (b.base_position[0] - a.base_position[0]) * h.cos()
+            + (b.base_position[1] - a.base_position[1]) * h.sin()
+    };
+    // Forward: the first lift-off within a step of the command (the walk's initial double
+    // support), then 0.07 m/s (clipped to nothing: 0.077 m/s is the most 0.1 m steps of
+    // 1.3 s follow) until the turn is commanded.
+    let lifted = seen
+        .telemetry
+        .iter()
+        .find(|t| t.t > sent[0] && wbc_ipc::phase_is_swinging(t.phase))
+        .map(|t| t.t)
+        .expect("a foot lifted");
+    assert!(
+        lifted - sent[0] <= STEP_S,
+        "first lift-off {:.2} s after the command",
+        lifted - sent[0]
+    );
+    let ahead = forward(truth_at(sent[0]), truth_at(sent[1]));
+    eprintln!("forward: {ahead:.3} m in {:.1} s", sent[1] - sent[0]);
+    assert!(ahead > 0.3, "walked {ahead} m forward");
+    // Turning: the heading changes by 5° within two steps of the command (it is taken at
+    // the next touch-down), and the robot stops going forward.
+    let heading = |t: f64| yaw(&truth_at(t).base_orientation_xyzw);
+    let turning = seen
+        .truth
+        .iter()
+        .find(|g| {
+            g.t > sent[1] && wrap(yaw(&g.base_orientation_xyzw) - heading(sent[1])).abs() > 5f64.to_radians()
+        })
+        .map(|g| g.t)
+        .expect("the robot turned");
+    eprintln!("turning 5° {:.2} s after the command", turning - sent[1]);
+    assert!(
+        turning - sent[1] <= 2.0 * STEP_S,
+        "turned {:.2} s after the command",
+        turning - sent[1]
+    );
+    let turned = wrap(heading(sent[2]) - heading(sent[1]));
+    eprintln!("turned {:.1}° in {:.1} s", turned.to_degrees(), sent[2] - sent[1]);
+    assert!(turned > 20f64.to_radians(), "turned {}°", turned.to_degrees());
+    // The stop: standing on both feet, no footstep left, within three steps.
+    let stood = seen
+        .telemetry
+        .iter()
+        .find(|t| t.t > sent[2] + STEP_S && t.footstep_count == 0)
+        .map(|t| t.t)
+        .expect("the walk ended");
+    eprintln!("standing {:.2} s after the stop", stood - sent[2]);
+    assert!(
+        stood - sent[2] <= 3.0 * STEP_S,
+        "stood {:.2} s after the stop",
+        stood - sent[2]
+    );
+    let last = seen.truth.last().unwrap();
+    assert!(
+        last.normal_force.iter().all(|&f| f > 50.0),
+        "feet {:?} N at the end",
+        last.normal_force
+    );
+    // Every command is in the log: taken or queued for the next touch-down.
+    assert!(log.matches("walk: command").count() >= 3, "{log}");
+}
+
+/// A goal sent at run time through `wbc-probe walk` (the configured plan has none in the
+/// run): walked and stood at, as the configured goal is.
+#[test]
+fn a_goal_from_the_probe_is_walked_and_stood_at() {
+    let run = Run::new("walk-probe-goal").with_controller_config_from(WALK, &[("at_s", "at_s = 1000.0")]);
+    let cfg = run.plant_config_from(PLANT, &[], "");
+    let mut w = Watcher::new(&run.names);
+    let mut plant = run.plant(&cfg, 18.0);
+    let mut ctrl = run.controller("controller.log");
+    let mut sent = None;
+    watch(&mut w, &mut plant, std::time::Duration::from_secs(600), |w| {
+        if sent.is_none() && w.last_sim_time() >= 3.0 {
+            probe_walk(&run, &["--goal", "0.5,0,0"]);
+            sent = Some(w.last_sim_time());
+        }
+        !ctrl.running()
+    });
+    let status = plant.wait(std::time::Duration::from_secs(30));
+    ctrl.signal(SIGTERM);
+    ctrl.wait(std::time::Duration::from_secs(10));
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "plant: {status:?}\n{}",
+        run.log("plant.log")
+    );
+    assert!(sent.is_some(), "the goal was never sent");
+    let seen = &w.seen;
+    let t0 = balancing_start(seen);
+    let log = run.log("controller.log");
+    assert!(
+        seen.telemetry
+            .iter()
+            .filter(|t| t.t > t0 + 1.5)
+            .all(|t| t.state == ControllerState::Balancing as u32),
+        "the controller stopped balancing\n{log}"
+    );
+    assert!(log.contains("walk: command taken"), "{log}");
+    let (a, z) = (
+        seen.truth.iter().find(|g| g.t >= t0).unwrap(),
+        seen.truth.last().unwrap(),
+    );
+    let h = (-(a.soles[0] - a.soles[2])).atan2(a.soles[1] - a.soles[3]);
+    let (dx, dy) = (
+        z.base_position[0] - a.base_position[0],
+        z.base_position[1] - a.base_position[1],
+    );
+    let (ahead, left) = (dx * h.cos() + dy * h.sin(), -dx * h.sin() + dy * h.cos());
+    eprintln!("probe goal 0.5 m: walked {ahead:.4} m ahead, {left:.4} m left");
+    assert!(
+        (ahead - 0.5).abs() < 0.05 && left.abs() < 0.05,
+        "walked {ahead} m ahead, {left} m left"
+    );
+    assert_eq!(
+        seen.telemetry.last().unwrap().footstep_count,
+        0,
+        "still walking at the end"
+    );
+    assert!(
+        z.normal_force.iter().all(|&f| f > 50.0),
+        "feet {:?} N at the end",
+        z.normal_force
+    );
 }

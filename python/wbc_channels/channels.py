@@ -9,7 +9,9 @@ after the wbc processes.
 
 import ctypes
 import math
+import numbers
 import dataclasses
+import threading
 import time
 from dataclasses import dataclass
 from typing import Optional
@@ -30,6 +32,10 @@ from .messages import (
     PushRequest,
     Telemetry,
     TorqueCommand,
+    WALK_GOAL,
+    WALK_STOP,
+    WALK_VELOCITY,
+    WalkRequest,
 )
 
 FT_SENSORS = ("l_foot_ft", "r_foot_ft", "l_leg_ft", "r_leg_ft")
@@ -83,10 +89,13 @@ PUBSUB = {
     "/ground_truth:o": (GroundTruth, DEEP),
     "/bridge/timing:o": (BridgeTiming, DEEP),
     "/push:i": (PushRequest, PubSubSettings(max_publishers=4, subscriber_buffer=16)),
+    # A joypad node, wbc-probe walk and scripts may all command the walk; the controller
+    # takes the newest. The buffer is the base's, given here to show the whole row.
+    "/walk:i": (WalkRequest, PubSubSettings(max_publishers=4, subscriber_buffer=4)),
 }
 EVENT = EventSettings()
 MODE_RPC = RpcSettings()
-CONTROLLER_CHANNELS = ("/torques:o", "/telemetry:o")
+CONTROLLER_CHANNELS = ("/torques:o", "/telemetry:o", "/walk:i")
 
 
 class WbcChannelsError(Exception):
@@ -103,7 +112,9 @@ class WrongPayload(WbcChannelsError, TypeError):
 
 
 class InvalidArgument(WbcChannelsError, ValueError):
-    """An enum value that is not one, or a timeout that is not a finite number > 0."""
+    """An enum value that is not one, a timeout that is not a finite number > 0, or a walk
+    command that is not exactly one of a goal, a velocity and a stop with three finite
+    numbers."""
 
 
 MAX_PREFIX_LEN = 128
@@ -237,6 +248,11 @@ def bridge_timing(node, names=ChannelNames()):
 
 def push_request(node, names=ChannelNames()):
     return open_pubsub(node, names, "/push:i")
+
+
+def walk_request(node, names=ChannelNames()):
+    """``{controller}/walk:i``: walking commands for the controller (``send_walk`` sends one)."""
+    return open_pubsub(node, names, "/walk:i")
 
 
 class Subscriber:
@@ -390,6 +406,120 @@ class ModeClient:
             time.sleep(0.0002)
 
 
+class NoController(WbcChannelsError, RuntimeError):
+    """No controller subscribes to the walk channel of this prefix."""
+
+
+def _walk_values(what: str, given) -> list:
+    """``given`` as three floats, or ``InvalidArgument``: a sequence of exactly three real,
+    finite numbers (a string or a bool is not one)."""
+    if isinstance(given, (str, bytes)):
+        raise InvalidArgument(f"{what} {given!r}: must be three numbers, not a string")
+    try:
+        values = list(given)
+    except TypeError:
+        raise InvalidArgument(f"{what} {given!r}: must be a sequence of three numbers") from None
+    if len(values) != 3:
+        raise InvalidArgument(f"{what} {given!r}: must be three numbers, got {len(values)}")
+    for i, v in enumerate(values):
+        if isinstance(v, bool) or not isinstance(v, numbers.Real):
+            raise InvalidArgument(f"{what} {given!r}: element {i} ({v!r}) is not a number")
+        if not math.isfinite(v):
+            raise InvalidArgument(f"{what} {given!r}: element {i} ({v!r}) is not finite")
+    return [float(v) for v in values]
+
+
+def walk_command(goal=None, velocity=None, stop=False) -> WalkRequest:
+    """The ``WalkRequest`` of exactly one of ``goal`` (x, y in m, yaw in rad: the pose to
+    stand at, robot's frame, x forward, y left), ``velocity`` (vx, vy in m/s, wz in rad/s,
+    held until changed) and ``stop=True``, with ``header`` left zero. ``InvalidArgument``
+    otherwise, or when a value is not a finite number (the controller would refuse it)."""
+    if not isinstance(stop, bool):
+        raise InvalidArgument(f"stop {stop!r}: must be True or False")
+    given = [n for n, v in (("goal", goal), ("velocity", velocity)) if v is not None] + (["stop"] if stop else [])
+    if len(given) != 1:
+        raise InvalidArgument(
+            "give exactly one of goal=(x, y, yaw), velocity=(vx, vy, wz) and stop=True"
+            + (f", not {' and '.join(given)}" if given else "")
+        )
+    if stop:
+        return WalkRequest(kind=WALK_STOP)
+    if goal is not None:
+        return WalkRequest(kind=WALK_GOAL, values=(ctypes.c_double * 3)(*_walk_values("goal", goal)))
+    return WalkRequest(kind=WALK_VELOCITY, values=(ctypes.c_double * 3)(*_walk_values("velocity", velocity)))
+
+
+_walk_seq_lock = threading.Lock()
+_walk_last_seq = 0
+
+
+def _walk_seq() -> int:
+    """A sequence newer than any earlier walk request of any sender: the controller refuses
+    one whose ``header.seq`` is not newer than the last it took from the channel, whoever
+    sent it. ``CLOCK_MONOTONIC`` in ns, as ``wbc-probe walk`` uses, increases across
+    processes and never steps back (the wall clock may), and every sender shares it
+    (iceoryx2 is shared memory: one machine); within this process it is also kept strictly
+    above the last one sent."""
+    global _walk_last_seq
+    with _walk_seq_lock:
+        _walk_last_seq = max(monotonic_ns(), _walk_last_seq + 1)
+        return _walk_last_seq
+
+
+def send_walk(node, names=ChannelNames(), goal=None, velocity=None, stop=False, timeout: float = 5.0) -> WalkRequest:
+    """Sends one walking command (see ``walk_command`` for the arguments) to the controller
+    and returns the ``WalkRequest`` sent. The controller takes the newest request at its next
+    tick (while walking, at the next touch-down) and answers nothing on the channel: what it
+    took, clipped or refused is in its log.
+
+    iceoryx2 discards a sample still queued for a subscriber when its publisher goes away,
+    so this waits, up to ``timeout`` s, until a subscriber received the request and the
+    controller's telemetry shows a tick that began after it (as ``wbc-probe walk`` does).
+    Raises ``InvalidArgument`` (nothing is sent) for a bad command or timeout,
+    ``NoController`` when no one subscribes to the walk channel, ``TimeoutError`` when the
+    controller does not tick after the request (a lock-stepped controller without a
+    plant)."""
+    req = walk_command(goal=goal, velocity=velocity, stop=stop)
+    timeout = check_timeout(timeout)
+    # Subscribed before publishing, so that the ticks after the request are all seen.
+    tele_rx = subscriber(telemetry(node, names), "/telemetry:o")
+    publisher = walk_request(node, names).publisher_builder().create()
+    try:
+        req.header = Header(seq=_walk_seq(), stamp_ns=monotonic_ns())
+        deadline = time.monotonic() + timeout
+        # 0 receivers: the request went nowhere, so sending it again (same seq) cannot be
+        # taken twice.
+        while publisher.send_copy(req) == 0:
+            if time.monotonic() >= deadline:
+                raise NoController(
+                    f"no controller subscribes to {names.service('/walk:i')} within {timeout} s "
+                    f"(is the controller running with controller prefix {names.controller}?)"
+                )
+            time.sleep(0.001)
+            req.header.stamp_ns = monotonic_ns()
+        # The controller reads its inputs at the start of a tick and publishes its telemetry
+        # (seq = tick) at the end: with L the newest tick after the publish, tick L + 2 began
+        # after it; with none yet, the first seen F may have begun before, F + 1 did not.
+        t = latest(tele_rx, Telemetry)
+        target = None if t is None else t.header.seq + 2
+        while True:
+            t = latest(tele_rx, Telemetry)
+            if t is not None:
+                if target is None:
+                    target = t.header.seq + 1
+                if t.header.seq >= target:
+                    return req
+            if time.monotonic() >= deadline:
+                raise TimeoutError(
+                    f"the walk request on {names.service('/walk:i')} was delivered, but no controller ticked on "
+                    f"{names.service('/telemetry:o')} within {timeout} s (lock-stepped without a plant?): it may be lost"
+                )
+            time.sleep(0.0005)
+    finally:
+        publisher.delete()
+        tele_rx.raw.delete()
+
+
 __all__ = [
     "BASE",
     "CONTROLLER_CHANNELS",
@@ -408,6 +538,7 @@ __all__ = [
     "check_prefix",
     "check_timeout",
     "ModeClient",
+    "NoController",
     "NoServer",
     "PubSubSettings",
     "RpcSettings",
@@ -431,4 +562,7 @@ __all__ = [
     "telemetry",
     "torque_command",
     "torque_event",
+    "send_walk",
+    "walk_command",
+    "walk_request",
 ]

@@ -55,6 +55,11 @@ PLAN_EVENT_TOUCHDOWN_LATE = 4
 PLAN_EVENT_UNLOAD_TIMEOUT = 8
 PLAN_EVENT_RELEASED = 16
 
+# WalkRequest.kind
+WALK_GOAL = 1
+WALK_VELOCITY = 2
+WALK_STOP = 3
+
 _u8, _u32, _u64, _f64 = ctypes.c_uint8, ctypes.c_uint32, ctypes.c_uint64, ctypes.c_double
 _JOINTS = _f64 * MAX_JOINTS
 
@@ -274,6 +279,16 @@ class PushRequest(_Message):
     ]
 
 
+class WalkRequest(_Message):
+    """A command for the controller's walk (``{controller}/walk:i``): ``kind`` one of
+    ``WALK_GOAL`` (``values`` x, y in m and yaw in rad of the pose to stand at, robot's frame,
+    x forward, y left), ``WALK_VELOCITY`` (vx, vy in m/s and wz in rad/s, held until changed)
+    or ``WALK_STOP`` (values unused, 0). ``send_walk`` builds and sends one."""
+
+    TYPE_NAME = "wbc.WalkRequest.v1"
+    _fields_ = [("header", Header), ("kind", _u32), ("_pad", _u32), ("values", _f64 * 3)]
+
+
 class ModeRequest(_Message):
     TYPE_NAME = "wbc.ModeRequest.v1"
     _fields_ = [("header", Header), ("mode", _u32), ("_pad", _u32)]
@@ -301,6 +316,7 @@ MESSAGES = (
     GroundTruth,
     BridgeTiming,
     PushRequest,
+    WalkRequest,
     ModeRequest,
     ModeResponse,
 )

@@ -174,6 +174,22 @@ pub struct WalkOutputs {
     pub upcoming: [walking::Footstep; UPCOMING_FOOTSTEPS],
     pub upcoming_len: usize,
     pub remaining: usize,
+    /// A walk command taken this tick, and how (from [`Controller::request_walk`] or the
+    /// configured plan; a command given while walking is planned at the next touch-down,
+    /// and reported again then, `deferred` false).
+    pub command: Option<WalkCommandOutcome>,
+}
+
+/// What became of a walk command.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum WalkCommandOutcome {
+    /// Planned (or, while walking, queued for the next touch-down: `deferred`); what of a
+    /// velocity was clipped, how many footsteps.
+    Taken(walking::CommandReport),
+    /// The planner could not plan it; the walk goes on as it was.
+    Refused(walking::GaitError),
+    /// The controller has no `[control.walk]`.
+    NoWalk,
 }
 
 impl Outputs {
@@ -210,6 +226,7 @@ impl Outputs {
                 }; UPCOMING_FOOTSTEPS],
                 upcoming_len: 0,
                 remaining: 0,
+                command: None,
             },
             swing_acceleration: Vector6::zeros(),
             time: 0.0,
@@ -275,6 +292,8 @@ pub struct Controller {
     gait: Option<walking::Gait>,
     /// The next `[[control.walk_plan]]` entry to command.
     walk_next: usize,
+    /// A walk command from outside, for the next tick ([`Controller::request_walk`]).
+    walk_request: Option<walking::WalkCommand>,
     tau_start: Vec<f64>,
     /// The blend's offset (13): the measured torques at start minus the law's torques of
     /// the first tick after it; valid once `offset_set`.
@@ -350,6 +369,7 @@ impl Controller {
             plan,
             gait: None,
             walk_next: 0,
+            walk_request: None,
             tau_start: vec![0.0; n],
             blend_offset: vec![0.0; n],
             offset_set: false,
@@ -486,6 +506,13 @@ impl Controller {
         &self.plan
     }
 
+    /// A walk command to take at the next tick (the daemon's `{controller}/walk:i`): it
+    /// replaces one not yet taken. [`WalkOutputs::command`] of that tick says what became
+    /// of it. Allocation-free.
+    pub fn request_walk(&mut self, cmd: walking::WalkCommand) {
+        self.walk_request = Some(cmd);
+    }
+
     /// The walk, with `[control.walk]` once started.
     pub fn gait(&self) -> Option<&walking::Gait> {
         self.gait.as_ref()
@@ -538,6 +565,7 @@ impl Controller {
             )
         });
         self.walk_next = 0;
+        self.walk_request = None;
         self.tau_start.copy_from_slice(inputs.joint_torques);
         self.offset_set = false;
         self.tau_prev.copy_from_slice(inputs.joint_torques);
@@ -656,17 +684,28 @@ impl Controller {
             sole: soles[foot],
             normal_force: law::center_of_pressure(&wrench_meas[foot], &soles[foot]).0,
         });
+        self.out.walk.command = None;
         let plan = match self.gait.as_mut() {
             Some(gait) => {
-                // The walk plan's commands that are due (validated when loaded).
+                let outcome = |r: Result<_, _>| match r {
+                    Ok(report) => WalkCommandOutcome::Taken(report),
+                    Err(e) => WalkCommandOutcome::Refused(e),
+                };
+                // The walk plan's commands that are due (validated when loaded), then one
+                // from outside. A command the planner cannot take leaves the walk as it is.
                 while let Some(e) = self.cfg.walk_plan.get(self.walk_next).filter(|e| t >= e.at_s) {
                     if let Ok(cmd) = e.command() {
-                        // A command the planner cannot take leaves the walk as it is.
-                        let _ = gait.command(cmd, &feet, com_ref[0].xy());
+                        self.out.walk.command = Some(outcome(gait.command(cmd, &feet, com_ref[0].xy())));
                     }
                     self.walk_next += 1;
                 }
+                if let Some(cmd) = self.walk_request.take() {
+                    self.out.walk.command = Some(outcome(gait.command(cmd, &feet, com_ref[0].xy())));
+                }
                 let state = *gait.update(t, &feet, &com_ref[0]);
+                if let Some(r) = gait.take_deferred_report() {
+                    self.out.walk.command = Some(outcome(r));
+                }
                 let up = gait.upcoming();
                 let w = &mut self.out.walk;
                 w.remaining = up.len();
@@ -674,7 +713,12 @@ impl Controller {
                 w.upcoming[..w.upcoming_len].copy_from_slice(&up[..w.upcoming_len]);
                 state
             }
-            None => *self.plan.update(t, &feet, &com_ref[0]),
+            None => {
+                if self.walk_request.take().is_some() {
+                    self.out.walk.command = Some(WalkCommandOutcome::NoWalk);
+                }
+                *self.plan.update(t, &feet, &com_ref[0])
+            }
         };
         for k in 0..3 {
             com_ref[k] += plan.com_offset[k];

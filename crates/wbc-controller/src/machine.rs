@@ -27,11 +27,13 @@
 //!   the states are still answered, with "no torque"). Left only by a restart.
 
 use tracing::{error, info, warn};
-use wbc_control::{Controller, Inputs};
+use wbc_control::walking::{Pose2, Velocity, WalkCommand};
+use wbc_control::{Controller, Inputs, WalkCommandOutcome};
 use wbc_dynamics::Model;
 use wbc_ipc::{
     Channel, ChannelNames, ControlMode, ControllerState, FtMeasure, ImuMeasure, IpcError, JointInfo,
-    JointState, ModePoll, ModeRejectReason, RejectCounters, SafeReason, MAX_JOINTS,
+    JointState, ModePoll, ModeRejectReason, RejectCounters, SafeReason, WalkRequest, MAX_JOINTS, WALK_GOAL,
+    WALK_VELOCITY,
 };
 
 use crate::checks::{self, CheckFailure};
@@ -67,6 +69,8 @@ pub struct Reading<'a> {
     pub window_misses: u32,
     /// Missed deadlines in all, before this tick.
     pub deadline_misses: u64,
+    /// The newest walk command received on `{controller}/walk:i` since the last tick.
+    pub walk: Option<WalkRequest>,
 }
 
 /// What the tick publishes on the torque channel.
@@ -178,6 +182,50 @@ pub struct Supervisor {
     deadline_misses: u64,
     /// The estimator's drop of the IMU was logged (once per run).
     imu_drop_logged: bool,
+    /// `header.seq` of the last walk command taken from `{controller}/walk:i`.
+    last_walk_seq: Option<u64>,
+}
+
+/// One line per walk command the law took: planned (footsteps, what of a velocity was
+/// clipped to the steps' reach and the velocity followed), queued for the next touch-down,
+/// or refused.
+fn log_walk_outcome(outcome: &WalkCommandOutcome) {
+    match outcome {
+        WalkCommandOutcome::Taken(r) if r.deferred => {
+            info!("walk: command queued for the next touch-down (walking)")
+        }
+        WalkCommandOutcome::Taken(r) => {
+            let c = &r.clip;
+            if c.any() {
+                let v = &c.followed;
+                let clipped = [(c.vx, "vx"), (c.vy, "vy"), (c.wz, "wz")];
+                let mut names = clipped.iter().filter(|(on, _)| *on).map(|(_, n)| *n);
+                let (a, b, d) = (names.next(), names.next(), names.next());
+                warn!(
+                    "walk: velocity clipped to what the steps can follow ({}{}{}): following vx {:.3} m/s, \
+                     vy {:.3} m/s, wz {:.3} rad/s; {} footsteps planned",
+                    a.unwrap_or(""),
+                    b.map_or(String::new(), |n| format!(", {n}")),
+                    d.map_or(String::new(), |n| format!(", {n}")),
+                    v.vx,
+                    v.vy,
+                    v.wz,
+                    r.steps
+                );
+            } else if r.goal_beyond_plan {
+                warn!(
+                    "walk: goal beyond {} footsteps; the walk goes as far as they take it",
+                    r.steps
+                );
+            } else {
+                info!("walk: command taken, {} footsteps planned", r.steps);
+            }
+        }
+        WalkCommandOutcome::Refused(e) => {
+            warn!("walk: command refused by the planner: {e}; the walk goes on as it was")
+        }
+        WalkCommandOutcome::NoWalk => warn!("walk: command ignored: the configuration has no [control.walk]"),
+    }
 }
 
 /// Logs the estimator's drop of the IMU, once.
@@ -214,6 +262,7 @@ impl Supervisor {
             tau: [0.0; MAX_JOINTS],
             mode_request: None,
             imu_drop_logged: false,
+            last_walk_seq: None,
             deadline_misses: 0,
             cfg,
         }
@@ -301,6 +350,9 @@ impl Supervisor {
             self.on_joint_info(info)?;
         }
         self.on_mode(r.mode);
+        if let Some(req) = &r.walk {
+            self.on_walk_request(req);
+        }
         let mut d = Decision {
             command: false,
             answer: false,
@@ -325,6 +377,33 @@ impl Supervisor {
             }
         }
         Ok(d)
+    }
+
+    /// A command from `{controller}/walk:i`: checked, then handed to the law for its next
+    /// tick while it commands the robot (what the walk made of it is logged after that
+    /// tick, [`log_walk_outcome`]); refused with a log line otherwise. A bad request never
+    /// counts towards the rejected states.
+    fn on_walk_request(&mut self, req: &WalkRequest) {
+        if let Err(e) = wbc_ipc::validate_walk_request(req, self.last_walk_seq) {
+            warn!("walk:i: request {} refused: {e}", req.header.seq);
+            return;
+        }
+        self.last_walk_seq = Some(req.header.seq);
+        let [a, b, c] = req.values;
+        let cmd = match req.kind {
+            WALK_GOAL => WalkCommand::Goal(Pose2::new(a, b, c)),
+            WALK_VELOCITY => WalkCommand::Velocity(Velocity { vx: a, vy: b, wz: c }),
+            _ => WalkCommand::Stop,
+        };
+        let commanding = matches!(self.phase, ControllerState::Blending | ControllerState::Balancing);
+        match &mut self.robot {
+            Some((_, ctrl)) if commanding => ctrl.request_walk(cmd),
+            _ => warn!(
+                "walk:i: request {} ({cmd:?}) ignored: the controller is {}, not balancing",
+                req.header.seq,
+                self.phase.name()
+            ),
+        }
     }
 
     /// The end of a tick: the deadline rule (with this tick's miss counted in
@@ -809,6 +888,9 @@ impl Supervisor {
         };
         let blend = out.blend;
         log_imu_drop(&mut self.imu_drop_logged, &out.estimator);
+        if let Some(outcome) = &out.walk.command {
+            log_walk_outcome(outcome);
+        }
         map.scatter(&out.tau, n, &mut self.tau);
         if self.phase == ControllerState::Blending && blend >= 1.0 {
             self.set_phase(

@@ -13,6 +13,7 @@ use wbc_ipc::{
     create_node, joint_info, joint_state, monotonic_ns, state_event, telemetry, torque_command, torque_event,
     ChannelNames, ControlMode, FtInputs, FtMeasure, FtSensor, ImuInputs, ImuMeasure, IpcError, IpcNode,
     JointInfo, JointState, ModePoll, ModeRequester, Notify, Rx, Telemetry, TorqueCommand, Tx, Wait,
+    WalkRequest,
 };
 
 /// What [`Ports::read`] found besides the buffers it filled.
@@ -30,6 +31,9 @@ pub struct Received {
     pub mode: ModePoll,
     /// The mode request still in flight.
     pub mode_pending: Option<ControlMode>,
+    /// The newest walk command received since the last tick (the ones before it are
+    /// superseded).
+    pub walk: Option<WalkRequest>,
     /// `CLOCK_MONOTONIC` ns at the end of the reading (the telemetry's compute start).
     pub read_ns: u64,
 }
@@ -46,6 +50,9 @@ pub struct Ports {
     torque_notify: Notify,
     pub(crate) tele_tx: Tx<Telemetry>,
     pub(crate) modes: ModeRequester,
+    /// `{controller}/walk:i`, and its newest sample's buffer.
+    walk_rx: Rx<WalkRequest>,
+    walk: WalkRequest,
     // Dropped last: the ports above belong to it.
     _node: IpcNode,
 }
@@ -65,6 +72,8 @@ impl Ports {
             ft: FtInputs::new(&node, names)?,
             imu: ImuInputs::new(&node, names)?,
             modes: ModeRequester::new(&node, names)?,
+            walk_rx: wbc_ipc::walk_request(&node, names)?.subscriber()?,
+            walk: WalkRequest::zeroed(),
             _node: node,
         })
     }
@@ -93,6 +102,7 @@ impl Ports {
             }
             imu = self.imu.get(seq).copied();
         }
+        let walk = (self.walk_rx.latest_into(&mut self.walk)? > 0).then_some(self.walk);
         let read_ns = monotonic_ns();
         let mode = self.modes.poll(read_ns, mode_timeout_ns)?;
         Ok(Received {
@@ -102,6 +112,7 @@ impl Ports {
             imu,
             mode,
             mode_pending: self.modes.pending(),
+            walk,
             read_ns,
         })
     }

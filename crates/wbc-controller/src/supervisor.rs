@@ -214,6 +214,7 @@ impl Daemon {
             mode_pending: got.mode_pending,
             window_misses: self.window.count(),
             deadline_misses: self.deadline_misses,
+            walk: got.walk,
         };
         let decision = self.sup.update(&reading)?;
         let compute_end = monotonic_ns();

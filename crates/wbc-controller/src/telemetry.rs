@@ -324,6 +324,7 @@ mod tests {
                 }),
                 upcoming_len: 3,
                 remaining: 7,
+                command: None,
             },
             time: 1.0,
         }

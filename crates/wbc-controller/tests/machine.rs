@@ -127,6 +127,7 @@ impl Bench {
             mode_pending: self.pending,
             window_misses: self.window_misses,
             deadline_misses: 0,
+            walk: None,
         };
         let actions = self.sup.step(&reading)?;
         // The daemon's write half: send, report, send what the supervisor asks next.

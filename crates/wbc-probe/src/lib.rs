@@ -19,6 +19,7 @@
 //! * [`summarize`]: the demo's `summary.json` from a recording.
 //! * [`ping`]: the raw round trip of the iceoryx2 transport.
 //! * [`push`]: an external push on the emulated robot at a given simulated time.
+//! * [`walk`]: one walking command for the controller (a goal, a velocity, a stop).
 //! * [`envelope`]: the table and plot of a grid of pushed runs (`scripts/envelope`).
 //! * [`jitter`]: can this machine hold a periodic loop? Wake-up lateness of absolute-time
 //!   sleeps and a verdict (no channels involved).
@@ -44,6 +45,7 @@ pub mod serve;
 pub mod stats;
 pub mod summarize;
 pub mod summary_table;
+pub mod walk;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;

@@ -14,6 +14,7 @@ use wbc_probe::push::{PushOptions, Start};
 use wbc_probe::record::{Format, RecordOptions};
 use wbc_probe::serve::ServeOptions;
 use wbc_probe::summarize::{AxisChoice, SummarizeOptions};
+use wbc_probe::walk::{WalkCommand, WalkOptions};
 use wbc_probe::{ProbeError, Stop};
 
 /// Latency and timing inspector for the wbc channels.
@@ -74,6 +75,19 @@ enum Cmd {
     Ping(PingArgs),
     /// Push the emulated robot: a wrench on a link, from a given simulated time.
     Push(PushArgs),
+    /// Command the controller's walk: a goal pose to stand at, a velocity held until
+    /// changed, or a stop (one request on {controller}/walk:i).
+    ///
+    /// The controller takes the newest request at its next tick, and while walking at the
+    /// next touch-down; it answers nothing on the channel. Its log says what it did: taken
+    /// (with the footsteps planned), clipped (each velocity component beyond what the steps
+    /// can follow, with the velocity followed; a goal beyond 32 footsteps, walked as far as
+    /// they go) or refused (with the reason); a controller without [control.walk] logs the
+    /// request and ignores it. The probe exits once the controller has ticked after the
+    /// request (its telemetry): status 0 means delivered and read, not taken. Status 1 when
+    /// no controller subscribes or ticks within --wait, 2 on bad arguments (a value that is
+    /// not a finite number included).
+    Walk(WalkArgs),
     /// Can this machine hold a periodic loop? A cyclictest-like check of its scheduling:
     /// wake-up lateness of absolute-time sleeps at --rate, p50/p99/p99.9/max, and a verdict.
     ///
@@ -394,6 +408,35 @@ struct PushArgs {
     prefixes: Prefixes,
 }
 
+#[derive(Debug, Args)]
+struct WalkArgs {
+    #[command(flatten)]
+    command: WalkCommandArgs,
+    /// Give up when no controller subscribes to the walk channel, or none ticks after the
+    /// request, within S seconds.
+    #[arg(long, value_name = "S", default_value_t = 5.0)]
+    wait: f64,
+    #[command(flatten)]
+    prefixes: Prefixes,
+}
+
+/// Exactly one of the three (clap refuses none, or two, with a usage error).
+#[derive(Debug, Args)]
+#[group(required = true, multiple = false)]
+struct WalkCommandArgs {
+    /// Walk to and stand at the pose X,Y (m) and YAW (rad), in the robot's frame when the
+    /// controller takes the request (x forward, y left; the pose is midway between the soles).
+    #[arg(long, value_name = "X,Y,YAW", value_parser = parse_vec3, allow_hyphen_values = true)]
+    goal: Option<[f64; 3]>,
+    /// Walk at VX,VY (m/s) and WZ (rad/s), robot's frame, held until changed (by another
+    /// velocity, a goal or a stop).
+    #[arg(long, value_name = "VX,VY,WZ", value_parser = parse_vec3, allow_hyphen_values = true)]
+    velocity: Option<[f64; 3]>,
+    /// Close the feet and stand.
+    #[arg(long)]
+    stop: bool,
+}
+
 fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     if parts.len() != 3 {
@@ -449,6 +492,7 @@ fn run(cli: Cli) -> Result<ExitCode, ProbeError> {
         Cmd::Jitter(a) => jitter(a),
         Cmd::PingPeer(a) => ping_peer(a),
         Cmd::Push(a) => push(a),
+        Cmd::Walk(a) => walk(a),
     }
 }
 
@@ -802,6 +846,38 @@ fn push(a: PushArgs) -> Result<ExitCode, ProbeError> {
     println!(
         "push on {}: force {:?} N, torque {:?} N·m, from simulated t = {:.3} s for {} s (plant at t = {:.3} s)",
         opts.link, opts.force, opts.torque, sent.start_s, opts.duration_s, sent.sim_now_s
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `walk`: one request to the controller's walk; what it does with it is in its log.
+fn walk(a: WalkArgs) -> Result<ExitCode, ProbeError> {
+    let c = a.command;
+    let command = match (c.goal, c.velocity, c.stop) {
+        (Some(g), None, false) => WalkCommand::Goal(g),
+        (None, Some(v), false) => WalkCommand::Velocity(v),
+        (None, None, true) => WalkCommand::Stop,
+        // clap's group makes these unreachable; refused all the same rather than guessed.
+        _ => {
+            return Err(ProbeError::Usage(
+                "give exactly one of --goal X,Y,YAW, --velocity VX,VY,WZ and --stop".into(),
+            ))
+        }
+    };
+    let opts = WalkOptions {
+        names: a.prefixes.names()?,
+        command,
+        wait: seconds("--wait", a.wait)?,
+    };
+    let sent = wbc_probe::walk::run(&opts)?;
+    println!(
+        "walk {} sent on {} (seq {}) to {} subscriber(s); the controller read it at its tick {} (its log says \
+         whether it took, clipped or refused it)",
+        opts.command.describe(),
+        opts.names.service_name(wbc_ipc::Channel::Walk),
+        sent.request.header.seq,
+        sent.receivers,
+        sent.controller_tick
     );
     Ok(ExitCode::SUCCESS)
 }

@@ -14,6 +14,7 @@ use wbc_probe::ping::{self, Payload, Peer, PingOptions, Wake};
 use wbc_probe::push::{self, PushOptions, Start};
 use wbc_probe::record::{self, RecordOptions, RecordingMeta};
 use wbc_probe::recording::Recording;
+use wbc_probe::walk::{self, WalkCommand, WalkOptions};
 use wbc_probe::Stop;
 
 fn temp_dir(tag: &str) -> std::path::PathBuf {
@@ -440,6 +441,143 @@ fn push_without_a_plant_says_so() {
     };
     let e = push::run(&opts).unwrap_err().to_string();
     assert!(e.contains("no joint state") && e.contains(names.robot()), "{e}");
+}
+
+type Walks = std::sync::Arc<std::sync::Mutex<Vec<WalkRequest>>>;
+
+/// A controller as the walk channel sees it: at the start of each tick it takes every
+/// pending walk request, at the end it publishes its telemetry (seq = its tick count).
+/// With `tick = false` it subscribes to the walk channel but never ticks (a lock-stepped
+/// controller without a plant).
+fn fake_controller(names: &ChannelNames, tick: bool, stop: &Stop) -> (thread::JoinHandle<()>, Walks) {
+    let received = Walks::default();
+    let (names, stop, got) = (names.clone(), stop.clone(), received.clone());
+    let handle = thread::spawn(move || {
+        let node = create_node("fake-controller-walk").unwrap();
+        let walk_rx = walk_request(&node, &names).unwrap().subscriber().unwrap();
+        let tele_tx = telemetry(&node, &names).unwrap().publisher().unwrap();
+        let mut k = 1;
+        while !stop.requested() {
+            if tick {
+                walk_rx.for_each(|w| got.lock().unwrap().push(*w)).unwrap();
+                let t = Telemetry {
+                    header: Header::now(k, 0),
+                    ticks: k,
+                    ..Telemetry::zeroed()
+                };
+                tele_tx.publish(&t).unwrap();
+                k += 1;
+            }
+            thread::sleep(Duration::from_millis(1));
+        }
+    });
+    (handle, received)
+}
+
+/// The binary, twice, against a controller on private prefixes: the controller receives
+/// each request with its kind and values, the second with a larger sequence (which the
+/// real controller requires of a request it takes), and the probe says what it sent.
+#[test]
+fn walk_delivers_each_request_with_a_newer_sequence() {
+    let names = ChannelNames::unique_for_test("walk");
+    let stop = Stop::new();
+    let (controller, received) = fake_controller(&names, true, &stop);
+    let cli = |args: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_wbc-probe"))
+            .arg("walk")
+            .args(args)
+            .args(["--controller-prefix", names.controller(), "--wait", "10"])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let first = cli(&["--velocity", "0.1,0,0"]);
+    let service = names.service_name(Channel::Walk);
+    assert!(
+        first.contains("walk velocity vx = 0.1 m/s, vy = 0 m/s, ωz = 0 rad/s") && first.contains(&service),
+        "{first}"
+    );
+    let second = cli(&["--goal", "-1,0.5,1.5"]);
+    assert!(
+        second.contains("walk goal x = -1 m, y = 0.5 m, yaw = 1.5 rad"),
+        "{second}"
+    );
+    cli(&["--stop"]);
+    let got = received.lock().unwrap().clone();
+    assert_eq!(
+        got.len(),
+        3,
+        "the controller read each request before the probe exited"
+    );
+    assert_eq!((got[0].kind, got[0].values), (WALK_VELOCITY, [0.1, 0.0, 0.0]));
+    assert_eq!((got[1].kind, got[1].values), (WALK_GOAL, [-1.0, 0.5, 1.5]));
+    assert_eq!((got[2].kind, got[2].values), (WALK_STOP, [0.0; 3]));
+    for (a, b) in got.iter().zip(&got[1..]) {
+        assert!(
+            b.header.seq > a.header.seq,
+            "{} then {}",
+            a.header.seq,
+            b.header.seq
+        );
+        // What the real controller checks of a request after the last one it took.
+        assert_eq!(validate_walk_request(b, Some(a.header.seq)), Ok(()));
+    }
+    assert!(got.iter().all(|w| w._pad == 0 && w.header.stamp_ns > 0));
+    // The printed sequence is the one received.
+    assert!(first.contains(&format!("(seq {})", got[0].header.seq)), "{first}");
+    stop.request();
+    controller.join().unwrap();
+}
+
+/// No subscriber at all: the probe says that no controller subscribes, naming the channel
+/// and the prefix; on the command line that is exit status 1.
+#[test]
+fn walk_without_a_controller_says_so() {
+    let names = ChannelNames::unique_for_test("walk-none");
+    let opts = WalkOptions {
+        names: names.clone(),
+        command: WalkCommand::Stop,
+        wait: Duration::from_millis(200),
+    };
+    let e = walk::run(&opts).unwrap_err().to_string();
+    assert!(
+        e.contains("no controller subscribes to") && e.contains(&names.service_name(Channel::Walk)),
+        "{e}"
+    );
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_wbc-probe"))
+        .args(["walk", "--velocity", "0.1,0,0", "--wait", "0.2"])
+        .args(["--controller-prefix", names.controller()])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no controller subscribes"));
+}
+
+/// A subscriber that never ticks: the request was delivered but may be lost when the
+/// probe exits (iceoryx2 drops what the publisher leaves queued), and the probe says so
+/// instead of reporting success.
+#[test]
+fn walk_to_a_controller_that_does_not_tick_says_so() {
+    let names = ChannelNames::unique_for_test("walk-stuck");
+    let stop = Stop::new();
+    let (controller, _) = fake_controller(&names, false, &stop);
+    let opts = WalkOptions {
+        names: names.clone(),
+        command: WalkCommand::Goal([0.5, 0.0, 0.0]),
+        wait: Duration::from_millis(500),
+    };
+    let e = walk::run(&opts).unwrap_err().to_string();
+    assert!(
+        e.contains("delivered to 1 subscriber(s), but no controller ticked") && e.contains("may be lost"),
+        "{e}"
+    );
+    stop.request();
+    controller.join().unwrap();
 }
 
 #[test]

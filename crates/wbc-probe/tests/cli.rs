@@ -25,6 +25,19 @@ fn every_subcommand_has_help() {
         ("summarize", &["--recording", "--latency", "--out"]),
         ("ping", &["--count", "--wake", "--process"]),
         ("push", &["--link", "--force", "--at", "--duration"]),
+        (
+            "walk",
+            &[
+                "--goal",
+                "--velocity",
+                "--stop",
+                "--wait",
+                "--controller-prefix",
+                "next tick",
+                "next touch-down",
+                "clipped",
+            ],
+        ),
         ("jitter", &["--rate", "--duration", "--json", "--require-ok"]),
     ] {
         let out = probe().args([sub, "--help"]).output().unwrap();
@@ -128,6 +141,62 @@ fn bad_arguments_exit_with_status_2_and_say_why() {
         err.contains("invalid value 'w' for '--axis <AXIS>'") && err.contains("auto, x, y, z"),
         "{err}"
     );
+}
+
+/// `walk` takes exactly one of --goal, --velocity and --stop, each with three finite
+/// numbers; anything else is a usage error (status 2) that says what is wrong, before any
+/// channel is opened.
+#[test]
+fn walk_needs_exactly_one_command_of_three_finite_numbers() {
+    let walk = |args: &[&str]| {
+        let out = probe()
+            .arg("walk")
+            .args(args)
+            // A prefix of its own: should a case slip through, it waits for nobody briefly.
+            .args(["--controller-prefix", "/cli-walk-nobody", "--wait", "0.1"])
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let (code, err) = walk(&[]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("--goal <X,Y,YAW>") && err.contains("--velocity <VX,VY,WZ>") && err.contains("--stop"),
+        "{err}"
+    );
+    for two in [
+        &["--goal", "1,0,0", "--velocity", "0.1,0,0"][..],
+        &["--goal", "1,0,0", "--stop"],
+        &["--velocity", "0.1,0,0", "--stop"],
+    ] {
+        let (code, err) = walk(two);
+        assert_eq!(code, Some(2), "{two:?}: {err}");
+        assert!(err.contains("cannot be used with"), "{two:?}: {err}");
+    }
+    for (value, why) in [
+        ("0.1,0", "three comma-separated numbers"),
+        ("0.1,0,0,0", "three comma-separated numbers"),
+        ("", "three comma-separated numbers"),
+        ("0.1,x,0", "`x` in `0.1,x,0` is not a number"),
+        ("nan,0,0", "is not finite"),
+        ("0,inf,0", "is not finite"),
+        ("0,0,-inf", "is not finite"),
+    ] {
+        for flag in ["--goal", "--velocity"] {
+            let (code, err) = walk(&[flag, value]);
+            assert_eq!(code, Some(2), "{flag} {value}: {err}");
+            assert!(err.contains(why), "{flag} {value}: {err}");
+        }
+    }
+    // --stop takes no value.
+    let (code, err) = walk(&["--stop", "1,0,0"]);
+    assert_eq!(code, Some(2), "{err}");
+    let (code, err) = walk(&["--stop", "--wait", "nan"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--wait"), "{err}");
 }
 
 #[test]

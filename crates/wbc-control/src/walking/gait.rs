@@ -181,6 +181,9 @@ pub struct Gait {
     waiting_since: Option<f64>,
     /// The CoM's height offset: from, to (m), since (law time, s).
     height: (f64, f64, f64),
+    /// How a command that waited for a touch-down was planned when it was taken, until
+    /// [`Gait::take_deferred_report`] collects it.
+    deferred_report: Option<Result<CommandReport, GaitError>>,
 }
 
 fn pose_of(sole: &FootObservation) -> (Pose2, f64) {
@@ -239,6 +242,7 @@ impl Gait {
             },
             waiting_since: None,
             height: (0.0, 0.0, 0.0),
+            deferred_report: None,
         }
     }
 
@@ -253,6 +257,12 @@ impl Gait {
     /// The footsteps of the plan under way.
     pub fn footsteps(&self) -> &Footsteps {
         &self.steps
+    }
+
+    /// How the command that waited for this tick's touch-down was planned (once; `None`
+    /// when no waiting command was taken since the last call).
+    pub fn take_deferred_report(&mut self) -> Option<Result<CommandReport, GaitError>> {
+        self.deferred_report.take()
     }
 
     /// The footsteps still to land: the one swinging (or next to swing) first; empty
@@ -594,12 +604,16 @@ impl Gait {
         self.state.ceiling = [self.reloaded(0), self.reloaded(1)];
         self.stage = Stage::Transfer { k: k + 1 };
         // A command that waited, or a velocity being followed: plan again from here.
-        let next = self.pending.take().or(self.velocity.map(WalkCommand::Velocity));
+        let waited = self.pending.take();
+        let next = waited.or(self.velocity.map(WalkCommand::Velocity));
         if let Some(cmd) = next {
             let s = self.dcm.sample(self.tau);
             let swing = self.steps.as_slice()[k].foot.other();
             // A plan that cannot be made keeps the one under way.
-            let _ = self.plan(cmd, s.xi, s.xi_dot, Some(swing));
+            let report = self.plan(cmd, s.xi, s.xi_dot, Some(swing));
+            if waited.is_some() {
+                self.deferred_report = Some(report);
+            }
             self.touchdown = Some((self.tau, f));
         }
     }
