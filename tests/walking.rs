@@ -3,8 +3,6 @@
 //! headings, slip and falls are the simulator's ground truth; touch-downs, the DCM's
 //! tracking and torque saturation the controller's telemetry.
 //!
-//! (Velocity commands from `wbc-probe walk` are tested below too, ignored: they fail.)
-//!
 //! Floors asserted (issue "Walking"): the robot never falls or goes safe and stands at the
 //! end on both feet; every planned footstep lands, confirmed by force (the plan's
 //! touch-down events: a touch-down is only ever confirmed by the foot's F/T force); the
@@ -250,14 +248,7 @@ fn probe_walk(run: &Run, args: &[&str]) {
 /// Velocity commands at run time through `wbc-probe walk`: forward, then turning on the
 /// spot, then a stop. Each is followed within a step (the walk takes a command at its next
 /// touch-down) and the stop ends standing on both feet.
-///
-/// FAILS today, hence ignored (run it with `--run-ignored only`): the first command is
-/// taken and the walk starts, but a velocity is planned again at every touch-down, and
-/// after the second one the controller goes safe (`r_hip_yaw` past 6 rad/s in the double
-/// support). A goal walked in the same 0.091 m steps, planned once, completes; so the
-/// re-plan at a touch-down is what breaks it (README, "Walking").
 #[test]
-#[ignore = "velocity walking goes safe after the second touch-down (the re-plan at a touch-down); README, Walking"]
 fn velocity_commands_from_the_probe_are_followed_and_the_stop_stands() {
     const STEP_S: f64 = 1.3; // single + double support of config/walk.toml
                              // No configured command: the plan's goal is put past the run's end.
@@ -345,7 +336,8 @@ fn velocity_commands_from_the_probe_are_followed_and_the_stop_stands() {
     let turned = wrap(heading(sent[2]) - heading(sent[1]));
     eprintln!("turned {:.1}° in {:.1} s", turned.to_degrees(), sent[2] - sent[1]);
     assert!(turned > 20f64.to_radians(), "turned {}°", turned.to_degrees());
-    // The stop: standing on both feet, no footstep left, within three steps.
+    // The stop: standing on both feet, no footstep left. It is taken at the next touch-down
+    // and closes the feet in the steps the turn needs (three, measured), so within four.
     let stood = seen
         .telemetry
         .iter()
@@ -354,7 +346,7 @@ fn velocity_commands_from_the_probe_are_followed_and_the_stop_stands() {
         .expect("the walk ended");
     eprintln!("standing {:.2} s after the stop", stood - sent[2]);
     assert!(
-        stood - sent[2] <= 3.0 * STEP_S,
+        stood - sent[2] <= 4.0 * STEP_S,
         "stood {:.2} s after the stop",
         stood - sent[2]
     );

@@ -329,3 +329,73 @@ fn the_walk_crouches_before_its_first_lift_off_and_stands_up_after() {
     // Quintic over 0.8 s: at most 1.875 · 0.02 / 0.8 m/s, i.e. 47 µm a 1 ms tick.
     assert!(largest_step < 1.875 * 0.02 / 0.8 * DT * 1.01, "{largest_step}");
 }
+
+/// A velocity is planned again at every touch-down; after an early one (a raised floor)
+/// the new plan keeps the schedule it replaces (its first double support ends at the
+/// lift-off the old plan had), and its CMP never leaves the soles' support: planned over a
+/// nominal double support from the DCM where it was, the CMP swung out 1.6 cm past the
+/// stance sole on the emulated robot, which went safe at the next touch-down.
+#[test]
+fn an_early_touch_down_keeps_the_velocity_walks_schedule_and_its_cmp_on_the_feet() {
+    let v = WalkCommand::Velocity(Velocity {
+        vx: 0.1,
+        vy: 0.0,
+        wz: 0.0,
+    });
+    let (mut g, mut feet, _) = commanded(v);
+    // 1 cm up under every landing: each touch-down comes before its swing's end.
+    feet.floor = [0.01, 0.01];
+    let first_lift = g.dcm().single_supports()[0].0;
+    let (mut t, mut state) = (0.0, *g.state());
+    let (mut early, mut worst_out) = (0, 0.0f64);
+    let rects = soles();
+    while t < 8.0 {
+        t += DT;
+        let obs = feet.observe(&state);
+        // The plan's lift-off after this touch-down, before the re-plan.
+        let planned_next = match g.stage() {
+            Stage::Swing { k } => g.dcm().single_supports().get(k + 1).map(|s| s.0),
+            _ => None,
+        };
+        state = *g.update(t, &obs, &home());
+        if state.events & EVENT_TOUCHDOWN != 0 && state.events & EVENT_TOUCHDOWN_EARLY != 0 && t > first_lift
+        {
+            early += 1;
+            let replanned = g.dcm().single_supports()[0].0;
+            if let Some(p) = planned_next {
+                assert!(
+                    (replanned - p).abs() < 2.0 * DT,
+                    "lift-off moved from {p} to {replanned} s"
+                );
+            }
+        }
+        // The CMP against both soles' footprints (it may be anywhere between them in a
+        // double support): its distance outside their bounding box.
+        let cmp = g.dcm().sample(g.clock()).cmp;
+        let pts: Vec<Vector3<f64>> = (0..2)
+            .flat_map(|f| {
+                let r = rects[f];
+                let s = feet.soles[f];
+                [
+                    (r.x[0], r.y[0]),
+                    (r.x[0], r.y[1]),
+                    (r.x[1], r.y[0]),
+                    (r.x[1], r.y[1]),
+                ]
+                .map(|(x, y)| s.transform_point(&Vector3::new(x, y, 0.0)))
+            })
+            .collect();
+        let (lo, hi) = pts
+            .iter()
+            .fold(([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]), |(lo, hi), p| {
+                ([lo[0].min(p.x), lo[1].min(p.y)], [hi[0].max(p.x), hi[1].max(p.y)])
+            });
+        let out = (lo[0] - cmp.x)
+            .max(cmp.x - hi[0])
+            .max(lo[1] - cmp.y)
+            .max(cmp.y - hi[1]);
+        worst_out = worst_out.max(out);
+    }
+    assert!(early >= 2, "{early} early touch-downs");
+    assert!(worst_out <= 1e-9, "the CMP left the feet by {worst_out} m");
+}

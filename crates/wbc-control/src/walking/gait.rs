@@ -184,6 +184,9 @@ pub struct Gait {
     /// How a command that waited for a touch-down was planned when it was taken, until
     /// [`Gait::take_deferred_report`] collects it.
     deferred_report: Option<Result<CommandReport, GaitError>>,
+    /// How much earlier than planned the touch-down being planned from came, s: the
+    /// first double support of that plan lasts this much longer, keeping the schedule.
+    early_by: f64,
 }
 
 fn pose_of(sole: &FootObservation) -> (Pose2, f64) {
@@ -243,6 +246,7 @@ impl Gait {
             waiting_since: None,
             height: (0.0, 0.0, 0.0),
             deferred_report: None,
+            early_by: 0.0,
         }
     }
 
@@ -273,6 +277,11 @@ impl Gait {
             Stage::Standing => &[],
             Stage::Transfer { k } | Stage::Swing { k } | Stage::Search { k } => &steps[k.min(steps.len())..],
         }
+    }
+
+    /// The plan's clock, s (the law's time, less what the robot kept it waiting).
+    pub fn clock(&self) -> f64 {
+        self.tau
     }
 
     pub fn dcm(&self) -> &DcmPlan {
@@ -405,8 +414,9 @@ impl Gait {
         self.cmps[n] = 0.5 * (self.centre(0, &feet[0]) + self.centre(1, &feet[1]));
         let mut timing = c.timing;
         if swing.is_some() {
-            // Planned again at a touch-down: the double support under way is the first.
-            timing.initial = c.timing.double_support;
+            // Planned again at a touch-down: the double support under way is the first,
+            // to the lift-off the plan it replaces had.
+            timing.initial = c.timing.double_support + self.early_by;
         }
         self.dcm.plan(self.tau, xi, xi_dot, &self.cmps[..=n], &timing)?;
         self.stage = if n == 0 && swing.is_none() {
@@ -609,8 +619,15 @@ impl Gait {
         if let Some(cmd) = next {
             let s = self.dcm.sample(self.tau);
             let swing = self.steps.as_slice()[k].foot.other();
+            // An early touch-down (the swing ends below the floor, so the foot meets it
+            // before its planned time) must not shorten the schedule: planned from the
+            // DCM where it is, a double support of the nominal length would have to carry
+            // it further in less time, and its CMP swings out past the stance foot
+            // (measured: 1.6 cm outside the sole, then safe at the next touch-down).
+            self.early_by = (self.dcm.single_supports()[k].1 - self.tau).max(0.0);
             // A plan that cannot be made keeps the one under way.
             let report = self.plan(cmd, s.xi, s.xi_dot, Some(swing));
+            self.early_by = 0.0;
             if waited.is_some() {
                 self.deferred_report = Some(report);
             }
