@@ -123,9 +123,71 @@ fn bench_one_foot(c: &mut Criterion) {
     bench_ticks(c, "controller_tick_23_joints_one_foot", &mut ctrl, mk);
 }
 
+/// The tick while walking, in single support: the walk's gait (footsteps, DCM, swing
+/// trajectory, the contact plan) on top of the one-foot tick. As in [`bench_one_foot`] the
+/// frozen standing robot is made to stand on its right sole (the left, the walk's first
+/// swing foot towards a goal ahead, reads no force), with the support widened (inwards and
+/// along the foot: the walk moves the CoM reference ahead of the frozen CoM) so that the
+/// one-foot problem is feasible. The walk lifts the left foot after its initial double
+/// support (1 s of law time, run before timing), swings it, and then, as it never reads a
+/// touch-down, searches for the ground and waits on one foot: every timed tick is a
+/// single-support tick with the swing task and the gait's work.
+fn bench_walking(c: &mut Criterion) {
+    use wbc_control::config::WalkPlanEntry;
+    let mut cfg = common::seed_sway();
+    cfg.com_reference = wbc_control::config::ComReference::Hold;
+    // Widened also along x: the walk moves the CoM reference ahead of the frozen CoM.
+    cfg.distribution.sole_y[0] = -0.12;
+    cfg.distribution.sole_x = [-0.3, 0.3];
+    cfg.walk = Some(Default::default());
+    cfg.walk_plan = vec![WalkPlanEntry {
+        at_s: 0.0,
+        goal: Some([1.0, 0.0, 0.0]),
+        velocity: None,
+        stop: false,
+    }];
+    let mut ctrl = Controller::new(common::reduced_icub(), cfg).unwrap();
+    let timed = common::TimedInputs::new(ctrl.model());
+    let mk = |time| {
+        let mut i = timed.at(time);
+        i.ft_left = [0.0; 6];
+        i.ft_right = [0.0, 0.0, -300.0, 0.0, 0.0, 0.0];
+        i
+    };
+    ctrl.start(&mk(0.0)).unwrap();
+    let mut t = 0.0;
+    let mut lifted = false;
+    while t < 1.5 {
+        t += 1e-3;
+        let out = ctrl.update(&mk(t)).unwrap();
+        lifted |= out.contact.swing.is_some();
+    }
+    let stage = ctrl.gait().unwrap().stage();
+    assert!(
+        lifted
+            && matches!(
+                stage,
+                wbc_control::walking::Stage::Swing { .. } | wbc_control::walking::Stage::Search { .. }
+            ),
+        "the bench is not walking on one foot: {stage:?}"
+    );
+    let o = ctrl.outputs();
+    assert!(
+        !o.distribution.infeasible,
+        "the bench's one-foot problem is infeasible: it would time the wrong path (residual {:?}, com {:?}, ref {:?}, ḣ* {:?})",
+        o.momentum_rate_residual, o.com, o.com_ref, o.momentum_rate_ref
+    );
+    c.bench_function("controller_tick_23_joints_walking", |b| {
+        b.iter(|| {
+            t += 1e-3;
+            ctrl.update(&mk(t)).map_or(0.0, |out| out.tau[0])
+        })
+    });
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().measurement_time(std::time::Duration::from_secs(3)).warm_up_time(std::time::Duration::from_secs(1));
-    targets = bench, bench_one_foot
+    targets = bench, bench_one_foot, bench_walking
 }
 criterion_main!(benches);
