@@ -16,7 +16,8 @@
 //! * [`serve`]: a Foxglove WebSocket server with the live channels and the robot's link
 //!   transforms ([`scene`]).
 //! * [`plot`]: PNG figures from a recording.
-//! * [`summarize`]: the demo's `summary.json` from a recording.
+//! * [`summarize`]: the demo's `summary.json` from a recording (the walk's figures in
+//!   [`analysis::walk`]).
 //! * [`ping`]: the raw round trip of the iceoryx2 transport.
 //! * [`push`]: an external push on the emulated robot at a given simulated time.
 //! * [`walk`]: one walking command for the controller (a goal, a velocity, a stop).
@@ -26,6 +27,7 @@
 //!
 //! `docs/probe.md` documents the command line, the JSON schemas and every CSV column.
 
+pub mod analysis;
 pub mod contacts;
 pub mod envelope;
 pub mod error;

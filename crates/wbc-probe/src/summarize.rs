@@ -243,6 +243,10 @@ pub struct Summary {
     pub rows_with_ground_truth: u64,
     /// From `latency --json`, when given.
     pub probe: Option<ProbeFigures>,
+    /// What a walk did (distance, speed, DCM error, slip, odometry drift); null for a run
+    /// without footsteps or without ground truth.
+    #[serde(default)]
+    pub walk: Option<crate::analysis::walk::WalkFigures>,
 }
 
 fn estimate_source() -> String {
@@ -402,6 +406,7 @@ pub fn summarize(
             jitter_us: l.jitter_us,
             channels: l.channels.clone(),
         }),
+        walk: crate::analysis::walk::walk_figures(rec, &controlled),
     })
 }
 
