@@ -66,7 +66,7 @@ fn walked(tag: &str, goal: &str, duration: f64) -> Walk {
             .skip_while(|t| t.state != ControllerState::Balancing as u32)
             .all(|t| t.state == ControllerState::Balancing as u32),
         "{tag}: the controller stopped balancing\n{}",
-        run.log("controller")
+        run.log("controller.log")
     );
     assert!(seen.truth.iter().all(|g| g.fell == 0), "{tag}: the robot fell");
 
@@ -245,28 +245,25 @@ fn probe_walk(run: &Run, args: &[&str]) {
     );
 }
 
-/// Velocity commands at run time through `wbc-probe walk`: forward, then turning on the
-/// spot, then a stop. Each is followed within a step (the walk takes a command at its next
-/// touch-down) and the stop ends standing on both feet.
-#[test]
-fn velocity_commands_from_the_probe_are_followed_and_the_stop_stands() {
-    const STEP_S: f64 = 1.3; // single + double support of config/walk.toml
-                             // No configured command: the plan's goal is put past the run's end.
-    let run = Run::new("walk-velocity").with_controller_config_from(WALK, &[("at_s", "at_s = 1000.0")]);
+/// The walk with no configured command (the plan's goal put past the run's end), run for
+/// `duration` s with each `(at, args)` of `commands` sent through `wbc-probe walk` once the
+/// simulated time passes `at`; asserts the plant ran to its end, every command went out,
+/// the controller balanced throughout and the robot never fell. Returns what was seen,
+/// the times the commands went out, and the controller's log.
+fn commanded_at_run_time(
+    tag: &str,
+    duration: f64,
+    commands: &[(f64, &[&str])],
+) -> (Observed, Vec<f64>, String) {
+    let run = Run::new(tag).with_controller_config_from(WALK, &[("at_s", "at_s = 1000.0")]);
     let cfg = run.plant_config_from(PLANT, &[], "");
     let mut w = Watcher::new(&run.names);
-    let mut plant = run.plant(&cfg, 24.0);
+    let mut plant = run.plant(&cfg, duration);
     let mut ctrl = run.controller("controller.log");
-    let commands: [(f64, &[&str]); 3] = [
-        (3.0, &["--velocity", "0.07,0,0"]),
-        (10.0, &["--velocity", "0,0,0.15"]),
-        (16.0, &["--stop"]),
-    ];
     let mut sent = Vec::new();
     watch(&mut w, &mut plant, std::time::Duration::from_secs(600), |w| {
-        let t = w.last_sim_time();
         if let Some((at, args)) = commands.get(sent.len()) {
-            if t >= *at {
+            if w.last_sim_time() >= *at {
                 probe_walk(&run, args);
                 sent.push(w.last_sim_time());
             }
@@ -278,21 +275,38 @@ fn velocity_commands_from_the_probe_are_followed_and_the_stop_stands() {
     ctrl.wait(std::time::Duration::from_secs(10));
     assert!(
         status.is_some_and(|s| s.success()),
-        "plant: {status:?}\n{}",
+        "{tag}: plant: {status:?}\n{}",
         run.log("plant.log")
     );
-    assert_eq!(sent.len(), 3, "commands sent at {sent:?}");
-    let seen = &w.seen;
-    let t0 = balancing_start(seen);
+    assert_eq!(sent.len(), commands.len(), "{tag}: commands sent at {sent:?}");
     let log = run.log("controller.log");
+    let seen = w.seen;
+    let t0 = balancing_start(&seen);
     assert!(
         seen.telemetry
             .iter()
             .filter(|t| t.t > t0 + 1.5)
             .all(|t| t.state == ControllerState::Balancing as u32),
-        "the controller stopped balancing\n{log}"
+        "{tag}: the controller stopped balancing\n{log}"
     );
-    assert!(seen.truth.iter().all(|g| g.fell == 0), "the robot fell");
+    assert!(seen.truth.iter().all(|g| g.fell == 0), "{tag}: the robot fell");
+    (seen, sent, log)
+}
+
+/// Velocity commands at run time through `wbc-probe walk`: forward, then turning on the
+/// spot, then a stop. Each is followed within a step (the walk takes a command at its next
+/// touch-down) and the stop ends standing on both feet.
+#[test]
+fn velocity_commands_from_the_probe_are_followed_and_the_stop_stands() {
+    const STEP_S: f64 = 1.3; // single + double support of config/walk.toml
+                             // No configured command: the plan's goal is put past the run's end.
+    let commands: [(f64, &[&str]); 3] = [
+        (3.0, &["--velocity", "0.07,0,0"]),
+        (10.0, &["--velocity", "0,0,0.15"]),
+        (16.0, &["--stop"]),
+    ];
+    let (seen, sent, log) = commanded_at_run_time("walk-velocity", 24.0, &commands);
+    let seen = &seen;
     let truth_at = |t: f64| seen.truth.iter().rfind(|g| g.t <= t).unwrap();
     let forward = |a: &TruthSample, b: &TruthSample| {
         let h = (-(a.soles[0] - a.soles[2])).atan2(a.soles[1] - a.soles[3]);
@@ -364,38 +378,9 @@ fn velocity_commands_from_the_probe_are_followed_and_the_stop_stands() {
 /// run): walked and stood at, as the configured goal is.
 #[test]
 fn a_goal_from_the_probe_is_walked_and_stood_at() {
-    let run = Run::new("walk-probe-goal").with_controller_config_from(WALK, &[("at_s", "at_s = 1000.0")]);
-    let cfg = run.plant_config_from(PLANT, &[], "");
-    let mut w = Watcher::new(&run.names);
-    let mut plant = run.plant(&cfg, 18.0);
-    let mut ctrl = run.controller("controller.log");
-    let mut sent = None;
-    watch(&mut w, &mut plant, std::time::Duration::from_secs(600), |w| {
-        if sent.is_none() && w.last_sim_time() >= 3.0 {
-            probe_walk(&run, &["--goal", "0.5,0,0"]);
-            sent = Some(w.last_sim_time());
-        }
-        !ctrl.running()
-    });
-    let status = plant.wait(std::time::Duration::from_secs(30));
-    ctrl.signal(SIGTERM);
-    ctrl.wait(std::time::Duration::from_secs(10));
-    assert!(
-        status.is_some_and(|s| s.success()),
-        "plant: {status:?}\n{}",
-        run.log("plant.log")
-    );
-    assert!(sent.is_some(), "the goal was never sent");
-    let seen = &w.seen;
+    let (seen, _, log) = commanded_at_run_time("walk-probe-goal", 18.0, &[(3.0, &["--goal", "0.5,0,0"])]);
+    let seen = &seen;
     let t0 = balancing_start(seen);
-    let log = run.log("controller.log");
-    assert!(
-        seen.telemetry
-            .iter()
-            .filter(|t| t.t > t0 + 1.5)
-            .all(|t| t.state == ControllerState::Balancing as u32),
-        "the controller stopped balancing\n{log}"
-    );
     assert!(log.contains("walk: command taken"), "{log}");
     let (a, z) = (
         seen.truth.iter().find(|g| g.t >= t0).unwrap(),
