@@ -49,7 +49,7 @@
 use nalgebra::{Matrix3, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 use wbc_dynamics::spatial::{
-    quaternion_xyzw_to_rotation, rotation_to_quaternion_xyzw, rotation_z, Placement,
+    quaternion_xyzw_to_rotation, rotation_to_quaternion_xyzw, rotation_z, yaw_terms, Placement,
 };
 use wbc_dynamics::{forward_kinematics_chain, frame_placement, Data, FrameId, Model};
 
@@ -647,8 +647,9 @@ pub fn yaw_alignment(r: &Matrix3<f64>, reference: &Matrix3<f64>) -> f64 {
 /// `(a, b)` with `ψ = atan2(a, b)` in [`yaw_alignment`]: `a = m₀₁ − m₁₀`, `b = m₀₀ + m₁₁`
 /// of `m = R Refᵀ`.
 fn yaw_alignment_terms(r: &Matrix3<f64>, reference: &Matrix3<f64>) -> (f64, f64) {
-    let m = r * reference.transpose();
-    (m[(0, 1)] - m[(1, 0)], m[(0, 0)] + m[(1, 1)])
+    // The turn that undoes the one from `reference` to `r`.
+    let (s, c) = yaw_terms(r, reference);
+    (-s, c)
 }
 
 /// `Rz(ψ)` of [`yaw_alignment`], built without the angle (no arctangent and no sine in the

@@ -4,7 +4,7 @@
 //! Contact wrenches are at the sole origin with world axes.
 
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
-use wbc_dynamics::spatial::{rotation_z, skew, Placement};
+use wbc_dynamics::spatial::{rotation_z, skew, yaw_terms, Placement};
 
 use crate::config::{ComReference, Distribution, Gains};
 
@@ -90,13 +90,13 @@ pub fn heading_reference(
     soles: &[Placement; 2],
     soles0: &[Matrix3<f64>; 2],
 ) -> Matrix3<f64> {
-    // Summed over the feet, `atan2(m₁₀ − m₀₁, m₀₀ + m₁₁)` of `m = R R₀ᵀ` is their mean yaw
-    // change (as unit vectors summed).
+    // Summed over the feet, the yaw terms are their mean yaw change (as unit vectors
+    // summed).
     let (mut s, mut c) = (0.0, 0.0);
     for (sole, r0_sole) in soles.iter().zip(soles0) {
-        let m = sole.rotation * r0_sole.transpose();
-        s += m[(1, 0)] - m[(0, 1)];
-        c += m[(0, 0)] + m[(1, 1)];
+        let (ds, dc) = yaw_terms(&sole.rotation, r0_sole);
+        s += ds;
+        c += dc;
     }
     rotation_z(s, c) * r0
 }

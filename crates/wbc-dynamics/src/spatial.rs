@@ -168,6 +168,16 @@ pub fn rotation_z(s: f64, c: f64) -> Mat3 {
     Mat3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
 }
 
+/// The turn about z from `reference` to `r`, as its sine and cosine up to a common positive
+/// factor, `(m₁₀ − m₀₁, m₀₀ + m₁₁)` of `m = r referenceᵀ`: exact (factor 2) for a pure turn
+/// about z, the turn that best aligns the horizontal axes otherwise. With [`rotation_z`],
+/// a yaw without trigonometry; such terms of several rotations add to their mean turn.
+#[inline]
+pub fn yaw_terms(r: &Mat3, reference: &Mat3) -> (f64, f64) {
+    let m = r * reference.transpose();
+    (m[(1, 0)] - m[(0, 1)], m[(0, 0)] + m[(1, 1)])
+}
+
 /// Rotation matrix of a unit quaternion given as `(x, y, z, w)`.
 pub fn quaternion_xyzw_to_rotation(q: [f64; 4]) -> Mat3 {
     let [x, y, z, w] = q;
