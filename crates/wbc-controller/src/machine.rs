@@ -198,15 +198,10 @@ fn log_walk_outcome(outcome: &WalkCommandOutcome) {
             let c = &r.clip;
             if c.any() {
                 let v = &c.followed;
-                let clipped = [(c.vx, "vx"), (c.vy, "vy"), (c.wz, "wz")];
-                let mut names = clipped.iter().filter(|(on, _)| *on).map(|(_, n)| *n);
-                let (a, b, d) = (names.next(), names.next(), names.next());
                 warn!(
-                    "walk: velocity clipped to what the steps can follow ({}{}{}): following vx {:.3} m/s, \
+                    "walk: velocity clipped to what the steps can follow ({}): following vx {:.3} m/s, \
                      vy {:.3} m/s, wz {:.3} rad/s; {} footsteps planned",
-                    a.unwrap_or(""),
-                    b.map_or(String::new(), |n| format!(", {n}")),
-                    d.map_or(String::new(), |n| format!(", {n}")),
+                    ClippedText(c),
                     v.vx,
                     v.vy,
                     v.wz,
@@ -225,6 +220,24 @@ fn log_walk_outcome(outcome: &WalkCommandOutcome) {
             warn!("walk: command refused by the planner: {e}; the walk goes on as it was")
         }
         WalkCommandOutcome::NoWalk => warn!("walk: command ignored: the configuration has no [control.walk]"),
+    }
+}
+
+/// The clipped components of a velocity, `vx, wz`; formatting it builds no string (the
+/// line is written in the tick, as the plan's are).
+struct ClippedText<'a>(&'a wbc_control::walking::VelocityClip);
+
+impl std::fmt::Display for ClippedText<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let c = self.0;
+        let mut sep = "";
+        for (on, name) in [(c.vx, "vx"), (c.vy, "vy"), (c.wz, "wz")] {
+            if on {
+                write!(f, "{sep}{name}")?;
+                sep = ", ";
+            }
+        }
+        Ok(())
     }
 }
 
@@ -899,5 +912,25 @@ impl Supervisor {
             );
         }
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use wbc_control::walking::VelocityClip;
+
+    use super::ClippedText;
+
+    #[test]
+    fn the_clipped_components_are_listed_comma_separated() {
+        let clip = |vx, vy, wz| VelocityClip {
+            vx,
+            vy,
+            wz,
+            ..VelocityClip::default()
+        };
+        assert_eq!(ClippedText(&clip(true, false, true)).to_string(), "vx, wz");
+        assert_eq!(ClippedText(&clip(false, true, false)).to_string(), "vy");
+        assert_eq!(ClippedText(&clip(true, true, true)).to_string(), "vx, vy, wz");
     }
 }
