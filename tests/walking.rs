@@ -25,6 +25,19 @@ fn yaw(q: &[f64; 4]) -> f64 {
     (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
 }
 
+/// The true base's displacement from `a` to `b`, forward and left in the robot's heading at
+/// `a`: the normal of the line from the right sole to the left one (the iCub's root link
+/// faces backwards, so the base's own yaw would not do).
+fn moved_between(a: &TruthSample, b: &TruthSample) -> [f64; 2] {
+    let h = (-(a.soles[0] - a.soles[2])).atan2(a.soles[1] - a.soles[3]);
+    let (c, s) = (h.cos(), h.sin());
+    let (dx, dy) = (
+        b.base_position[0] - a.base_position[0],
+        b.base_position[1] - a.base_position[1],
+    );
+    [c * dx + s * dy, -s * dx + c * dy]
+}
+
 fn wrap(a: f64) -> f64 {
     (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI
 }
@@ -104,15 +117,9 @@ fn walked(tag: &str, goal: &str, duration: f64) -> Walk {
         last.normal_force
     );
 
-    // Ground truth: the base's displacement in the robot's heading at take-over (forward:
-    // the normal of the line from the right sole to the left one; the iCub's root link
-    // faces backwards).
+    // Ground truth: the base's displacement in the robot's heading at take-over.
     let g0 = seen.truth.iter().find(|g| g.t >= t0).unwrap();
-    let (p0, p1) = (g0.base_position, last.base_position);
-    let h0 = (-(g0.soles[0] - g0.soles[2])).atan2(g0.soles[1] - g0.soles[3]);
-    let (c, s) = (h0.cos(), h0.sin());
-    let (dx, dy) = (p1[0] - p0[0], p1[1] - p0[1]);
-    let moved = [c * dx + s * dy, -s * dx + c * dy];
+    let moved = moved_between(g0, last);
     let turned = wrap(yaw(&last.base_orientation_xyzw) - yaw(&g0.base_orientation_xyzw));
 
     // Slip: each sole's horizontal travel while on the ground, from 50 ms after it lands
@@ -308,11 +315,7 @@ fn velocity_commands_from_the_probe_are_followed_and_the_stop_stands() {
     let (seen, sent, log) = commanded_at_run_time("walk-velocity", 24.0, &commands);
     let seen = &seen;
     let truth_at = |t: f64| seen.truth.iter().rfind(|g| g.t <= t).unwrap();
-    let forward = |a: &TruthSample, b: &TruthSample| {
-        let h = (-(a.soles[0] - a.soles[2])).atan2(a.soles[1] - a.soles[3]);
-        (b.base_position[0] - a.base_position[0]) * h.cos()
-            + (b.base_position[1] - a.base_position[1]) * h.sin()
-    };
+    let forward = |a: &TruthSample, b: &TruthSample| moved_between(a, b)[0];
     // Forward: the first lift-off within a step of the command (the walk's initial double
     // support), then 0.07 m/s (clipped to nothing: 0.077 m/s is the most 0.1 m steps of
     // 1.3 s follow) until the turn is commanded.
@@ -386,12 +389,7 @@ fn a_goal_from_the_probe_is_walked_and_stood_at() {
         seen.truth.iter().find(|g| g.t >= t0).unwrap(),
         seen.truth.last().unwrap(),
     );
-    let h = (-(a.soles[0] - a.soles[2])).atan2(a.soles[1] - a.soles[3]);
-    let (dx, dy) = (
-        z.base_position[0] - a.base_position[0],
-        z.base_position[1] - a.base_position[1],
-    );
-    let (ahead, left) = (dx * h.cos() + dy * h.sin(), -dx * h.sin() + dy * h.cos());
+    let [ahead, left] = moved_between(a, z);
     eprintln!("probe goal 0.5 m: walked {ahead:.4} m ahead, {left:.4} m left");
     assert!(
         (ahead - 0.5).abs() < 0.05 && left.abs() < 0.05,
