@@ -8,10 +8,10 @@
 //! touch-down events: a touch-down is only ever confirmed by the foot's F/T force); the
 //! DCM within 1 cm RMS of its reference while walking; forward, the final base position
 //! within 5 cm and heading within 3° of the goal and no sole slipping 2 mm while it
-//! stands; turning, at most 15° a step. Not yet met, measured and printed (README,
-//! "Walking"): the speed (0.07 m/s against 0.20), torque saturation (3.5 % of ticks
-//! against 1 %), and for the turns the heading (5.7° short) and the landed foot's rocking
-//! (4.3 mm), held by looser bounds.
+//! stands; turning, within 3° of the quarter turn and at most 15° a step. Not yet met,
+//! measured and printed (README, "Walking"): the speed (0.07 m/s against 0.20), torque
+//! saturation (3.5 % of ticks against 1 %), and for the turns the landed foot's rocking
+//! (4.3–5.3 mm), held by a looser bound.
 
 use wbc_e2e::*;
 use wbc_ipc::{ControllerState, LAW_TORQUE_SATURATED, PLAN_EVENT_TOUCHDOWN};
@@ -141,20 +141,17 @@ fn walked(tag: &str, goal: &str, duration: f64) -> Walk {
             slip = slip.max((xy[0] - r[0]).hypot(xy[1] - r[1]));
         }
     }
+    // Per step, the turn of each landed footstep from the one before it (the stance foot
+    // it was placed beside): the footstep is the plan's, taken at the tick before its
+    // touch-down; the final heading above is the ground truth's check that they landed.
     let mut largest_turn_per_step = 0.0f64;
-    let heading_at = |t: f64| {
-        yaw(&seen
-            .truth
-            .iter()
-            .rfind(|g| g.t <= t)
-            .unwrap()
-            .base_orientation_xyzw)
-    };
-    let mut prev = heading_at(w0);
-    for &t in &touchdown_times {
-        let h = heading_at(t + 0.2);
-        largest_turn_per_step = largest_turn_per_step.max(wrap(h - prev).abs());
-        prev = h;
+    let mut prev_yaw = 0.0;
+    for pair in after.windows(2) {
+        if pair[1].plan_events & PLAN_EVENT_TOUCHDOWN != 0 && pair[0].footstep_count > 0 {
+            let landed = pair[0].next_footstep[2];
+            largest_turn_per_step = largest_turn_per_step.max(wrap(landed - prev_yaw).abs());
+            prev_yaw = landed;
+        }
     }
     let walking_s = touchdown_times.last().copied().unwrap_or(w1)
         - after
@@ -218,19 +215,19 @@ fn the_robot_turns_a_quarter_each_way_on_the_spot() {
         let quarter = sign * std::f64::consts::FRAC_PI_2;
         let w = walked(tag, &format!("[0.0, 0.0, {quarter}]"), 20.0);
         assert!(
-            w.largest_turn_per_step <= 15.5f64.to_radians(),
+            w.largest_turn_per_step <= 15.01f64.to_radians(),
             "{tag}: {}° in one step",
             w.largest_turn_per_step.to_degrees()
         );
         assert!(w.moved[0].hypot(w.moved[1]) < 0.05, "{tag}: moved {:?}", w.moved);
-        // Not yet the floors (3°, 2 mm): the turns end 5.7° short and a landed foot
-        // rocks 4.3 mm onto its sole (it lands on an edge and stays at the 30 N floor while
-        // it reloads; README, "Walking"). These bounds hold what is measured now.
         assert!(
-            wrap(w.turned - quarter).abs() < 8f64.to_radians(),
+            wrap(w.turned - quarter).abs() < 3f64.to_radians(),
             "{tag}: turned {}°",
             w.turned.to_degrees()
         );
+        // Not yet the floor (2 mm): a landed foot rocks 4.3–5.3 mm onto its sole
+        // (it lands on an edge and stays at the 30 N floor while it reloads; README,
+        // "Walking"). This bound holds what is measured now.
         assert!(w.slip < 0.006, "{tag}: a sole moved {} m on the ground", w.slip);
     }
 }

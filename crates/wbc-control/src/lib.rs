@@ -752,7 +752,17 @@ impl Controller {
         let momentum = self.filtered_momentum(&measured, dt);
         let model = &self.model;
         let g = model.gravity();
-        self.ang_integral += momentum.fixed_rows::<3>(3) * dt;
+        let k_r = &self.cfg.gains.base_orientation_stiffness;
+        for k in 0..3 {
+            // With heading feedback (K_R about z), ∫L_z dt is not integrated: it is the
+            // whole body's turn since take-over times its inertia, and an integral pulling
+            // it back to zero fights the heading reference, which turns with the feet
+            // (measured: every quarter turn stopped 5.5° short, the two in balance). The
+            // tilt's reference does not move, so x and y keep their integral.
+            if k != 2 || k_r[2] == 0.0 {
+                self.ang_integral[k] += momentum[3 + k] * dt;
+            }
+        }
         let mass = model.total_mass();
         let mut hdot = law::momentum_rate_reference(
             &self.cfg.gains,
@@ -762,7 +772,6 @@ impl Controller {
             &self.ang_integral,
             com_ref,
         );
-        let k_r = &self.cfg.gains.base_orientation_stiffness;
         if k_r.iter().any(|&k| k > 0.0) {
             let q = &self.q;
             let r = quaternion_xyzw_to_rotation([q[3], q[4], q[5], q[6]]);
