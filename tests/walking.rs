@@ -6,12 +6,11 @@
 //! Floors asserted (issue "Walking"): the robot never falls or goes safe and stands at the
 //! end on both feet; every planned footstep lands, confirmed by force (the plan's
 //! touch-down events: a touch-down is only ever confirmed by the foot's F/T force); the
-//! DCM within 1 cm RMS of its reference while walking; forward, the final base position
-//! within 5 cm and heading within 3° of the goal and no sole slipping 2 mm while it
-//! stands; turning, within 3° of the quarter turn and at most 15° a step. Not yet met,
-//! measured and printed (README, "Walking"): the speed (0.07 m/s against 0.20), torque
-//! saturation (3.5 % of ticks against 1 %), and for the turns the landed foot's rocking
-//! (4.3–5.3 mm), held by a looser bound.
+//! DCM within 1 cm RMS of its reference while walking; no sole slipping 2 mm while it
+//! stands; torques saturated on fewer than 1 % of the ticks; forward, the final base
+//! position within 5 cm and heading within 3° of the goal; turning, within 3° of the
+//! quarter turn and at most 15° a step. Not yet met, measured and printed (README,
+//! "Walking"): the speed (0.07 m/s against 0.20).
 
 use wbc_e2e::*;
 use wbc_ipc::{ControllerState, LAW_TORQUE_SATURATED, PLAN_EVENT_TOUCHDOWN};
@@ -190,6 +189,16 @@ fn walked(tag: &str, goal: &str, duration: f64) -> Walk {
         "{tag}: every footstep lands, confirmed by force"
     );
     assert!(walk.dcm_rms <= 0.01, "{tag}: DCM error {} m RMS", walk.dcm_rms);
+    assert!(
+        walk.slip < 0.002,
+        "{tag}: a sole slipped {} m on the ground",
+        walk.slip
+    );
+    assert!(
+        walk.saturated < 0.01,
+        "{tag}: torques saturated on {} % of ticks",
+        walk.saturated * 100.0
+    );
     walk
 }
 
@@ -206,7 +215,6 @@ fn the_robot_walks_a_metre_forward_and_stands() {
         "turned {}°",
         w.turned.to_degrees()
     );
-    assert!(w.slip < 0.002, "a sole slipped {} m", w.slip);
 }
 
 #[test]
@@ -225,10 +233,6 @@ fn the_robot_turns_a_quarter_each_way_on_the_spot() {
             "{tag}: turned {}°",
             w.turned.to_degrees()
         );
-        // Not yet the issue's floor (2 mm): a landed foot rocks 4.3–5.3 mm onto its sole
-        // (it lands on an edge and stays at the 30 N floor while it reloads; README,
-        // "Walking"). This bound holds what is measured now.
-        assert!(w.slip < 0.006, "{tag}: a sole moved {} m on the ground", w.slip);
     }
 }
 

@@ -7,7 +7,7 @@
 
 mod common;
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Vector2, Vector3};
 use wbc_control::config::Support;
 use wbc_control::sequence::{
     FootObservation, Phase, EVENT_TOUCHDOWN, EVENT_TOUCHDOWN_EARLY, EVENT_TOUCHDOWN_LATE,
@@ -194,14 +194,14 @@ fn a_goal_is_walked_step_by_step_each_contact_confirmed_by_force() {
     let (_, t1) = g.dcm().span();
     let law = w.ticks as f64 * DT;
     assert!(
-        (g.plan_time() - law).abs() < 2.0 * DT,
+        (g.clock() - law).abs() < 2.0 * DT,
         "plan {} s, law {law} s",
-        g.plan_time()
+        g.clock()
     );
     assert!(
-        g.plan_time() >= t1 && g.plan_time() < t1 + 1.5,
+        g.clock() >= t1 && g.clock() < t1 + 1.5,
         "{} s, the plan to {t1} s",
-        g.plan_time()
+        g.clock()
     );
 }
 
@@ -234,6 +234,57 @@ fn a_foot_that_does_not_unload_ends_the_walk_on_both_feet() {
     assert!(!w.phases.contains(&Phase::SingleSupport));
     assert_eq!(g.stage(), Stage::Standing);
     assert_eq!(g.state().in_contact, [true, true]);
+}
+
+/// A foot that unloads 60 ms after its planned lift-off: the plan's clock waits, its DCM
+/// stands still with the CMP on it, and the CoM reference goes on towards it; the DCM
+/// reference (`x + ẋ/ω` of the CoM offset) never jumps. Before, the CoM reference
+/// stopped dead, so the DCM reference jumped to the CoM at the wait's first tick.
+#[test]
+fn waiting_for_a_lift_off_holds_the_dcm_still_and_the_com_moving() {
+    let (mut g, mut feet, _) = commanded(WalkCommand::Goal(Pose2::new(0.4, 0.0, 0.0)));
+    feet.stuck = Some(0);
+    let omega = g.dcm().omega();
+    let home = home();
+    let dcm_of = |st: &wbc_control::ContactState| (st.com_offset[0] + st.com_offset[1] / omega).xy();
+    let mut state = *g.state();
+    let mut prev: Option<Vector2<f64>> = None;
+    let (mut largest_jump, mut waited_ticks, mut moving_while_waiting) = (0.0f64, 0, 0.0f64);
+    let mut released_at: Option<f64> = None;
+    let mut t = DT;
+    while t < 6.0 && state.swing.is_none() {
+        let obs = feet.observe(&state);
+        let before = g.clock();
+        state = *g.update(t, &obs, &home);
+        if g.clock() == before && state.phase == Phase::Unload {
+            waited_ticks += 1;
+            moving_while_waiting = moving_while_waiting.max(state.com_offset[1].xy().norm());
+            if waited_ticks == 60 {
+                feet.stuck = None;
+                released_at = Some(t);
+            }
+        }
+        let dcm = dcm_of(&state);
+        if let Some(p) = prev {
+            largest_jump = largest_jump.max((dcm - p).norm());
+        }
+        prev = Some(dcm);
+        t += DT;
+    }
+    assert!(
+        released_at.is_some() && state.swing == Some(0),
+        "the left foot never lifted"
+    );
+    assert!(waited_ticks >= 60, "waited {waited_ticks} ticks");
+    // The plan's DCM moves at most ~0.3 m/s: 0.3 mm a tick; the CoM kept moving.
+    assert!(
+        largest_jump < 5e-4,
+        "the DCM reference jumped {largest_jump} m in a tick"
+    );
+    assert!(
+        moving_while_waiting > 1e-3,
+        "the CoM reference stopped: {moving_while_waiting} m/s"
+    );
 }
 
 #[test]

@@ -7,9 +7,10 @@
 //! (it lifts only below `unloaded_force`; after `unload_timeout_s` the walk is given up
 //! and the robot stays on both feet), or a foot that has not touched down when its swing
 //! ended (it goes on down at `search_speed`, at most `search_depth` below the planned
-//! landing, until its force passes `touchdown_force`). While the plan waits its DCM and
-//! CoM references stand still. A touch-down before the swing's end, once past half of it,
-//! is taken at once.
+//! landing, until its force passes `touchdown_force`). While the plan waits for a
+//! lift-off its DCM stands still with the CMP on it and the CoM reference goes on towards
+//! it; while a late foot searches, the DCM and CoM references both stand still. A
+//! touch-down before the swing's end, once past half of it, is taken at once.
 //!
 //! In each double support the foot that landed has its normal-force ceiling ramped up
 //! over `reload_s` and the foot that will swing next has its ceiling ramped down over
@@ -288,11 +289,6 @@ impl Gait {
         &self.dcm
     }
 
-    /// The plan's clock, s.
-    pub fn plan_time(&self) -> f64 {
-        self.tau
-    }
-
     /// The CoM reference's horizontal position, m.
     pub fn com_reference(&self) -> Vector2<f64> {
         self.com.position
@@ -442,6 +438,7 @@ impl Gait {
         self.state.events &= !EVENT_TOUCHDOWN;
         let c = self.cfg;
         let mut held = false;
+        let mut waiting_for_lift = false;
         match self.stage {
             Stage::Standing => {
                 self.state.phase = Phase::DoubleSupport;
@@ -463,7 +460,7 @@ impl Gait {
                             if feet[f].normal_force < c.unloaded_force {
                                 self.lift(k, f, &feet[f]);
                             } else {
-                                held = true;
+                                waiting_for_lift = true;
                                 let since = *self.waiting_since.get_or_insert(t);
                                 if t - since > c.unload_timeout {
                                     // The foot will not unload: give the walk up on both feet.
@@ -517,7 +514,18 @@ impl Gait {
                 }
             }
         }
-        if held {
+        if waiting_for_lift {
+            // On both feet, the plan's clock stopped: the DCM stays where the plan has it
+            // and the CMP goes to it (what holds a DCM still), so the CoM reference goes
+            // on towards it without a jump in its velocity. Stopping the CoM instead
+            // made the DCM reference jump to the CoM: 3.8 cm for a few ticks at every
+            // late lift-off of a forward walk, the momentum task jolted each time.
+            let mut s = self.dcm.sample(self.tau);
+            s.xi_dot = Vector2::zeros();
+            s.cmp = s.xi;
+            let [_, v, a] = self.com.advance(&s, self.dcm.omega(), dt);
+            self.com_rates = [v, a];
+        } else if held {
             self.com_rates = [Vector2::zeros(); 2];
         } else {
             self.tau += dt;
