@@ -62,7 +62,7 @@ enum Cmd {
     /// subscribes.
     Serve(ServeArgs),
     /// PNG figures from a recording: CoM and its reference, foot normal forces, joint
-    /// torques, latency histogram.
+    /// torques, latency histogram; for a walk also its top view and DCM tracking.
     Plot(PlotArgs),
     /// The figures of a run (the demo's summary.json) from a recording.
     Summarize(SummarizeArgs),
@@ -255,6 +255,30 @@ struct PlotArgs {
     /// Directory for the PNG files (created if needed).
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
+    /// The left sole's support box for a walk's footprints, in its frame: heel and toe
+    /// (x), inner and outer edge (y), m; the right sole's is its mirror. Default: the
+    /// shipped iCub model's sole (its collision box).
+    #[arg(long, value_name = "HEEL,TOE,INNER,OUTER", value_parser = parse_sole_box, allow_hyphen_values = true)]
+    sole: Option<wbc_probe::plot::SoleBox>,
+}
+
+/// `--sole HEEL,TOE,INNER,OUTER`: four finite numbers, heel behind toe, inner edge inside
+/// the outer.
+fn parse_sole_box(text: &str) -> Result<wbc_probe::plot::SoleBox, String> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|p| p.trim().parse::<f64>().map_err(|e| format!("{p:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    match v[..] {
+        [heel, toe, inner, outer] if v.iter().all(|x| x.is_finite()) && heel < toe && inner < outer => {
+            Ok(wbc_probe::plot::SoleBox {
+                x: [heel, toe],
+                y: [inner, outer],
+            })
+        }
+        [_, _, _, _] => Err("want finite numbers with HEEL < TOE and INNER < OUTER".into()),
+        _ => Err(format!("want 4 numbers, got {}", v.len())),
+    }
 }
 
 #[derive(Debug, Args)]
@@ -708,7 +732,7 @@ fn read_token_file(path: &std::path::Path) -> Result<String, ProbeError> {
 
 /// `plot`: the PNG figures of a recording, one line per file written.
 fn plot(a: PlotArgs) -> Result<ExitCode, ProbeError> {
-    for p in wbc_probe::plot::run(&a.input, &a.out)? {
+    for p in wbc_probe::plot::run(&a.input, &a.out, &a.sole.unwrap_or_default())? {
         println!("wrote {}", p.display());
     }
     Ok(ExitCode::SUCCESS)

@@ -21,7 +21,7 @@ fn every_subcommand_has_help() {
         ),
         ("list", &["--cleanup"]),
         ("record", &["--out", "--duration"]),
-        ("plot", &["--input", "--out"]),
+        ("plot", &["--input", "--out", "--sole", "HEEL,TOE,INNER,OUTER"]),
         ("summarize", &["--recording", "--latency", "--out"]),
         ("ping", &["--count", "--wake", "--process"]),
         ("push", &["--link", "--force", "--at", "--duration"]),
@@ -141,6 +141,21 @@ fn bad_arguments_exit_with_status_2_and_say_why() {
         err.contains("invalid value 'w' for '--axis <AXIS>'") && err.contains("auto, x, y, z"),
         "{err}"
     );
+    // A walk's sole box: four finite numbers, heel behind toe, inner edge inside the outer.
+    for (sole, why) in [
+        ("-0.05,0.1,-0.03", "want 4 numbers, got 3"),
+        ("0.1,-0.05,-0.03,0.04", "HEEL < TOE"),
+        ("-0.05,0.1,-0.03,nan", "finite"),
+        ("-0.05,0.1,-0.03,x", "\"x\""),
+    ] {
+        let out = probe()
+            .args(["plot", "--input", "rec.csv", "--out", "plots", "--sole", sole])
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "--sole {sole}: {out:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("--sole") && err.contains(why), "--sole {sole}: {err}");
+    }
 }
 
 /// `walk` takes exactly one of --goal, --velocity and --stop, each with three finite

@@ -477,7 +477,7 @@ fn png_size(path: &Path) -> (u32, u32) {
 fn plot_writes_the_four_figures() {
     let (dir, csv) = synthetic_recording("plot", &STEADY);
     let out = dir.join("plots");
-    let paths = wbc_probe::plot::run(&csv, &out).unwrap();
+    let paths = wbc_probe::plot::run(&csv, &out, &wbc_probe::plot::SoleBox::default()).unwrap();
     assert_eq!(paths.len(), 4);
     for p in &paths {
         let (w, h) = png_size(p);
@@ -629,4 +629,86 @@ fn summarize_names_the_fault_that_sent_the_controller_safe() {
     with_fault(&csv, 9000, 10);
     assert_eq!(summary(&csv).controller_fault, None);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A synthetic walk of two steps (the right foot to (0.1, −0.14), then the left to
+/// (0.2, 0) turned 0.1 rad): the footprints are where the soles stood at take-over and
+/// where each footstep was when its count dropped, and both walk figures are drawn.
+#[test]
+fn a_walk_gets_its_footprints_and_two_more_figures() {
+    let dir = temp_dir("walk-plot");
+    let csv = dir.join("walk.csv");
+    let mut text = String::from(
+        "t_s,controller_state,phase,step,footstep_count,footstep_feet,footstep_0_x,footstep_0_y,footstep_0_yaw,\
+         sole_l_x,sole_l_y,sole_r_x,sole_r_y,com_x,com_y,dcm_x,dcm_y,dcm_ref_x,dcm_ref_y,cmp_ref_x,cmp_ref_y\n",
+    );
+    for k in 0..3000 {
+        let t = k as f64 * 1e-3;
+        let (count, feet, step) = if t < 1.0 {
+            (2, 1, [0.1, -0.14, 0.0])
+        } else if t < 2.0 {
+            (1, 0, [0.2, 0.0, 0.1])
+        } else {
+            (0, 0, [0.0, 0.0, 0.0])
+        };
+        let right_x = if t < 1.0 { 0.0 } else { 0.1 };
+        let left_x = if t < 2.0 { 0.0 } else { 0.2 };
+        let phase = if (0.3..0.9).contains(&(t % 1.0)) && t < 2.0 {
+            4
+        } else {
+            2
+        };
+        let x = 0.1 * t / 3.0;
+        let y = -0.07 + 0.05 * (std::f64::consts::PI * t).sin();
+        text.push_str(&format!(
+            "{t},3,{phase},{},{count},{feet},{},{},{},{left_x},0,{right_x},-0.14,{x},{y},{},{},{},{},{},{}\n",
+            t as u32,
+            step[0],
+            step[1],
+            step[2],
+            x + 0.01,
+            y + 0.01,
+            x + 0.011,
+            y + 0.009,
+            x,
+            y - 0.02,
+        ));
+    }
+    std::fs::write(&csv, text).unwrap();
+    let rec = Recording::load(&csv).unwrap();
+    let prints = wbc_probe::plot::walk::footprints(&rec).unwrap();
+    let summary: Vec<(f64, f64, f64, bool)> = prints.iter().map(|f| (f.x, f.y, f.yaw, f.right)).collect();
+    assert_eq!(
+        summary,
+        vec![
+            (0.0, 0.0, 0.0, false),
+            (0.0, -0.14, 0.0, true),
+            (0.1, -0.14, 0.0, true),
+            (0.2, 0.0, 0.1, false),
+        ]
+    );
+    let out = dir.join("plots");
+    std::fs::create_dir_all(&out).unwrap();
+    let paths = wbc_probe::plot::walk::run(&rec, &out, &wbc_probe::plot::SoleBox::default()).unwrap();
+    let names: Vec<String> = paths
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, ["walk_top.png", "walk_dcm.png"]);
+    for p in &paths {
+        let (w, h) = png_size(p);
+        assert!(w >= 1000 && h >= 600, "{}: {w}×{h}", p.display());
+        let len = std::fs::metadata(p).unwrap().len();
+        assert!(len > 20_000, "{} is only {len} bytes", p.display());
+    }
+    // A recording without footsteps is no walk: no walk figures.
+    let (dir2, standing) = synthetic_recording("walk-plot-standing", &STEADY);
+    let rec = Recording::load(&standing).unwrap();
+    assert!(
+        wbc_probe::plot::walk::run(&rec, &out, &wbc_probe::plot::SoleBox::default())
+            .unwrap()
+            .is_empty()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&dir2);
 }

@@ -41,6 +41,47 @@ pub struct WalkFigures {
     pub odometry_drift_m: f64,
 }
 
+/// The plant's world mapped onto the controller's at one row, for drawing the truth beside
+/// the estimate: the soles' midpoint of the one matched to that of the other, and the
+/// normal of the line from the right sole to the left one (the robot's heading) turned
+/// onto the other's. Rows without both frames' soles give none.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TruthToWorld {
+    cos: f64,
+    sin: f64,
+    truth_mid: [f64; 2],
+    world_mid: [f64; 2],
+}
+
+impl TruthToWorld {
+    pub fn at(rec: &Recording, i: usize) -> Option<TruthToWorld> {
+        let g = |n: &str| rec.get(n).map(|c| c[i]).filter(|v| v.is_finite());
+        let (tl, tr) = (
+            [g("gt_sole_l_x")?, g("gt_sole_l_y")?],
+            [g("gt_sole_r_x")?, g("gt_sole_r_y")?],
+        );
+        let (wl, wr) = ([g("sole_l_x")?, g("sole_l_y")?], [g("sole_r_x")?, g("sole_r_y")?]);
+        let heading = |l: [f64; 2], r: [f64; 2]| (-(l[0] - r[0])).atan2(l[1] - r[1]);
+        let turn = heading(wl, wr) - heading(tl, tr);
+        let mid = |l: [f64; 2], r: [f64; 2]| [0.5 * (l[0] + r[0]), 0.5 * (l[1] + r[1])];
+        Some(TruthToWorld {
+            cos: turn.cos(),
+            sin: turn.sin(),
+            truth_mid: mid(tl, tr),
+            world_mid: mid(wl, wr),
+        })
+    }
+
+    /// A horizontal point of the plant's world in the controller's.
+    pub fn apply(&self, x: f64, y: f64) -> [f64; 2] {
+        let (dx, dy) = (x - self.truth_mid[0], y - self.truth_mid[1]);
+        [
+            self.world_mid[0] + self.cos * dx - self.sin * dy,
+            self.world_mid[1] + self.sin * dx + self.cos * dy,
+        ]
+    }
+}
+
 fn wrap(a: f64) -> f64 {
     (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI
 }
@@ -153,6 +194,25 @@ mod tests {
     use std::path::Path;
 
     use super::*;
+
+    /// The plant's world turned 90° and shifted from the controller's: the soles, the
+    /// midpoint and a point ahead of the robot land where they are in the controller's.
+    #[test]
+    fn truth_maps_onto_the_controllers_world() {
+        // Controller: left sole (0, 0), right (0, −0.14): heading +x. Plant: the robot at
+        // (2, 3) facing +y, so its left sole is at −x of its right.
+        let text = "sole_l_x,sole_l_y,sole_r_x,sole_r_y,gt_sole_l_x,gt_sole_l_y,gt_sole_r_x,gt_sole_r_y\n\
+                    0,0,0,-0.14,1.93,3,2.07,3\n";
+        let rec = Recording::parse(text, Path::new("frames.csv")).unwrap();
+        let m = TruthToWorld::at(&rec, 0).unwrap();
+        let close = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]) < 1e-12;
+        assert!(close(m.apply(1.93, 3.0), [0.0, 0.0]), "{:?}", m.apply(1.93, 3.0));
+        assert!(close(m.apply(2.07, 3.0), [0.0, -0.14]));
+        // 0.5 m ahead of the plant's robot (+y there) is 0.5 m along +x here.
+        assert!(close(m.apply(2.0, 3.5), [0.5, -0.07]), "{:?}", m.apply(2.0, 3.5));
+        let missing = Recording::parse("sole_l_x\n0\n", Path::new("f.csv")).unwrap();
+        assert!(TruthToWorld::at(&missing, 0).is_none());
+    }
 
     /// A synthetic walk along the robot's heading rotated 30° in the simulator's world: the
     /// base goes 0.5 m ahead over 5 s while turning 10°; one touch-down; the left sole slides

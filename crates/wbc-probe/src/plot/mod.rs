@@ -8,7 +8,8 @@
 //!   both with the contact plan's phases shaded (single support darker, from the
 //!   telemetry's `phase` column when the recording has it);
 //! * `joint_torques.png`: the commanded joint torques, one panel per limb;
-//! * `latency_histogram.png`: sensor → torque latency and compute time, controlled ticks.
+//! * `latency_histogram.png`: sensor → torque latency and compute time, controlled ticks;
+//! * a walk's top view and DCM tracking, when the recording is a walk ([`walk`]).
 //!
 //! Text is drawn with the DejaVu Sans font compiled into the binary (crate `dejavu`), so
 //! plotting needs no font installed on the machine.
@@ -24,6 +25,10 @@ use plotters::prelude::*;
 use crate::recording::Recording;
 use crate::stats::Percentiles;
 use crate::{is_controlling, ProbeError};
+
+pub mod walk;
+
+pub use walk::SoleBox;
 
 /// Figure size in pixels.
 const SIZE: (u32, u32) = (1400, 800);
@@ -48,8 +53,9 @@ pub const FIGURES: [&str; 4] = [
     "latency_histogram.png",
 ];
 
-/// Draws every figure of `input` into `out_dir` (created if needed); returns their paths.
-pub fn run(input: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, ProbeError> {
+/// Draws every figure of `input` into `out_dir` (created if needed), a walk's with the
+/// footprints of `sole`; returns their paths.
+pub fn run(input: &Path, out_dir: &Path, sole: &SoleBox) -> Result<Vec<PathBuf>, ProbeError> {
     let rec = Recording::load(input)?;
     if rec.is_empty() {
         return Err(ProbeError::file(input, "the recording has no rows"));
@@ -61,6 +67,8 @@ pub fn run(input: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, ProbeError> {
     feet(&rec, &paths[1])?;
     torques(&rec, &paths[2])?;
     latency(&rec, &paths[3])?;
+    let mut paths = paths;
+    paths.extend(walk::run(&rec, out_dir, sole)?);
     Ok(paths)
 }
 
