@@ -154,7 +154,10 @@ fn bad_arguments_exit_with_status_2_and_say_why() {
             .unwrap();
         assert_eq!(out.status.code(), Some(2), "--sole {sole}: {out:?}");
         let err = String::from_utf8_lossy(&out.stderr);
-        assert!(err.contains("--sole") && err.contains(why), "--sole {sole}: {err}");
+        assert!(
+            err.contains("--sole") && err.contains(why),
+            "--sole {sole}: {err}"
+        );
     }
 }
 
