@@ -14,7 +14,7 @@
 //! * [`record`]: telemetry, joined with the simulator's ground truth, to CSV; or every
 //!   channel to MCAP ([`record_mcap`], messages of [`schemas`]).
 //! * [`serve`]: a Foxglove WebSocket server with the live channels and the robot's link
-//!   transforms ([`scene`]).
+//!   transforms ([`serve::scene`]).
 //! * [`plot`]: PNG figures from a recording.
 //! * [`summarize`]: the demo's `summary.json` from a recording (the walk's figures in
 //!   [`analysis::walk`]).
@@ -41,7 +41,6 @@ pub mod record;
 pub mod record_columns;
 pub mod record_mcap;
 pub mod recording;
-pub mod scene;
 pub mod schemas;
 pub mod serve;
 pub mod stats;

@@ -243,6 +243,9 @@ struct ServeArgs {
     /// Allow a --bind address that is not loopback (the traffic is not encrypted).
     #[arg(long)]
     allow_remote: bool,
+    /// The left sole's support box for a walk's footprints on /walk, as `plot --sole`.
+    #[arg(long, value_name = "HEEL,TOE,INNER,OUTER", value_parser = parse_sole_box, allow_hyphen_values = true)]
+    sole: Option<wbc_probe::plot::SoleBox>,
     #[command(flatten)]
     prefixes: Prefixes,
 }
@@ -683,6 +686,7 @@ fn serve(a: ServeArgs) -> Result<ExitCode, ProbeError> {
         token,
         max_clients: usize::from(a.max_clients),
         allow_remote: a.allow_remote,
+        sole: a.sole.unwrap_or_default(),
     };
     let stop = Stop::on_signals()?;
     let r = wbc_probe::serve::run(&opts, &stop, |port| {

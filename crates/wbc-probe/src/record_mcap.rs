@@ -8,6 +8,11 @@
 //! Messages are written in zstd-compressed chunks. The URDF is attached (`model.urdf`), and
 //! the metadata record `wbc` holds the prefixes, the joint names and the counts.
 //!
+//! A walk adds the topic `/walk` (`foxglove.SceneUpdate`, at most every 20 ms of the time
+//! line, from the telemetry): the next footsteps as the iCub's sole boxes, the DCM, its
+//! reference and the CMP, in frame `wbc_world` (the controller's world; choose it as the
+//! 3D panel's display frame). See [`crate::serve::scene::walk_markers`].
+//!
 //! Time: an MCAP message has a `log_time` (the time line Foxglove plays back) and a
 //! `publish_time`. With a simulator both are the simulated time of the message
 //! (`header.sim_time_ns`; lock step runs faster than real time, so wall time would not be
@@ -33,6 +38,7 @@ use wbc_ipc::{
     TorqueCommand,
 };
 
+use crate::analysis::walk::SoleBox;
 use crate::schemas::{FtMsg, GroundTruthMsg, JointInfoMsg, JointStateMsg, TelemetryMsg, TorqueCommandMsg};
 use crate::ProbeError;
 
@@ -53,8 +59,12 @@ pub enum Sample {
     Truth(Box<GroundTruth>),
 }
 
-/// The recorded channels, in the order of [`McapCounts::channels`].
-const SLOTS: usize = 9;
+/// The recorded channels, in the order of [`McapCounts::channels`]: the nine wbc channels,
+/// then the walk's markers.
+const SLOTS: usize = 10;
+const WALK_SLOT: usize = 9;
+/// The walk's markers at most this often, ns of the time line.
+const WALK_PERIOD_NS: u64 = 20_000_000;
 
 fn slot(s: &Sample) -> usize {
     match s {
@@ -65,6 +75,15 @@ fn slot(s: &Sample) -> usize {
         Sample::Telemetry(_) => 7,
         Sample::Truth(_) => 8,
     }
+}
+
+/// The MCAP topic and the `wbc_type` metadata of slot `k`.
+fn slot_topic(names: &ChannelNames, k: usize) -> (String, &'static str) {
+    if k == WALK_SLOT {
+        return (crate::serve::WALK_TOPIC.to_string(), "foxglove.SceneUpdate");
+    }
+    let (channel, type_name) = slot_channel(k);
+    (names.service_name(channel), type_name)
 }
 
 fn slot_channel(k: usize) -> (Channel, &'static str) {
@@ -152,6 +171,9 @@ pub struct McapRecorder<W: Write + Seek> {
     /// Samples that came before the time line was decided, written once it is.
     early: Vec<Sample>,
     buf: Vec<u8>,
+    /// Time line of the next walk markers, and whether the last ones showed a walk.
+    next_walk_ns: u64,
+    walking: bool,
 }
 
 /// The MCAP error with its causes: an I/O error's own text ("No space left on device")
@@ -199,6 +221,8 @@ impl<W: Write + Seek> McapRecorder<W> {
             timeline: Timeline::default(),
             early: Vec::new(),
             buf: Vec::with_capacity(4096),
+            next_walk_ns: 0,
+            walking: false,
         })
     }
 
@@ -212,16 +236,11 @@ impl<W: Write + Seek> McapRecorder<W> {
             .writer
             .add_schema(&schema.name, &schema.encoding, &schema.data)
             .map_err(mcap_err)?;
-        let (channel, type_name) = slot_channel(k);
+        let (topic, type_name) = slot_topic(&self.names, k);
         let metadata = BTreeMap::from([("wbc_type".to_string(), type_name.to_string())]);
         let id = self
             .writer
-            .add_channel(
-                schema_id,
-                &self.names.service_name(channel),
-                &T::get_message_encoding(),
-                &metadata,
-            )
+            .add_channel(schema_id, &topic, &T::get_message_encoding(), &metadata)
             .map_err(mcap_err)?;
         self.channels[k] = Some(id);
         Ok(id)
@@ -284,12 +303,15 @@ impl<W: Write + Seek> McapRecorder<W> {
                 m.header.sim_time_ns,
                 m.header.stamp_ns,
             ),
-            Sample::Telemetry(m) => self.put(
-                k,
-                &TelemetryMsg::from(&**m),
-                m.state_sim_time_ns,
-                m.header.stamp_ns,
-            ),
+            Sample::Telemetry(m) => {
+                self.put(
+                    k,
+                    &TelemetryMsg::from(&**m),
+                    m.state_sim_time_ns,
+                    m.header.stamp_ns,
+                )?;
+                self.walk(m)
+            }
             Sample::Truth(m) => self.put(
                 k,
                 &GroundTruthMsg::from(&**m),
@@ -297,6 +319,26 @@ impl<W: Write + Seek> McapRecorder<W> {
                 m.header.stamp_ns,
             ),
         }
+    }
+
+    /// The walk's markers for a telemetry sample: while footsteps are left to land, every
+    /// `WALK_PERIOD_NS`, and once more when the walk has ended (empty: the last footsteps
+    /// go).
+    fn walk(&mut self, t: &Telemetry) -> Result<(), String> {
+        let walking = t.footstep_count > 0;
+        if !walking && !self.walking {
+            return Ok(());
+        }
+        let time = self.timeline.log_time(t.state_sim_time_ns, t.header.stamp_ns);
+        if walking && self.walking && time < self.next_walk_ns {
+            return Ok(());
+        }
+        self.walking = walking;
+        self.next_walk_ns = time.saturating_add(WALK_PERIOD_NS);
+        let stamp =
+            foxglove::messages::Timestamp::new((time / 1_000_000_000) as u32, (time % 1_000_000_000) as u32);
+        let markers = crate::serve::scene::walk_markers(t, &SoleBox::default(), stamp);
+        self.put(WALK_SLOT, &markers, t.state_sim_time_ns, t.header.stamp_ns)
     }
 
     /// Writes the `wbc` metadata and the summary; returns the counts and the output.
@@ -326,7 +368,7 @@ impl<W: Write + Seek> McapRecorder<W> {
         ]);
         for k in 0..SLOTS {
             if self.channels[k].is_some() {
-                let topic = self.names.service_name(slot_channel(k).0);
+                let topic = slot_topic(&self.names, k).0;
                 counts.messages.insert(topic, u64::from(self.sequence[k]));
             }
         }
@@ -454,6 +496,54 @@ mod tests {
     fn a_robot_without_simulated_time_is_on_the_monotonic_time_line() {
         let t = log_times(&[state(1, 5_000, 0), state(2, 6_000, 0), state(3, 7_000, 0)]);
         assert_eq!(t, [(1, 5_000), (2, 6_000), (3, 7_000)]);
+    }
+
+    /// A walk of 1 s at 1 kHz, then 0.2 s standing: `/walk` gets one message every 20 ms
+    /// of the time line while footsteps are left (50), then one empty message, and none
+    /// while standing; each carries the footsteps the telemetry had.
+    #[test]
+    fn a_walk_is_drawn_on_its_own_topic_every_20_ms() {
+        use prost::Message;
+        let names = ChannelNames::default();
+        let mut rec = McapRecorder::new(std::io::Cursor::new(Vec::new()), &names, None).unwrap();
+        for k in 0..1200u64 {
+            let sim = 1_000_000_000 + k * 1_000_000;
+            rec.write(&state(k + 1, 5_000 + k, sim)).unwrap();
+            let mut t = Telemetry {
+                header: Header::new(k + 1, 6_000 + k, sim),
+                state_sim_time_ns: sim,
+                ..Telemetry::zeroed()
+            };
+            if k < 1000 {
+                t.footstep_count = 2;
+                t.footstep_feet = 0b01;
+                t.footsteps[..6].copy_from_slice(&[0.1, -0.07, 0.0, 0.2, 0.07, 0.0]);
+            }
+            rec.write(&Sample::Telemetry(Box::new(t))).unwrap();
+        }
+        let (counts, out) = rec.finish(&McapMeta::default()).unwrap();
+        let bytes = out.into_inner();
+        let mut walk = Vec::new();
+        for m in mcap::MessageStream::new(&bytes).unwrap() {
+            let m = m.unwrap();
+            if m.channel.topic == crate::serve::WALK_TOPIC {
+                assert_eq!(m.channel.schema.as_ref().unwrap().name, "foxglove.SceneUpdate");
+                let u = foxglove::messages::SceneUpdate::decode(m.data.as_ref()).unwrap();
+                walk.push((m.log_time, u.entities[0].cubes.len()));
+            }
+        }
+        assert_eq!(walk.len(), 51, "{walk:?}");
+        assert!(walk[..50].iter().all(|w| w.1 == 2));
+        assert!(walk
+            .windows(2)
+            .take(49)
+            .all(|w| w[1].0 - w[0].0 == WALK_PERIOD_NS));
+        assert_eq!(
+            walk[50],
+            (1_000_000_000 + 1000 * 1_000_000, 0),
+            "the walk's end clears it"
+        );
+        assert_eq!(counts.messages[crate::serve::WALK_TOPIC], 51);
     }
 
     /// A disk that fills up: the error says so (the OS's reason), not only "I/O error".

@@ -96,6 +96,7 @@ fn serve_shows_a_lockstep_run_to_a_websocket_client() {
         token: TOKEN.into(),
         max_clients: 4,
         allow_remote: false,
+        sole: Default::default(),
     };
     let server = {
         let stop = stop.clone();

@@ -82,6 +82,32 @@ impl TruthToWorld {
     }
 }
 
+/// The left sole's support box in its own frame (heel to toe, inner to outer edge, m); the
+/// right sole's is its mirror. A walk's footprints are drawn with it (`plot`, `serve`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SoleBox {
+    pub x: [f64; 2],
+    pub y: [f64; 2],
+}
+
+impl Default for SoleBox {
+    /// The shipped iCub model's sole (its collision box, the estimator's default).
+    fn default() -> Self {
+        SoleBox {
+            x: [-0.0535, 0.1065],
+            y: [-0.031, 0.041],
+        }
+    }
+}
+
+impl SoleBox {
+    /// The box's edges in the sole's frame, x then y (the right sole's y mirrored).
+    pub fn edges(&self, right: bool) -> ([f64; 2], [f64; 2]) {
+        let y = if right { [-self.y[1], -self.y[0]] } else { self.y };
+        (self.x, y)
+    }
+}
+
 fn wrap(a: f64) -> f64 {
     (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI
 }

@@ -14,30 +14,13 @@ use std::path::Path;
 use plotters::prelude::*;
 
 use super::{draw_plan, legend, plan_spans, plot_err, range_of, Curve, FONT, SIZE};
+pub use crate::analysis::walk::SoleBox;
 use crate::analysis::walk::TruthToWorld;
 use crate::recording::Recording;
 use crate::{is_controlling, ProbeError};
 
 /// The figures of a walk, in the order they are written.
 pub const WALK_FIGURES: [&str; 2] = ["walk_top.png", "walk_dcm.png"];
-
-/// The left sole's support box in its own frame (heel to toe, inner to outer edge, m); the
-/// right sole's is its mirror. The footprints are drawn with it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SoleBox {
-    pub x: [f64; 2],
-    pub y: [f64; 2],
-}
-
-impl Default for SoleBox {
-    /// The shipped iCub model's sole (its collision box, the estimator's default).
-    fn default() -> Self {
-        SoleBox {
-            x: [-0.0535, 0.1065],
-            y: [-0.031, 0.041],
-        }
-    }
-}
 
 const LEFT: RGBColor = RGBColor(31, 119, 180);
 const RIGHT: RGBColor = RGBColor(214, 39, 40);
@@ -61,17 +44,13 @@ impl Footprint {
     /// The corners of the sole box placed here.
     fn corners(&self, sole: &SoleBox) -> Vec<(f64, f64)> {
         let (s, c) = self.yaw.sin_cos();
-        let y = if self.right {
-            [-sole.y[1], -sole.y[0]]
-        } else {
-            sole.y
-        };
+        let (x, y) = sole.edges(self.right);
         [
-            (sole.x[0], y[0]),
-            (sole.x[1], y[0]),
-            (sole.x[1], y[1]),
-            (sole.x[0], y[1]),
-            (sole.x[0], y[0]),
+            (x[0], y[0]),
+            (x[1], y[0]),
+            (x[1], y[1]),
+            (x[0], y[1]),
+            (x[0], y[0]),
         ]
         .iter()
         .map(|&(a, b)| (self.x + c * a - s * b, self.y + s * a + c * b))

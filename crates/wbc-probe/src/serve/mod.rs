@@ -14,7 +14,10 @@
 //! * `/tf` (`foxglove.FrameTransforms`): every URDF link from the measured joint state,
 //!   `world` → root link from the ground truth's base pose (identity without simulator);
 //! * `/robot` (`foxglove.SceneUpdate`): the stick figure of the links, once a second;
-//! * `/contact_forces` (`foxglove.SceneUpdate`): the true contact forces as arrows.
+//! * `/contact_forces` (`foxglove.SceneUpdate`): the true contact forces as arrows;
+//! * `/walk` (`foxglove.SceneUpdate`): a walk's next footsteps, the DCM, its reference and
+//!   the CMP in frame `wbc_world` (the controller's world), which `/tf` places in `world`
+//!   from the telemetry's base estimate ([`scene::controller_world`]).
 //!
 //! The URDF is the parameter `/robot_description` (Foxglove's URDF layer reads it). With
 //! `accept_push`, a client may publish JSON on `{robot}/push:i`
@@ -22,6 +25,7 @@
 //! "delay_s": 0}`), forwarded to the plant as a [`wbc_ipc::PushRequest`].
 
 pub mod protocol;
+pub mod scene;
 pub mod ws;
 
 use std::net::SocketAddr;
@@ -38,10 +42,11 @@ use wbc_ipc::{
     JointState, PushRequest, Telemetry,
 };
 
-use crate::scene::{now, Scene};
+use crate::analysis::walk::SoleBox;
 use crate::schemas::{FtMsg, GroundTruthMsg, JointStateMsg, TelemetryMsg};
 use crate::{ProbeError, Stop};
 use protocol::{ChannelAd, Level};
+use scene::{now, Scene};
 use ws::{WsConfig, WsServer, WsStats};
 
 /// The default address: this machine only.
@@ -52,6 +57,8 @@ pub const TF_TOPIC: &str = "/tf";
 pub const FIGURE_TOPIC: &str = "/robot";
 /// The topic of the contact-force arrows.
 pub const CONTACT_TOPIC: &str = "/contact_forces";
+/// The topic of the walk's footsteps and DCM.
+pub const WALK_TOPIC: &str = "/walk";
 /// The parameter holding the URDF text.
 pub const URDF_PARAMETER: &str = "/robot_description";
 
@@ -77,6 +84,8 @@ pub struct ServeOptions {
     /// Listen on an address that is not loopback (the robot's data, and with
     /// `accept_push` its pushes, to that network, token-protected but unencrypted).
     pub allow_remote: bool,
+    /// The left sole's box for the walk's footprints.
+    pub sole: SoleBox,
 }
 
 /// Default of [`ServeOptions::max_clients`].
@@ -176,6 +185,7 @@ struct Topics {
     tf: Topic<foxglove::messages::FrameTransforms>,
     figure: Topic<foxglove::messages::SceneUpdate>,
     contacts: Topic<foxglove::messages::SceneUpdate>,
+    walk: Topic<foxglove::messages::SceneUpdate>,
     messages: u64,
     /// The encoding buffer, reused.
     buf: Vec<u8>,
@@ -195,6 +205,7 @@ impl Topics {
             tf: Topic::new(ads, TF_TOPIC.into()),
             figure: Topic::new(ads, FIGURE_TOPIC.into()),
             contacts: Topic::new(ads, CONTACT_TOPIC.into()),
+            walk: Topic::new(ads, WALK_TOPIC.into()),
             messages: 0,
             buf: Vec::new(),
         }
@@ -229,6 +240,9 @@ struct Latest {
     state: Option<JointState>,
     truth: Option<GroundTruth>,
     ft: [Option<FtMeasure>; 4],
+    /// The newest ground truth, kept: the base pose `world` → root link (none without a
+    /// simulator).
+    base: Option<GroundTruth>,
 }
 
 /// Serves until the duration elapses or `stop` is set. `ready` is called with the port
@@ -436,7 +450,7 @@ fn serve_loop(
             continue;
         }
         next_send = now_ns + period_ns;
-        send_latest(server, topics, &mut latest, scene.as_deref());
+        send_latest(server, topics, &mut latest, scene.as_deref(), &opts.sole);
         if let Some(s) = scene.as_deref() {
             if now_ns >= next_figure {
                 next_figure = now_ns + 1_000_000_000;
@@ -453,14 +467,28 @@ fn serve_loop(
 }
 
 /// Sends what arrived since the last call, each topic once.
-fn send_latest(server: &WsServer, topics: &mut Topics, latest: &mut Latest, scene: Option<&Scene>) {
+fn send_latest(
+    server: &WsServer,
+    topics: &mut Topics,
+    latest: &mut Latest,
+    scene: Option<&Scene>,
+    sole: &SoleBox,
+) {
     let (buf, count) = (&mut topics.buf, &mut topics.messages);
-    if let Some(t) = latest.telemetry.take() {
-        send(server, &topics.telemetry, buf, count, || TelemetryMsg::from(&t));
-    }
     let truth = latest.truth.take();
     if let Some(g) = &truth {
         send(server, &topics.truth, buf, count, || GroundTruthMsg::from(g));
+        latest.base = Some(*g);
+    }
+    let base = latest.base.as_ref();
+    if let Some(t) = latest.telemetry.take() {
+        send(server, &topics.telemetry, buf, count, || TelemetryMsg::from(&t));
+        send(server, &topics.tf, buf, count, || {
+            scene::controller_world(&t, base, now())
+        });
+        send(server, &topics.walk, buf, count, || {
+            scene::walk_markers(&t, sole, now())
+        });
     }
     for (k, m) in latest.ft.iter_mut().enumerate() {
         if let Some(m) = m.take() {
@@ -472,7 +500,7 @@ fn send_latest(server: &WsServer, topics: &mut Topics, latest: &mut Latest, scen
         if let Some(scene) = scene.filter(|sc| sc.has_joint_info()) {
             let n = (s.n as usize).min(s.position.len());
             send(server, &topics.tf, buf, count, || {
-                scene.transforms(&s.position[..n], truth.as_ref(), now())
+                scene.transforms(&s.position[..n], base, now())
             });
         }
     }

@@ -8,23 +8,33 @@
 //! them. The iCub model carries no visual meshes, so the stick figure ([`Scene::figure`])
 //! draws every link as lines from its origin to its child joints' origins, static in the
 //! link's own frame: Foxglove moves it with the transforms.
+//!
+//! A walk ([`walk_markers`]) is drawn in the controller's world, frame `wbc_world`, which
+//! [`controller_world`] places in `world` by matching the controller's estimated base pose
+//! to the one `world` → root link uses.
 
 use std::collections::HashMap;
 use std::path::Path;
 
 use foxglove::messages::{
     ArrowPrimitive, Color, CubePrimitive, FrameTransform, FrameTransforms, LinePrimitive, Point3, Pose,
-    Quaternion, SceneEntity, SceneUpdate, Timestamp, Vector3,
+    Quaternion, SceneEntity, SceneUpdate, SpherePrimitive, Timestamp, Vector3,
 };
 use nalgebra::{Rotation3, UnitQuaternion, Vector3 as NVec3};
-use wbc_dynamics::spatial::Placement;
+use wbc_dynamics::spatial::{quaternion_xyzw_to_rotation, Placement};
 use wbc_dynamics::urdf::{JointKind, UrdfTree};
-use wbc_ipc::{GroundTruth, JointInfo};
+use wbc_ipc::{GroundTruth, JointInfo, Telemetry, TELEMETRY_FOOTSTEPS};
 
+use crate::analysis::walk::SoleBox;
 use crate::ProbeError;
 
 /// The world frame of the transforms: the simulator's world.
 pub const WORLD_FRAME: &str = "world";
+/// The controller's world: where its estimate, footsteps and DCM are.
+pub const CONTROLLER_WORLD_FRAME: &str = "wbc_world";
+/// The footprints' thickness, m, and the DCM markers' diameter.
+const FOOTPRINT_M: f64 = 0.004;
+const DCM_MARKER_M: f64 = 0.025;
 /// Arrow length per newton of contact force, m/N (the iCub's ~330 N weight: 0.66 m).
 const ARROW_M_PER_N: f64 = 0.002;
 
@@ -248,6 +258,115 @@ impl Scene {
     }
 }
 
+/// The base pose `world` → root link the transforms use: the simulator's truth, or the
+/// identity without one.
+fn base_pose(base: Option<&GroundTruth>) -> Placement {
+    match base {
+        Some(g) => Placement::new(
+            quaternion_xyzw_to_rotation(g.base_orientation_xyzw),
+            NVec3::from(g.base_position),
+        ),
+        None => Placement::IDENTITY,
+    }
+}
+
+/// `world` → `wbc_world`: the base as `world` has it ([`Scene::transforms`]) times the
+/// inverse of the controller's estimate of it, so the base lands on itself and whatever
+/// the controller places in its world appears where the robot is.
+pub fn controller_world(t: &Telemetry, base: Option<&GroundTruth>, stamp: Timestamp) -> FrameTransforms {
+    let estimate = Placement::new(
+        quaternion_xyzw_to_rotation(t.base_orientation_xyzw),
+        NVec3::from(t.base_position),
+    );
+    let m = base_pose(base).compose(&estimate.inverse());
+    FrameTransforms {
+        transforms: vec![FrameTransform {
+            timestamp: Some(stamp),
+            parent_frame_id: WORLD_FRAME.into(),
+            child_frame_id: CONTROLLER_WORLD_FRAME.into(),
+            translation: Some(vec3(&m.translation)),
+            rotation: Some(quat(&m.rotation)),
+        }],
+    }
+}
+
+/// The walk in `wbc_world`, on its floor (z = 0: the world is put at a sole at take-over):
+/// the footsteps still to land as flat boxes of `sole` (left blue, right orange, the next
+/// one stronger), and the DCM (green), its reference (red) and the reference's CMP
+/// (yellow) as small spheres. Standing, an empty entity: the last walk's markers go.
+pub fn walk_markers(t: &Telemetry, sole: &SoleBox, stamp: Timestamp) -> SceneUpdate {
+    let mut cubes = Vec::new();
+    let mut spheres = Vec::new();
+    let n = (t.footstep_count as usize).min(TELEMETRY_FOOTSTEPS);
+    for k in 0..n {
+        let right = t.footstep_feet & (1 << k) != 0;
+        let (x, y, yaw) = (t.footsteps[3 * k], t.footsteps[3 * k + 1], t.footsteps[3 * k + 2]);
+        let (ex, ey) = sole.edges(right);
+        let centre = NVec3::new(0.5 * (ex[0] + ex[1]), 0.5 * (ey[0] + ey[1]), 0.0);
+        let r = Rotation3::from_axis_angle(&NVec3::z_axis(), yaw);
+        let p = NVec3::new(x, y, 0.5 * FOOTPRINT_M) + r * centre;
+        let alpha = if k == 0 { 0.8 } else { 0.35 };
+        let (cr, cg, cb) = if right { (1.0, 0.55, 0.2) } else { (0.2, 0.5, 1.0) };
+        cubes.push(CubePrimitive {
+            pose: Some(Pose {
+                position: Some(vec3(&p)),
+                orientation: Some(quat(r.matrix())),
+            }),
+            size: Some(Vector3 {
+                x: ex[1] - ex[0],
+                y: ey[1] - ey[0],
+                z: FOOTPRINT_M,
+            }),
+            color: Some(Color {
+                r: cr,
+                g: cg,
+                b: cb,
+                a: alpha,
+            }),
+        });
+    }
+    if n > 0 {
+        for (xy, (r, g, b)) in [
+            (t.dcm, (0.1, 0.8, 0.2)),
+            (t.dcm_ref, (0.9, 0.1, 0.1)),
+            (t.cmp_ref, (0.95, 0.8, 0.1)),
+        ] {
+            spheres.push(SpherePrimitive {
+                pose: Some(Pose {
+                    position: Some(Vector3 {
+                        x: xy[0],
+                        y: xy[1],
+                        z: FOOTPRINT_M + 0.5 * DCM_MARKER_M,
+                    }),
+                    orientation: Some(Quaternion {
+                        x: 0.0,
+                        y: 0.0,
+                        z: 0.0,
+                        w: 1.0,
+                    }),
+                }),
+                size: Some(Vector3 {
+                    x: DCM_MARKER_M,
+                    y: DCM_MARKER_M,
+                    z: DCM_MARKER_M,
+                }),
+                color: color(r, g, b),
+            });
+        }
+    }
+    SceneUpdate {
+        deletions: Vec::new(),
+        entities: vec![SceneEntity {
+            timestamp: Some(stamp),
+            frame_id: CONTROLLER_WORLD_FRAME.into(),
+            id: "walk".into(),
+            cubes,
+            spheres,
+            ..Default::default()
+        }],
+    }
+}
+
 fn point(v: &NVec3<f64>) -> Point3 {
     Point3 {
         x: v.x,
@@ -331,6 +450,98 @@ mod tests {
     <limit lower="-3" upper="3" effort="10" velocity="1"/>
   </joint>
 </robot>"#;
+
+    fn placement_of(t: &FrameTransform) -> Placement {
+        let (p, q) = (t.translation.unwrap(), t.rotation.unwrap());
+        Placement::new(
+            quaternion_xyzw_to_rotation([q.x, q.y, q.z, q.w]),
+            NVec3::new(p.x, p.y, p.z),
+        )
+    }
+
+    /// `world` → `wbc_world` times the estimated base is the true base; without a
+    /// simulator it puts the estimated base at the world's origin, as `/tf` does.
+    #[test]
+    fn the_controllers_world_puts_its_base_estimate_on_the_true_base() {
+        let mut t: Telemetry = bytemuck::Zeroable::zeroed();
+        t.base_position = [0.1, -0.07, 0.6];
+        let h = 0.3f64;
+        t.base_orientation_xyzw = [0.0, 0.0, (h / 2.0).sin(), (h / 2.0).cos()];
+        let mut g: GroundTruth = bytemuck::Zeroable::zeroed();
+        g.base_position = [2.0, 3.0, 0.61];
+        g.base_orientation_xyzw = [0.0, 0.0, 1.0, 0.0]; // 180° about z
+        let estimate = Placement::new(
+            quaternion_xyzw_to_rotation(t.base_orientation_xyzw),
+            NVec3::from(t.base_position),
+        );
+        for (truth, expected) in [(Some(&g), base_pose(Some(&g))), (None, Placement::IDENTITY)] {
+            let tf = controller_world(&t, truth, Timestamp::new(0, 0));
+            assert_eq!(tf.transforms.len(), 1);
+            let m = &tf.transforms[0];
+            assert_eq!(
+                (m.parent_frame_id.as_str(), m.child_frame_id.as_str()),
+                (WORLD_FRAME, CONTROLLER_WORLD_FRAME)
+            );
+            let base = placement_of(m).compose(&estimate);
+            assert!(
+                (base.translation - expected.translation).norm() < 1e-12,
+                "{base:?}"
+            );
+            assert!((base.rotation - expected.rotation).norm() < 1e-12, "{base:?}");
+        }
+        // The true base turned 180°: 1 m ahead of the estimated base (its x) lies 1 m
+        // behind the true base in `world`'s x.
+        let m = placement_of(&controller_world(&t, Some(&g), Timestamp::new(0, 0)).transforms[0]);
+        let ahead = m.transform_point(&(estimate.translation + estimate.rotation * NVec3::x()));
+        assert!((ahead - NVec3::new(1.0, 3.0, 0.61)).norm() < 1e-12, "{ahead:?}");
+    }
+
+    /// The footsteps still to land are sole boxes at their places and headings, the next
+    /// one stronger; the DCM, its reference and the CMP three spheres; standing, nothing.
+    #[test]
+    fn walk_markers_place_the_sole_boxes_and_the_dcm() {
+        let sole = SoleBox {
+            x: [-0.05, 0.1],
+            y: [-0.03, 0.04],
+        };
+        let mut t: Telemetry = bytemuck::Zeroable::zeroed();
+        t.footstep_count = 7;
+        t.footstep_feet = 0b0101; // footsteps 0 and 2 right
+        for k in 0..TELEMETRY_FOOTSTEPS {
+            t.footsteps[3 * k..3 * k + 3].copy_from_slice(&[0.1 * k as f64, 0.0, 0.0]);
+        }
+        let half_pi = std::f64::consts::FRAC_PI_2;
+        t.footsteps[0..3].copy_from_slice(&[0.2, -0.07, half_pi]);
+        t.dcm = [0.01, -0.02];
+        let u = walk_markers(&t, &sole, Timestamp::new(0, 0));
+        let e = &u.entities[0];
+        assert_eq!(e.frame_id, CONTROLLER_WORLD_FRAME);
+        assert_eq!(
+            e.cubes.len(),
+            TELEMETRY_FOOTSTEPS,
+            "at most the telemetry's footsteps"
+        );
+        assert_eq!(e.spheres.len(), 3);
+        // The right sole's box centre is (0.025, −0.005) in its frame; turned 90°, (0.005, 0.025).
+        let c = e.cubes[0].pose.unwrap().position.unwrap();
+        assert!(
+            (c.x - 0.205).abs() < 1e-12 && (c.y + 0.045).abs() < 1e-12,
+            "{c:?}"
+        );
+        let size = e.cubes[0].size.unwrap();
+        assert!((size.x - 0.15).abs() < 1e-12 && (size.y - 0.07).abs() < 1e-12);
+        assert!(e.cubes[0].color.unwrap().a > e.cubes[1].color.unwrap().a);
+        assert_ne!(
+            e.cubes[0].color.unwrap().r,
+            e.cubes[1].color.unwrap().r,
+            "left and right differ"
+        );
+        let d = e.spheres[0].pose.unwrap().position.unwrap();
+        assert_eq!((d.x, d.y), (0.01, -0.02));
+        t.footstep_count = 0;
+        let e = &walk_markers(&t, &sole, Timestamp::new(0, 0)).entities[0];
+        assert!(e.cubes.is_empty() && e.spheres.is_empty());
+    }
 
     #[test]
     fn transforms_follow_the_joint_positions_by_name() {
