@@ -199,9 +199,11 @@ fn serve_shows_a_lockstep_run_to_a_websocket_client() {
                     {"id": 7, "topic": push_topic, "encoding": "json", "schemaName": "wbc.PushJson"}]}),
             );
             for body in [
-                // 1.9 N·s: within what other processes may send ([push_requests]), and long
-                // enough to be seen at the server's rate.
-                serde_json::json!({"link": "chest", "force": [0.0, 10.0, 0.0], "duration_s": 0.19}),
+                // 1.8 N·s: within what other processes may send ([push_requests]), and long
+                // enough to be seen at the server's rate: lock step runs about 7× faster than
+                // real time here, so 0.9 s of simulated time is some 130 ms of the server's
+                // 20 ms rounds (a 0.19 s push was 27 ms, and missed under load).
+                serde_json::json!({"link": "chest", "force": [0.0, 2.0, 0.0], "duration_s": 0.9}),
                 serde_json::json!({"link": "chest", "force": [0.0, 1e9, 0.0], "duration_s": 0.5}),
                 serde_json::json!({"link": "chest", "force": [0.0, 1.0, 0.0], "duration_s": -1.0}),
             ] {
@@ -261,7 +263,7 @@ fn serve_shows_a_lockstep_run_to_a_websocket_client() {
                 let m = DynamicMessage::decode(c.desc.clone(), &b[13..]).unwrap();
                 *received.entry(c.topic.clone()).or_default() += 1;
                 if c.topic == want[2] {
-                    push_seen |= field_f64(&m, "external_wrench.force.y") == 10.0;
+                    push_seen |= field_f64(&m, "external_wrench.force.y") == 2.0;
                     let p = ["x", "y", "z"].map(|a| field_f64(&m, &format!("base_position.{a}")).to_bits());
                     base_positions.insert(p);
                 }
@@ -291,13 +293,22 @@ fn serve_shows_a_lockstep_run_to_a_websocket_client() {
         .collect();
     assert_eq!(seqs.len(), 2, "{statuses:?}");
     assert!(urdf_len.unwrap() > 100_000);
-    // The transforms cover the whole URDF tree (212 joints + world → root link) and the
-    // root hangs from the world at a base position the ground truth reported (the server
-    // sends the ground truth and the transforms made from it in the same round).
+    // The transforms cover the whole URDF tree (212 joints + world → root link), then the
+    // controller's world, and the root hangs from the world at a base position the ground
+    // truth reported (the server sends the ground truth and the transforms made from it in
+    // the same round).
     let tf = &decoded[TF_TOPIC];
     let transforms = tf.get_field_by_name("transforms").unwrap();
     let list = transforms.as_list().unwrap();
-    assert_eq!(list.len(), 213);
+    assert_eq!(list.len(), 214);
+    let controller_world = list[213].as_message().unwrap();
+    assert_eq!(
+        controller_world
+            .get_field_by_name("child_frame_id")
+            .unwrap()
+            .as_str(),
+        Some("wbc_world")
+    );
     let root = list[0].as_message().unwrap();
     assert_eq!(
         root.get_field_by_name("parent_frame_id").unwrap().as_str(),

@@ -17,7 +17,8 @@
 //! * `/contact_forces` (`foxglove.SceneUpdate`): the true contact forces as arrows;
 //! * `/walk` (`foxglove.SceneUpdate`): a walk's next footsteps, the DCM, its reference and
 //!   the CMP in frame `wbc_world` (the controller's world), which `/tf` places in `world`
-//!   from the telemetry's base estimate ([`scene::controller_world`]).
+//!   from the telemetry's base estimate ([`scene::controller_world`]; with a URDF the last
+//!   transform of the links' message, without one a message of its own).
 //!
 //! The URDF is the parameter `/robot_description` (Foxglove's URDF layer reads it). With
 //! `accept_push`, a client may publish JSON on `{robot}/push:i`
@@ -34,6 +35,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use base64::Engine;
+use foxglove::messages::FrameTransforms;
 use foxglove::Encode;
 use serde::Deserialize;
 use wbc_ipc::{
@@ -243,6 +245,8 @@ struct Latest {
     /// The newest ground truth, kept: the base pose `world` → root link (none without a
     /// simulator).
     base: Option<GroundTruth>,
+    /// The newest telemetry, kept: the controller's base estimate for `wbc_world`.
+    estimate: Option<Telemetry>,
 }
 
 /// Serves until the duration elapses or `stop` is set. `ready` is called with the port
@@ -481,14 +485,18 @@ fn send_latest(
         latest.base = Some(*g);
     }
     let base = latest.base.as_ref();
+    let links = scene.filter(|sc| sc.has_joint_info());
     if let Some(t) = latest.telemetry.take() {
         send(server, &topics.telemetry, buf, count, || TelemetryMsg::from(&t));
-        send(server, &topics.tf, buf, count, || {
-            scene::controller_world(&t, base, now())
-        });
         send(server, &topics.walk, buf, count, || {
             scene::walk_markers(&t, sole, now())
         });
+        if links.is_none() {
+            send(server, &topics.tf, buf, count, || FrameTransforms {
+                transforms: vec![scene::controller_world(&t, base, now())],
+            });
+        }
+        latest.estimate = Some(t);
     }
     for (k, m) in latest.ft.iter_mut().enumerate() {
         if let Some(m) = m.take() {
@@ -497,10 +505,16 @@ fn send_latest(
     }
     if let Some(s) = latest.state.take() {
         send(server, &topics.state, buf, count, || JointStateMsg::from(&s));
-        if let Some(scene) = scene.filter(|sc| sc.has_joint_info()) {
+        if let Some(scene) = links {
             let n = (s.n as usize).min(s.position.len());
+            let estimate = latest.estimate.as_ref();
             send(server, &topics.tf, buf, count, || {
-                scene.transforms(&s.position[..n], base, now())
+                let stamp = now();
+                let mut tf = scene.transforms(&s.position[..n], base, stamp);
+                if let Some(t) = estimate {
+                    tf.transforms.push(scene::controller_world(t, base, stamp));
+                }
+                tf
             });
         }
     }

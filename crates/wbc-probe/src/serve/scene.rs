@@ -273,20 +273,18 @@ fn base_pose(base: Option<&GroundTruth>) -> Placement {
 /// `world` → `wbc_world`: the base as `world` has it ([`Scene::transforms`]) times the
 /// inverse of the controller's estimate of it, so the base lands on itself and whatever
 /// the controller places in its world appears where the robot is.
-pub fn controller_world(t: &Telemetry, base: Option<&GroundTruth>, stamp: Timestamp) -> FrameTransforms {
+pub fn controller_world(t: &Telemetry, base: Option<&GroundTruth>, stamp: Timestamp) -> FrameTransform {
     let estimate = Placement::new(
         quaternion_xyzw_to_rotation(t.base_orientation_xyzw),
         NVec3::from(t.base_position),
     );
     let m = base_pose(base).compose(&estimate.inverse());
-    FrameTransforms {
-        transforms: vec![FrameTransform {
-            timestamp: Some(stamp),
-            parent_frame_id: WORLD_FRAME.into(),
-            child_frame_id: CONTROLLER_WORLD_FRAME.into(),
-            translation: Some(vec3(&m.translation)),
-            rotation: Some(quat(&m.rotation)),
-        }],
+    FrameTransform {
+        timestamp: Some(stamp),
+        parent_frame_id: WORLD_FRAME.into(),
+        child_frame_id: CONTROLLER_WORLD_FRAME.into(),
+        translation: Some(vec3(&m.translation)),
+        rotation: Some(quat(&m.rotation)),
     }
 }
 
@@ -475,9 +473,7 @@ mod tests {
             NVec3::from(t.base_position),
         );
         for (truth, expected) in [(Some(&g), base_pose(Some(&g))), (None, Placement::IDENTITY)] {
-            let tf = controller_world(&t, truth, Timestamp::new(0, 0));
-            assert_eq!(tf.transforms.len(), 1);
-            let m = &tf.transforms[0];
+            let m = &controller_world(&t, truth, Timestamp::new(0, 0));
             assert_eq!(
                 (m.parent_frame_id.as_str(), m.child_frame_id.as_str()),
                 (WORLD_FRAME, CONTROLLER_WORLD_FRAME)
@@ -491,7 +487,7 @@ mod tests {
         }
         // The true base turned 180°: 1 m ahead of the estimated base (its x) lies 1 m
         // behind the true base in `world`'s x.
-        let m = placement_of(&controller_world(&t, Some(&g), Timestamp::new(0, 0)).transforms[0]);
+        let m = placement_of(&controller_world(&t, Some(&g), Timestamp::new(0, 0)));
         let ahead = m.transform_point(&(estimate.translation + estimate.rotation * NVec3::x()));
         assert!((ahead - NVec3::new(1.0, 3.0, 0.61)).norm() < 1e-12, "{ahead:?}");
     }
