@@ -213,11 +213,9 @@ fn at_500_hz_a_foot_slapping_back_flat_is_no_runaway() {
     lateral_pushes_at(500, 80.0, &[2], Floor::Balances, &[-1.0]);
 }
 
-/// `config/controller-icub.toml` is `config/controller.toml` with `[loop]` at the robot's
-/// rate and the momentum filter for its raw sensors, nothing else changed (the header
-/// comment aside): the law is the same at every rate, and the two files cannot drift apart.
-#[test]
-fn the_icub_configuration_differs_from_the_shipped_one_only_in_its_loop() {
+/// The keys whose lines differ between two configuration files of the same lines
+/// (comments aside).
+fn differing_keys(a: &str, b: &str) -> Vec<String> {
     let read = |f: &str| std::fs::read_to_string(repo().join(f)).unwrap();
     let code = |text: &str| -> Vec<String> {
         text.lines()
@@ -225,24 +223,29 @@ fn the_icub_configuration_differs_from_the_shipped_one_only_in_its_loop() {
             .map(|l| l.split('#').next().unwrap().trim_end().to_string())
             .collect()
     };
-    let (base, icub) = (
-        code(&read("config/controller.toml")),
-        code(&read(ICUB_CONTROLLER)),
-    );
-    assert_eq!(base.len(), icub.len(), "the two files have different lines");
-    let differ: Vec<&str> = base
+    let (a_lines, b_lines) = (code(&read(a)), code(&read(b)));
+    assert_eq!(a_lines.len(), b_lines.len(), "{a} and {b} have different lines");
+    a_lines
         .iter()
-        .zip(&icub)
-        .filter(|(a, b)| a != b)
-        .map(|(_, b)| b.split('=').next().unwrap().trim())
-        .collect();
-    assert_eq!(
-        differ,
-        [
-            "momentum_filter_time_constant_s",
-            "rate_hz",
-            "mode",
-            "expected_command_delay_s"
-        ]
-    );
+        .zip(&b_lines)
+        .filter(|(x, y)| x != y)
+        .map(|(_, y)| y.split('=').next().unwrap().trim().to_string())
+        .collect()
+}
+
+/// `config/controller-icub.toml` is `config/controller.toml` with `[loop]` at the robot's
+/// rate and the momentum filter for its raw sensors, nothing else changed (the header
+/// comment aside): the law is the same at every rate, and the two files cannot drift apart.
+/// Likewise `config/walk-icub.toml` and `config/walk.toml`, with backward steps shorter.
+#[test]
+fn the_icub_configuration_differs_from_the_shipped_one_only_in_its_loop() {
+    let rate = [
+        "momentum_filter_time_constant_s",
+        "rate_hz",
+        "mode",
+        "expected_command_delay_s",
+    ];
+    assert_eq!(differing_keys("config/controller.toml", ICUB_CONTROLLER), rate);
+    let walk = [rate[0], "backward", rate[1], rate[2], rate[3]];
+    assert_eq!(differing_keys("config/walk.toml", "config/walk-icub.toml"), walk);
 }

@@ -17,6 +17,9 @@ use wbc_ipc::{ControllerState, LAW_TORQUE_SATURATED, PLAN_EVENT_TOUCHDOWN};
 
 const WALK: &str = "config/walk.toml";
 const PLANT: &str = "config/plant.toml";
+/// The iCub's rate: states every 10 ms, commands 5 ms late, raw sensors.
+const WALK_ICUB: &str = "config/walk-icub.toml";
+const PLANT_ICUB: &str = "config/plant-icub.toml";
 
 /// Yaw of a quaternion (x, y, z, w), rad.
 fn yaw(q: &[f64; 4]) -> f64 {
@@ -62,8 +65,13 @@ struct Walk {
 /// The walk plan's goal replaced by `goal` (`[x, y, yaw]`), run for `duration` s of
 /// simulated time, with the floors every walk shares asserted.
 fn walked(tag: &str, goal: &str, duration: f64) -> Walk {
-    let run = Run::new(tag).with_controller_config_from(WALK, &[("goal", &format!("goal = {goal}"))]);
-    let cfg = run.plant_config_from(PLANT, &[], "");
+    walked_with(tag, goal, duration, WALK, PLANT)
+}
+
+/// [`walked`] with these controller and plant configurations.
+fn walked_with(tag: &str, goal: &str, duration: f64, controller: &str, plant: &str) -> Walk {
+    let run = Run::new(tag).with_controller_config_from(controller, &[("goal", &format!("goal = {goal}"))]);
+    let cfg = run.plant_config_from(plant, &[], "");
     let (w, status) = run.to_the_end(&cfg, duration);
     assert!(
         status.is_some_and(|s| s.success()),
@@ -205,6 +213,29 @@ fn walked(tag: &str, goal: &str, duration: f64) -> Walk {
 #[test]
 fn the_robot_walks_a_metre_forward_and_stands() {
     let w = walked("walk-forward", "[1.0, 0.0, 0.0]", 26.0);
+    assert!(
+        (w.moved[0] - 1.0).abs() < 0.05 && w.moved[1].abs() < 0.05,
+        "base moved {:?}",
+        w.moved
+    );
+    assert!(
+        w.turned.abs() < 3f64.to_radians(),
+        "turned {}°",
+        w.turned.to_degrees()
+    );
+}
+
+/// The same metre at the iCub's rate (config/plant-icub.toml: states every 10 ms, the
+/// command 5 ms late, F/T offsets and sensor noise), with config/walk-icub.toml.
+#[test]
+fn at_the_icubs_rate_the_robot_walks_a_metre_forward_and_stands() {
+    let w = walked_with(
+        "walk-forward-100hz",
+        "[1.0, 0.0, 0.0]",
+        26.0,
+        WALK_ICUB,
+        PLANT_ICUB,
+    );
     assert!(
         (w.moved[0] - 1.0).abs() < 0.05 && w.moved[1].abs() < 0.05,
         "base moved {:?}",
