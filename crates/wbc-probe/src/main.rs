@@ -70,6 +70,10 @@ enum Cmd {
     /// RUNS/*/summary.json (as `scripts/envelope` leaves them) and writes envelope.json,
     /// envelope.md and envelope.png into --out.
     Envelope(EnvelopeArgs),
+    /// The table of a grid of walks: reads RUNS/*/case.json and RUNS/*/summary.json (as
+    /// `scripts/walk-envelope` leaves them), checks each walk against the walking floors
+    /// its goal calls for and writes walk-envelope.json and walk-envelope.md into --out.
+    WalkEnvelope(EnvelopeArgs),
     /// Raw round trip of the iceoryx2 transport on this machine (busy polling and event
     /// wake-up), to tell transport cost from controller cost.
     Ping(PingArgs),
@@ -289,7 +293,8 @@ struct EnvelopeArgs {
     /// The folder holding one sub-folder per run.
     #[arg(long, value_name = "DIR")]
     runs: PathBuf,
-    /// Where to write envelope.json, envelope.md and envelope.png (created if needed).
+    /// Where to write the tables (envelope: envelope.json, .md, .png; walk-envelope:
+    /// walk-envelope.json, .md), created if needed.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
 }
@@ -514,6 +519,7 @@ fn run(cli: Cli) -> Result<ExitCode, ProbeError> {
         Cmd::Serve(a) => serve(a),
         Cmd::Plot(a) => plot(a),
         Cmd::Envelope(a) => envelope(a),
+        Cmd::WalkEnvelope(a) => walk_envelope(a),
         Cmd::Summarize(a) => summarize(a),
         Cmd::Ping(a) => ping(a),
         Cmd::Jitter(a) => jitter(a),
@@ -746,6 +752,14 @@ fn plot(a: PlotArgs) -> Result<ExitCode, ProbeError> {
 fn envelope(a: EnvelopeArgs) -> Result<ExitCode, ProbeError> {
     let env = wbc_probe::envelope::run(&a.runs, &a.out)?;
     print!("{}", wbc_probe::envelope::markdown(&env));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `walk-envelope`: the table of a grid of walks, printed (a missed floor is in the table,
+/// not the exit status: the grid ran).
+fn walk_envelope(a: EnvelopeArgs) -> Result<ExitCode, ProbeError> {
+    let env = wbc_probe::analysis::walk_envelope::run(&a.runs, &a.out)?;
+    print!("{}", wbc_probe::analysis::walk_envelope::markdown(&env));
     Ok(ExitCode::SUCCESS)
 }
 

@@ -39,6 +39,7 @@ fn every_subcommand_has_help() {
             ],
         ),
         ("jitter", &["--rate", "--duration", "--json", "--require-ok"]),
+        ("walk-envelope", &["--runs", "--out", "walk-envelope.md"]),
     ] {
         let out = probe().args([sub, "--help"]).output().unwrap();
         assert!(out.status.success(), "{sub} --help failed");

@@ -4,3 +4,4 @@
 //! at the crate's root) are the same job and belong here too.
 
 pub mod walk;
+pub mod walk_envelope;
