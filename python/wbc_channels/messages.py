@@ -186,7 +186,7 @@ class TorqueCommand(_Message):
 
 
 class Telemetry(_Message):
-    TYPE_NAME = "wbc.Telemetry.v4"
+    TYPE_NAME = "wbc.Telemetry.v5"
     _fields_ = [
         ("header", Header),
         ("state_seq", _u64),
@@ -233,6 +233,7 @@ class Telemetry(_Message):
         ("footsteps", _f64 * (3 * TELEMETRY_FOOTSTEPS)),
         ("footstep_count", _u32),
         ("footstep_feet", _u32),
+        ("capture_margin", _f64 * 3),
     ]
 
 

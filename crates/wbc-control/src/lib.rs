@@ -14,6 +14,7 @@
 //! (the contact plan), [`hierarchy`] (the torques); [`Controller::update`] runs them in
 //! that order.
 
+pub mod capture;
 pub mod config;
 pub mod cwc;
 pub mod distribution;
@@ -151,6 +152,9 @@ pub struct Outputs {
     pub swing_acceleration: Vector6<f64>,
     /// The capture point and the walk's footsteps (docs/control-law.md, "Walking").
     pub walk: WalkOutputs,
+    /// How far the DCM (`walk.dcm`) is inside the two soles' support hull and inside
+    /// each sole's rectangle (the distribution's), m, positive inside ([`capture`]).
+    pub capture: capture::CaptureMargins,
     /// Seconds since start.
     pub time: f64,
 }
@@ -228,6 +232,7 @@ impl Outputs {
                 remaining: 0,
                 command: None,
             },
+            capture: capture::CaptureMargins::default(),
             swing_acceleration: Vector6::zeros(),
             time: 0.0,
         }
@@ -826,6 +831,8 @@ impl Controller {
         out.walk.dcm = (out.com + out.com_velocity / self.omega).xy();
         out.walk.dcm_ref = (com_ref[0] + com_ref[1] / self.omega).xy();
         out.walk.cmp_ref = (com_ref[0] - com_ref[2] / w2).xy();
+        let rects = [limits.support_rectangle(0), limits.support_rectangle(1)];
+        out.capture = capture::capture_margins(&out.walk.dcm, soles, &rects);
         // The estimate, unfiltered (the law fed back the filtered one).
         out.momentum = measured;
         out.momentum_rate_ref = hdot;

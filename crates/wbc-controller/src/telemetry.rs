@@ -60,6 +60,7 @@ pub fn fill_law(t: &mut Telemetry, o: &Outputs) {
     t.base_position.copy_from_slice(o.base_position.as_slice());
     t.base_orientation_xyzw = o.base_orientation_xyzw;
     fill_walk(t, &o.walk);
+    fill_capture(t, &o.capture);
 }
 
 /// The DCM, its reference, the reference's CMP and the footsteps still to land.
@@ -77,6 +78,11 @@ fn fill_walk(t: &mut Telemetry, w: &wbc_control::WalkOutputs) {
         }
     }
     t.footstep_count = w.remaining as u32;
+}
+
+/// The DCM's margins in the support hull of both soles and in each sole.
+fn fill_capture(t: &mut Telemetry, c: &wbc_control::capture::CaptureMargins) {
+    t.capture_margin = [c.two_feet, c.left, c.right];
 }
 
 /// The `LAW_*` bits of [`Telemetry::law_flags`] for the law's outputs.
@@ -326,6 +332,11 @@ mod tests {
                 remaining: 7,
                 command: None,
             },
+            capture: wbc_control::capture::CaptureMargins {
+                two_feet: 0.05,
+                left: -0.04,
+                right: -0.03,
+            },
             time: 1.0,
         }
     }
@@ -372,6 +383,7 @@ mod tests {
             &[9.0, 9.1, 0.0, 10.0, 10.1, 0.1, 11.0, 11.1, 0.2]
         );
         assert_eq!(&t.footsteps[9..], &[0.0; 3]);
+        assert_eq!(t.capture_margin, [0.05, -0.04, -0.03]);
         assert_eq!(t.momentum_rate_residual, [70.0, 71.0, 72.0, 73.0, 74.0, 75.0]);
         assert_eq!(t.base_position, [4.0, 4.1, 4.2]);
         assert_eq!(t.base_orientation_xyzw, [0.1, 0.2, 0.3, 0.9]);

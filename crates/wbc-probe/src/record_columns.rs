@@ -509,6 +509,21 @@ fn plan_columns(sink: &mut dyn Sink, t: &Telemetry) {
         );
     }
     walk_fields(sink, t);
+    for (k, support) in ["two_feet", "left", "right"].iter().enumerate() {
+        sink.field(
+            &format!("capture_margin_{support}"),
+            "m",
+            &format!(
+                "how far the DCM is inside the {} (positive inside)",
+                match k {
+                    0 => "support hull of both soles",
+                    1 => "left sole's support rectangle",
+                    _ => "right sole's support rectangle",
+                }
+            ),
+            Value::F(t.capture_margin[k]),
+        );
+    }
 }
 
 /// The DCM, its reference, the reference's CMP and the walk's footsteps (Telemetry v4).

@@ -755,7 +755,7 @@ pub type JointInfoMsg = Proto<JointInfo>;
 pub type FtMsg = Proto<FtMeasure>;
 /// `wbc.TorqueCommand.v2` as protobuf.
 pub type TorqueCommandMsg = Proto<TorqueCommand>;
-/// `wbc.Telemetry.v4` as protobuf.
+/// `wbc.Telemetry.v5` as protobuf.
 pub type TelemetryMsg = Proto<Telemetry>;
 /// `wbc.GroundTruth.v1` as protobuf.
 pub type GroundTruthMsg = Proto<GroundTruth>;

@@ -34,7 +34,7 @@ impl_message!(TorqueCommand, type_names::TORQUE_COMMAND);
 /// One controller tick's timing and internals, on `{controller}/telemetry:o`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend, Pod, Zeroable)]
-#[type_name("wbc.Telemetry.v4")]
+#[type_name("wbc.Telemetry.v5")]
 pub struct Telemetry {
     /// Controller tick sequence and publish stamp.
     pub header: Header,
@@ -134,6 +134,11 @@ pub struct Telemetry {
     pub footstep_count: u32,
     /// Bit k set: footstep k is the right foot's (clear: the left's).
     pub footstep_feet: u32,
+    /// m, how far the DCM (`dcm`) is inside the support hull of both soles, inside the
+    /// left sole's support rectangle and inside the right's (the distribution's
+    /// rectangles, wherever each foot is), positive inside: what the contact wrenches could
+    /// still hold it with on each support.
+    pub capture_margin: [f64; 3],
 }
 
 /// Footsteps [`Telemetry`] carries ahead.

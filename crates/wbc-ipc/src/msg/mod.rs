@@ -57,7 +57,7 @@ pub mod type_names {
     /// [`super::TorqueCommand`]
     pub const TORQUE_COMMAND: &str = "wbc.TorqueCommand.v2";
     /// [`super::Telemetry`]
-    pub const TELEMETRY: &str = "wbc.Telemetry.v4";
+    pub const TELEMETRY: &str = "wbc.Telemetry.v5";
     /// [`super::GroundTruth`]
     pub const GROUND_TRUTH: &str = "wbc.GroundTruth.v2";
     /// [`super::BridgeTiming`]
@@ -291,6 +291,7 @@ mod tests {
                 + (2 + 3 + 6 + 6 + 3 + 4) * 8
                 + (2 + 2 + 2 + 3 * TELEMETRY_FOOTSTEPS) * 8
                 + 2 * 4
+                + 3 * 8
         );
         assert_eq!(
             size_of::<GroundTruth>(),
