@@ -210,9 +210,8 @@ fn walked_with(tag: &str, goal: &str, duration: f64, controller: &str, plant: &s
     walk
 }
 
-#[test]
-fn the_robot_walks_a_metre_forward_and_stands() {
-    let w = walked("walk-forward", "[1.0, 0.0, 0.0]", 26.0);
+/// The base within 5 cm and 3° of the goal 1 m ahead.
+fn assert_a_metre_ahead(w: &Walk) {
     assert!(
         (w.moved[0] - 1.0).abs() < 0.05 && w.moved[1].abs() < 0.05,
         "base moved {:?}",
@@ -225,27 +224,22 @@ fn the_robot_walks_a_metre_forward_and_stands() {
     );
 }
 
+#[test]
+fn the_robot_walks_a_metre_forward_and_stands() {
+    assert_a_metre_ahead(&walked("walk-forward", "[1.0, 0.0, 0.0]", 26.0));
+}
+
 /// The same metre at the iCub's rate (config/plant-icub.toml: states every 10 ms, the
 /// command 5 ms late, F/T offsets and sensor noise), with config/walk-icub.toml.
 #[test]
 fn at_the_icubs_rate_the_robot_walks_a_metre_forward_and_stands() {
-    let w = walked_with(
+    assert_a_metre_ahead(&walked_with(
         "walk-forward-100hz",
         "[1.0, 0.0, 0.0]",
         26.0,
         WALK_ICUB,
         PLANT_ICUB,
-    );
-    assert!(
-        (w.moved[0] - 1.0).abs() < 0.05 && w.moved[1].abs() < 0.05,
-        "base moved {:?}",
-        w.moved
-    );
-    assert!(
-        w.turned.abs() < 3f64.to_radians(),
-        "turned {}°",
-        w.turned.to_degrees()
-    );
+    ));
 }
 
 #[test]

@@ -91,8 +91,8 @@ pub struct Envelope {
     pub both_feet_at_every_phase_n: BTreeMap<String, Option<f64>>,
 }
 
-/// Reads every `*/case.json` under `runs`.
-pub fn collect(runs: &Path) -> Result<Vec<CaseResult>, ProbeError> {
+/// The folders under `runs` that hold a `case.json`, sorted; an error when there is none.
+pub fn run_folders(runs: &Path) -> Result<Vec<PathBuf>, ProbeError> {
     let entries = std::fs::read_dir(runs).map_err(|e| ProbeError::file(runs, format!("cannot read: {e}")))?;
     let mut dirs: Vec<PathBuf> = entries
         .filter_map(Result::ok)
@@ -103,7 +103,12 @@ pub fn collect(runs: &Path) -> Result<Vec<CaseResult>, ProbeError> {
     if dirs.is_empty() {
         return Err(ProbeError::file(runs, "no run folder with a case.json in it"));
     }
-    dirs.iter().map(|d| read_case(d)).collect()
+    Ok(dirs)
+}
+
+/// Reads every `*/case.json` under `runs`.
+pub fn collect(runs: &Path) -> Result<Vec<CaseResult>, ProbeError> {
+    run_folders(runs)?.iter().map(|d| read_case(d)).collect()
 }
 
 fn read_case(dir: &Path) -> Result<CaseResult, ProbeError> {

@@ -12,7 +12,7 @@
 //! checked against the floors its goal calls for ([`floors`]) and the whole grid written to
 //! `walk-envelope.json` and `walk-envelope.md`.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
@@ -131,18 +131,8 @@ pub fn classify(case: WalkCase, summary: Option<&Summary>, run: &str) -> WalkRes
 /// Reads every `*/case.json` under `runs`, writes `walk-envelope.json` and
 /// `walk-envelope.md` into `out`.
 pub fn run(runs: &Path, out: &Path) -> Result<WalkEnvelope, ProbeError> {
-    let entries = std::fs::read_dir(runs).map_err(|e| ProbeError::file(runs, format!("cannot read: {e}")))?;
-    let mut dirs: Vec<PathBuf> = entries
-        .filter_map(Result::ok)
-        .map(|e| e.path())
-        .filter(|p| p.join("case.json").is_file())
-        .collect();
-    dirs.sort();
-    if dirs.is_empty() {
-        return Err(ProbeError::file(runs, "no run folder with a case.json in it"));
-    }
     let mut results = Vec::new();
-    for d in &dirs {
+    for d in &crate::envelope::run_folders(runs)? {
         let case: WalkCase = read_json(&d.join("case.json"))?;
         let summary_path = d.join("summary.json");
         let summary: Option<Summary> = if summary_path.is_file() {
