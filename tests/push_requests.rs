@@ -284,6 +284,9 @@ fn push_requests_cannot_fell_the_robot_on_the_one_foot_plan_at_100_hz() {
         2.5,
         42.0,
     );
-    // A burst takes 48 ticks to send, half a second at this rate: 13 fit in the plan.
-    check("one-foot plan at 100 Hz", &a, 13);
+    // A burst takes 48 ticks to send, half a second at this rate, and the next waits a
+    // window after its push was seen applied: about 3.1 s a burst, 12 in the plan. A 13th
+    // starts within a few tenths of a second of the cut (`duration − 2`), depending on how
+    // many of the quick 100 Hz ticks the test sees, so it is not counted on.
+    check("one-foot plan at 100 Hz", &a, 12);
 }

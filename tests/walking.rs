@@ -345,16 +345,30 @@ fn velocity_commands_from_the_probe_are_followed_and_the_stop_stands() {
     // Forward: the first lift-off within a step of the command (the walk's initial double
     // support), then 0.07 m/s (clipped to nothing: 0.077 m/s is the most 0.1 m steps of
     // 1.3 s follow) until the turn is commanded.
+    // From the tick that took the command (its footsteps in the telemetry): `sent` is
+    // the simulated time when the probe was started, and lock step goes on, at several
+    // times real time, while the probe process starts and sends.
+    let taken = seen
+        .telemetry
+        .iter()
+        .find(|t| t.t > sent[0] && t.footstep_count > 0)
+        .map(|t| t.t)
+        .expect("the command was taken");
     let lifted = seen
         .telemetry
         .iter()
         .find(|t| t.t > sent[0] && wbc_ipc::phase_is_swinging(t.phase))
         .map(|t| t.t)
         .expect("a foot lifted");
+    eprintln!(
+        "taken {:.2} s after the probe started, first lift-off {:.2} s after that",
+        taken - sent[0],
+        lifted - taken
+    );
     assert!(
-        lifted - sent[0] <= STEP_S,
-        "first lift-off {:.2} s after the command",
-        lifted - sent[0]
+        lifted - taken <= STEP_S,
+        "first lift-off {:.2} s after the command was taken",
+        lifted - taken
     );
     let ahead = forward(truth_at(sent[0]), truth_at(sent[1]));
     eprintln!("forward: {ahead:.3} m in {:.1} s", sent[1] - sent[0]);

@@ -154,6 +154,25 @@ fn commanded(cmd: WalkCommand) -> (Gait, IdealFeet, CommandReport) {
     (g, feet, report)
 }
 
+/// Standing, before any command, the CoM reference stays where it started (home): the
+/// empty plan's DCM rests there. It rested at the origin before, and the reference drifted
+/// to it (on the iCub: onto the left sole, where the world is put).
+#[test]
+fn standing_without_a_command_the_com_reference_stays_home() {
+    let mut g = gait();
+    let mut feet = IdealFeet::standing();
+    let home = home();
+    let mut t = 0.0;
+    while t < 3.0 {
+        let obs = feet.observe(g.state());
+        g.update(t, &obs, &home);
+        t += DT;
+    }
+    let offset = g.state().com_offset;
+    assert!(offset[0].norm() < 1e-12 && offset[1].norm() < 1e-12, "{offset:?}");
+    assert_eq!(g.stage(), Stage::Standing);
+}
+
 #[test]
 fn a_goal_is_walked_step_by_step_each_contact_confirmed_by_force() {
     let (mut g, mut feet, report) = commanded(WalkCommand::Goal(Pose2::new(1.0, 0.0, 0.0)));
@@ -176,9 +195,13 @@ fn a_goal_is_walked_step_by_step_each_contact_confirmed_by_force() {
             "{f:?} at {p:?}, planned {last:?}"
         );
     }
-    // The CoM reference went with the walk, smoothly, and rests between the feet.
+    // The CoM reference went with the walk, smoothly, and rests between the feet as it
+    // stood before the walk: 0.02 m ahead of their midpoint (home), now 1 m on.
     let offset = g.state().com_offset;
-    assert!((offset[0].x + 0.02 - 1.0 - 0.0265).abs() < 0.01, "{offset:?}");
+    assert!(
+        (offset[0].x - 1.0).abs() < 1e-3 && offset[0].y.abs() < 1e-3,
+        "{offset:?}"
+    );
     assert!(
         offset[1].norm() < 1e-3 && w.largest_com_jump < 1e-3,
         "{offset:?}, jump {}",

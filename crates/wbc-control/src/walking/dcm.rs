@@ -133,6 +133,15 @@ pub struct DcmPlan {
 }
 
 impl DcmPlan {
+    /// Empties the plan, the DCM at rest at `xi` (where a robot that has not walked yet
+    /// stands).
+    pub fn rest_at(&mut self, xi: Vector2<f64>) {
+        self.len = 0;
+        self.singles = 0;
+        self.xi_start = xi;
+        self.xi_end = xi;
+    }
+
     /// An empty plan (the DCM rests at the origin) for a CoM whose `ω` is `omega`, s⁻¹.
     pub fn new(omega: f64) -> DcmPlan {
         let zero = Segment {

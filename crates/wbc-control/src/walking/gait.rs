@@ -188,6 +188,9 @@ pub struct Gait {
     /// How much earlier than planned the touch-down being planned from came, s: the
     /// first double support of that plan lasts this much longer, keeping the schedule.
     early_by: f64,
+    /// Where the DCM rests standing, in the frame midway between the feet: taken from the
+    /// CoM reference when a command comes while standing, and where every walk ends.
+    stance_offset: Vector2<f64>,
 }
 
 fn pose_of(sole: &FootObservation) -> (Pose2, f64) {
@@ -248,6 +251,7 @@ impl Gait {
             height: (0.0, 0.0, 0.0),
             deferred_report: None,
             early_by: 0.0,
+            stance_offset: Vector2::zeros(),
         }
     }
 
@@ -315,8 +319,12 @@ impl Gait {
         if self.last_t.is_none() {
             // Before the first tick: the reference starts where the caller has it.
             self.com.position = com;
+            self.dcm.rest_at(com);
         }
         let xi = self.com.position;
+        let mid = Pose2::midway(&self.feet[0], &self.feet[1]);
+        let rest = mid.between(&Pose2::new(xi.x, xi.y, 0.0));
+        self.stance_offset = Vector2::new(rest.x, rest.y);
         self.plan(cmd, xi, Vector2::zeros(), None)
     }
 
@@ -399,7 +407,10 @@ impl Gait {
             },
         }
         report.steps = self.steps.len();
-        // The CMPs: each single support's stance sole centre, then between the last two.
+        // The CMPs: each single support's stance sole centre, then where the robot stood
+        // before the walk, relative to the feet (its standing posture: between the sole
+        // centres instead moved the CoM 1.9 cm ahead of it on the iCub, and the base
+        // with it).
         let mut feet = self.feet;
         let n = self.steps.len();
         for (k, s) in self.steps.as_slice().iter().enumerate() {
@@ -407,7 +418,7 @@ impl Gait {
             self.cmps[k] = self.centre(1 - i, &feet[1 - i]);
             feet[i] = s.pose;
         }
-        self.cmps[n] = 0.5 * (self.centre(0, &feet[0]) + self.centre(1, &feet[1]));
+        self.cmps[n] = Pose2::midway(&feet[0], &feet[1]).transform_point(self.stance_offset);
         let mut timing = c.timing;
         if swing.is_some() {
             // Planned again at a touch-down: the double support under way is the first,
@@ -432,7 +443,11 @@ impl Gait {
     pub fn update(&mut self, t: f64, feet: &[FootObservation; 2], com_home: &Vector3<f64>) -> &ContactState {
         let dt = self.last_t.map_or(0.0, |l| (t - l).max(0.0));
         if self.last_t.is_none() {
+            // The DCM rests where the CoM reference starts. The empty plan's rest at the
+            // origin (the left sole, where the world is put) pulled the standing robot onto
+            // its left foot in the second before every walk, the right one at its 30 N floor.
             self.com.position = com_home.xy();
+            self.dcm.rest_at(com_home.xy());
         }
         self.last_t = Some(t);
         self.state.events &= !EVENT_TOUCHDOWN;
