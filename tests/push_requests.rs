@@ -254,7 +254,10 @@ fn push_requests_cannot_fell_the_robot_on_the_one_foot_plan() {
         2.5,
         42.0,
     );
-    check("one-foot plan", &a, 14);
+    // About 3 s a burst (a window after its push was seen applied, and the sending): 14
+    // fit, the last within tenths of a second of the cut (`duration − 2`), which depends
+    // on how many ticks the test sees (a CI run saw 13); 13 are counted on.
+    check("one-foot plan", &a, 13);
 }
 
 /// The same at the iCub's rate: its 100 Hz state, 5 ms command delay and raw sensors
