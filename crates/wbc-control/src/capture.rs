@@ -31,6 +31,18 @@ impl SupportPolygon {
         &self.vertices[..self.len]
     }
 
+    /// A polygon of `vertices` already convex and counter-clockwise (a sole's rectangle
+    /// from [`sole_corners`]); at most [`MAX_VERTICES`] are taken.
+    pub fn from_convex(vertices: &[Vector2<f64>]) -> SupportPolygon {
+        let len = vertices.len().min(MAX_VERTICES);
+        let mut out = SupportPolygon {
+            vertices: [Vector2::zeros(); MAX_VERTICES],
+            len,
+        };
+        out.vertices[..len].copy_from_slice(&vertices[..len]);
+        out
+    }
+
     /// The convex hull of `points` (at most [`MAX_VERTICES`]; more are ignored), by
     /// Andrew's monotone chain: collinear points are dropped.
     pub fn hull(points: &[Vector2<f64>]) -> SupportPolygon {
@@ -107,7 +119,8 @@ impl SupportPolygon {
 }
 
 /// The corners of a sole's support rectangle in the world's horizontal plane (the sole's
-/// placement applied, its tilt projected away).
+/// placement applied, its tilt projected away), counter-clockwise seen from above while the
+/// sole faces down less than 90°.
 pub fn sole_corners(sole: &Placement, rect: &SupportRectangle) -> [Vector2<f64>; 4] {
     let corner = |x: f64, y: f64| {
         let w = sole.transform_point(&nalgebra::Vector3::new(x, y, 0.0));
@@ -145,8 +158,9 @@ pub fn capture_margins(
     both[4..].copy_from_slice(&r);
     CaptureMargins {
         two_feet: SupportPolygon::hull(&both).signed_distance(dcm),
-        left: SupportPolygon::hull(&l).signed_distance(dcm),
-        right: SupportPolygon::hull(&r).signed_distance(dcm),
+        // A sole's rectangle is its own hull: no sorting.
+        left: SupportPolygon::from_convex(&l).signed_distance(dcm),
+        right: SupportPolygon::from_convex(&r).signed_distance(dcm),
     }
 }
 
@@ -167,6 +181,11 @@ mod tests {
         let sole = Placement::new(Matrix3::identity(), Vector3::new(1.0, 2.0, 0.0));
         let hull = SupportPolygon::hull(&sole_corners(&sole, &rect()));
         assert_eq!(hull.vertices().len(), 4);
+        // The corners are already their hull, in the same turning order.
+        let corners = SupportPolygon::from_convex(&sole_corners(&sole, &rect()));
+        for p in [Vector2::new(1.02, 2.0), Vector2::new(1.2, 2.3), Vector2::new(0.9, 1.99)] {
+            assert!((corners.signed_distance(&p) - hull.signed_distance(&p)).abs() < 1e-15);
+        }
         // The centre of the rectangle is 0.035 m from its nearest (the y) edges.
         let c = Vector2::new(1.025, 2.005);
         assert!((hull.signed_distance(&c) - 0.035).abs() < 1e-12);
