@@ -183,7 +183,11 @@ mod tests {
         assert_eq!(hull.vertices().len(), 4);
         // The corners are already their hull, in the same turning order.
         let corners = SupportPolygon::from_convex(&sole_corners(&sole, &rect()));
-        for p in [Vector2::new(1.02, 2.0), Vector2::new(1.2, 2.3), Vector2::new(0.9, 1.99)] {
+        for p in [
+            Vector2::new(1.02, 2.0),
+            Vector2::new(1.2, 2.3),
+            Vector2::new(0.9, 1.99),
+        ] {
             assert!((corners.signed_distance(&p) - hull.signed_distance(&p)).abs() < 1e-15);
         }
         // The centre of the rectangle is 0.035 m from its nearest (the y) edges.
