@@ -122,6 +122,18 @@ fn read_case(dir: &Path) -> Result<CaseResult, ProbeError> {
     Ok(classify(case, summary.as_ref(), &dir.display().to_string()))
 }
 
+/// How a run of the demo ended, from its summary (None: it left none) and exit status:
+/// the simulator's fall first, then the controller going safe.
+pub fn outcome_of(summary: Option<&Summary>, exit: i32) -> Outcome {
+    match summary {
+        None => Outcome::Error,
+        Some(s) if s.fell => Outcome::Fell,
+        Some(s) if s.controller_states.iter().any(|st| st == "safe") => Outcome::Safe,
+        Some(_) if exit == 0 => Outcome::Survived,
+        Some(_) => Outcome::Error,
+    }
+}
+
 /// The outcome and figures of one run from its demo summary (None: the run failed).
 pub fn classify(case: Case, summary: Option<&Summary>, run: &str) -> CaseResult {
     let Some(s) = summary else {
@@ -137,15 +149,7 @@ pub fn classify(case: Case, summary: Option<&Summary>, run: &str) -> CaseResult 
             run: run.to_string(),
         };
     };
-    let outcome = if s.fell {
-        Outcome::Fell
-    } else if s.controller_states.iter().any(|st| st == "safe") {
-        Outcome::Safe
-    } else if case.exit == 0 {
-        Outcome::Survived
-    } else {
-        Outcome::Error
-    };
+    let outcome = outcome_of(Some(s), case.exit);
     let forces = [s.feet.left.min_normal_force_n, s.feet.right.min_normal_force_n];
     let push = s.pushes.first();
     CaseResult {

@@ -318,8 +318,7 @@ impl Gait {
         }
         if self.last_t.is_none() {
             // Before the first tick: the reference starts where the caller has it.
-            self.com.position = com;
-            self.dcm.rest_at(com);
+            self.rest_at(com);
         }
         let xi = self.com.position;
         let mid = Pose2::midway(&self.feet[0], &self.feet[1]);
@@ -434,6 +433,12 @@ impl Gait {
         Ok(report)
     }
 
+    /// The CoM reference and the empty plan's DCM at rest at `xi`.
+    fn rest_at(&mut self, xi: Vector2<f64>) {
+        self.com.position = xi;
+        self.dcm.rest_at(xi);
+    }
+
     fn centre(&self, foot: usize, pose: &Pose2) -> Vector2<f64> {
         pose.transform_point(self.soles[foot].center().xy())
     }
@@ -446,8 +451,7 @@ impl Gait {
             // The DCM rests where the CoM reference starts. The empty plan's rest at the
             // origin (the left sole, where the world is put) pulled the standing robot onto
             // its left foot in the second before every walk, the right one at its 30 N floor.
-            self.com.position = com_home.xy();
-            self.dcm.rest_at(com_home.xy());
+            self.rest_at(com_home.xy());
         }
         self.last_t = Some(t);
         self.state.events &= !EVENT_TOUCHDOWN;

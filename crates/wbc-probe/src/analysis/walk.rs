@@ -41,6 +41,13 @@ pub struct WalkFigures {
     pub odometry_drift_m: f64,
 }
 
+/// The robot's heading from its soles' positions: the normal of the line from the right
+/// sole `r` to the left one `l` (x, y), rad. The recordings carry the soles' positions, not
+/// their yaw.
+pub fn sole_line_heading(l: [f64; 2], r: [f64; 2]) -> f64 {
+    (-(l[0] - r[0])).atan2(l[1] - r[1])
+}
+
 /// The plant's world mapped onto the controller's at one row, for drawing the truth beside
 /// the estimate: the soles' midpoint of the one matched to that of the other, and the
 /// normal of the line from the right sole to the left one (the robot's heading) turned
@@ -61,8 +68,7 @@ impl TruthToWorld {
             [g("gt_sole_r_x")?, g("gt_sole_r_y")?],
         );
         let (wl, wr) = ([g("sole_l_x")?, g("sole_l_y")?], [g("sole_r_x")?, g("sole_r_y")?]);
-        let heading = |l: [f64; 2], r: [f64; 2]| (-(l[0] - r[0])).atan2(l[1] - r[1]);
-        let turn = heading(wl, wr) - heading(tl, tr);
+        let turn = sole_line_heading(wl, wr) - sole_line_heading(tl, tr);
         let mid = |l: [f64; 2], r: [f64; 2]| [0.5 * (l[0] + r[0]), 0.5 * (l[1] + r[1])];
         Some(TruthToWorld {
             cos: turn.cos(),
@@ -132,7 +138,10 @@ pub fn walk_figures(rec: &Recording, controlled: &[bool]) -> Option<WalkFigures>
     let (&a, &z) = (rows.first()?, rows.last()?);
     let g = |n: &str, i: usize| col(n).map_or(f64::NAN, |c| c[i]);
 
-    let h0 = (-(g("gt_sole_l_x", a) - g("gt_sole_r_x", a))).atan2(g("gt_sole_l_y", a) - g("gt_sole_r_y", a));
+    let h0 = sole_line_heading(
+        [g("gt_sole_l_x", a), g("gt_sole_l_y", a)],
+        [g("gt_sole_r_x", a), g("gt_sole_r_y", a)],
+    );
     let (dx, dy) = (
         g("gt_base_x", z) - g("gt_base_x", a),
         g("gt_base_y", z) - g("gt_base_y", a),

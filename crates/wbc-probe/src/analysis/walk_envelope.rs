@@ -17,7 +17,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::walk::WalkFigures;
-use crate::envelope::Outcome;
+use crate::envelope::{outcome_of, Outcome};
 use crate::summarize::{read_json, Summary};
 use crate::ProbeError;
 
@@ -102,13 +102,7 @@ pub fn floors(goal: &[f64; 3], outcome: Outcome, r: &WalkResult) -> Vec<String> 
 
 /// The outcome and figures of one walk from its demo summary (None: the run failed).
 pub fn classify(case: WalkCase, summary: Option<&Summary>, run: &str) -> WalkResult {
-    let outcome = match summary {
-        None => Outcome::Error,
-        Some(s) if s.fell => Outcome::Fell,
-        Some(s) if s.controller_states.iter().any(|st| st == "safe") => Outcome::Safe,
-        Some(_) if case.exit == 0 => Outcome::Survived,
-        Some(_) => Outcome::Error,
-    };
+    let outcome = outcome_of(summary, case.exit);
     let walk = summary.and_then(|s| s.walk.clone());
     let [gx, gy, gyaw] = case.goal;
     let mut r = WalkResult {

@@ -128,11 +128,16 @@ fn takeover(rec: &Recording) -> Result<Option<f64>, ProbeError> {
 /// The axis along which the CoM reference moves most over the controlled rows, as in
 /// `summarize`.
 fn reference_axis(rec: &Recording) -> Result<&'static str, ProbeError> {
-    let s = rec.column("controller_state")?;
-    let rows: Vec<usize> = (0..rec.len())
-        .filter(|&i| s[i].is_finite() && is_controlling(s[i] as u32))
-        .collect();
+    let rows = controlled_rows(rec)?;
     Ok(crate::summarize::AXIS_NAMES[crate::summarize::moving_axis(rec, &rows)?])
+}
+
+/// The rows the controller was in charge of (blending or balancing).
+fn controlled_rows(rec: &Recording) -> Result<Vec<usize>, ProbeError> {
+    let s = rec.column("controller_state")?;
+    Ok((0..rec.len())
+        .filter(|&i| s[i].is_finite() && is_controlling(s[i] as u32))
+        .collect())
 }
 
 type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
@@ -208,6 +213,27 @@ fn draw_plan<'a, DB: DrawingBackend + 'a>(
             .map_err(|e| e.to_string())?
             .label(label)
             .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], colour.mix(alpha).filled()));
+    }
+    Ok(())
+}
+
+/// Draws each curve (dashed or solid) with its legend entry.
+fn draw_curves<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    curves: Vec<StyledCurve>,
+) -> Result<(), String> {
+    for (label, pts, style, dashed) in curves {
+        let anno = if dashed {
+            chart
+                .draw_series(DashedLineSeries::new(pts, 6, 4, style))
+                .map_err(|e| e.to_string())?
+        } else {
+            chart
+                .draw_series(LineSeries::new(pts, style))
+                .map_err(|e| e.to_string())?
+        };
+        anno.label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
     }
     Ok(())
 }
@@ -367,19 +393,7 @@ fn feet(rec: &Recording, path: &Path) -> Result<(), ProbeError> {
         .draw()
         .map_err(|e| err(e.to_string()))?;
     draw_plan(&mut chart, &plan_spans(rec)?, &y).map_err(&err)?;
-    for (label, pts, style, dashed) in lines {
-        let anno = if dashed {
-            chart
-                .draw_series(DashedLineSeries::new(pts, 6, 4, style))
-                .map_err(|e| err(e.to_string()))?
-        } else {
-            chart
-                .draw_series(LineSeries::new(pts, style))
-                .map_err(|e| err(e.to_string()))?
-        };
-        anno.label(label)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
-    }
+    draw_curves(&mut chart, lines).map_err(&err)?;
     draw_takeover(&mut chart, at, &y).map_err(&err)?;
     legend(&mut chart, SeriesLabelPosition::LowerRight).map_err(&err)?;
     root.present().map_err(|e| err(e.to_string()))

@@ -13,11 +13,14 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::{draw_plan, legend, plan_spans, plot_err, range_of, Curve, FONT, SIZE};
+use super::{
+    controlled_rows, draw_curves, draw_plan, legend, plan_spans, plot_err, range_of, Curve, StyledCurve,
+    FONT, SIZE,
+};
 pub use crate::analysis::walk::SoleBox;
-use crate::analysis::walk::TruthToWorld;
+use crate::analysis::walk::{sole_line_heading, TruthToWorld};
 use crate::recording::Recording;
-use crate::{is_controlling, ProbeError};
+use crate::ProbeError;
 
 /// The figures of a walk, in the order they are written.
 pub const WALK_FIGURES: [&str; 2] = ["walk_top.png", "walk_dcm.png"];
@@ -58,14 +61,6 @@ impl Footprint {
     }
 }
 
-/// The controlled rows.
-fn controlled_rows(rec: &Recording) -> Result<Vec<usize>, ProbeError> {
-    let s = rec.column("controller_state")?;
-    Ok((0..rec.len())
-        .filter(|&i| s[i].is_finite() && is_controlling(s[i] as u32))
-        .collect())
-}
-
 /// Where the soles stood at take-over (their heading the normal of the line between them:
 /// the recording has the soles' positions, not their yaw) and where every footstep landed:
 /// the plan's first footstep on the row before each one its count drops (a touch-down).
@@ -82,7 +77,7 @@ pub fn footprints(rec: &Recording) -> Result<Vec<Footprint>, ProbeError> {
             col("sole_r_x")?[a],
             col("sole_r_y")?[a],
         );
-        let yaw = (-(lx - rx)).atan2(ly - ry);
+        let yaw = sole_line_heading([lx, ly], [rx, ry]);
         if yaw.is_finite() {
             out.push(Footprint {
                 x: lx,
@@ -155,7 +150,6 @@ const TOP_CAPTION: u32 = 40;
 
 fn top_view(rec: &Recording, path: &Path, sole: &SoleBox) -> Result<(), ProbeError> {
     let err = plot_err(path);
-    let e = |e: String| err(e);
     let rows = controlled_rows(rec)?;
     let prints = footprints(rec)?;
     let com = path_or_empty(rec, "com_x", "com_y", &rows)?;
@@ -201,7 +195,7 @@ fn top_view(rec: &Recording, path: &Path, sole: &SoleBox) -> Result<(), ProbeErr
     );
 
     let root = BitMapBackend::new(path, SIZE).into_drawing_area();
-    root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
+    root.fill(&WHITE).map_err(|x| err(x.to_string()))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(
             "Walk, top view (controller's world): footprints, CoM and DCM",
@@ -211,14 +205,14 @@ fn top_view(rec: &Recording, path: &Path, sole: &SoleBox) -> Result<(), ProbeErr
         .x_label_area_size(TOP_X_LABELS)
         .y_label_area_size(TOP_Y_LABELS)
         .build_cartesian_2d(x, y)
-        .map_err(|x| e(x.to_string()))?;
+        .map_err(|x| err(x.to_string()))?;
     chart
         .configure_mesh()
         .x_desc("x [m]")
         .y_desc("y [m]")
         .label_style((FONT, 15))
         .draw()
-        .map_err(|x| e(x.to_string()))?;
+        .map_err(|x| err(x.to_string()))?;
     for (right, colour, label) in [
         (false, LEFT, "left footprints"),
         (true, RIGHT, "right footprints"),
@@ -232,56 +226,48 @@ fn top_view(rec: &Recording, path: &Path, sole: &SoleBox) -> Result<(), ProbeErr
                 mine.iter()
                     .map(|o| Polygon::new(o.0.clone(), colour.mix(0.12).filled())),
             )
-            .map_err(|x| e(x.to_string()))?;
+            .map_err(|x| err(x.to_string()))?;
         chart
             .draw_series(
                 mine.iter()
                     .map(|o| PathElement::new(o.0.clone(), colour.stroke_width(2))),
             )
-            .map_err(|x| e(x.to_string()))?
+            .map_err(|x| err(x.to_string()))?
             .label(label)
             .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], colour.stroke_width(2)));
     }
-    let lines: [(&str, Curve, ShapeStyle, bool); 5] = [
+    let mut lines: Vec<StyledCurve> = vec![
         (
-            "CMP of the reference",
+            "CMP of the reference".into(),
             cmp_ref,
             RGBColor(255, 127, 14).mix(0.6).stroke_width(1),
             false,
         ),
-        ("DCM reference", dcm_ref, RED.stroke_width(2), true),
+        ("DCM reference".into(), dcm_ref, RED.stroke_width(2), true),
         (
-            "DCM (controller's estimate)",
+            "DCM (controller's estimate)".into(),
             dcm,
             GREEN.mix(0.9).stroke_width(2),
             false,
         ),
-        ("CoM (controller's estimate)", com, BLUE.stroke_width(2), false),
         (
-            "CoM, true (ground truth)",
+            "CoM (controller's estimate)".into(),
+            com,
+            BLUE.stroke_width(2),
+            false,
+        ),
+        (
+            "CoM, true (ground truth)".into(),
             truth,
             BLACK.mix(0.6).stroke_width(1),
             true,
         ),
     ];
-    for (label, pts, style, dashed) in lines {
-        if pts.is_empty() {
-            continue;
-        }
-        let anno = if dashed {
-            chart
-                .draw_series(DashedLineSeries::new(pts, 6, 4, style))
-                .map_err(|x| e(x.to_string()))?
-        } else {
-            chart
-                .draw_series(LineSeries::new(pts, style))
-                .map_err(|x| e(x.to_string()))?
-        };
-        anno.label(label)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
-    }
+    // An older recording lacks some: no legend entry for what is not there.
+    lines.retain(|l| !l.1.is_empty());
+    draw_curves(&mut chart, lines).map_err(&err)?;
     legend(&mut chart, SeriesLabelPosition::UpperLeft).map_err(&err)?;
-    root.present().map_err(|x| e(x.to_string()))
+    root.present().map_err(|x| err(x.to_string()))
 }
 
 /// [`path`], or none when the recording lacks the columns (an older recording).
@@ -294,7 +280,6 @@ fn path_or_empty(rec: &Recording, x: &str, y: &str, rows: &[usize]) -> Result<Cu
 
 fn dcm(rec: &Recording, path: &Path) -> Result<(), ProbeError> {
     let err = plot_err(path);
-    let e = |e: String| err(e);
     let t = rec.column("t_s")?;
     let rows = controlled_rows(rec)?;
     let count = rec.column("footstep_count")?;
@@ -319,7 +304,7 @@ fn dcm(rec: &Recording, path: &Path) -> Result<(), ProbeError> {
     let tr = range_of(rows.iter().map(|&i| &t[i]), 0.0..1.0);
 
     let root = BitMapBackend::new(path, SIZE).into_drawing_area();
-    root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
+    root.fill(&WHITE).map_err(|x| err(x.to_string()))?;
     let panels = root.split_evenly((3, 1));
     for (k, axis) in ["x", "y"].into_iter().enumerate() {
         let est = timed(&format!("dcm_{axis}"), false)?;
@@ -332,22 +317,22 @@ fn dcm(rec: &Recording, path: &Path) -> Result<(), ProbeError> {
         }
         let mut chart = b
             .build_cartesian_2d(tr.clone(), y.clone())
-            .map_err(|x| e(x.to_string()))?;
+            .map_err(|x| err(x.to_string()))?;
         chart
             .configure_mesh()
             .y_desc(format!("DCM {axis} [m]"))
             .label_style((FONT, 15))
             .draw()
-            .map_err(|x| e(x.to_string()))?;
+            .map_err(|x| err(x.to_string()))?;
         draw_plan(&mut chart, &spans, &y).map_err(&err)?;
         chart
             .draw_series(LineSeries::new(est, GREEN.mix(0.9).stroke_width(2)))
-            .map_err(|x| e(x.to_string()))?
+            .map_err(|x| err(x.to_string()))?
             .label("DCM (controller's estimate)")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], GREEN.stroke_width(2)));
         chart
             .draw_series(DashedLineSeries::new(reference, 6, 4, RED.stroke_width(2)))
-            .map_err(|x| e(x.to_string()))?
+            .map_err(|x| err(x.to_string()))?
             .label("DCM reference (footsteps left to land)")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
         legend(&mut chart, SeriesLabelPosition::UpperLeft).map_err(&err)?;
@@ -359,22 +344,22 @@ fn dcm(rec: &Recording, path: &Path) -> Result<(), ProbeError> {
         .x_label_area_size(40)
         .y_label_area_size(80)
         .build_cartesian_2d(tr, ye.clone())
-        .map_err(|x| e(x.to_string()))?;
+        .map_err(|x| err(x.to_string()))?;
     chart
         .configure_mesh()
         .x_desc("time [s]")
         .y_desc("|DCM − plan| [mm]")
         .label_style((FONT, 15))
         .draw()
-        .map_err(|x| e(x.to_string()))?;
+        .map_err(|x| err(x.to_string()))?;
     draw_plan(&mut chart, &spans, &ye).map_err(&err)?;
     chart
         .draw_series(LineSeries::new(error, BLACK.mix(0.8).stroke_width(1)))
-        .map_err(|x| e(x.to_string()))?
+        .map_err(|x| err(x.to_string()))?
         .label("DCM error, horizontal norm")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
     legend(&mut chart, SeriesLabelPosition::UpperLeft).map_err(&err)?;
-    root.present().map_err(|x| e(x.to_string()))
+    root.present().map_err(|x| err(x.to_string()))
 }
 
 #[cfg(test)]
