@@ -248,4 +248,24 @@ fn the_icub_configuration_differs_from_the_shipped_one_only_in_its_loop() {
     assert_eq!(differing_keys("config/controller.toml", ICUB_CONTROLLER), rate);
     let walk = [rate[0], "backward", rate[1], rate[2], rate[3]];
     assert_eq!(differing_keys("config/walk.toml", "config/walk-icub.toml"), walk);
+    // And config/walk-fast.toml: walk.toml at 0.20 m/s, with the gains that pace needs
+    // (its header says why each).
+    let fast = [
+        "angular_momentum_damping",
+        "base_orientation_stiffness",
+        "posture_stiffness",
+        "posture_damping",
+        "position_stiffness",
+        "position_damping",
+        "orientation_stiffness",
+        "orientation_damping",
+        "touchdown_depth",
+        "unload_s",
+        "reload_s",
+        "forward",
+        "backward",
+        "single_support_s",
+        "double_support_s",
+    ];
+    assert_eq!(differing_keys("config/walk.toml", "config/walk-fast.toml"), fast);
 }

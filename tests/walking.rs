@@ -9,8 +9,8 @@
 //! DCM within 1 cm RMS of its reference while walking; no sole slipping 2 mm while it
 //! stands; torques saturated on fewer than 1 % of the ticks; forward, the final base
 //! position within 5 cm and heading within 3° of the goal; turning, within 3° of the
-//! quarter turn and at most 15° a step. Not yet met, measured and printed (README,
-//! "Walking"): the speed (0.07 m/s against 0.20).
+//! quarter turn and at most 15° a step. The speed floor (0.20 m/s) with
+//! config/walk-fast.toml, 2 m forward; walk.toml walks at 0.07 m/s (README, "Walking").
 
 use wbc_e2e::*;
 use wbc_ipc::{ControllerState, LAW_TORQUE_SATURATED, PLAN_EVENT_TOUCHDOWN};
@@ -19,6 +19,7 @@ const WALK: &str = "config/walk.toml";
 const PLANT: &str = "config/plant.toml";
 /// The iCub's rate: states every 10 ms, commands 5 ms late, raw sensors.
 const WALK_ICUB: &str = "config/walk-icub.toml";
+const WALK_FAST: &str = "config/walk-fast.toml";
 const PLANT_ICUB: &str = "config/plant-icub.toml";
 
 /// Yaw of a quaternion (x, y, z, w), rad.
@@ -240,6 +241,26 @@ fn at_the_icubs_rate_the_robot_walks_a_metre_forward_and_stands() {
         WALK_ICUB,
         PLANT_ICUB,
     ));
+}
+
+/// 2 m forward with config/walk-fast.toml: the floor of 0.20 m/s from the first
+/// lift-off to the last touch-down (0.15 m steps, 0.67 s each), within 5 cm and 3° of the
+/// goal, with every floor the walks share (above).
+#[test]
+fn walking_fast_the_robot_covers_two_metres_at_a_fifth_of_a_metre_a_second() {
+    let w = walked_with("walk-fast", "[2.0, 0.0, 0.0]", 22.0, WALK_FAST, PLANT);
+    assert!(
+        (w.moved[0] - 2.0).abs() < 0.05 && w.moved[1].abs() < 0.05,
+        "base moved {:?}",
+        w.moved
+    );
+    assert!(
+        w.turned.abs() < 3f64.to_radians(),
+        "turned {}°",
+        w.turned.to_degrees()
+    );
+    let speed = w.moved[0].hypot(w.moved[1]) / w.walking_s;
+    assert!(speed >= 0.20, "{speed} m/s");
 }
 
 #[test]
