@@ -11,6 +11,10 @@
 //! * ±80 N lateral (phases 0, 2, 4, 6 here; all 8 in `scripts/envelope`): survived with the
 //!   controller balancing to the end;
 //! * ±40 N forward and backward (phases 1, 3, 5, 7 here): likewise;
+//! * ±100 N lateral (issue "Push recovery beyond standing"; phases 0, 6, 7 leftwards and
+//!   2, 3, 4 rightwards here, the four that went safe before the capture release among
+//!   them): balancing to the end, a foot released if need be, the true CoM error under
+//!   2 cm 2 s after the push;
 //! * a 5 cm sway at 0.5 Hz for 20 s: stands, balancing to the end, slip < 1 mm, true CoM
 //!   error ≤ 1.5 mm RMS.
 //!
@@ -203,6 +207,31 @@ fn lateral_80_newton_pushes_are_survived_under_control() {
         cases.push(("right80", [0.0, -80.0], k));
     }
     check("±80 N lateral", &cases, survival_floor);
+}
+
+/// Balanced to the end and the CoM back within 2 cm of its reference 2 s after the push
+/// (issue "Push recovery beyond standing": within 3 s).
+fn recovery_floor(r: &Result) -> Option<String> {
+    survival_floor(r).or_else(|| {
+        (r.error_after_2s >= 0.02)
+            .then(|| format!("CoM error {:.1} mm 2 s after the push", r.error_after_2s * 1e3))
+    })
+}
+
+/// ±100 N lateral, at the four phases that went safe before the capture release (the
+/// light foot at its floor rolled on its edge while still in `J_c`, the torso past its
+/// roll limit) and two more: the DCM inside the heavy sole near the support edge releases
+/// the light foot, which is lifted, held and put back (README, "The push envelope").
+#[test]
+fn lateral_100_newton_pushes_are_balanced_on_one_foot_if_need_be() {
+    let mut cases = Vec::new();
+    for k in [0, 6, 7] {
+        cases.push(("left100", [0.0, 100.0], k));
+    }
+    for k in [2, 3, 4] {
+        cases.push(("right100", [0.0, -100.0], k));
+    }
+    check("±100 N lateral", &cases, recovery_floor);
 }
 
 #[test]

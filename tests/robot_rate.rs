@@ -234,18 +234,21 @@ fn differing_keys(a: &str, b: &str) -> Vec<String> {
 }
 
 /// `config/controller-icub.toml` is `config/controller.toml` with `[loop]` at the robot's
-/// rate and the momentum filter for its raw sensors, nothing else changed (the header
-/// comment aside): the law is the same at every rate, and the two files cannot drift apart.
+/// rate, the momentum filter for its raw sensors and the torso's posture weight of 1,
+/// nothing else changed (the header comment aside): the two files cannot drift apart.
 /// Likewise `config/walk-icub.toml` and `config/walk.toml`, with backward steps shorter.
 #[test]
-fn the_icub_configuration_differs_from_the_shipped_one_only_in_its_loop() {
+fn the_icub_configurations_differ_from_the_shipped_ones_only_where_they_say() {
     let rate = [
         "momentum_filter_time_constant_s",
         "rate_hz",
         "mode",
         "expected_command_delay_s",
     ];
-    assert_eq!(differing_keys("config/controller.toml", ICUB_CONTROLLER), rate);
+    // And the torso's posture weight: controller.toml's 3 (what holds the ±100 N lateral
+    // pushes at 1 kHz) made backward 60 N pushes slip at 100 Hz.
+    let icub = ["posture_weights", rate[0], rate[1], rate[2], rate[3]];
+    assert_eq!(differing_keys("config/controller.toml", ICUB_CONTROLLER), icub);
     let walk = [rate[0], "backward", rate[1], rate[2], rate[3]];
     assert_eq!(differing_keys("config/walk.toml", "config/walk-icub.toml"), walk);
     // And config/walk-fast.toml: walk.toml at 0.20 m/s, with the gains that pace needs

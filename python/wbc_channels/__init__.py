@@ -63,6 +63,7 @@ __all__ = list(_channels_all) + [
     "PLAN_EVENT_TOUCHDOWN_LATE",
     "PLAN_EVENT_UNLOAD_TIMEOUT",
     "PLAN_EVENT_RELEASED",
+    "PLAN_EVENT_CAPTURE_RELEASED",
     "PHASE_NAMES",
     "Phase",
 ]

@@ -404,6 +404,9 @@ pub const RANGES: &[Range] = &[
     Range::new("sequence.rejoin_force", 0.0, 1e3, "N"),
     // A sole tilted by more than about 30° is on its edge, not back on the ground.
     Range::new("sequence.rejoin_tilt", 0.0, 0.5, "rad").above_min(),
+    Range::new("sequence.capture_release_margin", 0.0, 0.2, "m"),
+    Range::new("sequence.capture_rejoin_margin", 0.0, 0.2, "m"),
+    Range::new("sequence.capture_lift_height", 0.0, 0.1, "m"),
     Range::new("sequence.touchdown_depth", 0.0, 0.05, "m"),
     Range::new("sequence.search_depth", 0.0, 0.2, "m"),
     Range::new("sequence.search_speed", 0.0, 1.0, "m/s").above_min(),

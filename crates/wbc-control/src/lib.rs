@@ -722,6 +722,7 @@ impl Controller {
                 if self.walk_request.take().is_some() {
                     self.out.walk.command = Some(WalkCommandOutcome::NoWalk);
                 }
+                self.plan.set_capture_margins(self.out.capture);
                 *self.plan.update(t, &feet, &com_ref[0])
             }
         };

@@ -39,6 +39,7 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 use wbc_dynamics::spatial::Placement;
 
+use crate::capture::CaptureMargins;
 use crate::config::Support;
 
 /// Where the plan is. The wire codes are [`Phase::code`], in this order.
@@ -114,6 +115,14 @@ pub const EVENT_UNLOAD_TIMEOUT: u32 = 8;
 /// robot stood on two feet (a push tipping the robot onto the other foot). The swing task
 /// lowers it back to where it last carried weight; it rejoins by force.
 pub const EVENT_RELEASED: u32 = 16;
+/// With [`EVENT_RELEASED`]: the foot was released by the capture point, not by its force.
+/// The DCM lay inside the other sole, within `capture_release_margin` of the two feet's
+/// support edge. The swing task lifts the foot by `capture_lift_height` and holds it
+/// there until the DCM is `capture_rejoin_margin` inside that edge, then lowers it back.
+pub const EVENT_CAPTURE_RELEASED: u32 = 32;
+
+/// How long a foot released by the capture point takes to lift and turn flat, s.
+pub const CAPTURE_LIFT_S: f64 = 0.2;
 
 /// One step of the plan: stand on `stance` for `hold_s`.
 #[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
@@ -203,6 +212,19 @@ pub struct SequenceConfig {
     /// weight, rad: a foot still on its edge that bounced past `rejoin_force` (at 500 Hz,
     /// a tick after its release) would be held as if flat, and spun about its ankle.
     pub rejoin_tilt: f64,
+    /// While the robot stands on two feet, the light foot is released when the DCM lies
+    /// inside the other sole and closer than this to the edge of the two feet's support,
+    /// m (0: never). Held at its force floor there, the light foot pulls the CoP the law can
+    /// place back towards itself (30 N at 0.14 m of a 324 N robot: 13 mm): a push that
+    /// carries the DCM this far out made the momentum rate infeasible, rolled the light
+    /// foot on its edge while it stayed in `J_c`, and took the torso past its roll limit.
+    pub capture_release_margin: f64,
+    /// A foot released by the capture point is held lifted until the DCM is this far
+    /// inside the two feet's support edge, m (≥ `capture_release_margin`), then lowered.
+    pub capture_rejoin_margin: f64,
+    /// How far the swing task lifts a foot released by the capture point, m: off the
+    /// ground, so that the law's model (one foot carrying all) is the robot's.
+    pub capture_lift_height: f64,
     /// How far below its lift-off height the planned lowering ends, m: the foot must
     /// press into the ground to load its sensor past `touchdown_force`.
     pub touchdown_depth: f64,
@@ -233,6 +255,9 @@ impl Default for SequenceConfig {
             release_force: 5.0,
             rejoin_force: 15.0,
             rejoin_tilt: 0.05,
+            capture_release_margin: 0.0,
+            capture_rejoin_margin: 0.0,
+            capture_lift_height: 0.01,
             touchdown_depth: 0.005,
             search_depth: 0.02,
             search_speed: 0.01,
@@ -322,6 +347,21 @@ impl SequenceConfig {
         // A sole tilted by more than about 30° is on its edge, not back on the ground.
         if !(self.rejoin_tilt > 0.0 && self.rejoin_tilt <= 0.5) {
             return Err(("rejoin_tilt", "must be an angle in (0, 0.5] rad"));
+        }
+        if !(self.capture_release_margin.is_finite() && (0.0..=0.2).contains(&self.capture_release_margin)) {
+            return Err(("capture_release_margin", "must be a distance in [0, 0.2] m"));
+        }
+        if !(self.capture_rejoin_margin.is_finite()
+            && self.capture_rejoin_margin >= self.capture_release_margin
+            && self.capture_rejoin_margin <= 0.2)
+        {
+            return Err((
+                "capture_rejoin_margin",
+                "must be a distance in [capture_release_margin, 0.2] m",
+            ));
+        }
+        if !(self.capture_lift_height.is_finite() && (0.0..=0.1).contains(&self.capture_lift_height)) {
+            return Err(("capture_lift_height", "must be a height in [0, 0.1] m"));
         }
         if !self.com_offset.iter().all(|x| x.is_finite()) {
             return Err(("com_offset", "must be finite"));
@@ -440,6 +480,11 @@ pub struct ContactPlan {
     /// touched down (the robot is falling onto it: a ceiling below its force would pull
     /// it off again).
     reload_from: f64,
+    /// The capture margins of the last tick ([`ContactPlan::set_capture_margins`]).
+    capture: CaptureMargins,
+    /// A foot released by the capture point: its sole then, and the law time.
+    capture_from: Placement,
+    capture_t: f64,
 }
 
 impl ContactPlan {
@@ -465,6 +510,9 @@ impl ContactPlan {
             home: Vector3::zeros(),
             loaded_sole: [None; 2],
             reload_from: 0.0,
+            capture: CaptureMargins::default(),
+            capture_from: Placement::IDENTITY,
+            capture_t: 0.0,
         };
         plan.reset();
         plan
@@ -501,6 +549,12 @@ impl ContactPlan {
     /// One tick at `t` (s since the law started) with what the feet tell; `com_home` is
     /// the CoM reference without the plan's offset (the offset of a step is computed
     /// against it when the step begins).
+    /// The DCM's margins over the soles ([`crate::capture`]) the next [`ContactPlan::update`]
+    /// decides a capture release by (the controller passes the last tick's).
+    pub fn set_capture_margins(&mut self, margins: CaptureMargins) {
+        self.capture = margins;
+    }
+
     pub fn update(&mut self, t: f64, feet: &[FootObservation; 2], com_home: &Vector3<f64>) -> &ContactState {
         self.home = *com_home;
         self.state.events &= !EVENT_TOUCHDOWN;
@@ -554,6 +608,43 @@ impl ContactPlan {
         self.loaded_sole[foot].map(|sole| (foot, sole))
     }
 
+    /// The light foot, and the pose it last carried weight in, when the DCM lies inside the
+    /// other sole within `capture_release_margin` of the two feet's support edge.
+    fn captured_foot(&self) -> Option<(usize, Placement)> {
+        let m = &self.capture;
+        if self.cfg.capture_release_margin <= 0.0 || m.two_feet >= self.cfg.capture_release_margin {
+            return None;
+        }
+        let heavy = match (m.left >= 0.0, m.right >= 0.0) {
+            (true, false) => 0,
+            (false, true) => 1,
+            _ => return None,
+        };
+        let foot = 1 - heavy;
+        self.loaded_sole[foot].map(|sole| (foot, sole))
+    }
+
+    /// Whether a foot released by the capture point is still held up: the DCM not yet
+    /// `capture_rejoin_margin` inside the two feet's support edge.
+    fn capture_hold(&self) -> bool {
+        self.state.events & EVENT_CAPTURE_RELEASED != 0
+            && self.state.phase == Phase::Lower
+            && self.capture.two_feet < self.cfg.capture_rejoin_margin
+    }
+
+    /// Where a foot released by the capture point is held at law time `t`: lifted by
+    /// `capture_lift_height` from its pose at the release, and turned back to its pose
+    /// when it last carried weight, along a quintic over [`CAPTURE_LIFT_S`].
+    fn capture_held_pose(&self, t: f64) -> Placement {
+        let (s, _, _) = quintic(t - self.capture_t, CAPTURE_LIFT_S);
+        let from = &self.capture_from;
+        let turn = rotation_between(&from.rotation, &self.lift_off.rotation).scaled_axis();
+        Placement::new(
+            *Rotation3::from_scaled_axis(turn * s).matrix() * from.rotation,
+            from.translation + Vector3::z() * (self.cfg.capture_lift_height * s),
+        )
+    }
+
     /// Takes at most one transition; true if it did.
     fn transition(&mut self, t: f64, feet: &[FootObservation; 2]) -> bool {
         let c = &self.cfg;
@@ -562,7 +653,16 @@ impl ContactPlan {
         let swing = self.state.swing.unwrap_or(0);
         let swing_force = feet[swing].normal_force;
         if matches!(phase, Phase::DoubleSupport | Phase::ShiftBack) && self.state.in_contact == [true; 2] {
-            if let Some((foot, loaded)) = self.unloaded_foot(feet) {
+            let capture = self.captured_foot();
+            if let Some((foot, loaded)) = self.unloaded_foot(feet).or(capture) {
+                // Which of the two releases this is (a bit left from an earlier release
+                // of the same stand must not hold a foot that unloaded by force).
+                self.state.events &= !EVENT_CAPTURE_RELEASED;
+                if capture.is_some_and(|(f, _)| f == foot) {
+                    self.state.events |= EVENT_CAPTURE_RELEASED;
+                    self.capture_from = feet[foot].sole;
+                    self.capture_t = t;
+                }
                 // Lowered from where it is to where it last carried weight (the planned
                 // lowering's quintic and search), then reloaded like a planned foot.
                 self.state.swing = Some(foot);
@@ -634,6 +734,17 @@ impl ContactPlan {
                 } else {
                     false
                 }
+            }
+            Phase::Lower if self.capture_hold() => {
+                // Held up; the lowering starts from the held pose once the DCM is back.
+                self.phase_t0 = t;
+                self.release_from = self.capture_held_pose(t);
+                self.lower_from = (self.release_from.translation.z - self.lift_off.translation.z).max(0.0);
+                let c = &self.cfg;
+                let height = (self.lower_from + c.touchdown_depth) / (c.lift_height + c.touchdown_depth);
+                let tilt = rotation_between(&self.release_from.rotation, &self.lift_off.rotation).angle();
+                self.lower_duration = c.lower_s * height.max(tilt).min(1.0);
+                false
             }
             Phase::Lift | Phase::SingleSupport | Phase::Lower if self.touched_down(&feet[swing]) => {
                 // Touched: early while the reference is still above the height the foot
@@ -740,7 +851,20 @@ impl ContactPlan {
             _ => (0.0, 0.0, 0.0),
         };
         let released = st.events & EVENT_RELEASED != 0;
-        if st.phase == Phase::Lower && released && tau < self.lower_duration {
+        let holding = st.phase == Phase::Lower
+            && st.events & EVENT_CAPTURE_RELEASED != 0
+            && self.capture.two_feet < c.capture_rejoin_margin;
+        let held_pose = holding.then(|| self.capture_held_pose(t));
+        let st = &mut self.state;
+        if let Some(pose) = held_pose {
+            // A foot released by the capture point, lifted and held (velocity and
+            // acceleration of the quintic omitted: 1 cm over 0.2 s, the PD follows).
+            st.swing_ref = SwingReference {
+                position: pose.translation,
+                rotation: pose.rotation,
+                ..SwingReference::default()
+            };
+        } else if st.phase == Phase::Lower && released && tau < self.lower_duration {
             // From the pose it was released in (lifted, perhaps tipped on an edge) to the
             // lowering's end over where it last carried weight, position and orientation
             // together: a reference that jumped to the flat pose would snap the light foot

@@ -639,3 +639,107 @@ fn a_foot_that_never_carried_weight_is_not_released() {
         assert_eq!(st.in_contact, [true, true]);
     }
 }
+
+/// The standing plan with a capture release, fed margins the test chooses per tick: the
+/// DCM inside the left sole and `near` from the support edge over `[from, to)`, back in
+/// the middle outside it. Both feet carry half the weight throughout (a light foot at
+/// its floor is what the capture release is for: its force never falls below
+/// `release_force`), the released foot touching again once its reference is back down.
+fn captured(near: f64, from: f64, to: f64, seconds: f64) -> (SequenceConfig, Vec<(f64, ContactState)>) {
+    let cfg = SequenceConfig {
+        capture_release_margin: 0.025,
+        capture_rejoin_margin: 0.035,
+        ..SequenceConfig::default()
+    };
+    let mut plan = ContactPlan::new(&cfg, 1000.0, WEIGHT);
+    let home = Vector3::new(0.0, -0.07, 0.53);
+    let mut out = Vec::new();
+    let mut last = *plan.state();
+    for k in 0..(seconds / DT).round() as usize {
+        let t = k as f64 * DT;
+        let mut feet = soles().map(|sole| FootObservation {
+            sole,
+            normal_force: WEIGHT / 2.0,
+        });
+        if last.swing == Some(1) && !last.in_contact[1] {
+            // The right foot where its reference is, touching only at the ground.
+            feet[1].sole = Placement::new(last.swing_ref.rotation, last.swing_ref.position);
+            feet[1].normal_force = if last.swing_ref.position.z < 0.0 {
+                40.0
+            } else {
+                0.0
+            };
+        }
+        let margins = if (from..to).contains(&t) {
+            wbc_control::capture::CaptureMargins {
+                two_feet: near,
+                left: near,
+                right: -0.1,
+            }
+        } else {
+            wbc_control::capture::CaptureMargins {
+                two_feet: 0.056,
+                left: -0.026,
+                right: -0.026,
+            }
+        };
+        plan.set_capture_margins(margins);
+        last = *plan.update(t, &feet, &home);
+        out.push((t, last));
+    }
+    (cfg, out)
+}
+
+#[test]
+fn a_capture_point_near_the_support_edge_releases_the_light_foot_lifts_it_and_puts_it_back() {
+    let (cfg, trace) = captured(0.015, 1.0, 1.6, 6.0);
+    let (k, (t_rel, rel)) = trace
+        .iter()
+        .enumerate()
+        .find(|(_, (_, s))| s.events & EVENT_RELEASED != 0)
+        .expect("the light foot is released");
+    assert!((t_rel - 1.0).abs() < 1e-9, "released at once: {t_rel}");
+    assert_ne!(rel.events & EVENT_CAPTURE_RELEASED, 0, "by the capture point");
+    assert_eq!(rel.in_contact, [true, false]);
+    assert_eq!(rel.swing, Some(1));
+    assert_eq!(rel.ceiling[1], 0.0);
+    assert!(!trace[..k].iter().any(|(_, s)| s.events & EVENT_RELEASED != 0));
+    // Lifted by capture_lift_height over CAPTURE_LIFT_S, and held there while the
+    // capture point stays out (the foot measures 40 N only below the ground).
+    let at = |t: f64| &trace.iter().find(|(s, _)| *s >= t - 1e-9).unwrap().1;
+    assert!(at(1.0 + 0.5 * CAPTURE_LIFT_S).swing_ref.position.z > 0.0);
+    for t in [1.0 + CAPTURE_LIFT_S + 0.01, 1.5, 1.599] {
+        let s = at(t);
+        assert_eq!(s.in_contact, [true, false], "still out at {t}");
+        assert!(
+            (s.swing_ref.position.z - cfg.capture_lift_height).abs() < 1e-9,
+            "held {} m up at {t}",
+            s.swing_ref.position.z
+        );
+    }
+    // Back in the middle at 1.6 s: lowered from the held pose, no jump, rejoined by force,
+    // reloaded and standing on both feet again.
+    let before = at(1.599).swing_ref.position;
+    let after = at(1.601).swing_ref.position;
+    assert!((after - before).norm() < 1e-4, "{before} → {after}");
+    let (t_td, td) = trace
+        .iter()
+        .find(|(_, s)| s.events & EVENT_TOUCHDOWN != 0)
+        .expect("the foot is put back");
+    assert!(*t_td > 1.6, "{t_td}");
+    assert_eq!(td.in_contact, [true, true]);
+    let last = &trace.last().unwrap().1;
+    assert_eq!(last.phase, Phase::DoubleSupport);
+    assert_eq!(last.in_contact, [true, true]);
+}
+
+#[test]
+fn a_capture_point_far_enough_inside_releases_nothing() {
+    // 30 mm from the edge (a ±80 N push comes this close): above the 25 mm threshold.
+    let (_, trace) = captured(0.030, 1.0, 1.6, 2.0);
+    assert!(!trace.iter().any(|(_, s)| s.events & EVENT_RELEASED != 0));
+    assert!(trace.iter().all(|(_, s)| s.in_contact == [true, true]));
+    // Off (the default): nothing, however near.
+    let cfg = SequenceConfig::default();
+    assert_eq!(cfg.capture_release_margin, 0.0);
+}

@@ -326,7 +326,7 @@ impl Daemon {
         if let Some(ctrl) = self.sup.controller() {
             let o = ctrl.outputs();
             crate::telemetry::fill_law(t, o);
-            self.plan_log.log(&o.contact);
+            self.plan_log.log(&o.contact, &o.capture);
         } else {
             self.plan_log.reset();
         }

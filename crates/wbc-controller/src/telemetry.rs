@@ -9,17 +9,19 @@
 use core::fmt;
 
 use tracing::{info, warn};
+use wbc_control::capture::CaptureMargins;
 use wbc_control::sequence::{
-    EVENT_RELEASED, EVENT_TOUCHDOWN, EVENT_TOUCHDOWN_EARLY, EVENT_TOUCHDOWN_LATE, EVENT_UNLOAD_TIMEOUT,
+    EVENT_CAPTURE_RELEASED, EVENT_RELEASED, EVENT_TOUCHDOWN, EVENT_TOUCHDOWN_EARLY, EVENT_TOUCHDOWN_LATE,
+    EVENT_UNLOAD_TIMEOUT,
 };
 use wbc_control::{ContactState, EstimatorFlags, Outputs, Phase};
 use wbc_ipc::{
     Telemetry, CONTACT_LEFT, CONTACT_RIGHT, ESTIMATOR_ANCHOR_RIGHT, ESTIMATOR_CONTACT_LEFT,
     ESTIMATOR_CONTACT_RIGHT, ESTIMATOR_IMU_DROPPED, ESTIMATOR_IMU_USED, ESTIMATOR_NOT_FLAT_LEFT,
     ESTIMATOR_NOT_FLAT_RIGHT, ESTIMATOR_TILT_FROM_IMU, LAW_COP_SATURATED, LAW_FRICTION_ACTIVE,
-    LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT, LAW_MOMENTUM_INFEASIBLE, LAW_TORQUE_SATURATED, PLAN_EVENT_RELEASED,
-    PLAN_EVENT_TOUCHDOWN, PLAN_EVENT_TOUCHDOWN_EARLY, PLAN_EVENT_TOUCHDOWN_LATE, PLAN_EVENT_UNLOAD_TIMEOUT,
-    SWING_LEFT, SWING_RIGHT, TELEMETRY_FOOTSTEPS,
+    LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT, LAW_MOMENTUM_INFEASIBLE, LAW_TORQUE_SATURATED,
+    PLAN_EVENT_CAPTURE_RELEASED, PLAN_EVENT_RELEASED, PLAN_EVENT_TOUCHDOWN, PLAN_EVENT_TOUCHDOWN_EARLY,
+    PLAN_EVENT_TOUCHDOWN_LATE, PLAN_EVENT_UNLOAD_TIMEOUT, SWING_LEFT, SWING_RIGHT, TELEMETRY_FOOTSTEPS,
 };
 
 /// Fills the fields of `t` that come from the law: the CoM, momentum and wrenches, the CoP,
@@ -138,6 +140,7 @@ pub fn plan_events(events: u32) -> u32 {
         (EVENT_TOUCHDOWN_LATE, PLAN_EVENT_TOUCHDOWN_LATE),
         (EVENT_UNLOAD_TIMEOUT, PLAN_EVENT_UNLOAD_TIMEOUT),
         (EVENT_RELEASED, PLAN_EVENT_RELEASED),
+        (EVENT_CAPTURE_RELEASED, PLAN_EVENT_CAPTURE_RELEASED),
     ] {
         if events & law != 0 {
             f |= wire;
@@ -203,7 +206,7 @@ impl PlanLog {
     /// [`PlanLog::observe`], and one log line per phase change and per event. The lines
     /// go through `tracing` as the supervisor's state changes do; formatting them builds
     /// no string.
-    pub fn log(&mut self, c: &ContactState) {
+    pub fn log(&mut self, c: &ContactState, capture: &CaptureMargins) {
         let change = self.observe(c);
         if let Some((from, to)) = change.phase {
             info!("phase: {} → {} ({})", from.name(), to.name(), StepText(c));
@@ -233,7 +236,18 @@ impl PlanLog {
                 StepText(c)
             );
         }
-        if e & EVENT_RELEASED != 0 {
+        if e & EVENT_CAPTURE_RELEASED != 0 {
+            warn!(
+                "plan: the capture point is inside the other sole, within capture_release_margin \
+                 of the two feet's support edge (two feet {:.1} mm, left {:.1} mm, right {:.1} mm); \
+                 the {swing} foot is released from the contact set and held lifted until the \
+                 capture point is back ({})",
+                1e3 * capture.two_feet,
+                1e3 * capture.left,
+                1e3 * capture.right,
+                StepText(c)
+            );
+        } else if e & EVENT_RELEASED != 0 {
             warn!(
                 "plan: the {swing} foot unloaded below release_force while standing on two feet; \
                  released from the contact set and lowered back ({})",
@@ -445,6 +459,7 @@ mod tests {
         assert_eq!(EVENT_TOUCHDOWN_LATE, PLAN_EVENT_TOUCHDOWN_LATE);
         assert_eq!(EVENT_UNLOAD_TIMEOUT, PLAN_EVENT_UNLOAD_TIMEOUT);
         assert_eq!(EVENT_RELEASED, PLAN_EVENT_RELEASED);
+        assert_eq!(EVENT_CAPTURE_RELEASED, PLAN_EVENT_CAPTURE_RELEASED);
         assert_eq!(plan_events(EVENT_TOUCHDOWN | EVENT_UNLOAD_TIMEOUT), 9);
     }
 

@@ -289,6 +289,7 @@ pub fn constants() -> Vec<(&'static str, u32)> {
         PLAN_EVENT_TOUCHDOWN_LATE,
         PLAN_EVENT_UNLOAD_TIMEOUT,
         PLAN_EVENT_RELEASED,
+        PLAN_EVENT_CAPTURE_RELEASED,
     ]
 }
 

@@ -186,6 +186,11 @@ pub const PLAN_EVENT_UNLOAD_TIMEOUT: u32 = 8;
 /// `Telemetry::plan_events`: a foot left the contact set unplanned (its measured force
 /// fell below `release_force` on two feet); the swing task lowers it back.
 pub const PLAN_EVENT_RELEASED: u32 = 16;
+/// `Telemetry::plan_events`, with [`PLAN_EVENT_RELEASED`]: the foot was released by the
+/// capture point (the DCM inside the other sole, near the two feet's support edge:
+/// `capture_release_margin`), not by its force; it is lifted and held until the DCM is
+/// back inside `capture_rejoin_margin`, then lowered.
+pub const PLAN_EVENT_CAPTURE_RELEASED: u32 = 32;
 
 /// `Telemetry::phase`: both feet in contact, the CoM at its reference.
 pub const PHASE_DOUBLE_SUPPORT: u32 = 0;
