@@ -211,10 +211,10 @@ fn walked_with(tag: &str, goal: &str, duration: f64, controller: &str, plant: &s
     walk
 }
 
-/// The base within 5 cm and 3° of the goal 1 m ahead.
-fn assert_a_metre_ahead(w: &Walk) {
+/// The base within 5 cm and 3° of the goal `metres` ahead.
+fn assert_ahead(w: &Walk, metres: f64) {
     assert!(
-        (w.moved[0] - 1.0).abs() < 0.05 && w.moved[1].abs() < 0.05,
+        (w.moved[0] - metres).abs() < 0.05 && w.moved[1].abs() < 0.05,
         "base moved {:?}",
         w.moved
     );
@@ -227,20 +227,21 @@ fn assert_a_metre_ahead(w: &Walk) {
 
 #[test]
 fn the_robot_walks_a_metre_forward_and_stands() {
-    assert_a_metre_ahead(&walked("walk-forward", "[1.0, 0.0, 0.0]", 26.0));
+    assert_ahead(&walked("walk-forward", "[1.0, 0.0, 0.0]", 26.0), 1.0);
 }
 
 /// The same metre at the iCub's rate (config/plant-icub.toml: states every 10 ms, the
 /// command 5 ms late, F/T offsets and sensor noise), with config/walk-icub.toml.
 #[test]
 fn at_the_icubs_rate_the_robot_walks_a_metre_forward_and_stands() {
-    assert_a_metre_ahead(&walked_with(
+    let w = walked_with(
         "walk-forward-100hz",
         "[1.0, 0.0, 0.0]",
         26.0,
         WALK_ICUB,
         PLANT_ICUB,
-    ));
+    );
+    assert_ahead(&w, 1.0);
 }
 
 /// 2 m forward with config/walk-fast.toml: the floor of 0.20 m/s from the first
@@ -249,16 +250,7 @@ fn at_the_icubs_rate_the_robot_walks_a_metre_forward_and_stands() {
 #[test]
 fn walking_fast_the_robot_covers_two_metres_at_a_fifth_of_a_metre_a_second() {
     let w = walked_with("walk-fast", "[2.0, 0.0, 0.0]", 22.0, WALK_FAST, PLANT);
-    assert!(
-        (w.moved[0] - 2.0).abs() < 0.05 && w.moved[1].abs() < 0.05,
-        "base moved {:?}",
-        w.moved
-    );
-    assert!(
-        w.turned.abs() < 3f64.to_radians(),
-        "turned {}°",
-        w.turned.to_degrees()
-    );
+    assert_ahead(&w, 2.0);
     let speed = w.moved[0].hypot(w.moved[1]) / w.walking_s;
     assert!(speed >= 0.20, "{speed} m/s");
 }
