@@ -546,15 +546,15 @@ impl ContactPlan {
         self.next_step >= self.cfg.steps.len() && self.state.phase == Phase::DoubleSupport
     }
 
-    /// One tick at `t` (s since the law started) with what the feet tell; `com_home` is
-    /// the CoM reference without the plan's offset (the offset of a step is computed
-    /// against it when the step begins).
     /// The DCM's margins over the soles ([`crate::capture`]) the next [`ContactPlan::update`]
     /// decides a capture release by (the controller passes the last tick's).
     pub fn set_capture_margins(&mut self, margins: CaptureMargins) {
         self.capture = margins;
     }
 
+    /// One tick at `t` (s since the law started) with what the feet tell; `com_home` is
+    /// the CoM reference without the plan's offset (the offset of a step is computed
+    /// against it when the step begins).
     pub fn update(&mut self, t: f64, feet: &[FootObservation; 2], com_home: &Vector3<f64>) -> &ContactState {
         self.home = *com_home;
         self.state.events &= !EVENT_TOUCHDOWN;
@@ -645,6 +645,18 @@ impl ContactPlan {
         )
     }
 
+    /// A released foot's lowering, from `from` to where it last carried weight: the
+    /// planned lowering's pace over this shorter way, its height against the lift's, its
+    /// tilt against one radian.
+    fn lower_released_from(&mut self, from: Placement) {
+        let c = &self.cfg;
+        self.release_from = from;
+        self.lower_from = (from.translation.z - self.lift_off.translation.z).max(0.0);
+        let height = (self.lower_from + c.touchdown_depth) / (c.lift_height + c.touchdown_depth);
+        let tilt = rotation_between(&from.rotation, &self.lift_off.rotation).angle();
+        self.lower_duration = c.lower_s * height.max(tilt).min(1.0);
+    }
+
     /// Takes at most one transition; true if it did.
     fn transition(&mut self, t: f64, feet: &[FootObservation; 2]) -> bool {
         let c = &self.cfg;
@@ -669,14 +681,7 @@ impl ContactPlan {
                 self.state.in_contact[foot] = false;
                 self.state.events |= EVENT_RELEASED;
                 self.lift_off = loaded;
-                self.release_from = feet[foot].sole;
-                self.lower_from = (feet[foot].sole.translation.z - self.lift_off.translation.z).max(0.0);
-                let c = &self.cfg;
-                // The planned lowering's pace over this shorter way: its height against the
-                // lift's, its tilt against one radian.
-                let height = (self.lower_from + c.touchdown_depth) / (c.lift_height + c.touchdown_depth);
-                let tilt = rotation_between(&feet[foot].sole.rotation, &self.lift_off.rotation).angle();
-                self.lower_duration = c.lower_s * height.max(tilt).min(1.0);
+                self.lower_released_from(feet[foot].sole);
                 self.enter(Phase::Lower, t);
                 return true;
             }
@@ -738,12 +743,7 @@ impl ContactPlan {
             Phase::Lower if self.capture_hold() => {
                 // Held up; the lowering starts from the held pose once the DCM is back.
                 self.phase_t0 = t;
-                self.release_from = self.capture_held_pose(t);
-                self.lower_from = (self.release_from.translation.z - self.lift_off.translation.z).max(0.0);
-                let c = &self.cfg;
-                let height = (self.lower_from + c.touchdown_depth) / (c.lift_height + c.touchdown_depth);
-                let tilt = rotation_between(&self.release_from.rotation, &self.lift_off.rotation).angle();
-                self.lower_duration = c.lower_s * height.max(tilt).min(1.0);
+                self.lower_released_from(self.capture_held_pose(t));
                 false
             }
             Phase::Lift | Phase::SingleSupport | Phase::Lower if self.touched_down(&feet[swing]) => {
@@ -851,17 +851,15 @@ impl ContactPlan {
             _ => (0.0, 0.0, 0.0),
         };
         let released = st.events & EVENT_RELEASED != 0;
-        let holding = st.phase == Phase::Lower
-            && st.events & EVENT_CAPTURE_RELEASED != 0
-            && self.capture.two_feet < c.capture_rejoin_margin;
-        let held_pose = holding.then(|| self.capture_held_pose(t));
+        let holding = self.capture_hold();
         let st = &mut self.state;
-        if let Some(pose) = held_pose {
-            // A foot released by the capture point, lifted and held (velocity and
-            // acceleration of the quintic omitted: 1 cm over 0.2 s, the PD follows).
+        if holding {
+            // A foot released by the capture point, lifted and held: the transition put
+            // this tick's held pose in `release_from` (velocity and acceleration of the
+            // quintic omitted: 1 cm over 0.2 s, the PD follows).
             st.swing_ref = SwingReference {
-                position: pose.translation,
-                rotation: pose.rotation,
+                position: self.release_from.translation,
+                rotation: self.release_from.rotation,
                 ..SwingReference::default()
             };
         } else if st.phase == Phase::Lower && released && tau < self.lower_duration {
