@@ -286,7 +286,7 @@ const ALGOS: &[Algo] = &[
     Algo {
         name: "fk",
         setup: no_setup,
-        run: |m, w, s| forward_kinematics(m, &mut w.data, &s.q),
+        run: |m, w, s| forward_kinematics_placements(m, &mut w.data, &s.q),
         check: |_, w| {
             w.data
                 .omi
@@ -295,12 +295,12 @@ const ALGOS: &[Algo] = &[
                 .sum()
         },
     },
-    // wbc's forward kinematics already leaves the world motion subspaces, which are the
-    // columns of Pinocchio's data.J after computeJointJacobians.
+    // The world motion subspaces are the columns of Pinocchio's data.J after
+    // computeJointJacobians.
     Algo {
         name: "jacobians_all",
         setup: no_setup,
-        run: |m, w, s| forward_kinematics(m, &mut w.data, &s.q),
+        run: |m, w, s| joint_jacobians(m, &mut w.data, &s.q),
         check: |m, w| {
             let base: f64 = base_motion_columns(&w.data.omi[0]).iter().map(sum_motion).sum();
             base + w.data.s[1..m.nbodies()].iter().map(sum_motion).sum::<f64>()
@@ -377,6 +377,7 @@ const ALGOS: &[Algo] = &[
         setup: no_setup,
         run: |m, w, s| {
             forward_kinematics_velocity(m, &mut w.data, &s.q, &s.v);
+            world_inertias(m, &mut w.data);
             centroidal_momentum_bias(m, &mut w.data);
         },
         check: |_, w| w.data.dag_v.sum(),
@@ -385,7 +386,7 @@ const ALGOS: &[Algo] = &[
         name: "com_jacobian",
         setup: no_setup,
         run: |m, w, s| {
-            forward_kinematics(m, &mut w.data, &s.q);
+            joint_jacobians(m, &mut w.data, &s.q);
             com_jacobian(m, &mut w.data);
         },
         check: |_, w| w.data.jcom.sum(),

@@ -4,39 +4,40 @@
 
 use crate::crba::composite_inertias;
 use crate::data::Data;
-use crate::kinematics::{base_motion_columns, forward_kinematics_velocity};
+use crate::kinematics::{base_motion_columns, forward_kinematics_velocity, world_inertias};
 use crate::model::Model;
 use crate::spatial::{Force, Vec6};
 
-#[inline]
-fn set_column(m: &mut nalgebra::DMatrix<f64>, col: usize, f: &Force) {
-    for k in 0..3 {
-        m[(k, col)] = f.lin[k];
-        m[(k + 3, col)] = f.ang[k];
-    }
-}
-
 /// Centroidal CRBA: `A_g` into `data.ag`, `h_g = A_g ν` into `data.hg`, the CoM into
-/// `data.com` and its velocity into `data.vcom`. Runs forward kinematics (with
-/// velocities, so `data.ov`, `data.oa_bias` are valid afterwards).
+/// `data.com` and its velocity into `data.vcom`. Runs forward kinematics with velocities
+/// and the world inertias (so `data.ov`, `data.oa_bias` and `data.oinertia` are valid
+/// afterwards).
 pub fn ccrba(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) {
     forward_kinematics_velocity(model, data, q, v);
+    world_inertias(model, data);
     composite_inertias(model, data);
     let c = data.ycrb[0].h / model.total_mass;
     data.com = c;
+    let nv = model.nv();
+    // Column-major 6 × nv, written through a slice (no per-entry bounds checks).
+    let ag = data.ag.as_mut_slice();
+    let mut set = |col: usize, f: &Force| {
+        let f = f.about_point(&c);
+        let out = &mut ag[6 * col..6 * col + 6];
+        out[..3].copy_from_slice(f.lin.as_slice());
+        out[3..].copy_from_slice(f.ang.as_slice());
+    };
     let cols = base_motion_columns(&data.omi[0]);
     for (k, m) in cols.iter().enumerate() {
-        let f = data.ycrb[0].mul_motion(m).about_point(&c);
-        set_column(&mut data.ag, k, &f);
+        set(k, &data.ycrb[0].mul_motion(m));
     }
     for i in 1..model.nbodies() {
-        let f = data.ycrb[i].mul_motion(&data.s[i]).about_point(&c);
-        set_column(&mut data.ag, 5 + i, &f);
+        set(5 + i, &data.ycrb[i].mul_motion(&data.s[i]));
     }
     let mut h = Vec6::zeros();
-    for (k, vk) in v.iter().enumerate() {
+    for (col, vk) in data.ag.as_slice().chunks_exact(6).zip(&v[..nv]) {
         for r in 0..6 {
-            h[r] += data.ag[(r, k)] * vk;
+            h[r] += col[r] * vk;
         }
     }
     data.hg = h;
@@ -44,7 +45,8 @@ pub fn ccrba(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) {
 }
 
 /// `Ȧ_g ν` into `data.dag_v`: the rate of change of the centroidal momentum when
-/// `ν̇ = 0`. Needs [`ccrba`] (or [`crate::forward_kinematics_velocity`] and the CoM).
+/// `ν̇ = 0`. Needs [`ccrba`] (or [`crate::forward_kinematics_velocity`] and
+/// [`crate::world_inertias`]).
 pub fn centroidal_momentum_bias(model: &Model, data: &mut Data) -> Vec6 {
     let c = data.oinertia.iter().map(|y| y.h).sum::<crate::spatial::Vec3>() / model.total_mass;
     let mut dh = Force::ZERO;

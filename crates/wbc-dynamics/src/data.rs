@@ -52,6 +52,8 @@ pub struct Data {
     /// (also left by `forward_dynamics`).
     pub mass_ltl: crate::cholesky::TreeCholesky,
     pub(crate) of: Vec<Force>,
+    /// World first moment `Σ m c` of each body's subtree (`com_jacobian`).
+    pub(crate) subtree_h: Vec<Vec3>,
     pub(crate) oa: Vec<Motion>,
 }
 
@@ -80,6 +82,7 @@ impl Data {
             ddq: DVector::zeros(nv),
             mass_ltl: crate::cholesky::TreeCholesky::new(model),
             of: vec![Force::ZERO; nb],
+            subtree_h: vec![Vec3::zeros(); nb],
             oa: vec![Motion::ZERO; nb],
         }
     }

@@ -3,7 +3,7 @@
 use crate::cholesky::{ltl_solve, ltl_solve_transposed, mass_matrix_ltl, NotPositiveDefinite};
 use crate::crba::crba_from_kinematics;
 use crate::data::Data;
-use crate::kinematics::forward_kinematics_velocity;
+use crate::kinematics::{forward_kinematics_velocity, world_inertias};
 use crate::model::Model;
 use crate::rnea::nonlinear_effects_from_kinematics;
 
@@ -26,6 +26,7 @@ pub fn forward_dynamics<'a>(
     // One kinematics pass serves both (tested bit for bit against `crba` and
     // `nonlinear_effects`, which each run their own).
     forward_kinematics_velocity(model, data, q, v);
+    world_inertias(model, data);
     crba_from_kinematics(model, data);
     nonlinear_effects_from_kinematics(model, data, v);
     for i in 0..model.nv() {

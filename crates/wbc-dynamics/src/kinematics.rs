@@ -3,7 +3,7 @@
 
 use crate::data::Data;
 use crate::model::{FrameId, Model};
-use crate::spatial::{mat3_mul, quaternion_xyzw_to_rotation, Motion, Placement, Vec3};
+use crate::spatial::{mat3_mul, quaternion_xyzw_to_rotation, Mat3, Motion, Placement, Vec3};
 use crate::urdf::JointKind;
 
 /// World placement of the floating base from `q = (p, quat xyzw, s)`.
@@ -31,36 +31,50 @@ pub fn base_motion_columns(omi0: &Placement) -> [Motion; 6] {
     cols
 }
 
+/// World placement of body `i` from its parent's and its joint's coordinate `qi`.
 #[inline]
-pub(crate) fn update_body(model: &Model, data: &mut Data, i: usize, qi: f64) {
-    update_body_motion(model, data, i, qi);
-    data.oinertia[i] = data.omi[i].act_inertia(&model.inertias[i]);
+fn body_placement(model: &Model, parent: &Placement, i: usize, qi: f64) -> Placement {
+    let xj = &model.joint_placements[i];
+    let [c0, c1, c2] = &model.joint_rotation_terms[i];
+    match model.joint_kinds[i] {
+        JointKind::Revolute { .. } => {
+            let (s, c) = crate::sincos::sin_cos(qi);
+            let vc = 1.0 - c;
+            // The joint's rotation in the parent body, Rodrigues' formula on the
+            // precomputed terms (Model::joint_rotation_terms).
+            let local = Mat3::from_fn(|r, k| c0[(r, k)] + s * c1[(r, k)] + vc * c2[(r, k)]);
+            Placement::new(
+                mat3_mul(&parent.rotation, &local),
+                parent.transform_point(&xj.translation),
+            )
+        }
+        JointKind::Prismatic { axis } => Placement::new(
+            mat3_mul(&parent.rotation, c0),
+            parent.transform_point(&(xj.translation + c0 * axis * qi)),
+        ),
+        JointKind::Fixed => unreachable!("fixed joints are merged at model build"),
+    }
+}
+
+/// Motion subspace (world frame) of the joint of body `i`, placed at `x`.
+#[inline]
+fn joint_motion(model: &Model, x: &Placement, i: usize) -> Motion {
+    match model.joint_kinds[i] {
+        JointKind::Revolute { axis } => {
+            let w = x.rotation * axis;
+            Motion::new(x.translation.cross(&w), w)
+        }
+        JointKind::Prismatic { axis } => Motion::new(x.rotation * axis, Vec3::zeros()),
+        JointKind::Fixed => unreachable!("fixed joints are merged at model build"),
+    }
 }
 
 /// Placement and motion subspace of body `i`, not its world inertia.
 #[inline]
 fn update_body_motion(model: &Model, data: &mut Data, i: usize, qi: f64) {
-    let xj = &model.joint_placements[i];
-    let parent = data.omi[model.parents[i]];
-    let (x, s) = match model.joint_kinds[i] {
-        JointKind::Revolute { axis } => {
-            let r = mat3_mul(
-                &parent.rotation,
-                &mat3_mul(&xj.rotation, &crate::spatial::axis_angle(&axis, qi)),
-            );
-            let p = parent.transform_point(&xj.translation);
-            let w = r * axis;
-            (Placement::new(r, p), Motion::new(p.cross(&w), w))
-        }
-        JointKind::Prismatic { axis } => {
-            let r = mat3_mul(&parent.rotation, &xj.rotation);
-            let p = parent.transform_point(&(xj.translation + xj.rotation * axis * qi));
-            (Placement::new(r, p), Motion::new(r * axis, Vec3::zeros()))
-        }
-        JointKind::Fixed => unreachable!("fixed joints are merged at model build"),
-    };
+    let x = body_placement(model, &data.omi[model.parents[i]], i, qi);
+    data.s[i] = joint_motion(model, &x, i);
     data.omi[i] = x;
-    data.s[i] = s;
 }
 
 fn check_q(model: &Model, q: &[f64]) {
@@ -83,14 +97,39 @@ fn check_v(model: &Model, v: &[f64]) {
     );
 }
 
-/// Body placements, joint motion subspaces (world-frame joint Jacobians) and world
-/// inertias for configuration `q`.
-pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
+/// Body placements `data.omi` for configuration `q`, nothing else: Pinocchio's
+/// `forwardKinematics(q)`, for callers that read placements only (frame placements).
+pub fn forward_kinematics_placements(model: &Model, data: &mut Data, q: &[f64]) {
     check_q(model, q);
     data.omi[0] = base_placement(q);
-    data.oinertia[0] = data.omi[0].act_inertia(&model.inertias[0]);
     for i in 1..model.nbodies() {
-        update_body(model, data, i, q[6 + i]);
+        data.omi[i] = body_placement(model, &data.omi[model.parents[i]], i, q[6 + i]);
+    }
+}
+
+/// Body placements and joint motion subspaces `data.s` (the world-frame joint Jacobian,
+/// Pinocchio's `computeJointJacobians(q)`), not the world inertias: what frame Jacobians
+/// and the CoM Jacobian read.
+pub fn joint_jacobians(model: &Model, data: &mut Data, q: &[f64]) {
+    check_q(model, q);
+    data.omi[0] = base_placement(q);
+    for i in 1..model.nbodies() {
+        update_body_motion(model, data, i, q[6 + i]);
+    }
+}
+
+/// Body placements, joint motion subspaces (world-frame joint Jacobians) and world
+/// inertias for configuration `q`: [`joint_jacobians`], then [`world_inertias`].
+pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
+    joint_jacobians(model, data, q);
+    world_inertias(model, data);
+}
+
+/// Each body's inertia in world axes about the world origin, `data.oinertia`, from the
+/// placements in `data`: what the mass matrix, RNEA and the centroidal quantities read.
+pub fn world_inertias(model: &Model, data: &mut Data) {
+    for i in 0..model.nbodies() {
+        data.oinertia[i] = data.omi[i].act_inertia(&model.inertias[i]);
     }
 }
 
@@ -113,13 +152,14 @@ fn update_chain(model: &Model, data: &mut Data, q: &[f64], body: usize) {
     update_body_motion(model, data, body, q[6 + body]);
 }
 
-/// [`forward_kinematics`] plus body velocities `data.ov` and the accelerations for
-/// `ν̇ = 0` without gravity, `data.oa_bias` (from which `J̇ν` terms are read).
+/// [`joint_jacobians`] plus body velocities `data.ov` and the accelerations for `ν̇ = 0`
+/// without gravity, `data.oa_bias` (from which `J̇ν` terms are read): what frame
+/// velocities and `J̇ν` need. Not the world inertias: [`world_inertias`] adds them (the
+/// centroidal CRBA and forward dynamics run it).
 pub fn forward_kinematics_velocity(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) {
     check_q(model, q);
     check_v(model, v);
     data.omi[0] = base_placement(q);
-    data.oinertia[0] = data.omi[0].act_inertia(&model.inertias[0]);
     let cols = base_motion_columns(&data.omi[0]);
     let mut v0 = Motion::ZERO;
     for (k, c) in cols.iter().enumerate() {
@@ -130,7 +170,7 @@ pub fn forward_kinematics_velocity(model: &Model, data: &mut Data, q: &[f64], v:
     // (d/dt Ad = v × Ad, and v × v = 0), so it is zero for ν̇ = 0.
     data.oa_bias[0] = Motion::ZERO;
     for i in 1..model.nbodies() {
-        update_body(model, data, i, q[6 + i]);
+        update_body_motion(model, data, i, q[6 + i]);
         let p = model.parents[i];
         let sv = data.s[i].scale(v[5 + i]);
         let vi = data.ov[p].add(&sv);

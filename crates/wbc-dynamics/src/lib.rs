@@ -42,6 +42,7 @@ pub mod jacobian;
 pub mod kinematics;
 pub mod model;
 pub mod rnea;
+pub mod sincos;
 pub mod spatial;
 pub mod urdf;
 
@@ -57,7 +58,10 @@ pub use frames::{
     frame_classical_acceleration_bias, frame_placement, frame_velocity, update_frame_placement,
 };
 pub use jacobian::frame_jacobian;
-pub use kinematics::{forward_kinematics, forward_kinematics_chain, forward_kinematics_velocity};
+pub use kinematics::{
+    forward_kinematics, forward_kinematics_chain, forward_kinematics_placements, forward_kinematics_velocity,
+    joint_jacobians, world_inertias,
+};
 pub use model::{Frame, FrameId, FrameKind, Model};
 pub use rnea::{generalized_gravity, nonlinear_effects, nonlinear_effects_from_kinematics, rnea};
 pub use urdf::{JointKind, JointLimits, SensorKind, UrdfOptions};

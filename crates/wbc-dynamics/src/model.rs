@@ -5,7 +5,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use crate::error::ModelError;
-use crate::spatial::{Inertia, Placement, Vec3};
+use crate::spatial::{mat3_mul, skew, Inertia, Mat3, Placement, Vec3};
 use crate::urdf::{JointKind, JointLimits, MeasurementFrame, SensorKind, UrdfOptions, UrdfTree};
 
 /// Index of a frame in [`Model::frames`].
@@ -56,6 +56,11 @@ pub struct Model {
     pub(crate) parents: Vec<usize>,
     pub(crate) joint_placements: Vec<Placement>,
     pub(crate) joint_kinds: Vec<JointKind>,
+    /// Per body, the joint's rotation relative to its parent body as `C₀ + sin q C₁ +
+    /// (1 − cos q) C₂` (Rodrigues' formula with the joint placement's rotation `R` folded
+    /// in: `C₀ = R`, `C₁ = R [a]×`, `C₂ = R [a]×²`); `C₀ = R`, `C₁ = C₂ = 0` for a
+    /// prismatic joint. Constant, so the kinematics' tick does 27 multiply-adds for it.
+    pub(crate) joint_rotation_terms: Vec<[Mat3; 3]>,
     pub(crate) inertias: Vec<Inertia>,
     pub(crate) joint_names: Vec<String>,
     pub(crate) limits: Vec<JointLimits>,
@@ -68,6 +73,8 @@ pub struct Model {
     pub(crate) gravity: Vec3,
     /// For every body, the index of its last descendant (bodies form contiguous subtrees).
     pub(crate) subtree_end: Vec<usize>,
+    /// For every body, the mass of its subtree (itself and what it carries), kg.
+    pub(crate) subtree_mass: Vec<f64>,
 }
 
 /// Standard gravity in world axes, z up.
@@ -164,6 +171,7 @@ impl Model {
             parents: vec![usize::MAX],
             joint_placements: vec![Placement::IDENTITY],
             joint_kinds: vec![JointKind::Fixed],
+            joint_rotation_terms: vec![[Mat3::identity(), Mat3::zeros(), Mat3::zeros()]],
             inertias: vec![Inertia::ZERO],
             joint_names: Vec::new(),
             limits: Vec::new(),
@@ -175,6 +183,7 @@ impl Model {
             total_mass: 0.0,
             gravity: Vec3::from(GRAVITY),
             subtree_end: Vec::new(),
+            subtree_mass: Vec::new(),
         };
         m.add_bodies(&tree, locked);
         m.add_sensor_frames(&tree)?;
@@ -287,6 +296,15 @@ impl Model {
         self.parents.push(parent_body);
         self.joint_placements.push(x_parent_origin);
         self.joint_kinds.push(jd.kind);
+        let r = x_parent_origin.rotation;
+        self.joint_rotation_terms.push(match jd.kind {
+            JointKind::Revolute { axis } => {
+                let k = skew(&axis);
+                let rk = mat3_mul(&r, &k);
+                [r, rk, mat3_mul(&rk, &k)]
+            }
+            _ => [r, Mat3::zeros(), Mat3::zeros()],
+        });
         self.inertias.push(Inertia::ZERO);
         self.joint_names.push(jd.name.clone());
         self.limits.push(jd.limits);
@@ -391,9 +409,11 @@ impl Model {
                 message: "the model has no mass at all".into(),
             });
         }
+        self.subtree_mass = (0..nb)
+            .map(|i| (i..=self.subtree_end[i]).map(|k| self.inertias[k].mass).sum())
+            .collect();
         for i in 1..nb {
-            let sub_mass: f64 = (i..=self.subtree_end[i]).map(|k| self.inertias[k].mass).sum();
-            if sub_mass <= 0.0 {
+            if self.subtree_mass[i] <= 0.0 {
                 let jd = &tree.joints[tree.joint_index(&self.joint_names[i - 1]).expect("joint in tree")];
                 let link = &tree.links[jd.child];
                 return Err(ModelError::BadInertia {

@@ -1,9 +1,9 @@
 //! Recursive Newton–Euler algorithm: inverse dynamics, bias forces, gravity.
 
 use crate::data::Data;
-use crate::kinematics::{base_motion_columns, forward_kinematics};
+use crate::kinematics::{base_motion_columns, forward_kinematics, joint_jacobians};
 use crate::model::Model;
-use crate::spatial::{Motion, Vec3};
+use crate::spatial::{Force, Motion, Vec3};
 
 /// `τ = M(q) a + h(q, v)` into `data.tau` (base rows: the wrench on the base, body frame).
 pub fn rnea<'a>(
@@ -35,9 +35,32 @@ pub fn nonlinear_effects<'a>(
     &data.nle
 }
 
-/// Generalised gravity `g(q)` into `data.gravity_forces`.
+/// Generalised gravity `g(q)` into `data.gravity_forces` (and `data.tau`).
+///
+/// RNEA with `ν = ν̇ = 0`: every body then has the base's acceleration `a₀ = (−g, 0)`
+/// (Featherstone's trick), and its force `Y a₀ = (m a₀, h × a₀)` needs only the mass and
+/// the world first moment `h = m p + R h_body` of its inertia, not the rotated
+/// rotational inertia that [`forward_kinematics`] computes: the placements and motion
+/// subspaces are the whole kinematics pass.
 pub fn generalized_gravity<'a>(model: &Model, data: &'a mut Data, q: &[f64]) -> &'a nalgebra::DVector<f64> {
-    rnea_impl(model, data, q, None, None, true);
+    joint_jacobians(model, data, q);
+    let a0 = -model.gravity;
+    for i in 0..model.nbodies() {
+        let (y, x) = (&model.inertias[i], &data.omi[i]);
+        let h = y.mass * x.translation + x.rotation * y.h;
+        data.of[i] = Force::new(y.mass * a0, h.cross(&a0));
+    }
+    for i in (1..model.nbodies()).rev() {
+        data.tau[5 + i] = data.s[i].dot(&data.of[i]);
+        let f = data.of[i];
+        let p = model.parents[i];
+        data.of[p] = data.of[p].add(&f);
+    }
+    let fb = data.omi[0].act_inv_force(&data.of[0]);
+    for k in 0..3 {
+        data.tau[k] = fb.lin[k];
+        data.tau[k + 3] = fb.ang[k];
+    }
     data.gravity_forces.copy_from(&data.tau);
     &data.gravity_forces
 }
@@ -63,8 +86,8 @@ pub(crate) fn rnea_impl(
 }
 
 /// [`nonlinear_effects`] on the forward kinematics already in `data` (from
-/// [`forward_kinematics`], [`crate::forward_kinematics_velocity`] or [`crate::ccrba`] at
-/// the same `q`): a control tick that has run the centroidal CRBA saves a kinematics pass.
+/// [`forward_kinematics`] or [`crate::ccrba`] at the same `q`): a control tick that has
+/// run the centroidal CRBA saves a kinematics pass.
 pub fn nonlinear_effects_from_kinematics<'a>(
     model: &Model,
     data: &'a mut Data,

@@ -119,15 +119,61 @@ impl Placement {
     }
 
     /// Inertia expressed in the child frame → in the parent frame.
+    ///
+    /// `I' = R I Rᵀ − m [p]×² − [p]×[Rh]× − [Rh]×[p]×`, written with `[a]×[b]× = b aᵀ −
+    /// (a·b) 1` as `R I Rᵀ + (m|p|² + 2 p·c) 1 − m p pᵀ − (c pᵀ + p cᵀ)`, `c = R h`, and
+    /// only its upper triangle computed (the result is symmetric): about a third of the
+    /// products of the three skew-matrix products it replaces. `I` is taken symmetric, as
+    /// every inertia of this crate is.
+    #[inline]
     pub fn act_inertia(&self, y: &Inertia) -> Inertia {
-        let p = self.translation;
-        let hr = self.rotation * y.h;
-        let sp = skew(&p);
-        let shr = skew(&hr);
+        let (r, p, m) = (&self.rotation, &self.translation, y.mass);
+        // Scalars throughout: nalgebra's generic small products cost twice the
+        // arithmetic here (callgrind, docs/benchmarks.md). `R I Rᵀ = R (I − i₂₂ 1) Rᵀ +
+        // i₂₂ 1` (R is orthonormal): the shifted inertia has a zero corner, three
+        // products fewer.
+        let (r00, r01, r02) = (r[(0, 0)], r[(0, 1)], r[(0, 2)]);
+        let (r10, r11, r12) = (r[(1, 0)], r[(1, 1)], r[(1, 2)]);
+        let (r20, r21, r22) = (r[(2, 0)], r[(2, 1)], r[(2, 2)]);
+        let i = &y.rot;
+        let shift = i[(2, 2)];
+        let (a, b, c) = (i[(0, 0)] - shift, i[(0, 1)], i[(1, 1)] - shift);
+        let (d, e) = (i[(0, 2)], i[(1, 2)]);
+        // T = R (I − i₂₂ 1), row by row.
+        let t0 = [
+            r00 * a + r01 * b + r02 * d,
+            r00 * b + r01 * c + r02 * e,
+            r00 * d + r01 * e,
+        ];
+        let t1 = [
+            r10 * a + r11 * b + r12 * d,
+            r10 * b + r11 * c + r12 * e,
+            r10 * d + r11 * e,
+        ];
+        let t2 = [
+            r20 * a + r21 * b + r22 * d,
+            r20 * b + r21 * c + r22 * e,
+            r20 * d + r21 * e,
+        ];
+        let (hx, hy, hz) = (y.h.x, y.h.y, y.h.z);
+        let (cx, cy, cz) = (
+            r00 * hx + r01 * hy + r02 * hz,
+            r10 * hx + r11 * hy + r12 * hz,
+            r20 * hx + r21 * hy + r22 * hz,
+        );
+        let (px, py, pz) = (p.x, p.y, p.z);
+        let diag = shift + m * (px * px + py * py + pz * pz) + 2.0 * (px * cx + py * cy + pz * cz);
+        let (mpx, mpy, mpz) = (m * px, m * py, m * pz);
+        let xx = t0[0] * r00 + t0[1] * r01 + t0[2] * r02 - mpx * px - 2.0 * cx * px + diag;
+        let yy = t1[0] * r10 + t1[1] * r11 + t1[2] * r12 - mpy * py - 2.0 * cy * py + diag;
+        let zz = t2[0] * r20 + t2[1] * r21 + t2[2] * r22 - mpz * pz - 2.0 * cz * pz + diag;
+        let xy = t0[0] * r10 + t0[1] * r11 + t0[2] * r12 - mpx * py - (cx * py + px * cy);
+        let xz = t0[0] * r20 + t0[1] * r21 + t0[2] * r22 - mpx * pz - (cx * pz + px * cz);
+        let yz = t1[0] * r20 + t1[1] * r21 + t1[2] * r22 - mpy * pz - (cy * pz + py * cz);
         Inertia {
-            mass: y.mass,
-            h: y.mass * p + hr,
-            rot: self.rotation * y.rot * self.rotation.transpose() - y.mass * sp * sp - sp * shr - shr * sp,
+            mass: m,
+            h: Vec3::new(mpx + cx, mpy + cy, mpz + cz),
+            rot: Mat3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz),
         }
     }
 }

@@ -200,6 +200,61 @@ fn compare(model: &Model, fix: &Fixture) {
                 &col(&r.classical_acceleration_bias),
             );
         }
+        // The lighter passes, each on a Data of its own (nothing left over from the
+        // richer ones): placements alone give the frame placements, placements and motion
+        // subspaces the frame and CoM Jacobians.
+        let mut light = Data::new(model);
+        forward_kinematics_placements(model, &mut light, &q);
+        for name in &fix.frames {
+            let r = &st.frames[name];
+            let x = frame_placement(model, &light, model.frame_id(name).unwrap());
+            check(
+                &format!("{name} position (placements)"),
+                s,
+                &col(x.translation.as_slice()),
+                &col(&r.translation),
+            );
+            let rot = DMatrix::from_fn(3, 3, |i, j| x.rotation[(i, j)]);
+            check(
+                &format!("{name} rotation (placements)"),
+                s,
+                &rot,
+                &rows(&r.rotation),
+            );
+        }
+        let mut light = Data::new(model);
+        joint_jacobians(model, &mut light, &q);
+        for name in &fix.frames {
+            let r = &st.frames[name];
+            frame_jacobian(model, &light, model.frame_id(name).unwrap(), &mut jac);
+            check(
+                &format!("{name} Jacobian (joint_jacobians)"),
+                s,
+                &jac,
+                &perm.cols(&rows(&r.jacobian)),
+            );
+        }
+        com_jacobian(model, &mut light);
+        check(
+            "J_com (joint_jacobians)",
+            s,
+            &light.jcom,
+            &perm.cols(&rows(&st.com_jacobian)),
+        );
+        check(
+            "com (joint_jacobians)",
+            s,
+            &col(light.com.as_slice()),
+            &col(&st.com),
+        );
+        let mut light = Data::new(model);
+        generalized_gravity(model, &mut light, &q);
+        check(
+            "g (fresh)",
+            s,
+            &col(light.gravity_forces.as_slice()),
+            &col(&perm.v(&st.gravity_forces)),
+        );
         let _ = DVector::<f64>::zeros(0);
     }
 }

@@ -1,5 +1,8 @@
 //! Every rotation product of the kinematics against the same product written out, bit for
-//! bit, on the shipped iCub (full and reduced) and a small model, at random states.
+//! bit, on the shipped iCub (full and reduced) and a small model, at random states (a
+//! revolute joint's rotation as the kinematics form it: Rodrigues' formula with the joint
+//! placement folded into its terms; that it is the plain product to rounding is checked
+//! beside).
 //!
 //! nalgebra's `Matrix3 * Matrix3` sums `a[r,0] b[0,c] + a[r,1] b[1,c] + a[r,2] b[2,c]` in
 //! this order (a `gemv` per column, an `axpy` per term), so a correct build gives equal
@@ -12,7 +15,7 @@
 
 mod common;
 
-use wbc_dynamics::spatial::{axis_angle, Mat3};
+use wbc_dynamics::spatial::{axis_angle, skew, Mat3};
 use wbc_dynamics::*;
 
 fn written_out(a: &Mat3, b: &Mat3) -> Mat3 {
@@ -83,7 +86,23 @@ fn the_kinematics_rotations_are_the_written_out_products() {
                 let xj = model.joint_placement(body).rotation;
                 let expect = match model.joint_kind(body - 1) {
                     JointKind::Revolute { axis } => {
-                        written_out(&parent, &written_out(&xj, &axis_angle(&axis, q[6 + body])))
+                        // Rodrigues' formula with the joint's rotation folded into its
+                        // terms, as the model precomputes them.
+                        let k = skew(&axis);
+                        let c1 = written_out(&xj, &k);
+                        let c2 = written_out(&c1, &k);
+                        let (sn, cs) = wbc_dynamics::sincos::sin_cos(q[6 + body]);
+                        let vc = 1.0 - cs;
+                        let local = Mat3::from_fn(|r, c| xj[(r, c)] + sn * c1[(r, c)] + vc * c2[(r, c)]);
+                        // The same rotation as the plain product, to rounding.
+                        let plain = written_out(&parent, &written_out(&xj, &axis_angle(&axis, q[6 + body])));
+                        let rounded = written_out(&parent, &local);
+                        assert!(
+                            (rounded - plain).abs().max() <= 1e-14,
+                            "{}: body {body}",
+                            model.name()
+                        );
+                        rounded
                     }
                     JointKind::Prismatic { .. } => written_out(&parent, &xj),
                     JointKind::Fixed => unreachable!("fixed joints are merged"),
