@@ -360,7 +360,13 @@ const ALGOS: &[Algo] = &[
     Algo {
         name: "ccrba",
         setup: no_setup,
-        run: |m, w, s| ccrba(m, &mut w.data, &s.q, &s.v),
+        // What Pinocchio's ccrba(q, v) computes: A_g, h_g and the CoM from the placements
+        // (wbc's `ccrba` also leaves the body velocities and J̇ν terms the controller reads:
+        // `fk_v` more).
+        run: |m, w, s| {
+            forward_kinematics(m, &mut w.data, &s.q);
+            ccrba_from_kinematics(m, &mut w.data, &s.v);
+        },
         check: |_, w| w.data.ag.sum() + w.data.hg.sum(),
     },
     Algo {

@@ -15,6 +15,15 @@ use crate::spatial::{Force, Vec6};
 pub fn ccrba(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) {
     forward_kinematics_velocity(model, data, q, v);
     world_inertias(model, data);
+    ccrba_from_kinematics(model, data, v);
+}
+
+/// [`ccrba`] on the placements, motion subspaces and world inertias already in `data`
+/// ([`crate::forward_kinematics`], or [`crate::forward_kinematics_velocity`] and
+/// [`world_inertias`], at the same `q`): what Pinocchio's `ccrba(q, v)` computes, which
+/// needs no body velocities.
+pub fn ccrba_from_kinematics(model: &Model, data: &mut Data, v: &[f64]) {
+    assert_eq!(v.len(), model.nv(), "velocity needs nv = {} entries", model.nv());
     composite_inertias(model, data);
     let c = data.ycrb[0].h / model.total_mass;
     data.com = c;

@@ -3,13 +3,16 @@
 use crate::data::Data;
 use crate::kinematics::{base_motion_columns, forward_kinematics};
 use crate::model::Model;
+use crate::spatial::Force;
 
 /// Composite inertias `data.ycrb` from the world inertias of [`forward_kinematics`].
 pub(crate) fn composite_inertias(model: &Model, data: &mut Data) {
-    data.ycrb.copy_from_slice(&data.oinertia);
-    for i in (1..model.nbodies()).rev() {
-        let y = data.ycrb[i];
-        data.ycrb[model.parents[i]].add_assign(&y);
+    let nb = model.nbodies();
+    let ycrb = &mut data.ycrb[..nb];
+    ycrb.copy_from_slice(&data.oinertia[..nb]);
+    for i in (1..nb).rev() {
+        let y = ycrb[i];
+        ycrb[model.parents[i]].add_assign(&y);
     }
 }
 
@@ -25,40 +28,43 @@ pub fn crba(model: &Model, data: &mut Data, q: &[f64]) {
 /// saves a second kinematics pass.
 pub fn crba_from_kinematics(model: &Model, data: &mut Data) {
     composite_inertias(model, data);
-    let nv = model.nv();
+    let (nb, nv) = (model.nbodies(), model.nv());
     let x0 = data.omi[0];
-    let (s, ycrb, parents) = (&data.s, &data.ycrb, &model.parents);
-    // Column-major storage, written through slices: both triangles at once (M is
-    // symmetric), with none of the per-entry bounds checks of `(row, col)` indexing, nor a
-    // mirroring pass after (together a third of this function's instructions before).
+    // F_i = Y_i^c S_i, then M[j, i] = S_jᵀ F_i for every i in the subtree of j (everything
+    // is in world coordinates, so no transform along the chain): bodies are numbered
+    // depth first, so that subtree is the contiguous range j ..= subtree_end[j], a plain
+    // loop where walking each body's ancestors chased parent indices.
+    for i in 1..nb {
+        data.of[i] = data.ycrb[i].mul_motion(&data.s[i]);
+    }
+    let (s, f) = (&data.s[..nb], &data.of[..nb]);
+    // Column-major storage, written through a slice: both triangles at once (M is
+    // symmetric), without per-entry `(row, col)` bounds checks or a mirroring pass.
     let m = data.mass_matrix.as_mut_slice();
-    let mut set = |r: usize, c: usize, value: f64| {
-        m[c * nv + r] = value;
-        m[r * nv + c] = value;
+    for j in 1..nb {
+        let sj = s[j];
+        for (i, fi) in f.iter().enumerate().take(model.subtree_end[j] + 1).skip(j) {
+            let value = sj.dot(fi);
+            m[(5 + j) * nv + 5 + i] = value;
+            m[(5 + i) * nv + 5 + j] = value;
+        }
+    }
+    // The base rows need the base frame (Adᵀ): the top of each column, contiguous, and
+    // its mirror in the first six columns.
+    let mut base_rows = |c: usize, f: &Force| {
+        let fb = x0.act_inv_force(f);
+        let top = [fb.lin.x, fb.lin.y, fb.lin.z, fb.ang.x, fb.ang.y, fb.ang.z];
+        m[c * nv..c * nv + 6].copy_from_slice(&top);
+        for (k, value) in top.into_iter().enumerate() {
+            m[k * nv + c] = value;
+        }
     };
-    // Everything is in world coordinates, so M[j, i] = S_jᵀ (Y_i^c S_i) needs no transform
-    // along the chain; only the base rows need the base frame (Adᵀ).
-    for i in 1..model.nbodies() {
-        let f = ycrb[i].mul_motion(&s[i]);
-        let col = 5 + i;
-        let mut j = i;
-        while j != 0 {
-            set(5 + j, col, s[j].dot(&f));
-            j = parents[j];
-        }
-        let fb = x0.act_inv_force(&f);
-        for k in 0..3 {
-            set(k, col, fb.lin[k]);
-            set(k + 3, col, fb.ang[k]);
-        }
+    for (i, fi) in f.iter().enumerate().skip(1) {
+        base_rows(5 + i, fi);
     }
     let cols = base_motion_columns(&x0);
     for (k, c) in cols.iter().enumerate() {
-        let fb = x0.act_inv_force(&ycrb[0].mul_motion(c));
-        for r in 0..3 {
-            set(r, k, fb.lin[r]);
-            set(r + 3, k, fb.ang[r]);
-        }
+        base_rows(k, &data.ycrb[0].mul_motion(c));
     }
     // Entries of joints on different branches are never written and stay zero from
     // `Data::new`.

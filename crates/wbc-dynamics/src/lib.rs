@@ -46,7 +46,7 @@ pub mod sincos;
 pub mod spatial;
 pub mod urdf;
 
-pub use centroidal::{ccrba, centroidal_momentum_bias};
+pub use centroidal::{ccrba, ccrba_from_kinematics, centroidal_momentum_bias};
 pub use com::{center_of_mass, com_jacobian, com_velocity};
 pub use configuration::{integrate, VelocityConvention};
 pub use contact_frames::{check_sole_frame, check_sole_frames};

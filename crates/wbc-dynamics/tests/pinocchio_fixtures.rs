@@ -248,6 +248,21 @@ fn compare(model: &Model, fix: &Fixture) {
             &col(&st.com),
         );
         let mut light = Data::new(model);
+        forward_kinematics(model, &mut light, &q);
+        ccrba_from_kinematics(model, &mut light, &v);
+        check(
+            "A_g (from kinematics)",
+            s,
+            &light.ag,
+            &perm.cols(&rows(&st.centroidal_momentum_matrix)),
+        );
+        check(
+            "h_g (from kinematics)",
+            s,
+            &col(light.hg.as_slice()),
+            &col(&st.centroidal_momentum),
+        );
+        let mut light = Data::new(model);
         generalized_gravity(model, &mut light, &q);
         check(
             "g (fresh)",
