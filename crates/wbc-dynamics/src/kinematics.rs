@@ -77,6 +77,26 @@ fn update_body_motion(model: &Model, data: &mut Data, i: usize, qi: f64) {
     data.omi[i] = x;
 }
 
+/// The lengths every per-body loop indexes up to, checked once so that the compiler can
+/// drop the checks of each indexing in the loop (callgrind: 3 % of a placements pass).
+#[inline]
+fn assert_body_arrays(model: &Model, data: &Data, q: &[f64]) -> usize {
+    let nb = model.nbodies();
+    assert!(
+        data.omi.len() >= nb
+            && data.s.len() >= nb
+            && data.ov.len() >= nb
+            && data.oa_bias.len() >= nb
+            && model.joint_placements.len() >= nb
+            && model.joint_rotation_terms.len() >= nb
+            && model.joint_kinds.len() >= nb
+            && model.parents.len() >= nb
+            && q.len() >= 6 + nb,
+        "Data was not made for this model"
+    );
+    nb
+}
+
 fn check_q(model: &Model, q: &[f64]) {
     assert_eq!(
         q.len(),
@@ -101,8 +121,9 @@ fn check_v(model: &Model, v: &[f64]) {
 /// `forwardKinematics(q)`, for callers that read placements only (frame placements).
 pub fn forward_kinematics_placements(model: &Model, data: &mut Data, q: &[f64]) {
     check_q(model, q);
+    let nb = assert_body_arrays(model, data, q);
     data.omi[0] = base_placement(q);
-    for i in 1..model.nbodies() {
+    for i in 1..nb {
         data.omi[i] = body_placement(model, &data.omi[model.parents[i]], i, q[6 + i]);
     }
 }
@@ -112,8 +133,9 @@ pub fn forward_kinematics_placements(model: &Model, data: &mut Data, q: &[f64]) 
 /// and the CoM Jacobian read.
 pub fn joint_jacobians(model: &Model, data: &mut Data, q: &[f64]) {
     check_q(model, q);
+    let nb = assert_body_arrays(model, data, q);
     data.omi[0] = base_placement(q);
-    for i in 1..model.nbodies() {
+    for i in 1..nb {
         update_body_motion(model, data, i, q[6 + i]);
     }
 }
@@ -169,7 +191,9 @@ pub fn forward_kinematics_velocity(model: &Model, data: &mut Data, q: &[f64], v:
     // With body-frame base velocities the world-frame base acceleration is Ad ν̇_b exactly
     // (d/dt Ad = v × Ad, and v × v = 0), so it is zero for ν̇ = 0.
     data.oa_bias[0] = Motion::ZERO;
-    for i in 1..model.nbodies() {
+    let nb = assert_body_arrays(model, data, q);
+    assert!(v.len() >= 5 + nb);
+    for i in 1..nb {
         update_body_motion(model, data, i, q[6 + i]);
         let p = model.parents[i];
         let sv = data.s[i].scale(v[5 + i]);
