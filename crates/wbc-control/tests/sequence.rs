@@ -17,6 +17,11 @@ fn soles() -> [Placement; 2] {
     ]
 }
 
+/// Both soles where [`soles`] puts them, each measuring `normal_force`.
+fn feet_carrying(normal_force: f64) -> [FootObservation; 2] {
+    soles().map(|sole| FootObservation { sole, normal_force })
+}
+
 fn config(steps: &[(Support, f64)]) -> SequenceConfig {
     SequenceConfig {
         steps: steps
@@ -58,10 +63,7 @@ fn run(plan: &mut ContactPlan, robot: Robot, seconds: f64) -> Trace {
     let mut last = *plan.state();
     for k in 0..(seconds / DT).round() as usize {
         let t = k as f64 * DT;
-        let mut feet = soles().map(|sole| FootObservation {
-            sole,
-            normal_force: WEIGHT / 2.0,
-        });
+        let mut feet = feet_carrying(WEIGHT / 2.0);
         if let Some(swing) = last.swing {
             let z = last.swing_ref.position.z;
             let force = if last.phase.swinging() {
@@ -249,10 +251,7 @@ fn a_foot_that_finds_no_ground_searches_below_and_stays_out_of_the_contact_set()
     assert_eq!(last.swing_ref.velocity, Vector3::zeros());
     assert!(!plan.finished());
     // The ground turns up after all: it touches down, late, and the plan goes on.
-    let mut feet = soles().map(|sole| FootObservation {
-        sole,
-        normal_force: 80.0,
-    });
+    let mut feet = feet_carrying(80.0);
     feet[1].sole.translation = last.swing_ref.position;
     let st = *plan.update(30.0, &feet, &Vector3::new(0.0, -0.07, 0.53));
     assert_eq!(st.phase, Phase::Reload);
@@ -414,10 +413,7 @@ fn pushed(
     let mut out = Vec::new();
     for k in 0..(seconds / DT).round() as usize {
         let t = k as f64 * DT;
-        let mut feet = soles().map(|sole| FootObservation {
-            sole,
-            normal_force: WEIGHT / 2.0,
-        });
+        let mut feet = feet_carrying(WEIGHT / 2.0);
         if t >= lift_at && t < back_at {
             feet[0].sole = tipped;
             feet[0].normal_force = air_force[0];
@@ -592,10 +588,7 @@ fn a_released_foot_rejoins_only_once_it_is_flat_again() {
     let mut touchdown = None;
     for k in 0..2000 {
         let t = k as f64 * DT;
-        let mut feet = soles().map(|sole| FootObservation {
-            sole,
-            normal_force: WEIGHT / 2.0,
-        });
+        let mut feet = feet_carrying(WEIGHT / 2.0);
         // Loaded until 1 s; released (0 N, 0.2 rad); 40 N on its edge from 1.01 s; the
         // tilt back to 0.06 rad at 1.3 s, 0.04 rad at 1.6 s.
         if t >= 1.0 {
@@ -629,10 +622,7 @@ fn a_foot_that_never_carried_weight_is_not_released() {
     let mut plan = ContactPlan::new(&SequenceConfig::default(), 1000.0, WEIGHT);
     let home = Vector3::new(0.0, -0.07, 0.53);
     for k in 0..1000 {
-        let mut feet = soles().map(|sole| FootObservation {
-            sole,
-            normal_force: WEIGHT,
-        });
+        let mut feet = feet_carrying(WEIGHT);
         feet[0].normal_force = 2.0;
         let st = *plan.update(k as f64 * DT, &feet, &home);
         assert_eq!(st.events & EVENT_RELEASED, 0, "released at tick {k}");
@@ -657,10 +647,7 @@ fn captured(near: f64, from: f64, to: f64, seconds: f64) -> (SequenceConfig, Vec
     let mut last = *plan.state();
     for k in 0..(seconds / DT).round() as usize {
         let t = k as f64 * DT;
-        let mut feet = soles().map(|sole| FootObservation {
-            sole,
-            normal_force: WEIGHT / 2.0,
-        });
+        let mut feet = feet_carrying(WEIGHT / 2.0);
         if last.swing == Some(1) && !last.in_contact[1] {
             // The right foot where its reference is, touching only at the ground.
             feet[1].sole = Placement::new(last.swing_ref.rotation, last.swing_ref.position);

@@ -33,8 +33,7 @@ pub fn com_jacobian(model: &Model, data: &mut Data) {
     // Subtree first moments, accumulated leaf to root (the subtree masses are the
     // model's constants).
     for i in 0..model.nbodies() {
-        let (y, x) = (&model.inertias[i], &data.omi[i]);
-        data.subtree_h[i] = y.mass * x.translation + x.rotation * y.h;
+        data.subtree_h[i] = data.omi[i].act_first_moment(&model.inertias[i]);
     }
     for i in (1..model.nbodies()).rev() {
         let h = data.subtree_h[i];

@@ -118,6 +118,13 @@ impl Placement {
         }
     }
 
+    /// The first moment `m c` of inertia `y` (child frame) in the parent frame, `m p + R h`:
+    /// all of an inertia that gravity and the CoM need.
+    #[inline]
+    pub fn act_first_moment(&self, y: &Inertia) -> Vec3 {
+        y.mass * self.translation + self.rotation * y.h
+    }
+
     /// Inertia expressed in the child frame → in the parent frame.
     ///
     /// `I' = R I Rᵀ − m [p]×² − [p]×[Rh]× − [Rh]×[p]×`, written with `[a]×[b]× = b aᵀ −
