@@ -249,11 +249,14 @@ fn the_icub_configurations_differ_from_the_shipped_ones_only_where_they_say() {
     // pushes at 1 kHz) made backward 60 N pushes slip at 100 Hz.
     let icub = ["posture_weights", rate[0], rate[1], rate[2], rate[3]];
     assert_eq!(differing_keys("config/controller.toml", ICUB_CONTROLLER), icub);
-    let walk = [rate[0], "backward", rate[1], rate[2], rate[3]];
+    // And the late foot's search: its DCM reference stands still at once (the 100 Hz
+    // backward walk's searches are long; diverging for 0.05 s it slipped 4.9 mm).
+    let walk = [rate[0], "search_diverge_s", "backward", rate[1], rate[2], rate[3]];
     assert_eq!(differing_keys("config/walk.toml", "config/walk-icub.toml"), walk);
     // And config/walk-fast.toml: walk.toml at 0.20 m/s, with the gains that pace needs
     // (its header says why each).
     let fast = [
+        "torque_rate_limit",
         "angular_momentum_damping",
         "base_orientation_stiffness",
         "posture_stiffness",

@@ -431,9 +431,13 @@ pub const RANGES: &[Range] = &[
     Range::new("walk.reload_s", 0.0, 5.0, "s").above_min(),
     Range::new("walk.unloaded_force", 0.0, 500.0, "N"),
     Range::new("walk.touchdown_force", 0.0, 1e3, "N").above_min(),
+    Range::new("walk.touchdown_cop_margin", 0.0, 0.05, "m"),
+    Range::new("walk.touchdown_flat_s", 0.0, 1.0, "s"),
+    Range::new("walk.touchdown_flat_timeout_s", 0.0, 5.0, "s"),
     Range::new("walk.unload_timeout_s", 0.01, 60.0, "s"),
     Range::new("walk.search_depth", 0.0, 0.2, "m"),
     Range::new("walk.search_speed", 0.0, 1.0, "m/s").above_min(),
+    Range::new("walk.search_diverge_s", 0.0, 1.0, "s"),
     Range::new("walk.velocity_horizon", 1.0, 16.0, ""),
     Range::new("walk.crouch", 0.0, 0.2, "m"),
     Range::new("walk.crouch_s", 0.0, 10.0, "s").above_min(),
@@ -554,6 +558,20 @@ impl ControlConfig {
                     wbc_config::num(l.max_width)
                 ),
             );
+        }
+        for foot in 0..2 {
+            let (hx, hy) = self.distribution.support_rectangle(foot).half_lengths();
+            if w.touchdown_cop_margin >= hx.min(hy) {
+                return bad(
+                    "touchdown_cop_margin",
+                    format!(
+                        "{} m leaves no room inside the sole's support rectangle (distribution.sole_x, sole_y: half-lengths {} m and {} m): no touch-down could be confirmed before touchdown_flat_timeout_s",
+                        wbc_config::num(w.touchdown_cop_margin),
+                        wbc_config::num(hx),
+                        wbc_config::num(hy)
+                    ),
+                );
+            }
         }
         let t = &w.timing;
         if w.unload + w.reload > t.double_support + 1e-12 {

@@ -685,9 +685,14 @@ impl Controller {
         } else {
             com_ref[0]
         };
-        let feet = [0, 1].map(|foot| sequence::FootObservation {
-            sole: soles[foot],
-            normal_force: law::center_of_pressure(&wrench_meas[foot], &soles[foot]).0,
+        let feet = [0, 1].map(|foot| {
+            let (normal_force, cop) = law::center_of_pressure(&wrench_meas[foot], &soles[foot]);
+            let cop = if normal_force > 1.0 { cop } else { [0.0; 2] };
+            sequence::FootObservation {
+                sole: soles[foot],
+                normal_force,
+                cop,
+            }
         });
         self.out.walk.command = None;
         let plan = match self.gait.as_mut() {

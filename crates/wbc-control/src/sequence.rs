@@ -439,6 +439,9 @@ pub struct FootObservation {
     pub sole: Placement,
     /// The measured normal force on the sole, N (along the sole's z).
     pub normal_force: f64,
+    /// The measured centre of pressure in the sole frame (x forward, y left), m; the sole
+    /// origin when the foot carries nothing.
+    pub cop: [f64; 2],
 }
 
 /// The plan's state between ticks.

@@ -356,6 +356,7 @@ fn a_walk_does_not_allocate() {
     let mut obs = [0.07, -0.07].map(|y| FootObservation {
         sole: at(y),
         normal_force: 0.5 * weight,
+        cop: [0.0; 2],
     });
     let home = Vector3::new(0.0, 0.0, 0.53);
     gait.update(0.0, &obs, &home);

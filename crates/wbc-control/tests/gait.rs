@@ -21,11 +21,14 @@ use wbc_dynamics::spatial::Placement;
 const WEIGHT: f64 = 33.0 * 9.81;
 const DT: f64 = 0.001;
 
-/// The floor under each foot, the feet's poses, and a foot that will not unload.
+/// The floor under each foot, the feet's poses, a foot that will not unload, and
+/// whether a foot out of the contact set that touches the ground does so on its toe edge
+/// (its CoP there) rather than flat.
 struct IdealFeet {
     soles: [Placement; 2],
     floor: [f64; 2],
     stuck: Option<usize>,
+    on_edge: bool,
 }
 
 impl IdealFeet {
@@ -35,6 +38,7 @@ impl IdealFeet {
             soles: [at(0.07), at(-0.07)],
             floor: [0.0; 2],
             stuck: None,
+            on_edge: false,
         }
     }
 
@@ -67,9 +71,12 @@ impl IdealFeet {
         if let Some(f) = self.stuck {
             force[f] = force[f].max(100.0);
         }
+        // The toe edge of the iCub's support rectangle (x up to 0.1015 m).
+        let edge = |f: usize| self.on_edge && !st.in_contact[f] && touching(f);
         [0, 1].map(|f| FootObservation {
             sole: self.soles[f],
             normal_force: force[f],
+            cop: if edge(f) { [0.1015, 0.0] } else { [0.0; 2] },
         })
     }
 }
@@ -472,4 +479,98 @@ fn an_early_touch_down_keeps_the_velocity_walks_schedule_and_its_cmp_on_the_feet
     }
     assert!(early >= 2, "{early} early touch-downs");
     assert!(worst_out <= 1e-9, "the CMP left the feet by {worst_out} m");
+}
+
+/// A late touch-down (the left foot's ground 12 mm low: it searches) never makes the DCM
+/// reference jump, and the walk lands the footsteps it planned. The DCM reference is
+/// `x + ẋ/ω` of the CoM offset, the law's. Before, the CoM reference stopped dead while
+/// the foot searched: the DCM reference jumped to the CoM (4–6 cm at 0.2 m/s).
+#[test]
+fn a_late_touch_down_keeps_the_dcm_reference_continuous_and_the_footsteps() {
+    let goal = WalkCommand::Goal(Pose2::new(0.4, 0.0, 0.0));
+    let (mut g, mut feet, report) = commanded(goal);
+    feet.floor[0] = -0.012;
+    let omega = g.dcm().omega();
+    let home = home();
+    let dcm_of = |st: &wbc_control::ContactState| (st.com_offset[0] + st.com_offset[1] / omega).xy();
+    let mut state = *g.state();
+    let mut prev = dcm_of(&state);
+    let (mut largest_step, mut searched, mut touchdowns, mut events) = (0.0f64, 0, 0, 0);
+    let mut t = DT;
+    while t < 30.0 && !(g.stage() == Stage::Standing && t > 1.0) {
+        let obs = feet.observe(&state);
+        state = *g.update(t, &obs, &home);
+        events |= state.events;
+        if state.events & EVENT_TOUCHDOWN != 0 {
+            touchdowns += 1;
+        }
+        if matches!(g.stage(), Stage::Search { .. }) {
+            searched += 1;
+        }
+        let dcm = dcm_of(&state);
+        largest_step = largest_step.max((dcm - prev).norm());
+        prev = dcm;
+        t += DT;
+    }
+    assert!(
+        events & EVENT_TOUCHDOWN_LATE != 0 && searched > 20,
+        "no search ({searched} ticks)"
+    );
+    assert_eq!(g.stage(), Stage::Standing);
+    assert_eq!(touchdowns, report.steps, "footsteps landed against planned");
+    // This walk's DCM reference moves at up to 0.7 m/s: 0.7 mm a tick.
+    assert!(
+        largest_step < 1e-3,
+        "the DCM reference moved {largest_step} m in a tick"
+    );
+}
+
+/// A foot that meets the ground on its toe edge is not put back in the contact set while
+/// its CoP is on that edge: its touch-down is confirmed once the CoP has been
+/// `touchdown_cop_margin` inside the sole for `touchdown_flat_s` (here 30 ms after it
+/// touched, when it lies flat), or, if it never does, `touchdown_flat_timeout_s` after
+/// it carried `touchdown_force`.
+#[test]
+fn a_touch_down_on_an_edge_waits_for_the_foot_to_lie_flat() {
+    let cfg = WalkConfig::default();
+    for flattens in [true, false] {
+        let (mut g, mut feet, _) = commanded(WalkCommand::Goal(Pose2::new(0.2, 0.0, 0.0)));
+        feet.on_edge = true;
+        let mut state = *g.state();
+        let (mut touched, mut confirmed) = (None, None);
+        let mut t = DT;
+        while t < 10.0 && confirmed.is_none() {
+            let obs = feet.observe(&state);
+            let swing_loaded = state
+                .swing
+                .is_some_and(|f| obs[f].normal_force > cfg.touchdown_force);
+            if touched.is_none() && swing_loaded {
+                touched = Some(t);
+            }
+            if let Some(t0) = touched {
+                if flattens && t - t0 >= 0.030 - 1e-9 {
+                    feet.on_edge = false;
+                }
+            }
+            state = *g.update(t, &obs, &home());
+            if state.events & EVENT_TOUCHDOWN != 0 {
+                confirmed = Some(t);
+            }
+            t += DT;
+        }
+        let (t0, t1) = (
+            touched.expect("never touched"),
+            confirmed.expect("never confirmed"),
+        );
+        let expected = if flattens {
+            0.030 + cfg.touchdown_flat
+        } else {
+            cfg.touchdown_flat_timeout
+        };
+        assert!(
+            (t1 - t0 - expected).abs() < 1.5 * DT,
+            "flattens {flattens}: confirmed {} s after touching, expected {expected} s",
+            t1 - t0
+        );
+    }
 }

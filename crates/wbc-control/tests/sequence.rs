@@ -19,7 +19,11 @@ fn soles() -> [Placement; 2] {
 
 /// Both soles where [`soles`] puts them, each measuring `normal_force`.
 fn feet_carrying(normal_force: f64) -> [FootObservation; 2] {
-    soles().map(|sole| FootObservation { sole, normal_force })
+    soles().map(|sole| FootObservation {
+        sole,
+        normal_force,
+        cop: [0.0; 2],
+    })
 }
 
 fn config(steps: &[(Support, f64)]) -> SequenceConfig {

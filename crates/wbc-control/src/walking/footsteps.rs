@@ -62,6 +62,13 @@ impl Footsteps {
         &self.steps[..self.len]
     }
 
+    /// Forgets the first `n` footsteps (those landed), keeping the rest in order.
+    pub fn drop_front(&mut self, n: usize) {
+        let n = n.min(self.len);
+        self.steps.copy_within(n..self.len, 0);
+        self.len -= n;
+    }
+
     pub fn len(&self) -> usize {
         self.len
     }

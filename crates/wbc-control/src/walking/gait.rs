@@ -7,10 +7,14 @@
 //! (it lifts only below `unloaded_force`; after `unload_timeout_s` the walk is given up
 //! and the robot stays on both feet), or a foot that has not touched down when its swing
 //! ended (it goes on down at `search_speed`, at most `search_depth` below the planned
-//! landing, until its force passes `touchdown_force`). While the plan waits for a
-//! lift-off its DCM stands still with the CMP on it and the CoM reference goes on towards
-//! it; while a late foot searches, the DCM and CoM references both stand still. A
-//! touch-down before the swing's end, once past half of it, is taken at once.
+//! landing, until it touches down). A touch-down is confirmed by the foot's F/T sensor:
+//! above `touchdown_force` with the centre of pressure inside the sole, not on an edge
+//! (the foot lies flat), for `touchdown_flat_s`. While the plan waits for a lift-off its
+//! DCM stands still with the CMP on it and the CoM reference goes on towards it; while a
+//! late foot searches, on one foot, the DCM reference goes on diverging from the stance
+//! CMP as the robot's does, and at the touch-down the DCM over the same footsteps is
+//! planned again from where it has come. A touch-down before the swing's end, once past
+//! half of it, is taken at once.
 //!
 //! In each double support the foot that landed has its normal-force ceiling ramped up
 //! over `reload_s` and the foot that will swing next has its ceiling ramped down over
@@ -63,8 +67,20 @@ pub struct WalkConfig {
     pub reload: f64,
     /// A foot lifts only below this measured normal force, N.
     pub unloaded_force: f64,
-    /// A touch-down is confirmed above this measured normal force, N.
+    /// A touch-down is confirmed above this measured normal force, N ...
     pub touchdown_force: f64,
+    /// ... with the measured CoP at least this far inside the sole's support rectangle, m
+    /// (0: by the force alone). A foot that meets the ground on an edge or a corner has
+    /// its CoP there; loaded then, it slaps down flat (590 N for a sample, measured).
+    pub touchdown_cop_margin: f64,
+    /// ... both held this long without a break, s (the impact's F/T spike passes the CoP
+    /// test for a sample or two).
+    #[serde(rename = "touchdown_flat_s")]
+    pub touchdown_flat: f64,
+    /// A foot above `touchdown_force` this long is confirmed even with its CoP on an
+    /// edge, s: the walk does not wait for ever on a sole that will not lie flat.
+    #[serde(rename = "touchdown_flat_timeout_s")]
+    pub touchdown_flat_timeout: f64,
     /// A foot still loaded this long after its planned lift-off ends the walk, s.
     #[serde(rename = "unload_timeout_s")]
     pub unload_timeout: f64,
@@ -72,6 +88,13 @@ pub struct WalkConfig {
     pub search_depth: f64,
     /// ... at this speed, m/s.
     pub search_speed: f64,
+    /// While a late foot searches, the DCM reference goes on diverging from the stance
+    /// CMP (as the robot's does, on one foot) for at most this long, then stands still,
+    /// s. Held at once, it stopped the fast walk at every late touch-down (5 of 17 walks
+    /// stood); diverging for as long as a search lasted, it ran away during the long
+    /// searches of the 100 Hz backward walk.
+    #[serde(rename = "search_diverge_s")]
+    pub search_diverge: f64,
     /// Footsteps planned ahead for a velocity command.
     pub velocity_horizon: usize,
     /// The CoM is lowered this much while walking, m: standing, the iCub's knees are
@@ -96,9 +119,13 @@ impl Default for WalkConfig {
             reload: 0.1,
             unloaded_force: 10.0,
             touchdown_force: 30.0,
+            touchdown_cop_margin: 0.005,
+            touchdown_flat: 0.005,
+            touchdown_flat_timeout: 0.1,
             unload_timeout: 0.5,
             search_depth: 0.02,
             search_speed: 0.05,
+            search_diverge: 0.05,
             velocity_horizon: 4,
             crouch: 0.0,
             crouch_time: 1.0,
@@ -191,6 +218,15 @@ pub struct Gait {
     /// Where the DCM rests standing, in the frame midway between the feet: taken from the
     /// CoM reference when a command comes while standing, and where every walk ends.
     stance_offset: Vector2<f64>,
+    /// Law times since when the swing foot has carried `touchdown_force`, and since when
+    /// its measured CoP has been inside its sole by the margin (touch-down confirmation).
+    loaded_since: Option<f64>,
+    flat_since: Option<f64>,
+    /// The last update's time step, s.
+    dt: f64,
+    /// Lift-offs since the walk started from standing (the telemetry's step number:
+    /// footsteps planned again count on).
+    lifts: u32,
 }
 
 fn pose_of(sole: &FootObservation) -> (Pose2, f64) {
@@ -252,6 +288,10 @@ impl Gait {
             deferred_report: None,
             early_by: 0.0,
             stance_offset: Vector2::zeros(),
+            loaded_since: None,
+            flat_since: None,
+            lifts: 0,
+            dt: 0.0,
         }
     }
 
@@ -406,31 +446,49 @@ impl Gait {
             },
         }
         report.steps = self.steps.len();
-        // The CMPs: each single support's stance sole centre, then where the robot stood
-        // before the walk, relative to the feet (its standing posture: between the sole
-        // centres instead moved the CoM 1.9 cm ahead of it on the iCub, and the base
-        // with it).
-        let mut feet = self.feet;
+        self.plan_dcm(0, xi, xi_dot, swing.is_some())?;
+        if swing.is_none() {
+            self.lifts = 0;
+        }
         let n = self.steps.len();
-        for (k, s) in self.steps.as_slice().iter().enumerate() {
-            let i = s.foot.index();
-            self.cmps[k] = self.centre(1 - i, &feet[1 - i]);
-            feet[i] = s.pose;
-        }
-        self.cmps[n] = Pose2::midway(&feet[0], &feet[1]).transform_point(self.stance_offset);
-        let mut timing = c.timing;
-        if swing.is_some() {
-            // Planned again at a touch-down: the double support under way is the first,
-            // to the lift-off the plan it replaces had.
-            timing.initial = c.timing.double_support + self.early_by;
-        }
-        self.dcm.plan(self.tau, xi, xi_dot, &self.cmps[..=n], &timing)?;
         self.stage = if n == 0 && swing.is_none() {
             Stage::Standing
         } else {
             Stage::Transfer { k: 0 }
         };
         Ok(report)
+    }
+
+    /// The DCM over the footsteps from `first` on, from `xi` moving at `xi_dot` now;
+    /// `walking`: planned at a touch-down (the double support under way is the first).
+    fn plan_dcm(
+        &mut self,
+        first: usize,
+        xi: Vector2<f64>,
+        xi_dot: Vector2<f64>,
+        walking: bool,
+    ) -> Result<(), GaitError> {
+        // The CMPs: each single support's stance sole centre, then where the robot stood
+        // before the walk, relative to the feet (its standing posture: between the sole
+        // centres instead moved the CoM 1.9 cm ahead of it on the iCub, and the base
+        // with it).
+        let mut feet = self.feet;
+        let steps = &self.steps.as_slice()[first.min(self.steps.len())..];
+        let n = steps.len();
+        for (k, s) in steps.iter().enumerate() {
+            let i = s.foot.index();
+            self.cmps[k] = self.centre(1 - i, &feet[1 - i]);
+            feet[i] = s.pose;
+        }
+        self.cmps[n] = Pose2::midway(&feet[0], &feet[1]).transform_point(self.stance_offset);
+        let mut timing = self.cfg.timing;
+        if walking {
+            // Planned again at a touch-down: the double support under way is the first,
+            // to the lift-off the plan it replaces had.
+            timing.initial = self.cfg.timing.double_support + self.early_by;
+        }
+        self.dcm.plan(self.tau, xi, xi_dot, &self.cmps[..=n], &timing)?;
+        Ok(())
     }
 
     /// The CoM reference and the empty plan's DCM at rest at `xi`.
@@ -447,6 +505,7 @@ impl Gait {
     /// reference the walk's offset adds to.
     pub fn update(&mut self, t: f64, feet: &[FootObservation; 2], com_home: &Vector3<f64>) -> &ContactState {
         let dt = self.last_t.map_or(0.0, |l| (t - l).max(0.0));
+        self.dt = dt;
         if self.last_t.is_none() {
             // The DCM rests where the CoM reference starts. The empty plan's rest at the
             // origin (the left sole, where the world is put) pulled the standing robot onto
@@ -503,14 +562,13 @@ impl Gait {
             Stage::Swing { k } | Stage::Search { k } => {
                 let (a, b) = self.dcm.single_supports()[k];
                 let f = self.steps.as_slice()[k].foot.index();
-                let force = feet[f].normal_force;
                 let searching = matches!(self.stage, Stage::Search { .. });
                 if !searching && self.tau >= b {
                     self.stage = Stage::Search { k };
                     self.state.events |= EVENT_TOUCHDOWN_LATE;
                 }
                 let past_half = self.tau >= 0.5 * (a + b);
-                if force > c.touchdown_force && past_half {
+                if self.touchdown_confirmed(f, &feet[f], t) && past_half {
                     // Early: while its reference was still above the height it lifted
                     // off from (an obstacle, a raised floor).
                     if self.state.swing_ref.position.z > self.swing.z1 + c.touchdown_depth + 1e-9 {
@@ -545,7 +603,14 @@ impl Gait {
             let [_, v, a] = self.com.advance(&s, self.dcm.omega(), dt);
             self.com_rates = [v, a];
         } else if held {
-            self.com_rates = [Vector2::zeros(); 2];
+            // On one foot the DCM cannot be held: its reference goes on diverging from the
+            // stance CMP, as the robot's does, and the CoM reference follows it. Stopping
+            // the CoM reference instead made the DCM reference jump to it (4–6 cm at
+            // 0.2 m/s) at every late touch-down, and the stance foot rolled onto its toe
+            // as the law pulled the DCM back.
+            let s = self.searching_dcm();
+            let [_, v, a] = self.com.advance(&s, self.dcm.omega(), dt);
+            self.com_rates = [v, a];
         } else {
             self.tau += dt;
             let s = self.dcm.sample(self.tau);
@@ -624,11 +689,20 @@ impl Gait {
         };
         self.stage = Stage::Swing { k };
         self.state.phase = Phase::SingleSupport;
-        self.state.step = k as u32 + 1;
+        self.lifts += 1;
+        self.state.step = self.lifts;
         self.state.events &= !(EVENT_TOUCHDOWN_EARLY | EVENT_TOUCHDOWN_LATE);
     }
 
     fn land(&mut self, k: usize, f: usize, foot: &FootObservation) {
+        self.loaded_since = None;
+        self.flat_since = None;
+        let late = matches!(self.stage, Stage::Search { .. });
+        let s = if late {
+            self.searching_dcm()
+        } else {
+            self.dcm.sample(self.tau)
+        };
         let (pose, z) = pose_of(foot);
         self.feet[f] = pose;
         self.feet_z[f] = z;
@@ -643,8 +717,16 @@ impl Gait {
         // A command that waited, or a velocity being followed: plan again from here.
         let waited = self.pending.take();
         let next = waited.or(self.velocity.map(WalkCommand::Velocity));
+        if next.is_none() && late {
+            // The DCM reference left the plan while the foot searched (it diverged, as
+            // the robot's does): the same footsteps, the DCM planned again from where it
+            // is. Should that fail, the plan under way goes on.
+            if self.plan_dcm(k + 1, s.xi, s.xi_dot, true).is_ok() {
+                self.steps.drop_front(k + 1);
+                self.stage = Stage::Transfer { k: 0 };
+            }
+        }
         if let Some(cmd) = next {
-            let s = self.dcm.sample(self.tau);
             let swing = self.steps.as_slice()[k].foot.other();
             // An early touch-down (the swing ends below the floor, so the foot meets it
             // before its planned time) must not shorten the schedule: planned from the
@@ -703,6 +785,65 @@ impl Gait {
             angular_velocity: Vector3::new(0.0, 0.0, s.yaw_rate),
             angular_acceleration: Vector3::new(0.0, 0.0, s.yaw_acceleration),
         };
+    }
+
+    /// Whether the swing foot `f` has touched down at law time `t`: above
+    /// `touchdown_force` with its CoP `touchdown_cop_margin` inside its sole, both for
+    /// `touchdown_flat_s`; or above the force for `touchdown_flat_timeout_s`.
+    fn touchdown_confirmed(&mut self, f: usize, foot: &FootObservation, t: f64) -> bool {
+        let c = &self.cfg;
+        if foot.normal_force <= c.touchdown_force {
+            self.loaded_since = None;
+            self.flat_since = None;
+            return false;
+        }
+        if c.touchdown_cop_margin <= 0.0 {
+            return true;
+        }
+        let loaded = *self.loaded_since.get_or_insert(t);
+        let (r, m) = (&self.soles[f], c.touchdown_cop_margin);
+        let [x, y] = foot.cop;
+        let flat = x >= r.x[0] + m && x <= r.x[1] - m && y >= r.y[0] + m && y <= r.y[1] - m;
+        // The times are sums of ticks: 1e-9 s of slack for their rounding.
+        if flat {
+            let since = *self.flat_since.get_or_insert(t);
+            if t - since >= c.touchdown_flat - 1e-9 {
+                return true;
+            }
+        } else {
+            self.flat_since = None;
+        }
+        t - loaded >= c.touchdown_flat_timeout - 1e-9
+    }
+
+    /// The DCM reference while a late foot searches: the plan's at the swing's end, on
+    /// from there as the single support's dynamics take it, `ξ = r + e^{ω w}(ξ_b − r)`
+    /// with `r` that instant's CMP and `w` the time searched (so `ξ` and `ξ̇` are
+    /// continuous where the search starts), for at most `search_diverge_s`; then held.
+    fn searching_dcm(&self) -> super::DcmSample {
+        let s = self.dcm.sample(self.tau);
+        // The plan's clock stopped at the tick before the search's first: that tick's
+        // step counts too.
+        let searched = self
+            .waiting_since
+            .map_or(0.0, |since| self.last_t.unwrap_or(since) - since + self.dt);
+        let w = searched.min(self.cfg.search_diverge);
+        let grow = (self.dcm.omega() * w).exp();
+        let xi = s.cmp + (s.xi - s.cmp) * grow;
+        if searched > self.cfg.search_diverge {
+            // Held where it came to, the CMP on it: the CoM reference goes on to it
+            // without a jump in its velocity.
+            return super::DcmSample {
+                xi,
+                xi_dot: Vector2::zeros(),
+                cmp: xi,
+            };
+        }
+        super::DcmSample {
+            xi,
+            xi_dot: s.xi_dot * grow,
+            cmp: s.cmp,
+        }
     }
 
     /// How long the search has gone on: the plan's clock is held from the swing's end, so
