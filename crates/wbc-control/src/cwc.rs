@@ -51,6 +51,13 @@ impl SupportRectangle {
     pub fn half_lengths(&self) -> (f64, f64) {
         (0.5 * (self.x[1] - self.x[0]), 0.5 * (self.y[1] - self.y[0]))
     }
+
+    /// Whether `p` (sole frame, x y) is at least `margin` inside every edge (false for a
+    /// NaN: a CoP that cannot be trusted is not inside).
+    pub fn holds_inside(&self, p: [f64; 2], margin: f64) -> bool {
+        let (x, y, m) = (self.x, self.y, margin);
+        p[0] >= x[0] + m && p[0] <= x[1] - m && p[1] >= y[0] + m && p[1] <= y[1] - m
+    }
 }
 
 /// The 16 rows for the wrench at the rectangle's centre in the sole frame, force first.

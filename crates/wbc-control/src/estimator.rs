@@ -53,6 +53,7 @@ use wbc_dynamics::spatial::{
 };
 use wbc_dynamics::{forward_kinematics_chain, frame_placement, Data, FrameId, Model};
 
+use crate::cwc::SupportRectangle;
 use crate::law::center_of_pressure;
 use crate::SetupError;
 
@@ -557,8 +558,7 @@ impl Estimator {
             cop[foot] = p;
             let contact = load[foot] > c.contact_force;
             let (x, y) = self.sole_rectangle(foot);
-            let m = c.cop_edge_margin;
-            let at_edge = p[0] < x[0] + m || p[0] > x[1] - m || p[1] < y[0] + m || p[1] > y[1] - m;
+            let at_edge = !SupportRectangle { x, y }.holds_inside(p, c.cop_edge_margin);
             // Without the IMU the anchor's tilt is its stored one, flat by assumption.
             let tilted = self.up[foot] < self.cos_max_foot_tilt;
             edge[foot] = at_edge;

@@ -87,6 +87,11 @@ struct Walked {
     phases: Vec<Phase>,
     ticks: usize,
     largest_com_jump: f64,
+    /// The DCM reference's (`x + ẋ/ω` of the CoM offset, the law's) largest move in a
+    /// tick, m.
+    largest_dcm_step: f64,
+    /// Ticks the walk spent searching for the ground with a late foot.
+    search_ticks: usize,
 }
 
 /// Runs `gait` from `t0` until it stands (or `limit` s), commanding `later` at its time.
@@ -104,9 +109,14 @@ fn walk(
         phases: Vec::new(),
         ticks: 0,
         largest_com_jump: 0.0,
+        largest_dcm_step: 0.0,
+        search_ticks: 0,
     };
+    let omega = gait.dcm().omega();
+    let dcm_of = |st: &wbc_control::ContactState| (st.com_offset[0] + st.com_offset[1] / omega).xy();
     let mut t = t0;
     let mut last = gait.state().com_offset[0];
+    let mut last_dcm = dcm_of(gait.state());
     let mut state = *gait.state();
     let mut later = later;
     while t < t0 + limit {
@@ -128,6 +138,12 @@ fn walk(
         }
         out.largest_com_jump = out.largest_com_jump.max((state.com_offset[0] - last).norm());
         last = state.com_offset[0];
+        let dcm = dcm_of(&state);
+        out.largest_dcm_step = out.largest_dcm_step.max((dcm - last_dcm).norm());
+        last_dcm = dcm;
+        if matches!(gait.stage(), Stage::Search { .. }) {
+            out.search_ticks += 1;
+        }
         if gait.stage() == Stage::Standing && later.is_none() && t > t0 + 0.1 {
             break;
         }
@@ -490,38 +506,19 @@ fn a_late_touch_down_keeps_the_dcm_reference_continuous_and_the_footsteps() {
     let goal = WalkCommand::Goal(Pose2::new(0.4, 0.0, 0.0));
     let (mut g, mut feet, report) = commanded(goal);
     feet.floor[0] = -0.012;
-    let omega = g.dcm().omega();
-    let home = home();
-    let dcm_of = |st: &wbc_control::ContactState| (st.com_offset[0] + st.com_offset[1] / omega).xy();
-    let mut state = *g.state();
-    let mut prev = dcm_of(&state);
-    let (mut largest_step, mut searched, mut touchdowns, mut events) = (0.0f64, 0, 0, 0);
-    let mut t = DT;
-    while t < 30.0 && !(g.stage() == Stage::Standing && t > 1.0) {
-        let obs = feet.observe(&state);
-        state = *g.update(t, &obs, &home);
-        events |= state.events;
-        if state.events & EVENT_TOUCHDOWN != 0 {
-            touchdowns += 1;
-        }
-        if matches!(g.stage(), Stage::Search { .. }) {
-            searched += 1;
-        }
-        let dcm = dcm_of(&state);
-        largest_step = largest_step.max((dcm - prev).norm());
-        prev = dcm;
-        t += DT;
-    }
+    let w = walk(&mut g, &mut feet, DT, 30.0, None);
     assert!(
-        events & EVENT_TOUCHDOWN_LATE != 0 && searched > 20,
-        "no search ({searched} ticks)"
+        w.events & EVENT_TOUCHDOWN_LATE != 0 && w.search_ticks > 20,
+        "no search ({} ticks)",
+        w.search_ticks
     );
     assert_eq!(g.stage(), Stage::Standing);
-    assert_eq!(touchdowns, report.steps, "footsteps landed against planned");
+    assert_eq!(w.touchdowns, report.steps, "footsteps landed against planned");
     // This walk's DCM reference moves at up to 0.7 m/s: 0.7 mm a tick.
     assert!(
-        largest_step < 1e-3,
-        "the DCM reference moved {largest_step} m in a tick"
+        w.largest_dcm_step < 1e-3,
+        "the DCM reference moved {} m in a tick",
+        w.largest_dcm_step
     );
 }
 

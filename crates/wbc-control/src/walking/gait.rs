@@ -801,9 +801,7 @@ impl Gait {
             return true;
         }
         let loaded = *self.loaded_since.get_or_insert(t);
-        let (r, m) = (&self.soles[f], c.touchdown_cop_margin);
-        let [x, y] = foot.cop;
-        let flat = x >= r.x[0] + m && x <= r.x[1] - m && y >= r.y[0] + m && y <= r.y[1] - m;
+        let flat = self.soles[f].holds_inside(foot.cop, c.touchdown_cop_margin);
         // The times are sums of ticks: 1e-9 s of slack for their rounding.
         if flat {
             let since = *self.flat_since.get_or_insert(t);
@@ -824,9 +822,7 @@ impl Gait {
         let s = self.dcm.sample(self.tau);
         // The plan's clock stopped at the tick before the search's first: that tick's
         // step counts too.
-        let searched = self
-            .waiting_since
-            .map_or(0.0, |since| self.last_t.unwrap_or(since) - since + self.dt);
+        let searched = self.searched() + self.dt;
         let w = searched.min(self.cfg.search_diverge);
         let grow = (self.dcm.omega() * w).exp();
         let xi = s.cmp + (s.xi - s.cmp) * grow;
@@ -850,6 +846,13 @@ impl Gait {
     /// the law's time counts it.
     fn search_time(&mut self) -> f64 {
         let now = self.last_t.unwrap_or(0.0);
-        now - *self.waiting_since.get_or_insert(now)
+        self.waiting_since.get_or_insert(now);
+        self.searched()
+    }
+
+    /// How long the search has gone on, 0 before it began.
+    fn searched(&self) -> f64 {
+        self.waiting_since
+            .map_or(0.0, |since| self.last_t.unwrap_or(since) - since)
     }
 }
