@@ -135,7 +135,8 @@ fn bad_loop_and_safety_values_are_named() {
 }
 
 /// The walk's rules between keys, each named: a width outside its bounds, ramps longer
-/// than the double support, a plan entry that is two commands or none, entries out of
+/// than the double support, a touch-down CoP margin that leaves no room in the sole, a
+/// plan entry that is two commands or none, entries out of
 /// order, a plan without a walk, a walk beside a one-foot plan.
 #[test]
 fn bad_walk_values_are_named() {
@@ -148,6 +149,10 @@ fn bad_walk_values_are_named() {
     let (_, _, k, message, _) = invalid(&format!("{walk}unload_s = 0.15\nreload_s = 0.15\n"));
     assert_eq!(k, "control.walk.unload_s");
     assert!(message.contains("double_support_s"), "{message}");
+    // A touch-down margin as wide as the sole: no CoP could ever confirm a landing.
+    let (_, _, k, message, _) = invalid(&format!("{walk}touchdown_cop_margin = 0.04\n"));
+    assert_eq!(k, "control.walk.touchdown_cop_margin");
+    assert!(message.contains("leaves no room inside"), "{message}");
     assert_eq!(
         key("[[control.walk_plan]]\nat_s = 1.0\ngoal = [1.0, 0.0, 0.0]\nstop = true\n"),
         "control.walk_plan[0]"
