@@ -64,6 +64,8 @@ __all__ = list(_channels_all) + [
     "PLAN_EVENT_UNLOAD_TIMEOUT",
     "PLAN_EVENT_RELEASED",
     "PLAN_EVENT_CAPTURE_RELEASED",
+    "PLAN_EVENT_RECOVERY_STEP",
+    "PLAN_EVENT_STEP_ADJUSTED",
     "PHASE_NAMES",
     "Phase",
 ]

@@ -178,6 +178,8 @@ pub struct WalkOutputs {
     pub upcoming: [walking::Footstep; UPCOMING_FOOTSTEPS],
     pub upcoming_len: usize,
     pub remaining: usize,
+    /// A push-recovery step chosen this tick ([`walking::recovery`]).
+    pub recovery: Option<walking::RecoveryStep>,
     /// A walk command taken this tick, and how (from [`Controller::request_walk`] or the
     /// configured plan; a command given while walking is planned at the next touch-down,
     /// and reported again then, `deferred` false).
@@ -231,6 +233,7 @@ impl Outputs {
                 upcoming_len: 0,
                 remaining: 0,
                 command: None,
+                recovery: None,
             },
             capture: capture::CaptureMargins::default(),
             swing_acceleration: Vector6::zeros(),
@@ -712,7 +715,38 @@ impl Controller {
                 if let Some(cmd) = self.walk_request.take() {
                     self.out.walk.command = Some(outcome(gait.command(cmd, &feet, com_ref[0].xy())));
                 }
-                let state = *gait.update(t, &feet, &com_ref[0]);
+                // Push recovery: standing on both feet (none released by the standing plan),
+                // a DCM out of the two feet's support by the trigger margin is caught by a
+                // step. The margins, CoM and DCM are the last tick's estimate.
+                let recovery = self.cfg.walk.as_ref().and_then(|w| w.recovery);
+                self.out.walk.recovery = None;
+                if let Some(rc) = recovery {
+                    let both_down =
+                        self.plan.state().swing.is_none() && self.plan.state().in_contact == [true; 2];
+                    if gait.stage() == walking::Stage::Standing
+                        && both_down
+                        && self.out.capture.two_feet < -rc.trigger_margin
+                    {
+                        self.out.walk.recovery = gait.recover(&feet, self.out.com.xy(), self.out.walk.dcm);
+                        if self.out.walk.recovery.is_some() {
+                            self.plan.reset();
+                        }
+                    }
+                }
+                if recovery.is_some() {
+                    gait.observe(self.out.walk.dcm, self.out.com.xy());
+                }
+                let mut state = *gait.update(t, &feet, &com_ref[0]);
+                if recovery.is_some() && gait.stage() == walking::Stage::Standing {
+                    // Standing, the standing plan holds the contacts (a foot the capture
+                    // point releases included), on the walk's CoM reference.
+                    self.plan.set_capture_margins(self.out.capture);
+                    let offset = state.com_offset;
+                    state = *self.plan.update(t, &feet, &com_ref[0]);
+                    for k in 0..3 {
+                        state.com_offset[k] += offset[k];
+                    }
+                }
                 if let Some(r) = gait.take_deferred_report() {
                     self.out.walk.command = Some(outcome(r));
                 }

@@ -120,6 +120,13 @@ pub const EVENT_RELEASED: u32 = 16;
 /// support edge. The swing task lifts the foot by `capture_lift_height` and holds it
 /// there until the DCM is `capture_rejoin_margin` inside that edge, then lowers it back.
 pub const EVENT_CAPTURE_RELEASED: u32 = 32;
+/// The step under way is a push-recovery step ([`crate::walking::recovery`]): the DCM left
+/// the two feet's support and the walk chose a step to catch it; set from the decision
+/// until the robot stands again.
+pub const EVENT_RECOVERY_STEP: u32 = 64;
+/// The swing foot's landing was moved by the DCM's error while walking (a push in single
+/// support: [`crate::walking::recovery`]'s step adjustment); set until the next lift-off.
+pub const EVENT_STEP_ADJUSTED: u32 = 128;
 
 /// How long a foot released by the capture point takes to lift and turn flat, s.
 pub const CAPTURE_LIFT_S: f64 = 0.2;

@@ -10,8 +10,8 @@ mod common;
 use nalgebra::{Matrix3, Vector2, Vector3};
 use wbc_control::config::Support;
 use wbc_control::sequence::{
-    FootObservation, Phase, EVENT_TOUCHDOWN, EVENT_TOUCHDOWN_EARLY, EVENT_TOUCHDOWN_LATE,
-    EVENT_UNLOAD_TIMEOUT,
+    FootObservation, Phase, EVENT_RECOVERY_STEP, EVENT_STEP_ADJUSTED, EVENT_TOUCHDOWN, EVENT_TOUCHDOWN_EARLY,
+    EVENT_TOUCHDOWN_LATE, EVENT_UNLOAD_TIMEOUT,
 };
 use wbc_control::walking::*;
 
@@ -570,4 +570,203 @@ fn a_touch_down_on_an_edge_waits_for_the_foot_to_lie_flat() {
             t1 - t0
         );
     }
+}
+
+/// Standing, the CoM reference is the standing one, moving or not (the seed's sway), plus
+/// what the walks have moved it: a reference at rest where the last walk ended cancelled
+/// the sway, before a walk and after it.
+#[test]
+fn standing_the_reference_follows_a_moving_home_before_and_after_a_walk() {
+    let mut g = gait();
+    let mut feet = IdealFeet::standing();
+    let home_at = |t: f64| Vector3::new(0.02, 0.02 * (2.0 * std::f64::consts::PI * 0.15 * t).sin(), 0.53);
+    let mut t = 0.0;
+    let mut state = *g.state();
+    let mut walked = false;
+    let mut after = None;
+    while t < 20.0 {
+        let obs = feet.observe(&state);
+        let home = home_at(t);
+        if t >= 1.0 && !walked {
+            g.command(WalkCommand::Goal(Pose2::new(0.2, 0.0, 0.0)), &obs, home.xy())
+                .unwrap();
+            walked = true;
+        }
+        state = *g.update(t, &obs, &home);
+        if !walked {
+            assert!(
+                state.com_offset[0].norm() < 1e-12,
+                "{t} s: {:?}",
+                state.com_offset
+            );
+        } else if g.stage() == Stage::Standing {
+            // Once stood again, the offset is the walk's and stays: the sway goes on.
+            let o = state.com_offset[0];
+            let first = *after.get_or_insert(o);
+            assert!((o - first).norm() < 1e-12, "{t} s: {o:?} against {first:?}");
+            assert!(state.com_offset[1].norm() < 1e-12);
+        }
+        t += DT;
+    }
+    let o = after.expect("the walk never ended");
+    assert!((o.x - 0.2).abs() < 5e-3 && o.y.abs() < 5e-3, "{o:?}");
+}
+
+fn recovering() -> Gait {
+    let cfg = WalkConfig {
+        recovery: Some(RecoveryConfig::default()),
+        ..WalkConfig::default()
+    };
+    Gait::new(&cfg, (9.81f64 / 0.53).sqrt(), soles(), 1.5 * WEIGHT, WEIGHT)
+}
+
+/// A recovery step is planned from the robot as the push left it: the CoM reference
+/// starts at the estimated CoM and the DCM reference at the estimated DCM, so the law
+/// does not pull the robot back to where it stood. Then it is a walk of one step, each
+/// contact confirmed by force, ending standing with the landing foot where it was chosen
+/// and the DCM at rest where the step put it; the event marks it from the decision to the
+/// end.
+#[test]
+fn a_recovery_step_starts_from_the_pushed_robot_and_ends_standing() {
+    let mut g = recovering();
+    let mut feet = IdealFeet::standing();
+    let home = home();
+    let mut state = *g.state();
+    let mut t = 0.0;
+    while t < 0.5 {
+        let obs = feet.observe(&state);
+        state = *g.update(t, &obs, &home);
+        t += DT;
+    }
+    // Pushed forward: the DCM 5 mm beyond the toes (x ≤ 0.1065), a little to the left.
+    let (com, dcm) = (Vector2::new(0.05, 0.01), Vector2::new(0.1115, 0.01));
+    let obs = feet.observe(&state);
+    let step = g.recover(&obs, com, dcm).expect("a step");
+    assert_eq!(step.swing, Support::Right, "{step:?}");
+    assert!(!step.clipped && step.landing.x > 0.1, "{step:?}");
+    // Not twice: the step under way is not standing.
+    assert!(g.recover(&obs, com, dcm).is_none());
+    state = *g.update(t, &obs, &home);
+    t += DT;
+    assert!(state.events & EVENT_RECOVERY_STEP != 0);
+    let omega = g.dcm().omega();
+    let c = state.com_offset[0].xy() + home.xy();
+    let xi = c + state.com_offset[1].xy() / omega;
+    // One tick on from the estimate: the reference moved by its velocity times dt.
+    assert!((c - com).norm() < 1e-3, "CoM reference {c:?}, estimate {com:?}");
+    assert!((xi - dcm).norm() < 1e-3, "DCM reference {xi:?}, estimate {dcm:?}");
+    let w = walk(&mut g, &mut feet, t, 10.0, None);
+    assert_eq!(w.touchdowns, 1);
+    assert_eq!(g.stage(), Stage::Standing);
+    assert!(w.events & EVENT_RECOVERY_STEP != 0);
+    assert_eq!(g.state().events & EVENT_RECOVERY_STEP, 0, "cleared once standing");
+    assert!(
+        w.largest_com_jump < 1e-3 && w.largest_dcm_step < 1e-3,
+        "{} {}",
+        w.largest_com_jump,
+        w.largest_dcm_step
+    );
+    let p = feet.soles[1].translation;
+    assert!(
+        (p.x - step.landing.x).abs() < 1e-3 && (p.y - step.landing.y).abs() < 1e-3,
+        "landed at {p:?}, chosen {step:?}"
+    );
+    let rest = g.state().com_offset[0].xy() + home.xy();
+    assert!(
+        (rest - step.cmps[1]).norm() < 2e-3,
+        "rests at {rest:?}, planned {:?}",
+        step.cmps[1]
+    );
+}
+
+#[test]
+fn no_recovery_step_without_its_table() {
+    let mut g = gait();
+    let mut feet = IdealFeet::standing();
+    let obs = feet.observe(g.state());
+    g.update(0.0, &obs, &home());
+    assert!(g
+        .recover(&obs, Vector2::new(0.05, 0.0), Vector2::new(0.12, 0.0))
+        .is_none());
+    assert_eq!(g.stage(), Stage::Standing);
+}
+
+/// While walking, a DCM pushed off its reference by more than the stance sole can absorb
+/// moves the swing foot's landing with it (within the step limits), the event marks the
+/// step, and after the touch-down the walk goes on from the robot as it is and ends
+/// standing. A DCM on its reference moves nothing.
+#[test]
+fn a_push_in_single_support_moves_the_landing() {
+    let mut g = recovering();
+    let mut feet = IdealFeet::standing();
+    let home = home();
+    let obs = feet.observe(g.state());
+    g.update(0.0, &obs, &home);
+    g.command(WalkCommand::Goal(Pose2::new(0.6, 0.0, 0.0)), &obs, home.xy())
+        .unwrap();
+    let planned: Vec<Footstep> = g.footsteps().as_slice().to_vec();
+    let mut state = *g.state();
+    let mut t = DT;
+    let mut pushed = false;
+    let mut shift = Vector2::zeros();
+    let mut events = 0;
+    let mut landed_at = None;
+    while t < 20.0 {
+        let obs = feet.observe(&state);
+        let before = g.stage();
+        let omega = g.dcm().omega();
+        let mut xi = g.com_reference() + state.com_offset[1].xy() / omega;
+        // Step 3 (k = 2) in the air, a third of its swing gone: 6 cm to the swing
+        // foot's side, as a lateral push leaves it.
+        if let Stage::Swing { k: 2 } = g.stage() {
+            let (a, b) = g.dcm().single_supports()[2];
+            if g.clock() > a + (b - a) / 3.0 {
+                pushed = true;
+            }
+        }
+        let side = if planned[2].foot == Support::Left {
+            1.0
+        } else {
+            -1.0
+        };
+        if pushed && matches!(g.stage(), Stage::Swing { k: 2 }) {
+            xi.y += side * 0.06;
+        }
+        g.observe(xi, g.com_reference());
+        state = *g.update(t, &obs, &home);
+        events |= state.events;
+        if before == (Stage::Swing { k: 2 }) && state.events & EVENT_TOUCHDOWN != 0 {
+            landed_at = Some(obs[planned[2].foot.index()].sole.translation);
+        }
+        if let Stage::Swing { k } = g.stage() {
+            if k < 2 {
+                assert_eq!(g.landing_shift(), Vector2::zeros(), "step {k}: nothing to adjust");
+            } else if k == 2 {
+                shift = g.landing_shift();
+            }
+        }
+        if g.stage() == Stage::Standing && t > 1.0 {
+            break;
+        }
+        t += DT;
+    }
+    assert!(pushed && events & EVENT_STEP_ADJUSTED != 0);
+    assert_eq!(g.stage(), Stage::Standing);
+    // Outwards, by the error less what the stance sole absorbs (more than 2 cm), within
+    // the widest step (0.22 m between the soles); the foot landed there, and stood on.
+    let side = if planned[2].foot == Support::Left {
+        1.0
+    } else {
+        -1.0
+    };
+    assert!(side * shift.y > 0.02 && shift.x.abs() < 1e-9, "{shift:?}");
+    let i = planned[2].foot.index();
+    let stance_y = feet.soles[1 - i].translation.y;
+    let landed = planned[2].pose.y + shift.y;
+    assert!(side * (landed - stance_y) <= WalkConfig::default().limits.max_width + 1e-9);
+    let p = landed_at.expect("step 3 never landed");
+    assert!(
+        (p.y - landed).abs() < 1e-3 && (p.x - planned[2].pose.x).abs() < 1e-3,
+        "touched down at {p:?}, the landing moved to y = {landed}"
+    );
 }

@@ -326,7 +326,8 @@ impl Daemon {
         if let Some(ctrl) = self.sup.controller() {
             let o = ctrl.outputs();
             crate::telemetry::fill_law(t, o);
-            self.plan_log.log(&o.contact, &o.capture);
+            self.plan_log
+                .log(&o.contact, &o.capture, o.walk.recovery.as_ref());
         } else {
             self.plan_log.reset();
         }

@@ -11,17 +11,19 @@ use core::fmt;
 use tracing::{info, warn};
 use wbc_control::capture::CaptureMargins;
 use wbc_control::sequence::{
-    EVENT_CAPTURE_RELEASED, EVENT_RELEASED, EVENT_TOUCHDOWN, EVENT_TOUCHDOWN_EARLY, EVENT_TOUCHDOWN_LATE,
-    EVENT_UNLOAD_TIMEOUT,
+    EVENT_CAPTURE_RELEASED, EVENT_RECOVERY_STEP, EVENT_RELEASED, EVENT_STEP_ADJUSTED, EVENT_TOUCHDOWN,
+    EVENT_TOUCHDOWN_EARLY, EVENT_TOUCHDOWN_LATE, EVENT_UNLOAD_TIMEOUT,
 };
+use wbc_control::walking::RecoveryStep;
 use wbc_control::{ContactState, EstimatorFlags, Outputs, Phase};
 use wbc_ipc::{
     Telemetry, CONTACT_LEFT, CONTACT_RIGHT, ESTIMATOR_ANCHOR_RIGHT, ESTIMATOR_CONTACT_LEFT,
     ESTIMATOR_CONTACT_RIGHT, ESTIMATOR_IMU_DROPPED, ESTIMATOR_IMU_USED, ESTIMATOR_NOT_FLAT_LEFT,
     ESTIMATOR_NOT_FLAT_RIGHT, ESTIMATOR_TILT_FROM_IMU, LAW_COP_SATURATED, LAW_FRICTION_ACTIVE,
     LAW_LOAD_ON_LEFT, LAW_LOAD_ON_RIGHT, LAW_MOMENTUM_INFEASIBLE, LAW_TORQUE_SATURATED,
-    PLAN_EVENT_CAPTURE_RELEASED, PLAN_EVENT_RELEASED, PLAN_EVENT_TOUCHDOWN, PLAN_EVENT_TOUCHDOWN_EARLY,
-    PLAN_EVENT_TOUCHDOWN_LATE, PLAN_EVENT_UNLOAD_TIMEOUT, SWING_LEFT, SWING_RIGHT, TELEMETRY_FOOTSTEPS,
+    PLAN_EVENT_CAPTURE_RELEASED, PLAN_EVENT_RECOVERY_STEP, PLAN_EVENT_RELEASED, PLAN_EVENT_STEP_ADJUSTED,
+    PLAN_EVENT_TOUCHDOWN, PLAN_EVENT_TOUCHDOWN_EARLY, PLAN_EVENT_TOUCHDOWN_LATE, PLAN_EVENT_UNLOAD_TIMEOUT,
+    SWING_LEFT, SWING_RIGHT, TELEMETRY_FOOTSTEPS,
 };
 
 /// Fills the fields of `t` that come from the law: the CoM, momentum and wrenches, the CoP,
@@ -141,6 +143,8 @@ pub fn plan_events(events: u32) -> u32 {
         (EVENT_UNLOAD_TIMEOUT, PLAN_EVENT_UNLOAD_TIMEOUT),
         (EVENT_RELEASED, PLAN_EVENT_RELEASED),
         (EVENT_CAPTURE_RELEASED, PLAN_EVENT_CAPTURE_RELEASED),
+        (EVENT_RECOVERY_STEP, PLAN_EVENT_RECOVERY_STEP),
+        (EVENT_STEP_ADJUSTED, PLAN_EVENT_STEP_ADJUSTED),
     ] {
         if events & law != 0 {
             f |= wire;
@@ -205,8 +209,8 @@ impl PlanLog {
 
     /// [`PlanLog::observe`], and one log line per phase change and per event. The lines
     /// go through `tracing` as the supervisor's state changes do; formatting them builds
-    /// no string.
-    pub fn log(&mut self, c: &ContactState, capture: &CaptureMargins) {
+    /// no string. `recovery`: the push-recovery step chosen this tick, if any.
+    pub fn log(&mut self, c: &ContactState, capture: &CaptureMargins, recovery: Option<&RecoveryStep>) {
         let change = self.observe(c);
         if let Some((from, to)) = change.phase {
             info!("phase: {} → {} ({})", from.name(), to.name(), StepText(c));
@@ -251,6 +255,33 @@ impl PlanLog {
             warn!(
                 "plan: the {swing} foot unloaded below release_force while standing on two feet; \
                  released from the contact set and lowered back ({})",
+                StepText(c)
+            );
+        }
+        if let (true, Some(r)) = (e & EVENT_RECOVERY_STEP != 0, recovery) {
+            warn!(
+                "plan: the capture point is {:.1} mm outside the two feet's support; a recovery step: \
+                 the {} foot to ({:.3}, {:.3}) m{}, the capture point predicted at ({:.3}, {:.3}) m at its \
+                 lift-off and at rest at ({:.3}, {:.3}) m",
+                -1e3 * capture.two_feet,
+                FOOT[r.swing.index()],
+                r.landing.x,
+                r.landing.y,
+                if r.clipped {
+                    " (clipped to the leg's reach: one step falls short)"
+                } else {
+                    ""
+                },
+                r.dcm_at_lift.x,
+                r.dcm_at_lift.y,
+                r.cmps[1].x,
+                r.cmps[1].y,
+            );
+        }
+        if e & EVENT_STEP_ADJUSTED != 0 {
+            warn!(
+                "plan: the capture point has left its reference by more than the stance sole can \
+                 absorb (a push); the {swing} foot's landing moves with it ({})",
                 StepText(c)
             );
         }
@@ -345,6 +376,7 @@ mod tests {
                 upcoming_len: 3,
                 remaining: 7,
                 command: None,
+                recovery: None,
             },
             capture: wbc_control::capture::CaptureMargins {
                 two_feet: 0.05,
@@ -460,6 +492,8 @@ mod tests {
         assert_eq!(EVENT_UNLOAD_TIMEOUT, PLAN_EVENT_UNLOAD_TIMEOUT);
         assert_eq!(EVENT_RELEASED, PLAN_EVENT_RELEASED);
         assert_eq!(EVENT_CAPTURE_RELEASED, PLAN_EVENT_CAPTURE_RELEASED);
+        assert_eq!(EVENT_RECOVERY_STEP, PLAN_EVENT_RECOVERY_STEP);
+        assert_eq!(EVENT_STEP_ADJUSTED, PLAN_EVENT_STEP_ADJUSTED);
         assert_eq!(plan_events(EVENT_TOUCHDOWN | EVENT_UNLOAD_TIMEOUT), 9);
     }
 

@@ -290,6 +290,8 @@ pub fn constants() -> Vec<(&'static str, u32)> {
         PLAN_EVENT_UNLOAD_TIMEOUT,
         PLAN_EVENT_RELEASED,
         PLAN_EVENT_CAPTURE_RELEASED,
+        PLAN_EVENT_RECOVERY_STEP,
+        PLAN_EVENT_STEP_ADJUSTED,
     ]
 }
 

@@ -17,15 +17,18 @@
 //!   true stance sole from where it was at the window's first row; the largest.
 //! * *touch-down*: a foot entering the law's contact set between two consecutive controlled
 //!   rows (the plan puts a lifted foot back only once its F/T force confirms the contact;
-//!   the bit stays set, so a lost row does not hide it); `early` / `late` from that row's
-//!   `plan_events`.
+//!   the bit stays set, so a lost row does not hide it); `early` / `late` / `recovery`
+//!   from that row's `plan_events`.
+//! * *capture releases*, *recovery steps*: controlled rows where `plan_events` gains the
+//!   capture-release bit (a foot released by the capture point: the robot stood on one
+//!   foot) or the recovery-step bit (a push-recovery step was decided), counted.
 
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 use wbc_ipc::{
-    phase_is_swinging, phase_name, CONTACT_LEFT, CONTACT_RIGHT, PLAN_EVENT_TOUCHDOWN_EARLY,
-    PLAN_EVENT_TOUCHDOWN_LATE, SWING_LEFT, SWING_RIGHT,
+    phase_is_swinging, phase_name, CONTACT_LEFT, CONTACT_RIGHT, PLAN_EVENT_CAPTURE_RELEASED,
+    PLAN_EVENT_RECOVERY_STEP, PLAN_EVENT_TOUCHDOWN_EARLY, PLAN_EVENT_TOUCHDOWN_LATE, SWING_LEFT, SWING_RIGHT,
 };
 
 use crate::recording::Recording;
@@ -99,6 +102,9 @@ pub struct Touchdown {
     pub early: bool,
     /// After the planned lowering ended (the foot searched for the ground).
     pub late: bool,
+    /// The landing of a push-recovery step.
+    #[serde(default)]
+    pub recovery: bool,
 }
 
 /// The contact plan's figures.
@@ -112,6 +118,8 @@ pub struct ContactFigures {
     pub swing_tracking_estimate: Option<SwingTracking>,
     pub stance_slip_mm: Option<f64>,
     pub touchdowns: Vec<Touchdown>,
+    pub capture_releases: u32,
+    pub recovery_steps: u32,
 }
 
 /// A column's value at row `i` as a `u32` code or bit set; `None` when empty.
@@ -142,6 +150,10 @@ pub fn contact_figures(
         return Ok(out);
     };
     out.touchdowns = touchdowns(rec, t, controlled, flags);
+    if let Some(events) = rec.get("plan_events") {
+        out.capture_releases = rising_edges(events, controlled, PLAN_EVENT_CAPTURE_RELEASED);
+        out.recovery_steps = rising_edges(events, controlled, PLAN_EVENT_RECOVERY_STEP);
+    }
     let (Some(phase), Some(_)) = (rec.get("phase"), rec.get("swing_ref_x")) else {
         return Ok(out);
     };
@@ -271,6 +283,24 @@ fn summed(t: &[f64], rows: &[(usize, bool)]) -> f64 {
         .fold(0.0, |a, b| a + b)
 }
 
+/// Controlled rows where `bit` of `events` is set and was not on the controlled row before
+/// (the first controlled row counts when set).
+fn rising_edges(events: &[f64], controlled: &[bool], bit: u32) -> u32 {
+    let mut prev = false;
+    let mut n = 0;
+    for (i, &c) in controlled.iter().enumerate() {
+        if !c {
+            continue;
+        }
+        let on = code(events, i).is_some_and(|e| e & bit != 0);
+        if on && !prev {
+            n += 1;
+        }
+        prev = on;
+    }
+    n
+}
+
 fn touchdowns(rec: &Recording, t: &[f64], controlled: &[bool], flags: &[f64]) -> Vec<Touchdown> {
     let events = rec.get("plan_events");
     let step = rec.get("step");
@@ -296,6 +326,7 @@ fn touchdowns(rec: &Recording, t: &[f64], controlled: &[bool], flags: &[f64]) ->
                         step: step.and_then(|c| code(c, i)).unwrap_or(0),
                         early: e & PLAN_EVENT_TOUCHDOWN_EARLY != 0,
                         late: e & PLAN_EVENT_TOUCHDOWN_LATE != 0,
+                        recovery: e & PLAN_EVENT_RECOVERY_STEP != 0,
                     });
                 }
             }
@@ -574,6 +605,7 @@ mod tests {
                 step: 1,
                 early: false,
                 late: true,
+                recovery: false,
             }]
         );
         // An early touch-down of the left foot in a second recording, with the row of the
@@ -588,11 +620,32 @@ mod tests {
         let f = figures(&cols, None);
         assert_eq!(f.touchdowns.len(), 1);
         assert_eq!(f.touchdowns[0].foot, "left");
-        assert!(f.touchdowns[0].early && !f.touchdowns[0].late);
+        assert!(f.touchdowns[0].early && !f.touchdowns[0].late && !f.touchdowns[0].recovery);
+        assert_eq!((f.capture_releases, f.recovery_steps), (0, 0));
         // No phase column: no phases, no swing figures; single support from the flags
         // (rows 0–1 have the right foot only: 0.1 s).
         assert!(f.phases.is_empty() && f.swing_tracking.is_none());
         assert!((f.single_support_s.unwrap() - 0.1).abs() < 1e-12);
+    }
+
+    /// A capture release and two recovery steps, each bit counted once per rising edge
+    /// over the controlled rows (the first controlled row counts); the recovery's landing
+    /// is marked.
+    #[test]
+    fn capture_releases_and_recovery_steps_are_counted_once_each() {
+        let cols = vec![
+            ("t_s", (0..9).map(|i| 0.1 * i as f64).collect()),
+            ("controller_state", vec![3., 3., 3., 3., 3., 3., 1., 3., 3.]),
+            ("contact_flags", vec![3., 3., 1., 3., 3., 3., 3., 1., 3.]),
+            ("plan_events", vec![64., 96., 64., 65., 0., 32., 0., 64., 65.]),
+            ("step", vec![1.; 9]),
+        ];
+        let f = figures(&cols, None);
+        // 64 on rows 0–3, again on 7–8 (row 6 is not controlled; row 5 had it off);
+        // 32 on rows 1 and 5.
+        assert_eq!((f.capture_releases, f.recovery_steps), (2, 2));
+        assert_eq!(f.touchdowns.len(), 2, "{:?}", f.touchdowns);
+        assert!(f.touchdowns.iter().all(|t| t.recovery && t.foot == "right"));
     }
 
     #[test]

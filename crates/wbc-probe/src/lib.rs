@@ -21,7 +21,7 @@
 //! * [`ping`]: the raw round trip of the iceoryx2 transport.
 //! * [`push`]: an external push on the emulated robot at a given simulated time.
 //! * [`walk`]: one walking command for the controller (a goal, a velocity, a stop).
-//! * [`envelope`]: the table and plot of a grid of pushed runs (`scripts/envelope`).
+//! * [`analysis::envelope`]: the table and plot of a grid of pushed runs (`scripts/envelope`).
 //! * [`jitter`]: can this machine hold a periodic loop? Wake-up lateness of absolute-time
 //!   sleeps and a verdict (no channels involved).
 //!
@@ -29,7 +29,6 @@
 
 pub mod analysis;
 pub mod contacts;
-pub mod envelope;
 pub mod error;
 pub mod jitter;
 pub mod latency;

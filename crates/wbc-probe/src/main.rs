@@ -750,8 +750,8 @@ fn plot(a: PlotArgs) -> Result<ExitCode, ProbeError> {
 
 /// `envelope`: the table and plot of a grid of pushed runs, the table printed.
 fn envelope(a: EnvelopeArgs) -> Result<ExitCode, ProbeError> {
-    let env = wbc_probe::envelope::run(&a.runs, &a.out)?;
-    print!("{}", wbc_probe::envelope::markdown(&env));
+    let env = wbc_probe::analysis::envelope::run(&a.runs, &a.out)?;
+    print!("{}", wbc_probe::analysis::envelope::markdown(&env));
     Ok(ExitCode::SUCCESS)
 }
 

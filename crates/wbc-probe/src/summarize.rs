@@ -210,6 +210,12 @@ pub struct Summary {
     /// Every touch-down, in time order.
     #[serde(default)]
     pub touchdowns: Vec<Touchdown>,
+    /// Times a foot was released by the capture point (the robot stood on one foot).
+    #[serde(default)]
+    pub capture_releases: u32,
+    /// Push-recovery steps decided.
+    #[serde(default)]
+    pub recovery_steps: u32,
     /// Sensor → torque published, µs, controlled rows.
     pub latency_us: Percentiles,
     /// Compute time per tick, µs, controlled rows.
@@ -388,6 +394,8 @@ pub fn summarize(
         swing_tracking_estimate: plan.swing_tracking_estimate,
         stance_slip_mm: plan.stance_slip_mm,
         touchdowns: plan.touchdowns,
+        capture_releases: plan.capture_releases,
+        recovery_steps: plan.recovery_steps,
         latency_us,
         compute_us,
         saturation,

@@ -36,6 +36,8 @@ use wbc_dynamics::spatial::rotation_z;
 
 use super::dcm::{ComReference, DcmPlanError};
 use super::footsteps::place_beside;
+use super::recovery::{choose_step, RecoveryConfig, RecoveryStep};
+use super::swing::TRAVEL;
 use super::{
     plan_to_goal, plan_velocity, DcmPlan, DcmTiming, Footstep, Footsteps, Pose2, StepLimits, SwingTrajectory,
     Velocity, VelocityClip, MAX_FOOTSTEPS,
@@ -43,8 +45,8 @@ use super::{
 use crate::config::Support;
 use crate::cwc::SupportRectangle;
 use crate::sequence::{
-    ContactState, FootObservation, Phase, SwingReference, EVENT_TOUCHDOWN, EVENT_TOUCHDOWN_EARLY,
-    EVENT_TOUCHDOWN_LATE, EVENT_UNLOAD_TIMEOUT,
+    quintic, ContactState, FootObservation, Phase, SwingReference, EVENT_RECOVERY_STEP, EVENT_STEP_ADJUSTED,
+    EVENT_TOUCHDOWN, EVENT_TOUCHDOWN_EARLY, EVENT_TOUCHDOWN_LATE, EVENT_UNLOAD_TIMEOUT,
 };
 
 /// `[control.walk]`.
@@ -106,6 +108,8 @@ pub struct WalkConfig {
     /// down before its first lift-off.
     #[serde(rename = "crouch_s")]
     pub crouch_time: f64,
+    /// Push recovery by a step while standing (`[control.walk.recovery]`); `None`: none.
+    pub recovery: Option<RecoveryConfig>,
 }
 
 impl Default for WalkConfig {
@@ -129,6 +133,7 @@ impl Default for WalkConfig {
             velocity_horizon: 4,
             crouch: 0.0,
             crouch_time: 1.0,
+            recovery: None,
         }
     }
 }
@@ -227,6 +232,22 @@ pub struct Gait {
     /// Lift-offs since the walk started from standing (the telemetry's step number:
     /// footsteps planned again count on).
     lifts: u32,
+    /// The timing of the plan under way: the walk's, or a recovery step's.
+    timing: DcmTiming,
+    /// Standing, the CoM reference is the standing one (`com_home`, which may move: a
+    /// sway) plus this, the walks' displacement so far (horizontal, m).
+    standing_offset: Vector2<f64>,
+    /// The last update's `com_home`, horizontal.
+    home: Vector2<f64>,
+    /// The standing reference when the walk under way began: the walk moves the standing
+    /// offset by where it ends less this.
+    walk_start: Vector2<f64>,
+    /// The estimated DCM and CoM (horizontal, world) of the last tick, for the step
+    /// adjustment ([`Gait::observe`]).
+    measured: Option<(Vector2<f64>, Vector2<f64>)>,
+    /// The swing's landing moved (plan time since when) by this much (world, m).
+    adjust_since: Option<f64>,
+    adjust_offset: Vector2<f64>,
 }
 
 fn pose_of(sole: &FootObservation) -> (Pose2, f64) {
@@ -292,6 +313,13 @@ impl Gait {
             flat_since: None,
             lifts: 0,
             dt: 0.0,
+            timing: cfg.timing,
+            standing_offset: Vector2::zeros(),
+            home: Vector2::zeros(),
+            walk_start: Vector2::zeros(),
+            measured: None,
+            adjust_since: None,
+            adjust_offset: Vector2::zeros(),
         }
     }
 
@@ -361,10 +389,81 @@ impl Gait {
             self.rest_at(com);
         }
         let xi = self.com.position;
+        self.walk_start = xi;
         let mid = Pose2::midway(&self.feet[0], &self.feet[1]);
         let rest = mid.between(&Pose2::new(xi.x, xi.y, 0.0));
         self.stance_offset = Vector2::new(rest.x, rest.y);
         self.plan(cmd, xi, Vector2::zeros(), None)
+    }
+
+    /// The estimated DCM and CoM (horizontal, world) the next update's step adjustment
+    /// judges the swing by ([`RecoveryConfig::adjust_trigger`]).
+    pub fn observe(&mut self, dcm: Vector2<f64>, com: Vector2<f64>) {
+        self.measured = Some((dcm, com));
+    }
+
+    /// How far the landing of the step in the air has been moved by the step adjustment
+    /// (world, m); zero when it has not.
+    pub fn landing_shift(&self) -> Vector2<f64> {
+        self.adjust_offset
+    }
+
+    /// A push-recovery step from standing ([`super::recovery`]), planned from the DCM
+    /// `dcm` and the CoM `com` as estimated (horizontal, world), the soles where `feet`
+    /// says: the CoM reference starts at the CoM and the DCM reference at the DCM, so
+    /// that the law aims at the robot where the push has put it, not where it stood.
+    /// `None`, the walk as it was, unless standing with `[control.walk.recovery]` and a
+    /// step that can be chosen.
+    pub fn recover(
+        &mut self,
+        feet: &[FootObservation; 2],
+        com: Vector2<f64>,
+        dcm: Vector2<f64>,
+    ) -> Option<RecoveryStep> {
+        let rc = self.cfg.recovery?;
+        if self.stage != Stage::Standing {
+            return None;
+        }
+        let mut poses = [Pose2::default(); 2];
+        let mut z = [0.0; 2];
+        for (i, f) in feet.iter().enumerate() {
+            (poses[i], z[i]) = pose_of(f);
+        }
+        let step = choose_step(&rc, self.dcm.omega(), &poses, &self.soles, dcm)?;
+        let timing = DcmTiming {
+            initial: rc.transfer,
+            single_support: rc.single_support,
+            double_support: 2.0 * rc.switch,
+            last: rc.last,
+            split: 0.5,
+        };
+        self.cmps[..2].copy_from_slice(&step.cmps);
+        self.dcm
+            .plan(self.tau, dcm, step.dcm_rate, &self.cmps[..2], &timing)
+            .ok()?;
+        self.timing = timing;
+        (self.feet, self.feet_z) = (poses, z);
+        self.steps.clear();
+        self.steps.push(Footstep {
+            foot: step.swing,
+            pose: step.landing,
+        });
+        // Where the DCM rests after the step, in the frame midway between the feet then:
+        // a late touch-down plans the DCM again to it.
+        let mut after = poses;
+        after[step.swing.index()] = step.landing;
+        let rest =
+            Pose2::midway(&after[0], &after[1]).between(&Pose2::new(step.cmps[1].x, step.cmps[1].y, 0.0));
+        self.stance_offset = Vector2::new(rest.x, rest.y);
+        // The standing reference, not the CoM: where the push moved the robot to counts.
+        self.walk_start = self.com.position;
+        self.com.position = com;
+        self.velocity = None;
+        self.pending = None;
+        self.lifts = 0;
+        self.stage = Stage::Transfer { k: 0 };
+        self.state.events |= EVENT_RECOVERY_STEP;
+        Some(step)
     }
 
     /// Plans `cmd` from the feet as the plan has them, the DCM at `xi` moving at
@@ -381,6 +480,8 @@ impl Gait {
         let robot = Pose2::midway(&self.feet[0], &self.feet[1]);
         let mut report = CommandReport::default();
         self.velocity = None;
+        self.timing = c.timing;
+        self.state.events &= !EVENT_RECOVERY_STEP;
         match cmd {
             WalkCommand::Goal(g) => {
                 let goal = robot.compose(&g);
@@ -481,11 +582,11 @@ impl Gait {
             feet[i] = s.pose;
         }
         self.cmps[n] = Pose2::midway(&feet[0], &feet[1]).transform_point(self.stance_offset);
-        let mut timing = self.cfg.timing;
+        let mut timing = self.timing;
         if walking {
             // Planned again at a touch-down: the double support under way is the first,
             // to the lift-off the plan it replaces had.
-            timing.initial = self.cfg.timing.double_support + self.early_by;
+            timing.initial = self.timing.double_support + self.early_by;
         }
         self.dcm.plan(self.tau, xi, xi_dot, &self.cmps[..=n], &timing)?;
         Ok(())
@@ -506,6 +607,7 @@ impl Gait {
     pub fn update(&mut self, t: f64, feet: &[FootObservation; 2], com_home: &Vector3<f64>) -> &ContactState {
         let dt = self.last_t.map_or(0.0, |l| (t - l).max(0.0));
         self.dt = dt;
+        self.home = com_home.xy();
         if self.last_t.is_none() {
             // The DCM rests where the CoM reference starts. The empty plan's rest at the
             // origin (the left sole, where the world is put) pulled the standing robot onto
@@ -567,6 +669,9 @@ impl Gait {
                     self.stage = Stage::Search { k };
                     self.state.events |= EVENT_TOUCHDOWN_LATE;
                 }
+                if !searching {
+                    self.adjust_landing(k, f);
+                }
                 let past_half = self.tau >= 0.5 * (a + b);
                 if self.touchdown_confirmed(f, &feet[f], t) && past_half {
                     // Early: while its reference was still above the height it lifted
@@ -611,6 +716,13 @@ impl Gait {
             let s = self.searching_dcm();
             let [_, v, a] = self.com.advance(&s, self.dcm.omega(), dt);
             self.com_rates = [v, a];
+        } else if self.stage == Stage::Standing {
+            // The standing reference, moved by the walks so far: it may move itself (the
+            // seed's sway), which a reference at rest where the last walk ended would
+            // cancel.
+            self.tau += dt;
+            self.com.position = self.home + self.standing_offset;
+            self.com_rates = [Vector2::zeros(); 2];
         } else {
             self.tau += dt;
             let s = self.dcm.sample(self.tau);
@@ -691,18 +803,27 @@ impl Gait {
         self.state.phase = Phase::SingleSupport;
         self.lifts += 1;
         self.state.step = self.lifts;
-        self.state.events &= !(EVENT_TOUCHDOWN_EARLY | EVENT_TOUCHDOWN_LATE);
+        self.state.events &= !(EVENT_TOUCHDOWN_EARLY | EVENT_TOUCHDOWN_LATE | EVENT_STEP_ADJUSTED);
+        self.adjust_since = None;
+        self.adjust_offset = Vector2::zeros();
     }
 
     fn land(&mut self, k: usize, f: usize, foot: &FootObservation) {
         self.loaded_since = None;
         self.flat_since = None;
         let late = matches!(self.stage, Stage::Search { .. });
-        let s = if late {
+        let mut s = if late {
             self.searching_dcm()
         } else {
             self.dcm.sample(self.tau)
         };
+        // A landing moved by a push: the references go on from the robot as it is, not
+        // from the plan it was pushed off.
+        let adjusted = self.adjust_since.take().is_some();
+        if let (true, Some((dcm, com))) = (adjusted, self.measured) {
+            s.xi = dcm;
+            self.com.position = com;
+        }
         let (pose, z) = pose_of(foot);
         self.feet[f] = pose;
         self.feet_z[f] = z;
@@ -717,7 +838,7 @@ impl Gait {
         // A command that waited, or a velocity being followed: plan again from here.
         let waited = self.pending.take();
         let next = waited.or(self.velocity.map(WalkCommand::Velocity));
-        if next.is_none() && late {
+        if next.is_none() && (late || adjusted) {
             // The DCM reference left the plan while the foot searched (it diverged, as
             // the robot's does): the same footsteps, the DCM planned again from where it
             // is. Should that fail, the plan under way goes on.
@@ -747,6 +868,9 @@ impl Gait {
     /// Back to standing on both feet.
     fn finish(&mut self) {
         self.stage = Stage::Standing;
+        self.standing_offset += self.com.position - self.walk_start;
+        self.timing = self.cfg.timing;
+        self.state.events &= !EVENT_RECOVERY_STEP;
         self.velocity = None;
         self.pending = None;
         self.waiting_since = None;
@@ -777,6 +901,21 @@ impl Gait {
             );
             acceleration = Vector3::zeros();
         }
+        if let Some(since) = self.adjust_since {
+            // The landing's shift, brought in by the end of the swing's travel (the foot
+            // then comes down on it), or over at least 0.1 s when the push came late: in
+            // the 80 ms left of the travel, 2 cm whipped the hip yaw to 23 rad/s. The
+            // foot may then touch down before it is all in.
+            let travel_end = self.swing.t0 + TRAVEL * self.swing.duration;
+            let end = travel_end
+                .max(since + 0.1)
+                .min(self.swing.t0 + self.swing.duration);
+            let (s, ds, dds) = quintic(self.tau - since, (end - since).max(1e-3));
+            let o = Vector3::new(self.adjust_offset.x, self.adjust_offset.y, 0.0);
+            position += o * s;
+            velocity += o * ds;
+            acceleration += o * dds;
+        }
         self.state.swing_ref = SwingReference {
             position,
             velocity,
@@ -785,6 +924,55 @@ impl Gait {
             angular_velocity: Vector3::new(0.0, 0.0, s.yaw_rate),
             angular_acceleration: Vector3::new(0.0, 0.0, s.yaw_acceleration),
         };
+    }
+
+    /// The step adjustment while walking: the DCM's error from its reference, less what
+    /// the stance sole can absorb (its CMP moved from the plan's up to `cmp_margin` inside
+    /// its edges holds an error that small), grows as `e^{ω t}` until the touch-down of
+    /// step `k` (foot `f` in the air). Once that would be `adjust_trigger` at the
+    /// touch-down, the landing moves by it (within the walk's step limits from the stance
+    /// sole, on its side), once: following the estimate for the rest of the swing closed a
+    /// loop through the swing leg's reaction on the stance foot, whose slip then ran the
+    /// DCM estimate away (0.14 to 0.61 m/s of CoM velocity in 10 ms, the truth 0.19).
+    fn adjust_landing(&mut self, k: usize, f: usize) {
+        let (Some(rc), Some((dcm, _))) = (self.cfg.recovery, self.measured) else {
+            return;
+        };
+        if rc.adjust_trigger <= 0.0 || self.adjust_since.is_some() {
+            return;
+        }
+        let (_, b) = self.dcm.single_supports()[k];
+        let s = self.dcm.sample(self.tau);
+        let st = self.feet[1 - f];
+        let local = |p: Vector2<f64>| {
+            let l = st.between(&Pose2::new(p.x, p.y, 0.0));
+            Vector2::new(l.x, l.y)
+        };
+        let e = local(dcm) - local(s.xi);
+        let r = local(s.cmp);
+        let rect = &self.soles[1 - f];
+        let m = rc.cmp_margin;
+        let beyond = |e: f64, r: f64, lo: f64, hi: f64| {
+            let room = if e > 0.0 { hi - m - r } else { r - (lo + m) }.max(0.0);
+            e.signum() * (e.abs() - room).max(0.0)
+        };
+        let excess = Vector2::new(
+            beyond(e.x, r.x, rect.x[0], rect.x[1]),
+            beyond(e.y, r.y, rect.y[0], rect.y[1]),
+        );
+        let shift = excess * (self.dcm.omega() * (b - self.tau).max(0.0)).exp();
+        if shift.norm() < rc.adjust_trigger {
+            return;
+        }
+        self.adjust_since = Some(self.tau);
+        self.state.events |= EVENT_STEP_ADJUSTED;
+        let planned = st.between(&self.steps.as_slice()[k].pose);
+        let l = &self.cfg.limits;
+        let side = if f == 0 { 1.0 } else { -1.0 };
+        let x = (planned.x + shift.x).clamp(-l.backward, l.forward);
+        let y = side * (side * (planned.y + shift.y)).clamp(l.min_width, l.max_width);
+        let d = Vector2::new(x - planned.x, y - planned.y);
+        self.adjust_offset = st.transform_point(d) - st.transform_point(Vector2::zeros());
     }
 
     /// Whether the swing foot `f` has touched down at law time `t`: above

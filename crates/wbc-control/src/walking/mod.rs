@@ -10,6 +10,7 @@
 pub mod dcm;
 pub mod footsteps;
 pub mod gait;
+pub mod recovery;
 pub mod swing;
 
 pub use dcm::{DcmPlan, DcmSample, DcmTiming};
@@ -18,6 +19,7 @@ pub use footsteps::{
     VelocityClip,
 };
 pub use gait::{CommandReport, Gait, GaitError, Stage, WalkCommand, WalkConfig};
+pub use recovery::{choose_step, RecoveryConfig, RecoveryStep};
 pub use swing::{SwingSample, SwingTrajectory};
 
 use nalgebra::Vector2;

@@ -191,6 +191,14 @@ pub const PLAN_EVENT_RELEASED: u32 = 16;
 /// `capture_release_margin`), not by its force; it is lifted and held until the DCM is
 /// back inside `capture_rejoin_margin`, then lowered.
 pub const PLAN_EVENT_CAPTURE_RELEASED: u32 = 32;
+/// `Telemetry::plan_events`: the step under way is a push-recovery step (the DCM left the
+/// two feet's support while standing; `[control.walk.recovery]`), set from the decision
+/// until the robot stands again.
+pub const PLAN_EVENT_RECOVERY_STEP: u32 = 64;
+/// `Telemetry::plan_events`: while walking, the swing foot's landing was moved by the
+/// DCM's error (a push in single support: `walk.recovery.adjust_trigger`); set until the
+/// next lift-off.
+pub const PLAN_EVENT_STEP_ADJUSTED: u32 = 128;
 
 /// `Telemetry::phase`: both feet in contact, the CoM at its reference.
 pub const PHASE_DOUBLE_SUPPORT: u32 = 0;

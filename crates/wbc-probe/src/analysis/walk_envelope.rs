@@ -17,7 +17,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::walk::WalkFigures;
-use crate::envelope::{outcome_of, Outcome};
+use crate::analysis::envelope::{outcome_of, Outcome};
 use crate::summarize::{read_json, Summary};
 use crate::ProbeError;
 
@@ -126,7 +126,7 @@ pub fn classify(case: WalkCase, summary: Option<&Summary>, run: &str) -> WalkRes
 /// `walk-envelope.md` into `out`.
 pub fn run(runs: &Path, out: &Path) -> Result<WalkEnvelope, ProbeError> {
     let mut results = Vec::new();
-    for d in &crate::envelope::run_folders(runs)? {
+    for d in &crate::analysis::envelope::run_folders(runs)? {
         let case: WalkCase = read_json(&d.join("case.json"))?;
         let summary_path = d.join("summary.json");
         let summary: Option<Summary> = if summary_path.is_file() {

@@ -17,6 +17,10 @@
 //!   both feet kept contact (each sole's true normal force ≥ [`CONTACT_N`] throughout),
 //!   its slip and its peak CoM error (ground truth when the recording has it).
 //!
+//! and says how the robot answered the push ([`Recovery`]): it stood on both feet, stood
+//! on one (a foot released by the capture point), or stepped (push-recovery steps, with
+//! their count), from the plan's events in the recording.
+//!
 //! It writes `envelope.json` (every case and its figures), `envelope.md` (one table per
 //! direction: force × phase) and `envelope.png` (the same as markers).
 
@@ -61,6 +65,43 @@ pub enum Outcome {
     Error,
 }
 
+/// How the robot answered a push, from the plan's events: the strongest answer wins
+/// (a run that stood on one foot and then stepped stepped).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "by")]
+pub enum Recovery {
+    /// On both feet throughout (a foot may have unloaded: see `both_feet_in_contact`).
+    Stood,
+    /// A foot released by the capture point: on the other one, then back on both.
+    OneFoot,
+    /// Push-recovery steps decided (`steps`), landed (`landed`, by force).
+    Stepped { steps: u32, landed: u32 },
+}
+
+impl Recovery {
+    pub fn of(s: &Summary) -> Recovery {
+        if s.recovery_steps > 0 {
+            Recovery::Stepped {
+                steps: s.recovery_steps,
+                landed: s.touchdowns.iter().filter(|t| t.recovery).count() as u32,
+            }
+        } else if s.capture_releases > 0 {
+            Recovery::OneFoot
+        } else {
+            Recovery::Stood
+        }
+    }
+
+    /// The envelope table's mark: none for standing, `1f` one foot, `s1` one step.
+    fn mark(self) -> String {
+        match self {
+            Recovery::Stood => String::new(),
+            Recovery::OneFoot => " 1f".into(),
+            Recovery::Stepped { steps, .. } => format!(" s{steps}"),
+        }
+    }
+}
+
 /// One run with its figures.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CaseResult {
@@ -76,6 +117,9 @@ pub struct CaseResult {
     pub error_source: Option<String>,
     /// Seconds after the push until the CoM error stays under 2 mm; null: never.
     pub recovered_after_s: Option<f64>,
+    /// How the robot answered the push (null: the run failed).
+    #[serde(default)]
+    pub recovery: Option<Recovery>,
     /// The folder of the run.
     pub run: String,
 }
@@ -146,6 +190,7 @@ pub fn classify(case: Case, summary: Option<&Summary>, run: &str) -> CaseResult 
             peak_error_m: None,
             error_source: None,
             recovered_after_s: None,
+            recovery: None,
             run: run.to_string(),
         };
     };
@@ -162,6 +207,7 @@ pub fn classify(case: Case, summary: Option<&Summary>, run: &str) -> CaseResult 
         peak_error_m: push.and_then(|p| p.peak_error_m),
         error_source: push.map(|_| s.com_tracking.source.clone()),
         recovered_after_s: push.and_then(|p| p.recovered_after_s),
+        recovery: Some(Recovery::of(s)),
         outcome,
         case,
         run: run.to_string(),
@@ -253,7 +299,9 @@ pub fn markdown(env: &Envelope) -> String {
         "Chest pushes in lockstep, one run each. Cell: `ok` survived with both feet in contact \
          (each true normal force ≥ {CONTACT_N} N) and slip < 1 mm, `lift` survived but a foot \
          unloaded or slipped, `SAFE` the controller left balancing, `FELL` the robot fell, `err` \
-         the run failed; then the peak horizontal CoM error after the push, mm (ground truth).\n"
+         the run failed; then the peak horizontal CoM error after the push, mm (ground truth); \
+         then how the robot answered: nothing for on both feet, `1f` on one foot (released by \
+         the capture point), `sN` N push-recovery steps.\n"
     );
     for d in directions(&env.cases) {
         let cases: Vec<&CaseResult> = env.cases.iter().filter(|c| c.case.direction == d).collect();
@@ -305,9 +353,10 @@ fn cell(c: &CaseResult) -> String {
         Outcome::Fell => "FELL",
         Outcome::Error => "err",
     };
+    let how = c.recovery.map_or(String::new(), Recovery::mark);
     match c.peak_error_m {
-        Some(e) if c.outcome != Outcome::Error => format!("{tag} {:.1}", e * 1e3),
-        _ => tag.to_string(),
+        Some(e) if c.outcome != Outcome::Error => format!("{tag} {:.1}{how}", e * 1e3),
+        _ => format!("{tag}{how}"),
     }
 }
 
@@ -367,9 +416,10 @@ pub fn plot(env: &Envelope, path: &Path) -> Result<(), ProbeError> {
                     .map_err(|e| err(e.to_string()))?;
             }
             if let Some(e) = c.peak_error_m.filter(|_| c.outcome != Outcome::Error) {
+                let how = c.recovery.map_or(String::new(), Recovery::mark);
                 chart
                     .draw_series(std::iter::once(Text::new(
-                        format!("{:.0}", e * 1e3),
+                        format!("{:.0}{how}", e * 1e3),
                         (at.0 + 0.13, at.1),
                         (crate::plot::FONT, 13),
                     )))
@@ -379,7 +429,8 @@ pub fn plot(env: &Envelope, path: &Path) -> Result<(), ProbeError> {
     }
     band.draw(&Text::new(
         "filled green: survived, both feet down, slip < 1 mm; hollow green: survived, a foot unloaded \
-         or slipped; orange: controller safe; red cross: fell; number: peak CoM error [mm]",
+         or slipped; orange: controller safe; red cross: fell; number: peak CoM error [mm], \
+         1f: on one foot, sN: N recovery steps",
         (10, 8),
         (crate::plot::FONT, 14),
     ))
@@ -437,6 +488,35 @@ mod tests {
             push_duration_s: 0.1,
             exit,
         }
+    }
+
+    /// How the robot answered: from the summary's plan events, the step over the one
+    /// foot, and marked in the table's cells.
+    #[test]
+    fn the_answer_to_a_push_is_stood_one_foot_or_stepped() {
+        let stood = summary(false, false, 40.0, 1e-4, 0.02);
+        let mut one_foot = stood.clone();
+        one_foot.capture_releases = 1;
+        let mut stepped = one_foot.clone();
+        stepped.recovery_steps = 1;
+        stepped.touchdowns = serde_json::from_value(serde_json::json!([
+            {"foot": "right", "time_s": 10.6, "step": 1, "early": false, "late": false, "recovery": true},
+            {"foot": "left", "time_s": 12.0, "step": 2, "early": false, "late": false}
+        ]))
+        .unwrap();
+        assert_eq!(Recovery::of(&stood), Recovery::Stood);
+        assert_eq!(Recovery::of(&one_foot), Recovery::OneFoot);
+        assert_eq!(Recovery::of(&stepped), Recovery::Stepped { steps: 1, landed: 1 });
+        let cells: Vec<String> = [&stood, &one_foot, &stepped]
+            .iter()
+            .map(|s| cell(&classify(case("-x", 100.0, 0, 0), Some(s), "r")))
+            .collect();
+        assert_eq!(cells, ["ok 20.0", "ok 20.0 1f", "ok 20.0 s1"]);
+        let json = serde_json::to_value(classify(case("-x", 100.0, 0, 0), Some(&stepped), "r")).unwrap();
+        assert_eq!(
+            json["recovery"],
+            serde_json::json!({"by": "stepped", "steps": 1, "landed": 1})
+        );
     }
 
     #[test]
