@@ -51,6 +51,8 @@ struct Result {
     error_after_2s: f64,
     /// Largest distance between the controller's CoM estimate and the truth.
     estimate_error: f64,
+    /// When the telemetry first said a push-recovery step was decided.
+    recovery_step_at: Option<f64>,
 }
 
 impl Result {
@@ -85,8 +87,12 @@ fn phase_time(k: u32) -> f64 {
 }
 
 fn pushed_run(tag: &str, force: [f64; 2], k: u32) -> Result {
+    pushed_run_with(Run::new(tag), tag, force, k)
+}
+
+/// [`pushed_run`] of `run` (another controller configuration).
+fn pushed_run_with(run: Run, tag: &str, force: [f64; 2], k: u32) -> Result {
     let at = phase_time(k);
-    let run = Run::new(tag);
     let cfg = run.plant_config(&format!(
         "[[push]]\nlink = \"chest\"\nforce = [{}, {}, 0.0]\nstart_s = {at}\nduration_s = {PUSH_S}\n",
         force[0], force[1]
@@ -127,7 +133,13 @@ fn pushed_run(tag: &str, force: [f64; 2], k: u32) -> Result {
         .filter(|e| e.t >= t0)
         .map(|e| e.estimate_error.iter().map(|d| d * d).sum::<f64>().sqrt())
         .fold(0.0, f64::max);
+    let recovery_step_at = seen
+        .telemetry
+        .iter()
+        .find(|t| t.plan_events & wbc_ipc::PLAN_EVENT_RECOVERY_STEP != 0)
+        .map(|t| t.t);
     Result {
+        recovery_step_at,
         case: format!("{tag} at {at:.3} s"),
         fell: truth.iter().any(|g| g.fell != 0),
         left_balancing_at,
@@ -284,4 +296,42 @@ fn a_5_cm_sway_at_half_a_hertz_is_tracked_without_slipping() {
     assert!(n > 10_000, "only {n} samples with ground truth");
     assert!(slip < 1e-3, "a foot slid {:.3} mm", slip * 1e3);
     assert!(rms <= 1.5e-3, "true CoM error {:.3} mm RMS", rms * 1e3);
+}
+
+/// Push recovery by a step (issue 18, config/recovery.toml): no step where standing does
+/// (±60 N sagittal: balanced, both feet down, no step decided), and a backward push that
+/// takes the DCM over the heels decides one within 50 ms of the push's end. That the robot
+/// then survives it is one of the issue's floors not met yet (README, *Push recovery by a
+/// step*): not asserted here.
+#[test]
+fn a_recovery_step_is_decided_only_when_the_dcm_leaves_the_feet() {
+    let run = |tag: &str| Run::new(tag).with_controller_config_from("config/recovery.toml", &[]);
+    let quiet: Vec<Result> = [
+        ("fwd60", [60.0, 0.0], 3),
+        ("back60", [-60.0, 0.0], 1),
+        ("back60", [-60.0, 0.0], 5),
+    ]
+    .iter()
+    .map(|(tag, f, k)| {
+        let tag = format!("rec-{tag}-p{k}");
+        pushed_run_with(run(&tag), &tag, *f, *k)
+    })
+    .collect();
+    let stepped = pushed_run_with(run("rec-back100-p0"), "rec-back100-p0", [-100.0, 0.0], 0);
+    eprintln!("config/recovery.toml:");
+    for r in quiet.iter().chain([&stepped]) {
+        eprintln!("  {}  recovery step at {:?}", r.row(), r.recovery_step_at);
+    }
+    for r in &quiet {
+        assert!(r.balanced() && r.both_feet_down(), "{}", r.row());
+        assert_eq!(r.recovery_step_at, None, "a needless step: {}", r.row());
+    }
+    let at = stepped
+        .recovery_step_at
+        .expect("no recovery step decided at -100 N backward");
+    let end = phase_time(0) + PUSH_S;
+    assert!(
+        at <= end + 0.05,
+        "decided at {at:.3} s, the push ended at {end:.3} s"
+    );
 }
