@@ -717,23 +717,20 @@ impl Controller {
                 }
                 // Push recovery: standing on both feet (none released by the standing plan),
                 // a DCM out of the two feet's support by the trigger margin is caught by a
-                // step. The margins, CoM and DCM are the last tick's estimate.
+                // step (`recover` takes it only while the walk stands); walking, the step
+                // adjustment judges the swing by the same estimate. The margins, CoM and
+                // DCM are the last tick's.
                 let recovery = self.cfg.walk.as_ref().and_then(|w| w.recovery);
                 self.out.walk.recovery = None;
                 if let Some(rc) = recovery {
                     let both_down =
                         self.plan.state().swing.is_none() && self.plan.state().in_contact == [true; 2];
-                    if gait.stage() == walking::Stage::Standing
-                        && both_down
-                        && self.out.capture.two_feet < -rc.trigger_margin
-                    {
+                    if both_down && self.out.capture.two_feet < -rc.trigger_margin {
                         self.out.walk.recovery = gait.recover(&feet, self.out.com.xy(), self.out.walk.dcm);
                         if self.out.walk.recovery.is_some() {
                             self.plan.reset();
                         }
                     }
-                }
-                if recovery.is_some() {
                     gait.observe(self.out.walk.dcm, self.out.com.xy());
                 }
                 let mut state = *gait.update(t, &feet, &com_ref[0]);

@@ -76,6 +76,13 @@ fn pose_algebra_round_trips() {
         let back = a.compose(&a.between(&b));
         assert!((back.x - b.x).abs() < 1e-12 && (back.y - b.y).abs() < 1e-12);
         assert!(wrap_angle(back.yaw - b.yaw).abs() < 1e-12);
+        // A point into a pose's axes and back; a vector turned as the difference of two
+        // transformed points.
+        let q = b.position();
+        assert!((a.transform_point(a.point_in(q)) - q).norm() < 1e-12);
+        let v = nalgebra::Vector2::new(b.yaw, -b.x);
+        let turned = a.transform_point(v) - a.transform_point(nalgebra::Vector2::zeros());
+        assert!((a.rotate(v) - turned).norm() < 1e-12);
     }
     assert_eq!(wrap_angle(3.0 * PI), PI);
     assert_eq!(wrap_angle(-PI), PI);

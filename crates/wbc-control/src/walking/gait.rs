@@ -391,8 +391,7 @@ impl Gait {
         let xi = self.com.position;
         self.walk_start = xi;
         let mid = Pose2::midway(&self.feet[0], &self.feet[1]);
-        let rest = mid.between(&Pose2::new(xi.x, xi.y, 0.0));
-        self.stance_offset = Vector2::new(rest.x, rest.y);
+        self.stance_offset = mid.point_in(xi);
         self.plan(cmd, xi, Vector2::zeros(), None)
     }
 
@@ -452,9 +451,7 @@ impl Gait {
         // a late touch-down plans the DCM again to it.
         let mut after = poses;
         after[step.swing.index()] = step.landing;
-        let rest =
-            Pose2::midway(&after[0], &after[1]).between(&Pose2::new(step.cmps[1].x, step.cmps[1].y, 0.0));
-        self.stance_offset = Vector2::new(rest.x, rest.y);
+        self.stance_offset = Pose2::midway(&after[0], &after[1]).point_in(step.cmps[1]);
         // The standing reference, not the CoM: where the push moved the robot to counts.
         self.walk_start = self.com.position;
         self.com.position = com;
@@ -840,8 +837,9 @@ impl Gait {
         let next = waited.or(self.velocity.map(WalkCommand::Velocity));
         if next.is_none() && (late || adjusted) {
             // The DCM reference left the plan while the foot searched (it diverged, as
-            // the robot's does): the same footsteps, the DCM planned again from where it
-            // is. Should that fail, the plan under way goes on.
+            // the robot's does), or the robot left it with a push: the same footsteps,
+            // the DCM planned again from where it is. Should that fail, the plan under
+            // way goes on.
             if self.plan_dcm(k + 1, s.xi, s.xi_dot, true).is_ok() {
                 self.steps.drop_front(k + 1);
                 self.stage = Stage::Transfer { k: 0 };
@@ -944,12 +942,8 @@ impl Gait {
         let (_, b) = self.dcm.single_supports()[k];
         let s = self.dcm.sample(self.tau);
         let st = self.feet[1 - f];
-        let local = |p: Vector2<f64>| {
-            let l = st.between(&Pose2::new(p.x, p.y, 0.0));
-            Vector2::new(l.x, l.y)
-        };
-        let e = local(dcm) - local(s.xi);
-        let r = local(s.cmp);
+        let e = st.point_in(dcm) - st.point_in(s.xi);
+        let r = st.point_in(s.cmp);
         let rect = &self.soles[1 - f];
         let m = rc.cmp_margin;
         let beyond = |e: f64, r: f64, lo: f64, hi: f64| {
@@ -966,13 +960,14 @@ impl Gait {
         }
         self.adjust_since = Some(self.tau);
         self.state.events |= EVENT_STEP_ADJUSTED;
-        let planned = st.between(&self.steps.as_slice()[k].pose);
+        let swing = self.steps.as_slice()[k];
+        let planned = st.between(&swing.pose);
         let l = &self.cfg.limits;
-        let side = if f == 0 { 1.0 } else { -1.0 };
+        let side = swing.foot.sign();
         let x = (planned.x + shift.x).clamp(-l.backward, l.forward);
         let y = side * (side * (planned.y + shift.y)).clamp(l.min_width, l.max_width);
         let d = Vector2::new(x - planned.x, y - planned.y);
-        self.adjust_offset = st.transform_point(d) - st.transform_point(Vector2::zeros());
+        self.adjust_offset = st.rotate(d);
     }
 
     /// Whether the swing foot `f` has touched down at law time `t`: above

@@ -51,6 +51,19 @@ impl Pose2 {
         Vector2::new(self.x + c * p.x - s * p.y, self.y + s * p.x + c * p.y)
     }
 
+    /// The point `p`, given in the parent's axes, in this pose's: the inverse of
+    /// [`Pose2::transform_point`].
+    pub fn point_in(&self, p: Vector2<f64>) -> Vector2<f64> {
+        let l = self.between(&Pose2::new(p.x, p.y, 0.0));
+        Vector2::new(l.x, l.y)
+    }
+
+    /// The vector `v`, given in this pose's axes, in the parent's (turned, not moved).
+    pub fn rotate(&self, v: Vector2<f64>) -> Vector2<f64> {
+        let (s, c) = self.yaw.sin_cos();
+        Vector2::new(c * v.x - s * v.y, s * v.x + c * v.y)
+    }
+
     /// `self ⊕ d`: the pose `d`, given in this pose's axes, in the parent's.
     pub fn compose(&self, d: &Pose2) -> Pose2 {
         let p = self.transform_point(Vector2::new(d.x, d.y));

@@ -115,19 +115,18 @@ pub fn choose_step(
     dcm: Vector2<f64>,
 ) -> Option<RecoveryStep> {
     let centre = |f: usize| feet[f].transform_point(soles[f].center().xy());
-    let stance = if (dcm - centre(0)).norm() <= (dcm - centre(1)).norm() {
-        0
+    let stance_foot = if (dcm - centre(0)).norm() <= (dcm - centre(1)).norm() {
+        Support::Left
     } else {
-        1
+        Support::Right
     };
-    let swing = 1 - stance;
+    let (stance, swing) = (stance_foot.index(), stance_foot.other().index());
     let st = feet[stance];
     let rect = &soles[stance];
     // The DCM in the stance sole's axes.
-    let local = st.between(&Pose2::new(dcm.x, dcm.y, 0.0));
-    let xi = Vector2::new(local.x, local.y);
+    let xi = st.point_in(dcm);
     // The right sole's rectangle is mirrored: its outer edge is its lowest y.
-    let outward = if stance == 0 { 1.0 } else { -1.0 };
+    let outward = stance_foot.sign();
     let outer = if stance == 0 { rect.y[1] } else { rect.y[0] };
     if outward * (xi.y - outer) > 0.0 {
         return None;
@@ -164,12 +163,11 @@ pub fn choose_step(
     };
     let rt = Vector2::new(rt_x, rt_y.clamp(lo.min(hi), hi.max(lo)));
     let world = |p: Vector2<f64>| st.transform_point(p);
-    let rotate = |v: Vector2<f64>| world(v) - world(Vector2::zeros());
     Some(RecoveryStep {
-        swing: if swing == 0 { Support::Left } else { Support::Right },
+        swing: stance_foot.other(),
         landing: st.compose(&Pose2::new(land.x, land.y, 0.0)),
         cmps: [world(r0), world(rest)],
-        dcm_rate: rotate((xi - rt) * omega),
+        dcm_rate: st.rotate((xi - rt) * omega),
         dcm_at_lift: world(Vector2::new(lift_x, lift_y)),
         clipped: land_x != want_x,
     })
@@ -303,7 +301,7 @@ mod tests {
             for k in 0..2 {
                 assert!((s.cmps[k] - robot.transform_point(base.cmps[k])).norm() < 1e-12);
             }
-            let rate = robot.transform_point(base.dcm_rate) - robot.transform_point(Vector2::zeros());
+            let rate = robot.rotate(base.dcm_rate);
             assert!((s.dcm_rate - rate).norm() < 1e-12);
         }
     }
