@@ -399,6 +399,73 @@ fn a_walk_does_not_allocate() {
     );
 }
 
+/// Push recovery allocates nothing: a recovery step chosen and planned from standing, then
+/// walked to standing again; and, walking, a DCM pushed off its reference in a swing that
+/// moves the landing and re-plans at its touch-down.
+#[test]
+fn a_recovery_step_and_a_step_adjustment_do_not_allocate() {
+    use nalgebra::{Matrix3, Vector2, Vector3};
+    use wbc_control::sequence::{FootObservation, EVENT_STEP_ADJUSTED, EVENT_TOUCHDOWN};
+    use wbc_control::walking::*;
+    use wbc_dynamics::spatial::Placement;
+    let soles = common::icub_soles();
+    let weight = 33.0 * 9.81;
+    let cfg = WalkConfig {
+        recovery: Some(RecoveryConfig::default()),
+        ..WalkConfig::default()
+    };
+    let mut gait = Gait::new(&cfg, 4.3, soles, 1.5 * weight, weight);
+    let at = |y: f64| Placement::new(Matrix3::identity(), Vector3::new(0.0, y, 0.0));
+    let mut obs = [0.07, -0.07].map(|y| FootObservation {
+        sole: at(y),
+        normal_force: 0.5 * weight,
+        cop: [0.0; 2],
+    });
+    let home = Vector3::new(0.0, 0.0, 0.53);
+    gait.update(0.0, &obs, &home);
+    let (mut touchdowns, mut events) = (0, 0);
+    let mut walk = |gait: &mut Gait, obs: &mut [FootObservation; 2], from: usize, to: usize, push: bool| {
+        for k in from..to {
+            let t = k as f64 * 1e-3;
+            let mut xi = gait.com_reference() + gait.state().com_offset[1].xy() / 4.3;
+            if push && matches!(gait.stage(), Stage::Swing { k: 1 }) {
+                xi.y += 0.06;
+            }
+            gait.observe(xi, gait.com_reference());
+            let st = *gait.update(t, obs, &home);
+            touchdowns += (st.events & EVENT_TOUCHDOWN != 0) as usize;
+            events |= st.events;
+            for (f, o) in obs.iter_mut().enumerate() {
+                if st.swing == Some(f) {
+                    let mut p = st.swing_ref.position;
+                    p.z = p.z.max(0.0);
+                    o.sole = Placement::new(st.swing_ref.rotation, p);
+                    o.normal_force = if p.z <= 0.0 { 60.0 } else { 0.0 };
+                } else {
+                    o.normal_force = st.ceiling[f].min(0.5 * weight);
+                }
+            }
+        }
+    };
+    let before = allocations();
+    let step = gait.recover(&obs, Vector2::new(0.05, -0.01), Vector2::new(0.112, -0.01));
+    walk(&mut gait, &mut obs, 1, 4_000, false);
+    gait.command(WalkCommand::Goal(Pose2::new(0.4, 0.0, 0.0)), &obs, home.xy())
+        .unwrap();
+    walk(&mut gait, &mut obs, 4_000, 16_000, true);
+    let n = allocations() - before;
+    assert_eq!(n, 0, "push recovery allocated {n} times");
+    assert!(
+        step.is_some() && events & EVENT_STEP_ADJUSTED != 0,
+        "{step:?}, events {events}"
+    );
+    assert!(
+        touchdowns >= 3 && gait.stage() == Stage::Standing,
+        "{touchdowns} touch-downs, {:?}",
+        gait.stage()
+    );
+}
+
 /// The controller's tick with a walk configured (`[control.walk]`, a goal commanded by
 /// the walk plan at 0.05 s) allocates nothing either: the command, the footsteps and the
 /// DCM planned in the tick, then the double support before the first lift-off.
