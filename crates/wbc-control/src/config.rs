@@ -452,6 +452,7 @@ pub const RANGES: &[Range] = &[
     Range::new("walk.recovery.backward", 0.0, 0.4, "m"),
     Range::new("walk.recovery.width", 0.02, 0.5, "m"),
     Range::new("walk.recovery.adjust_trigger", 0.0, 0.5, "m"),
+    Range::new("walk.recovery.torque_rate_limit", 0.0, 1e7, "N·m/s"),
     Range::new("walk_plan[].at_s", 0.0, 1e5, "s"),
     Range::new("walk_plan[].goal[]", -100.0, 100.0, "m, rad"),
     Range::new("walk_plan[].velocity[]", -5.0, 5.0, "m/s, rad/s"),

@@ -983,11 +983,16 @@ impl Controller {
             self.out.tau[i] = target + (1.0 - beta) * self.blend_offset[i];
         }
         self.offset_set = true;
+        // A recovery step sheds a foot's load in a tenth of a second: its own rate limit.
+        let recovery_rate = match (&self.gait, self.cfg.walk.as_ref().and_then(|w| w.recovery)) {
+            (Some(g), Some(rc)) if g.recovering() && rc.torque_rate_limit > 0.0 => Some(rc.torque_rate_limit),
+            _ => None,
+        };
         self.out.saturated = law::saturate(
             &mut self.out.tau,
             &self.tau_prev,
             &self.limits,
-            self.cfg.torque_rate_limit,
+            recovery_rate.unwrap_or(self.cfg.torque_rate_limit),
             dt.max(1e-4),
         );
         if let Some(i) = self.out.tau.iter().position(|x| !x.is_finite()) {

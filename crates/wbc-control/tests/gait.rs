@@ -644,6 +644,29 @@ fn a_recovery_step_starts_from_the_pushed_robot_and_ends_standing() {
     let step = g.recover(&obs, com, dcm).expect("a step");
     assert_eq!(step.swing, Support::Right, "{step:?}");
     assert!(!step.clipped && step.landing.x > 0.1, "{step:?}");
+    // Every CMP of the plan is where the feet can put it: in the two soles' hull while
+    // both are down, on the stance sole once the swing foot has lifted.
+    let sole = soles();
+    let (lift, land) = g.dcm().single_supports()[0];
+    let mut s = t;
+    while s < land {
+        let r = g.dcm().sample(s).cmp;
+        let on = |f: usize| {
+            let p = obs[f]
+                .sole
+                .inverse()
+                .transform_point(&Vector3::new(r.x, r.y, 0.0));
+            sole[f].holds_inside([p.x, p.y], -1e-9)
+        };
+        let hull_y = r.y <= 0.07 + sole[0].y[1] + 1e-9 && r.y >= -0.07 + sole[1].y[0] - 1e-9;
+        let in_x = r.x >= sole[0].x[0] - 1e-9 && r.x <= sole[0].x[1] + 1e-9;
+        if s < lift {
+            assert!(hull_y && in_x, "the CMP {r:?} at {s} s is off both feet");
+        } else {
+            assert!(on(0), "the CMP {r:?} at {s} s is off the stance sole");
+        }
+        s += 0.001;
+    }
     // Not twice: the step under way is not standing.
     assert!(g.recover(&obs, com, dcm).is_none());
     state = *g.update(t, &obs, &home);
@@ -673,9 +696,9 @@ fn a_recovery_step_starts_from_the_pushed_robot_and_ends_standing() {
     );
     let rest = g.state().com_offset[0].xy() + home.xy();
     assert!(
-        (rest - step.cmps[1]).norm() < 2e-3,
+        (rest - step.plan.rest).norm() < 2e-3,
         "rests at {rest:?}, planned {:?}",
-        step.cmps[1]
+        step.plan.rest
     );
 }
 
@@ -737,6 +760,19 @@ fn a_push_in_single_support_moves_the_landing() {
         events |= state.events;
         if before == (Stage::Swing { k: 2 }) && state.events & EVENT_TOUCHDOWN != 0 {
             landed_at = Some(obs[planned[2].foot.index()].sole.translation);
+            // Planned again from the pushed DCM: the new plan's CMP goes on from the
+            // stance sole's centre, where the old plan had it (with the old plan's DCM
+            // rate it started as far out as the push had moved the DCM: 6 cm, beyond
+            // the stance sole when the push is towards it).
+            let r = g.dcm().sample(g.clock()).cmp;
+            let stance = obs[1 - planned[2].foot.index()].sole.translation;
+            let centre = soles()[1 - planned[2].foot.index()].center();
+            let c = Vector2::new(stance.x + centre.x, stance.y + centre.y);
+            // (The gait's soles and these differ by 1.5 mm in their centres.)
+            assert!(
+                (r - c).norm() < 5e-3,
+                "the re-planned CMP {r:?}, the stance sole's centre {c:?}"
+            );
         }
         if let Stage::Swing { k } = g.stage() {
             if k < 2 {

@@ -482,6 +482,80 @@ fn the_dcm_plan_is_continuous_and_holds_the_cmp_on_the_stance_sole() {
     }
 }
 
+/// A push-recovery step's plan, forward from a moving DCM: the CMP held, then moved at a
+/// constant rate, then held on the stance sole, and the DCM under it the exact solution
+/// of `ξ̇ = ω (ξ − r)` (checked against small Euler steps of that equation with the
+/// plan's own CMP), continuous everywhere, at rest over `rest` in the end.
+#[test]
+fn a_step_plan_is_the_dcm_under_its_own_cmps_and_ends_at_rest() {
+    let mut plan = DcmPlan::new(4.3);
+    let w = plan.omega();
+    let step = StepPlan {
+        hold: Vector2::new(-0.038, -0.15),
+        hold_s: 0.03,
+        unload_s: 0.08,
+        stance: Vector2::new(-0.038, -0.016),
+        single_support_s: 0.3,
+        rest: Vector2::new(-0.13, -0.12),
+        last_s: 1.0,
+    };
+    let (t0, xi0) = (2.0, Vector2::new(-0.055, -0.068));
+    plan.plan_step(t0, xi0, &step).unwrap();
+    let (lift, land) = plan.single_supports()[0];
+    assert!((lift - (t0 + 0.11)).abs() < 1e-12 && (land - (lift + 0.3)).abs() < 1e-12);
+    let (start, end) = plan.span();
+    assert!(start == t0 && (end - (land + 1.0)).abs() < 1e-12);
+    assert_eq!(plan.sample(t0).xi, xi0);
+    // The CMP: held, a straight ramp to the stance point (midway at its middle), held.
+    let at = |t: f64| plan.sample(t).cmp;
+    assert!((at(t0 + 0.01) - step.hold).norm() < 1e-12);
+    assert!((at(t0 + 0.07) - (step.hold + step.stance) * 0.5).norm() < 1e-12);
+    for f in [0.0, 0.5, 0.999] {
+        assert!((at(lift + f * (land - lift)) - step.stance).norm() < 1e-12);
+    }
+    // Euler steps of the DCM's dynamics under the sampled CMP, to the touch-down.
+    let n = 400_000;
+    let h = (land - t0) / n as f64;
+    let mut x = xi0;
+    for k in 0..n {
+        let t = t0 + (k as f64 + 0.5) * h;
+        x += (x - plan.sample(t).cmp) * (w * h);
+    }
+    assert!(
+        (x - plan.sample(land).xi).norm() < 1e-6,
+        "{x:?} {:?}",
+        plan.sample(land).xi
+    );
+    // Continuous at every boundary, ξ̇ the derivative of ξ.
+    for e in [t0 + 0.03, lift, land] {
+        let (l, r) = (plan.sample(e - 1e-9), plan.sample(e + 1e-9));
+        assert!(
+            (l.xi - r.xi).norm() < 1e-8 && (l.xi_dot - r.xi_dot).norm() < 1e-6,
+            "at {e}"
+        );
+    }
+    let mut t = t0 + 1e-3;
+    while t < end {
+        let d = 1e-6;
+        let numeric = (plan.sample(t + d).xi - plan.sample(t - d).xi) / (2.0 * d);
+        assert!((numeric - plan.sample(t).xi_dot).norm() < 1e-5, "ξ̇ at {t}");
+        t += 0.0137;
+    }
+    let s = plan.sample(end + 0.5);
+    assert!(s.xi == step.rest && s.xi_dot == Vector2::zeros());
+    // Refused: a non-positive unloading, a non-finite point.
+    let bad = StepPlan {
+        unload_s: 0.0,
+        ..step
+    };
+    assert!(plan.plan_step(t0, xi0, &bad).is_err());
+    let bad = StepPlan {
+        rest: Vector2::new(f64::NAN, 0.0),
+        ..step
+    };
+    assert!(plan.plan_step(t0, xi0, &bad).is_err());
+}
+
 /// The recursion itself: with the CMP held on each stance sole from switch to switch (no
 /// double support), the DCM would be continuous at every switch and end at the final CMP.
 /// So each single support's exponential, extended forward to the switch after it, must

@@ -274,8 +274,8 @@ impl PlanLog {
                 },
                 r.dcm_at_lift.x,
                 r.dcm_at_lift.y,
-                r.cmps[1].x,
-                r.cmps[1].y,
+                r.plan.rest.x,
+                r.plan.rest.y,
             );
         }
         if e & EVENT_STEP_ADJUSTED != 0 {

@@ -97,6 +97,13 @@ enum Piece {
         xi_ref: Vector2<f64>,
         t_ref: f64,
     },
+    /// The CMP moving at a constant rate, `r(t) = r_0 + ṙ (t − t_0)` from the segment's
+    /// start: `ξ(t) = r(t) + ṙ/ω + e^{ω (t − t_0)} (ξ_0 − r_0 − ṙ/ω)`, the exact solution.
+    Ramp {
+        r0: Vector2<f64>,
+        r_dot: Vector2<f64>,
+        xi0: Vector2<f64>,
+    },
     /// The cubic with these end values and slopes over the segment.
     Cubic {
         p0: Vector2<f64>,
@@ -291,6 +298,94 @@ impl DcmPlan {
         Ok(())
     }
 
+    /// Plans one step forward from the DCM `xi0` at time `t0`, every CMP inside the
+    /// support it is in (a push-recovery step, [`super::recovery`]): `step.hold` held
+    /// while both feet carry the robot, then moved at a constant rate to the stance
+    /// sole's `step.stance` while the swing foot unloads, held there through the single
+    /// support; from the planned touch-down the DCM comes to rest over `step.rest` in
+    /// `step.last` (a cubic, as a walk's last double support). Unlike [`DcmPlan::plan`],
+    /// nothing is fitted backwards from the end: the DCM at the lift-off is where these
+    /// CMPs take it, so a landing clipped to the leg's reach leaves the CMPs feasible and
+    /// only the rest short.
+    pub fn plan_step(&mut self, t0: f64, xi0: Vector2<f64>, step: &StepPlan) -> Result<(), DcmPlanError> {
+        let positive = |x: f64| x.is_finite() && x > 0.0;
+        let valid = step.hold_s.is_finite()
+            && step.hold_s >= 0.0
+            && positive(step.unload_s)
+            && positive(step.single_support_s)
+            && positive(step.last_s);
+        if !valid || !t0.is_finite() {
+            let timing = DcmTiming {
+                initial: step.hold_s + step.unload_s,
+                single_support: step.single_support_s,
+                double_support: step.unload_s,
+                last: step.last_s,
+                split: 0.5,
+            };
+            return Err(DcmPlanError::Timing(timing));
+        }
+        if [xi0, step.hold, step.stance, step.rest]
+            .iter()
+            .any(|p| !p.iter().all(|x| x.is_finite()))
+        {
+            return Err(DcmPlanError::NonFinite);
+        }
+        let w = self.omega;
+        let t_unload = t0 + step.hold_s;
+        let t_lift = t_unload + step.unload_s;
+        let t_land = t_lift + step.single_support_s;
+        let xi_unload = step.hold + (xi0 - step.hold) * (w * step.hold_s).exp();
+        let r_dot = (step.stance - step.hold) / step.unload_s;
+        let xi_lift = step_ramp(w, step.hold, r_dot, xi_unload, step.unload_s);
+        let xi_land = step.stance + (xi_lift - step.stance) * (w * step.single_support_s).exp();
+        self.start = t0;
+        self.xi_start = xi0;
+        self.xi_end = step.rest;
+        self.len = 0;
+        self.singles = 1;
+        self.single[0] = (t_lift, t_land);
+        if step.hold_s > 0.0 {
+            self.push(Segment {
+                t0,
+                t1: t_unload,
+                piece: Piece::Exponential {
+                    r: step.hold,
+                    xi_ref: xi0,
+                    t_ref: t0,
+                },
+            });
+        }
+        self.push(Segment {
+            t0: t_unload,
+            t1: t_lift,
+            piece: Piece::Ramp {
+                r0: step.hold,
+                r_dot,
+                xi0: xi_unload,
+            },
+        });
+        self.push(Segment {
+            t0: t_lift,
+            t1: t_land,
+            piece: Piece::Exponential {
+                r: step.stance,
+                xi_ref: xi_lift,
+                t_ref: t_lift,
+            },
+        });
+        self.push(Segment {
+            t0: t_land,
+            t1: t_land + step.last_s,
+            piece: Piece::Cubic {
+                p0: xi_land,
+                v0: w * (xi_land - step.stance),
+                p1: step.rest,
+                v1: Vector2::zeros(),
+            },
+        });
+        Ok(())
+    }
+
     fn push(&mut self, s: Segment) {
         self.segments[self.len] = s;
         self.len += 1;
@@ -335,6 +430,15 @@ impl DcmPlan {
                     cmp: r,
                 }
             }
+            Piece::Ramp { r0, r_dot, xi0 } => {
+                let xi = step_ramp(w, r0, r_dot, xi0, t - seg.t0);
+                let cmp = r0 + r_dot * (t - seg.t0);
+                DcmSample {
+                    xi,
+                    xi_dot: w * (xi - cmp),
+                    cmp,
+                }
+            }
             Piece::Cubic { p0, v0, p1, v1 } => {
                 let h = seg.t1 - seg.t0;
                 let s = ((t - seg.t0) / h).clamp(0.0, 1.0);
@@ -355,6 +459,30 @@ impl DcmPlan {
             }
         }
     }
+}
+
+/// A one-step plan's CMPs and timing ([`DcmPlan::plan_step`]), world, m and s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepPlan {
+    /// The CMP while both feet carry the robot, held for `hold_s` (≥ 0).
+    pub hold: Vector2<f64>,
+    pub hold_s: f64,
+    /// The CMP moves from `hold` to `stance` over `unload_s` (> 0), as the swing foot
+    /// unloads.
+    pub unload_s: f64,
+    /// The stance sole's CMP through the single support of `single_support_s`.
+    pub stance: Vector2<f64>,
+    pub single_support_s: f64,
+    /// Where the DCM comes to rest, `last_s` after the planned touch-down.
+    pub rest: Vector2<f64>,
+    pub last_s: f64,
+}
+
+/// The DCM `t` after it was at `xi0` with the CMP at `r0` moving at `r_dot`:
+/// `ξ = r(t) + ṙ/ω + e^{ω t} (ξ₀ − r₀ − ṙ/ω)`.
+fn step_ramp(w: f64, r0: Vector2<f64>, r_dot: Vector2<f64>, xi0: Vector2<f64>, t: f64) -> Vector2<f64> {
+    let lead = r_dot / w;
+    r0 + r_dot * t + lead + (xi0 - r0 - lead) * (w * t).exp()
 }
 
 /// The CoM reference the DCM drives, `ẋ = ω (ξ − x)`, integrated tick by tick.

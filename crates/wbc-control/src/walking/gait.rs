@@ -36,7 +36,7 @@ use wbc_dynamics::spatial::rotation_z;
 
 use super::dcm::{ComReference, DcmPlanError};
 use super::footsteps::place_beside;
-use super::recovery::{choose_step, RecoveryConfig, RecoveryStep};
+use super::recovery::{choose_step, RecoveryConfig, RecoveryStep, StepContext};
 use super::swing::TRAVEL;
 use super::{
     plan_to_goal, plan_velocity, DcmPlan, DcmTiming, Footstep, Footsteps, Pose2, StepLimits, SwingTrajectory,
@@ -395,6 +395,11 @@ impl Gait {
         self.plan(cmd, xi, Vector2::zeros(), None)
     }
 
+    /// A recovery step is under way: from its decision until the robot stands again.
+    pub fn recovering(&self) -> bool {
+        self.state.events & EVENT_RECOVERY_STEP != 0
+    }
+
     /// The estimated DCM and CoM (horizontal, world) the next update's step adjustment
     /// judges the swing by ([`RecoveryConfig::adjust_trigger`]).
     pub fn observe(&mut self, dcm: Vector2<f64>, com: Vector2<f64>) {
@@ -428,19 +433,23 @@ impl Gait {
         for (i, f) in feet.iter().enumerate() {
             (poses[i], z[i]) = pose_of(f);
         }
-        let step = choose_step(&rc, self.dcm.omega(), &poses, &self.soles, dcm)?;
-        let timing = DcmTiming {
-            initial: rc.transfer,
+        let ctx = StepContext {
+            omega: self.dcm.omega(),
+            unload_s: self.cfg.unload,
+            max_width: self.cfg.limits.max_width,
+        };
+        let step = choose_step(&rc, &ctx, &poses, &self.soles, dcm)?;
+        self.dcm.plan_step(self.tau, dcm, &step.plan).ok()?;
+        // The transfer as the plan has it: the swing foot unloads over the plan's ramp.
+        self.timing = DcmTiming {
+            initial: step.plan.hold_s + step.plan.unload_s,
             single_support: rc.single_support,
             double_support: 2.0 * rc.switch,
             last: rc.last,
             split: 0.5,
         };
-        self.cmps[..2].copy_from_slice(&step.cmps);
-        self.dcm
-            .plan(self.tau, dcm, step.dcm_rate, &self.cmps[..2], &timing)
-            .ok()?;
-        self.timing = timing;
+        self.cmps[0] = step.plan.stance;
+        self.cmps[1] = step.plan.rest;
         (self.feet, self.feet_z) = (poses, z);
         self.steps.clear();
         self.steps.push(Footstep {
@@ -451,7 +460,7 @@ impl Gait {
         // a late touch-down plans the DCM again to it.
         let mut after = poses;
         after[step.swing.index()] = step.landing;
-        self.stance_offset = Pose2::midway(&after[0], &after[1]).point_in(step.cmps[1]);
+        self.stance_offset = Pose2::midway(&after[0], &after[1]).point_in(step.plan.rest);
         // The standing reference, not the CoM: where the push moved the robot to counts.
         self.walk_start = self.com.position;
         self.com.position = com;
@@ -632,7 +641,7 @@ impl Gait {
                         self.state.phase = Phase::Unload;
                         self.state.ceiling = [self.reloaded(0), self.reloaded(1)];
                         let down = ((a - self.tau) / c.unload).clamp(0.0, 1.0);
-                        self.state.ceiling[f] = self.state.ceiling[f].min(down * self.max_normal_force);
+                        self.state.ceiling[f] = self.state.ceiling[f].min(down * self.weight);
                         if self.tau >= a {
                             if feet[f].normal_force < c.unloaded_force {
                                 self.lift(k, f, &feet[f]);
@@ -817,8 +826,13 @@ impl Gait {
         // A landing moved by a push: the references go on from the robot as it is, not
         // from the plan it was pushed off.
         let adjusted = self.adjust_since.take().is_some();
+        // The DCM's rate is the one the plan's CMP gives it there, not the plan's own
+        // rate: kept with the measured DCM, that rate put the new plan's first CMP as far
+        // outside the stance sole as the push had moved the DCM (8 cm beyond its outer
+        // edge after a 100 N push, and the arms whipped past their velocity limit).
         if let (true, Some((dcm, com))) = (adjusted, self.measured) {
             s.xi = dcm;
+            s.xi_dot = (dcm - s.cmp) * self.dcm.omega();
             self.com.position = com;
         }
         let (pose, z) = pose_of(foot);
@@ -963,9 +977,19 @@ impl Gait {
         let swing = self.steps.as_slice()[k];
         let planned = st.between(&swing.pose);
         let l = &self.cfg.limits;
+        // A recovery step's reach is its own (it may land farther than a walk's steps).
+        let (back, ahead, narrow) = if self.recovering() {
+            (
+                rc.backward.max(l.backward),
+                rc.forward.max(l.forward),
+                rc.width.min(l.min_width),
+            )
+        } else {
+            (l.backward, l.forward, l.min_width)
+        };
         let side = swing.foot.sign();
-        let x = (planned.x + shift.x).clamp(-l.backward, l.forward);
-        let y = side * (side * (planned.y + shift.y)).clamp(l.min_width, l.max_width);
+        let x = (planned.x + shift.x).clamp(-back, ahead);
+        let y = side * (side * (planned.y + shift.y)).clamp(narrow, l.max_width);
         let d = Vector2::new(x - planned.x, y - planned.y);
         self.adjust_offset = st.rotate(d);
     }

@@ -13,13 +13,13 @@ pub mod gait;
 pub mod recovery;
 pub mod swing;
 
-pub use dcm::{DcmPlan, DcmSample, DcmTiming};
+pub use dcm::{DcmPlan, DcmSample, DcmTiming, StepPlan};
 pub use footsteps::{
     footprints_overlap, plan_to_goal, plan_velocity, Footstep, Footsteps, GoalPlan, StepLimits, Velocity,
     VelocityClip,
 };
 pub use gait::{CommandReport, Gait, GaitError, Stage, WalkCommand, WalkConfig};
-pub use recovery::{choose_step, RecoveryConfig, RecoveryStep};
+pub use recovery::{choose_step, RecoveryConfig, RecoveryStep, StepContext};
 pub use swing::{SwingSample, SwingTrajectory};
 
 use nalgebra::Vector2;
