@@ -285,6 +285,7 @@ fn every_key_outside_its_range_is_refused() {
         "walk-icub.toml",
         "walk-fast.toml",
         "recovery.toml",
+        "walk-recovery.toml",
     ] {
         let text = std::fs::read_to_string(format!("{dir}/{name}")).unwrap();
         // Each file with every default written out, and the keys no shipped file has.

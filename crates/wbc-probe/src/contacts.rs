@@ -28,7 +28,8 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 use wbc_ipc::{
     phase_is_swinging, phase_name, CONTACT_LEFT, CONTACT_RIGHT, PLAN_EVENT_CAPTURE_RELEASED,
-    PLAN_EVENT_RECOVERY_STEP, PLAN_EVENT_TOUCHDOWN_EARLY, PLAN_EVENT_TOUCHDOWN_LATE, SWING_LEFT, SWING_RIGHT,
+    PLAN_EVENT_RECOVERY_STEP, PLAN_EVENT_STEP_ADJUSTED, PLAN_EVENT_TOUCHDOWN_EARLY,
+    PLAN_EVENT_TOUCHDOWN_LATE, SWING_LEFT, SWING_RIGHT,
 };
 
 use crate::recording::Recording;
@@ -120,6 +121,8 @@ pub struct ContactFigures {
     pub touchdowns: Vec<Touchdown>,
     pub capture_releases: u32,
     pub recovery_steps: u32,
+    /// Landings moved by the step adjustment while walking.
+    pub step_adjustments: u32,
 }
 
 /// A column's value at row `i` as a `u32` code or bit set; `None` when empty.
@@ -153,6 +156,7 @@ pub fn contact_figures(
     if let Some(events) = rec.get("plan_events") {
         out.capture_releases = rising_edges(events, controlled, PLAN_EVENT_CAPTURE_RELEASED);
         out.recovery_steps = rising_edges(events, controlled, PLAN_EVENT_RECOVERY_STEP);
+        out.step_adjustments = rising_edges(events, controlled, PLAN_EVENT_STEP_ADJUSTED);
     }
     let (Some(phase), Some(_)) = (rec.get("phase"), rec.get("swing_ref_x")) else {
         return Ok(out);
@@ -637,13 +641,14 @@ mod tests {
             ("t_s", (0..9).map(|i| 0.1 * i as f64).collect()),
             ("controller_state", vec![3., 3., 3., 3., 3., 3., 1., 3., 3.]),
             ("contact_flags", vec![3., 3., 1., 3., 3., 3., 3., 1., 3.]),
-            ("plan_events", vec![64., 96., 64., 65., 0., 32., 0., 64., 65.]),
+            ("plan_events", vec![64., 96., 64., 193., 128., 32., 0., 64., 193.]),
             ("step", vec![1.; 9]),
         ];
         let f = figures(&cols, None);
         // 64 on rows 0–3, again on 7–8 (row 6 is not controlled; row 5 had it off);
-        // 32 on rows 1 and 5.
+        // 32 on rows 1 and 5; 128 (a landing moved) on rows 3–4 and 8.
         assert_eq!((f.capture_releases, f.recovery_steps), (2, 2));
+        assert_eq!(f.step_adjustments, 2);
         assert_eq!(f.touchdowns.len(), 2, "{:?}", f.touchdowns);
         assert!(f.touchdowns.iter().all(|t| t.recovery && t.foot == "right"));
     }

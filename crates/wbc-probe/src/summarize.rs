@@ -216,6 +216,9 @@ pub struct Summary {
     /// Push-recovery steps decided.
     #[serde(default)]
     pub recovery_steps: u32,
+    /// Landings moved by the step adjustment while walking.
+    #[serde(default)]
+    pub step_adjustments: u32,
     /// Sensor → torque published, µs, controlled rows.
     pub latency_us: Percentiles,
     /// Compute time per tick, µs, controlled rows.
@@ -396,6 +399,7 @@ pub fn summarize(
         touchdowns: plan.touchdowns,
         capture_releases: plan.capture_releases,
         recovery_steps: plan.recovery_steps,
+        step_adjustments: plan.step_adjustments,
         latency_us,
         compute_us,
         saturation,

@@ -9,6 +9,11 @@
 //!   "push_duration_s": 0.1, "exit": 0 }
 //! ```
 //!
+//! A grid of pushes while walking (`scripts/envelope --walk-steps`) adds `walk_step`, the
+//! step in whose single support's middle the push starts (its `phase` is the index among
+//! the steps pushed), and `walk_touchdowns`, the touch-downs of the same walk unpushed: the
+//! walk *resumed* when the pushed one touches down as often.
+//!
 //! This module reads them all and classifies each run:
 //!
 //! * `fell`: the simulator says the robot fell;
@@ -19,7 +24,8 @@
 //!
 //! and says how the robot answered the push ([`Recovery`]): it stood on both feet, stood
 //! on one (a foot released by the capture point), or stepped (push-recovery steps, with
-//! their count), from the plan's events in the recording.
+//! their count), from the plan's events in the recording; while walking, how many landings
+//! the step adjustment moved.
 //!
 //! It writes `envelope.json` (every case and its figures), `envelope.md` (one table per
 //! direction: force × phase) and `envelope.png` (the same as markers).
@@ -52,6 +58,12 @@ pub struct Case {
     pub push_duration_s: f64,
     /// Exit status of the demo.
     pub exit: i32,
+    /// While walking: the step in whose single support's middle the push starts.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub walk_step: Option<u32>,
+    /// While walking: the touch-downs of the same walk unpushed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub walk_touchdowns: Option<u32>,
 }
 
 /// How a run ended.
@@ -120,6 +132,13 @@ pub struct CaseResult {
     /// How the robot answered the push (null: the run failed).
     #[serde(default)]
     pub recovery: Option<Recovery>,
+    /// Landings the step adjustment moved (null: the run failed).
+    #[serde(default)]
+    pub adjusted_landings: Option<u32>,
+    /// While walking: the pushed walk touched down as often as the unpushed one (null:
+    /// not a walk, or the run failed).
+    #[serde(default)]
+    pub walk_resumed: Option<bool>,
     /// The folder of the run.
     pub run: String,
 }
@@ -131,7 +150,7 @@ pub struct Envelope {
     /// Per direction, the largest force survived at every phase tried (null: none).
     pub survived_at_every_phase_n: BTreeMap<String, Option<f64>>,
     /// Per direction, the largest force survived at every phase with both feet keeping
-    /// contact and slip under 1 mm.
+    /// contact and slip under 1 mm (while walking: with the walk resumed).
     pub both_feet_at_every_phase_n: BTreeMap<String, Option<f64>>,
 }
 
@@ -191,6 +210,8 @@ pub fn classify(case: Case, summary: Option<&Summary>, run: &str) -> CaseResult 
             error_source: None,
             recovered_after_s: None,
             recovery: None,
+            adjusted_landings: None,
+            walk_resumed: None,
             run: run.to_string(),
         };
     };
@@ -208,14 +229,22 @@ pub fn classify(case: Case, summary: Option<&Summary>, run: &str) -> CaseResult 
         error_source: push.map(|_| s.com_tracking.source.clone()),
         recovered_after_s: push.and_then(|p| p.recovered_after_s),
         recovery: Some(Recovery::of(s)),
+        adjusted_landings: Some(s.step_adjustments),
+        walk_resumed: case.walk_touchdowns.map(|n| {
+            outcome == Outcome::Survived && s.walk.as_ref().is_some_and(|w| w.touchdowns >= n as usize)
+        }),
         outcome,
         case,
         run: run.to_string(),
     }
 }
 
-/// A run that survived with both feet down, slip under 1 mm.
+/// A run that survived with both feet down, slip under 1 mm; while walking, one whose
+/// walk resumed.
 fn clean(c: &CaseResult) -> bool {
+    if c.case.walk_step.is_some() {
+        return c.outcome == Outcome::Survived && c.walk_resumed == Some(true);
+    }
     c.outcome == Outcome::Survived
         && c.both_feet_in_contact == Some(true)
         && c.max_slip_m.is_some_and(|s| s < 1e-3)
@@ -301,7 +330,9 @@ pub fn markdown(env: &Envelope) -> String {
          unloaded or slipped, `SAFE` the controller left balancing, `FELL` the robot fell, `err` \
          the run failed; then the peak horizontal CoM error after the push, mm (ground truth); \
          then how the robot answered: nothing for on both feet, `1f` on one foot (released by \
-         the capture point), `sN` N push-recovery steps.\n"
+         the capture point), `sN` N push-recovery steps, `aN` N landings moved by the step \
+         adjustment. While walking `ok` is survived with the walk resumed (as many touch-downs \
+         as unpushed) and `stop` survived but stopped.\n"
     );
     for d in directions(&env.cases) {
         let cases: Vec<&CaseResult> = env.cases.iter().filter(|c| c.case.direction == d).collect();
@@ -315,7 +346,10 @@ pub fn markdown(env: &Envelope) -> String {
                 cases
                     .iter()
                     .find(|c| c.case.phase == p)
-                    .map_or(format!("{p}"), |c| format!("{p} ({:.2} s)", c.case.push_time_s))
+                    .map_or(format!("{p}"), |c| match c.case.walk_step {
+                        Some(k) => format!("step {k} ({:.2} s)", c.case.push_time_s),
+                        None => format!("{p} ({:.2} s)", c.case.push_time_s),
+                    })
             })
             .collect();
         let _ = writeln!(o, "| force | {} |", times.join(" | "));
@@ -335,12 +369,22 @@ pub fn markdown(env: &Envelope) -> String {
             Some(Some(f)) => format!("{f:.0} N"),
             _ => "none".into(),
         };
-        let _ = writeln!(
-            o,
-            "\nSurvived at every phase up to {}; with both feet in contact and slip < 1 mm up to {}.\n",
-            show(env.survived_at_every_phase_n.get(&d)),
-            show(env.both_feet_at_every_phase_n.get(&d))
-        );
+        let walking = cases.iter().any(|c| c.case.walk_step.is_some());
+        let _ = if walking {
+            writeln!(
+                o,
+                "\nSurvived at every step up to {}; with the walk resumed up to {}.\n",
+                show(env.survived_at_every_phase_n.get(&d)),
+                show(env.both_feet_at_every_phase_n.get(&d))
+            )
+        } else {
+            writeln!(
+                o,
+                "\nSurvived at every phase up to {}; with both feet in contact and slip < 1 mm up to {}.\n",
+                show(env.survived_at_every_phase_n.get(&d)),
+                show(env.both_feet_at_every_phase_n.get(&d))
+            )
+        };
     }
     o
 }
@@ -348,12 +392,16 @@ pub fn markdown(env: &Envelope) -> String {
 fn cell(c: &CaseResult) -> String {
     let tag = match c.outcome {
         Outcome::Survived if clean(c) => "ok",
+        Outcome::Survived if c.case.walk_step.is_some() => "stop",
         Outcome::Survived => "lift",
         Outcome::Safe => "SAFE",
         Outcome::Fell => "FELL",
         Outcome::Error => "err",
     };
-    let how = c.recovery.map_or(String::new(), Recovery::mark);
+    let mut how = c.recovery.map_or(String::new(), Recovery::mark);
+    if let Some(n) = c.adjusted_landings.filter(|&n| n > 0) {
+        how += &format!(" a{n}");
+    }
     match c.peak_error_m {
         Some(e) if c.outcome != Outcome::Error => format!("{tag} {:.1}{how}", e * 1e3),
         _ => format!("{tag}{how}"),
@@ -385,8 +433,15 @@ pub fn plot(env: &Envelope, path: &Path) -> Result<(), ProbeError> {
             .map_err(|e| err(e.to_string()))?;
         chart
             .configure_mesh()
-            .x_desc(format!("push time: phase k of {phases} in one sway period"))
-            .y_desc("push force [N], 0.1 s")
+            .x_desc(if cases.iter().any(|c| c.case.walk_step.is_some()) {
+                format!("push time: mid single support of the k-th of {phases} steps pushed")
+            } else {
+                format!("push time: phase k of {phases} in one sway period")
+            })
+            .y_desc(format!(
+                "push force [N], {} s",
+                cases.first().map_or(0.0, |c| c.case.push_duration_s)
+            ))
             .x_labels(phases as usize)
             .x_label_formatter(&|v| format!("{v:.0}"))
             .label_style((crate::plot::FONT, 14))
@@ -487,7 +542,64 @@ mod tests {
             push_time_s: 10.0 + f64::from(phase),
             push_duration_s: 0.1,
             exit,
+            walk_step: None,
+            walk_touchdowns: None,
         }
+    }
+
+    /// A pushed walk: `touchdowns` of the unpushed walk's `planned`, `adjusted` landings
+    /// moved; the cells say whether the walk resumed, and the summary line speaks of steps.
+    #[test]
+    fn a_pushed_walk_survives_when_it_walks_on() {
+        let walked = |touchdowns: u32, adjusted: u32, safe: bool| {
+            let mut s = summary(false, safe, 0.0, 2e-3, 0.03);
+            s.step_adjustments = adjusted;
+            s.walk = Some(
+                serde_json::from_value(serde_json::json!({
+                    "distance_m": 2.0, "forward_m": 2.0, "left_m": 0.0, "turned_deg": 0.0,
+                    "walking_s": 9.7, "mean_speed_mps": 0.2, "touchdowns": touchdowns,
+                    "dcm_error_rms_m": 5e-3, "dcm_error_max_m": 2e-2, "max_slip_mm": 0.1,
+                    "odometry_drift_m": 1e-3
+                }))
+                .unwrap(),
+            );
+            s
+        };
+        let step = |phase: u32, exit: i32| Case {
+            walk_step: Some(3 + phase),
+            walk_touchdowns: Some(15),
+            push_duration_s: 0.05,
+            ..case("+y", 150.0, phase, exit)
+        };
+        let on = classify(step(0, 0), Some(&walked(15, 1, false)), "a");
+        let stopped = classify(step(1, 0), Some(&walked(6, 1, false)), "b");
+        let safe = classify(step(1, 4), Some(&walked(6, 0, true)), "c");
+        assert_eq!(
+            (on.walk_resumed, stopped.walk_resumed, safe.walk_resumed),
+            (Some(true), Some(false), Some(false))
+        );
+        // A walk lifts its feet: that is no `lift`.
+        assert_eq!(
+            [cell(&on), cell(&stopped), cell(&safe)],
+            ["ok 30.0 a1", "stop 30.0 a1", "SAFE 30.0"]
+        );
+        let env = envelope(vec![on.clone(), stopped]);
+        assert_eq!(env.survived_at_every_phase_n["+y"], Some(150.0));
+        assert_eq!(env.both_feet_at_every_phase_n["+y"], None, "one walk stopped");
+        let md = markdown(&env);
+        assert!(
+            md.contains("step 3 (10.00 s)") && md.contains("step 4 (11.00 s)"),
+            "{md}"
+        );
+        assert!(
+            md.contains("Survived at every step up to 150 N; with the walk resumed up to none."),
+            "{md}"
+        );
+        // A standing grid's case.json has no walking fields, and writes none.
+        let json = serde_json::to_value(case("+y", 60.0, 0, 0)).unwrap();
+        assert!(json.get("walk_step").is_none(), "{json}");
+        let back: Case = serde_json::from_value(serde_json::to_value(&on.case).unwrap()).unwrap();
+        assert_eq!(back, on.case);
     }
 
     /// How the robot answered: from the summary's plan events, the step over the one
