@@ -236,7 +236,8 @@ fn differing_keys(a: &str, b: &str) -> Vec<String> {
 /// `config/controller-icub.toml` is `config/controller.toml` with `[loop]` at the robot's
 /// rate, the momentum filter for its raw sensors and the torso's posture weight of 1,
 /// nothing else changed (the header comment aside): the two files cannot drift apart.
-/// Likewise `config/walk-icub.toml` and `config/walk.toml`, with backward steps shorter.
+/// Likewise `config/walk-icub.toml` and `config/walk.toml`, with backward steps shorter and
+/// standing's gyroscope filter.
 #[test]
 fn the_icub_configurations_differ_from_the_shipped_ones_only_where_they_say() {
     let rate = [
@@ -250,17 +251,28 @@ fn the_icub_configurations_differ_from_the_shipped_ones_only_where_they_say() {
     let icub = ["posture_weights", rate[0], rate[1], rate[2], rate[3]];
     assert_eq!(differing_keys("config/controller.toml", ICUB_CONTROLLER), icub);
     // And the late foot's search: its DCM reference stands still at once (the 100 Hz
-    // backward walk's searches are long; diverging for 0.05 s it slipped 4.9 mm).
-    let walk = [rate[0], "search_diverge_s", "backward", rate[1], rate[2], rate[3]];
+    // backward walk's searches are long; diverging for 0.05 s it slipped 4.9 mm). And the
+    // gyroscope filter of standing, 0.02 s: walk.toml's 0.005 s is half a tick at 100 Hz,
+    // and was not measured there.
+    let walk = [
+        "gyro_filter_time_constant_s",
+        rate[0],
+        "search_diverge_s",
+        "backward",
+        rate[1],
+        rate[2],
+        rate[3],
+    ];
     assert_eq!(differing_keys("config/walk.toml", "config/walk-icub.toml"), walk);
     // And config/walk-fast.toml: walk.toml at 0.20 m/s, with the gains that pace needs
-    // (its header says why each).
+    // (its header says why each; its gyroscope filter's line, why 0.01 s and not 0.005).
     let fast = [
         "torque_rate_limit",
         "angular_momentum_damping",
         "base_orientation_stiffness",
         "posture_stiffness",
         "posture_damping",
+        "gyro_filter_time_constant_s",
         "position_stiffness",
         "position_damping",
         "orientation_stiffness",

@@ -768,6 +768,27 @@ fn a_push_in_single_support_moves_the_landing() {
             let stance = obs[1 - planned[2].foot.index()].sole.translation;
             let centre = soles()[1 - planned[2].foot.index()].center();
             let c = Vector2::new(stance.x + centre.x, stance.y + centre.y);
+            // The footsteps after it moved with the DCM too (the next one towards the
+            // push, within the walk's widths of the landed foot); before, they stayed
+            // where they were, and the re-plan's CMP left the feet.
+            let next = g.footsteps().as_slice()[0];
+            assert_eq!(next.foot, planned[3].foot);
+            let side = if planned[2].foot == Support::Left {
+                1.0
+            } else {
+                -1.0
+            };
+            let moved = next.pose.position() - planned[3].pose.position();
+            assert!(
+                side * moved.y > 0.02 && moved.x.abs() < 1e-9,
+                "step 4 moved by {moved:?}"
+            );
+            let width = (next.pose.y - obs[planned[2].foot.index()].sole.translation.y).abs();
+            let l = WalkConfig::default().limits;
+            assert!(
+                width >= l.min_width - 1e-9 && width <= l.max_width + 1e-9,
+                "{width}"
+            );
             // (The gait's soles and these differ by 1.5 mm in their centres.)
             assert!(
                 (r - c).norm() < 5e-3,

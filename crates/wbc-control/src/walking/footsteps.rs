@@ -62,6 +62,10 @@ impl Footsteps {
         &self.steps[..self.len]
     }
 
+    pub fn as_mut_slice(&mut self) -> &mut [Footstep] {
+        &mut self.steps[..self.len]
+    }
+
     /// Forgets the first `n` footsteps (those landed), keeping the rest in order.
     pub fn drop_front(&mut self, n: usize) {
         let n = n.min(self.len);

@@ -248,6 +248,9 @@ pub struct Gait {
     /// The swing's landing moved (plan time since when) by this much (world, m).
     adjust_since: Option<f64>,
     adjust_offset: Vector2<f64>,
+    /// The landing's move the DCM asked for, before the step limits (world): the later
+    /// footsteps follow it.
+    adjust_wanted: Vector2<f64>,
 }
 
 fn pose_of(sole: &FootObservation) -> (Pose2, f64) {
@@ -320,6 +323,7 @@ impl Gait {
             measured: None,
             adjust_since: None,
             adjust_offset: Vector2::zeros(),
+            adjust_wanted: Vector2::zeros(),
         }
     }
 
@@ -812,6 +816,7 @@ impl Gait {
         self.state.events &= !(EVENT_TOUCHDOWN_EARLY | EVENT_TOUCHDOWN_LATE | EVENT_STEP_ADJUSTED);
         self.adjust_since = None;
         self.adjust_offset = Vector2::zeros();
+        self.adjust_wanted = Vector2::zeros();
     }
 
     fn land(&mut self, k: usize, f: usize, foot: &FootObservation) {
@@ -854,6 +859,9 @@ impl Gait {
             // the robot's does), or the robot left it with a push: the same footsteps,
             // the DCM planned again from where it is. Should that fail, the plan under
             // way goes on.
+            if adjusted {
+                self.follow_adjustment(k, f);
+            }
             if self.plan_dcm(k + 1, s.xi, s.xi_dot, true).is_ok() {
                 self.steps.drop_front(k + 1);
                 self.stage = Stage::Transfer { k: 0 };
@@ -992,6 +1000,34 @@ impl Gait {
         let y = side * (side * (planned.y + shift.y)).clamp(narrow, l.max_width);
         let d = Vector2::new(x - planned.x, y - planned.y);
         self.adjust_offset = st.rotate(d);
+        self.adjust_wanted = st.rotate(shift);
+    }
+
+    /// After a moved landing (step `k`, foot `f`): the footsteps after it move as the DCM
+    /// asked the landing to (`adjust_wanted`), so that the DCM, where the push put it
+    /// relative to the landed foot, is where the plan has it relative to the next ones.
+    /// Planned again over the footsteps where they were, the DCM plan had to carry the
+    /// pushed DCM back to them within one double support, and its CMP left the feet (5 cm
+    /// beyond the stance sole's edge after a 100 N push). The next footstep stays within
+    /// the walk's widths of the landed foot; the ones after keep their places relative to
+    /// it.
+    fn follow_adjustment(&mut self, k: usize, f: usize) {
+        let d = self.adjust_wanted;
+        let landed = self.feet[f];
+        let l = self.cfg.limits;
+        let steps = self.steps.as_mut_slice();
+        let Some(next) = steps.get(k + 1).copied() else {
+            return;
+        };
+        let mut moved = Pose2::new(next.pose.x + d.x, next.pose.y + d.y, next.pose.yaw);
+        let rel = landed.between(&moved);
+        let side = next.foot.sign();
+        let y = side * (side * rel.y).clamp(l.min_width, l.max_width);
+        moved = landed.compose(&Pose2::new(rel.x, y, rel.yaw));
+        let delta = moved.position() - next.pose.position();
+        for s in &mut steps[k + 1..] {
+            s.pose = Pose2::new(s.pose.x + delta.x, s.pose.y + delta.y, s.pose.yaw);
+        }
     }
 
     /// Whether the swing foot `f` has touched down at law time `t`: above
