@@ -466,15 +466,21 @@ fn the_dcm_plan_is_continuous_and_holds_the_cmp_on_the_stance_sole() {
         edges.extend([a, b]);
     }
     edges.push(t1);
+    continuous_with_its_rate(&plan, &edges, (t0, t1));
+}
+
+/// ξ, ξ̇ and the CMP continuous across every boundary in `edges`, and ξ̇ the derivative of
+/// ξ (central differences) over `span`.
+fn continuous_with_its_rate(plan: &DcmPlan, edges: &[f64], span: (f64, f64)) {
     let h = 1e-9;
-    for &e in &edges {
+    for &e in edges {
         let (l, r) = (plan.sample(e - h), plan.sample(e + h));
         assert!((l.xi - r.xi).norm() < 1e-8, "ξ jumps at {e}");
         assert!((l.xi_dot - r.xi_dot).norm() < 1e-6, "ξ̇ jumps at {e}");
         assert!((l.cmp - r.cmp).norm() < 1e-6, "the CMP jumps at {e}");
     }
-    let mut t = t0 + 1e-3;
-    while t < t1 {
+    let mut t = span.0 + 1e-3;
+    while t < span.1 {
         let d = 1e-6;
         let numeric = (plan.sample(t + d).xi - plan.sample(t - d).xi) / (2.0 * d);
         assert!((numeric - plan.sample(t).xi_dot).norm() < 1e-5, "ξ̇ at {t}");
@@ -526,21 +532,9 @@ fn a_step_plan_is_the_dcm_under_its_own_cmps_and_ends_at_rest() {
         "{x:?} {:?}",
         plan.sample(land).xi
     );
-    // Continuous at every boundary, ξ̇ the derivative of ξ.
-    for e in [t0 + 0.03, lift, land] {
-        let (l, r) = (plan.sample(e - 1e-9), plan.sample(e + 1e-9));
-        assert!(
-            (l.xi - r.xi).norm() < 1e-8 && (l.xi_dot - r.xi_dot).norm() < 1e-6,
-            "at {e}"
-        );
-    }
-    let mut t = t0 + 1e-3;
-    while t < end {
-        let d = 1e-6;
-        let numeric = (plan.sample(t + d).xi - plan.sample(t - d).xi) / (2.0 * d);
-        assert!((numeric - plan.sample(t).xi_dot).norm() < 1e-5, "ξ̇ at {t}");
-        t += 0.0137;
-    }
+    // Continuous at every boundary (the CMP too: the ramp starts and ends where it is
+    // held), ξ̇ the derivative of ξ.
+    continuous_with_its_rate(&plan, &[t0 + 0.03, lift, land], (t0, end));
     let s = plan.sample(end + 0.5);
     assert!(s.xi == step.rest && s.xi_dot == Vector2::zeros());
     // Refused: a non-positive unloading, a non-finite point.
