@@ -542,12 +542,15 @@ fn a_step_plan_is_the_dcm_under_its_own_cmps_and_ends_at_rest() {
         unload_s: 0.0,
         ..step
     };
-    assert!(plan.plan_step(t0, xi0, &bad).is_err());
+    assert_eq!(
+        plan.plan_step(t0, xi0, &bad),
+        Err(DcmPlanError::StepTiming([0.03, 0.0, 0.3, 1.0]))
+    );
     let bad = StepPlan {
         rest: Vector2::new(f64::NAN, 0.0),
         ..step
     };
-    assert!(plan.plan_step(t0, xi0, &bad).is_err());
+    assert_eq!(plan.plan_step(t0, xi0, &bad), Err(DcmPlanError::NonFinite));
 }
 
 /// The recursion itself: with the CMP held on each stance sole from switch to switch (no

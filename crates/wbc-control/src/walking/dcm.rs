@@ -74,6 +74,10 @@ pub enum DcmPlanError {
     Length { got: usize, max: usize },
     #[error("the walk's timing must be positive and finite with 0 ≤ split ≤ 1: {0:?}")]
     Timing(DcmTiming),
+    #[error(
+        "a step plan's times (hold, unload, single support, last: {0:?} s) must be finite, the hold ≥ 0 and the others > 0"
+    )]
+    StepTiming([f64; 4]),
     #[error("a CMP of the plan is not finite")]
     NonFinite,
 }
@@ -315,14 +319,12 @@ impl DcmPlan {
             && positive(step.single_support_s)
             && positive(step.last_s);
         if !valid || !t0.is_finite() {
-            let timing = DcmTiming {
-                initial: step.hold_s + step.unload_s,
-                single_support: step.single_support_s,
-                double_support: step.unload_s,
-                last: step.last_s,
-                split: 0.5,
-            };
-            return Err(DcmPlanError::Timing(timing));
+            return Err(DcmPlanError::StepTiming([
+                step.hold_s,
+                step.unload_s,
+                step.single_support_s,
+                step.last_s,
+            ]));
         }
         if [xi0, step.hold, step.stance, step.rest]
             .iter()

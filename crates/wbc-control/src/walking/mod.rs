@@ -13,7 +13,7 @@ pub mod gait;
 pub mod recovery;
 pub mod swing;
 
-pub use dcm::{DcmPlan, DcmSample, DcmTiming, StepPlan};
+pub use dcm::{DcmPlan, DcmPlanError, DcmSample, DcmTiming, StepPlan};
 pub use footsteps::{
     footprints_overlap, plan_to_goal, plan_velocity, Footstep, Footsteps, GoalPlan, StepLimits, Velocity,
     VelocityClip,
