@@ -341,6 +341,26 @@ fn walking_plans_and_samples_do_not_allocate() {
     assert_eq!(n, 0, "walking's planning and sampling allocated {n} times");
 }
 
+/// Ideal feet for the gait's allocation tests: the swing foot where its reference puts it
+/// (not below the floor), loaded once it is down; a stance foot carries what its ceiling
+/// allows, up to half the weight.
+fn ideal_feet(
+    obs: &mut [wbc_control::sequence::FootObservation; 2],
+    st: &wbc_control::sequence::ContactState,
+    weight: f64,
+) {
+    for (f, o) in obs.iter_mut().enumerate() {
+        if st.swing == Some(f) {
+            let mut p = st.swing_ref.position;
+            p.z = p.z.max(0.0);
+            o.sole = wbc_dynamics::spatial::Placement::new(st.swing_ref.rotation, p);
+            o.normal_force = if p.z <= 0.0 { 60.0 } else { 0.0 };
+        } else {
+            o.normal_force = st.ceiling[f].min(0.5 * weight);
+        }
+    }
+}
+
 /// A walk, commanded and stepped through its lift-offs, swings, touch-downs and a replan
 /// at every touch-down (a velocity, then a stop), allocates nothing.
 #[test]
@@ -379,16 +399,7 @@ fn a_walk_does_not_allocate() {
         }
         let st = *gait.update(t, &obs, &home);
         touchdowns += (st.events & wbc_control::sequence::EVENT_TOUCHDOWN != 0) as usize;
-        for (f, o) in obs.iter_mut().enumerate() {
-            if st.swing == Some(f) {
-                let mut p = st.swing_ref.position;
-                p.z = p.z.max(0.0);
-                o.sole = Placement::new(st.swing_ref.rotation, p);
-                o.normal_force = if p.z <= 0.0 { 60.0 } else { 0.0 };
-            } else {
-                o.normal_force = st.ceiling[f].min(0.5 * weight);
-            }
-        }
+        ideal_feet(&mut obs, &st, weight);
     }
     let n = allocations() - before;
     assert_eq!(n, 0, "a walk allocated {n} times");
@@ -435,16 +446,7 @@ fn a_recovery_step_and_a_step_adjustment_do_not_allocate() {
             let st = *gait.update(t, obs, &home);
             touchdowns += (st.events & EVENT_TOUCHDOWN != 0) as usize;
             events |= st.events;
-            for (f, o) in obs.iter_mut().enumerate() {
-                if st.swing == Some(f) {
-                    let mut p = st.swing_ref.position;
-                    p.z = p.z.max(0.0);
-                    o.sole = Placement::new(st.swing_ref.rotation, p);
-                    o.normal_force = if p.z <= 0.0 { 60.0 } else { 0.0 };
-                } else {
-                    o.normal_force = st.ceiling[f].min(0.5 * weight);
-                }
-            }
+            ideal_feet(obs, &st, weight);
         }
     };
     let before = allocations();

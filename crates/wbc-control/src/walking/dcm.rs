@@ -200,11 +200,10 @@ impl DcmPlan {
                 max: MAX_FOOTSTEPS,
             });
         }
-        let positive = |x: f64| x.is_finite() && x > 0.0;
-        let valid = positive(timing.initial)
-            && positive(timing.single_support)
-            && positive(timing.double_support)
-            && positive(timing.last)
+        let valid = finite_positive(timing.initial)
+            && finite_positive(timing.single_support)
+            && finite_positive(timing.double_support)
+            && finite_positive(timing.last)
             && (0.0..=1.0).contains(&timing.split);
         if !valid || !t0.is_finite() {
             return Err(DcmPlanError::Timing(*timing));
@@ -312,12 +311,11 @@ impl DcmPlan {
     /// CMPs take it, so a landing clipped to the leg's reach leaves the CMPs feasible and
     /// only the rest short.
     pub fn plan_step(&mut self, t0: f64, xi0: Vector2<f64>, step: &StepPlan) -> Result<(), DcmPlanError> {
-        let positive = |x: f64| x.is_finite() && x > 0.0;
         let valid = step.hold_s.is_finite()
             && step.hold_s >= 0.0
-            && positive(step.unload_s)
-            && positive(step.single_support_s)
-            && positive(step.last_s);
+            && finite_positive(step.unload_s)
+            && finite_positive(step.single_support_s)
+            && finite_positive(step.last_s);
         if !valid || !t0.is_finite() {
             return Err(DcmPlanError::StepTiming([
                 step.hold_s,
@@ -478,6 +476,11 @@ pub struct StepPlan {
     /// Where the DCM comes to rest, `last_s` after the planned touch-down.
     pub rest: Vector2<f64>,
     pub last_s: f64,
+}
+
+/// A duration a plan can use: finite and positive.
+fn finite_positive(x: f64) -> bool {
+    x.is_finite() && x > 0.0
 }
 
 /// The DCM `t` after it was at `xi0` with the CMP at `r0` moving at `r_dot`:

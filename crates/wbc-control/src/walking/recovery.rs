@@ -316,7 +316,6 @@ mod tests {
         assert!((s.plan.hold_s - (cfg.transfer - UNLOAD)).abs() < 1e-12);
         assert!((s.plan.unload_s - UNLOAD).abs() < 1e-12);
         // Under its own CMPs the DCM reaches the predicted lift-off point, then the
-        // rest point at the switch.
         // rest point at the switch along the sole. Across, this DCM (over the stance sole
         // already) would come to rest short of the nominal width: the step lands there
         // all the same and the last double support carries the DCM on, inside the feet.
