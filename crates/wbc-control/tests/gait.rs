@@ -251,6 +251,25 @@ fn a_goal_is_walked_step_by_step_each_contact_confirmed_by_force() {
     );
 }
 
+/// A walk commanded before the gait's first tick (a `[[control.walk_plan]]` entry at
+/// 0 s) is walked: the first tick's rest of the DCM where the CoM reference starts
+/// dropped its plan, and the robot stood.
+#[test]
+fn a_walk_commanded_before_the_first_tick_is_walked() {
+    let mut g = gait();
+    let mut feet = IdealFeet::standing();
+    let obs = feet.observe(g.state());
+    let report = g
+        .command(WalkCommand::Goal(Pose2::new(0.4, 0.0, 0.0)), &obs, home().xy())
+        .unwrap();
+    assert!(report.steps > 0, "{report:?}");
+    let planned = g.footsteps().len();
+    let w = walk(&mut g, &mut feet, 0.0, 30.0, None);
+    assert_eq!(w.touchdowns, planned, "{:?}", w.phases);
+    assert!(w.phases.contains(&Phase::SingleSupport), "{:?}", w.phases);
+    assert_eq!(g.stage(), Stage::Standing);
+}
+
 #[test]
 fn a_late_foot_searches_and_the_plan_waits_for_it() {
     let (mut g, mut feet, _) = commanded(WalkCommand::Goal(Pose2::new(0.4, 0.0, 0.0)));

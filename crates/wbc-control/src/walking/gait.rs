@@ -618,10 +618,12 @@ impl Gait {
         let dt = self.last_t.map_or(0.0, |l| (t - l).max(0.0));
         self.dt = dt;
         self.home = com_home.xy();
-        if self.last_t.is_none() {
+        if self.last_t.is_none() && self.stage == Stage::Standing {
             // The DCM rests where the CoM reference starts. The empty plan's rest at the
             // origin (the left sole, where the world is put) pulled the standing robot onto
             // its left foot in the second before every walk, the right one at its 30 N floor.
+            // A walk commanded before this first tick has put its reference there already
+            // (`command`): resting now would drop its plan.
             self.rest_at(com_home.xy());
         }
         self.last_t = Some(t);
