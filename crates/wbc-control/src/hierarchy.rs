@@ -20,21 +20,22 @@
 //!   (cond(Λ) ≈ 670), so this is as accurate as it is cheap: it needs no null-space basis
 //!   (a QR of Λᵀ costs more than the rest of the hierarchy in faer at this size).
 //!
-//! The 12 × 12 Gram matrices `ΛΛᵀ` and `CCᵀ`, their Cholesky factors and solves are
-//! faer's. Damping, where configured, is Tikhonov's, relative to the mean eigenvalue of the
-//! Gram matrix it is added to ([`crate::config::Regularisation`]).
+//! The 12 × 12 Gram matrices `ΛΛᵀ` and `CCᵀ` are faer's products; their Cholesky factors
+//! and solves are [`crate::small_cholesky`]'s, which at this size take half the
+//! instructions of faer's general ones. Damping, where configured, is Tikhonov's,
+//! relative to the mean eigenvalue of the Gram matrix it is added to
+//! ([`crate::config::Regularisation`]).
 //!
 //! [`Hierarchy::new`] allocates every buffer; [`Hierarchy::solve`] allocates nothing.
 
-use dyn_stack::{MemBuffer, MemStack, StackReq};
-use faer::linalg::cholesky::llt;
 use faer::linalg::matmul::triangular::{self, BlockStructure};
-use faer::{Accum, Mat, Par};
+use faer::{Accum, Par};
 use nalgebra::{Cholesky, Const, DMatrix, DVector, SMatrix, Vector6};
 use wbc_dynamics::cholesky::{ltl_solve, ltl_solve_transposed, mass_matrix_ltl, TreeCholesky};
 use wbc_dynamics::{Data, Model};
 
 use crate::config::Regularisation;
+use crate::small_cholesky;
 use crate::ControlFault;
 
 /// Rows of the top task with both feet in it.
@@ -59,9 +60,11 @@ pub(crate) struct Tasks<'a> {
 /// The hierarchy's preallocated buffers (nv = n + 6 DOF, c ≤ 12 contact rows).
 pub(crate) struct Hierarchy {
     buf: Buffers,
-    /// faer's scratch for the 12 × 12 factors and solves.
-    mem: MemBuffer,
 }
+
+/// A task's Gram matrix and then its Cholesky factor: the leading c × c block,
+/// column-major (`g[j][i]` is entry `(i, j)`), lower triangle ([`small_cholesky`]).
+type Gram = [[f64; C]; C];
 
 struct Buffers {
     /// Rows of `P = L⁻ᵀJ_cᵀ`, then of `Q = L⁻¹P`, one block of c per DOF; Q's blocks
@@ -69,10 +72,10 @@ struct Buffers {
     pq: Vec<[f64; C]>,
     /// Rows of `Cᵀ`, one block of c per joint: the columns of `C` (c × n).
     ct: Vec<[f64; C]>,
-    /// `ΛΛᵀ (+ δI)` and its Cholesky factor (c × c, lower).
-    kk: Mat<f64>,
-    /// `CCᵀ (+ δI)` and its Cholesky factor (c × c, lower).
-    kc: Mat<f64>,
+    /// `ΛΛᵀ (+ δI)` and its Cholesky factor.
+    kk: Gram,
+    /// `CCᵀ (+ δI)` and its Cholesky factor.
+    kc: Gram,
     /// `w = L⁻ᵀ(h − J_cᵀf*)` (nv).
     w: Vec<[f64; 1]>,
     /// nv scratch.
@@ -91,24 +94,18 @@ type BaseFactor = Cholesky<f64, Const<6>>;
 impl Hierarchy {
     /// Buffers for a floating-base model of `n` joints and `nv` velocity coordinates.
     pub(crate) fn new(n: usize, nv: usize) -> Self {
-        let par = Par::Seq;
-        let req = StackReq::any_of(&[
-            llt::factor::cholesky_in_place_scratch::<f64>(C, par, Default::default()),
-            llt::solve::solve_in_place_scratch::<f64>(C, 1, par),
-        ]);
         Self {
             buf: Buffers {
                 pq: vec![[0.0; C]; nv],
                 ct: vec![[0.0; C]; n],
-                kk: Mat::zeros(C, C),
-                kc: Mat::zeros(C, C),
+                kk: [[0.0; C]; C],
+                kc: [[0.0; C]; C],
                 w: vec![[0.0]; nv],
                 x: vec![[0.0]; nv],
                 vc: vec![0.0; C],
                 r: vec![0.0; n],
                 rows: C,
             },
-            mem: MemBuffer::new(req),
         }
     }
 
@@ -138,13 +135,12 @@ impl Hierarchy {
         if feet.is_empty() {
             return Err(ControlFault::NoContact);
         }
-        let stack = MemStack::new(&mut self.mem);
         let b = &mut self.buf;
         b.rows = 6 * nfeet;
 
         mass_matrix_ltl(model, data).map_err(|_| ControlFault::NotPositiveDefinite("mass matrix"))?;
         let (m, l, h) = (&data.mass_matrix, &data.mass_ltl, &data.nle);
-        b.force_task(l, h, tasks, feet, reg, stack, tau)?;
+        b.force_task(l, h, tasks, feet, reg, tau)?;
         b.posture_residual(l, tasks.posture_acc, tau);
         let base = m
             .fixed_view::<6, 6>(0, 0)
@@ -152,7 +148,7 @@ impl Hierarchy {
             .cholesky()
             .ok_or(ControlFault::NotPositiveDefinite("base block of the mass matrix"))?;
         b.posture_constraint(m, &base, tasks.jac, feet, tasks.sqrt_w);
-        b.posture_in_null_space(m, &base, tasks.sqrt_w, reg, stack, tau)
+        b.posture_in_null_space(m, &base, tasks.sqrt_w, reg, tau)
     }
 
     /// `Λ = J M⁻¹ S` of the last tick (c × n): the rows of the feet in the top task.
@@ -171,7 +167,6 @@ impl Buffers {
         tasks: &Tasks,
         feet: &[usize],
         reg: &Regularisation,
-        stack: &mut MemStack,
         tau: &mut [f64],
     ) -> Result<(), ControlFault> {
         let (jac, c) = (tasks.jac, self.rows);
@@ -202,10 +197,10 @@ impl Buffers {
 
         // K = ΛΛᵀ. Its Cholesky pivots are Λ's singular-value spread: a small one means a
         // leg at a singularity.
-        factor_gram(&mut self.kk, lam, reg.force_task, "force task matrix ΛΛᵀ", stack)?;
+        factor_gram(&mut self.kk, lam, reg.force_task, "force task matrix ΛΛᵀ")?;
         let (mut dmin, mut dmax) = (f64::INFINITY, 0.0f64);
         for i in 0..c {
-            let d = self.kk[(i, i)] * self.kk[(i, i)];
+            let d = self.kk[i][i] * self.kk[i][i];
             dmin = dmin.min(d);
             dmax = dmax.max(d);
         }
@@ -213,7 +208,7 @@ impl Buffers {
             return Err(ControlFault::RankDeficient { ratio: dmin / dmax });
         }
         // τ_f = Λᵀ K⁻¹ rhs.
-        gram_solve(&self.kk, &mut self.vc[..c], stack);
+        small_cholesky::solve_in_place(&self.kk, &mut self.vc[..c]);
         for (t, row) in tau.iter_mut().zip(&self.pq[6..]) {
             *t = dot(row, &self.vc);
         }
@@ -280,7 +275,6 @@ impl Buffers {
         base: &BaseFactor,
         sqrt_w: &[f64],
         reg: &Regularisation,
-        stack: &mut MemStack,
         tau: &mut [f64],
     ) -> Result<(), ControlFault> {
         let c = self.rows;
@@ -290,10 +284,9 @@ impl Buffers {
             cmat,
             reg.posture_task,
             "posture constraint matrix CCᵀ",
-            stack,
         )?;
         combine_rows(&self.ct, self.r.iter().copied(), &mut self.vc);
-        gram_solve(&self.kc, &mut self.vc[..c], stack);
+        small_cholesky::solve_in_place(&self.kc, &mut self.vc[..c]);
         for ((uj, row), w) in self.r.iter_mut().zip(&self.ct).zip(sqrt_w) {
             *uj = (*uj - dot(row, &self.vc)) / w;
         }
@@ -320,21 +313,22 @@ impl Buffers {
     }
 }
 
-/// `out = A Aᵀ (+ δI)` factored in place into its Cholesky factor (lower triangle), `δ`
-/// Tikhonov damping relative to the mean eigenvalue (`eps`, see [`damp`]).
+/// `out = A Aᵀ (+ δI)` factored in place into its Cholesky factor (lower triangle of the
+/// leading c × c block, c = A's rows), `δ` Tikhonov damping relative to the mean
+/// eigenvalue (`eps`, see [`damp`]). faer forms the product; the factor is
+/// [`small_cholesky`]'s, made for this size.
 fn factor_gram(
-    out: &mut Mat<f64>,
+    out: &mut Gram,
     a: faer::MatRef<'_, f64>,
     eps: f64,
     what: &'static str,
-    stack: &mut MemStack,
 ) -> Result<(), ControlFault> {
     use BlockStructure::{Rectangular, TriangularLower};
     let c = a.nrows();
-    let mut out = out.as_mut().submatrix_mut(0, 0, c, c);
+    let view = faer::MatMut::from_column_major_slice_mut(out.as_flattened_mut(), C, C);
     // Only the lower triangle: the factorisation reads nothing else.
     triangular::matmul(
-        out.as_mut(),
+        view.submatrix_mut(0, 0, c, c),
         TriangularLower,
         Accum::Replace,
         a,
@@ -344,22 +338,31 @@ fn factor_gram(
         1.0,
         Par::Seq,
     );
-    damp(out.as_mut(), eps);
-    llt::factor::cholesky_in_place(out, Default::default(), Par::Seq, stack, Default::default())
-        .map(|_| ())
-        .map_err(|_| ControlFault::NotPositiveDefinite(what))
+    clean_upper_vector_state();
+    damp(out, c, eps);
+    small_cholesky::factor_in_place(out, c).map_err(|_| ControlFault::NotPositiveDefinite(what))
 }
 
-/// Solves `L Lᵀ x = b` in place with a factor of [`factor_gram`] (its leading
-/// `x.len()` block).
-fn gram_solve(factor: &Mat<f64>, x: &mut [f64], stack: &mut MemStack) {
-    let c = x.len();
-    llt::solve::solve_in_place(
-        factor.as_ref().submatrix(0, 0, c, c),
-        faer::MatMut::from_column_major_slice_mut(x, c, 1),
-        Par::Seq,
-        stack,
-    );
+/// faer's matrix product runs AVX kernels, chosen when the process starts, that return
+/// with the upper halves of the YMM registers dirty. Every SSE instruction after them
+/// (this crate is built for plain x86-64: all of the rest of the tick) then pays a
+/// transition penalty until something clears that state: on this project's 2-core EPYC
+/// machine the whole tick took 18–22 µs instead of 10, the dynamics alone 7.6 µs
+/// instead of 3.0 (docs/benchmarks.md). faer's Cholesky solve, which the hierarchy called
+/// after the product until it had its own, happened to clear it. `vzeroupper` does,
+/// in one instruction.
+#[inline]
+fn clean_upper_vector_state() {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        #[target_feature(enable = "avx")]
+        fn zero_upper() {
+            std::arch::x86_64::_mm256_zeroupper();
+        }
+        // SAFETY: the CPU has AVX (checked above), the one requirement of `vzeroupper`;
+        // it only zeroes the registers' upper halves, which no value of this SSE code uses.
+        unsafe { zero_upper() }
+    }
 }
 
 /// `out = Σ_k c_k row_k`.
@@ -407,15 +410,15 @@ fn rows_view(rows: &[[f64; C]], c: usize) -> faer::MatRef<'_, f64> {
     faer::MatRef::from_column_major_slice_with_stride(rows.as_flattened(), c, rows.len(), C)
 }
 
-/// Adds `ε · mean(diag)` to the diagonal (Tikhonov damping relative to the matrix scale).
-fn damp(mut m: faer::MatMut<'_, f64>, eps: f64) {
+/// Adds `ε · mean(diag)` to the diagonal of the leading c × c block (Tikhonov damping
+/// relative to the matrix scale).
+fn damp(m: &mut Gram, c: usize, eps: f64) {
     if eps == 0.0 {
         return;
     }
-    let k = m.nrows();
-    let mean = (0..k).map(|i| m[(i, i)]).sum::<f64>() / k as f64;
+    let mean = (0..c).map(|i| m[i][i]).sum::<f64>() / c as f64;
     let d = eps * mean.max(f64::MIN_POSITIVE);
-    for i in 0..k {
-        m[(i, i)] += d;
+    for (i, col) in m.iter_mut().enumerate().take(c) {
+        col[i] += d;
     }
 }

@@ -23,6 +23,7 @@ pub mod hierarchy;
 pub mod law;
 pub mod qp;
 pub mod sequence;
+pub mod small_cholesky;
 pub mod walking;
 
 use faer::Mat;
