@@ -181,6 +181,9 @@ pub struct WalkOutputs {
     pub remaining: usize,
     /// A push-recovery step chosen this tick ([`walking::recovery`]).
     pub recovery: Option<walking::RecoveryStep>,
+    /// At the touch-down of a landing the step adjustment moved: how far the footsteps
+    /// after it moved with it (world, m; [`walking::Gait::footsteps_followed`]).
+    pub followed: Option<nalgebra::Vector2<f64>>,
     /// A walk command taken this tick, and how (from [`Controller::request_walk`] or the
     /// configured plan; a command given while walking is planned at the next touch-down,
     /// and reported again then, `deferred` false).
@@ -235,6 +238,7 @@ impl Outputs {
                 remaining: 0,
                 command: None,
                 recovery: None,
+                followed: None,
             },
             capture: capture::CaptureMargins::default(),
             swing_acceleration: Vector6::zeros(),
@@ -735,6 +739,7 @@ impl Controller {
                     gait.observe(self.out.walk.dcm, self.out.com.xy());
                 }
                 let mut state = *gait.update(t, &feet, &com_ref[0]);
+                self.out.walk.followed = gait.footsteps_followed();
                 if recovery.is_some() && gait.stage() == walking::Stage::Standing {
                     // Standing, the standing plan holds the contacts (a foot the capture
                     // point releases included), on the walk's CoM reference.

@@ -753,6 +753,7 @@ fn a_push_in_single_support_moves_the_landing() {
     let mut shift = Vector2::zeros();
     let mut events = 0;
     let mut landed_at = None;
+    let mut reports = 0;
     while t < 20.0 {
         let obs = feet.observe(&state);
         let before = g.stage();
@@ -777,6 +778,7 @@ fn a_push_in_single_support_moves_the_landing() {
         g.observe(xi, g.com_reference());
         state = *g.update(t, &obs, &home);
         events |= state.events;
+        reports += usize::from(g.footsteps_followed().is_some());
         if before == (Stage::Swing { k: 2 }) && state.events & EVENT_TOUCHDOWN != 0 {
             landed_at = Some(obs[planned[2].foot.index()].sole.translation);
             // Planned again from the pushed DCM: the new plan's CMP goes on from the
@@ -801,6 +803,14 @@ fn a_push_in_single_support_moves_the_landing() {
             assert!(
                 side * moved.y > 0.02 && moved.x.abs() < 1e-9,
                 "step 4 moved by {moved:?}"
+            );
+            // ... and the gait says by how much (the controller logs it).
+            let followed = g
+                .footsteps_followed()
+                .expect("the move reported at the touch-down");
+            assert!(
+                (followed - moved).norm() < 1e-12,
+                "{followed:?} against {moved:?}"
             );
             let width = (next.pose.y - obs[planned[2].foot.index()].sole.translation.y).abs();
             let l = WalkConfig::default().limits;
@@ -828,6 +838,8 @@ fn a_push_in_single_support_moves_the_landing() {
     }
     assert!(pushed && events & EVENT_STEP_ADJUSTED != 0);
     assert_eq!(g.stage(), Stage::Standing);
+    // The footsteps' move is reported once: at the moved landing's touch-down.
+    assert_eq!(reports, 1);
     // Outwards, by the error less what the stance sole absorbs (more than 2 cm), within
     // the widest step (0.22 m between the soles); the foot landed there, and stood on.
     let side = if planned[2].foot == Support::Left {

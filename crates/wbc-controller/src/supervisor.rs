@@ -326,8 +326,12 @@ impl Daemon {
         if let Some(ctrl) = self.sup.controller() {
             let o = ctrl.outputs();
             crate::telemetry::fill_law(t, o);
-            self.plan_log
-                .log(&o.contact, &o.capture, o.walk.recovery.as_ref());
+            self.plan_log.log(
+                &o.contact,
+                &o.capture,
+                o.walk.recovery.as_ref(),
+                o.walk.followed.map(|d| [d.x, d.y]),
+            );
         } else {
             self.plan_log.reset();
         }

@@ -209,8 +209,15 @@ impl PlanLog {
 
     /// [`PlanLog::observe`], and one log line per phase change and per event. The lines
     /// go through `tracing` as the supervisor's state changes do; formatting them builds
-    /// no string. `recovery`: the push-recovery step chosen this tick, if any.
-    pub fn log(&mut self, c: &ContactState, capture: &CaptureMargins, recovery: Option<&RecoveryStep>) {
+    /// no string. `recovery`: the push-recovery step chosen this tick, if any; `followed`:
+    /// how far the footsteps after a moved landing moved with it at this tick's touch-down.
+    pub fn log(
+        &mut self,
+        c: &ContactState,
+        capture: &CaptureMargins,
+        recovery: Option<&RecoveryStep>,
+        followed: Option<[f64; 2]>,
+    ) {
         let change = self.observe(c);
         if let Some((from, to)) = change.phase {
             info!("phase: {} → {} ({})", from.name(), to.name(), StepText(c));
@@ -282,6 +289,16 @@ impl PlanLog {
             warn!(
                 "plan: the capture point has left its reference by more than the stance sole can \
                  absorb (a push); the {swing} foot's landing moves with it ({})",
+                StepText(c)
+            );
+        }
+        if let Some(d) = followed {
+            warn!(
+                "plan: the moved landing is down; the footsteps after it move with it by \
+                 ({:+.1}, {:+.1}) mm, so that the walk goes on from where the push put the \
+                 capture point (the next one within the walk's widths of the landed foot; {})",
+                1e3 * d[0],
+                1e3 * d[1],
                 StepText(c)
             );
         }
@@ -377,6 +394,7 @@ mod tests {
                 remaining: 7,
                 command: None,
                 recovery: None,
+                followed: None,
             },
             capture: wbc_control::capture::CaptureMargins {
                 two_feet: 0.05,

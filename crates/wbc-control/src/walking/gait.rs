@@ -251,6 +251,9 @@ pub struct Gait {
     /// The landing's move the DCM asked for, before the step limits (world): the later
     /// footsteps follow it.
     adjust_wanted: Vector2<f64>,
+    /// How far the footsteps after a moved landing moved with it at this tick's
+    /// touch-down (world, m), if they did ([`Gait::footsteps_followed`]).
+    followed: Option<Vector2<f64>>,
 }
 
 fn pose_of(sole: &FootObservation) -> (Pose2, f64) {
@@ -324,6 +327,7 @@ impl Gait {
             adjust_since: None,
             adjust_offset: Vector2::zeros(),
             adjust_wanted: Vector2::zeros(),
+            followed: None,
         }
     }
 
@@ -414,6 +418,13 @@ impl Gait {
     /// (world, m); zero when it has not.
     pub fn landing_shift(&self) -> Vector2<f64> {
         self.adjust_offset
+    }
+
+    /// At the touch-down of a moved landing, how far the footsteps after it moved with it
+    /// (world, m; the next one kept within the walk's widths of the landed foot): `Some`
+    /// on that tick only.
+    pub fn footsteps_followed(&self) -> Option<Vector2<f64>> {
+        self.followed
     }
 
     /// A push-recovery step from standing ([`super::recovery`]), planned from the DCM
@@ -628,6 +639,7 @@ impl Gait {
         }
         self.last_t = Some(t);
         self.state.events &= !EVENT_TOUCHDOWN;
+        self.followed = None;
         let c = self.cfg;
         let mut held = false;
         let mut waiting_for_lift = false;
@@ -1030,6 +1042,7 @@ impl Gait {
         for s in &mut steps[k + 1..] {
             s.pose = Pose2::new(s.pose.x + delta.x, s.pose.y + delta.y, s.pose.yaw);
         }
+        self.followed = Some(delta);
     }
 
     /// Whether the swing foot `f` has touched down at law time `t`: above
