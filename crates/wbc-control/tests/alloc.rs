@@ -341,43 +341,17 @@ fn walking_plans_and_samples_do_not_allocate() {
     assert_eq!(n, 0, "walking's planning and sampling allocated {n} times");
 }
 
-/// Ideal feet for the gait's allocation tests: the swing foot where its reference puts it
-/// (not below the floor), loaded once it is down; a stance foot carries what its ceiling
-/// allows, up to half the weight.
-fn ideal_feet(
-    obs: &mut [wbc_control::sequence::FootObservation; 2],
-    st: &wbc_control::sequence::ContactState,
-    weight: f64,
-) {
-    for (f, o) in obs.iter_mut().enumerate() {
-        if st.swing == Some(f) {
-            let mut p = st.swing_ref.position;
-            p.z = p.z.max(0.0);
-            o.sole = wbc_dynamics::spatial::Placement::new(st.swing_ref.rotation, p);
-            o.normal_force = if p.z <= 0.0 { 60.0 } else { 0.0 };
-        } else {
-            o.normal_force = st.ceiling[f].min(0.5 * weight);
-        }
-    }
-}
-
 /// A walk, commanded and stepped through its lift-offs, swings, touch-downs and a replan
 /// at every touch-down (a velocity, then a stop), allocates nothing.
 #[test]
 fn a_walk_does_not_allocate() {
-    use nalgebra::{Matrix3, Vector3};
-    use wbc_control::sequence::FootObservation;
+    use nalgebra::Vector3;
     use wbc_control::walking::*;
-    use wbc_dynamics::spatial::Placement;
     let soles = common::icub_soles();
     let weight = 33.0 * 9.81;
     let mut gait = Gait::new(&WalkConfig::default(), 4.3, soles, 1.5 * weight, weight);
-    let at = |y: f64| Placement::new(Matrix3::identity(), Vector3::new(0.0, y, 0.0));
-    let mut obs = [0.07, -0.07].map(|y| FootObservation {
-        sole: at(y),
-        normal_force: 0.5 * weight,
-        cop: [0.0; 2],
-    });
+    let mut feet = common::IdealFeet::standing(weight);
+    let mut obs = feet.observe(gait.state());
     let home = Vector3::new(0.0, 0.0, 0.53);
     gait.update(0.0, &obs, &home);
     let mut touchdowns = 0;
@@ -399,7 +373,7 @@ fn a_walk_does_not_allocate() {
         }
         let st = *gait.update(t, &obs, &home);
         touchdowns += (st.events & wbc_control::sequence::EVENT_TOUCHDOWN != 0) as usize;
-        ideal_feet(&mut obs, &st, weight);
+        obs = feet.observe(&st);
     }
     let n = allocations() - before;
     assert_eq!(n, 0, "a walk allocated {n} times");
@@ -415,10 +389,9 @@ fn a_walk_does_not_allocate() {
 /// moves the landing and re-plans at its touch-down.
 #[test]
 fn a_recovery_step_and_a_step_adjustment_do_not_allocate() {
-    use nalgebra::{Matrix3, Vector2, Vector3};
+    use nalgebra::{Vector2, Vector3};
     use wbc_control::sequence::{FootObservation, EVENT_STEP_ADJUSTED, EVENT_TOUCHDOWN};
     use wbc_control::walking::*;
-    use wbc_dynamics::spatial::Placement;
     let soles = common::icub_soles();
     let weight = 33.0 * 9.81;
     let cfg = WalkConfig {
@@ -426,12 +399,8 @@ fn a_recovery_step_and_a_step_adjustment_do_not_allocate() {
         ..WalkConfig::default()
     };
     let mut gait = Gait::new(&cfg, 4.3, soles, 1.5 * weight, weight);
-    let at = |y: f64| Placement::new(Matrix3::identity(), Vector3::new(0.0, y, 0.0));
-    let mut obs = [0.07, -0.07].map(|y| FootObservation {
-        sole: at(y),
-        normal_force: 0.5 * weight,
-        cop: [0.0; 2],
-    });
+    let mut feet = common::IdealFeet::standing(weight);
+    let mut obs = feet.observe(gait.state());
     let home = Vector3::new(0.0, 0.0, 0.53);
     gait.update(0.0, &obs, &home);
     let (mut touchdowns, mut events) = (0, 0);
@@ -446,7 +415,7 @@ fn a_recovery_step_and_a_step_adjustment_do_not_allocate() {
             let st = *gait.update(t, obs, &home);
             touchdowns += (st.events & EVENT_TOUCHDOWN != 0) as usize;
             events |= st.events;
-            ideal_feet(obs, &st, weight);
+            *obs = feet.observe(&st);
         }
     };
     let before = allocations();

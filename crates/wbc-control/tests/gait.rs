@@ -7,79 +7,19 @@
 
 mod common;
 
-use nalgebra::{Matrix3, Vector2, Vector3};
+use nalgebra::{Vector2, Vector3};
 use wbc_control::config::Support;
 use wbc_control::sequence::{
-    FootObservation, Phase, EVENT_RECOVERY_STEP, EVENT_STEP_ADJUSTED, EVENT_TOUCHDOWN, EVENT_TOUCHDOWN_EARLY,
+    Phase, EVENT_RECOVERY_STEP, EVENT_STEP_ADJUSTED, EVENT_TOUCHDOWN, EVENT_TOUCHDOWN_EARLY,
     EVENT_TOUCHDOWN_LATE, EVENT_UNLOAD_TIMEOUT,
 };
 use wbc_control::walking::*;
 
 use common::icub_soles as soles;
-use wbc_dynamics::spatial::Placement;
+use common::IdealFeet;
 
 const WEIGHT: f64 = 33.0 * 9.81;
 const DT: f64 = 0.001;
-
-/// The floor under each foot, the feet's poses, a foot that will not unload, and
-/// whether a foot out of the contact set that touches the ground does so on its toe edge
-/// (its CoP there) rather than flat.
-struct IdealFeet {
-    soles: [Placement; 2],
-    floor: [f64; 2],
-    stuck: Option<usize>,
-    on_edge: bool,
-}
-
-impl IdealFeet {
-    fn standing() -> IdealFeet {
-        let at = |y: f64| Placement::new(Matrix3::identity(), Vector3::new(0.0, y, 0.0));
-        IdealFeet {
-            soles: [at(0.07), at(-0.07)],
-            floor: [0.0; 2],
-            stuck: None,
-            on_edge: false,
-        }
-    }
-
-    /// What the feet tell, given what the plan decided last tick.
-    fn observe(&mut self, st: &wbc_control::ContactState) -> [FootObservation; 2] {
-        if let Some(f) = st.swing {
-            // The swing foot follows its reference, but not into the floor.
-            let mut p = st.swing_ref.position;
-            p.z = p.z.max(self.floor[f]);
-            self.soles[f] = Placement::new(st.swing_ref.rotation, p);
-        }
-        let touching = |f: usize| self.soles[f].translation.z <= self.floor[f] + 1e-12;
-        let mut force = [0.0; 2];
-        let loaded: Vec<usize> = (0..2).filter(|&f| st.in_contact[f] && touching(f)).collect();
-        match loaded.as_slice() {
-            [f] => force[*f] = WEIGHT,
-            [a, b] => {
-                // Half each, within the ceilings.
-                force[*a] = (0.5 * WEIGHT).min(st.ceiling[*a]);
-                force[*b] = (WEIGHT - force[*a]).min(st.ceiling[*b]);
-                force[*a] = WEIGHT - force[*b];
-            }
-            _ => {}
-        }
-        for f in 0..2 {
-            if !st.in_contact[f] && touching(f) {
-                force[f] = 60.0;
-            }
-        }
-        if let Some(f) = self.stuck {
-            force[f] = force[f].max(100.0);
-        }
-        // The toe edge of the iCub's support rectangle (x up to 0.1015 m).
-        let edge = |f: usize| self.on_edge && !st.in_contact[f] && touching(f);
-        [0, 1].map(|f| FootObservation {
-            sole: self.soles[f],
-            normal_force: force[f],
-            cop: if edge(f) { [0.1015, 0.0] } else { [0.0; 2] },
-        })
-    }
-}
 
 struct Walked {
     touchdowns: usize,
@@ -170,7 +110,7 @@ fn home() -> Vector3<f64> {
 /// A gait on ideal feet standing, one tick done, then `cmd` given.
 fn commanded(cmd: WalkCommand) -> (Gait, IdealFeet, CommandReport) {
     let mut g = gait();
-    let mut feet = IdealFeet::standing();
+    let mut feet = IdealFeet::standing(WEIGHT);
     let obs = feet.observe(g.state());
     g.update(0.0, &obs, &home());
     let report = g.command(cmd, &obs, home().xy()).unwrap();
@@ -183,7 +123,7 @@ fn commanded(cmd: WalkCommand) -> (Gait, IdealFeet, CommandReport) {
 #[test]
 fn standing_without_a_command_the_com_reference_stays_home() {
     let mut g = gait();
-    let mut feet = IdealFeet::standing();
+    let mut feet = IdealFeet::standing(WEIGHT);
     let home = home();
     let mut t = 0.0;
     while t < 3.0 {
@@ -257,7 +197,7 @@ fn a_goal_is_walked_step_by_step_each_contact_confirmed_by_force() {
 #[test]
 fn a_walk_commanded_before_the_first_tick_is_walked() {
     let mut g = gait();
-    let mut feet = IdealFeet::standing();
+    let mut feet = IdealFeet::standing(WEIGHT);
     let obs = feet.observe(g.state());
     let report = g
         .command(WalkCommand::Goal(Pose2::new(0.4, 0.0, 0.0)), &obs, home().xy())
@@ -406,7 +346,7 @@ fn the_walk_crouches_before_its_first_lift_off_and_stands_up_after() {
         ..WalkConfig::default()
     };
     let mut g = Gait::new(&cfg, (9.81f64 / 0.53).sqrt(), soles(), 1.5 * WEIGHT, WEIGHT);
-    let mut feet = IdealFeet::standing();
+    let mut feet = IdealFeet::standing(WEIGHT);
     let obs = feet.observe(g.state());
     g.update(0.0, &obs, &home());
     g.command(WalkCommand::Goal(Pose2::new(0.3, 0.0, 0.0)), &obs, home().xy())
@@ -597,7 +537,7 @@ fn a_touch_down_on_an_edge_waits_for_the_foot_to_lie_flat() {
 #[test]
 fn standing_the_reference_follows_a_moving_home_before_and_after_a_walk() {
     let mut g = gait();
-    let mut feet = IdealFeet::standing();
+    let mut feet = IdealFeet::standing(WEIGHT);
     let home_at = |t: f64| Vector3::new(0.02, 0.02 * (2.0 * std::f64::consts::PI * 0.15 * t).sin(), 0.53);
     let mut t = 0.0;
     let mut state = *g.state();
@@ -648,7 +588,7 @@ fn recovering() -> Gait {
 #[test]
 fn a_recovery_step_starts_from_the_pushed_robot_and_ends_standing() {
     let mut g = recovering();
-    let mut feet = IdealFeet::standing();
+    let mut feet = IdealFeet::standing(WEIGHT);
     let home = home();
     let mut state = *g.state();
     let mut t = 0.0;
@@ -724,7 +664,7 @@ fn a_recovery_step_starts_from_the_pushed_robot_and_ends_standing() {
 #[test]
 fn no_recovery_step_without_its_table() {
     let mut g = gait();
-    let mut feet = IdealFeet::standing();
+    let mut feet = IdealFeet::standing(WEIGHT);
     let obs = feet.observe(g.state());
     g.update(0.0, &obs, &home());
     assert!(g
@@ -740,7 +680,7 @@ fn no_recovery_step_without_its_table() {
 #[test]
 fn a_push_in_single_support_moves_the_landing() {
     let mut g = recovering();
-    let mut feet = IdealFeet::standing();
+    let mut feet = IdealFeet::standing(WEIGHT);
     let home = home();
     let obs = feet.observe(g.state());
     g.update(0.0, &obs, &home);

@@ -136,3 +136,74 @@ pub fn constrained_dynamics_with(
     let sol = kkt.lu().solve(&rhs).expect("KKT system solvable");
     (sol.rows(0, nv).into_owned(), sol.rows(nv, c).into_owned())
 }
+
+/// Ideal feet under a walking planner's contact plan (the gait tests and the allocation
+/// tests): the floor under each foot, the feet's poses, a foot that will not unload, and
+/// whether a foot out of the contact set that touches the ground does so on its toe edge
+/// (its CoP there) rather than flat. Allocation-free, for `tests/alloc.rs`.
+pub struct IdealFeet {
+    pub soles: [wbc_dynamics::spatial::Placement; 2],
+    pub floor: [f64; 2],
+    pub stuck: Option<usize>,
+    pub on_edge: bool,
+    /// The robot's weight, N, shared by the loaded feet.
+    pub weight: f64,
+}
+
+impl IdealFeet {
+    /// Flat on the floor, 14 cm apart, carrying `weight` N.
+    pub fn standing(weight: f64) -> IdealFeet {
+        use nalgebra::{Matrix3, Vector3};
+        let at =
+            |y: f64| wbc_dynamics::spatial::Placement::new(Matrix3::identity(), Vector3::new(0.0, y, 0.0));
+        IdealFeet {
+            soles: [at(0.07), at(-0.07)],
+            floor: [0.0; 2],
+            stuck: None,
+            on_edge: false,
+            weight,
+        }
+    }
+
+    /// What the feet tell, given what the plan decided last tick: the swing foot follows
+    /// its reference, but not into the floor; the feet in contact and on the floor share
+    /// the weight (half each, within their ceilings); a foot out of the contact set that
+    /// touches the floor reads 60 N; a stuck foot at least 100 N.
+    pub fn observe(&mut self, st: &wbc_control::ContactState) -> [wbc_control::sequence::FootObservation; 2] {
+        if let Some(f) = st.swing {
+            let mut p = st.swing_ref.position;
+            p.z = p.z.max(self.floor[f]);
+            self.soles[f] = wbc_dynamics::spatial::Placement::new(st.swing_ref.rotation, p);
+        }
+        let touching = |f: usize| self.soles[f].translation.z <= self.floor[f] + 1e-12;
+        let loaded = [0, 1].map(|f| st.in_contact[f] && touching(f));
+        let w = self.weight;
+        let mut force = [0.0; 2];
+        match loaded {
+            [true, true] => {
+                // Half each, within the ceilings.
+                force[0] = (0.5 * w).min(st.ceiling[0]);
+                force[1] = (w - force[0]).min(st.ceiling[1]);
+                force[0] = w - force[1];
+            }
+            [true, false] => force[0] = w,
+            [false, true] => force[1] = w,
+            [false, false] => {}
+        }
+        for f in 0..2 {
+            if !st.in_contact[f] && touching(f) {
+                force[f] = 60.0;
+            }
+        }
+        if let Some(f) = self.stuck {
+            force[f] = force[f].max(100.0);
+        }
+        // The toe edge of the iCub's support rectangle (x up to 0.1015 m).
+        let edge = |f: usize| self.on_edge && !st.in_contact[f] && touching(f);
+        [0, 1].map(|f| wbc_control::sequence::FootObservation {
+            sole: self.soles[f],
+            normal_force: force[f],
+            cop: if edge(f) { [0.1015, 0.0] } else { [0.0; 2] },
+        })
+    }
+}
