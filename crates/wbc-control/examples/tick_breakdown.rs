@@ -8,8 +8,8 @@ use std::time::Instant;
 
 use wbc_control::Controller;
 use wbc_dynamics::{
-    ccrba, crba_from_kinematics, forward_kinematics_chain, frame_classical_acceleration_bias, frame_jacobian,
-    frame_placement, nonlinear_effects_from_kinematics, Data,
+    ccrba, crba_from_composite_inertias, forward_kinematics_chain, frame_classical_acceleration_bias,
+    frame_jacobian, frame_placement, nonlinear_effects_from_kinematics, Data,
 };
 
 #[path = "../tests/common/mod.rs"]
@@ -54,7 +54,7 @@ fn main() {
             frame_jacobian(&model, &data, f, &mut jac);
             std::hint::black_box(frame_classical_acceleration_bias(&model, &data, f));
         }
-        crba_from_kinematics(&model, &mut data);
+        crba_from_composite_inertias(&model, &mut data);
         nonlinear_effects_from_kinematics(&model, &mut data, &v);
         dyn_t.push(a.elapsed().as_secs_f64() * 1e6);
     }

@@ -30,7 +30,7 @@ use faer::Mat;
 use nalgebra::{DMatrix, Matrix3, Vector3, Vector6};
 use wbc_dynamics::spatial::{quaternion_xyzw_to_rotation, Inertia, Placement};
 use wbc_dynamics::{
-    ccrba, crba_from_kinematics, frame_classical_acceleration_bias, frame_jacobian, frame_placement,
+    ccrba, crba_from_composite_inertias, frame_classical_acceleration_bias, frame_jacobian, frame_placement,
     nonlinear_effects_from_kinematics, Data, FrameId, Model,
 };
 
@@ -936,7 +936,8 @@ impl Controller {
         foot_tasks: &[Option<Vector6<f64>>; 2],
         f_star: &[Vector6<f64>; 2],
     ) -> Result<(), ControlFault> {
-        crba_from_kinematics(&self.model, &mut self.data);
+        // The odometry's ccrba left the composite inertias of these kinematics in `data`.
+        crba_from_composite_inertias(&self.model, &mut self.data);
         nonlinear_effects_from_kinematics(&self.model, &mut self.data, &self.v);
         law::posture_reference(
             &self.cfg.gains,

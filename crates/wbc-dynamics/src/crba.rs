@@ -28,6 +28,14 @@ pub fn crba(model: &Model, data: &mut Data, q: &[f64]) {
 /// saves a second kinematics pass.
 pub fn crba_from_kinematics(model: &Model, data: &mut Data) {
     composite_inertias(model, data);
+    crba_from_composite_inertias(model, data);
+}
+
+/// [`crba_from_kinematics`] on the composite inertias already in `data.ycrb`: those
+/// [`crate::ccrba`] (or [`crate::ccrba_from_kinematics`]) computed from the same
+/// kinematics, which the controller's tick has anyway. Computing them again was 2 200
+/// of the tick's instructions. With any other `data.ycrb` the matrix is wrong.
+pub fn crba_from_composite_inertias(model: &Model, data: &mut Data) {
     let (nb, nv) = (model.nbodies(), model.nv());
     let x0 = data.omi[0];
     // F_i = Y_i^c S_i, then M[j, i] = S_jᵀ F_i for every i in the subtree of j (everything

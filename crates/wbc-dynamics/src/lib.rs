@@ -50,7 +50,7 @@ pub use centroidal::{ccrba, ccrba_from_kinematics, centroidal_momentum_bias};
 pub use com::{center_of_mass, com_jacobian, com_velocity};
 pub use configuration::{integrate, VelocityConvention};
 pub use contact_frames::{check_sole_frame, check_sole_frames};
-pub use crba::{crba, crba_from_kinematics};
+pub use crba::{crba, crba_from_composite_inertias, crba_from_kinematics};
 pub use data::Data;
 pub use error::ModelError;
 pub use forward_dynamics::forward_dynamics;

@@ -174,6 +174,11 @@ fn crba_and_rnea_from_the_kinematics_of_ccrba_are_crba_and_rnea() {
             ccrba(&model, &mut data, &q, &v);
             crba_from_kinematics(&model, &mut data);
             assert_eq!(data.mass_matrix, reference);
+            // ... and from the composite inertias ccrba computed (the stale matrix first).
+            crba(&model, &mut data, &q2);
+            ccrba(&model, &mut data, &q, &v);
+            crba_from_composite_inertias(&model, &mut data);
+            assert_eq!(data.mass_matrix, reference);
             nonlinear_effects(&model, &mut data, &q, &v);
             let h = data.nle.clone();
             crba(&model, &mut data, &q2);
