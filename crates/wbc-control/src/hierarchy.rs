@@ -174,7 +174,7 @@ impl Buffers {
         for (k, row) in self.pq.iter_mut().enumerate() {
             row.fill(0.0);
             for (slot, &foot) in feet.iter().enumerate() {
-                row[6 * slot..6 * slot + 6].copy_from_slice(jac[foot].fixed_view::<6, 1>(0, k).as_slice());
+                row[6 * slot..6 * slot + 6].copy_from_slice(&jac[foot].as_slice()[6 * k..6 * k + 6]);
             }
         }
         ltl_solve_transposed(l, &mut self.pq);
@@ -250,14 +250,18 @@ impl Buffers {
             }
         }
         let xt = base.solve(&jbt).transpose();
+        // Columns of M and of the Jacobians as slices of their column-major storage: at
+        // this size a matrix view's construction (its bounds checks) cost as much as the
+        // arithmetic on it.
+        let nv = m.nrows();
         for (j, row) in self.ct.iter_mut().enumerate() {
             // M is symmetric: row j of M_jb is the base part of column 6 + j.
-            let b_j: Vector6<f64> = m.fixed_view::<6, 1>(0, 6 + j).into_owned();
+            let b_j = Vector6::from_column_slice(&m.as_slice()[(6 + j) * nv..(6 + j) * nv + 6]);
             let v = xt * b_j;
             row.fill(0.0);
             let scale = 1.0 / sqrt_w[j];
             for (slot, &foot) in feet.iter().enumerate() {
-                let jcol = jac[foot].fixed_view::<6, 1>(0, 6 + j);
+                let jcol = &jac[foot].as_slice()[6 * (6 + j)..6 * (6 + j) + 6];
                 for r in 0..6 {
                     row[6 * slot + r] = (jcol[r] - v[6 * slot + r]) * scale;
                 }
@@ -291,17 +295,16 @@ impl Buffers {
             *uj = (*uj - dot(row, &self.vc)) / w;
         }
         let u = &self.r;
+        let nv = m.nrows();
         let mut bu = Vector6::zeros();
-        for (i, ui) in u.iter().enumerate() {
-            let col = m.column(6 + i);
+        for (ui, col) in u.iter().zip(m.as_slice().chunks_exact(nv).skip(6)) {
             for b in 0..6 {
                 bu[b] += col[b] * ui;
             }
-            axpy(*ui, &col.as_slice()[6..], tau);
+            axpy(*ui, &col[6..], tau);
         }
         let a_inv_bu = base.solve(&bu);
-        for (j, t) in tau.iter_mut().enumerate() {
-            let col_j = m.column(6 + j);
+        for (t, col_j) in tau.iter_mut().zip(m.as_slice().chunks_exact(nv).skip(6)) {
             // Row j of M_jb, by symmetry the base part of column 6 + j.
             let mut s = 0.0;
             for b in 0..6 {
@@ -394,11 +397,13 @@ fn bias_minus_contact_forces(
     jac: &[DMatrix<f64>; 2],
     f: &[Vector6<f64>; 2],
 ) {
-    for (c, (o, hc)) in out.iter_mut().zip(h.iter()).enumerate() {
+    let cols = [0, 1].map(|foot| jac[foot].as_slice().chunks_exact(6));
+    let [left, right] = cols;
+    for ((o, hc), (jl, jr)) in out.iter_mut().zip(h.iter()).zip(left.zip(right)) {
         let mut s = 0.0;
-        for foot in 0..2 {
+        for (foot, col) in [jl, jr].into_iter().enumerate() {
             for r in 0..6 {
-                s += jac[foot][(r, c)] * f[foot][r];
+                s += col[r] * f[foot][r];
             }
         }
         *o = hc - s;

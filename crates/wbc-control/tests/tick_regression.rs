@@ -17,8 +17,9 @@
 //! the tick's largest torque (at least 1 N·m). A joint whose torque is near zero cannot be
 //! held to 1e-12 of itself, nor of 1 N·m: the task Gram matrix ΛΛᵀ has a condition
 //! number near 5 · 10⁵ on the standing iCub, and factoring it by another correct order of
-//! operations (nalgebra's fixed-size Cholesky instead of faer's fused multiply-add
-//! kernels) moved `torso_roll` by 2.3 · 10⁻¹² N·m, 2.6 · 10⁻¹³ of that tick's torques.
+//! operations than faer's fused multiply-add kernels moves `torso_roll` by more than
+//! 10⁻¹² N·m: nalgebra's fixed-size Cholesky by 2.3 · 10⁻¹², 2.6 · 10⁻¹³ of that tick's
+//! torques; the hierarchy's own (`small_cholesky`) by 1.4 · 10⁻¹², 1.6 · 10⁻¹³.
 
 mod common;
 
