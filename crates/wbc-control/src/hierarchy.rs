@@ -254,6 +254,7 @@ impl Buffers {
         // this size a matrix view's construction (its bounds checks) cost as much as the
         // arithmetic on it.
         let nv = m.nrows();
+        debug_assert!(jac.iter().all(|j| j.nrows() == 6), "sole Jacobians are 6 × nv");
         for (j, row) in self.ct.iter_mut().enumerate() {
             // M is symmetric: row j of M_jb is the base part of column 6 + j.
             let b_j = Vector6::from_column_slice(&m.as_slice()[(6 + j) * nv..(6 + j) * nv + 6]);
@@ -329,7 +330,7 @@ fn factor_gram(
     use BlockStructure::{Rectangular, TriangularLower};
     let c = a.nrows();
     let view = faer::MatMut::from_column_major_slice_mut(out.as_flattened_mut(), C, C);
-    // Only the lower triangle: the factorisation reads nothing else.
+    // Only the lower triangle: the factor uses nothing else.
     triangular::matmul(
         view.submatrix_mut(0, 0, c, c),
         TriangularLower,

@@ -3,9 +3,11 @@
 //!
 //! faer's factor and solve are built for matrices of any size: at 12 × 12 their blocking,
 //! dispatch and SIMD set-up cost 6 100 instructions per matrix (2 800 the factor, 3 300
-//! the solve) against 3 000 for the loops below (docs/benchmarks.md). The storage is column-major, as faer's (column
-//! `j` is `a[j]`), so that faer's product can fill it; only the lower triangle is read and
-//! written. Cross-checked against faer's factor and solve on random matrices
+//! the solve) against 3 000 for the loops below (docs/benchmarks.md). The storage is
+//! column-major, as faer's (column `j` is `a[j]`), so that faer's product can fill it.
+//! Only the lower triangle of the leading block is written; the factor reads whole
+//! columns (fixed-length loops) and throws away what it computes from the rest.
+//! Cross-checked against faer's factor and solve on random matrices
 //! (`tests/small_cholesky.rs`).
 
 /// The pivot at which the matrix was found not positive definite (its value there).

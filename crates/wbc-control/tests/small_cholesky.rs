@@ -68,6 +68,18 @@ fn factor_and_solve_match_faers_on_random_matrices() {
         let junk = [0.0, 1e300, f64::NAN][case % 3];
         let mut p = packed(&a, junk);
         factor_in_place(&mut p, n).expect("positive definite");
+        // ... and is left as it was: only the leading block's lower triangle is written.
+        for j in 0..N {
+            for i in 0..N {
+                if i < j || i >= n || j >= n {
+                    assert!(
+                        p[j][i].to_bits() == junk.to_bits(),
+                        "case {case} (n = {n}): entry ({i}, {j}) written: {}",
+                        p[j][i]
+                    );
+                }
+            }
+        }
         // The factors agree to rounding where the matrix lets them (its condition number
         // below ~1e4); beyond, each is as good as the other: the reconstruction test below.
         if spread <= 100.0 {

@@ -292,7 +292,7 @@ impl PlanLog {
                 StepText(c)
             );
         }
-        if let Some(d) = followed {
+        if let Some(d) = followed_now(e, followed) {
             warn!(
                 "plan: the moved landing is down; the footsteps after it move with it by \
                  ({:+.1}, {:+.1}) mm, so that the walk goes on from where the push put the \
@@ -310,6 +310,13 @@ impl PlanLog {
             );
         }
     }
+}
+
+/// The footsteps' move to log: only with the touch-down that made it (`new_events`, the
+/// bits new since the last observation). The outputs it comes from are published again on
+/// a wake without a new state, and the line must not be.
+fn followed_now(new_events: u32, followed: Option<[f64; 2]>) -> Option<[f64; 2]> {
+    followed.filter(|_| new_events & EVENT_TOUCHDOWN != 0)
 }
 
 /// `step 1, stance left`, or `step 0` before the first step.
@@ -541,6 +548,27 @@ mod tests {
         assert_eq!(log.observe(&c), PlanChange::default());
         log.reset();
         assert_eq!(log.observe(&c).phase, None);
+    }
+
+    /// The footsteps' move is logged with its touch-down, once: the same outputs observed
+    /// again (a wake without a new state) log nothing.
+    #[test]
+    fn the_footsteps_move_is_logged_once_with_its_touch_down() {
+        let mut log = PlanLog::default();
+        let mut c = ContactState {
+            in_contact: [true; 2],
+            ..ContactState::default()
+        };
+        log.observe(&c);
+        c.events = EVENT_TOUCHDOWN;
+        let d = Some([0.0, 0.013]);
+        assert_eq!(followed_now(log.observe(&c).new_events, d), d);
+        assert_eq!(followed_now(log.observe(&c).new_events, d), None);
+        // Nothing moved: nothing to log, touch-down or not.
+        c.events = 0;
+        log.observe(&c);
+        c.events = EVENT_TOUCHDOWN;
+        assert_eq!(followed_now(log.observe(&c).new_events, None), None);
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! Featherstone's tree-sparse Cholesky factor `M = LᵀL` of the mass matrix, allocation-free
 //! (forward dynamics, the controller's hierarchy). Matrices without the tree's structure
-//! (the plant's step matrix, the controller's task Gram matrices) use faer's dense factor.
+//! use dense factors: the plant's step matrix faer's, the controller's 12 × 12 task Gram
+//! matrices `wbc_control::small_cholesky`.
 //!
 //! The tree-sparse factor ([`mass_matrix_ltl`], RBDA §6.5) runs from the leaves to the
 //! root. With degrees of freedom numbered parents first, `M[i][j]` is zero unless one of

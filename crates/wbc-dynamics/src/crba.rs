@@ -33,8 +33,8 @@ pub fn crba_from_kinematics(model: &Model, data: &mut Data) {
 
 /// [`crba_from_kinematics`] on the composite inertias already in `data.ycrb`: those
 /// [`crate::ccrba`] (or [`crate::ccrba_from_kinematics`]) computed from the same
-/// kinematics, which the controller's tick has anyway. Computing them again was 2 200
-/// of the tick's instructions. With any other `data.ycrb` the matrix is wrong.
+/// kinematics, which the controller's tick has anyway. Computing them again was about
+/// 1 100 of the tick's instructions. With any other `data.ycrb` the matrix is wrong.
 pub fn crba_from_composite_inertias(model: &Model, data: &mut Data) {
     let (nb, nv) = (model.nbodies(), model.nv());
     let x0 = data.omi[0];
