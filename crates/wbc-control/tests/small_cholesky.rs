@@ -2,8 +2,8 @@
 //! factor and solve on random symmetric positive definite matrices of every size it
 //! serves (1 to 12), well and badly conditioned, with garbage where it must not look.
 
-use faer::linalg::cholesky::llt;
-use faer::{Mat, Par};
+use faer::linalg::solvers::Solve;
+use faer::Mat;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use wbc_control::small_cholesky::{factor_in_place, solve_in_place, NotPositiveDefinite};
@@ -30,14 +30,7 @@ fn faer_reference(a: &Mat<f64>, rhs: &[f64]) -> (Mat<f64>, Vec<f64>) {
     let n = a.nrows();
     let llt = a.llt(faer::Side::Lower).expect("faer: positive definite");
     let l = llt.L().to_owned();
-    let mut x = Mat::from_fn(n, 1, |i, _| rhs[i]);
-    let mut mem = dyn_stack::MemBuffer::new(llt::solve::solve_in_place_scratch::<f64>(n, 1, Par::Seq));
-    llt::solve::solve_in_place(
-        l.as_ref(),
-        x.as_mut(),
-        Par::Seq,
-        dyn_stack::MemStack::new(&mut mem),
-    );
+    let x = llt.solve(Mat::from_fn(n, 1, |i, _| rhs[i]));
     (l, (0..n).map(|i| x[(i, 0)]).collect())
 }
 
