@@ -30,6 +30,7 @@
 
 use faer::linalg::matmul::triangular::{self, BlockStructure};
 use faer::{Accum, Par};
+use multiversion::multiversion;
 use nalgebra::{Cholesky, Const, DMatrix, DVector, SMatrix, Vector6};
 use wbc_dynamics::cholesky::{ltl_solve, ltl_solve_transposed, mass_matrix_ltl, TreeCholesky};
 use wbc_dynamics::{Data, Model};
@@ -121,34 +122,7 @@ impl Hierarchy {
         reg: &Regularisation,
         tau: &mut [f64],
     ) -> Result<(), ControlFault> {
-        // The task's feet, packed: rows 6k..6k+6 of every C-block are the k-th of them; the
-        // entries past c stay zero and cost only the arithmetic on zeros.
-        let mut feet = [0usize; 2];
-        let mut nfeet = 0;
-        for (foot, task) in tasks.foot_tasks.iter().enumerate() {
-            if task.is_some() {
-                feet[nfeet] = foot;
-                nfeet += 1;
-            }
-        }
-        let feet = &feet[..nfeet];
-        if feet.is_empty() {
-            return Err(ControlFault::NoContact);
-        }
-        let b = &mut self.buf;
-        b.rows = 6 * nfeet;
-
-        mass_matrix_ltl(model, data).map_err(|_| ControlFault::NotPositiveDefinite("mass matrix"))?;
-        let (m, l, h) = (&data.mass_matrix, &data.mass_ltl, &data.nle);
-        b.force_task(l, h, tasks, feet, reg, tau)?;
-        b.posture_residual(l, tasks.posture_acc, tau);
-        let base = m
-            .fixed_view::<6, 6>(0, 0)
-            .into_owned()
-            .cholesky()
-            .ok_or(ControlFault::NotPositiveDefinite("base block of the mass matrix"))?;
-        b.posture_constraint(m, &base, tasks.jac, feet, tasks.sqrt_w);
-        b.posture_in_null_space(m, &base, tasks.sqrt_w, reg, tau)
+        solve(&mut self.buf, model, data, tasks, reg, tau)
     }
 
     /// `Λ = J M⁻¹ S` of the last tick (c × n): the rows of the feet in the top task.
@@ -157,9 +131,53 @@ impl Hierarchy {
     }
 }
 
+/// [`Hierarchy::solve`], compiled also for AVX2 and chosen at run time: the 12-wide rows
+/// of its loops then take four values per instruction instead of SSE2's two. The
+/// operations and their order are the same (no fused multiply-add), so the torques are
+/// the same to the bit. What it calls outside this module is multiversioned on its own
+/// (the tree-sparse solves) or not at all (faer's products choose their own kernels).
+#[multiversion(targets("x86_64+avx2"))]
+fn solve(
+    b: &mut Buffers,
+    model: &Model,
+    data: &mut Data,
+    tasks: &Tasks,
+    reg: &Regularisation,
+    tau: &mut [f64],
+) -> Result<(), ControlFault> {
+    // The task's feet, packed: rows 6k..6k+6 of every C-block are the k-th of them; the
+    // entries past c stay zero and cost only the arithmetic on zeros.
+    let mut feet = [0usize; 2];
+    let mut nfeet = 0;
+    for (foot, task) in tasks.foot_tasks.iter().enumerate() {
+        if task.is_some() {
+            feet[nfeet] = foot;
+            nfeet += 1;
+        }
+    }
+    let feet = &feet[..nfeet];
+    if feet.is_empty() {
+        return Err(ControlFault::NoContact);
+    }
+    b.rows = 6 * nfeet;
+
+    mass_matrix_ltl(model, data).map_err(|_| ControlFault::NotPositiveDefinite("mass matrix"))?;
+    let (m, l, h) = (&data.mass_matrix, &data.mass_ltl, &data.nle);
+    b.force_task(l, h, tasks, feet, reg, tau)?;
+    b.posture_residual(l, tasks.posture_acc, tau);
+    let base = m
+        .fixed_view::<6, 6>(0, 0)
+        .into_owned()
+        .cholesky()
+        .ok_or(ControlFault::NotPositiveDefinite("base block of the mass matrix"))?;
+    b.posture_constraint(m, &base, tasks.jac, feet, tasks.sqrt_w);
+    b.posture_in_null_space(m, &base, tasks.sqrt_w, reg, tau)
+}
+
 impl Buffers {
     /// The force task: `P`, `w`, `Q` (whose joint rows are `Λᵀ`), `ΛΛᵀ` factored with its
     /// rank checked, and `τ_f = Λᵀ(ΛΛᵀ)⁻¹(Pᵀw − J̇ν + a*)` into `tau`.
+    #[inline(always)]
     fn force_task(
         &mut self,
         l: &TreeCholesky,
@@ -217,6 +235,7 @@ impl Buffers {
 
     /// The posture's residual `r = s̈* − SᵀM⁻¹(Sτ_f + J_cᵀf* − h) = s̈* − SᵀL⁻¹(L⁻ᵀSτ_f − w)`
     /// into `self.r`, `tau` holding `τ_f`.
+    #[inline(always)]
     fn posture_residual(&mut self, l: &TreeCholesky, posture_acc: &[f64], tau: &[f64]) {
         let x = self.x.as_flattened_mut();
         x[..6].fill(0.0);
@@ -233,6 +252,7 @@ impl Buffers {
 
     /// The weighted constraint `Ĉᵀ = (J_jᵀ − M_jb M_bb⁻¹ J_bᵀ) W^(−1/2)` into `self.ct`,
     /// and `r̂ = W^(1/2) r`: with them the unweighted projection of `r̂` gives `W^(1/2) u`.
+    #[inline(always)]
     fn posture_constraint(
         &mut self,
         m: &DMatrix<f64>,
@@ -274,6 +294,7 @@ impl Buffers {
     }
 
     /// `u = r − Cᵀ(CCᵀ)⁻¹C r` (weighted), then `τ += τ' = G⁻¹u = M_jj u − M_jb M_bb⁻¹(M_bj u)`.
+    #[inline(always)]
     fn posture_in_null_space(
         &mut self,
         m: &DMatrix<f64>,
@@ -321,6 +342,7 @@ impl Buffers {
 /// leading c × c block, c = A's rows), `δ` Tikhonov damping relative to the mean
 /// eigenvalue (`eps`, see [`damp`]). faer forms the product; the factor is
 /// [`small_cholesky`]'s, made for this size.
+#[inline(always)]
 fn factor_gram(
     out: &mut Gram,
     a: faer::MatRef<'_, f64>,
@@ -370,6 +392,7 @@ fn clean_upper_vector_state() {
 }
 
 /// `out = Σ_k c_k row_k`.
+#[inline(always)]
 fn combine_rows(rows: &[[f64; C]], coeffs: impl Iterator<Item = f64>, out: &mut [f64]) {
     out.fill(0.0);
     for (row, c) in rows.iter().zip(coeffs) {
@@ -378,7 +401,7 @@ fn combine_rows(rows: &[[f64; C]], coeffs: impl Iterator<Item = f64>, out: &mut 
 }
 
 /// `y += α x`.
-#[inline]
+#[inline(always)]
 fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
     for (yi, xi) in y.iter_mut().zip(x) {
         *yi += alpha * xi;
@@ -386,12 +409,13 @@ fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
 }
 
 /// `Σ a_i b_i`.
-#[inline]
+#[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// `out = h − J_cᵀ f*` (nv).
+#[inline(always)]
 fn bias_minus_contact_forces(
     out: &mut [f64],
     h: &DVector<f64>,

@@ -25,6 +25,7 @@ pub struct NotPositiveDefinite {
 ///
 /// # Panics
 /// If `n > N`.
+#[inline(always)]
 pub fn factor_in_place<const N: usize>(a: &mut [[f64; N]; N], n: usize) -> Result<(), NotPositiveDefinite> {
     assert!(n <= N, "a {n} × {n} block of a {N} × {N} matrix");
     for j in 0..n {
@@ -59,6 +60,7 @@ pub fn factor_in_place<const N: usize>(a: &mut [[f64; N]; N], n: usize) -> Resul
 ///
 /// # Panics
 /// If `x.len() > N`.
+#[inline(always)]
 pub fn solve_in_place<const N: usize>(l: &[[f64; N]; N], x: &mut [f64]) {
     let n = x.len();
     assert!(n <= N, "a right-hand side of {n} for a {N} × {N} factor");

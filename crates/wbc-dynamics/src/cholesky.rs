@@ -9,7 +9,12 @@
 //! fill-in: `L[i][j]` is non-zero only for `j` an ancestor of `i` (or `i` itself). On the
 //! reduced iCub (29 DOF, depth ≤ 13) that is a quarter of the dense factor's work, and a
 //! solve with `L` or `Lᵀ` costs one multiply-add per (DOF, ancestor) pair.
+//!
+//! The factor and the solves are compiled a second time for AVX2 and chosen at run time
+//! (`multiversion`): the same operations in the same order, so the same results to the
+//! bit, with four values per instruction on the rows of a many-column solve.
 
+use multiversion::multiversion;
 use nalgebra::DMatrix;
 
 use crate::data::Data;
@@ -99,6 +104,7 @@ impl TreeCholesky {
 /// Featherstone's `M = LᵀL` of `data.mass_matrix` (from [`crate::crba()`]) into
 /// `data.mass_ltl`. Reads only the lower triangle's entries on the tree's pattern. After an
 /// error `data.mass_ltl` holds a partial factor and must not be used.
+#[multiversion(targets("x86_64+avx2"))]
 pub fn mass_matrix_ltl(model: &Model, data: &mut Data) -> Result<(), NotPositiveDefinite> {
     let (m, f) = (&data.mass_matrix, &mut data.mass_ltl);
     let nv = f.nv();
@@ -163,42 +169,100 @@ pub fn mass_matrix_ltl(model: &Model, data: &mut Data) -> Result<(), NotPositive
 
 /// Solves `Lᵀ Y = X` in place for the factor of [`mass_matrix_ltl`]; `x[k]` is row `k` of
 /// `X` (`W = 1` for a vector).
+#[multiversion(targets("x86_64+avx2"))]
 pub fn ltl_solve_transposed<const W: usize>(l: &TreeCholesky, x: &mut [[f64; W]]) {
-    assert_eq!(x.len(), l.nv(), "one row of X per DOF");
-    for i in (0..l.nv()).rev() {
-        let inv = 1.0 / l.diag[i];
+    let nv = l.nv();
+    assert_eq!(x.len(), nv, "one row of X per DOF");
+    // Every joint row ends with the six base DOFs 5, 4, …, 0 (the pattern of
+    // [`dof_parent`]): their updates are summed in registers and applied once before the
+    // base rows, instead of six indexed read-modify-writes per joint row (the base entries
+    // are 6 · n of the factor's n + 6 rows; this alone took a fifth of a solve).
+    let mut base = [[0.0f64; W]; 6];
+    for i in (6..nv).rev() {
         let mut xi = x[i];
         // A row of zeros stays zero and changes nothing above it: a Jacobian's transpose
         // is zero on every DOF its frame does not depend on (for the soles: arms, torso).
         if xi.iter().all(|&v| v == 0.0) {
             continue;
         }
+        let inv = 1.0 / l.diag[i];
         for v in xi.iter_mut() {
             *v *= inv;
         }
         x[i] = xi;
         let (s, e) = (l.start[i], l.start[i + 1]);
-        // Zipped slices: one bounds check per row, not two per entry (12 % fewer
-        // instructions in the controller's tick's solves).
-        for (&lij, &j) in l.values[s..e].iter().zip(&l.cols[s..e]) {
+        let (joints, b) = l.values[s..e].split_at(e - s - 6);
+        // Zipped slices: one bounds check per row, not two per entry.
+        for (&lij, &j) in joints.iter().zip(&l.cols[s..e - 6]) {
             let xj = &mut x[j];
             for w in 0..W {
                 xj[w] -= lij * xi[w];
+            }
+        }
+        for (m, &lij) in b.iter().enumerate() {
+            for w in 0..W {
+                base[5 - m][w] += lij * xi[w];
+            }
+        }
+    }
+    for (xa, ba) in x.iter_mut().zip(&base) {
+        for w in 0..W {
+            xa[w] -= ba[w];
+        }
+    }
+    // The base rows: row a's ancestors are a − 1, …, 0.
+    for a in (0..6).rev() {
+        let inv = 1.0 / l.diag[a];
+        let mut xa = x[a];
+        for v in xa.iter_mut() {
+            *v *= inv;
+        }
+        x[a] = xa;
+        for (m, &lab) in l.values[l.start[a]..l.start[a + 1]].iter().enumerate() {
+            let xb = &mut x[a - 1 - m];
+            for w in 0..W {
+                xb[w] -= lab * xa[w];
             }
         }
     }
 }
 
 /// Solves `L Y = X` in place, rows as in [`ltl_solve_transposed`].
+#[multiversion(targets("x86_64+avx2"))]
 pub fn ltl_solve<const W: usize>(l: &TreeCholesky, x: &mut [[f64; W]]) {
-    assert_eq!(x.len(), l.nv(), "one row of X per DOF");
-    for i in 0..l.nv() {
+    let nv = l.nv();
+    assert_eq!(x.len(), nv, "one row of X per DOF");
+    for a in 0..6 {
+        let mut xa = x[a];
+        for (m, &lab) in l.values[l.start[a]..l.start[a + 1]].iter().enumerate() {
+            let xb = &x[a - 1 - m];
+            for w in 0..W {
+                xa[w] -= lab * xb[w];
+            }
+        }
+        let inv = 1.0 / l.diag[a];
+        for v in xa.iter_mut() {
+            *v *= inv;
+        }
+        x[a] = xa;
+    }
+    // The base's solution, read by every joint row (its last six entries), kept in a
+    // local copy instead of six indexed loads per row.
+    let mut base = [[0.0f64; W]; 6];
+    base.copy_from_slice(&x[..6]);
+    for i in 6..nv {
         let mut xi = x[i];
         let (s, e) = (l.start[i], l.start[i + 1]);
-        for (&lij, &j) in l.values[s..e].iter().zip(&l.cols[s..e]) {
+        let (joints, b) = l.values[s..e].split_at(e - s - 6);
+        for (&lij, &j) in joints.iter().zip(&l.cols[s..e - 6]) {
             let xj = &x[j];
             for w in 0..W {
                 xi[w] -= lij * xj[w];
+            }
+        }
+        for (m, &lij) in b.iter().enumerate() {
+            for w in 0..W {
+                xi[w] -= lij * base[5 - m][w];
             }
         }
         let inv = 1.0 / l.diag[i];

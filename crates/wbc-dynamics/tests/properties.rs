@@ -143,6 +143,74 @@ fn tree_sparse_solves_of_a_jacobian_transpose_match_the_dense_factor() {
     }
 }
 
+/// A block solve is its columns' solves: the same operations in the same order, whatever
+/// the width. From four right-hand sides on, the solves run a second compilation of the
+/// same code (AVX2, chosen at run time where the CPU has it; `W = 1` never does), so on
+/// such a machine this checks that the two compilations agree exactly, zero rows (the
+/// Jacobian's, skipped only when the whole row is zero) included.
+#[test]
+fn a_block_solve_equals_its_columns_solved_one_by_one_exactly() {
+    use rand::Rng;
+    const WIDTH: usize = 12;
+    for model in models() {
+        let nv = model.nv();
+        let mut data = Data::new(&model);
+        let sole = model.frame_id("r_sole").unwrap();
+        let mut jac = DMatrix::zeros(6, nv);
+        let mut rng = common::rng(9);
+        for _ in 0..10 {
+            let (q, _, _) = common::random_state(&model, &mut rng);
+            crba(&model, &mut data, &q);
+            frame_jacobian(&model, &data, sole, &mut jac);
+            mass_matrix_ltl(&model, &mut data).unwrap();
+            // Six columns of the sole's Jᵀ (whole rows of zeros on the other branches),
+            // six random ones.
+            let blocks: Vec<[f64; WIDTH]> = (0..nv)
+                .map(|k| {
+                    std::array::from_fn(|c| {
+                        if c < 6 {
+                            jac[(c, k)]
+                        } else {
+                            rng.random_range(-2.0..2.0)
+                        }
+                    })
+                })
+                .collect();
+            for solve in [Solve::Transposed, Solve::Both] {
+                let mut wide = blocks.clone();
+                solve.run(&data, &mut wide);
+                for c in 0..WIDTH {
+                    let mut column: Vec<[f64; 1]> = blocks.iter().map(|row| [row[c]]).collect();
+                    solve.run(&data, &mut column);
+                    for k in 0..nv {
+                        assert!(
+                            wide[k][c] == column[k][0],
+                            "{solve:?}, row {k}, column {c}: {:e} in the block, {:e} alone",
+                            wide[k][c],
+                            column[k][0]
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Solve {
+    Transposed,
+    Both,
+}
+
+impl Solve {
+    fn run<const W: usize>(self, data: &Data, x: &mut [[f64; W]]) {
+        ltl_solve_transposed(&data.mass_ltl, x);
+        if let Solve::Both = self {
+            ltl_solve(&data.mass_ltl, x);
+        }
+    }
+}
+
 #[test]
 fn the_tree_sparse_factor_refuses_a_matrix_that_is_not_positive_definite() {
     let model = common::icub_reduced();
