@@ -109,10 +109,13 @@ pub fn mass_matrix_ltl(model: &Model, data: &mut Data) -> Result<(), NotPositive
     let (m, f) = (&data.mass_matrix, &mut data.mass_ltl);
     let nv = f.nv();
     assert_eq!(nv, model.nv(), "mass_ltl was made for another model");
+    // M[k][c] of column-major storage, c < k: the lower triangle.
+    let ms = m.as_slice();
     for k in 0..nv {
-        f.diag[k] = m[(k, k)];
-        for p in f.start[k]..f.start[k + 1] {
-            f.values[p] = m[(k, f.cols[p])];
+        f.diag[k] = ms[k * nv + k];
+        let (s, e) = (f.start[k], f.start[k + 1]);
+        for (v, &c) in f.values[s..e].iter_mut().zip(&f.cols[s..e]) {
+            *v = ms[c * nv + k];
         }
     }
     // Every joint row ends with the six base DOFs (5, 4, …, 0): their Schur updates of the
@@ -143,20 +146,41 @@ pub fn mass_matrix_ltl(model: &Model, data: &mut Data) -> Result<(), NotPositive
         }
         // The Schur complement of k on its ancestors: M[i][j] −= L[k][i] L[k][j]. The
         // ancestors of i = anc_k[m] are anc_k[m + 1..], so row i lines up with that tail.
-        let joint_ancestors = if k >= 6 { row_k.len() - 6 } else { row_k.len() };
-        for m in 0..joint_ancestors {
-            let i = f.cols[s + m];
-            let lki = row_k[m];
-            f.diag[i] -= lki * lki;
-            let si = f.start[i];
-            let row_i = &mut before[si..si + row_k.len() - m - 1];
-            for (t, lkj) in row_i.iter_mut().zip(&row_k[m + 1..]) {
-                *t -= lki * lkj;
+        if k < 6 {
+            for m in 0..row_k.len() {
+                let i = f.cols[s + m];
+                let lki = row_k[m];
+                f.diag[i] -= lki * lki;
+                let si = f.start[i];
+                let row_i = &mut before[si..si + row_k.len() - m - 1];
+                for (t, lkj) in row_i.iter_mut().zip(&row_k[m + 1..]) {
+                    *t -= lki * lkj;
+                }
             }
-        }
-        if k >= 6 {
+        } else {
+            // A joint's row is its joint ancestors, then the six base DOFs; so is the row
+            // of each joint ancestor, shorter in its joint part only. The base part is a
+            // fixed six-entry update (unrolled), the joint part a short loop: one loop over
+            // both cost more in its set-up than in its arithmetic.
+            let joint_ancestors = row_k.len() - 6;
+            let (kj, kb) = row_k.split_at(joint_ancestors);
+            let b: &[f64; 6] = kb.try_into().expect("six base DOFs");
+            for m in 0..joint_ancestors {
+                let i = f.cols[s + m];
+                let lki = kj[m];
+                f.diag[i] -= lki * lki;
+                let si = f.start[i];
+                let tail = joint_ancestors - m - 1;
+                let (ij, ib) = before[si..si + tail + 6].split_at_mut(tail);
+                for (t, lkj) in ij.iter_mut().zip(&kj[m + 1..]) {
+                    *t -= lki * lkj;
+                }
+                let ib: &mut [f64; 6] = ib.try_into().expect("six base DOFs");
+                for (t, lkj) in ib.iter_mut().zip(b) {
+                    *t -= lki * lkj;
+                }
+            }
             // row_k's last six values are L[k][5], …, L[k][0].
-            let b: &[f64; 6] = row_k[joint_ancestors..].try_into().expect("six base DOFs");
             for x in 0..6 {
                 for y in x..6 {
                     base[5 - x][5 - y] += b[x] * b[y];
