@@ -32,6 +32,10 @@ pub struct Gains {
     /// unweighted least squares leans the light torso, whose roll moves the CoM most per
     /// radian; weighting the torso makes the legs carry the move.
     pub posture_weights: std::collections::BTreeMap<String, f64>,
+    /// `[K_p^q, K_d^q]` (s⁻², s⁻¹) of each named joint, in place of `posture_stiffness`
+    /// and `posture_damping` for that joint: a posture stiff in the sagittal joints
+    /// (hip, knee and ankle pitch, torso pitch) and soft in the others, say.
+    pub posture_joint_gains: std::collections::BTreeMap<String, [f64; 2]>,
 }
 
 impl Default for Gains {
@@ -45,6 +49,7 @@ impl Default for Gains {
             posture_stiffness: 50.0,
             posture_damping: 14.0,
             posture_weights: Default::default(),
+            posture_joint_gains: Default::default(),
         }
     }
 }
@@ -344,6 +349,7 @@ pub const RANGES: &[Range] = &[
     Range::new("gains.posture_stiffness", 0.0, 1e5, "s⁻²").above_min(),
     Range::new("gains.posture_damping", 0.0, 1e3, "s⁻¹").above_min(),
     Range::new("gains.posture_weights.*", 0.0, 1e6, "").above_min(),
+    Range::new("gains.posture_joint_gains.*[]", 0.0, 1e5, "s⁻², s⁻¹").above_min(),
     Range::new("distribution.moment_weight", 0.0, 1e9, "").above_min(),
     Range::new("distribution.min_normal_force", 0.0, 1e4, "N"),
     // Below about a sixth of the iCub's weight per foot, two feet could not carry a robot
@@ -530,6 +536,10 @@ impl ControlConfig {
         positive("distribution.residual_angular_weight", d.residual_angular_weight)?;
         for (name, w) in &self.gains.posture_weights {
             positive(&format!("gains.posture_weights.{name}"), *w)?;
+        }
+        for (name, [kp, kd]) in &self.gains.posture_joint_gains {
+            positive(&format!("gains.posture_joint_gains.{name}[0]"), *kp)?;
+            positive(&format!("gains.posture_joint_gains.{name}[1]"), *kd)?;
         }
         let f = self.friction_compensation;
         if !(f.is_finite() && (0.0..=2.0).contains(&f)) {

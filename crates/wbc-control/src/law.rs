@@ -233,12 +233,29 @@ pub fn ft_reading_from_contact_wrench(
     [fm.x, fm.y, fm.z, nm.x, nm.y, nm.z]
 }
 
-/// Equation (7): posture reference accelerations `s̈* = −K_d ṡ − K_p (s − s_d)` (the seed's
-/// posture reference is constant).
-pub fn posture_reference(gains: &Gains, s: &[f64], ds: &[f64], s_d: &[f64], out: &mut [f64]) {
+/// Equation (7): posture reference accelerations `s̈*ᵢ = −K_d,ᵢ ṡᵢ − K_p,ᵢ (sᵢ − s_d,ᵢ)` (the
+/// seed's posture reference is constant); `gains[i]` is joint i's `[K_p, K_d]`
+/// ([`posture_gains`]).
+pub fn posture_reference(gains: &[[f64; 2]], s: &[f64], ds: &[f64], s_d: &[f64], out: &mut [f64]) {
     for i in 0..s.len() {
-        out[i] = -gains.posture_damping * ds[i] - gains.posture_stiffness * (s[i] - s_d[i]);
+        let [kp, kd] = gains[i];
+        out[i] = -kd * ds[i] - kp * (s[i] - s_d[i]);
     }
+}
+
+/// Each joint's posture `[K_p, K_d]` in model joint order: `gains.posture_joint_gains` for
+/// the joints it names, `posture_stiffness` / `posture_damping` for the others. `Err`
+/// carries a name the model does not have.
+pub fn posture_gains(gains: &Gains, joint_names: &[String]) -> Result<Vec<[f64; 2]>, String> {
+    let mut out = vec![[gains.posture_stiffness, gains.posture_damping]; joint_names.len()];
+    for (name, g) in &gains.posture_joint_gains {
+        let i = joint_names
+            .iter()
+            .position(|n| n == name)
+            .ok_or_else(|| name.clone())?;
+        out[i] = *g;
+    }
+    Ok(out)
 }
 
 /// Saturation to `±limit` and to a rate `±rate·dt` around the previous output.

@@ -82,8 +82,9 @@ pub enum ControlFault {
 pub enum SetupError {
     #[error(transparent)]
     Model(#[from] wbc_dynamics::ModelError),
-    #[error("torque limit for `{0}`, which the controlled model does not have")]
-    UnknownJoint(String),
+    /// A joint named under `key` that the controlled model does not have.
+    #[error("`{key}` names `{name}`, which the controlled model does not have")]
+    UnknownJoint { key: &'static str, name: String },
     #[error("{0}")]
     Invalid(String),
 }
@@ -270,6 +271,8 @@ pub struct Controller {
     rest_gravity: Vec<f64>,
     /// `√wᵢ` of the posture weights, in model joint order.
     posture_sqrt_weights: Vec<f64>,
+    /// Each joint's posture `[K_p, K_d]`, in model joint order ([`law::posture_gains`]).
+    posture_gains: Vec<[f64; 2]>,
     n: usize,
     q: Vec<f64>,
     v: Vec<f64>,
@@ -347,6 +350,11 @@ impl Controller {
         let friction_scale = cfg.friction_compensation;
         let friction = (0..n).map(|i| friction_scale * model.joint_damping(i)).collect();
         let posture_sqrt_weights = posture_sqrt_weights(&model, &cfg)?;
+        let posture_gains =
+            law::posture_gains(&cfg.gains, model.joint_names()).map_err(|name| SetupError::UnknownJoint {
+                key: "control.gains.posture_joint_gains",
+                name,
+            })?;
         let weight = model.total_mass() * model.gravity().norm();
         let plan = ContactPlan::new(&cfg.sequence, cfg.distribution.max_normal_force, weight);
         let support = cfg.support.index();
@@ -398,6 +406,7 @@ impl Controller {
             limits,
             friction,
             posture_sqrt_weights,
+            posture_gains,
             n,
             hierarchy: Hierarchy::new(n, nv),
             out: Outputs::new(n),
@@ -940,7 +949,7 @@ impl Controller {
         crba_from_composite_inertias(&self.model, &mut self.data);
         nonlinear_effects_from_kinematics(&self.model, &mut self.data, &self.v);
         law::posture_reference(
-            &self.cfg.gains,
+            &self.posture_gains,
             &self.q[7..],
             inputs.joint_velocities,
             &self.posture_ref,
@@ -1084,7 +1093,10 @@ fn jacobian_times(jac: &DMatrix<f64>, v: &[f64]) -> Vector6<f64> {
 fn torque_limits(model: &Model, cfg: &ControlConfig) -> Result<Vec<f64>, SetupError> {
     for name in cfg.torque_limits.keys() {
         if model.joint_index(name).is_none() {
-            return Err(SetupError::UnknownJoint(name.clone()));
+            return Err(SetupError::UnknownJoint {
+                key: "control.torque_limits",
+                name: name.clone(),
+            });
         }
     }
     Ok((0..model.njoints())
@@ -1123,9 +1135,10 @@ fn leg_joints(model: &Model, soles: [FrameId; 2]) -> Option<[[usize; 6]; 2]> {
 fn posture_sqrt_weights(model: &Model, cfg: &ControlConfig) -> Result<Vec<f64>, SetupError> {
     let mut sqrt_w = vec![1.0; model.njoints()];
     for (name, &w) in &cfg.gains.posture_weights {
-        let i = model
-            .joint_index(name)
-            .ok_or_else(|| SetupError::UnknownJoint(name.clone()))?;
+        let i = model.joint_index(name).ok_or_else(|| SetupError::UnknownJoint {
+            key: "control.gains.posture_weights",
+            name: name.clone(),
+        })?;
         sqrt_w[i] = w.sqrt();
     }
     Ok(sqrt_w)

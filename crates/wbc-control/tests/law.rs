@@ -116,14 +116,55 @@ fn null_space_reach(ctrl: &Controller, data: &mut Data) -> DMatrix<f64> {
 /// the optimum the posture error `s̈ − s̈*` has no component the null space can reach:
 /// `N_Λ SᵀM⁻¹S (s̈ − s̈*) = 0`. Undamped here, so that the optimum is exact (with the
 /// default 1e-10 damping the gradient is that damping times `τ₀`).
+///
+/// Run twice: with one posture gain pair for every joint, and with per-joint gains on the
+/// sagittal joints (`gains.posture_joint_gains`), the reference then computed with each
+/// joint's own pair; were the law to use the common pair, its optimum would miss it.
 #[test]
 fn the_posture_task_is_optimal_in_the_null_space() {
+    for joint_gains in [false, true] {
+        posture_task_is_optimal(joint_gains);
+    }
+}
+
+#[test]
+fn posture_gains_for_a_joint_the_model_lacks_are_refused_naming_the_key() {
+    let mut cfg = permissive();
+    cfg.gains
+        .posture_joint_gains
+        .insert("l_hip_pich".into(), [100.0, 20.0]);
+    let text = match Controller::new(common::reduced_icub(), cfg) {
+        Ok(_) => panic!("a posture gain for a joint the model lacks was accepted"),
+        Err(e) => e.to_string(),
+    };
+    assert!(
+        text.contains("control.gains.posture_joint_gains") && text.contains("`l_hip_pich`"),
+        "{text}"
+    );
+}
+
+fn posture_task_is_optimal(joint_gains: bool) {
     let mut cfg = permissive();
     cfg.regularisation.posture_task = 0.0;
+    if joint_gains {
+        for name in ["l_hip_pitch", "r_knee", "torso_pitch"] {
+            cfg.gains.posture_joint_gains.insert(name.into(), [400.0, 40.0]);
+        }
+        cfg.gains
+            .posture_joint_gains
+            .insert("l_ankle_roll".into(), [5.0, 2.0]);
+    }
     let mut ctrl = Controller::new(common::reduced_icub(), cfg).unwrap();
     let mut data = Data::new(ctrl.model());
     let mut rng = ChaCha8Rng::seed_from_u64(4);
-    let gains = ctrl.config().gains.clone();
+    let gains = law::posture_gains(&ctrl.config().gains, ctrl.model().joint_names()).unwrap();
+    if joint_gains {
+        let i = ctrl.model().joint_index("r_knee").unwrap();
+        assert_eq!(gains[i], [400.0, 40.0]);
+        let j = ctrl.model().joint_index("r_ankle_roll").unwrap();
+        let g = &ctrl.config().gains;
+        assert_eq!(gains[j], [g.posture_stiffness, g.posture_damping]);
+    }
     for _ in 0..10 {
         let (s, ds) = random_joints(&ctrl, &mut rng, 0.3);
         let out = run_tick(&mut ctrl, &s, &ds);
@@ -501,7 +542,8 @@ fn on_one_foot_the_weighted_posture_task_is_optimal_in_the_null_space() {
         let (s, ds) = random_joints(&ctrl, &mut rng, 0.2);
         let out = one_foot_tick(&mut ctrl, &s, &ds);
         let mut acc_ref = vec![0.0; n];
-        law::posture_reference(&cfg.gains, &s, &ds, &s, &mut acc_ref);
+        let gains = law::posture_gains(&cfg.gains, model.joint_names()).unwrap();
+        law::posture_reference(&gains, &s, &ds, &s, &mut acc_ref);
         let (nu_dot, _) = common::constrained_dynamics_with(&ctrl, &mut data, &out.tau_law, [true, false]);
         // The weighted error's gradient along the null space of both feet's rows vanishes.
         let e = DVector::from_fn(n, |i, _| w[i] * (nu_dot[6 + i] - acc_ref[i]));

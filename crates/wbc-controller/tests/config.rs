@@ -296,6 +296,10 @@ fn every_key_outside_its_range_is_refused() {
         c.realtime.cpu = Some(1);
         c.control.torque_limits.insert("l_knee".into(), 30.0);
         c.control.gains.posture_weights.insert("torso_roll".into(), 3.0);
+        c.control
+            .gains
+            .posture_joint_gains
+            .insert("l_knee".into(), [100.0, 20.0]);
         files.push((name, toml::to_string(&c).unwrap()));
     }
     let mut tried = 0;
