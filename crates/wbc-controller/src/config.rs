@@ -327,6 +327,10 @@ impl ControllerConfig {
                 sw.orientation_stiffness.sqrt(),
             ),
         ];
+        for (name, [kp, kd]) in &g.posture_joint_gains {
+            loops.push((format!("control.gains.posture_joint_gains.{name}[1]"), *kd));
+            loops.push((format!("control.gains.posture_joint_gains.{name}[0]"), kp.sqrt()));
+        }
         for k in 0..3 {
             loops.push((
                 format!("control.gains.linear_momentum_damping[{k}]"),

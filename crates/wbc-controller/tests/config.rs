@@ -266,6 +266,14 @@ fn a_gain_too_fast_for_the_loop_rate_and_delay_is_named() {
     assert!(message.contains("at most 20 s⁻¹"), "{message}");
     let (line, _, key, _, _) = invalid(&format!("{model}[control.gains]\nposture_damping = 80.0\n[loop]\nrate_hz = 100.0\nexpected_command_delay_s = 0.005\n"));
     assert_eq!((line, key.as_str()), (4, "control.gains.posture_damping"));
+    // A joint's own posture gains are loops too.
+    let (line, _, key, _, _) = invalid(&format!("{model}[control.gains]\nposture_joint_gains = {{ l_knee = [100.0, 80.0] }}\n[loop]\nrate_hz = 100.0\nexpected_command_delay_s = 0.005\n"));
+    assert_eq!(
+        (line, key.as_str()),
+        (4, "control.gains.posture_joint_gains.l_knee[1]")
+    );
+    let (_, _, key, _, _) = invalid(&format!("{model}[control.gains]\nposture_joint_gains = {{ l_knee = [4000.0, 20.0] }}\n[loop]\nrate_hz = 100.0\nexpected_command_delay_s = 0.005\n"));
+    assert_eq!(key, "control.gains.posture_joint_gains.l_knee[0]");
 }
 
 /// Every number of every shipped file, and of the whole schema with its defaults written
