@@ -5,6 +5,7 @@
 
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 use wbc_dynamics::spatial::{rotation_z, skew, yaw_terms, Placement};
+use wbc_dynamics::Model;
 
 use crate::config::{ComReference, Distribution, Gains};
 
@@ -246,13 +247,10 @@ pub fn posture_reference(gains: &[[f64; 2]], s: &[f64], ds: &[f64], s_d: &[f64],
 /// Each joint's posture `[K_p, K_d]` in model joint order: `gains.posture_joint_gains` for
 /// the joints it names, `posture_stiffness` / `posture_damping` for the others. `Err`
 /// carries a name the model does not have.
-pub fn posture_gains(gains: &Gains, joint_names: &[String]) -> Result<Vec<[f64; 2]>, String> {
-    let mut out = vec![[gains.posture_stiffness, gains.posture_damping]; joint_names.len()];
+pub fn posture_gains(gains: &Gains, model: &Model) -> Result<Vec<[f64; 2]>, String> {
+    let mut out = vec![[gains.posture_stiffness, gains.posture_damping]; model.njoints()];
     for (name, g) in &gains.posture_joint_gains {
-        let i = joint_names
-            .iter()
-            .position(|n| n == name)
-            .ok_or_else(|| name.clone())?;
+        let i = model.joint_index(name).ok_or_else(|| name.clone())?;
         out[i] = *g;
     }
     Ok(out)

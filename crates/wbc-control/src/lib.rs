@@ -351,7 +351,7 @@ impl Controller {
         let friction = (0..n).map(|i| friction_scale * model.joint_damping(i)).collect();
         let posture_sqrt_weights = posture_sqrt_weights(&model, &cfg)?;
         let posture_gains =
-            law::posture_gains(&cfg.gains, model.joint_names()).map_err(|name| SetupError::UnknownJoint {
+            law::posture_gains(&cfg.gains, &model).map_err(|name| SetupError::UnknownJoint {
                 key: "control.gains.posture_joint_gains",
                 name,
             })?;

@@ -157,7 +157,7 @@ fn posture_task_is_optimal(joint_gains: bool) {
     let mut ctrl = Controller::new(common::reduced_icub(), cfg).unwrap();
     let mut data = Data::new(ctrl.model());
     let mut rng = ChaCha8Rng::seed_from_u64(4);
-    let gains = law::posture_gains(&ctrl.config().gains, ctrl.model().joint_names()).unwrap();
+    let gains = law::posture_gains(&ctrl.config().gains, ctrl.model()).unwrap();
     if joint_gains {
         let i = ctrl.model().joint_index("r_knee").unwrap();
         assert_eq!(gains[i], [400.0, 40.0]);
@@ -538,11 +538,11 @@ fn on_one_foot_the_weighted_posture_task_is_optimal_in_the_null_space() {
             .copied()
             .unwrap_or(1.0)
     });
+    let gains = law::posture_gains(&cfg.gains, &model).unwrap();
     for case in 0..10 {
         let (s, ds) = random_joints(&ctrl, &mut rng, 0.2);
         let out = one_foot_tick(&mut ctrl, &s, &ds);
         let mut acc_ref = vec![0.0; n];
-        let gains = law::posture_gains(&cfg.gains, model.joint_names()).unwrap();
         law::posture_reference(&gains, &s, &ds, &s, &mut acc_ref);
         let (nu_dot, _) = common::constrained_dynamics_with(&ctrl, &mut data, &out.tau_law, [true, false]);
         // The weighted error's gradient along the null space of both feet's rows vanishes.

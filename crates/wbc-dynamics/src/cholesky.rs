@@ -200,7 +200,8 @@ pub fn ltl_solve_transposed<const W: usize>(l: &TreeCholesky, x: &mut [[f64; W]]
     // Every joint row ends with the six base DOFs 5, 4, …, 0 (the pattern of
     // [`dof_parent`]): their updates are summed in registers and applied once before the
     // base rows, instead of six indexed read-modify-writes per joint row (the base entries
-    // are 6 · n of the factor's n + 6 rows; this alone took a fifth of a solve).
+    // are 6 · n of the factor's entries: 138 of 222 on the iCub; with the same in
+    // `ltl_solve`, 2 700 of the tick's 23 100 solve instructions).
     let mut base = [[0.0f64; W]; 6];
     for i in (6..nv).rev() {
         let mut xi = x[i];
